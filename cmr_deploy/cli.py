@@ -1,0 +1,100 @@
+"""Command-line entry points. Bad input ends in one line on stderr and a non-zero exit, never a traceback."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+import click
+
+from cmr_deploy.errors import CmrError
+from cmr_deploy.metrics import METRICS, UNITS
+
+EXIT_BAD_INPUT = 2
+
+
+def one_line_errors(fn):
+    """Turn CmrError (and a few expected OS errors) into `error: ...` and exit code 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except CmrError as e:
+            click.echo(f"error: {e}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+
+    return wrapper
+
+
+def format_summary(result: dict) -> str:
+    """A compact table: metric, mean +- std, unit."""
+    lines = [f"{'metric':<20} {'mean':>12} {'std':>12}  unit"]
+    for k in METRICS:
+        s = result["summary"][k]
+        lines.append(f"{k:<20} {s['mean']:>12.4g} {s['std']:>12.4g}  {UNITS[k]}")
+    fails = [e for e in result["episodes"] if e["failure"]]
+    n = len(result["episodes"])
+    lines.append(
+        f"{n} episodes, {len(fails)} ended early" + "".join(f"\n  episode {e['index']}: {e['failure']}" for e in fails)
+    )
+    return "\n".join(lines)
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--policy", "policy_path", required=True, type=click.Path(path_type=Path), help="ONNX policy file.")
+@click.option(
+    "--contract",
+    "contract_path",
+    type=click.Path(path_type=Path),
+    help="Sidecar TOML contract (else read from ONNX metadata).",
+)
+@click.option(
+    "--robot",
+    type=click.Path(path_type=Path),
+    help="G1 MJCF file (default: the project's robots/g1_mjcf/g1_29dof.xml).",
+)
+@click.option("--episodes", default=8, show_default=True, type=int)
+@click.option("--duration", default=20.0, show_default=True, type=float, help="Seconds of simulated time per episode.")
+@click.option("--resample", default=4.0, show_default=True, type=float, help="Seconds between command draws.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Derives every random stream of the run.")
+@click.option("--vx", nargs=2, type=float, default=(-0.5, 1.0), show_default=True, help="Range of vx commands, m/s.")
+@click.option("--vy", nargs=2, type=float, default=(-0.3, 0.3), show_default=True, help="Range of vy commands, m/s.")
+@click.option(
+    "--yaw", nargs=2, type=float, default=(-0.5, 0.5), show_default=True, help="Range of yaw-rate commands, rad/s."
+)
+@click.option("--metrics-out", type=click.Path(path_type=Path), help="Write summary, episodes and provenance as JSON.")
+@one_line_errors
+def sim2sim(policy_path, contract_path, robot, episodes, duration, resample, seed, vx, vy, yaw, metrics_out):
+    """Drive the G1 in MuJoCo with an ONNX policy under random velocity commands and report metrics."""
+    from cmr_deploy import contract as contract_mod
+    from cmr_deploy.commands import CommandRanges
+    from cmr_deploy.env import EnvConfig
+    from cmr_deploy.fileio import atomic_write_json
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    cfg = RunConfig(
+        episodes=episodes,
+        duration=duration,
+        resample=resample,
+        seed=seed,
+        commands=CommandRanges(vx=tuple(vx), vy=tuple(vy), yaw=tuple(yaw)),
+    )
+    cfg.check()
+    contract = contract_mod.load_toml(contract_path) if contract_path else None
+    policy = OnnxPolicy(policy_path, contract)
+    env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
+    show = episodes * duration >= 60.0
+    with click.progressbar(length=episodes, label="episodes", file=sys.stderr, hidden=not show) as bar:
+        result = evaluate(policy, cfg, env_cfg, progress=bar.update)
+    for note in result["notes"]:
+        click.echo(f"note: {note}", err=True)
+    click.echo(format_summary(result))
+    if metrics_out:
+        atomic_write_json(metrics_out, result)
+        click.echo(f"metrics written to {metrics_out}")

@@ -1,0 +1,314 @@
+"""The policy contract: everything the runtime needs to know about a policy, in one versioned structure.
+
+A contract is read from an ONNX file's metadata (key ``cmr_contract``, JSON) or from a sidecar TOML
+file, and validated against the ONNX input and output shapes before any physics runs.
+
+Frames and units: commands are (vx, vy) in m/s in the pelvis yaw (heading) frame and yaw rate in
+rad/s; ``base_lin_vel`` and ``base_ang_vel`` are in the pelvis (body) frame; ``projected_gravity`` is
+the unit gravity direction (0, 0, -1) in the pelvis frame; joint positions are relative to the
+default pose (rad), joint velocities in rad/s. Every observation value is the physical value times
+its scale, optionally clipped. The joint target is ``default + action_scale * clip(action)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cmr_deploy.errors import CmrError
+
+CONTRACT_VERSION = 1
+METADATA_KEY = "cmr_contract"
+
+# Fixed-size observation terms (name -> dim); joint, action, phase and map terms are sized below.
+FIXED_TERM_DIMS = {
+    "command": 3,  # (vx, vy, yaw rate), heading frame
+    "command_lin_vel": 2,  # (vx, vy), heading frame
+    "command_ang_vel": 1,  # yaw rate
+    "base_lin_vel": 3,  # pelvis frame
+    "base_ang_vel": 3,  # pelvis frame
+    "projected_gravity": 3,  # pelvis frame
+}
+JOINT_TERMS = ("dof_pos", "dof_vel")  # one value per obs joint
+PHASE_TERMS = ("sin_phase", "cos_phase")  # one value per gait phase
+TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history")
+HISTORY_LAYOUTS = ("term_major", "frame_major")
+
+
+@dataclass
+class Term:
+    """One observation term: its name, per-value scale and optional symmetric clip."""
+
+    name: str
+    scale: float | list[float] = 1.0
+    clip: float | None = None
+
+
+@dataclass
+class GaitPhase:
+    """Gait clock: phases advance by 2 pi dt / period and wrap into [-pi, pi); held while standing."""
+
+    period: float = 1.0  # s
+    offsets: list[float] = field(default_factory=lambda: [0.0, math.pi])  # rad, initial phase per foot
+    stand_threshold: float = 0.01  # |v| and |yaw rate| below this: phases held at stand_value
+    stand_value: float = math.pi  # rad
+
+
+@dataclass
+class History:
+    """A stack of past frames of some terms: term-major [t1 frames.., t2 frames..] or frame-major."""
+
+    length: int
+    terms: list[Term]
+    layout: str = "frame_major"
+    newest_first: bool = True
+
+
+@dataclass
+class HeightMap:
+    """Egocentric grid: value = pelvis height - terrain height - offset, clipped; rows along +x."""
+
+    rows: int = 15
+    cols: int = 15
+    spacing: float = 0.1  # m
+    offset: float = 0.0  # m
+    clip: list[float] = field(default_factory=lambda: [-1.0, 1.0])
+
+
+@dataclass
+class Recurrent:
+    """A recurrent state tensor fed back from `output` to `input` each step (zeros at reset)."""
+
+    input: str
+    output: str
+    shape: list[int]
+
+
+@dataclass
+class PolicyContract:
+    """Joints, gains, action mapping, timing, observation layout and the ONNX I/O names of a policy."""
+
+    joint_names: list[str]  # every joint the runtime drives by PD (action joints and held ones)
+    default_pos: list[float]  # rad, per joint_names
+    kp: list[float]  # N m / rad, per joint_names
+    kd: list[float]  # N m s / rad, per joint_names
+    terms: list[Term]
+    action_joints: list[str] = field(default_factory=list)  # policy output order; default joint_names
+    obs_joints: list[str] = field(default_factory=list)  # order of dof_pos/dof_vel; default joint_names
+    action_scale: float | list[float] = 0.25
+    action_clip: float | None = None
+    sim_dt: float = 0.005  # s
+    decimation: int = 4  # physics substeps per policy step
+    phase: GaitPhase | None = None
+    history: History | None = None
+    height_map: HeightMap | None = None
+    obs_input: str = "obs"
+    action_output: str = "action"
+    latent_output: str | None = None
+    recurrent: list[Recurrent] = field(default_factory=list)
+    name: str = ""
+    version: int = CONTRACT_VERSION
+
+    def __post_init__(self) -> None:
+        self.action_joints = list(self.action_joints) or list(self.joint_names)
+        self.obs_joints = list(self.obs_joints) or list(self.joint_names)
+
+    @property
+    def control_dt(self) -> float:
+        """Policy period (s)."""
+        return self.sim_dt * self.decimation
+
+    def term_dim(self, name: str) -> int:
+        """Number of values a term contributes to the observation."""
+        if name in FIXED_TERM_DIMS:
+            return FIXED_TERM_DIMS[name]
+        if name in JOINT_TERMS:
+            return len(self.obs_joints)
+        if name == "last_action":
+            return len(self.action_joints)
+        if name in PHASE_TERMS:
+            return len(self.phase.offsets) if self.phase else 0
+        if name == "height_map":
+            return self.height_map.rows * self.height_map.cols if self.height_map else 0
+        if name == "history":
+            h = self.history
+            return h.length * sum(self.term_dim(t.name) for t in h.terms) if h else 0
+        raise CmrError(f"contract: unknown observation term '{name}' (known: {', '.join(TERM_NAMES)})")
+
+    @property
+    def obs_dim(self) -> int:
+        return sum(self.term_dim(t.name) for t in self.terms)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), separators=(",", ":"))
+
+    # ------------------------------------------------------------------ validation
+    def validate(self) -> None:
+        """Check internal consistency; raise CmrError naming the first problem."""
+        n = len(self.joint_names)
+        if n == 0:
+            raise CmrError("contract: joint_names is empty")
+        if len(set(self.joint_names)) != n:
+            raise CmrError("contract: joint_names has duplicates")
+        for key in ("default_pos", "kp", "kd"):
+            got = len(getattr(self, key))
+            if got != n:
+                raise CmrError(f"contract: {key} has {got} values, expected {n} (one per joint_names)")
+        for key in ("action_joints", "obs_joints"):
+            missing = [j for j in getattr(self, key) if j not in self.joint_names]
+            if missing:
+                raise CmrError(f"contract: {key} names '{missing[0]}', which is not in joint_names")
+        if isinstance(self.action_scale, list) and len(self.action_scale) != len(self.action_joints):
+            raise CmrError(
+                f"contract: action_scale has {len(self.action_scale)} values, "
+                f"expected {len(self.action_joints)} (one per action joint)"
+            )
+        if self.sim_dt <= 0 or self.decimation < 1:
+            raise CmrError(f"contract: sim_dt must be > 0 and decimation >= 1, found {self.sim_dt}, {self.decimation}")
+        for t in self.terms + (self.history.terms if self.history else []):
+            dim = self.term_dim(t.name)
+            if t.name in PHASE_TERMS and self.phase is None:
+                raise CmrError(f"contract: term '{t.name}' needs an [observation.phase] table")
+            if t.name == "height_map" and self.height_map is None:
+                raise CmrError("contract: term 'height_map' needs an [observation.height_map] table")
+            if t.name == "history" and self.history is None:
+                raise CmrError("contract: term 'history' needs an [observation.history] table")
+            if isinstance(t.scale, list) and len(t.scale) != dim:
+                raise CmrError(f"contract: term '{t.name}' scale has {len(t.scale)} values, expected {dim}")
+        if self.history:
+            if self.history.layout not in HISTORY_LAYOUTS:
+                raise CmrError(f"contract: history layout '{self.history.layout}', expected one of {HISTORY_LAYOUTS}")
+            if self.history.length < 1:
+                raise CmrError(f"contract: history length must be >= 1, found {self.history.length}")
+            bad = [t.name for t in self.history.terms if t.name == "history"]
+            if bad:
+                raise CmrError("contract: history cannot contain 'history'")
+
+    def validate_io(self, inputs: dict[str, list], outputs: dict[str, list]) -> None:
+        """Check the contract against ONNX input/output shapes ({name: [dims]}; dims may be str/None)."""
+        self.validate()
+        if self.obs_input not in inputs:
+            raise CmrError(f"contract: observation input '{self.obs_input}' not in model inputs {sorted(inputs)}")
+        want = self.obs_dim
+        got = inputs[self.obs_input][-1]
+        if isinstance(got, int) and got != want:
+            parts = ", ".join(f"{t.name} {self.term_dim(t.name)}" for t in self.terms)
+            raise CmrError(
+                f"contract: observation terms sum to {want} ({parts}), but model input '{self.obs_input}' has {got}"
+            )
+        if self.action_output not in outputs:
+            raise CmrError(f"contract: action output '{self.action_output}' not in model outputs {sorted(outputs)}")
+        got = outputs[self.action_output][-1]
+        if isinstance(got, int) and got != len(self.action_joints):
+            raise CmrError(
+                f"contract: action_joints has {len(self.action_joints)} joints, "
+                f"but model output '{self.action_output}' has {got}"
+            )
+        if self.latent_output and self.latent_output not in outputs:
+            raise CmrError(f"contract: latent output '{self.latent_output}' not in model outputs {sorted(outputs)}")
+        for r in self.recurrent:
+            for kind, name, table in (("input", r.input, inputs), ("output", r.output, outputs)):
+                if name not in table:
+                    raise CmrError(f"contract: recurrent {kind} '{name}' not in model {kind}s {sorted(table)}")
+                shape = table[name]
+                fixed = [d for d in shape[1:] if isinstance(d, int)]
+                if len(shape) != len(r.shape) or fixed != [
+                    d for d, s in zip(r.shape[1:], shape[1:]) if isinstance(s, int)
+                ]:
+                    raise CmrError(f"contract: recurrent {kind} '{name}' has shape {shape}, contract says {r.shape}")
+
+
+# ---------------------------------------------------------------------- parsing
+def _terms(raw: list, where: str) -> list[Term]:
+    out = []
+    for i, t in enumerate(raw):
+        if isinstance(t, str):
+            t = {"name": t}
+        if not isinstance(t, dict) or "name" not in t:
+            raise CmrError(f"contract: {where}[{i}] must be a table with a 'name'")
+        if t["name"] not in TERM_NAMES:
+            raise CmrError(f"contract: unknown observation term '{t['name']}' (known: {', '.join(TERM_NAMES)})")
+        unknown = set(t) - {"name", "scale", "clip"}
+        if unknown:
+            raise CmrError(f"contract: {where}[{i}] ('{t['name']}') has unknown key '{sorted(unknown)[0]}'")
+        out.append(Term(name=t["name"], scale=t.get("scale", 1.0), clip=t.get("clip")))
+    return out
+
+
+def _sub(cls, raw: Any, where: str, **conv):
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise CmrError(f"contract: {where} must be a table")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(raw) - names
+    if unknown:
+        raise CmrError(f"contract: {where} has unknown key '{sorted(unknown)[0]}'")
+    kwargs = dict(raw)
+    for k, fn in conv.items():
+        if k in kwargs:
+            kwargs[k] = fn(kwargs[k])
+    try:
+        return cls(**kwargs)
+    except TypeError as e:
+        raise CmrError(f"contract: {where}: {e}") from None
+
+
+def from_dict(raw: dict[str, Any]) -> PolicyContract:
+    """Build and validate a contract from its dict form (as in TOML or metadata JSON)."""
+    if not isinstance(raw, dict):
+        raise CmrError("contract: expected a table at the top level")
+    version = raw.get("version", CONTRACT_VERSION)
+    if version != CONTRACT_VERSION:
+        raise CmrError(f"contract: version {version} is not supported (this runtime reads version {CONTRACT_VERSION})")
+    for key in ("joint_names", "default_pos", "kp", "kd", "terms"):
+        if key not in raw:
+            raise CmrError(f"contract: missing key '{key}'")
+    d = dict(raw)
+    d["terms"] = _terms(d["terms"], "terms")
+    d["phase"] = _sub(GaitPhase, d.get("phase"), "phase")
+    d["history"] = _sub(History, d.get("history"), "history", terms=lambda v: _terms(v, "history.terms"))
+    d["height_map"] = _sub(HeightMap, d.get("height_map"), "height_map")
+    d["recurrent"] = [_sub(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(d.get("recurrent", []))]
+    names = {f.name for f in dataclasses.fields(PolicyContract)}
+    unknown = set(d) - names
+    if unknown:
+        raise CmrError(f"contract: unknown key '{sorted(unknown)[0]}'")
+    try:
+        c = PolicyContract(**d)
+    except TypeError as e:
+        raise CmrError(f"contract: {e}") from None
+    c.validate()
+    return c
+
+
+def load_toml(path: str | Path) -> PolicyContract:
+    """Read a sidecar TOML contract."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CmrError(f"contract file not found: {path}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise CmrError(f"contract file {path}: not valid TOML ({e})") from None
+    try:
+        return from_dict(raw)
+    except CmrError as e:
+        raise CmrError(f"{path}: {e}") from None
+
+
+def from_json(text: str, where: str = "metadata") -> PolicyContract:
+    """Read a contract from its JSON text (ONNX metadata value)."""
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CmrError(f"{where}: '{METADATA_KEY}' is not valid JSON ({e})") from None
+    return from_dict(raw)

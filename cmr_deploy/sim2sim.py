@@ -1,0 +1,155 @@
+"""Evaluation runs: episodes of random velocity commands, metrics per episode and summarized, provenance.
+
+Seeds: episode i of a run with seed K draws every random stream (commands, noise) from
+SeedSequence([K, i]), so an episode's numbers do not depend on which other episodes run or where.
+"""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy import __version__
+from cmr_deploy.commands import CommandRanges, sample_schedule
+from cmr_deploy.env import EnvConfig, G1Env
+from cmr_deploy.errors import CmrError
+from cmr_deploy.fileio import sha256_file
+from cmr_deploy.metrics import EpisodeRecord, episode_metrics, summarize
+from cmr_deploy.policy import OnnxPolicy
+from cmr_deploy.terrain import make_terrain
+
+
+@dataclass
+class RunConfig:
+    """What one evaluation run does."""
+
+    episodes: int = 8
+    duration: float = 20.0  # s of simulated time per episode
+    resample: float = 4.0  # s between command draws
+    seed: int = 0
+    commands: CommandRanges = field(default_factory=CommandRanges)
+    terrain: str = "flat"
+    difficulty: float = 0.5
+
+    def check(self) -> None:
+        if self.episodes < 1:
+            raise CmrError(f"--episodes must be >= 1, found {self.episodes}")
+        if not self.duration > 0:
+            raise CmrError(f"--duration must be > 0 s, found {self.duration}")
+        if not self.resample > 0:
+            raise CmrError(f"--resample must be > 0 s, found {self.resample}")
+        if not 0.0 <= self.difficulty <= 1.0:
+            raise CmrError(f"--difficulty must be in [0, 1], found {self.difficulty}")
+
+
+@dataclass
+class EpisodeResult:
+    index: int
+    metrics: dict[str, float]
+    fell: bool
+    failure: str | None  # reason the episode ended early (fall, non-finite action), else None
+
+
+def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
+    """Independent named random streams of one episode."""
+    ss = np.random.SeedSequence([seed, index])
+    names = ("commands", "noise", "init")
+    return {n: np.random.default_rng(s) for n, s in zip(names, ss.spawn(len(names)))}
+
+
+def run_episode(
+    env: G1Env, policy: OnnxPolicy, cfg: RunConfig, index: int, on_step: Callable | None = None
+) -> EpisodeResult:
+    """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early."""
+    dt = env.dt
+    n_steps = max(1, int(round(cfg.duration / dt)))
+    rngs = episode_rngs(cfg.seed, index)
+    cmds = sample_schedule(rngs["commands"], n_steps, max(1, int(round(cfg.resample / dt))), cfg.commands)
+    env.reset()
+    policy.reset()
+    rec = EpisodeRecord(n_steps, env.n_joints, env.n_actions)
+    rec.start(env.base.pos[:2])
+    fell, failure = False, None
+    for t in range(n_steps):
+        obs = env.observe(cmds[t])
+        action, latent = policy(obs)
+        if not np.all(np.isfinite(action)):
+            failure = f"non-finite action at t={t * dt:.2f} s"
+            break
+        env.step(action)
+        rec.add(cmds[t], env.base.heading_velocity(), env.joint_torque, env.joint_vel, action, env.base.pos[:2])
+        if on_step is not None:
+            on_step(env, obs, action, latent)
+        if env.fallen():
+            fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
+            break
+    m = episode_metrics(rec, dt, fell or failure is not None)
+    return EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
+
+
+def git_commit() -> str | None:
+    """The commit of the source tree this package runs from, when it is a git checkout."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+        )
+        if out.returncode != 0:
+            return None
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
+    import mujoco
+    import onnxruntime
+
+    return {
+        "policy": str(policy.path),
+        "policy_sha256": sha256_file(policy.path),
+        "robot": str(robot),
+        "robot_sha256": sha256_file(robot),
+        "contract": policy.contract.to_dict(),
+        "config": asdict(cfg),
+        "seed": cfg.seed,
+        "versions": {
+            "cmr_deploy": __version__,
+            "python": sys.version.split()[0],
+            "numpy": np.__version__,
+            "mujoco": mujoco.__version__,
+            "onnxruntime": onnxruntime.__version__,
+        },
+        "platform": platform.platform(),
+        "git_commit": git_commit(),
+    }
+
+
+def evaluate(
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    env_cfg: EnvConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Run `cfg.episodes` episodes; return {"summary", "episodes", "provenance"}."""
+    cfg.check()
+    env_cfg = env_cfg or EnvConfig()
+    terrain = make_terrain(cfg.terrain, cfg.difficulty, cfg.seed)
+    env = G1Env(policy.contract, terrain, env_cfg)
+    results = []
+    for i in range(cfg.episodes):
+        results.append(run_episode(env, policy, cfg, i))
+        if progress:
+            progress(1)
+    episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
+    return {
+        "summary": summarize([r.metrics for r in results]),
+        "episodes": episodes,
+        "notes": env.robot.notes,
+        "provenance": provenance(policy, cfg, Path(env_cfg.robot)),
+    }
