@@ -89,9 +89,11 @@ def sim2sim(policy_path, contract_path, robot, episodes, duration, resample, see
     contract = contract_mod.load_toml(contract_path) if contract_path else None
     policy = OnnxPolicy(policy_path, contract)
     env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
-    show = episodes * duration >= 60.0
-    with click.progressbar(length=episodes, label="episodes", file=sys.stderr, hidden=not show) as bar:
-        result = evaluate(policy, cfg, env_cfg, progress=bar.update)
+    if episodes * duration >= 60.0 and sys.stderr.isatty():
+        with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
+            result = evaluate(policy, cfg, env_cfg, progress=bar.update)
+    else:
+        result = evaluate(policy, cfg, env_cfg)
     for note in result["notes"]:
         click.echo(f"note: {note}", err=True)
     click.echo(format_summary(result))

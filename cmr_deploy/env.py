@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.contract import PolicyContract
+from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.observation import GaitClock, ObservationBuilder
 from cmr_deploy.robot import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
 from cmr_deploy.sensors import BaseState, read_base, roll_pitch_of
@@ -32,16 +33,22 @@ class EnvConfig:
 
 def build_model(contract: PolicyContract, robot_path: Path, terrain: Terrain) -> tuple[mujoco.MjModel, list[str]]:
     """Compile robot file + contract actuators + terrain into one MjModel."""
-    from cmr_deploy.errors import CmrError
-
     spec = load_spec(robot_path)
     notes = prepare_spec(spec, contract, str(robot_path))
     terrain.add_to(spec)
     try:
         model = spec.compile()
     except Exception as e:
-        raise CmrError(f"robot file {robot_path}: does not compile ({str(e).strip().splitlines()[0]})") from None
+        raise CmrError(f"robot file {robot_path}: does not compile ({one_line(e)})") from None
     return model, notes
+
+
+def fast_index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice when the indices are consecutive and ascending (cheaper than fancy indexing), else them."""
+    idx = np.asarray(idx)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 class G1Env:
@@ -65,6 +72,15 @@ class G1Env:
         self.n_joints = len(contract.joint_names)
         self.n_actions = len(contract.action_joints)
         self.dt = contract.control_dt
+        self.decimation = contract.decimation
+        r = self.robot
+        self._qpos = fast_index(r.qpos_idx)
+        self._dof = fast_index(r.dof_idx)
+        self._act = fast_index(r.act_idx)
+        self._act_action = fast_index(r.act_idx[r.action_sel])
+        self._obs_sel = fast_index(r.obs_sel)
+        hist_terms = contract.history.terms if contract.history else []
+        self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
         self.reset()
 
     # ------------------------------------------------------------------ episode
@@ -72,13 +88,13 @@ class G1Env:
         """Default pose, standing on the terrain at the origin, zero velocity and last action."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        d.qpos[self.robot.qpos_idx] = self.default
+        d.qpos[self._qpos] = self.default
         d.qpos[self.qadr : self.qadr + 3] = 0.0
         d.qpos[self.qadr + 3 : self.qadr + 7] = (1.0, 0.0, 0.0, 0.0)
         mujoco.mj_kinematics(m, d)
-        ground = float(self.terrain.height_at(np.zeros(1), np.zeros(1))[0])
+        ground = self.terrain.height_at_point(0.0, 0.0)
         d.qpos[self.qadr + 2] = ground - self.robot.lowest_point() + self.cfg.spawn_clearance
-        d.ctrl[self.robot.act_idx] = self.default
+        d.ctrl[self._act] = self.default
         mujoco.mj_forward(m, d)
         self.last_action = np.zeros(self.n_actions)
         self.obs_builder.reset()
@@ -89,21 +105,18 @@ class G1Env:
     # ------------------------------------------------------------------ sensing
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
         """Clean physical values of every observation term (frames as in `contract`)."""
-        d, b = self.data, self.base
-        q = d.qpos[self.robot.qpos_idx] - self.default
-        qd = d.qvel[self.robot.dof_idx]
-        sel = self.robot.obs_sel
-        values = {
-            "command": command,
-            "command_lin_vel": command[:2],
-            "command_ang_vel": command[2:3],
-            "base_lin_vel": b.lin_vel_body,
-            "base_ang_vel": b.ang_vel_body,
-            "projected_gravity": b.projected_gravity,
-            "dof_pos": q[sel],
-            "dof_vel": qd[sel],
-            "last_action": self.last_action,
-        }
+        d, b, need = self.data, self.base, self._needed
+        values = {"command": command, "command_lin_vel": command[:2], "command_ang_vel": command[2:3]}
+        values["last_action"] = self.last_action
+        values["base_ang_vel"] = b.ang_vel_body
+        if "base_lin_vel" in need:
+            values["base_lin_vel"] = b.lin_vel_body
+        if "projected_gravity" in need:
+            values["projected_gravity"] = b.projected_gravity
+        if "dof_pos" in need:
+            values["dof_pos"] = (d.qpos[self._qpos] - self.default)[self._obs_sel]
+        if "dof_vel" in need:
+            values["dof_vel"] = d.qvel[self._dof][self._obs_sel]
         if self.clock:
             phase = self.clock.observe(command)
             values["sin_phase"] = np.sin(phase)
@@ -117,11 +130,11 @@ class G1Env:
     # ------------------------------------------------------------------ acting
     def step(self, action: np.ndarray) -> None:
         """Apply one policy action and advance physics by one control period."""
-        a = np.clip(action, -self.action_clip, self.action_clip)
-        target = self.default_action_joints + self.action_scale * a
-        self.data.ctrl[self.robot.act_idx[self.robot.action_sel]] = target
-        mujoco.mj_step(self.model, self.data, nstep=self.contract.decimation)
-        self.last_action = np.array(action, dtype=float)
+        a = np.minimum(np.maximum(action, -self.action_clip), self.action_clip)
+        target = self.default_action_joints + self.action_scale * a  # default + scale * clip(a)
+        self.data.ctrl[self._act_action] = target
+        mujoco.mj_step(self.model, self.data, nstep=self.decimation)
+        self.last_action = action.astype(float)
         if self.clock:
             self.clock.advance()
         self.base = read_base(self.data.qpos, self.data.qvel, self.qadr, self.vadr)
@@ -129,19 +142,27 @@ class G1Env:
     @property
     def joint_torque(self) -> np.ndarray:
         """Actuator torque (N m) per driven joint, contract.joint_names order."""
-        return self.data.actuator_force[self.robot.act_idx]
+        return self.data.actuator_force[self._act]
+
+    @property
+    def base_qpos(self) -> np.ndarray:
+        """Free-joint qpos of the base: position (m, world) and quaternion (w, x, y, z)."""
+        return self.data.qpos[self.qadr : self.qadr + 7]
+
+    @property
+    def base_qvel(self) -> np.ndarray:
+        """Free-joint qvel of the base: linear velocity (world frame), angular velocity (body frame)."""
+        return self.data.qvel[self.vadr : self.vadr + 6]
 
     @property
     def joint_vel(self) -> np.ndarray:
-        return self.data.qvel[self.robot.dof_idx]
+        return self.data.qvel[self._dof]
 
     def fallen(self) -> bool:
         """Pelvis below fall_height above the terrain, or roll/pitch beyond fall_tilt."""
         b: BaseState = self.base
-        ground = float(self.terrain.height_at(b.pos[:1], b.pos[1:2])[0])
+        x, y, z = b.pos.tolist()
+        if z - self.terrain.height_at_point(x, y) < self.cfg.fall_height:
+            return True
         roll, pitch = roll_pitch_of(b.rot)
-        return bool(
-            b.pos[2] - ground < self.cfg.fall_height
-            or abs(roll) > self.cfg.fall_tilt
-            or abs(pitch) > self.cfg.fall_tilt
-        )
+        return abs(roll) > self.cfg.fall_tilt or abs(pitch) > self.cfg.fall_tilt

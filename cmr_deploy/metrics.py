@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cmr_deploy.sensors import heading_velocity, quats_to_mats
+
 METRICS = (
     "tracking_error",
     "tracking_error_lin",
@@ -38,38 +40,56 @@ UNITS = {
 }
 
 
+def _column(name: str, doc: str) -> property:
+    return property(lambda self: self.buf[: self.n, self.cols[name]], doc=doc)
+
+
 class EpisodeRecord:
-    """Preallocated per-step arrays for one episode."""
+    """One preallocated row per policy step: command, base pose and velocity, joint torque and
+    velocity, action. Derived quantities (heading-frame velocity, distance) are computed from it
+    vectorized at the end, so the per-step cost is one copy.
+    """
 
     def __init__(self, max_steps: int, n_joints: int, n_actions: int):
-        self.command = np.zeros((max_steps, 3))
-        self.measured = np.zeros((max_steps, 3))
-        self.tau = np.zeros((max_steps, n_joints))
-        self.qdot = np.zeros((max_steps, n_joints))
-        self.action = np.zeros((max_steps, n_actions))
-        self.xy = np.zeros((max_steps + 1, 2))
+        j, a = n_joints, n_actions
+        widths = {"command": 3, "base_qpos": 7, "base_qvel": 6, "tau": j, "qdot": j, "action": a}
+        self.cols, start = {}, 0
+        for k, w in widths.items():
+            self.cols[k] = slice(start, start + w)
+            start += w
+        self.buf = np.zeros((max_steps, start))
+        self.start_qpos = np.zeros(7)
         self.n = 0
 
-    def start(self, xy: np.ndarray) -> None:
+    def start(self, base_qpos: np.ndarray) -> None:
+        """Begin an episode at this base pose (free-joint qpos: position, quaternion w x y z)."""
         self.n = 0
-        self.xy[0] = xy
+        self.start_qpos[:] = base_qpos
 
-    def add(self, command, measured, tau, qdot, action, xy) -> None:
-        i = self.n
-        self.command[i] = command
-        self.measured[i] = measured
-        self.tau[i] = tau
-        self.qdot[i] = qdot
-        self.action[i] = action
-        self.xy[i + 1] = xy
-        self.n = i + 1
+    def add(self, command, base_qpos, base_qvel, tau, qdot, action) -> None:
+        """Record one step: base_qvel is the free joint's (world linear, body angular) velocity."""
+        np.concatenate((command, base_qpos, base_qvel, tau, qdot, action), out=self.buf[self.n])
+        self.n += 1
+
+    command = _column("command", "(n, 3) commanded vx, vy (m/s, heading frame), yaw rate (rad/s)")
+    base_qpos = _column("base_qpos", "(n, 7) base position (m, world) and quaternion (w, x, y, z)")
+    base_qvel = _column("base_qvel", "(n, 6) base linear velocity (world) and angular velocity (body)")
+    tau = _column("tau", "(n, J) joint torque, N m")
+    qdot = _column("qdot", "(n, J) joint velocity, rad/s")
+    action = _column("action", "(n, A) raw policy output")
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(n, 3) measured (vx, vy, yaw rate) in the heading frame."""
+        q, v = self.base_qpos, self.base_qvel
+        return heading_velocity(quats_to_mats(q[:, 3:7]), v[:, :3], v[:, 3:6])
 
 
 def step_metrics(rec: EpisodeRecord, dt: float) -> dict[str, np.ndarray]:
     """Per-step series (length n) of the metrics that are means over steps."""
     n = rec.n
-    err = rec.command[:n] - rec.measured[:n]
-    qd, a = rec.qdot[:n], rec.action[:n]
+    err = rec.command - rec.measured
+    qd, a = rec.qdot, rec.action
     acc = np.zeros(n)
     rate = np.zeros(n)
     smooth = np.zeros(n)
@@ -82,7 +102,7 @@ def step_metrics(rec: EpisodeRecord, dt: float) -> dict[str, np.ndarray]:
         "tracking_error": np.linalg.norm(err, axis=1),  # ||c_t - m_t|| over (vx, vy, yaw rate)
         "tracking_error_lin": np.linalg.norm(err[:, :2], axis=1),  # ||(vx, vy)_cmd - (vx, vy)_meas||
         "tracking_error_yaw": np.abs(err[:, 2]),  # |yaw_rate_cmd - yaw_rate_meas|
-        "joint_power": np.sum(np.abs(rec.tau[:n] * qd), axis=1),  # sum_j |tau_j * qdot_j|
+        "joint_power": np.sum(np.abs(rec.tau * qd), axis=1),  # sum_j |tau_j * qdot_j|
         "dof_vel": np.sum(qd**2, axis=1),  # sum_j qdot_j^2
         "dof_acc": acc,
         "action_rate": rate,
@@ -99,7 +119,8 @@ def episode_metrics(rec: EpisodeRecord, dt: float, fell: bool) -> dict[str, floa
     for k, v in series.items():
         v = v[first.get(k, 0) :]
         out[k] = float(v.mean()) if v.size else float("nan")
-    out["distance"] = float(np.linalg.norm(rec.xy[n] - rec.xy[0]))  # planar net displacement ||p_T - p_0||_xy
+    end = rec.base_qpos[-1, :2] if n else rec.start_qpos[:2]
+    out["distance"] = float(np.linalg.norm(end - rec.start_qpos[:2]))  # planar net displacement ||p_T - p_0||_xy
     out["fall_rate"] = float(fell)  # 1 for an episode that fell; its mean over episodes is the fall rate
     out["episode_length"] = n * dt  # simulated seconds until the end or the fall
     return out

@@ -28,7 +28,8 @@ class GaitClock:
 
     def standing_command(self, command: np.ndarray) -> bool:
         th = self.cfg.stand_threshold
-        return bool(np.linalg.norm(command[:2]) < th and abs(command[2]) < th)
+        vx, vy, wz = command.tolist()
+        return math.hypot(vx, vy) < th and abs(wz) < th
 
     def observe(self, command: np.ndarray) -> np.ndarray:
         """Phases to show the policy for this command (restarting after a stand)."""
@@ -42,13 +43,16 @@ class GaitClock:
 
     def advance(self) -> None:
         if not self.standing:
-            self.phase = (self.phase + self.dphi + math.pi) % (2.0 * math.pi) - math.pi
+            ph = self.phase  # in place: phase = (phase + dphi + pi) mod 2 pi - pi
+            ph += self.dphi + math.pi
+            np.remainder(ph, 2.0 * math.pi, out=ph)
+            ph -= math.pi
 
 
 def _scale_vector(terms: list[Term], dims: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """Concatenated per-value scales and symmetric clip bounds (inf where none)."""
-    scale = np.concatenate([np.broadcast_to(np.asarray(t.scale, float), (d,)) for t, d in zip(terms, dims)])
-    clip = np.concatenate([np.full(d, np.inf if t.clip is None else float(t.clip)) for t, d in zip(terms, dims)])
+    scale = np.concatenate([np.broadcast_to(np.asarray(t.scale, float), (d,)) for t, d in zip(terms, dims)] + [[]])
+    clip = np.concatenate([np.full(d, np.inf if t.clip is None else float(t.clip)) for t, d in zip(terms, dims)] + [[]])
     return scale, clip
 
 
@@ -65,8 +69,19 @@ class ObservationBuilder:
         self.dims = [contract.term_dim(t.name) for t in self.terms]
         raw_terms = [t for t in self.terms if t.name != "history"]
         self.scale, self.clip = _scale_vector(raw_terms, [contract.term_dim(t.name) for t in raw_terms])
+        self._raw = np.zeros(self.scale.size)
+        self._any_clip = bool(np.isfinite(self.clip).any())
+        self._slices, start = [], 0
+        self._hist_at = None  # where the history block sits among the raw terms
+        for t in self.terms:
+            if t.name == "history":
+                self._hist_at = start
+                continue
+            d = contract.term_dim(t.name)
+            self._slices.append((t.name, slice(start, start + d)))
+            start += d
         self.hist = contract.history
-        if self.hist:
+        if self.hist and self._hist_at is not None:
             hdims = [contract.term_dim(t.name) for t in self.hist.terms]
             self.h_scale, self.h_clip = _scale_vector(self.hist.terms, hdims)
             self.h_dims = hdims
@@ -93,19 +108,17 @@ class ObservationBuilder:
         return np.concatenate([stack[:, a:b].reshape(-1) for a, b in zip(cols[:-1], cols[1:])])
 
     def build(self, values: dict[str, np.ndarray]) -> np.ndarray:
-        """The float32 observation vector for one step."""
-        raw = np.concatenate([values[t.name] for t in self.terms if t.name != "history"])
-        scaled = np.clip(raw * self.scale, -self.clip, self.clip)
-        if not self.hist or not any(t.name == "history" for t in self.terms):
+        """The float32 observation vector for one step (a fresh array; the caller may keep it)."""
+        raw = self._raw
+        for name, sl in self._slices:
+            raw[sl] = values[name]
+        np.multiply(raw, self.scale, out=raw)
+        if self._any_clip:
+            np.clip(raw, -self.clip, self.clip, out=raw)
+        if self._hist_at is None:
             self._fresh = False
-            return scaled.astype(np.float32)
+            return raw.astype(np.float32)
         hist = self._history(values)
         self._fresh = False
-        parts, i = [], 0
-        for t, d in zip(self.terms, self.dims):
-            if t.name == "history":
-                parts.append(hist)
-            else:
-                parts.append(scaled[i : i + d])
-                i += d
-        return np.concatenate(parts).astype(np.float32)
+        at = self._hist_at
+        return np.concatenate((raw[:at], hist, raw[at:])).astype(np.float32)

@@ -8,7 +8,7 @@ import numpy as np
 
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.contract import PolicyContract
-from cmr_deploy.errors import CmrError
+from cmr_deploy.errors import CmrError, one_line
 
 
 def _shape(value_info) -> list:
@@ -31,8 +31,7 @@ class OnnxPolicy:
         try:
             self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise CmrError(f"policy file {path}: not a loadable ONNX model ({first[:200]})") from None
+            raise CmrError(f"policy file {path}: not a loadable ONNX model ({one_line(e, 200)})") from None
         self.path = path
         meta = self.session.get_modelmeta().custom_metadata_map
         if contract is None:
@@ -53,27 +52,52 @@ class OnnxPolicy:
         extra = set(inputs) - {contract.obs_input} - {r.input for r in contract.recurrent}
         if extra:
             raise CmrError(f"policy file {path}: input '{sorted(extra)[0]}' is not described by the contract")
-        self.output_names = [contract.action_output]
-        if contract.latent_output:
-            self.output_names.append(contract.latent_output)
-        self.output_names += [r.output for r in contract.recurrent]
         self.latent_dim = outputs[contract.latent_output][-1] if contract.latent_output else 0
+        self._bind(inputs, outputs)
         self.reset()
+
+    def _bind(self, inputs: dict[str, list], outputs: dict[str, list]) -> None:
+        """Bind preallocated numpy buffers to the session (IOBinding): no per-step conversions."""
+        import onnxruntime as ort
+
+        def buffer(shape: list, what: str) -> np.ndarray:
+            dims = [1, *shape[1:]]
+            if any(not isinstance(d, int) for d in dims):
+                raise CmrError(f"policy file {self.path}: {what} has a dynamic non-batch dimension {shape}")
+            return np.zeros(dims, dtype=np.float32)
+
+        c = self.contract
+        self._obs = buffer(inputs[c.obs_input], f"input '{c.obs_input}'")
+        self._action = buffer(outputs[c.action_output], f"output '{c.action_output}'")
+        self._latent = buffer(outputs[c.latent_output], f"output '{c.latent_output}'") if c.latent_output else None
+        self._state_in = {r.input: buffer(inputs[r.input], f"input '{r.input}'") for r in c.recurrent}
+        self._state_out = {r.output: buffer(outputs[r.output], f"output '{r.output}'") for r in c.recurrent}
+        self._binding = b = self.session.io_binding()
+        self._keep = []  # OrtValues share memory with the numpy buffers; keep them alive
+
+        def bind(name: str, arr: np.ndarray, out: bool) -> None:
+            v = ort.OrtValue.ortvalue_from_numpy(arr)
+            self._keep.append(v)
+            (b.bind_ortvalue_output if out else b.bind_ortvalue_input)(name, v)
+
+        bind(c.obs_input, self._obs, False)
+        bind(c.action_output, self._action, True)
+        if c.latent_output:
+            bind(c.latent_output, self._latent, True)
+        for r in c.recurrent:
+            bind(r.input, self._state_in[r.input], False)
+            bind(r.output, self._state_out[r.output], True)
 
     def reset(self) -> None:
         """Zero the recurrent state (start of an episode)."""
-        self.state = {r.input: np.zeros([1, *r.shape[1:]], dtype=np.float32) for r in self.contract.recurrent}
+        for v in self._state_in.values():
+            v[:] = 0.0
 
     def __call__(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """One step: obs (D,) float32 -> (action (A,), latent (L,) or None)."""
-        feeds = {self.contract.obs_input: obs[None, :]}
-        feeds.update(self.state)
-        out = self.session.run(self.output_names, feeds)
-        k = 1
-        latent = None
-        if self.contract.latent_output:
-            latent = out[1][0]
-            k = 2
-        for r, v in zip(self.contract.recurrent, out[k:]):
-            self.state[r.input] = v
-        return out[0][0], latent
+        """One step: obs (D,) float32 -> (action (A,), latent (L,) or None), fresh arrays."""
+        self._obs[0] = obs
+        self.session.run_with_iobinding(self._binding)
+        for r in self.contract.recurrent:
+            self._state_in[r.input][:] = self._state_out[r.output]
+        latent = self._latent[0].copy() if self._latent is not None else None
+        return self._action[0].copy(), latent

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.contract import PolicyContract
-from cmr_deploy.errors import CmrError
+from cmr_deploy.errors import CmrError, one_line
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots" / "g1_mjcf"
 DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
@@ -29,8 +29,7 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # mujoco raises ValueError with a multi-line message
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise CmrError(f"robot file {path}: {first}") from None
+        raise CmrError(f"robot file {path}: {one_line(e)}") from None
 
 
 def _motor_constants() -> dict[str, tuple[float, np.ndarray]]:

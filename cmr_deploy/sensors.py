@@ -6,33 +6,29 @@ world-frame linear velocity of the base, qvel[3:6] its angular velocity in the b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
-
-GRAVITY_DIR = np.array([0.0, 0.0, -1.0])
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
     """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    out = np.empty(9)
+    mujoco.mju_quat2Mat(out, q)
+    return out.reshape(3, 3)
 
 
 def yaw_of(rot: np.ndarray) -> float:
     """Heading angle (rad) of a body -> world rotation matrix: atan2 of its x axis in the world plane."""
-    return float(np.arctan2(rot[1, 0], rot[0, 0]))
+    return math.atan2(rot[1, 0], rot[0, 0])
 
 
 def roll_pitch_of(rot: np.ndarray) -> tuple[float, float]:
     """Roll and pitch (rad, ZYX Euler) of a body -> world rotation matrix."""
-    return float(np.arctan2(rot[2, 1], rot[2, 2])), float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
+    r20, r21, r22 = rot[2].tolist()
+    return math.atan2(r21, r22), math.asin(min(1.0, max(-1.0, -r20)))
 
 
 @dataclass
@@ -50,19 +46,41 @@ class BaseState:
 
     @property
     def projected_gravity(self) -> np.ndarray:
-        """Unit gravity direction in the body frame."""
-        return self.rot.T @ GRAVITY_DIR
+        """Unit gravity direction (0, 0, -1) in the body frame: minus the third row of rot."""
+        return -self.rot[2]
 
     @property
     def yaw(self) -> float:
         return yaw_of(self.rot)
 
     def heading_velocity(self) -> np.ndarray:
-        """(vx, vy, yaw rate): planar velocity in the yaw (heading) frame, yaw rate = world z of omega."""
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
-        vx, vy = self.lin_vel_world[0], self.lin_vel_world[1]
-        wz = (self.rot @ self.ang_vel_body)[2]
-        return np.array([c * vx + s * vy, -s * vx + c * vy, wz])
+        """(vx, vy, yaw rate) in the yaw (heading) frame; see `heading_velocity`."""
+        return heading_velocity(self.rot[None], self.lin_vel_world[None], self.ang_vel_body[None])[0]
+
+
+def heading_velocity(rot: np.ndarray, lin_vel_world: np.ndarray, ang_vel_body: np.ndarray) -> np.ndarray:
+    """(N, 3) planar velocity (vx, vy) rotated by -yaw into the heading frame, and yaw rate = (R w_body)_z.
+
+    rot (N, 3, 3) body -> world; lin_vel_world (N, 3) m/s; ang_vel_body (N, 3) rad/s.
+    """
+    yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    vx, vy = lin_vel_world[:, 0], lin_vel_world[:, 1]
+    wz = np.einsum("nj,nj->n", rot[:, 2, :], ang_vel_body)
+    return np.stack((c * vx + s * vy, -s * vx + c * vy, wz), axis=1)
+
+
+def quats_to_mats(quat: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices (body -> world) of (N, 4) unit quaternions (w, x, y, z)."""
+    w, x, y, z = quat.T
+    return np.stack(
+        (
+            np.stack((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)), axis=-1),
+            np.stack((2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)), axis=-1),
+            np.stack((2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)), axis=-1),
+        ),
+        axis=1,
+    )
 
 
 def read_base(qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int) -> BaseState:

@@ -74,7 +74,7 @@ def run_episode(
     env.reset()
     policy.reset()
     rec = EpisodeRecord(n_steps, env.n_joints, env.n_actions)
-    rec.start(env.base.pos[:2])
+    rec.start(env.base_qpos)
     fell, failure = False, None
     for t in range(n_steps):
         obs = env.observe(cmds[t])
@@ -83,7 +83,7 @@ def run_episode(
             failure = f"non-finite action at t={t * dt:.2f} s"
             break
         env.step(action)
-        rec.add(cmds[t], env.base.heading_velocity(), env.joint_torque, env.joint_vel, action, env.base.pos[:2])
+        rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
         if on_step is not None:
             on_step(env, obs, action, latent)
         if env.fallen():

@@ -35,6 +35,10 @@ class Terrain:
         """Terrain height (m, world z) at world (x, y), vectorized."""
         return np.zeros(np.broadcast(x, y).shape)
 
+    def height_at_point(self, x: float, y: float) -> float:
+        """Terrain height (m) at one world point (the per-step fall check)."""
+        return 0.0
+
 
 def make_terrain(name: str = "flat", difficulty: float = 0.0, seed: int = 0) -> Terrain:
     """The terrain called `name` (one of TERRAINS)."""

@@ -1,0 +1,47 @@
+"""Tiny ONNX policies built with onnx.helper, so tests need no trained model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+
+from cmr_deploy.contract import METADATA_KEY, PolicyContract
+
+
+def linear_policy(
+    path: Path,
+    contract: PolicyContract | None,
+    weight: np.ndarray | None = None,
+    latent_dim: int = 0,
+    obs_dim: int | None = None,
+    act_dim: int | None = None,
+) -> Path:
+    """action = obs @ weight (zeros by default); optional latent = tanh(obs @ W2); contract in metadata."""
+    obs_dim = obs_dim or contract.obs_dim
+    act_dim = act_dim or len(contract.action_joints)
+    w = np.zeros((obs_dim, act_dim), np.float32) if weight is None else weight.astype(np.float32)
+    inits = [numpy_helper.from_array(w, "W")]
+    nodes = [helper.make_node("MatMul", ["obs", "W"], ["action"])]
+    outputs = [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", act_dim])]
+    if latent_dim:
+        w2 = np.random.default_rng(0).normal(0, 0.1, (obs_dim, latent_dim)).astype(np.float32)
+        inits.append(numpy_helper.from_array(w2, "W2"))
+        nodes += [helper.make_node("MatMul", ["obs", "W2"], ["z"]), helper.make_node("Tanh", ["z"], ["latent"])]
+        outputs.append(helper.make_tensor_value_info("latent", TensorProto.FLOAT, ["batch", latent_dim]))
+    graph = helper.make_graph(
+        nodes,
+        "linear_policy",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", obs_dim])],
+        outputs,
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    if contract is not None:
+        helper.set_model_props(model, {METADATA_KEY: contract.to_json()})
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path

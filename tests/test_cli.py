@@ -1,0 +1,123 @@
+"""cmr-sim2sim end to end on tiny generated policies: outputs, determinism and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import TEACHER_TOML
+from onnx_models import linear_policy
+
+from cmr_deploy import contract as C
+
+
+def contract_for_tests():
+    raw = json.loads(C.load_toml(TEACHER_TOML).to_json())
+    raw["obs_input"] = "obs"
+    return C.from_dict(raw)
+
+
+def run_cli(*args, timeout=120):
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli import sim2sim; sim2sim()", *map(str, args)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def zero_policy(tmp_path):
+    return linear_policy(tmp_path / "zero.onnx", contract_for_tests())
+
+
+def test_runs_and_writes_metrics(zero_policy, tmp_path):
+    out = tmp_path / "m.json"
+    r = run_cli("--policy", zero_policy, "--episodes", 2, "--duration", 1.0, "--seed", 3, "--metrics-out", out)
+    assert r.returncode == 0, r.stderr
+    assert "tracking_error_lin" in r.stdout
+    res = json.loads(out.read_text())
+    assert set(res) >= {"summary", "episodes", "provenance"}
+    assert len(res["episodes"]) == 2 and res["provenance"]["seed"] == 3
+    assert len(res["provenance"]["policy_sha256"]) == 64
+    assert res["summary"]["episode_length"]["mean"] > 0
+
+
+def test_same_seed_same_numbers_other_seed_differs(zero_policy, tmp_path):
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    pol = OnnxPolicy(zero_policy)
+    a = evaluate(pol, RunConfig(episodes=2, duration=0.5, seed=1))["episodes"]
+    b = evaluate(pol, RunConfig(episodes=2, duration=0.5, seed=1))["episodes"]
+    c = evaluate(pol, RunConfig(episodes=2, duration=0.5, seed=2))["episodes"]
+    assert a == b
+    assert a != c
+
+
+def _assert_one_line_error(r, *needles):
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln]
+    assert len(lines) == 1, r.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def test_missing_policy_file(tmp_path):
+    _assert_one_line_error(run_cli("--policy", tmp_path / "nope.onnx"), "policy file not found", "nope.onnx")
+
+
+def test_not_onnx(tmp_path):
+    bad = tmp_path / "bad.onnx"
+    bad.write_text("definitely not protobuf")
+    _assert_one_line_error(run_cli("--policy", bad), "not a loadable ONNX model", "bad.onnx")
+
+
+def test_no_contract_anywhere(tmp_path):
+    p = linear_policy(tmp_path / "bare.onnx", None, obs_dim=100, act_dim=29)
+    _assert_one_line_error(run_cli("--policy", p), "no 'cmr_contract' metadata", "--contract")
+
+
+def test_contract_mismatch(tmp_path):
+    p = linear_policy(tmp_path / "small.onnx", None, obs_dim=99, act_dim=29)
+    toml = tmp_path / "c.toml"
+    toml.write_text(TEACHER_TOML.read_text().replace('obs_input = "actor_obs"', 'obs_input = "obs"'))
+    _assert_one_line_error(run_cli("--policy", p, "--contract", toml), "sum to 100", "has 99")
+
+
+def test_robot_missing_a_joint(zero_policy, tmp_path):
+    from cmr_deploy.robot import DEFAULT_ROBOT
+
+    text = DEFAULT_ROBOT.read_text().replace('name="left_knee_joint"', 'name="left_knee_renamed"')
+    robot = tmp_path / "g1_broken.xml"
+    robot.write_text(text.replace('joint="left_knee_joint"', 'joint="left_knee_renamed"'))
+    _assert_one_line_error(run_cli("--policy", zero_policy, "--robot", robot), "no joint 'left_knee_joint'")
+
+
+def test_bad_robot_xml(zero_policy, tmp_path):
+    robot = tmp_path / "broken.xml"
+    robot.write_text("<mujoco><worldbody><body></mujoco>")
+    _assert_one_line_error(run_cli("--policy", zero_policy, "--robot", robot), "broken.xml")
+
+
+@pytest.mark.parametrize("flag, value", [("--duration", 0), ("--duration", -1), ("--episodes", 0), ("--resample", 0)])
+def test_bad_numbers(zero_policy, flag, value):
+    _assert_one_line_error(run_cli("--policy", zero_policy, flag, value), flag)
+
+
+def test_metrics_out_not_written_on_error(tmp_path):
+    out = tmp_path / "m.json"
+    run_cli("--policy", tmp_path / "nope.onnx", "--metrics-out", out)
+    assert not out.exists()
+
+
+def test_runtime_does_not_import_torch(zero_policy):
+    code = (
+        "import sys\n"
+        "from cmr_deploy.policy import OnnxPolicy\n"
+        "from cmr_deploy.sim2sim import RunConfig, evaluate\n"
+        f"evaluate(OnnxPolicy(r'{zero_policy}'), RunConfig(episodes=1, duration=0.1))\n"
+        "import cmr_deploy.cli\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
