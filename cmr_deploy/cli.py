@@ -33,7 +33,11 @@ def one_line_errors(fn):
 
 def format_summary(result: dict) -> str:
     """A compact table: metric, mean +- std, unit."""
-    lines = [f"{'metric':<20} {'mean':>12} {'std':>12}  unit"]
+    prov = result["provenance"]
+    t, n = prov["terrain"], prov["noise"]
+    noise = n["case"] or f"alpha proprio {n['alpha_proprio']:g}, percept {n['alpha_percept']:g}"
+    lines = [f"terrain {t['name']} (difficulty {t['difficulty']:g}), noise {noise}, seed {prov['seed']}"]
+    lines.append(f"{'metric':<20} {'mean':>12} {'std':>12}  unit")
     for k in METRICS:
         s = result["summary"][k]
         lines.append(f"{k:<20} {s['mean']:>12.4g} {s['std']:>12.4g}  {UNITS[k]}")
@@ -67,18 +71,57 @@ def format_summary(result: dict) -> str:
 @click.option(
     "--yaw", nargs=2, type=float, default=(-0.5, 0.5), show_default=True, help="Range of yaw-rate commands, rad/s."
 )
+@click.option(
+    "--terrain",
+    default="flat",
+    show_default=True,
+    help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or the paper's I..VI).",
+)
+@click.option("--difficulty", default=0.5, show_default=True, type=float, help="Terrain difficulty in [0, 1].")
+@click.option("--noise-case", type=click.Choice(["I", "II", "III", "IV", "V"]), help="The paper's noise cases.")
+@click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
+@click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
 @click.option("--metrics-out", type=click.Path(path_type=Path), help="Write summary, episodes and provenance as JSON.")
 @one_line_errors
-def sim2sim(policy_path, contract_path, robot, episodes, duration, resample, seed, vx, vy, yaw, metrics_out):
+def sim2sim(
+    policy_path,
+    contract_path,
+    robot,
+    episodes,
+    duration,
+    resample,
+    seed,
+    vx,
+    vy,
+    yaw,
+    terrain,
+    difficulty,
+    noise_case,
+    noise_alpha,
+    noise_on,
+    metrics_out,
+):
     """Drive the G1 in MuJoCo with an ONNX policy under random velocity commands and report metrics."""
     from cmr_deploy import contract as contract_mod
     from cmr_deploy.commands import CommandRanges
     from cmr_deploy.env import EnvConfig
     from cmr_deploy.fileio import atomic_write_json
+    from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
     from cmr_deploy.sim2sim import RunConfig, evaluate
 
+    if noise_case and noise_alpha is not None:
+        raise CmrError("give either --noise-case or --noise-alpha, not both")
+    if noise_case:
+        noise = NoiseConfig.from_case(noise_case)
+    elif noise_alpha is not None:
+        noise = NoiseConfig.custom(noise_alpha, noise_on)
+    else:
+        noise = NoiseConfig()
     cfg = RunConfig(
+        terrain=terrain,
+        difficulty=difficulty,
+        noise=noise,
         episodes=episodes,
         duration=duration,
         resample=resample,

@@ -15,9 +15,10 @@ import numpy as np
 
 from cmr_deploy.contract import PolicyContract
 from cmr_deploy.errors import CmrError, one_line
+from cmr_deploy.noise import NoiseConfig, ObservationNoise
 from cmr_deploy.observation import GaitClock, ObservationBuilder
 from cmr_deploy.robot import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
-from cmr_deploy.sensors import BaseState, read_base, roll_pitch_of
+from cmr_deploy.sensors import BaseState, HeightScanner, read_base, roll_pitch_of
 from cmr_deploy.terrain import Terrain
 
 
@@ -54,10 +55,16 @@ def fast_index(idx: np.ndarray) -> slice | np.ndarray:
 class G1Env:
     """A G1 on a terrain, driven through a policy contract."""
 
-    def __init__(self, contract: PolicyContract, terrain: Terrain, cfg: EnvConfig | None = None):
+    def __init__(
+        self, contract: PolicyContract, terrain: Terrain, cfg: EnvConfig | None = None, noise: NoiseConfig | None = None
+    ):
         self.cfg = cfg or EnvConfig()
         self.contract = contract
         self.terrain = terrain
+        self.noise = ObservationNoise(noise) if noise is not None else None
+        hm = contract.height_map
+        self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
+        self.scan_clean = self.scan_noisy = None
         model, notes = build_model(contract, Path(self.cfg.robot), terrain)
         self.robot = Robot.bind(model, contract, notes)
         self.model, self.data = self.robot.model, self.robot.data
@@ -123,9 +130,20 @@ class G1Env:
             values["cos_phase"] = np.cos(phase)
         return values
 
-    def observe(self, command: np.ndarray) -> np.ndarray:
-        """The policy input for this step."""
-        return self.obs_builder.build(self.sense(command))
+    def observe(self, command: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation."""
+        values = self.sense(command)
+        noisy = self.noise is not None and rng is not None
+        if noisy:
+            self.noise.proprio(values, rng)
+        if self.scanner is not None:
+            self.scan_clean = self.scanner.scan(self.terrain, self.base)
+            self.scan_noisy = self.noise.heights(self.scan_clean, rng) if noisy else self.scan_clean
+            hm = self.contract.height_map
+            # height map value = pelvis height - terrain height - offset, clipped (m)
+            rel = self.base.pos[2] - self.scan_noisy.ravel() - hm.offset
+            values["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
+        return self.obs_builder.build(values)
 
     # ------------------------------------------------------------------ acting
     def step(self, action: np.ndarray) -> None:

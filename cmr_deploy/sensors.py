@@ -91,3 +91,29 @@ def read_base(qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int) -> BaseS
         lin_vel_world=qvel[vadr : vadr + 3].copy(),
         ang_vel_body=qvel[vadr + 3 : vadr + 6].copy(),
     )
+
+
+class HeightScanner:
+    """Egocentric grid of terrain heights: rows x cols points, `spacing` apart, centred on the pelvis
+    and rotated by its yaw only. Row r lies along +x of the heading frame (back to front), column c
+    along +y (right to left). Only the terrain counts (an exact query, never the robot's geoms).
+    """
+
+    def __init__(self, rows: int, cols: int, spacing: float):
+        xs = (np.arange(rows) - (rows - 1) / 2) * spacing
+        ys = (np.arange(cols) - (cols - 1) / 2) * spacing
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        self.shape = (rows, cols)
+        self.local = np.stack((gx.ravel(), gy.ravel()))  # (2, N) heading-frame offsets, m
+
+    def points(self, base: BaseState) -> np.ndarray:
+        """(2, N) world (x, y) of the grid points."""
+        yaw = base.yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot = np.array(((c, -s), (s, c)))
+        return rot @ self.local + base.pos[:2, None]
+
+    def scan(self, terrain, base: BaseState) -> np.ndarray:
+        """(rows, cols) terrain heights (m, world z) under the grid points."""
+        px, py = self.points(base)
+        return terrain.height_at(px, py).reshape(self.shape)

@@ -21,8 +21,9 @@ from cmr_deploy.env import EnvConfig, G1Env
 from cmr_deploy.errors import CmrError
 from cmr_deploy.fileio import sha256_file
 from cmr_deploy.metrics import EpisodeRecord, episode_metrics, summarize
+from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.terrain import make_terrain
+from cmr_deploy.terrain import PAPER_NAMES, TERRAINS, make_terrain
 
 
 @dataclass
@@ -36,6 +37,7 @@ class RunConfig:
     commands: CommandRanges = field(default_factory=CommandRanges)
     terrain: str = "flat"
     difficulty: float = 0.5
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
 
     def check(self) -> None:
         if self.episodes < 1:
@@ -46,6 +48,9 @@ class RunConfig:
             raise CmrError(f"--resample must be > 0 s, found {self.resample}")
         if not 0.0 <= self.difficulty <= 1.0:
             raise CmrError(f"--difficulty must be in [0, 1], found {self.difficulty}")
+        self.terrain = PAPER_NAMES.get(self.terrain, self.terrain)
+        if self.terrain not in TERRAINS:
+            raise CmrError(f"unknown terrain '{self.terrain}' (known: {', '.join(TERRAINS)}, or I..VI)")
 
 
 @dataclass
@@ -77,7 +82,7 @@ def run_episode(
     rec.start(env.base_qpos)
     fell, failure = False, None
     for t in range(n_steps):
-        obs = env.observe(cmds[t])
+        obs = env.observe(cmds[t], rngs["noise"])
         action, latent = policy(obs)
         if not np.all(np.isfinite(action)):
             failure = f"non-finite action at t={t * dt:.2f} s"
@@ -118,6 +123,8 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
         "contract": policy.contract.to_dict(),
         "config": asdict(cfg),
         "seed": cfg.seed,
+        "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty},
+        "noise": asdict(cfg.noise),
         "versions": {
             "cmr_deploy": __version__,
             "python": sys.version.split()[0],
@@ -140,7 +147,7 @@ def evaluate(
     cfg.check()
     env_cfg = env_cfg or EnvConfig()
     terrain = make_terrain(cfg.terrain, cfg.difficulty, cfg.seed)
-    env = G1Env(policy.contract, terrain, env_cfg)
+    env = G1Env(policy.contract, terrain, env_cfg, cfg.noise)
     results = []
     for i in range(cfg.episodes):
         results.append(run_episode(env, policy, cfg, i))

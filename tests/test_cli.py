@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import TEACHER_TOML
 from onnx_models import linear_policy
@@ -121,3 +122,79 @@ def test_runtime_does_not_import_torch(zero_policy):
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def perceptive_contract():
+    raw = json.loads(contract_for_tests().to_json())
+    raw["terms"] = [
+        {"name": "command"},
+        {"name": "base_ang_vel", "scale": 0.25},
+        {"name": "projected_gravity"},
+        {"name": "dof_pos"},
+        {"name": "dof_vel", "scale": 0.05},
+        {"name": "height_map"},
+        {"name": "last_action"},
+        {"name": "history"},
+    ]
+    raw["height_map"] = {"rows": 15, "cols": 15, "spacing": 0.1, "offset": 0.5}
+    raw["history"] = {"length": 3, "terms": [{"name": "base_ang_vel"}, {"name": "dof_pos"}]}
+    raw.pop("phase")
+    return C.from_dict(raw)
+
+
+@pytest.mark.parametrize(
+    "terrain", ["flat", "uneven", "slope", "stairs_up", "stairs_down", "stepping_stones", "balance_beam"]
+)
+def test_every_terrain_and_noise_case(tmp_path, terrain):
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    pol = OnnxPolicy(linear_policy(tmp_path / "p.onnx", perceptive_contract()))
+    for case in ("I", "II", "III", "IV", "V"):
+        cfg = RunConfig(episodes=1, duration=0.2, terrain=terrain, noise=NoiseConfig.from_case(case))
+        res = evaluate(pol, cfg)
+        assert res["provenance"]["terrain"]["name"] == terrain
+        assert res["provenance"]["noise"]["case"] == case
+        assert np.isfinite(res["summary"]["tracking_error"]["mean"])
+
+
+def test_noise_changes_numbers_seed_fixes_them(tmp_path):
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    w = np.random.default_rng(0).normal(0, 0.05, (perceptive_contract().obs_dim, 29))
+    pol = OnnxPolicy(linear_policy(tmp_path / "p.onnx", perceptive_contract(), weight=w))
+
+    def run(case, seed=0):
+        noise = NoiseConfig.from_case(case) if case else NoiseConfig()
+        return evaluate(pol, RunConfig(episodes=1, duration=0.5, seed=seed, noise=noise))["episodes"]
+
+    assert run("IV") == run("IV")
+    assert run("IV") != run(None)
+
+
+def test_cli_terrain_noise_flags(zero_policy, tmp_path):
+    out = tmp_path / "m.json"
+    r = run_cli(
+        "--policy",
+        zero_policy,
+        "--episodes",
+        1,
+        "--duration",
+        0.3,
+        "--terrain",
+        "II",
+        "--noise-case",
+        "III",
+        "--metrics-out",
+        out,
+    )
+    assert r.returncode == 0, r.stderr
+    prov = json.loads(out.read_text())["provenance"]
+    assert prov["terrain"]["name"] == "slope" and prov["noise"]["alpha_proprio"] == 1.0
+    assert "terrain slope" in r.stdout and "noise III" in r.stdout
+    _assert_one_line_error(run_cli("--policy", zero_policy, "--noise-case", "I", "--noise-alpha", 1), "not both")
+    _assert_one_line_error(run_cli("--policy", zero_policy, "--terrain", "lava"), "unknown terrain 'lava'")
+    _assert_one_line_error(run_cli("--policy", zero_policy, "--difficulty", 2), "--difficulty")
