@@ -143,3 +143,31 @@ def sim2sim(
     if metrics_out:
         atomic_write_json(metrics_out, result)
         click.echo(f"metrics written to {metrics_out}")
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("checkpoint", type=click.Path(path_type=Path))
+@click.option("-o", "--out", type=click.Path(path_type=Path), help="Output ONNX file (default export/<name>.onnx).")
+@click.option(
+    "--contract",
+    "contract_path",
+    type=click.Path(path_type=Path),
+    help="Contract TOML (needed for rsl_rl checkpoints; overrides a cmr-deploy checkpoint's own).",
+)
+@click.option("--activation", default="elu", show_default=True, help="Activation of rsl_rl MLPs (not in their files).")
+@one_line_errors
+def export(checkpoint, out, contract_path, activation):
+    """Export a trained checkpoint to ONNX with its contract in metadata, checked for parity."""
+    from cmr_deploy import contract as contract_mod
+
+    try:
+        from cmr_deploy.export import export_checkpoint
+    except ImportError as e:
+        raise CmrError(
+            f"cmr-export needs torch and onnxscript ({e.name} is missing): pip install 'cmr-deploy[train]'"
+        ) from None
+    contract = contract_mod.load_toml(contract_path) if contract_path else None
+    rep = export_checkpoint(checkpoint, out, contract, activation)
+    click.echo(f"{checkpoint} ({rep.kind}) -> {rep.path}")
+    for name, errs in rep.parity.items():
+        click.echo(f"parity {name:<8} " + "  ".join(f"max|torch-ort| {o} {e:.2e}" for o, e in errs.items()))

@@ -140,6 +140,15 @@ class PolicyContract:
             return h.length * sum(self.term_dim(t.name) for t in h.terms) if h else 0
         raise CmrError(f"contract: unknown observation term '{name}' (known: {', '.join(TERM_NAMES)})")
 
+    def term_slices(self) -> dict[str, tuple[int, int]]:
+        """(start, stop) of each term within the observation vector."""
+        out, i = {}, 0
+        for t in self.terms:
+            d = self.term_dim(t.name)
+            out[t.name] = (i, i + d)
+            i += d
+        return out
+
     @property
     def obs_dim(self) -> int:
         return sum(self.term_dim(t.name) for t in self.terms)
@@ -312,3 +321,32 @@ def from_json(text: str, where: str = "metadata") -> PolicyContract:
     except json.JSONDecodeError as e:
         raise CmrError(f"{where}: '{METADATA_KEY}' is not valid JSON ({e})") from None
     return from_dict(raw)
+
+
+def cmr_observation(base: PolicyContract, history: int = 6, phase: bool = True) -> PolicyContract:
+    """The paper's CMR observation on `base`'s joints, gains and timing.
+
+    obs = [command 3, base_ang_vel 3, projected_gravity 3, dof_pos n, dof_vel n, height_map 15x15,
+    last_action a, (sin_phase, cos_phase), history of the 64 proprioceptive values over `history`
+    frames, newest first]. Scales as legged_gym's: angular velocity 0.25, joint velocity 0.05.
+    The gait clock is kept when `phase` (a student distilled from a clocked teacher needs it).
+    """
+    proprio = [Term("base_ang_vel", 0.25), Term("projected_gravity"), Term("dof_pos"), Term("dof_vel", 0.05)]
+    terms = [Term("command"), *proprio, Term("height_map"), Term("last_action")]
+    if phase and base.phase is not None:
+        terms += [Term("sin_phase"), Term("cos_phase")]
+    terms.append(Term("history"))
+    c = dataclasses.replace(
+        base,
+        name=f"cmr-{base.name}" if base.name else "cmr",
+        terms=terms,
+        phase=base.phase if phase else None,
+        history=History(length=history, terms=[dataclasses.replace(t) for t in proprio], layout="frame_major"),
+        height_map=HeightMap(rows=15, cols=15, spacing=0.1, offset=0.5, clip=[-1.0, 1.0]),
+        obs_input="obs",
+        action_output="action",
+        latent_output=None,
+        recurrent=[],
+    )
+    c.validate()
+    return c

@@ -1,0 +1,171 @@
+"""cmr-export: a checkpoint becomes one self-contained ONNX file with its contract, checked for parity.
+
+Inputs and outputs: `obs` [batch, obs_dim] -> `action` [batch, act_dim] (the deterministic action),
+plus `latent` [batch, latent_dim] for CMR (phi(s)) and HIM (z). Metadata: `cmr_contract` (JSON),
+`cmr_checkpoint_sha256`, `cmr_export_time` (UTC, ISO 8601), `cmr_deploy_version`, `cmr_source`.
+Parity: max |torch - onnxruntime| over 1000 random observations and over observations recorded
+from a short MuJoCo rollout, for every output; above the tolerance nothing is written.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import logging
+import os
+import warnings
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import onnx
+import torch
+from torch import nn
+
+from cmr_deploy import __version__
+from cmr_deploy.contract import METADATA_KEY, PolicyContract
+from cmr_deploy.errors import CmrError, one_line
+from cmr_deploy.fileio import atomic_write_bytes, sha256_file
+from cmr_deploy.nn.checkpoint import load_any
+
+OPSET = 18
+TOLERANCE = 1e-5
+
+
+class _Exported(nn.Module):
+    """obs -> action (, latent): the deterministic policy."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: torch.Tensor):
+        return self.net(obs)
+
+
+@dataclass
+class ExportReport:
+    path: Path
+    kind: str
+    outputs: list[str]
+    parity: dict[str, dict[str, float]]  # {"random": {"action": err, ...}, "rollout": {...}}
+
+
+def _to_onnx(net: nn.Module, obs_dim: int, outputs: list[str]) -> onnx.ModelProto:
+    """Export in memory with torch's exporter (weights embedded, no side .data file)."""
+    logging.getLogger("torch.onnx").setLevel(logging.ERROR)
+    os.environ.setdefault("TORCH_LOGS", "-all")
+    batch = torch.export.Dim("batch", min=1, max=4096)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prog = torch.onnx.export(
+            _Exported(net).eval(),
+            (torch.zeros(2, obs_dim),),
+            dynamo=True,
+            external_data=False,
+            input_names=["obs"],
+            output_names=outputs,
+            opset_version=OPSET,
+            dynamic_shapes={"obs": {0: batch}},
+            verbose=False,
+        )
+    return prog.model_proto
+
+
+def _torch_outputs(net: nn.Module, obs: np.ndarray) -> list[np.ndarray]:
+    with torch.no_grad():
+        out = net(torch.from_numpy(obs))
+    out = out if isinstance(out, tuple) else (out,)
+    return [o.numpy() for o in out]
+
+
+def rollout_observations(model_bytes: bytes, contract: PolicyContract, steps: int = 150, seed: int = 0) -> np.ndarray:
+    """Observations visited when the exported model drives the G1 (flat, noise case I) for `steps`."""
+    import onnxruntime as ort
+
+    from cmr_deploy.commands import CommandRanges, sample_schedule
+    from cmr_deploy.env import G1Env
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.terrain import make_terrain
+
+    sess = ort.InferenceSession(model_bytes, providers=["CPUExecutionProvider"])
+    env = G1Env(contract, make_terrain("uneven", 0.3, seed), noise=NoiseConfig.from_case("I"))
+    rng = np.random.default_rng(seed)
+    cmds = sample_schedule(rng, steps, 50, CommandRanges())
+    obs_log = []
+    for t in range(steps):
+        obs = env.observe(cmds[t], rng)
+        obs_log.append(obs)
+        action = sess.run(["action"], {"obs": obs[None]})[0][0]
+        env.step(action)
+        if env.fallen():
+            env.reset()
+    return np.asarray(obs_log, dtype=np.float32)
+
+
+def export_checkpoint(
+    ckpt: str | Path,
+    out: str | Path | None = None,
+    contract: PolicyContract | None = None,
+    activation: str = "elu",
+    tolerance: float = TOLERANCE,
+    rollout_steps: int = 150,
+) -> ExportReport:
+    """Checkpoint -> ONNX with embedded contract; raises CmrError (and writes nothing) on any failure."""
+    ckpt = Path(ckpt)
+    net, contract, kind = load_any(ckpt, contract, activation)
+    out = Path(out) if out else Path("export") / f"{ckpt.stem}.onnx"
+    probe = _torch_outputs(net, np.zeros((1, contract.obs_dim), np.float32))
+    outputs = ["action", "latent"][: len(probe)]
+    contract = replace(
+        contract,
+        obs_input="obs",
+        action_output="action",
+        latent_output="latent" if len(probe) > 1 else None,
+        recurrent=[],
+    )
+    contract.validate_io({"obs": [None, contract.obs_dim]}, {n: [None, p.shape[-1]] for n, p in zip(outputs, probe)})
+    try:
+        model = _to_onnx(net, contract.obs_dim, outputs)
+    except Exception as e:  # the exporter's own failures, reported in one line
+        raise CmrError(f"{ckpt}: ONNX export failed ({one_line(e, 200)})") from None
+    meta = {
+        METADATA_KEY: contract.to_json(),
+        "cmr_checkpoint_sha256": sha256_file(ckpt),
+        "cmr_export_time": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "cmr_deploy_version": __version__,
+        "cmr_source": kind,
+    }
+    del model.metadata_props[:]
+    for k, v in meta.items():
+        model.metadata_props.add(key=k, value=v)
+    model.doc_string = (
+        f"cmr-deploy export of {ckpt.name} ({kind}). Input 'obs' [batch, {contract.obs_dim}] float32, "
+        f"terms in the order of metadata '{METADATA_KEY}'. Output 'action' [batch, {len(contract.action_joints)}]: "
+        "joint target = default + action_scale * clip(action)"
+        + (f"; 'latent' [batch, {probe[1].shape[-1]}]: the policy's embedding." if len(probe) > 1 else ".")
+    )
+    onnx.checker.check_model(model, full_check=True)
+    data = model.SerializeToString()
+
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(data, providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    sets = {
+        "random": rng.normal(0.0, 1.0, (1000, contract.obs_dim)).astype(np.float32),
+        "rollout": rollout_observations(data, contract, rollout_steps),
+    }
+    parity: dict[str, dict[str, float]] = {}
+    for name, obs in sets.items():
+        ref = _torch_outputs(net, obs)
+        got = sess.run(outputs, {"obs": obs})
+        parity[name] = {o: float(np.max(np.abs(r - g))) for o, r, g in zip(outputs, ref, got)}
+    worst = max(v for d in parity.values() for v in d.values())
+    if not worst <= tolerance:
+        raise CmrError(
+            f"{ckpt}: parity check failed, max |torch - onnxruntime| = {worst:.3g} > {tolerance:g} "
+            f"({json.dumps(parity)}); nothing written"
+        )
+    atomic_write_bytes(out, data)
+    return ExportReport(path=out, kind=kind, outputs=outputs, parity=parity)

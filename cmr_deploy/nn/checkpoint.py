@@ -1,0 +1,203 @@
+"""Checkpoints: the project's format and the rsl_rl ones users already have.
+
+Project format (rsl_rl-style, one file is enough):
+    {"model_state_dict", "optimizer_state_dict", "iter", "infos",
+     "cmr": {"format": 1, "arch": ArchConfig dict, "contract": contract dict}}
+
+Also read, given a contract TOML:
+- legged_gym / HIMLoco rsl_rl: "model_state_dict" with "actor.0.weight", "actor.0.bias", ... and "std";
+- rsl-rl-lib 5.x: "actor_state_dict" with "mlp.0.weight", ... and "obs_normalizer._mean" / "._std".
+Layer sizes come from the tensor shapes; an activation sits between consecutive Linear layers (their
+Sequential indices skip one), of the type given by `activation` (rsl_rl's default is ELU).
+
+Every checkpoint is untrusted input: torch.load(weights_only=True), so a pickle cannot run code.
+"""
+
+from __future__ import annotations
+
+import pickle
+import re
+import warnings
+import zipfile
+from dataclasses import fields
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from cmr_deploy import contract as contract_mod
+from cmr_deploy.contract import PolicyContract
+from cmr_deploy.errors import CmrError, one_line
+from cmr_deploy.nn.models import ACTIVATIONS, ActorCritic, ArchConfig
+
+FORMAT = 1
+
+
+def read(path: str | Path) -> dict:
+    """torch.load(weights_only=True) with one-line errors for missing, truncated or unsafe files."""
+    path = Path(path)
+    if not path.is_file():
+        raise CmrError(f"checkpoint not found: {path}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            obj = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(e))
+        what = f"it references {found.group(1)}" if found else one_line(e, 120)
+        raise CmrError(
+            f"checkpoint {path}: refused to unpickle, it holds more than tensors and plain containers ({what})"
+        ) from None
+    except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as e:
+        raise CmrError(f"checkpoint {path}: not a readable torch checkpoint ({one_line(e, 160)})") from None
+    if not isinstance(obj, dict):
+        raise CmrError(f"checkpoint {path}: expected a dict at the top level, found {type(obj).__name__}")
+    return obj
+
+
+def save(path: str | Path, model: ActorCritic, contract: PolicyContract, optimizer=None, it: int = 0, infos=None):
+    """Write a project checkpoint atomically."""
+    import io
+
+    from cmr_deploy.fileio import atomic_write_bytes
+
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "model_state_dict": model.state_dict(),
+            "optimizer_state_dict": optimizer.state_dict() if optimizer is not None else {},
+            "iter": it,
+            "infos": infos or {},
+            "cmr": {"format": FORMAT, "arch": model.cfg.to_dict(), "contract": contract.to_dict()},
+        },
+        buf,
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _load_state(module: nn.Module, state: dict, where: str) -> None:
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as e:
+        msg = one_line(e, 400).replace("Error(s) in loading state_dict for ", "")
+        raise CmrError(f"{where}: weights do not fit the architecture ({msg})") from None
+
+
+def load_project(obj: dict, where: str, contract: PolicyContract | None = None) -> tuple[ActorCritic, PolicyContract]:
+    """Rebuild an ActorCritic from a project checkpoint dict."""
+    meta = obj["cmr"]
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise CmrError(
+            f"{where}: 'cmr' entry has format {meta.get('format') if isinstance(meta, dict) else meta!r}, "
+            f"expected {FORMAT}"
+        )
+    for key in ("arch", "contract"):
+        if key not in meta:
+            raise CmrError(f"{where}: missing key 'cmr.{key}'")
+    if "model_state_dict" not in obj:
+        raise CmrError(f"{where}: missing key 'model_state_dict'")
+    names = {f.name for f in fields(ArchConfig)}
+    arch = meta["arch"]
+    unknown = set(arch) - names
+    if unknown:
+        raise CmrError(f"{where}: 'cmr.arch' has unknown key '{sorted(unknown)[0]}'")
+    try:
+        cfg = ArchConfig(**arch)
+    except TypeError as e:
+        raise CmrError(f"{where}: 'cmr.arch': {e}") from None
+    if contract is None:
+        try:
+            contract = contract_mod.from_dict(meta["contract"])
+        except CmrError as e:
+            raise CmrError(f"{where}: {e}") from None
+    _check_sizes(cfg.obs_dim, cfg.act_dim, contract, where)
+    model = ActorCritic(cfg)
+    _load_state(model, obj["model_state_dict"], where)
+    return model.eval(), contract
+
+
+def _check_sizes(obs_dim: int, act_dim: int, contract: PolicyContract, where: str) -> None:
+    if obs_dim != contract.obs_dim:
+        parts = ", ".join(f"{t.name} {contract.term_dim(t.name)}" for t in contract.terms)
+        raise CmrError(
+            f"{where}: network takes {obs_dim} observations, contract terms sum to {contract.obs_dim} ({parts})"
+        )
+    if act_dim != len(contract.action_joints):
+        raise CmrError(
+            f"{where}: network outputs {act_dim} actions, contract has {len(contract.action_joints)} action joints"
+        )
+
+
+class Normalizer(nn.Module):
+    """rsl-rl's EmpiricalNormalization at inference: (x - mean) / (std + eps), eps = 0.01."""
+
+    def __init__(self, mean: torch.Tensor, std: torch.Tensor, eps: float = 1e-2):
+        super().__init__()
+        self.register_buffer("mean", mean.reshape(1, -1).float())
+        self.register_buffer("std", std.reshape(1, -1).float())
+        self.eps = eps
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / (self.std + self.eps)
+
+
+def mlp_from_state(state: dict, prefix: str, activation: str, where: str) -> nn.Sequential:
+    """Rebuild an nn.Sequential of Linear + activation from `prefix{i}.weight/bias` tensors."""
+    if activation not in ACTIVATIONS:
+        raise CmrError(f"unknown activation '{activation}' (known: {', '.join(ACTIVATIONS)})")
+    pat = re.compile(rf"^{re.escape(prefix)}(\d+)\.weight$")
+    idx = sorted(int(m.group(1)) for k in state if (m := pat.match(k)))
+    if not idx:
+        raise CmrError(f"{where}: no '{prefix}0.weight' (expected an MLP under '{prefix}')")
+    layers: list[nn.Module] = []
+    prev_out = None
+    for n, i in enumerate(idx):
+        w = state[f"{prefix}{i}.weight"]
+        b = state.get(f"{prefix}{i}.bias")
+        if w.ndim != 2 or b is None or b.shape != (w.shape[0],):
+            raise CmrError(
+                f"{where}: '{prefix}{i}' has weight {tuple(w.shape)} and bias "
+                f"{None if b is None else tuple(b.shape)}, expected [out, in] and [out]"
+            )
+        if prev_out is not None and w.shape[1] != prev_out:
+            raise CmrError(
+                f"{where}: '{prefix}{i}.weight' takes {w.shape[1]} inputs, the layer before gives {prev_out}"
+            )
+        lin = nn.Linear(w.shape[1], w.shape[0])
+        with torch.no_grad():
+            lin.weight.copy_(w)
+            lin.bias.copy_(b)
+        if n > 0:
+            if i - idx[n - 1] < 2:
+                raise CmrError(f"{where}: '{prefix}{idx[n - 1]}' and '{prefix}{i}' have no activation between them")
+            layers.append(ACTIVATIONS[activation]())
+        layers.append(lin)
+        prev_out = w.shape[0]
+    return nn.Sequential(*layers)
+
+
+def load_any(path: str | Path, contract: PolicyContract | None = None, activation: str = "elu"):
+    """(module, contract, kind): module(obs) -> action or (action, latent)."""
+    where = str(path)
+    obj = read(path)
+    if "cmr" in obj:
+        model, contract = load_project(obj, where, contract)
+        return model, contract, f"cmr-deploy {model.cfg.method}"
+    if contract is None:
+        raise CmrError(f"{where}: not a cmr-deploy checkpoint (no 'cmr' entry); give its contract with --contract")
+    if "actor_state_dict" in obj:  # rsl-rl-lib 5.x
+        state = obj["actor_state_dict"]
+        net = mlp_from_state(state, "mlp.", activation, where)
+        if "obs_normalizer._mean" in state:
+            if "obs_normalizer._std" not in state:
+                raise CmrError(f"{where}: missing key 'obs_normalizer._std'")
+            net = nn.Sequential(Normalizer(state["obs_normalizer._mean"], state["obs_normalizer._std"]), net)
+        kind = "rsl-rl-lib actor"
+    elif "model_state_dict" in obj:  # legged_gym / HIMLoco
+        net = mlp_from_state(obj["model_state_dict"], "actor.", activation, where)
+        kind = "rsl_rl actor-critic"
+    else:
+        raise CmrError(f"{where}: missing key 'model_state_dict' (or 'actor_state_dict', or 'cmr')")
+    lins = [m for m in net.modules() if isinstance(m, nn.Linear)]
+    _check_sizes(lins[0].in_features, lins[-1].out_features, contract, where)
+    return net.eval(), contract, kind
