@@ -171,3 +171,44 @@ def export(checkpoint, out, contract_path, activation):
     click.echo(f"{checkpoint} ({rep.kind}) -> {rep.path}")
     for name, errs in rep.parity.items():
         click.echo(f"parity {name:<8} " + "  ".join(f"max|torch-ort| {o} {e:.2e}" for o, e in errs.items()))
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--method", type=click.Choice(["cmr", "him", "lcp", "naive"]), default="cmr", show_default=True)
+@click.option(
+    "--out", type=click.Path(path_type=Path), help="Checkpoint to write (default checkpoints/<method>_g1_29dof.pt)."
+)
+@click.option(
+    "--teacher", type=click.Path(path_type=Path), help="Teacher ONNX (default ../shared/teachers/ppo_g1_29dof.onnx)."
+)
+@click.option("--teacher-contract", type=click.Path(path_type=Path), help="Teacher contract TOML.")
+@click.option("--iterations", default=3000, show_default=True, type=int)
+@click.option("--minutes", default=0.0, show_default=True, type=float, help="Wall-clock budget (0: none).")
+@click.option("--envs", default=16, show_default=True, type=int)
+@click.option("--workers", default=2, show_default=True, type=int, help="Rollout processes.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--resume", is_flag=True, help="Continue from <out>.state.pt.")
+@click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
+@one_line_errors
+def train(method, out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke):
+    """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
+    try:
+        from cmr_deploy.distill import TrainConfig, smoke_config
+        from cmr_deploy.distill import train as run_training
+    except ImportError as e:
+        raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+    out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
+    if smoke:
+        cfg = smoke_config(out, method)
+    else:
+        if iterations < 1 or envs < 1 or workers < 1 or envs < workers:
+            raise CmrError("--iterations, --envs and --workers must be >= 1, and --envs >= --workers")
+        cfg = TrainConfig(
+            method=method, out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed
+        )
+    if teacher:
+        cfg.teacher = str(teacher)
+    if teacher_contract:
+        cfg.teacher_contract = str(teacher_contract)
+    infos = run_training(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
+    click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")

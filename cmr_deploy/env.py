@@ -128,22 +128,31 @@ class G1Env:
             phase = self.clock.observe(command)
             values["sin_phase"] = np.sin(phase)
             values["cos_phase"] = np.cos(phase)
+        if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grid
+            values["height_scan"] = self.scanner.scan(self.terrain, self.base)
         return values
 
-    def observe(self, command: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation."""
-        values = self.sense(command)
+    def perceive(self, values: dict[str, np.ndarray], rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+        """A noisy copy of `values` (noise drawn from `rng`; none without it), with the height map.
+
+        The clean and noisy terrain scans of the last call are kept in `scan_clean` / `scan_noisy`.
+        """
+        out = dict(values)
         noisy = self.noise is not None and rng is not None
         if noisy:
-            self.noise.proprio(values, rng)
+            self.noise.proprio(out, rng)
         if self.scanner is not None:
-            self.scan_clean = self.scanner.scan(self.terrain, self.base)
+            self.scan_clean = values["height_scan"]
             self.scan_noisy = self.noise.heights(self.scan_clean, rng) if noisy else self.scan_clean
             hm = self.contract.height_map
             # height map value = pelvis height - terrain height - offset, clipped (m)
             rel = self.base.pos[2] - self.scan_noisy.ravel() - hm.offset
-            values["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
-        return self.obs_builder.build(values)
+            out["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
+        return out
+
+    def observe(self, command: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation."""
+        return self.obs_builder.build(self.perceive(self.sense(command), rng))
 
     # ------------------------------------------------------------------ acting
     def step(self, action: np.ndarray) -> None:
