@@ -82,6 +82,16 @@ def format_summary(result: dict) -> str:
 @click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
 @click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
 @click.option("--metrics-out", type=click.Path(path_type=Path), help="Write summary, episodes and provenance as JSON.")
+@click.option("--rrd", type=click.Path(path_type=Path), help="Write a Rerun recording (.rrd).")
+@click.option("--spawn", is_flag=True, help="Open a Rerun viewer and stream to it.")
+@click.option(
+    "--connect",
+    "connect_addr",
+    is_flag=False,
+    flag_value="",
+    default=None,
+    help="Stream to a running Rerun viewer [at ADDR, default its local gRPC address].",
+)
 @one_line_errors
 def sim2sim(
     policy_path,
@@ -100,6 +110,9 @@ def sim2sim(
     noise_alpha,
     noise_on,
     metrics_out,
+    rrd,
+    spawn,
+    connect_addr,
 ):
     """Drive the G1 in MuJoCo with an ONNX policy under random velocity commands and report metrics."""
     from cmr_deploy import contract as contract_mod
@@ -132,17 +145,28 @@ def sim2sim(
     contract = contract_mod.load_toml(contract_path) if contract_path else None
     policy = OnnxPolicy(policy_path, contract)
     env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
-    if episodes * duration >= 60.0 and sys.stderr.isatty():
-        with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
-            result = evaluate(policy, cfg, env_cfg, progress=bar.update)
-    else:
-        result = evaluate(policy, cfg, env_cfg)
+    recorder = None
+    if rrd or spawn or connect_addr is not None:
+        from cmr_deploy.record import RerunRecorder
+
+        recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr)
+    try:
+        if episodes * duration >= 60.0 and sys.stderr.isatty():
+            with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
+                result = evaluate(policy, cfg, env_cfg, progress=bar.update, recorder=recorder)
+        else:
+            result = evaluate(policy, cfg, env_cfg, recorder=recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
     for note in result["notes"]:
         click.echo(f"note: {note}", err=True)
     click.echo(format_summary(result))
     if metrics_out:
         atomic_write_json(metrics_out, result)
         click.echo(f"metrics written to {metrics_out}")
+    if rrd:
+        click.echo(f"recording written to {rrd}")
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})

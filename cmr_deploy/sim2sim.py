@@ -69,9 +69,13 @@ def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
 
 
 def run_episode(
-    env: G1Env, policy: OnnxPolicy, cfg: RunConfig, index: int, on_step: Callable | None = None
+    env: G1Env, policy: OnnxPolicy, cfg: RunConfig, index: int, on_step: Callable | None = None, recorder=None
 ) -> EpisodeResult:
-    """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early."""
+    """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early.
+
+    `on_step(env, obs, action, latent)` is called after every step; `recorder` (a RerunRecorder)
+    gets the episode's steps, and what it has is flushed even if the episode is interrupted.
+    """
     dt = env.dt
     n_steps = max(1, int(round(cfg.duration / dt)))
     rngs = episode_rngs(cfg.seed, index)
@@ -80,22 +84,31 @@ def run_episode(
     policy.reset()
     rec = EpisodeRecord(n_steps, env.n_joints, env.n_actions)
     rec.start(env.base_qpos)
-    fell, failure = False, None
-    for t in range(n_steps):
-        obs = env.observe(cmds[t], rngs["noise"])
-        action, latent = policy(obs)
-        if not np.all(np.isfinite(action)):
-            failure = f"non-finite action at t={t * dt:.2f} s"
-            break
-        env.step(action)
-        rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
-        if on_step is not None:
-            on_step(env, obs, action, latent)
-        if env.fallen():
-            fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
-            break
-    m = episode_metrics(rec, dt, fell or failure is not None)
-    return EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
+    fell, failure, result = False, None, None
+    if recorder is not None:
+        recorder.begin_episode(index, env, n_steps, policy.latent_dim)
+    try:
+        for t in range(n_steps):
+            obs = env.observe(cmds[t], rngs["noise"])
+            action, latent = policy(obs)
+            if not np.all(np.isfinite(action)):
+                failure = f"non-finite action at t={t * dt:.2f} s"
+                break
+            env.step(action)
+            rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
+            if recorder is not None:
+                recorder.step(env, cmds[t], latent)
+            if on_step is not None:
+                on_step(env, obs, action, latent)
+            if env.fallen():
+                fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
+                break
+        m = episode_metrics(rec, dt, fell or failure is not None)
+        result = EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
+    finally:
+        if recorder is not None:
+            recorder.end_episode(index, env, result, rec)
+    return result
 
 
 def git_commit() -> str | None:
@@ -142,6 +155,7 @@ def evaluate(
     cfg: RunConfig,
     env_cfg: EnvConfig | None = None,
     progress: Callable[[int], None] | None = None,
+    recorder=None,
 ) -> dict:
     """Run `cfg.episodes` episodes; return {"summary", "episodes", "provenance"}."""
     cfg.check()
@@ -150,13 +164,16 @@ def evaluate(
     env = G1Env(policy.contract, terrain, env_cfg, cfg.noise)
     results = []
     for i in range(cfg.episodes):
-        results.append(run_episode(env, policy, cfg, i))
+        results.append(run_episode(env, policy, cfg, i, recorder=recorder))
         if progress:
             progress(1)
     episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
-    return {
+    result = {
         "summary": summarize([r.metrics for r in results]),
         "episodes": episodes,
         "notes": env.robot.notes,
         "provenance": provenance(policy, cfg, Path(env_cfg.robot)),
     }
+    if recorder is not None:
+        recorder.summary(result)
+    return result

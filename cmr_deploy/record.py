@@ -1,0 +1,338 @@
+"""Rerun recording of sim2sim runs: scene, robot, height map, commands, metrics and latents.
+
+One recording per run; entity paths (timelines `sim_time` in seconds and `step`, per episode):
+
+    world/terrain                         static: plane, heightfield mesh, boxes
+    episodes/<i>/bodies/<body>            Transform3D of each body every policy step (world frame)
+    episodes/<i>/bodies/<body>/<geom>     static: the geom as a primitive in its body frame
+    episodes/<i>/height_map/clean, noisy  Points3D, the 15 x 15 samples (clean grey, noisy orange)
+    episodes/<i>/velocity/{vx,vy,yaw}/{command,measured}   Scalars, heading frame
+    episodes/<i>/joints/{position,target,torque}           Scalars, one series per driven joint
+    episodes/<i>/metrics/{tracking_error,joint_power,action_rate}
+    episodes/<i>/latent/values (Scalars, one series per dimension), latent/bars (BarChart),
+    episodes/<i>/latent/pca (Points2D: PCA fitted on the first steps of the episode)
+    events                                TextLog: episode starts, falls, failures
+    summary                               TextDocument: summary metrics and provenance
+
+Per-step data are buffered and sent column-wise (`send_columns`) at the end of each episode; an
+interrupted run flushes what it has. `.rrd` files are written to a temporary name and renamed when
+the recording closes, so a file at the final path is always complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from cmr_deploy.errors import CmrError, one_line
+from cmr_deploy.metrics import step_metrics
+
+PCA_WARMUP = 50  # steps of an episode used to fit its latent PCA
+GEOM_KINDS = {
+    mujoco.mjtGeom.mjGEOM_PLANE: "plane",
+    mujoco.mjtGeom.mjGEOM_HFIELD: "hfield",
+    mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
+    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsule",
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoid",
+    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinder",
+    mujoco.mjtGeom.mjGEOM_BOX: "box",
+    mujoco.mjtGeom.mjGEOM_MESH: "mesh",
+}
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo (w, x, y, z) -> Rerun (x, y, z, w), over the last axis."""
+    return np.concatenate([q_wxyz[..., 1:], q_wxyz[..., :1]], axis=-1)
+
+
+def _color(rgba: np.ndarray) -> np.ndarray:
+    return (np.clip(rgba, 0, 1) * 255).astype(np.uint8)
+
+
+def geom_archetype(m: mujoco.MjModel, g: int):
+    """The Rerun archetype drawing geom `g` in its own frame (None for types without a shape here)."""
+    t, size, col = m.geom_type[g], m.geom_size[g], _color(m.geom_rgba[g])
+    solid = rr.components.FillMode.Solid
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size], colors=[col], fill_mode=solid)
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[col], fill_mode=solid)
+    if t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(half_sizes=[size], colors=[col], fill_mode=solid)
+    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:  # MuJoCo: centred, along z; Rerun: starts at the origin
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[col])
+    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[col], fill_mode=solid)
+    if t == mujoco.mjtGeom.mjGEOM_PLANE:
+        ext = size[:2] if size[0] > 0 else (10.0, 10.0)
+        return rr.Boxes3D(half_sizes=[[ext[0], ext[1], 0.001]], colors=[col], fill_mode=solid)
+    if t == mujoco.mjtGeom.mjGEOM_MESH:
+        mid = m.geom_dataid[g]
+        a, n = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+        fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
+        return rr.Mesh3D(
+            vertex_positions=m.mesh_vert[a : a + n], triangle_indices=m.mesh_face[fa : fa + fn], albedo_factor=col
+        )
+    if t == mujoco.mjtGeom.mjGEOM_HFIELD:
+        return hfield_mesh(m, g)
+    return None
+
+
+def hfield_mesh(m: mujoco.MjModel, g: int, max_side: int = 161) -> rr.Mesh3D:
+    """A heightfield geom as a triangle mesh in the geom's frame (subsampled to max_side^2 vertices)."""
+    h = m.geom_dataid[g]
+    nr, nc = m.hfield_nrow[h], m.hfield_ncol[h]
+    rx, ry, rz, _ = m.hfield_size[h]
+    data = m.hfield_data[m.hfield_adr[h] : m.hfield_adr[h] + nr * nc].reshape(nr, nc)
+    step = max(1, int(np.ceil(max(nr, nc) / max_side)))
+    data = data[::step, ::step]
+    r, c = data.shape
+    ys, xs = np.linspace(-ry, ry, nr)[::step], np.linspace(-rx, rx, nc)[::step]
+    gx, gy = np.meshgrid(xs, ys)
+    verts = np.stack([gx.ravel(), gy.ravel(), (data * rz).ravel()], axis=1)
+    i = np.arange(r * c).reshape(r, c)
+    a, b, cc, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    tris = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, cc], 1)])
+    return rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, albedo_factor=_color(m.geom_rgba[g]))
+
+
+def blueprint(first_episode: str = "episodes/000") -> rrb.Blueprint:
+    """3D view following the robot, velocity tracking, latent views and metrics."""
+    ep = first_episode
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(
+                    name="robot",
+                    origin="/",
+                    contents=["world/**", f"{ep}/**"],
+                    eye_controls=rrb.EyeControls3D(tracking_entity=f"{ep}/bodies/pelvis"),
+                ),
+                rrb.TextLogView(name="events", origin="events"),
+                row_shares=[4, 1],
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="vx", origin=f"{ep}/velocity/vx"),
+                rrb.TimeSeriesView(name="vy", origin=f"{ep}/velocity/vy"),
+                rrb.TimeSeriesView(name="yaw rate", origin=f"{ep}/velocity/yaw"),
+                rrb.TimeSeriesView(name="metrics", origin=f"{ep}/metrics"),
+            ),
+            rrb.Vertical(
+                rrb.BarChartView(name="latent", origin=f"{ep}/latent/bars"),
+                rrb.TimeSeriesView(name="latent dims", origin=f"{ep}/latent/values"),
+                rrb.Spatial2DView(name="latent PCA", origin=f"{ep}/latent/pca"),
+                rrb.TextDocumentView(name="summary", origin="summary"),
+            ),
+            column_shares=[3, 2, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+class RerunRecorder:
+    """Buffers one episode at a time and sends it column-wise; sinks: .rrd file, spawned viewer, gRPC."""
+
+    def __init__(
+        self,
+        rrd: str | Path | None = None,
+        spawn: bool = False,
+        connect: str | None = None,
+        application_id: str = "cmr-deploy",
+        recording_id: str | None = None,
+    ):
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        self.final_path = Path(rrd) if rrd else None
+        self.tmp_path = None
+        try:
+            if self.final_path:
+                self.final_path.parent.mkdir(parents=True, exist_ok=True)
+                self.tmp_path = self.final_path.with_name(f".{self.final_path.name}.partial")
+                self.rec.save(str(self.tmp_path))
+            if spawn:
+                self.rec.spawn(connect=True)
+            if connect is not None:
+                self.rec.connect_grpc(connect) if connect else self.rec.connect_grpc()
+        except Exception as e:
+            raise CmrError(f"rerun: could not open the recording ({one_line(e, 200)})") from None
+        self.rec.send_blueprint(blueprint())
+        self._terrain_logged = False
+        self._ep = None
+
+    # ------------------------------------------------------------------ scene
+    def log_terrain(self, env) -> None:
+        """World-body geoms (terrain) once, static."""
+        m = env.model
+        world = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0]
+        boxes = [g for g in world if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+        if boxes:  # all terrain boxes as one batch
+            self.rec.log(
+                "world/terrain/boxes",
+                rr.Boxes3D(
+                    centers=m.geom_pos[boxes],
+                    half_sizes=m.geom_size[boxes],
+                    colors=_color(m.geom_rgba[boxes]),
+                    fill_mode=rr.components.FillMode.Solid,
+                ),
+                static=True,
+            )
+        for g in world:
+            if g in boxes:
+                continue
+            arch = geom_archetype(m, g)
+            if arch is None:
+                continue
+            path = f"world/terrain/{m.geom(g).name or f'geom{g}'}"
+            self.rec.log(path, rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g])), static=True)
+            self.rec.log(path, arch, static=True)
+        self._terrain_logged = True
+
+    def _log_robot(self, env, root: str) -> None:
+        m = env.model
+        for g in range(m.ngeom):
+            b = m.geom_bodyid[g]
+            if b == 0:
+                continue
+            arch = geom_archetype(m, g)
+            if arch is None:
+                continue
+            path = f"{root}/bodies/{m.body(b).name}/{m.geom(g).name or f'geom{g}'}"
+            self.rec.log(path, rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g])), static=True)
+            self.rec.log(path, arch, static=True)
+
+    # ------------------------------------------------------------------ episodes
+    def begin_episode(self, index: int, env, n_steps: int, latent_dim: int = 0) -> None:
+        if not self._terrain_logged:
+            self.log_terrain(env)
+        root = f"episodes/{index:03d}"
+        self._log_robot(env, root)
+        nb, n = env.model.nbody, env.n_joints
+        T = n_steps
+        self._ep = {
+            "root": root,
+            "n": 0,
+            "t0": env.data.time,
+            "xpos": np.zeros((T, nb, 3)),
+            "xquat": np.zeros((T, nb, 4)),
+            "q": np.zeros((T, n)),
+            "target": np.zeros((T, n)),
+            "tau": np.zeros((T, n)),
+            "cmd": np.zeros((T, 3)),
+            "meas": np.zeros((T, 3)),
+            "scan_clean": None,
+            "scan_noisy": None,
+            "latent": np.zeros((T, latent_dim)) if latent_dim else None,
+        }
+        if env.scanner is not None:
+            self._ep["scan_clean"] = np.zeros((T, env.scanner.local.shape[1], 3), np.float32)
+            self._ep["scan_noisy"] = np.zeros_like(self._ep["scan_clean"])
+        self.rec.set_time("step", sequence=0)
+        self.rec.set_time("sim_time", duration=0.0)
+        self.rec.log("events", rr.TextLog(f"episode {index} starts", level="INFO"))
+
+    def step(self, env, command: np.ndarray, latent: np.ndarray | None) -> None:
+        e, i = self._ep, self._ep["n"]
+        d = env.data
+        e["xpos"][i] = d.xpos
+        e["xquat"][i] = d.xquat
+        e["q"][i] = d.qpos[env.robot.qpos_idx]
+        e["target"][i] = d.ctrl[env.robot.act_idx]
+        e["tau"][i] = env.joint_torque
+        e["cmd"][i] = command
+        e["meas"][i] = env.base.heading_velocity()
+        if e["scan_clean"] is not None and env.scan_clean is not None:
+            pts = env.scanner.points(env.base).T
+            e["scan_clean"][i, :, :2] = pts
+            e["scan_clean"][i, :, 2] = env.scan_clean.ravel()
+            e["scan_noisy"][i, :, :2] = pts
+            e["scan_noisy"][i, :, 2] = env.scan_noisy.ravel()
+        if e["latent"] is not None and latent is not None:
+            e["latent"][i] = latent
+        e["n"] = i + 1
+
+    def end_episode(self, index: int, env, result, record) -> None:
+        """Send the buffered episode; `record` is the metrics EpisodeRecord (per-step metrics)."""
+        e = self._ep
+        if e is None:
+            return
+        self._ep = None
+        n = e["n"]
+        if n:
+            self._send(e, env, record, n)
+        self.rec.set_time("step", sequence=max(n - 1, 0))
+        self.rec.set_time("sim_time", duration=max(n - 1, 0) * env.dt)
+        if result is not None and result.failure:
+            self.rec.log("events", rr.TextLog(f"episode {index}: {result.failure}", level="WARN"))
+        self.rec.log("events", rr.TextLog(f"episode {index} ends after {n} steps", level="INFO"))
+
+    def _send(self, e: dict, env, record, n: int) -> None:
+        root, dt = e["root"], env.dt
+        idx = [rr.TimeColumn("step", sequence=np.arange(n)), rr.TimeColumn("sim_time", duration=np.arange(n) * dt)]
+        send = self.rec.send_columns
+        m = env.model
+        for b in range(1, m.nbody):
+            send(
+                f"{root}/bodies/{m.body(b).name}",
+                indexes=idx,
+                columns=rr.Transform3D.columns(translation=e["xpos"][:n, b], quaternion=_xyzw(e["xquat"][:n, b])),
+            )
+        for k, name in enumerate(("vx", "vy", "yaw")):
+            send(f"{root}/velocity/{name}/command", indexes=idx, columns=rr.Scalars.columns(scalars=e["cmd"][:n, k]))
+            send(f"{root}/velocity/{name}/measured", indexes=idx, columns=rr.Scalars.columns(scalars=e["meas"][:n, k]))
+        for key, name in (("q", "position"), ("target", "target"), ("tau", "torque")):
+            send(f"{root}/joints/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=e[key][:n]))
+        self.rec.log(f"{root}/joints", rr.SeriesLines(names=env.contract.joint_names), static=True)
+        if record is not None and record.n:
+            series = step_metrics(record, dt)
+            for k in ("tracking_error", "joint_power", "action_rate"):
+                send(f"{root}/metrics/{k}", indexes=idx, columns=rr.Scalars.columns(scalars=series[k][:n]))
+        if e["scan_clean"] is not None:
+            lengths = [e["scan_clean"].shape[1]] * n
+            for key, col in (("scan_clean", (170, 170, 170)), ("scan_noisy", (255, 140, 0))):
+                path = f"{root}/height_map/{key.split('_')[1]}"
+                self.rec.log(path, rr.Points3D.from_fields(colors=[col], radii=[0.012]), static=True)
+                pts = e[key][:n].reshape(-1, 3)
+                send(path, indexes=idx, columns=rr.Points3D.columns(positions=pts).partition(lengths))
+        if e["latent"] is not None:
+            z = e["latent"][:n]
+            send(f"{root}/latent/values", indexes=idx, columns=rr.Scalars.columns(scalars=z))
+            for i in range(n):  # bar charts hold one tensor per row: logged row by row
+                self.rec.set_time("step", sequence=i)
+                self.rec.set_time("sim_time", duration=i * dt)
+                self.rec.log(f"{root}/latent/bars", rr.BarChart(z[i]))
+            self.rec.log(f"{root}/latent/pca", rr.Points2D.from_fields(radii=[0.05]), static=True)
+            send(f"{root}/latent/pca", indexes=idx, columns=rr.Points2D.columns(positions=latent_pca(z, PCA_WARMUP)))
+
+    def summary(self, result: dict) -> None:
+        """The run's summary metrics and provenance as a markdown document."""
+        lines = ["# cmr-sim2sim run", "", "| metric | mean | std |", "|---|---|---|"]
+        for k, v in result["summary"].items():
+            lines.append(f"| {k} | {v['mean']:.4g} | {v['std']:.4g} |")
+        prov = {k: v for k, v in result["provenance"].items() if k != "contract"}
+        lines += ["", "## provenance", "", "```json", json.dumps(prov, indent=2), "```"]
+        self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def close(self) -> None:
+        """Flush everything; move the .rrd into place (also after an interrupted run)."""
+        try:
+            self.rec.flush()
+        finally:
+            self.rec.disconnect()
+            if self.tmp_path is not None and self.tmp_path.exists():
+                os.replace(self.tmp_path, self.final_path)
+
+
+def latent_pca(z: np.ndarray, warmup: int) -> np.ndarray:
+    """(n, 2) projection of latents onto the two principal axes of the first `warmup` steps."""
+    ref = z[: max(2, min(warmup, len(z)))]
+    mu = ref.mean(axis=0)
+    if len(ref) < 2 or z.shape[1] < 2:
+        return np.zeros((len(z), 2))
+    _, _, vt = np.linalg.svd(ref - mu, full_matrices=False)
+    axes = vt[:2] if vt.shape[0] >= 2 else np.vstack([vt, np.zeros_like(vt)])
+    return (z - mu) @ axes.T
