@@ -49,8 +49,30 @@ def format_summary(result: dict) -> str:
     return "\n".join(lines)
 
 
+def format_campaign(result: dict) -> str:
+    """One line per (policy, terrain, noise): falls and the main metrics."""
+    lines = [
+        f"{'policy':<22} {'terrain':<16} {'noise':<8} {'falls':>7} {'track_lin':>10} {'power W':>9} {'distance':>9}"
+    ]
+    for r in result["runs"]:
+        s, n = r["summary"], len(r["episodes"])
+        falls = int(round(s["fall_rate"]["mean"] * n))
+        lines.append(
+            f"{r['policy']:<22} {r['terrain']:<16} {r['noise']:<8} {falls:>3}/{n:<3} "
+            f"{s['tracking_error_lin']['mean']:>10.3f} {s['joint_power']['mean']:>9.1f} {s['distance']['mean']:>9.2f}"
+        )
+    return "\n".join(lines)
+
+
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
-@click.option("--policy", "policy_path", required=True, type=click.Path(path_type=Path), help="ONNX policy file.")
+@click.option(
+    "--policy",
+    "policy_paths",
+    required=True,
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="ONNX policy file (repeat for a campaign).",
+)
 @click.option(
     "--contract",
     "contract_path",
@@ -62,10 +84,11 @@ def format_summary(result: dict) -> str:
     type=click.Path(path_type=Path),
     help="G1 MJCF file (default: the project's robots/g1_mjcf/g1_29dof.xml).",
 )
-@click.option("--episodes", default=8, show_default=True, type=int)
+@click.option("--episodes", default=8, show_default=True, type=int, help="Episodes per seed.")
 @click.option("--duration", default=20.0, show_default=True, type=float, help="Seconds of simulated time per episode.")
 @click.option("--resample", default=4.0, show_default=True, type=float, help="Seconds between command draws.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Derives every random stream of the run.")
+@click.option("--seeds", default=1, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1.")
 @click.option("--vx", nargs=2, type=float, default=(-0.5, 1.0), show_default=True, help="Range of vx commands, m/s.")
 @click.option("--vy", nargs=2, type=float, default=(-0.3, 0.3), show_default=True, help="Range of vy commands, m/s.")
 @click.option(
@@ -73,15 +96,29 @@ def format_summary(result: dict) -> str:
 )
 @click.option(
     "--terrain",
-    default="flat",
+    "terrains",
+    multiple=True,
+    default=("flat",),
     show_default=True,
-    help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or the paper's I..VI).",
+    help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or I..VI); repeatable.",
 )
 @click.option("--difficulty", default=0.5, show_default=True, type=float, help="Terrain difficulty in [0, 1].")
-@click.option("--noise-case", type=click.Choice(["I", "II", "III", "IV", "V"]), help="The paper's noise cases.")
+@click.option(
+    "--noise-case",
+    "noise_cases",
+    multiple=True,
+    type=click.Choice(["I", "II", "III", "IV", "V"]),
+    help="The paper's noise cases; repeatable.",
+)
 @click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
 @click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
-@click.option("--metrics-out", type=click.Path(path_type=Path), help="Write summary, episodes and provenance as JSON.")
+@click.option("--workers", default=1, show_default=True, type=int, help="Campaign: processes.")
+@click.option("--executor", type=click.Choice(["process", "ray"]), default="process", show_default=True)
+@click.option(
+    "--metrics-out",
+    type=click.Path(path_type=Path),
+    help="Write results as JSON, and one row per episode as CSV beside it.",
+)
 @click.option("--rrd", type=click.Path(path_type=Path), help="Write a Rerun recording (.rrd).")
 @click.option("--spawn", is_flag=True, help="Open a Rerun viewer and stream to it.")
 @click.option(
@@ -94,77 +131,109 @@ def format_summary(result: dict) -> str:
 )
 @one_line_errors
 def sim2sim(
-    policy_path,
+    policy_paths,
     contract_path,
     robot,
     episodes,
     duration,
     resample,
     seed,
+    seeds,
     vx,
     vy,
     yaw,
-    terrain,
+    terrains,
     difficulty,
-    noise_case,
+    noise_cases,
     noise_alpha,
     noise_on,
+    workers,
+    executor,
     metrics_out,
     rrd,
     spawn,
     connect_addr,
 ):
-    """Drive the G1 in MuJoCo with an ONNX policy under random velocity commands and report metrics."""
+    """Drive the G1 in MuJoCo with ONNX policies under random velocity commands and report metrics."""
     from cmr_deploy import contract as contract_mod
+    from cmr_deploy.campaign import make_jobs, run_campaign, write_results
     from cmr_deploy.commands import CommandRanges
     from cmr_deploy.env import EnvConfig
-    from cmr_deploy.fileio import atomic_write_json
     from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.robot import DEFAULT_ROBOT
     from cmr_deploy.sim2sim import RunConfig, evaluate
 
-    if noise_case and noise_alpha is not None:
+    if noise_cases and noise_alpha is not None:
         raise CmrError("give either --noise-case or --noise-alpha, not both")
-    if noise_case:
-        noise = NoiseConfig.from_case(noise_case)
+    if noise_cases:
+        noises = [NoiseConfig.from_case(c) for c in noise_cases]
     elif noise_alpha is not None:
-        noise = NoiseConfig.custom(noise_alpha, noise_on)
+        noises = [NoiseConfig.custom(noise_alpha, noise_on)]
     else:
-        noise = NoiseConfig()
-    cfg = RunConfig(
-        terrain=terrain,
-        difficulty=difficulty,
-        noise=noise,
-        episodes=episodes,
-        duration=duration,
-        resample=resample,
-        seed=seed,
-        commands=CommandRanges(vx=tuple(vx), vy=tuple(vy), yaw=tuple(yaw)),
-    )
-    cfg.check()
+        noises = [NoiseConfig()]
+    if seeds < 1:
+        raise CmrError(f"--seeds must be >= 1, found {seeds}")
+    commands = CommandRanges(vx=tuple(vx), vy=tuple(vy), yaw=tuple(yaw))
+    cfgs = [
+        RunConfig(
+            terrain=t,
+            difficulty=difficulty,
+            noise=noises[0],
+            episodes=episodes,
+            duration=duration,
+            resample=resample,
+            seed=seed,
+            commands=commands,
+        )
+        for t in terrains
+    ]
+    for c in cfgs:
+        c.check()
     contract = contract_mod.load_toml(contract_path) if contract_path else None
-    policy = OnnxPolicy(policy_path, contract)
-    env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
-    recorder = None
-    if rrd or spawn or connect_addr is not None:
-        from cmr_deploy.record import RerunRecorder
+    policies = [OnnxPolicy(p, contract) for p in policy_paths]  # validates every file before any physics
+    campaign = len(policies) > 1 or len(terrains) > 1 or len(noises) > 1 or seeds > 1 or workers > 1
+    if campaign:
+        if rrd or spawn or connect_addr is not None:
+            raise CmrError("--rrd/--spawn/--connect record one run: give one policy, terrain and noise case")
+        jobs = make_jobs(
+            policy_paths,
+            contract_path,
+            robot or DEFAULT_ROBOT,
+            [c.terrain for c in cfgs],
+            noises,
+            range(seed, seed + seeds),
+            episodes,
+            duration,
+            resample,
+            difficulty,
+            commands,
+        )
+        result = run_campaign(jobs, workers=workers, executor=executor)
+        click.echo(format_campaign(result))
+    else:
+        cfg = cfgs[0]
+        env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
+        recorder = None
+        if rrd or spawn or connect_addr is not None:
+            from cmr_deploy.record import RerunRecorder
 
-        recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr)
-    try:
-        if episodes * duration >= 60.0 and sys.stderr.isatty():
-            with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
-                result = evaluate(policy, cfg, env_cfg, progress=bar.update, recorder=recorder)
-        else:
-            result = evaluate(policy, cfg, env_cfg, recorder=recorder)
-    finally:
-        if recorder is not None:
-            recorder.close()
-    for note in result["notes"]:
-        click.echo(f"note: {note}", err=True)
-    click.echo(format_summary(result))
+            recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr)
+        try:
+            if episodes * duration >= 60.0 and sys.stderr.isatty():
+                with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
+                    result = evaluate(policies[0], cfg, env_cfg, progress=bar.update, recorder=recorder)
+            else:
+                result = evaluate(policies[0], cfg, env_cfg, recorder=recorder)
+        finally:
+            if recorder is not None:
+                recorder.close()
+        for note in result["notes"]:
+            click.echo(f"note: {note}", err=True)
+        click.echo(format_summary(result))
     if metrics_out:
-        atomic_write_json(metrics_out, result)
-        click.echo(f"metrics written to {metrics_out}")
+        csv_path = write_results(metrics_out, result)
+        click.echo(f"metrics written to {metrics_out} and {csv_path}")
     if rrd:
         click.echo(f"recording written to {rrd}")
 

@@ -124,10 +124,22 @@ def git_commit() -> str | None:
         return None
 
 
-def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
+def versions() -> dict[str, str]:
+    """Versions of the libraries that decide the numbers."""
     import mujoco
     import onnxruntime
 
+    return {
+        "cmr_deploy": __version__,
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "onnxruntime": onnxruntime.__version__,
+        "platform": platform.platform(),
+    }
+
+
+def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
     return {
         "policy": str(policy.path),
         "policy_sha256": sha256_file(policy.path),
@@ -138,14 +150,7 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
         "seed": cfg.seed,
         "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty},
         "noise": asdict(cfg.noise),
-        "versions": {
-            "cmr_deploy": __version__,
-            "python": sys.version.split()[0],
-            "numpy": np.__version__,
-            "mujoco": mujoco.__version__,
-            "onnxruntime": onnxruntime.__version__,
-        },
-        "platform": platform.platform(),
+        "versions": versions(),
         "git_commit": git_commit(),
     }
 

@@ -1,0 +1,101 @@
+"""Acceptance figures of the shipped students against the teacher (checkpoints/README.md).
+
+Runs cmr-sim2sim's evaluation, 16 episodes x 20 s of random commands, seeds 0..15 (one run, seed 0),
+for the teacher and every export/<method>_g1_29dof.onnx present: flat and uneven terrain under noise
+case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json and prints markdown.
+
+    python tools/acceptance.py [--episodes 16] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from cmr_deploy.fileio import atomic_write_json
+
+ROOT = Path(__file__).resolve().parent.parent
+TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
+TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+METHODS = ("cmr", "him", "lcp", "naive")
+SETTINGS = [("flat", "I"), ("uneven", "I"), ("flat", "III"), ("flat", "IV"), ("flat", "V"), ("uneven", "IV")]
+
+
+def run_policy(job: tuple[str, str, str | None, int]) -> tuple[str, dict]:
+    name, path, contract, episodes = job
+    from cmr_deploy import contract as C
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    pol = OnnxPolicy(path, C.load_toml(contract) if contract else None)
+    out = {}
+    for terrain, case in SETTINGS:
+        cfg = RunConfig(
+            episodes=episodes, duration=20.0, seed=0, terrain=terrain, difficulty=0.5, noise=NoiseConfig.from_case(case)
+        )
+        res = evaluate(pol, cfg)
+        out[f"{terrain}/{case}"] = {
+            "falls": int(sum(e["fall_rate"] for e in res["episodes"])),
+            **{
+                k: res["summary"][k]
+                for k in (
+                    "tracking_error_lin",
+                    "tracking_error",
+                    "joint_power",
+                    "dof_vel",
+                    "action_rate",
+                    "action_smoothness",
+                    "distance",
+                    "episode_length",
+                )
+            },
+        }
+    return name, out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes)]
+    for m in METHODS:
+        p = ROOT / "export" / f"{m}_g1_29dof.onnx"
+        if p.is_file():
+            jobs.append((m, str(p), None, args.episodes))
+    with ProcessPoolExecutor(args.workers) as ex:
+        results = dict(ex.map(run_policy, jobs))
+    n = args.episodes
+    lines = [
+        f"| policy | setting | falls / {n} | tracking_error_lin (m/s) | joint_power (W) | action_rate | distance (m) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, res in results.items():
+        for key, r in res.items():
+            lines.append(
+                f"| {name} | {key} | {r['falls']} | {r['tracking_error_lin']['mean']:.3f} +- "
+                f"{r['tracking_error_lin']['std']:.3f} | {r['joint_power']['mean']:.1f} | "
+                f"{r['action_rate']['mean']:.3f} | {r['distance']['mean']:.2f} |"
+            )
+    verdict = []
+    if "cmr" in results:
+        t, c = results["teacher"], results["cmr"]
+        for key in ("flat/I", "uneven/I"):
+            ratio = c[key]["tracking_error_lin"]["mean"] / t[key]["tracking_error_lin"]["mean"]
+            verdict.append(
+                f"{key}: CMR falls {c[key]['falls']}/{n} (<= 1), tracking_error_lin {ratio:.2f}x teacher (<= 1.25)"
+                f" -> {'PASS' if c[key]['falls'] <= 1 and ratio <= 1.25 else 'FAIL'}"
+            )
+        key = "flat/IV"
+        verdict.append(
+            f"{key}: CMR falls {c[key]['falls']}/{n}, teacher {t[key]['falls']}/{n} -> "
+            f"{'PASS' if c[key]['falls'] <= t[key]['falls'] else 'FAIL'}"
+        )
+    print("\n".join(lines + [""] + verdict))
+    atomic_write_json(ROOT / "checkpoints" / "acceptance.json", {"episodes": n, "results": results, "verdict": verdict})
+
+
+if __name__ == "__main__":
+    main()
