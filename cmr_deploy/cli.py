@@ -119,6 +119,12 @@ def format_campaign(result: dict) -> str:
     type=click.Path(path_type=Path),
     help="Write results as JSON, and one row per episode as CSV beside it.",
 )
+@click.option(
+    "--probe",
+    "do_probe",
+    is_flag=True,
+    help="Also run the contraction probe for policies with a latent, per noise case.",
+)
 @click.option("--rrd", type=click.Path(path_type=Path), help="Write a Rerun recording (.rrd).")
 @click.option("--spawn", is_flag=True, help="Open a Rerun viewer and stream to it.")
 @click.option(
@@ -150,6 +156,7 @@ def sim2sim(
     workers,
     executor,
     metrics_out,
+    do_probe,
     rrd,
     spawn,
     connect_addr,
@@ -231,6 +238,22 @@ def sim2sim(
         for note in result["notes"]:
             click.echo(f"note: {note}", err=True)
         click.echo(format_summary(result))
+    if do_probe:
+        from dataclasses import replace
+
+        from cmr_deploy.probe import probe
+
+        result["probe"] = []
+        for pol, path in zip(policies, policy_paths):
+            if not pol.contract.latent_output:
+                continue
+            for noise in noises:
+                p = probe(path, replace(cfgs[0], noise=noise), contract=contract)
+                result["probe"].append(p)
+                click.echo(
+                    f"probe {p['policy']} noise {p['noise']}: contraction factor {p['contraction_factor']:.3f}, "
+                    f"Lipschitz ratio {p['lipschitz_ratio']:.3f}"
+                )
     if metrics_out:
         csv_path = write_results(metrics_out, result)
         click.echo(f"metrics written to {metrics_out} and {csv_path}")

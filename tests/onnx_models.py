@@ -19,6 +19,7 @@ def linear_policy(
     latent_dim: int = 0,
     obs_dim: int | None = None,
     act_dim: int | None = None,
+    latent_weight: np.ndarray | None = None,
 ) -> Path:
     """action = obs @ weight (zeros by default); optional latent = tanh(obs @ W2); contract in metadata."""
     obs_dim = obs_dim or contract.obs_dim
@@ -27,10 +28,15 @@ def linear_policy(
     inits = [numpy_helper.from_array(w, "W")]
     nodes = [helper.make_node("MatMul", ["obs", "W"], ["action"])]
     outputs = [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", act_dim])]
-    if latent_dim:
+    if latent_weight is not None:  # a linear latent: latent = obs @ latent_weight
+        latent_dim = latent_weight.shape[1]
+        inits.append(numpy_helper.from_array(latent_weight.astype(np.float32), "W2"))
+        nodes.append(helper.make_node("MatMul", ["obs", "W2"], ["latent"]))
+    elif latent_dim:
         w2 = np.random.default_rng(0).normal(0, 0.1, (obs_dim, latent_dim)).astype(np.float32)
         inits.append(numpy_helper.from_array(w2, "W2"))
         nodes += [helper.make_node("MatMul", ["obs", "W2"], ["z"]), helper.make_node("Tanh", ["z"], ["latent"])]
+    if latent_dim:
         outputs.append(helper.make_tensor_value_info("latent", TensorProto.FLOAT, ["batch", latent_dim]))
     graph = helper.make_graph(
         nodes,

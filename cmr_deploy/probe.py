@@ -1,0 +1,83 @@
+"""Contraction probe: does the policy's latent contract perturbations, as the CMR paper assumes?
+
+Paired evaluation: one physics trajectory (driven by the policy on observation s_t), and at every step
+a twin observation s'_t of the same physical state with an independent noise draw (its own history).
+The latent of each, z_t = phi(s_t) and z'_t = phi(s'_t), gives d_t = ||z_t - z'_t||. Reported:
+  contraction_factor = median over steps of d_{t+1} / d_t          (the paper's kappa, empirically)
+  lipschitz_ratio    = median over steps of d_t / ||s_t - s'_t||   (sensitivity of phi to the noise)
+  deviation          = mean over episodes of d_t, per step           (latent deviation against time)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.commands import sample_schedule
+from cmr_deploy.env import EnvConfig, G1Env
+from cmr_deploy.errors import CmrError
+from cmr_deploy.noise import NoiseConfig
+from cmr_deploy.observation import ObservationBuilder
+from cmr_deploy.policy import OnnxPolicy
+from cmr_deploy.sim2sim import RunConfig
+from cmr_deploy.terrain import make_terrain
+
+EPS = 1e-9
+
+
+def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = None, contract=None) -> dict:
+    """Run `cfg.episodes` paired episodes; needs a policy with a latent output."""
+    cfg.check()
+    main, twin = OnnxPolicy(policy_path, contract), OnnxPolicy(policy_path, contract)
+    if not main.contract.latent_output:
+        raise CmrError(f"policy {policy_path}: no latent output to probe")
+    env = G1Env(main.contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg, cfg.noise)
+    twin_obs = ObservationBuilder(main.contract)
+    n_steps = max(1, int(round(cfg.duration / env.dt)))
+    dev = np.full((cfg.episodes, n_steps), np.nan)
+    ratios, lips = [], []
+    for ep in range(cfg.episodes):
+        ss = np.random.SeedSequence([cfg.seed, ep])
+        r_cmd, r_a, r_b = (np.random.default_rng(s) for s in ss.spawn(3))
+        cmds = sample_schedule(r_cmd, n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands)
+        env.reset()
+        twin_obs.reset()
+        main.reset()
+        twin.reset()
+        for t in range(n_steps):
+            vals = env.sense(cmds[t])
+            s = env.obs_builder.build(env.perceive(vals, r_a))
+            s2 = twin_obs.build(env.perceive(vals, r_b))
+            action, z = main(s)
+            _, z2 = twin(s2)
+            d = float(np.linalg.norm(z - z2))  # d_t = ||phi(s_t) - phi(s'_t)||
+            dev[ep, t] = d
+            ds = float(np.linalg.norm(s - s2))
+            if ds > EPS:
+                lips.append(d / ds)  # d_t / ||s_t - s'_t||
+            if t > 0 and dev[ep, t - 1] > EPS:
+                ratios.append(d / dev[ep, t - 1])  # d_{t+1} / d_t
+            env.step(action)
+            if env.fallen():
+                break
+    with np.errstate(all="ignore"):
+        deviation = np.nanmean(dev, axis=0)
+    return {
+        "policy": Path(policy_path).stem,
+        "terrain": cfg.terrain,
+        "noise": cfg.noise.label,
+        "contraction_factor": float(np.median(ratios)) if ratios else float("nan"),
+        "lipschitz_ratio": float(np.median(lips)) if lips else float("nan"),
+        "lipschitz_ratio_max": float(np.max(lips)) if lips else float("nan"),
+        "deviation": [None if not np.isfinite(x) else float(x) for x in deviation],
+        "dt": env.dt,
+        "episodes": cfg.episodes,
+    }
+
+
+def probe_cases(policy_path, cases: list[str], base: RunConfig, contract=None) -> list[dict]:
+    """The probe under each noise case."""
+    from dataclasses import replace
+
+    return [probe(policy_path, replace(base, noise=NoiseConfig.from_case(c)), contract=contract) for c in cases]

@@ -1,0 +1,41 @@
+"""Contraction probe on a policy whose latent is known in closed form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from onnx_models import linear_policy
+from test_cli import perceptive_contract
+
+from cmr_deploy.errors import CmrError
+from cmr_deploy.noise import NoiseConfig
+from cmr_deploy.probe import probe
+from cmr_deploy.sim2sim import RunConfig
+
+
+def test_linear_latent_has_its_gain_as_lipschitz_ratio(tmp_path):
+    """latent = c * height_map: under percept-only noise, ||z - z'|| / ||s - s'|| = c exactly."""
+    c = perceptive_contract()
+    a, b = c.term_slices()["height_map"]
+    gain = 0.3
+    w2 = np.zeros((c.obs_dim, b - a))
+    w2[a:b] = gain * np.eye(b - a)
+    path = linear_policy(tmp_path / "lin.onnx", c, latent_weight=w2)
+    res = probe(path, RunConfig(episodes=2, duration=0.4, noise=NoiseConfig.from_case("I")))
+    assert res["lipschitz_ratio"] == pytest.approx(gain, rel=1e-4)
+    assert res["lipschitz_ratio_max"] == pytest.approx(gain, rel=1e-4)
+    # noise is drawn afresh each step: successive deviations are of the same size (no contraction)
+    assert 0.5 < res["contraction_factor"] < 2.0
+    assert len(res["deviation"]) == 20 and all(d > 0 for d in res["deviation"])
+
+
+def test_no_noise_no_deviation(tmp_path):
+    path = linear_policy(tmp_path / "z.onnx", perceptive_contract(), latent_dim=4)
+    res = probe(path, RunConfig(episodes=1, duration=0.2, noise=NoiseConfig()))
+    assert all(d == 0.0 for d in res["deviation"])
+
+
+def test_needs_a_latent(tmp_path):
+    path = linear_policy(tmp_path / "n.onnx", perceptive_contract())
+    with pytest.raises(CmrError, match="no latent output"):
+        probe(path, RunConfig(episodes=1, duration=0.1))
