@@ -328,3 +328,16 @@ def train(method, out, teacher, teacher_contract, iterations, minutes, envs, wor
         cfg.teacher_contract = str(teacher_contract)
     infos = run_training(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
     click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("results", type=click.Path(path_type=Path))
+@click.option("-o", "--out", type=click.Path(path_type=Path), default=Path("report"), show_default=True)
+@click.option("--tsne-trajectories", default=5, show_default=True, type=int, help="0 skips the t-SNE figure.")
+@one_line_errors
+def report(results, out, tsne_trajectories):
+    """Tables (markdown) and figures (PNG) in the paper's format from a cmr-sim2sim results file."""
+    from cmr_deploy.report import report as make_report
+
+    for p in make_report(results, out, tsne_trajectories):
+        click.echo(str(p))

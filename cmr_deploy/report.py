@@ -1,0 +1,311 @@
+"""cmr-report: the paper's tables and figures from a campaign results file.
+
+Tables (markdown, mean +- std over episodes, best in bold: lowest, or highest for distance):
+  sim2sim.md        tracking error, DoF velocity, action rate, joint power per method (noise case I,
+                    flat terrain when present), as the paper's sim-to-sim table
+  noise_<case>.md   all seven metrics per method and terrain, one file per noise case
+Figures (PNG, matplotlib): distance per terrain and method under noise cases IV and V (grouped bars),
+a radar chart of the metrics under noise case III, a t-SNE (scikit-learn) of latents along five
+trajectories of each latent policy under noise case I, and the contraction probe's latent deviation
+against time when the results hold a probe.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.errors import CmrError
+from cmr_deploy.fileio import atomic_write_bytes
+
+SEVEN = ("joint_power", "action_rate", "action_smoothness", "dof_vel", "dof_acc", "distance", "tracking_error")
+SIM2SIM = ("tracking_error", "dof_vel", "action_rate", "joint_power")
+HIGHER_IS_BETTER = {"distance"}
+LABELS = {
+    "tracking_error": "Command Tracking Error",
+    "tracking_error_lin": "Tracking Error (lin)",
+    "joint_power": "Joint Power",
+    "action_rate": "Action Rate",
+    "action_smoothness": "Action Smoothness",
+    "dof_vel": "DoF Vel",
+    "dof_acc": "DoF Acc",
+    "distance": "Distance",
+}
+METHOD_NAMES = {"cmr": "CMR", "him": "HIM", "lcp": "LCP", "naive": "Naive PPO", "teacher": "Teacher"}
+
+
+def method_of(policy: str) -> str:
+    head = policy.split("_")[0].lower()
+    return METHOD_NAMES.get(head, policy)
+
+
+def load(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CmrError(f"results file not found: {path}")
+    try:
+        res = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise CmrError(f"results file {path}: not valid JSON ({e})") from None
+    if "runs" not in res:
+        if "summary" in res and "provenance" in res:  # a single run: one policy, terrain and noise
+            p = res["provenance"]
+            from cmr_deploy.noise import NoiseConfig
+
+            res = {
+                "runs": [
+                    {
+                        "policy": Path(p["policy"]).stem,
+                        "policy_path": p["policy"],
+                        "terrain": p["terrain"]["name"],
+                        "noise": NoiseConfig(**p["noise"]).label,
+                        "summary": res["summary"],
+                        "episodes": res["episodes"],
+                    }
+                ],
+                "provenance": p,
+                "probe": res.get("probe", []),
+            }
+        else:
+            raise CmrError(f"results file {path}: missing key 'runs' (expected cmr-sim2sim --metrics-out output)")
+    return res
+
+
+def _cell(s: dict, bold: bool) -> str:
+    txt = f"{s['mean']:.4g} +- {s['std']:.3g}"
+    return f"**{txt}**" if bold else txt
+
+
+def _best(values: dict[str, float], metric: str) -> str | None:
+    finite = {k: v for k, v in values.items() if np.isfinite(v)}
+    if not finite:
+        return None
+    pick = max if metric in HIGHER_IS_BETTER else min
+    return pick(finite, key=finite.get)
+
+
+def table(runs: list[dict], metrics, title: str, rows_are_metrics: bool) -> str:
+    methods = [method_of(r["policy"]) for r in runs]
+    lines = [f"### {title}", ""]
+    if rows_are_metrics:
+        lines += ["| Metric | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+        for m in metrics:
+            best = _best({method_of(r["policy"]): r["summary"][m]["mean"] for r in runs}, m)
+            arrow = "(up)" if m in HIGHER_IS_BETTER else "(down)"
+            lines.append(
+                f"| {LABELS.get(m, m)} {arrow} | "
+                + " | ".join(_cell(r["summary"][m], method_of(r["policy"]) == best) for r in runs)
+                + " |"
+            )
+    else:
+        lines += [
+            "| Method | "
+            + " | ".join(f"{LABELS.get(m, m)} {'(up)' if m in HIGHER_IS_BETTER else '(down)'}" for m in metrics)
+            + " |",
+            "|---|" + "---|" * len(metrics),
+        ]
+        best = {m: _best({method_of(r["policy"]): r["summary"][m]["mean"] for r in runs}, m) for m in metrics}
+        for r in runs:
+            me = method_of(r["policy"])
+            lines.append(f"| {me} | " + " | ".join(_cell(r["summary"][m], best[m] == me) for m in metrics) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise CmrError("cmr-report needs matplotlib and scikit-learn: pip install 'cmr-deploy[report]'") from None
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def distance_bars(runs: list[dict], cases: list[str], out: Path) -> Path | None:
+    plt = _plt()
+    cases = [c for c in cases if any(r["noise"] == c for r in runs)]
+    if not cases:
+        return None
+    fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 3.6), squeeze=False)
+    for ax, case in zip(axes[0], cases):
+        sub = [r for r in runs if r["noise"] == case]
+        terrains = sorted({r["terrain"] for r in sub})
+        methods = sorted({method_of(r["policy"]) for r in sub})
+        w = 0.8 / max(len(methods), 1)
+        for k, me in enumerate(methods):
+            vals = [
+                next(
+                    (r["summary"]["distance"] for r in sub if r["terrain"] == t and method_of(r["policy"]) == me),
+                    {"mean": np.nan, "std": 0},
+                )
+                for t in terrains
+            ]
+            ax.bar(
+                np.arange(len(terrains)) + k * w,
+                [v["mean"] for v in vals],
+                w,
+                yerr=[v["std"] for v in vals],
+                label=me,
+                capsize=2,
+            )
+        ax.set_xticks(np.arange(len(terrains)) + w * (len(methods) - 1) / 2, terrains, rotation=20)
+        ax.set_ylabel("distance (m)")
+        ax.set_title(f"Noise case {case}")
+        ax.legend(fontsize=8)
+    path = out / "distance_by_terrain.png"
+    _save(fig, path)
+    plt.close(fig)
+    return path
+
+
+def radar(runs: list[dict], case: str, out: Path) -> Path | None:
+    plt = _plt()
+    sub = [r for r in runs if r["noise"] == case]
+    if not sub:
+        return None
+    terrain = "uneven" if any(r["terrain"] == "uneven" for r in sub) else sub[0]["terrain"]
+    sub = [r for r in sub if r["terrain"] == terrain]
+    ang = np.linspace(0, 2 * np.pi, len(SEVEN), endpoint=False)
+    fig = plt.figure(figsize=(5, 5))
+    ax = fig.add_subplot(polar=True)
+    for r in sub:
+        # score per metric in (0, 1]: best method 1; lower-is-better metrics inverted
+        vals = []
+        for m in SEVEN:
+            allv = np.array([x["summary"][m]["mean"] for x in sub], float)
+            v = r["summary"][m]["mean"]
+            if m in HIGHER_IS_BETTER:
+                vals.append(v / np.nanmax(allv) if np.nanmax(allv) > 0 else 0.0)
+            else:
+                vals.append(np.nanmin(allv) / v if v > 0 else 1.0)
+        vals = np.array(vals + vals[:1])
+        ax.plot(np.append(ang, ang[0]), vals, label=method_of(r["policy"]))
+        ax.fill(np.append(ang, ang[0]), vals, alpha=0.1)
+    ax.set_xticks(ang, [LABELS[m] for m in SEVEN], fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(f"Noise case {case}, {terrain} (1 = best)")
+    ax.legend(fontsize=8, loc="lower right", bbox_to_anchor=(1.3, -0.1))
+    path = out / f"radar_noise_{case}.png"
+    _save(fig, path)
+    plt.close(fig)
+    return path
+
+
+def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0) -> list[np.ndarray]:
+    """Latents along `n` trajectories under noise case I on uneven terrain."""
+    from cmr_deploy.env import G1Env
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, run_episode
+    from cmr_deploy.terrain import make_terrain
+
+    pol = OnnxPolicy(policy_path)
+    cfg = RunConfig(episodes=n, duration=duration, seed=seed, terrain="uneven", noise=NoiseConfig.from_case("I"))
+    env = G1Env(pol.contract, make_terrain("uneven", cfg.difficulty, seed), noise=cfg.noise)
+    out = []
+    for i in range(n):
+        zs: list[np.ndarray] = []
+        run_episode(env, pol, cfg, i, on_step=lambda e, o, a, z, zs=zs: zs.append(z))
+        out.append(np.asarray(zs))
+    return out
+
+
+def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
+    plt = _plt()
+    try:
+        from sklearn.manifold import TSNE
+    except ImportError:
+        raise CmrError("cmr-report needs scikit-learn for the t-SNE: pip install 'cmr-deploy[report]'") from None
+    from cmr_deploy.policy import OnnxPolicy
+
+    paths = {}
+    for r in runs:
+        p = r.get("policy_path")
+        if p and Path(p).is_file() and OnnxPolicy(p).contract.latent_output:
+            paths[method_of(r["policy"])] = p
+    if not paths:
+        return None
+    fig, axes = plt.subplots(1, len(paths), figsize=(4.5 * len(paths), 4), squeeze=False)
+    for ax, (me, p) in zip(axes[0], sorted(paths.items())):
+        trajs = latent_trajectories(p, n)
+        z = np.concatenate(trajs)
+        perplexity = float(min(30, max(2, len(z) - 1)))
+        emb = TSNE(n_components=2, perplexity=perplexity, random_state=0, init="pca").fit_transform(z)
+        i = 0
+        for k, tr in enumerate(trajs):
+            ax.plot(emb[i : i + len(tr), 0], emb[i : i + len(tr), 1], ".-", ms=2, lw=0.5, label=f"traj {k}")
+            i += len(tr)
+        ax.set_title(f"{me}: latent t-SNE, noise case I")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    axes[0][0].legend(fontsize=7)
+    path = out / "latent_tsne.png"
+    _save(fig, path)
+    plt.close(fig)
+    return path
+
+
+def deviation_plot(probes: list[dict], out: Path) -> Path | None:
+    plt = _plt()
+    if not probes:
+        return None
+    cases = sorted({p["noise"] for p in probes})
+    fig, axes = plt.subplots(1, len(cases), figsize=(5 * len(cases), 3.4), squeeze=False)
+    for ax, case in zip(axes[0], cases):
+        for p in (p for p in probes if p["noise"] == case):
+            d = np.array([np.nan if v is None else v for v in p["deviation"]])
+            ax.plot(
+                np.arange(len(d)) * p["dt"], d, label=f"{method_of(p['policy'])} (kappa^ {p['contraction_factor']:.2f})"
+            )
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("||phi(s) - phi(s')||")
+        ax.set_title(f"Latent deviation, noise case {case}")
+        ax.legend(fontsize=8)
+    path = out / "latent_deviation.png"
+    _save(fig, path)
+    plt.close(fig)
+    return path
+
+
+def report(results_path: str | Path, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
+    """Write every table and figure the results support into `out`; return their paths."""
+    res = load(results_path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = res["runs"]
+    written = []
+    case_i = [r for r in runs if r["noise"] == "I"]
+    if case_i:
+        terrain = "flat" if any(r["terrain"] == "flat" for r in case_i) else case_i[0]["terrain"]
+        sub = [r for r in case_i if r["terrain"] == terrain]
+        p = out / "sim2sim.md"
+        atomic_write_bytes(p, table(sub, SIM2SIM, f"Sim-to-sim (MuJoCo), noise case I, {terrain}", True).encode())
+        written.append(p)
+    for case in sorted({r["noise"] for r in runs}):
+        parts = []
+        for terrain in sorted({r["terrain"] for r in runs if r["noise"] == case}):
+            sub = [r for r in runs if r["noise"] == case and r["terrain"] == terrain]
+            parts.append(table(sub, SEVEN, f"{terrain}, noise case {case}", False))
+        p = out / f"noise_{case.replace(' ', '_').replace(',', '')}.md"
+        atomic_write_bytes(p, "\n".join(parts).encode())
+        written.append(p)
+    for fig in (
+        distance_bars(runs, ["IV", "V"], out),
+        radar(runs, "III", out),
+        tsne(runs, out, tsne_trajectories) if tsne_trajectories else None,
+        deviation_plot(res.get("probe", []), out),
+    ):
+        if fig is not None:
+            written.append(fig)
+    return written

@@ -1,0 +1,69 @@
+"""cmr-report on a small campaign: tables with the best in bold, figures written."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from onnx_models import linear_policy
+from test_cli import perceptive_contract, run_cli
+
+pytest.importorskip("matplotlib")
+pytest.importorskip("sklearn")
+
+from cmr_deploy.report import report, table  # noqa: E402
+
+
+def test_table_bold_marks_the_best():
+    def run(name, power, dist):
+        return {
+            "policy": name,
+            "summary": {"joint_power": {"mean": power, "std": 1.0}, "distance": {"mean": dist, "std": 0}},
+        }
+
+    runs = [run("cmr_x", 10.0, 2.0), run("him_x", 20.0, 3.0)]
+    md = table(runs, ["joint_power", "distance"], "t", rows_are_metrics=False)
+    assert "| CMR | **10 +- 1** | 2 +- 0 |" in md
+    assert "| HIM | 20 +- 1 | **3 +- 0** |" in md
+
+
+def test_report_from_a_campaign(tmp_path):
+    c = perceptive_contract()
+    a, b = c.term_slices()["height_map"]
+    w2 = np.zeros((c.obs_dim, 4))
+    w2[a : a + 4] = np.eye(4)
+    pols = [linear_policy(tmp_path / "cmr_t.onnx", c, latent_weight=w2), linear_policy(tmp_path / "naive_t.onnx", c)]
+    out = tmp_path / "camp.json"
+    args = [
+        "--policy",
+        pols[0],
+        "--policy",
+        pols[1],
+        "--terrain",
+        "flat",
+        "--terrain",
+        "uneven",
+        "--episodes",
+        1,
+        "--duration",
+        0.3,
+    ]
+    for case in ("I", "III", "IV", "V"):
+        args += ["--noise-case", case]
+    r = run_cli(*args, "--probe", "--metrics-out", out)
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads(out.read_text())["probe"]) == 4
+    files = report(out, tmp_path / "rep", tsne_trajectories=2)
+    names = {p.name for p in files}
+    assert {
+        "sim2sim.md",
+        "noise_I.md",
+        "noise_III.md",
+        "distance_by_terrain.png",
+        "radar_noise_III.png",
+        "latent_tsne.png",
+        "latent_deviation.png",
+    } <= names
+    assert "Command Tracking Error" in (tmp_path / "rep" / "sim2sim.md").read_text()
+    assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")
