@@ -252,6 +252,11 @@ def _terms(raw: list, where: str) -> list[Term]:
     return out
 
 
+def from_table(cls, raw: Any, where: str, **conv):
+    """Build dataclass `cls` from a table, naming an unknown key or a bad value in one line."""
+    return _sub(cls, raw, where, **conv)
+
+
 def _sub(cls, raw: Any, where: str, **conv):
     if raw is None:
         return None
@@ -287,14 +292,7 @@ def from_dict(raw: dict[str, Any]) -> PolicyContract:
     d["history"] = _sub(History, d.get("history"), "history", terms=lambda v: _terms(v, "history.terms"))
     d["height_map"] = _sub(HeightMap, d.get("height_map"), "height_map")
     d["recurrent"] = [_sub(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(d.get("recurrent", []))]
-    names = {f.name for f in dataclasses.fields(PolicyContract)}
-    unknown = set(d) - names
-    if unknown:
-        raise CmrError(f"contract: unknown key '{sorted(unknown)[0]}'")
-    try:
-        c = PolicyContract(**d)
-    except TypeError as e:
-        raise CmrError(f"contract: {e}") from None
+    c = _sub(PolicyContract, d, "top level")
     c.validate()
     return c
 

@@ -184,12 +184,7 @@ class RerunRecorder:
         for g in world:
             if g in boxes:
                 continue
-            arch = geom_archetype(m, g)
-            if arch is None:
-                continue
-            path = f"world/terrain/{m.geom(g).name or f'geom{g}'}"
-            self.rec.log(path, rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g])), static=True)
-            self.rec.log(path, arch, static=True)
+            self._log_geom(f"world/terrain/{m.geom(g).name or f'geom{g}'}", m, g)
         self._terrain_logged = True
 
     def _log_robot(self, env, root: str) -> None:
@@ -198,10 +193,12 @@ class RerunRecorder:
             b = m.geom_bodyid[g]
             if b == 0:
                 continue
-            arch = geom_archetype(m, g)
-            if arch is None:
-                continue
-            path = f"{root}/bodies/{m.body(b).name}/{m.geom(g).name or f'geom{g}'}"
+            self._log_geom(f"{root}/bodies/{m.body(b).name}/{m.geom(g).name or f'geom{g}'}", m, g)
+
+    def _log_geom(self, path: str, m: mujoco.MjModel, g: int) -> None:
+        """Geom `g`, static, at its pose in its body's frame (types without a shape are skipped)."""
+        arch = geom_archetype(m, g)
+        if arch is not None:
             self.rec.log(path, rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g])), static=True)
             self.rec.log(path, arch, static=True)
 

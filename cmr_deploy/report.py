@@ -124,12 +124,17 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> None:
+def _save(fig, path: Path) -> Path:
+    """Write the figure as PNG atomically, close it, return the path."""
     import io
+
+    import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+    return path
 
 
 def distance_bars(runs: list[dict], cases: list[str], out: Path) -> Path | None:
@@ -163,10 +168,7 @@ def distance_bars(runs: list[dict], cases: list[str], out: Path) -> Path | None:
         ax.set_ylabel("distance (m)")
         ax.set_title(f"Noise case {case}")
         ax.legend(fontsize=8)
-    path = out / "distance_by_terrain.png"
-    _save(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "distance_by_terrain.png")
 
 
 def radar(runs: list[dict], case: str, out: Path) -> Path | None:
@@ -196,10 +198,7 @@ def radar(runs: list[dict], case: str, out: Path) -> Path | None:
     ax.set_ylim(0, 1.05)
     ax.set_title(f"Noise case {case}, {terrain} (1 = best)")
     ax.legend(fontsize=8, loc="lower right", bbox_to_anchor=(1.3, -0.1))
-    path = out / f"radar_noise_{case}.png"
-    _save(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / f"radar_noise_{case}.png")
 
 
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0) -> list[np.ndarray]:
@@ -250,10 +249,7 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
         ax.set_xticks([])
         ax.set_yticks([])
     axes[0][0].legend(fontsize=7)
-    path = out / "latent_tsne.png"
-    _save(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "latent_tsne.png")
 
 
 def deviation_plot(probes: list[dict], out: Path) -> Path | None:
@@ -272,10 +268,7 @@ def deviation_plot(probes: list[dict], out: Path) -> Path | None:
         ax.set_ylabel("||phi(s) - phi(s')||")
         ax.set_title(f"Latent deviation, noise case {case}")
         ax.legend(fontsize=8)
-    path = out / "latent_deviation.png"
-    _save(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "latent_deviation.png")
 
 
 def report(results_path: str | Path, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:

@@ -19,7 +19,6 @@ import pickle
 import re
 import warnings
 import zipfile
-from dataclasses import fields
 from pathlib import Path
 
 import torch
@@ -96,15 +95,10 @@ def load_project(obj: dict, where: str, contract: PolicyContract | None = None) 
             raise CmrError(f"{where}: missing key 'cmr.{key}'")
     if "model_state_dict" not in obj:
         raise CmrError(f"{where}: missing key 'model_state_dict'")
-    names = {f.name for f in fields(ArchConfig)}
-    arch = meta["arch"]
-    unknown = set(arch) - names
-    if unknown:
-        raise CmrError(f"{where}: 'cmr.arch' has unknown key '{sorted(unknown)[0]}'")
     try:
-        cfg = ArchConfig(**arch)
-    except TypeError as e:
-        raise CmrError(f"{where}: 'cmr.arch': {e}") from None
+        cfg = contract_mod.from_table(ArchConfig, meta["arch"], "'cmr.arch'")
+    except CmrError as e:
+        raise CmrError(f"{where}: {e}") from None
     if contract is None:
         try:
             contract = contract_mod.from_dict(meta["contract"])
