@@ -279,7 +279,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     rng = np.random.default_rng(cfg.seed)
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     t_start = time.time() - wall0
-    last_log = {}
+    last_log, window = {}, []
     it = it0
     try:
         for it in range(it0, cfg.iterations):
@@ -304,8 +304,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
                 opt.step()
                 logs.append(terms)
-            eps = sum(r["episodes"] for r in results)
-            falls = sum(r["falls"] for r in results)
+            window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
+            falls, eps = (sum(x) for x in zip(*window[-50:]))  # over the last 50 iterations
             last_log = {k: float(np.mean([lg[k] for lg in logs])) for k in logs[0]}
             last_log.update(
                 beta=beta,
