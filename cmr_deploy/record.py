@@ -9,7 +9,7 @@ One recording per run; entity paths (timelines `sim_time` in seconds and `step`,
     episodes/<i>/velocity/{vx,vy,yaw}/{command,measured}   Scalars, heading frame
     episodes/<i>/joints/{position,target,torque}           Scalars, one series per driven joint
     episodes/<i>/metrics/{tracking_error,joint_power,action_rate}
-    episodes/<i>/latent/values (Scalars, one series per dimension), latent/bars (BarChart),
+    episodes/<i>/latent/values (Scalars, one series per dimension), latent/bars (Boxes2D: a bar chart),
     episodes/<i>/latent/pca (Points2D: PCA fitted on the first steps of the episode)
     events                                TextLog: episode starts, falls, failures
     summary                               TextDocument: summary metrics and provenance
@@ -124,7 +124,7 @@ def blueprint(first_episode: str = "episodes/000") -> rrb.Blueprint:
                 rrb.TimeSeriesView(name="metrics", origin=f"{ep}/metrics"),
             ),
             rrb.Vertical(
-                rrb.BarChartView(name="latent", origin=f"{ep}/latent/bars"),
+                rrb.Spatial2DView(name="latent", origin=f"{ep}/latent/bars"),
                 rrb.TimeSeriesView(name="latent dims", origin=f"{ep}/latent/values"),
                 rrb.Spatial2DView(name="latent PCA", origin=f"{ep}/latent/pca"),
                 rrb.TextDocumentView(name="summary", origin="summary"),
@@ -298,10 +298,16 @@ class RerunRecorder:
         if e["latent"] is not None:
             z = e["latent"][:n]
             send(f"{root}/latent/values", indexes=idx, columns=rr.Scalars.columns(scalars=z))
-            for i in range(n):  # bar charts hold one tensor per row: logged row by row
-                self.rec.set_time("step", sequence=i)
-                self.rec.set_time("sim_time", duration=i * dt)
-                self.rec.log(f"{root}/latent/bars", rr.BarChart(z[i]))
+            # bar chart as 2D boxes, one per dimension (column-wise; rr.BarChart takes one tensor per call)
+            L = z.shape[1]
+            centers = np.stack([np.tile(np.arange(L, dtype=float), n), z.ravel() / 2], axis=1)
+            halves = np.stack([np.full(n * L, 0.4), np.abs(z.ravel()) / 2], axis=1)
+            self.rec.log(f"{root}/latent/bars", rr.Boxes2D.from_fields(colors=[(90, 160, 255)]), static=True)
+            send(
+                f"{root}/latent/bars",
+                indexes=idx,
+                columns=rr.Boxes2D.columns(centers=centers, half_sizes=halves).partition([L] * n),
+            )
             self.rec.log(f"{root}/latent/pca", rr.Points2D.from_fields(radii=[0.05]), static=True)
             send(f"{root}/latent/pca", indexes=idx, columns=rr.Points2D.columns(positions=latent_pca(z, PCA_WARMUP)))
 
