@@ -137,8 +137,10 @@ class G1Env:
 
         The clean and noisy terrain scans of the last call are kept in `scan_clean` / `scan_noisy`.
         """
-        out = dict(values)
         noisy = self.noise is not None and rng is not None
+        if not noisy and self.scanner is None:
+            return values
+        out = dict(values)
         if noisy:
             self.noise.proprio(out, rng)
         if self.scanner is not None:

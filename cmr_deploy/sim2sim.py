@@ -6,6 +6,7 @@ SeedSequence([K, i]), so an episode's numbers do not depend on which other episo
 
 from __future__ import annotations
 
+import math
 import platform
 import subprocess
 import sys
@@ -91,7 +92,7 @@ def run_episode(
         for t in range(n_steps):
             obs = env.observe(cmds[t], rngs["noise"])
             action, latent = policy(obs)
-            if not np.all(np.isfinite(action)):
+            if not math.isfinite(float(action.sum())):  # NaN or inf anywhere makes the sum non-finite
                 failure = f"non-finite action at t={t * dt:.2f} s"
                 break
             env.step(action)

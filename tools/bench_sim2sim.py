@@ -1,7 +1,8 @@
 """Benchmark: the full sim2sim loop against raw physics over the same steps, in one process.
 
-Raw physics replays, open loop, the joint targets the full loop produced, from the same initial
-state, so MuJoCo integrates the same trajectory (same contacts) with nothing else around it.
+The full loop is sim2sim's own `run_episode` (observation, ONNX policy, PD targets, metrics
+record, fall check). Raw physics replays, open loop, the joint targets it produced, from the same
+initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else around it.
 Prints per-step times, the ratio full / raw and the real-time factor of the full loop.
 
     python tools/bench_sim2sim.py [--policy FILE.onnx --contract FILE.toml] [--steps 1000] [--repeats 5]
@@ -17,10 +18,9 @@ import mujoco
 import numpy as np
 
 from cmr_deploy import contract as contract_mod
-from cmr_deploy.commands import CommandRanges, sample_schedule
 from cmr_deploy.env import G1Env
-from cmr_deploy.metrics import EpisodeRecord
 from cmr_deploy.policy import OnnxPolicy
+from cmr_deploy.sim2sim import RunConfig, run_episode
 from cmr_deploy.terrain import make_terrain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,22 +28,22 @@ TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
 
 
-def full_loop(env: G1Env, policy: OnnxPolicy, cmds: np.ndarray) -> tuple[float, np.ndarray]:
-    """Seconds for the loop (observe, policy, step, metrics record, fall check) and the ctrl log."""
-    env.reset()
-    policy.reset()
-    rec = EpisodeRecord(len(cmds), env.n_joints, env.n_actions)
-    rec.start(env.base_qpos)
-    ctrl = np.zeros((len(cmds), env.model.nu))
+def full_loop(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> tuple[float, np.ndarray]:
+    """Seconds for sim2sim's own episode loop (run_episode) and the joint targets it produced."""
+    n = int(round(cfg.duration / env.dt))
+    ctrl = np.zeros((n, env.model.nu))
+    k = [0]
+
+    def keep(e, obs, action, latent):  # the only addition to the loop: one row copy per step
+        ctrl[k[0]] = e.data.ctrl
+        k[0] += 1
+
     t0 = time.perf_counter()
-    for t in range(len(cmds)):
-        obs = env.observe(cmds[t])
-        action, _ = policy(obs)
-        env.step(action)
-        rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
-        env.fallen()
-        ctrl[t] = env.data.ctrl
-    return time.perf_counter() - t0, ctrl
+    r = run_episode(env, policy, cfg, 0, on_step=keep)
+    dt = time.perf_counter() - t0
+    if r.failure:
+        raise SystemExit(f"error: the policy did not complete the benchmark episode ({r.failure})")
+    return dt, ctrl
 
 
 def raw_physics(env: G1Env, ctrl: np.ndarray) -> float:
@@ -69,10 +69,10 @@ def main() -> None:
     contract = contract_mod.load_toml(args.contract) if args.contract else None
     policy = OnnxPolicy(args.policy, contract)
     env = G1Env(policy.contract, make_terrain("flat"))
-    cmds = sample_schedule(np.random.default_rng(0), args.steps, 200, CommandRanges())
+    cfg = RunConfig(episodes=1, duration=args.steps * env.dt, seed=0)
     full, raw = [], []
     for _ in range(args.repeats):
-        tf, ctrl = full_loop(env, policy, cmds)
+        tf, ctrl = full_loop(env, policy, cfg)
         tr = raw_physics(env, ctrl)
         full.append(tf)
         raw.append(tr)
