@@ -42,7 +42,8 @@ def main() -> None:
         rates[workers] = len(jobs) / wall * 60
         sim = sum(e["episode_length"] for r in res["runs"] for e in r["episodes"])
         print(
-            f"workers {workers}: {len(jobs)} episodes ({sim:.0f} s simulated) in {wall:.1f} s = {rates[workers]:.1f} episodes/min"
+            f"workers {workers}: {len(jobs)} episodes ({sim:.0f} s simulated) in {wall:.1f} s "
+            f"= {rates[workers]:.1f} episodes/min"
         )
     print(f"speed-up with 2 workers: {rates[2] / rates[1]:.2f}x (target >= 1.8x; includes process start-up)")
 
