@@ -18,6 +18,7 @@ geoms, so the query is exact: bilinear on heightfields (MuJoCo's grid samples), 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -101,7 +102,9 @@ class Terrain:
         return h
 
     def height_at_point(self, x: float, y: float) -> float:
-        """Terrain height (m) at one world point (the per-step fall check)."""
+        """Terrain height (m) at one world point (the per-step fall check; scalar fast paths below)."""
+        if not self.boxes:
+            return self.floor
         return float(self.height_at(np.array([x]), np.array([y]))[0])
 
 
@@ -143,6 +146,18 @@ class HeightfieldTerrain(Terrain):
         inside = (np.abs(x) <= EXTENT) & (np.abs(y) <= EXTENT)
         h = bilinear(self.grid, (x + EXTENT) / HFIELD_RES, (y + EXTENT) / HFIELD_RES)
         return np.where(inside, h, self.floor)
+
+    def height_at_point(self, x: float, y: float) -> float:
+        if abs(x) > EXTENT or abs(y) > EXTENT:
+            return self.floor
+        n = self.grid.shape[0] - 1
+        u, v = (x + EXTENT) / HFIELD_RES, (y + EXTENT) / HFIELD_RES
+        j, i = min(int(u), n - 1), min(int(v), n - 1)
+        fu, fv = u - j, v - i
+        g = self.grid
+        return float(
+            (g[i, j] * (1 - fu) + g[i, j + 1] * fu) * (1 - fv) + (g[i + 1, j] * (1 - fu) + g[i + 1, j + 1] * fu) * fv
+        )
 
 
 @dataclass
@@ -213,6 +228,13 @@ class Stairs(Terrain):
         h = (1.0 if self.up else -1.0) * k * self.riser
         return np.where(d > EXTENT, self.floor, h)
 
+    def height_at_point(self, x: float, y: float) -> float:
+        d = max(abs(x), abs(y))
+        if d > EXTENT:
+            return self.floor
+        k = min(max(math.ceil((d - PAD) / self.tread), 0), self.n)
+        return (1.0 if self.up else -1.0) * k * self.riser
+
 
 @dataclass
 class SteppingStones(Terrain):
@@ -246,6 +268,15 @@ class SteppingStones(Terrain):
         pad = _cheb(x, y) <= PAD
         return np.where(on | pad, 0.0, -PIT_DEPTH)
 
+    def height_at_point(self, x: float, y: float) -> float:
+        if max(abs(x), abs(y)) <= PAD:
+            return 0.0
+        pitch = self.stone + self.gap
+        n = int(EXTENT / pitch)
+        ix, iy = round(x / pitch), round(y / pitch)
+        on = abs(x - ix * pitch) <= self.stone / 2 and abs(y - iy * pitch) <= self.stone / 2
+        return 0.0 if on and abs(ix) <= n and abs(iy) <= n else -PIT_DEPTH
+
 
 @dataclass
 class BalanceBeam(Terrain):
@@ -273,6 +304,10 @@ class BalanceBeam(Terrain):
         inside = _cheb(x, y) <= EXTENT
         on = (_cheb(x, y) <= PAD) | (((np.abs(y) <= w) | (np.abs(x) <= w)) & inside)
         return np.where(on, 0.0, -PIT_DEPTH)
+
+    def height_at_point(self, x: float, y: float) -> float:
+        d, w = max(abs(x), abs(y)), self.width / 2
+        return 0.0 if d <= PAD or (d <= EXTENT and (abs(x) <= w or abs(y) <= w)) else -PIT_DEPTH
 
 
 def make_terrain(name: str = "flat", difficulty: float = 0.5, seed: int = 0) -> Terrain:

@@ -69,3 +69,12 @@ def test_bad_terrain_names_and_difficulty():
         make_terrain("lava")
     with pytest.raises(CmrError, match="difficulty must be in"):
         make_terrain("uneven", 1.5)
+
+
+@pytest.mark.parametrize("name", TERRAINS)
+def test_point_query_equals_vectorized_query(name):
+    t = make_terrain(name, difficulty=0.6, seed=2)
+    pts = np.random.default_rng(5).uniform(-9, 9, (500, 2))
+    vec = t.height_at(pts[:, 0], pts[:, 1])
+    one = np.array([t.height_at_point(float(x), float(y)) for x, y in pts])
+    np.testing.assert_allclose(one, vec, atol=1e-12)
