@@ -98,7 +98,7 @@ def _map(jobs: list[Job], workers: int, executor: str) -> list[dict]:
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-        return list(ex.map(run_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+        return list(ex.map(run_job, jobs))  # chunks of one job: even load, episodes dominate IPC
 
 
 def make_jobs(
