@@ -72,6 +72,7 @@ def test_paths_rows_and_latent(latent_policy, tmp_path):
     assert any(p.startswith("/world/terrain") for p in static)
     assert "/summary" in static
     assert rows["/events"] >= 4  # start and end of each episode
+    assert RrdReader(str(path)).blueprints(), "the default blueprint travels with the recording"
 
 
 def test_interrupted_episode_is_flushed(latent_policy, tmp_path):

@@ -60,12 +60,14 @@ def raw_physics(env: G1Env, ctrl: np.ndarray) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, default=TEACHER)
-    ap.add_argument("--contract", type=Path, default=TEACHER_TOML)
+    ap.add_argument("--contract", type=Path, help="sidecar TOML (default: the teacher's, for the teacher)")
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     if not args.policy.is_file():
         raise SystemExit(f"error: policy file not found: {args.policy} (give --policy and --contract)")
+    if args.contract is None and args.policy == TEACHER:
+        args.contract = TEACHER_TOML
     contract = contract_mod.load_toml(args.contract) if args.contract else None
     policy = OnnxPolicy(args.policy, contract)
     env = G1Env(policy.contract, make_terrain("flat"))
