@@ -97,7 +97,7 @@ def _map(jobs: list[Job], workers: int, executor: str) -> list[dict]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("forkserver")) as ex:
         return list(ex.map(run_job, jobs))  # chunks of one job: even load, episodes dominate IPC
 
 
