@@ -252,7 +252,7 @@ def sim2sim(
                 result["probe"].append(p)
                 click.echo(
                     f"probe {p['policy']} noise {p['noise']}: contraction factor {p['contraction_factor']:.3f}, "
-                    f"Lipschitz ratio {p['lipschitz_ratio']:.3f}"
+                    f"Lipschitz ratio {p['lipschitz_ratio']:.3f}, relative deviation {p['relative_deviation']:.3f}"
                 )
     if metrics_out:
         csv_path = write_results(metrics_out, result)

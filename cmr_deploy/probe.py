@@ -6,6 +6,9 @@ The latent of each, z_t = phi(s_t) and z'_t = phi(s'_t), gives d_t = ||z_t - z'_
   contraction_factor = median over steps of d_{t+1} / d_t          (the paper's kappa, empirically)
   lipschitz_ratio    = median over steps of d_t / ||s_t - s'_t||   (sensitivity of phi to the noise)
   deviation          = mean over episodes of d_t, per step           (latent deviation against time)
+  relative_deviation = median_t d_t / spread, spread = RMS distance of the main run's latents from
+                       their mean: scale-free, so latents of different norms (HIM's z is unit-norm)
+                       compare
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
     twin_obs = ObservationBuilder(main.contract)
     n_steps = max(1, int(round(cfg.duration / env.dt)))
     dev = np.full((cfg.episodes, n_steps), np.nan)
-    ratios, lips = [], []
+    ratios, lips, zs = [], [], []
     for ep in range(cfg.episodes):
         ss = np.random.SeedSequence([cfg.seed, ep])
         r_cmd, r_a, r_b = (np.random.default_rng(s) for s in ss.spawn(3))
@@ -51,6 +54,7 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
             s2 = twin_obs.build(env.perceive(vals, r_b))
             action, z = main(s)
             _, z2 = twin(s2)
+            zs.append(z)
             d = float(np.linalg.norm(z - z2))  # d_t = ||phi(s_t) - phi(s'_t)||
             dev[ep, t] = d
             ds = float(np.linalg.norm(s - s2))
@@ -63,6 +67,10 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
                 break
     with np.errstate(all="ignore"):
         deviation = np.nanmean(dev, axis=0)
+    z_all = np.asarray(zs)
+    spread = float(np.sqrt(np.mean(np.sum((z_all - z_all.mean(axis=0)) ** 2, axis=1)))) if len(zs) > 1 else 0.0
+    d_all = dev[np.isfinite(dev)]
+    relative = float(np.median(d_all) / spread) if spread > EPS and d_all.size else float("nan")
     return {
         "policy": Path(policy_path).stem,
         "terrain": cfg.terrain,
@@ -70,6 +78,8 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
         "contraction_factor": float(np.median(ratios)) if ratios else float("nan"),
         "lipschitz_ratio": float(np.median(lips)) if lips else float("nan"),
         "lipschitz_ratio_max": float(np.max(lips)) if lips else float("nan"),
+        "relative_deviation": relative,
+        "latent_spread": spread,
         "deviation": [None if not np.isfinite(x) else float(x) for x in deviation],
         "dt": env.dt,
         "episodes": cfg.episodes,
