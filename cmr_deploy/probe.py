@@ -13,6 +13,7 @@ The latent of each, z_t = phi(s_t) and z'_t = phi(s'_t), gives d_t = ||z_t - z'_
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,8 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
             env.step(action)
             if env.fallen():
                 break
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():  # steps after every episode fell are all-NaN columns
+        warnings.simplefilter("ignore", RuntimeWarning)
         deviation = np.nanmean(dev, axis=0)
     z_all = np.asarray(zs)
     spread = float(np.sqrt(np.mean(np.sum((z_all - z_all.mean(axis=0)) ** 2, axis=1)))) if len(zs) > 1 else 0.0
