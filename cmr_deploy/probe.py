@@ -21,7 +21,6 @@ import numpy as np
 from cmr_deploy.commands import sample_schedule
 from cmr_deploy.env import EnvConfig, G1Env
 from cmr_deploy.errors import CmrError
-from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.observation import ObservationBuilder
 from cmr_deploy.policy import OnnxPolicy
 from cmr_deploy.sim2sim import RunConfig
@@ -86,10 +85,3 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
         "dt": env.dt,
         "episodes": cfg.episodes,
     }
-
-
-def probe_cases(policy_path, cases: list[str], base: RunConfig, contract=None) -> list[dict]:
-    """The probe under each noise case."""
-    from dataclasses import replace
-
-    return [probe(policy_path, replace(base, noise=NoiseConfig.from_case(c)), contract=contract) for c in cases]

@@ -34,16 +34,6 @@ from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.metrics import step_metrics
 
 PCA_WARMUP = 50  # steps of an episode used to fit its latent PCA
-GEOM_KINDS = {
-    mujoco.mjtGeom.mjGEOM_PLANE: "plane",
-    mujoco.mjtGeom.mjGEOM_HFIELD: "hfield",
-    mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
-    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsule",
-    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoid",
-    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinder",
-    mujoco.mjtGeom.mjGEOM_BOX: "box",
-    mujoco.mjtGeom.mjGEOM_MESH: "mesh",
-}
 
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
