@@ -47,19 +47,14 @@ _CACHE: dict = {}
 def run_job(job: Job) -> dict:
     """One episode; environments and sessions are cached per process."""
     from cmr_deploy import contract as contract_mod
-    from cmr_deploy.env import EnvConfig, G1Env
+    from cmr_deploy.env import EnvConfig
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, run_episode
-    from cmr_deploy.terrain import make_terrain
+    from cmr_deploy.sim2sim import RunConfig, make_env, run_episode
 
     pkey = (job.policy, job.contract)
     if pkey not in _CACHE:
         _CACHE[pkey] = OnnxPolicy(job.policy, contract_mod.load_toml(job.contract) if job.contract else None)
     policy = _CACHE[pkey]
-    ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
-    if ekey not in _CACHE:
-        terrain = make_terrain(job.terrain, job.difficulty, job.seed)
-        _CACHE[ekey] = G1Env(policy.contract, terrain, EnvConfig(robot=Path(job.robot)), job.noise)
     cfg = RunConfig(
         episodes=1,
         duration=job.duration,
@@ -70,6 +65,9 @@ def run_job(job: Job) -> dict:
         difficulty=job.difficulty,
         noise=job.noise,
     )
+    ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
+    if ekey not in _CACHE:
+        _CACHE[ekey] = make_env(policy.contract, cfg, EnvConfig(robot=Path(job.robot)))
     r = run_episode(_CACHE[ekey], policy, cfg, job.episode)
     return {
         "policy": Path(job.policy).stem,
@@ -180,23 +178,29 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
 CSV_FIELDS = ("policy", "terrain", "noise", "seed", "episode", *METRICS, "failure")
 
 
+def as_campaign(result: dict) -> dict:
+    """A campaign-shaped result ({"runs", "provenance", "probe"}) from either kind of results file:
+    a single run (one policy, terrain and noise case) becomes one run entry."""
+    if "runs" in result:
+        return result
+    p = result["provenance"]
+    run = {
+        "policy": Path(p["policy"]).stem,
+        "policy_path": p["policy"],
+        "terrain": p["terrain"]["name"],
+        "noise": NoiseConfig(**p["noise"]).label,
+        "summary": result["summary"],
+        "episodes": [dict(e, seed=p["seed"], episode=e["index"]) for e in result["episodes"]],
+    }
+    return {"runs": [run], "provenance": p, "probe": result.get("probe", [])}
+
+
 def episodes_csv(result: dict) -> bytes:
     """One row per episode of a campaign (or of a single run) result."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, extrasaction="ignore")
     w.writeheader()
-    runs = result.get("runs")
-    if runs is None:  # a single run's result
-        p = result["provenance"]
-        runs = [
-            {
-                "policy": Path(p["policy"]).stem,
-                "terrain": p["terrain"]["name"],
-                "noise": NoiseConfig(**p["noise"]).label,
-                "episodes": [dict(e, seed=p["seed"], episode=e["index"]) for e in result["episodes"]],
-            }
-        ]
-    for run in runs:
+    for run in as_campaign(result)["runs"]:
         for e in run["episodes"]:
             w.writerow({"policy": run["policy"], "terrain": run["terrain"], "noise": run["noise"], **e})
     return buf.getvalue().encode()

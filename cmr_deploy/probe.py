@@ -19,12 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.commands import sample_schedule
-from cmr_deploy.env import EnvConfig, G1Env
+from cmr_deploy.env import EnvConfig
 from cmr_deploy.errors import CmrError
 from cmr_deploy.observation import ObservationBuilder
 from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.sim2sim import RunConfig
-from cmr_deploy.terrain import make_terrain
+from cmr_deploy.sim2sim import RunConfig, make_env
 
 EPS = 1e-9
 
@@ -35,7 +34,7 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
     main, twin = OnnxPolicy(policy_path, contract), OnnxPolicy(policy_path, contract)
     if not main.contract.latent_output:
         raise CmrError(f"policy {policy_path}: no latent output to probe")
-    env = G1Env(main.contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg, cfg.noise)
+    env = make_env(main.contract, cfg, env_cfg)
     twin_obs = ObservationBuilder(main.contract)
     n_steps = max(1, int(round(cfg.duration / env.dt)))
     dev = np.full((cfg.episodes, n_steps), np.nan)

@@ -203,14 +203,10 @@ class RerunRecorder:
         self._ep = {
             "root": root,
             "n": 0,
-            "t0": env.data.time,
             "xpos": np.zeros((T, nb, 3)),
             "xquat": np.zeros((T, nb, 4)),
             "q": np.zeros((T, n)),
             "target": np.zeros((T, n)),
-            "tau": np.zeros((T, n)),
-            "cmd": np.zeros((T, 3)),
-            "meas": np.zeros((T, 3)),
             "scan_clean": None,
             "scan_noisy": None,
             "latent": np.zeros((T, latent_dim)) if latent_dim else None,
@@ -222,18 +218,16 @@ class RerunRecorder:
         self.rec.set_time("sim_time", duration=0.0)
         self.rec.log("events", rr.TextLog(f"episode {index} starts", level="INFO"))
 
-    def step(self, env, command: np.ndarray, latent: np.ndarray | None) -> None:
+    def step(self, env, latent: np.ndarray | None) -> None:
+        """Buffer what the metrics record does not hold: body poses, joints, scans, latent."""
         e, i = self._ep, self._ep["n"]
         d = env.data
         e["xpos"][i] = d.xpos
         e["xquat"][i] = d.xquat
         e["q"][i] = d.qpos[env.robot.qpos_idx]
         e["target"][i] = d.ctrl[env.robot.act_idx]
-        e["tau"][i] = env.joint_torque
-        e["cmd"][i] = command
-        e["meas"][i] = env.base.heading_velocity()
         if e["scan_clean"] is not None and env.scan_clean is not None:
-            pts = env.scanner.points(env.base).T
+            pts = env.scanner.last_points.T
             e["scan_clean"][i, :, :2] = pts
             e["scan_clean"][i, :, 2] = env.scan_clean.ravel()
             e["scan_noisy"][i, :, :2] = pts
@@ -243,7 +237,8 @@ class RerunRecorder:
         e["n"] = i + 1
 
     def end_episode(self, index: int, env, result, record) -> None:
-        """Send the buffered episode; `record` is the metrics EpisodeRecord (per-step metrics)."""
+        """Send the buffered episode; `record` (the metrics EpisodeRecord) gives commands, measured
+        velocity, torques and the per-step metrics."""
         e = self._ep
         if e is None:
             return
@@ -268,16 +263,16 @@ class RerunRecorder:
                 indexes=idx,
                 columns=rr.Transform3D.columns(translation=e["xpos"][:n, b], quaternion=_xyzw(e["xquat"][:n, b])),
             )
+        cmd, meas = record.command[:n], record.measured[:n]
         for k, name in enumerate(("vx", "vy", "yaw")):
-            send(f"{root}/velocity/{name}/command", indexes=idx, columns=rr.Scalars.columns(scalars=e["cmd"][:n, k]))
-            send(f"{root}/velocity/{name}/measured", indexes=idx, columns=rr.Scalars.columns(scalars=e["meas"][:n, k]))
-        for key, name in (("q", "position"), ("target", "target"), ("tau", "torque")):
-            send(f"{root}/joints/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=e[key][:n]))
+            send(f"{root}/velocity/{name}/command", indexes=idx, columns=rr.Scalars.columns(scalars=cmd[:, k]))
+            send(f"{root}/velocity/{name}/measured", indexes=idx, columns=rr.Scalars.columns(scalars=meas[:, k]))
+        for series, name in ((e["q"][:n], "position"), (e["target"][:n], "target"), (record.tau[:n], "torque")):
+            send(f"{root}/joints/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=series))
         self.rec.log(f"{root}/joints", rr.SeriesLines(names=env.contract.joint_names), static=True)
-        if record is not None and record.n:
-            series = step_metrics(record, dt)
-            for k in ("tracking_error", "joint_power", "action_rate"):
-                send(f"{root}/metrics/{k}", indexes=idx, columns=rr.Scalars.columns(scalars=series[k][:n]))
+        series = step_metrics(record, dt)
+        for k in ("tracking_error", "joint_power", "action_rate"):
+            send(f"{root}/metrics/{k}", indexes=idx, columns=rr.Scalars.columns(scalars=series[k][:n]))
         if e["scan_clean"] is not None:
             lengths = [e["scan_clean"].shape[1]] * n
             for key, col in (("scan_clean", (170, 170, 170)), ("scan_noisy", (255, 140, 0))):

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.campaign import as_campaign
 from cmr_deploy.errors import CmrError
 from cmr_deploy.fileio import atomic_write_bytes
 
@@ -49,28 +50,9 @@ def load(path: str | Path) -> dict:
         res = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise CmrError(f"results file {path}: not valid JSON ({e})") from None
-    if "runs" not in res:
-        if "summary" in res and "provenance" in res:  # a single run: one policy, terrain and noise
-            p = res["provenance"]
-            from cmr_deploy.noise import NoiseConfig
-
-            res = {
-                "runs": [
-                    {
-                        "policy": Path(p["policy"]).stem,
-                        "policy_path": p["policy"],
-                        "terrain": p["terrain"]["name"],
-                        "noise": NoiseConfig(**p["noise"]).label,
-                        "summary": res["summary"],
-                        "episodes": res["episodes"],
-                    }
-                ],
-                "provenance": p,
-                "probe": res.get("probe", []),
-            }
-        else:
-            raise CmrError(f"results file {path}: missing key 'runs' (expected cmr-sim2sim --metrics-out output)")
-    return res
+    if "runs" not in res and not ("summary" in res and "provenance" in res):
+        raise CmrError(f"results file {path}: missing key 'runs' (expected cmr-sim2sim --metrics-out output)")
+    return as_campaign(res)
 
 
 def _cell(s: dict, bold: bool) -> str:
@@ -203,15 +185,13 @@ def radar(runs: list[dict], case: str, out: Path) -> Path | None:
 
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0) -> list[np.ndarray]:
     """Latents along `n` trajectories under noise case I on uneven terrain."""
-    from cmr_deploy.env import G1Env
     from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, run_episode
-    from cmr_deploy.terrain import make_terrain
+    from cmr_deploy.sim2sim import RunConfig, make_env, run_episode
 
     pol = OnnxPolicy(policy_path)
     cfg = RunConfig(episodes=n, duration=duration, seed=seed, terrain="uneven", noise=NoiseConfig.from_case("I"))
-    env = G1Env(pol.contract, make_terrain("uneven", cfg.difficulty, seed), noise=cfg.noise)
+    env = make_env(pol.contract, cfg)
     out = []
     for i in range(n):
         zs: list[np.ndarray] = []

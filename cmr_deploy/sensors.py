@@ -105,6 +105,7 @@ class HeightScanner:
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         self.shape = (rows, cols)
         self.local = np.stack((gx.ravel(), gy.ravel()))  # (2, N) heading-frame offsets, m
+        self.last_points = np.zeros_like(self.local)  # world (x, y) of the last scan
 
     def points(self, base: BaseState) -> np.ndarray:
         """(2, N) world (x, y) of the grid points."""
@@ -115,5 +116,5 @@ class HeightScanner:
 
     def scan(self, terrain, base: BaseState) -> np.ndarray:
         """(rows, cols) terrain heights (m, world z) under the grid points."""
-        px, py = self.points(base)
-        return terrain.height_at(px, py).reshape(self.shape)
+        self.last_points = self.points(base)
+        return terrain.height_at(*self.last_points).reshape(self.shape)

@@ -98,7 +98,7 @@ def run_episode(
             env.step(action)
             rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
             if recorder is not None:
-                recorder.step(env, cmds[t], latent)
+                recorder.step(env, latent)
             if on_step is not None:
                 on_step(env, obs, action, latent)
             if env.fallen():
@@ -156,6 +156,11 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
     }
 
 
+def make_env(contract, cfg: RunConfig, env_cfg: EnvConfig | None = None) -> G1Env:
+    """The environment a run configuration describes: its terrain (seeded by the run's seed) and noise."""
+    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg or EnvConfig(), cfg.noise)
+
+
 def evaluate(
     policy: OnnxPolicy,
     cfg: RunConfig,
@@ -166,8 +171,7 @@ def evaluate(
     """Run `cfg.episodes` episodes; return {"summary", "episodes", "provenance"}."""
     cfg.check()
     env_cfg = env_cfg or EnvConfig()
-    terrain = make_terrain(cfg.terrain, cfg.difficulty, cfg.seed)
-    env = G1Env(policy.contract, terrain, env_cfg, cfg.noise)
+    env = make_env(policy.contract, cfg, env_cfg)
     results = []
     for i in range(cfg.episodes):
         results.append(run_episode(env, policy, cfg, i, recorder=recorder))
