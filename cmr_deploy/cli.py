@@ -169,7 +169,7 @@ def sim2sim(
     from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
     from cmr_deploy.robot import DEFAULT_ROBOT
-    from cmr_deploy.sim2sim import RunConfig, evaluate
+    from cmr_deploy.sim2sim import RunConfig, evaluate, stop_on_sigint
 
     if noise_cases and noise_alpha is not None:
         raise CmrError("give either --noise-case or --noise-alpha, not both")
@@ -227,11 +227,12 @@ def sim2sim(
 
             recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr)
         try:
-            if episodes * duration >= 60.0 and sys.stderr.isatty():
-                with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
-                    result = evaluate(policies[0], cfg, env_cfg, progress=bar.update, recorder=recorder)
-            else:
-                result = evaluate(policies[0], cfg, env_cfg, recorder=recorder)
+            with stop_on_sigint():
+                if episodes * duration >= 60.0 and sys.stderr.isatty():
+                    with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
+                        result = evaluate(policies[0], cfg, env_cfg, progress=bar.update, recorder=recorder)
+                else:
+                    result = evaluate(policies[0], cfg, env_cfg, recorder=recorder)
         finally:
             if recorder is not None:
                 recorder.close()

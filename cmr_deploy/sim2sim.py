@@ -6,10 +6,13 @@ SeedSequence([K, i]), so an episode's numbers do not depend on which other episo
 
 from __future__ import annotations
 
+import contextlib
 import math
 import platform
+import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -62,6 +65,29 @@ class EpisodeResult:
     failure: str | None  # reason the episode ended early (fall, non-finite action), else None
 
 
+STOP = threading.Event()  # set by the CLI's SIGINT handler; the episode loop stops at the next step
+
+
+@contextlib.contextmanager
+def stop_on_sigint():
+    """Ctrl-C sets STOP instead of raising inside native code (onnxruntime, MuJoCo, Rerun), where a
+    KeyboardInterrupt can be swallowed; the episode loop then raises it itself. A second Ctrl-C
+    interrupts at once."""
+
+    def handler(signum, frame):
+        if STOP.is_set():
+            raise KeyboardInterrupt
+        STOP.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    STOP.clear()
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        STOP.clear()
+
+
 def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
     """Independent named random streams of one episode."""
     ss = np.random.SeedSequence([seed, index])
@@ -90,6 +116,8 @@ def run_episode(
         recorder.begin_episode(index, env, n_steps, policy.latent_dim)
     try:
         for t in range(n_steps):
+            if STOP.is_set():
+                raise KeyboardInterrupt
             obs = env.observe(cmds[t], rngs["noise"])
             action, latent = policy(obs)
             if not math.isfinite(float(action.sum())):  # NaN or inf anywhere makes the sum non-finite
