@@ -305,9 +305,47 @@ def export(checkpoint, out, contract_path, activation):
 @click.option("--workers", default=2, show_default=True, type=int, help="Rollout processes.")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--resume", is_flag=True, help="Continue from <out>.state.pt.")
+@click.option("--init", type=click.Path(path_type=Path), help="Start from this checkpoint's weights (fine-tuning).")
+@click.option(
+    "--alpha-proprio",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="Proprioceptive training noise: each episode draws alpha ~ U(0, this). 0 is the paper's setting.",
+)
+@click.option(
+    "--beta-zero",
+    default=0.4,
+    show_default=True,
+    type=float,
+    help="Fraction of iterations where the teacher's action share reaches 0 (0: pure DAgger from the start).",
+)
+@click.option(
+    "--max-difficulty",
+    default=0.6,
+    show_default=True,
+    type=float,
+    help="Each environment's terrain difficulty is drawn once from U(0, this).",
+)
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
-def train(method, out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke):
+def train(
+    method,
+    out,
+    teacher,
+    teacher_contract,
+    iterations,
+    minutes,
+    envs,
+    workers,
+    seed,
+    resume,
+    init,
+    alpha_proprio,
+    beta_zero,
+    max_difficulty,
+    smoke,
+):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
     try:
         from cmr_deploy.distill import TrainConfig, smoke_config
@@ -320,9 +358,27 @@ def train(method, out, teacher, teacher_contract, iterations, minutes, envs, wor
     else:
         if iterations < 1 or envs < 1 or workers < 1 or envs < workers:
             raise CmrError("--iterations, --envs and --workers must be >= 1, and --envs >= --workers")
+        if not 0.0 <= max_difficulty <= 1.0:
+            raise CmrError(f"--max-difficulty must be in [0, 1], found {max_difficulty}")
+        if alpha_proprio < 0 or not 0.0 <= beta_zero <= 1.0:
+            raise CmrError(
+                f"--alpha-proprio must be >= 0 and --beta-zero in [0, 1], found {alpha_proprio} and {beta_zero}"
+            )
         cfg = TrainConfig(
-            method=method, out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed
+            method=method,
+            out=out,
+            iterations=iterations,
+            minutes=minutes,
+            envs=envs,
+            workers=workers,
+            seed=seed,
+            train_alpha_proprio_max=alpha_proprio,
+            beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
+            beta_zero=beta_zero,
+            max_difficulty=max_difficulty,
         )
+    if init:
+        cfg.init = str(init)
     if teacher:
         cfg.teacher = str(teacher)
     if teacher_contract:

@@ -60,6 +60,10 @@ class TrainConfig:
     terrains: list[str] = field(default_factory=lambda: ["flat", "uneven"])
     max_difficulty: float = 0.6
     train_alpha_percept: float = 1.0
+    # Proprioceptive training noise: each episode draws alpha_proprio ~ U(0, this). 0 (the default) is
+    # the paper's setting (perception only); the shipped CMR was fine-tuned with 2 (see checkpoints/README.md).
+    train_alpha_proprio_max: float = 0.0
+    init: str = ""  # start from this checkpoint's weights (fine-tuning); "" = random init
     episode_s: float = 20.0
     history: int = 6
     tau: float = 0.04
@@ -85,10 +89,9 @@ class _Slot:
         self.rng, self.rng_a, self.rng_b = (np.random.default_rng(s) for s in ss.spawn(3))
         name = cfg.terrains[index % len(cfg.terrains)]
         diff = float(self.rng.uniform(0.0, cfg.max_difficulty))
+        self.alpha_percept, self.alpha_proprio_max = cfg.train_alpha_percept, cfg.train_alpha_proprio_max
         self.env = G1Env(
-            student_c,
-            make_terrain(name, diff, cfg.seed + index),
-            noise=NoiseConfig(alpha_percept=cfg.train_alpha_percept),
+            student_c, make_terrain(name, diff, cfg.seed + index), noise=NoiseConfig(alpha_percept=self.alpha_percept)
         )
         self.teacher_obs = ObservationBuilder(teacher_c)
         self.twin = ObservationBuilder(student_c)
@@ -97,7 +100,11 @@ class _Slot:
 
     def reset(self) -> None:
         from cmr_deploy.commands import CommandRanges, sample_schedule
+        from cmr_deploy.noise import NoiseConfig, ObservationNoise
 
+        if self.alpha_proprio_max > 0.0:  # a new proprioceptive noise level per episode
+            a = float(self.rng.uniform(0.0, self.alpha_proprio_max))
+            self.env.noise = ObservationNoise(NoiseConfig(alpha_proprio=a, alpha_percept=self.alpha_percept))
         self.env.reset()
         self.teacher_obs.reset()
         self.twin.reset()
@@ -234,6 +241,8 @@ def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig
 def beta_at(it: int, cfg: TrainConfig) -> float:
     """1 for the first beta_hold of training, then linear to 0 at beta_zero, then 0."""
     x = it / max(cfg.iterations, 1)
+    if cfg.beta_zero <= 0.0:
+        return 0.0
     if x <= cfg.beta_hold:
         return 1.0
     return float(max(0.0, 1.0 - (x - cfg.beta_hold) / max(cfg.beta_zero - cfg.beta_hold, 1e-9)))
@@ -251,6 +260,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c))
+    if cfg.init:
+        _load_init(model, cfg.init, student_c)
     model.log_std.requires_grad_(False)  # distillation regresses the mean; std stays at its initial value
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     out = Path(cfg.out)
@@ -347,6 +358,21 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     checkpoint.save(out, model, student_c, None, it + 1, infos)
     _save_state(state_path, model, opt, student_c, it + 1, samples, wall, history, cfg)
     return infos
+
+
+def _load_init(model: ActorCritic, path: str, student_c) -> None:
+    """Copy the weights of a checkpoint of the same method and contract into `model` (fine-tuning)."""
+    if not Path(path).is_file():
+        raise CmrError(f"--init: file not found: {path}")
+    st = checkpoint.read(path)
+    cmr = st.get("cmr") or {}
+    found = (cmr.get("arch") or {}).get("method")
+    if found != model.cfg.method:
+        raise CmrError(f"--init {path}: method '{found}', expected '{model.cfg.method}'")
+    try:
+        model.load_state_dict(st["model_state_dict"])
+    except (KeyError, RuntimeError) as e:
+        raise CmrError(f"--init {path}: weights do not fit this student ({str(e).splitlines()[0]})") from None
 
 
 def _save_state(path, model, opt, contract, it, samples, wall, history, cfg) -> None:

@@ -73,6 +73,9 @@ class G1Env:
         self.action_scale = np.broadcast_to(np.asarray(contract.action_scale, float), (len(contract.action_joints),))
         clip = contract.action_clip
         self.action_clip = np.inf if clip is None else float(clip)
+        # ctrl at rest: the default pose for held joints, action 0 for action joints (see Robot.bind)
+        self.ctrl_rest = self.default.copy()
+        self.ctrl_rest[self.robot.action_sel] = 0.0
         self.obs_builder = ObservationBuilder(contract)
         self.clock = GaitClock(contract.phase, contract.control_dt) if contract.phase else None
         self.qadr, self.vadr = self.robot.base_qpos, self.robot.base_dof
@@ -101,13 +104,13 @@ class G1Env:
         mujoco.mj_kinematics(m, d)
         ground = self.terrain.height_at_point(0.0, 0.0)
         d.qpos[self.qadr + 2] = ground - self.robot.lowest_point() + self.cfg.spawn_clearance
-        d.ctrl[self._act] = self.default
+        d.ctrl[self._act] = self.ctrl_rest
         mujoco.mj_forward(m, d)
         self.last_action = np.zeros(self.n_actions)
         self.obs_builder.reset()
         if self.clock:
             self.clock.reset()
-        self.base = read_base(d.qpos, d.qvel, self.qadr, self.vadr)
+        self.base = read_base(d.qpos, d.qvel, self.qadr, self.vadr)  # updated in place by step()
 
     # ------------------------------------------------------------------ sensing
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
@@ -125,9 +128,7 @@ class G1Env:
         if "dof_vel" in need:
             values["dof_vel"] = d.qvel[self._dof][self._obs_sel]
         if self.clock:
-            phase = self.clock.observe(command)
-            values["sin_phase"] = np.sin(phase)
-            values["cos_phase"] = np.cos(phase)
+            values["sin_phase"], values["cos_phase"] = self.clock.sin_cos(command)
         if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grid
             values["height_scan"] = self.scanner.scan(self.terrain, self.base)
         return values
@@ -152,21 +153,30 @@ class G1Env:
             out["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
         return out
 
-    def observe(self, command: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
-        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation."""
-        return self.obs_builder.build(self.perceive(self.sense(command), rng))
+    def observe(
+        self, command: np.ndarray, rng: np.random.Generator | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation,
+        written into `out` (the policy's input buffer) when given."""
+        return self.obs_builder.build(self.perceive(self.sense(command), rng), out)
 
     # ------------------------------------------------------------------ acting
     def step(self, action: np.ndarray) -> None:
         """Apply one policy action and advance physics by one control period."""
-        a = np.minimum(np.maximum(action, -self.action_clip), self.action_clip)
-        target = self.default_action_joints + self.action_scale * a  # default + scale * clip(a)
-        self.data.ctrl[self._act_action] = target
+        self.data.ctrl[self._act_action] = action  # the actuators form default + scale * clip(a)
         mujoco.mj_step(self.model, self.data, nstep=self.decimation)
-        self.last_action = action.astype(float)
+        self.last_action[:] = action
         if self.clock:
             self.clock.advance()
-        self.base = read_base(self.data.qpos, self.data.qvel, self.qadr, self.vadr)
+        read_base(self.data.qpos, self.data.qvel, self.qadr, self.vadr, out=self.base)
+
+    def joint_targets(self) -> np.ndarray:
+        """PD targets (rad) of every driven joint, contract.joint_names order: default + scale *
+        clip(action) for action joints, the held default for the others."""
+        t = self.data.ctrl[self._act].copy()
+        a = np.clip(t[self.robot.action_sel], -self.action_clip, self.action_clip)
+        t[self.robot.action_sel] = self.default_action_joints + self.action_scale * a
+        return t
 
     @property
     def joint_torque(self) -> np.ndarray:
@@ -186,6 +196,14 @@ class G1Env:
     @property
     def joint_vel(self) -> np.ndarray:
         return self.data.qvel[self._dof]
+
+    def record_sources(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """(base_qpos, base_qvel, joint_torque, joint_vel) as views of MuJoCo's buffers that stay
+        current for the whole episode, when every joint index is a slice; None otherwise (then the
+        properties give copies and must be read each step)."""
+        if not all(isinstance(i, slice) for i in (self._act, self._dof)):
+            return None
+        return self.base_qpos, self.base_qvel, self.joint_torque, self.joint_vel
 
     def fallen(self) -> bool:
         """Pelvis below fall_height above the terrain, or roll/pitch beyond fall_tilt."""

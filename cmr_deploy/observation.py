@@ -10,20 +10,25 @@ from cmr_deploy.contract import GaitPhase, PolicyContract, Term
 
 
 class GaitClock:
-    """Per-foot gait phases (rad): phase += 2 pi dt / period each step, wrapped into [-pi, pi).
+    """Per-foot gait phases (rad): phase_k = offsets + 2 pi k dt / period after k walking steps,
+    reported wrapped into [-pi, pi).
 
     While the command is near zero every phase is held at `stand_value`; when motion resumes the
-    phases restart from their offsets.
+    phases restart from their offsets (k = 0). Advancing is a counter, so the per-step cost is the
+    one evaluation in `observe` / `sin_cos`.
     """
 
     def __init__(self, cfg: GaitPhase, dt: float):
         self.cfg = cfg
         self.dphi = 2.0 * math.pi * dt / cfg.period
         self.offsets = np.asarray(cfg.offsets, dtype=float)
+        self._stand = np.full_like(self.offsets, cfg.stand_value)
+        self._stand_sc = (np.sin(self._stand), np.cos(self._stand))
+        self._sc_cache: list[tuple[np.ndarray, np.ndarray]] = []  # (sin, cos) after k walking steps
         self.reset()
 
     def reset(self) -> None:
-        self.phase = self.offsets.copy()
+        self.k = 0
         self.standing = False
 
     def standing_command(self, command: np.ndarray) -> bool:
@@ -31,22 +36,36 @@ class GaitClock:
         vx, vy, wz = command.tolist()
         return math.hypot(vx, vy) < th and abs(wz) < th
 
-    def observe(self, command: np.ndarray) -> np.ndarray:
-        """Phases to show the policy for this command (restarting after a stand)."""
+    def _update(self, command: np.ndarray) -> bool:
+        """Track stand / walk for this command; True while standing."""
         if self.standing_command(command):
             self.standing = True
-            return np.full_like(self.offsets, self.cfg.stand_value)
-        if self.standing:
+        elif self.standing:
             self.standing = False
-            self.phase = self.offsets.copy()
-        return self.phase
+            self.k = 0
+        return self.standing
+
+    def observe(self, command: np.ndarray) -> np.ndarray:
+        """Phases (rad, in [-pi, pi)) to show the policy for this command (restarting after a stand)."""
+        if self._update(command):
+            return self._stand.copy()
+        return np.remainder(self.offsets + (self.k * self.dphi + math.pi), 2.0 * math.pi) - math.pi
+
+    def sin_cos(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(sin, cos) of the phases `observe` would give (the wrap does not change them); shared
+        arrays, computed once per step count k and reused by later episodes."""
+        if self._update(command):
+            return self._stand_sc
+        cache, k = self._sc_cache, self.k
+        if k < len(cache):
+            return cache[k]
+        ph = self.offsets + k * self.dphi
+        cache.append((np.sin(ph), np.cos(ph)))  # k only ever grows by one from a cached value
+        return cache[-1]
 
     def advance(self) -> None:
         if not self.standing:
-            ph = self.phase  # in place: phase = (phase + dphi + pi) mod 2 pi - pi
-            ph += self.dphi + math.pi
-            np.remainder(ph, 2.0 * math.pi, out=ph)
-            ph -= math.pi
+            self.k += 1
 
 
 def _scale_vector(terms: list[Term], dims: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -71,30 +90,36 @@ class ObservationBuilder:
         self.scale, self.clip = _scale_vector(raw_terms, [contract.term_dim(t.name) for t in raw_terms])
         self._raw = np.zeros(self.scale.size)
         self._any_clip = bool(np.isfinite(self.clip).any())
-        self._slices, start = [], 0
+        self._names = [t.name for t in raw_terms]
         self._hist_at = None  # where the history block sits among the raw terms
+        start = 0
         for t in self.terms:
             if t.name == "history":
                 self._hist_at = start
-                continue
-            d = contract.term_dim(t.name)
-            self._slices.append((t.name, slice(start, start + d)))
-            start += d
+            else:
+                start += contract.term_dim(t.name)
+        self.size = contract.obs_dim
         self.hist = contract.history
         if self.hist and self._hist_at is not None:
             hdims = [contract.term_dim(t.name) for t in self.hist.terms]
             self.h_scale, self.h_clip = _scale_vector(self.hist.terms, hdims)
-            self.h_dims = hdims
+            self._h_any_clip = bool(np.isfinite(self.h_clip).any())
+            cols = np.cumsum([0, *hdims]).tolist()
+            self._h_cols = list(zip(cols[:-1], cols[1:]))
+            self._frame = np.zeros(sum(hdims))
             self.frames = np.zeros((self.hist.length, sum(hdims)), dtype=np.float32)  # newest at row 0
         self.reset()
 
     def reset(self) -> None:
         self._fresh = True
 
-    def _history(self, values: dict[str, np.ndarray]) -> np.ndarray:
-        frame = np.clip(
-            np.concatenate([values[t.name] for t in self.hist.terms]) * self.h_scale, -self.h_clip, self.h_clip
-        )
+    def _history(self, values: dict[str, np.ndarray], out: np.ndarray) -> None:
+        """Push this step's frame and write the stacked history block into `out`."""
+        frame = self._frame
+        np.concatenate([values[t.name] for t in self.hist.terms], out=frame)
+        np.multiply(frame, self.h_scale, out=frame)
+        if self._h_any_clip:
+            np.clip(frame, -self.h_clip, self.h_clip, out=frame)
         if self._fresh:  # at reset the history is the current frame repeated
             self.frames[:] = frame
         else:
@@ -102,23 +127,35 @@ class ObservationBuilder:
             self.frames[0] = frame
         stack = self.frames if self.hist.newest_first else self.frames[::-1]
         if self.hist.layout == "frame_major":
-            return stack.reshape(-1)
+            out[:] = stack.reshape(-1)
+            return
         # term-major: for each term, its values over frames
-        cols = np.cumsum([0, *self.h_dims])
-        return np.concatenate([stack[:, a:b].reshape(-1) for a, b in zip(cols[:-1], cols[1:])])
+        k = 0
+        for a, b in self._h_cols:
+            n = (b - a) * stack.shape[0]
+            out[k : k + n] = stack[:, a:b].reshape(-1)
+            k += n
 
-    def build(self, values: dict[str, np.ndarray]) -> np.ndarray:
-        """The float32 observation vector for one step (a fresh array; the caller may keep it)."""
+    def build(self, values: dict[str, np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+        """The float32 observation vector for one step: written into `out` (e.g. the policy's bound
+        input buffer) when given, else a fresh array the caller may keep. Term values are 1-D arrays."""
         raw = self._raw
-        for name, sl in self._slices:
-            raw[sl] = values[name]
-        np.multiply(raw, self.scale, out=raw)
-        if self._any_clip:
-            np.clip(raw, -self.clip, self.clip, out=raw)
-        if self._hist_at is None:
-            self._fresh = False
-            return raw.astype(np.float32)
-        hist = self._history(values)
-        self._fresh = False
+        if self._names:
+            np.concatenate([values[name] for name in self._names], out=raw)
+        if out is None:
+            out = np.empty(self.size, np.float32)
         at = self._hist_at
-        return np.concatenate((raw[:at], hist, raw[at:])).astype(np.float32)
+        if at is None:  # scale straight into the float32 output
+            np.multiply(raw, self.scale, out=out)
+            if self._any_clip:
+                np.clip(out, -self.clip, self.clip, out=out)
+        else:
+            np.multiply(raw, self.scale, out=raw)
+            if self._any_clip:
+                np.clip(raw, -self.clip, self.clip, out=raw)
+            n_hist = self.size - raw.size
+            out[:at] = raw[:at]
+            self._history(values, out[at : at + n_hist])
+            out[at + n_hist :] = raw[at:]
+        self._fresh = False
+        return out

@@ -80,6 +80,14 @@ class OnnxPolicy:
             self._keep.append(v)
             (b.bind_ortvalue_output if out else b.bind_ortvalue_input)(name, v)
 
+        # the session's own run_with_iobinding, without the Python wrapper's per-call checks (which
+        # serve WebGPU graph capture); the public call where this onnxruntime lacks the internals
+        sess, ortb = getattr(self.session, "_sess", None), getattr(b, "_iobinding", None)
+        if sess is not None and ortb is not None and hasattr(sess, "run_with_iobinding"):
+            run, opts = sess.run_with_iobinding, ort.RunOptions()
+            self._run = lambda: run(ortb, opts)
+        else:
+            self._run = lambda: self.session.run_with_iobinding(b)
         bind(c.obs_input, self._obs, False)
         bind(c.action_output, self._action, True)
         if c.latent_output:
@@ -93,11 +101,21 @@ class OnnxPolicy:
         for v in self._state_in.values():
             v[:] = 0.0
 
+    @property
+    def input(self) -> np.ndarray:
+        """The bound observation buffer (D,) float32: write a step's observation here, then `run()`."""
+        return self._obs[0]
+
+    def run(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """One step on the observation in `input`: (action (A,), latent (L,) or None) as views of the
+        bound output buffers, valid until the next run (the episode loop's path: no copies)."""
+        self._run()
+        for r in self.contract.recurrent:
+            self._state_in[r.input][:] = self._state_out[r.output]
+        return self._action[0], (self._latent[0] if self._latent is not None else None)
+
     def __call__(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """One step: obs (D,) float32 -> (action (A,), latent (L,) or None), fresh arrays."""
         self._obs[0] = obs
-        self.session.run_with_iobinding(self._binding)
-        for r in self.contract.recurrent:
-            self._state_in[r.input][:] = self._state_out[r.output]
-        latent = self._latent[0].copy() if self._latent is not None else None
-        return self._action[0].copy(), latent
+        action, latent = self.run()
+        return action.copy(), (latent.copy() if latent is not None else None)

@@ -225,7 +225,7 @@ class RerunRecorder:
         e["xpos"][i] = d.xpos
         e["xquat"][i] = d.xquat
         e["q"][i] = d.qpos[env.robot.qpos_idx]
-        e["target"][i] = d.ctrl[env.robot.act_idx]
+        e["target"][i] = env.joint_targets()
         if e["scan_clean"] is not None and env.scan_clean is not None:
             pts = env.scanner.last_points.T
             e["scan_clean"][i, :, :2] = pts

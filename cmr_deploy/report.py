@@ -195,7 +195,7 @@ def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, se
     out = []
     for i in range(n):
         zs: list[np.ndarray] = []
-        run_episode(env, pol, cfg, i, on_step=lambda e, o, a, z, zs=zs: zs.append(z))
+        run_episode(env, pol, cfg, i, on_step=lambda e, o, a, z, zs=zs: zs.append(z.copy()))
         out.append(np.asarray(zs))
     return out
 

@@ -124,19 +124,34 @@ class Robot:
             act_idx.append(act_by_joint[jid])
         act = np.asarray(act_idx)
         kp, kd = np.asarray(contract.kp), np.asarray(contract.kd)
-        # Position servo: tau = kp * (ctrl - q) - kd * qdot, clamped to the actuator's force range.
+        index = {n: i for i, n in enumerate(contract.joint_names)}
+        action_sel = np.asarray([index[n] for n in contract.action_joints])
+        # Position servo on every contract joint: tau = kp * (target - q) - kd * qdot, clamped to the
+        # actuator's force range. Held joints take the target itself as ctrl. Action joints take the
+        # policy's action as ctrl and the actuator forms the target: with gain kp * scale and bias
+        # kp * default, tau = kp * (default + scale * clip(a) - q) - kd * qdot, the clip being the
+        # actuator's ctrlrange. So a policy step is one copy of the action into ctrl.
+        scale = np.broadcast_to(np.asarray(contract.action_scale, float), (len(action_sel),))
+        default = np.asarray(contract.default_pos, float)
+        gain, bias0 = kp.astype(float), np.zeros(len(act))
+        gain[action_sel] = kp[action_sel] * scale
+        bias0[action_sel] = kp[action_sel] * default[action_sel]
         model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
         model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
         model.actuator_dyntype[act] = mujoco.mjtDyn.mjDYN_NONE
         model.actuator_gear[act] = 0.0
         model.actuator_gear[act, 0] = 1.0
         model.actuator_gainprm[act] = 0.0
-        model.actuator_gainprm[act, 0] = kp
+        model.actuator_gainprm[act, 0] = gain
         model.actuator_biasprm[act] = 0.0
+        model.actuator_biasprm[act, 0] = bias0
         model.actuator_biasprm[act, 1] = -kp
         model.actuator_biasprm[act, 2] = -kd
         model.actuator_ctrllimited[act] = 0
-        index = {n: i for i, n in enumerate(contract.joint_names)}
+        if contract.action_clip is not None:
+            a_act = act[action_sel]
+            model.actuator_ctrllimited[a_act] = 1
+            model.actuator_ctrlrange[a_act] = (-float(contract.action_clip), float(contract.action_clip))
         base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
         if (
             base < 0
@@ -150,7 +165,7 @@ class Robot:
             qpos_idx=np.asarray(qpos_idx),
             dof_idx=np.asarray(dof_idx),
             act_idx=act,
-            action_sel=np.asarray([index[n] for n in contract.action_joints]),
+            action_sel=action_sel,
             obs_sel=np.asarray([index[n] for n in contract.obs_joints]),
             base_body=base,
             notes=list(notes or []),

@@ -83,14 +83,16 @@ def quats_to_mats(quat: np.ndarray) -> np.ndarray:
     )
 
 
-def read_base(qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int) -> BaseState:
-    """Base state from the free joint at qpos[qadr:qadr+7], qvel[vadr:vadr+6]."""
-    return BaseState(
-        pos=qpos[qadr : qadr + 3].copy(),
-        rot=quat_to_mat(qpos[qadr + 3 : qadr + 7]),
-        lin_vel_world=qvel[vadr : vadr + 3].copy(),
-        ang_vel_body=qvel[vadr + 3 : vadr + 6].copy(),
-    )
+def read_base(qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int, out: BaseState | None = None) -> BaseState:
+    """Base state from the free joint at qpos[qadr:qadr+7], qvel[vadr:vadr+6]; written into `out`'s
+    arrays when given (the env's per-step path: no allocations), else a new BaseState."""
+    if out is None:
+        out = BaseState(pos=np.zeros(3), rot=np.zeros((3, 3)), lin_vel_world=np.zeros(3), ang_vel_body=np.zeros(3))
+    out.pos[:] = qpos[qadr : qadr + 3]
+    mujoco.mju_quat2Mat(out.rot.reshape(9), qpos[qadr + 3 : qadr + 7])
+    out.lin_vel_world[:] = qvel[vadr : vadr + 3]
+    out.ang_vel_body[:] = qvel[vadr + 3 : vadr + 6]
+    return out
 
 
 class HeightScanner:

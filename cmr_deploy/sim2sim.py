@@ -100,8 +100,9 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early.
 
-    `on_step(env, obs, action, latent)` is called after every step; `recorder` (a RerunRecorder)
-    gets the episode's steps, and what it has is flushed even if the episode is interrupted.
+    `on_step(env, obs, action, latent)` is called after every step with views of the policy's
+    buffers (valid until the next step: copy what you keep); `recorder` (a RerunRecorder) gets the
+    episode's steps, and what it has is flushed even if the episode is interrupted.
     """
     dt = env.dt
     n_steps = max(1, int(round(cfg.duration / dt)))
@@ -114,17 +115,22 @@ def run_episode(
     fell, failure, result = False, None, None
     if recorder is not None:
         recorder.begin_episode(index, env, n_steps, policy.latent_dim)
+    noise_rng, buffer, live = rngs["noise"], policy.input, env.record_sources()
     try:
         for t in range(n_steps):
             if STOP.is_set():
                 raise KeyboardInterrupt
-            obs = env.observe(cmds[t], rngs["noise"])
-            action, latent = policy(obs)
+            cmd = cmds[t]
+            obs = env.observe(cmd, noise_rng, out=buffer)
+            action, latent = policy.run()
             if not math.isfinite(float(action.sum())):  # NaN or inf anywhere makes the sum non-finite
                 failure = f"non-finite action at t={t * dt:.2f} s"
                 break
             env.step(action)
-            rec.add(cmds[t], env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
+            if live is not None:
+                rec.add(cmd, *live, action)
+            else:
+                rec.add(cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
             if recorder is not None:
                 recorder.step(env, latent)
             if on_step is not None:

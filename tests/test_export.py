@@ -74,7 +74,7 @@ def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
 
     seen = []
     env = G1Env(pol.contract, make_terrain("flat"))
-    run_episode(env, pol, RunConfig(duration=0.3), 0, on_step=lambda e, o, a, z: seen.append(z))
+    run_episode(env, pol, RunConfig(duration=0.3), 0, on_step=lambda e, o, a, z: seen.append(z.copy()))
     assert len(seen) > 0 and all(z is not None and z.shape == (32,) for z in seen)
 
 

@@ -74,14 +74,29 @@ def test_history_starts_filled_with_current_frame():
 def test_gait_clock_advances_wraps_and_holds():
     clock = GaitClock(GaitPhase(period=1.0, offsets=[0.0, math.pi]), dt=0.02)
     walk, stand = np.array([0.5, 0.0, 0.0]), np.zeros(3)
-    np.testing.assert_allclose(clock.observe(walk), [0.0, math.pi])
+    np.testing.assert_allclose(clock.observe(walk), [0.0, -math.pi])  # pi is reported wrapped, as -pi
     clock.advance()
     ph = clock.observe(walk)
     assert ph[0] == pytest.approx(2 * math.pi * 0.02)
-    assert ph[1] == pytest.approx(-math.pi + 2 * math.pi * 0.02)  # pi wraps into [-pi, pi)
+    assert ph[1] == pytest.approx(-math.pi + 2 * math.pi * 0.02)
     np.testing.assert_allclose(clock.observe(stand), [math.pi, math.pi])
     clock.advance()
-    np.testing.assert_allclose(clock.observe(walk), [0.0, math.pi])  # restarts after standing
+    np.testing.assert_allclose(clock.observe(walk), [0.0, -math.pi])  # restarts after standing
+
+
+def test_gait_clock_sin_cos_match_the_phase():
+    a = GaitClock(GaitPhase(period=0.8, offsets=[0.0, math.pi]), dt=0.02)
+    b = GaitClock(GaitPhase(period=0.8, offsets=[0.0, math.pi]), dt=0.02)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        cmd = rng.uniform(-1, 1, 3) * (rng.random() > 0.1)  # standing now and then
+        ph = a.observe(cmd)
+        assert np.all((ph >= -math.pi) & (ph < math.pi)) or a.standing
+        s, c = b.sin_cos(cmd)
+        np.testing.assert_allclose(s, np.sin(ph), atol=1e-12)
+        np.testing.assert_allclose(c, np.cos(ph), atol=1e-12)
+        a.advance()
+        b.advance()
 
 
 def test_contract_json_is_plain(teacher_contract):

@@ -50,3 +50,51 @@ def test_bad_teacher_path(tmp_path):
     ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "file not found" in r.stderr and "Traceback" not in r.stderr
+
+
+def _student(method: str):
+    from cmr_deploy import contract as C
+    from cmr_deploy.distill import DEFAULT_TEACHER_CONTRACT
+    from cmr_deploy.nn.models import ActorCritic, ArchConfig
+
+    student = C.cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
+    return ActorCritic(ArchConfig.from_contract(method, student)), student
+
+
+def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
+    import torch
+
+    from cmr_deploy.distill import _load_init
+    from cmr_deploy.errors import CmrError
+    from cmr_deploy.nn import checkpoint
+
+    torch.manual_seed(1)
+    a, student = _student("cmr")
+    checkpoint.save(tmp_path / "a.pt", a, student, None, 1, {})
+    torch.manual_seed(2)
+    b, _ = _student("cmr")
+    _load_init(b, str(tmp_path / "a.pt"), student)
+    for (k, va), vb in zip(a.state_dict().items(), b.state_dict().values()):
+        assert torch.equal(va, vb), k
+    c, _ = _student("naive")
+    with pytest.raises(CmrError, match="method 'cmr', expected 'naive'"):
+        _load_init(c, str(tmp_path / "a.pt"), student)
+    with pytest.raises(CmrError, match="file not found"):
+        _load_init(c, str(tmp_path / "missing.pt"), student)
+
+
+def test_proprioceptive_training_noise_is_drawn_per_episode():
+    from cmr_deploy import contract as C
+    from cmr_deploy.distill import DEFAULT_TEACHER_CONTRACT, TrainConfig, _Slot
+
+    teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
+    student = C.cmr_observation(teacher, history=6)
+    paper = _Slot(TrainConfig(episode_s=1.0), student, teacher, 0)
+    assert paper.env.noise.cfg.alpha_proprio == 0.0 and paper.env.noise.cfg.alpha_percept == 1.0
+    slot = _Slot(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0)
+    levels = []
+    for _ in range(20):
+        slot.reset()
+        levels.append(slot.env.noise.cfg.alpha_proprio)
+        assert slot.env.noise.cfg.alpha_percept == 1.0
+    assert 0.0 <= min(levels) and max(levels) <= 2.0 and len(set(levels)) == 20

@@ -1,8 +1,9 @@
 """Benchmark: the full sim2sim loop against raw physics over the same steps, in one process.
 
-The full loop is sim2sim's own `run_episode` (observation, ONNX policy, PD targets, metrics
-record, fall check). Raw physics replays, open loop, the joint targets it produced, from the same
-initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else around it.
+The full loop is sim2sim's own `run_episode` (observation, ONNX policy, actuation, metrics record,
+fall check, the episode's metrics). Raw physics replays, open loop, the controls it produced, from
+the same initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else
+around it.
 Prints per-step times, the ratio full / raw and the real-time factor of the full loop.
 
     python tools/bench_sim2sim.py [--policy FILE.onnx --contract FILE.toml] [--steps 1000] [--repeats 5]
@@ -28,22 +29,28 @@ TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
 
 
-def full_loop(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> tuple[float, np.ndarray]:
-    """Seconds for sim2sim's own episode loop (run_episode) and the joint targets it produced."""
+def recorded_controls(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> np.ndarray:
+    """The ctrl vector of every step of sim2sim's episode loop (one untimed run with a callback)."""
     n = int(round(cfg.duration / env.dt))
     ctrl = np.zeros((n, env.model.nu))
     k = [0]
 
-    def keep(e, obs, action, latent):  # the only addition to the loop: one row copy per step
+    def keep(e, obs, action, latent):
         ctrl[k[0]] = e.data.ctrl
         k[0] += 1
 
-    t0 = time.perf_counter()
     r = run_episode(env, policy, cfg, 0, on_step=keep)
-    dt = time.perf_counter() - t0
     if r.failure:
         raise SystemExit(f"error: the policy did not complete the benchmark episode ({r.failure})")
-    return dt, ctrl
+    return ctrl
+
+
+def full_loop(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> float:
+    """Seconds for sim2sim's own episode loop (run_episode, exactly as cmr-sim2sim runs it). The
+    episode is deterministic (fixed seed, no noise), so every repeat follows the recorded trajectory."""
+    t0 = time.perf_counter()
+    run_episode(env, policy, cfg, 0)
+    return time.perf_counter() - t0
 
 
 def raw_physics(env: G1Env, ctrl: np.ndarray) -> float:
@@ -72,9 +79,10 @@ def main() -> None:
     policy = OnnxPolicy(args.policy, contract)
     env = G1Env(policy.contract, make_terrain("flat"))
     cfg = RunConfig(episodes=1, duration=args.steps * env.dt, seed=0)
+    ctrl = recorded_controls(env, policy, cfg)
     full, raw = [], []
-    for _ in range(args.repeats):
-        tf, ctrl = full_loop(env, policy, cfg)
+    for _ in range(args.repeats):  # interleaved, so both see the same machine conditions
+        tf = full_loop(env, policy, cfg)
         tr = raw_physics(env, ctrl)
         full.append(tf)
         raw.append(tr)

@@ -11,7 +11,17 @@ import sys
 
 from cmr_deploy import __version__
 from cmr_deploy.fileio import atomic_write_json, sha256_file
-from cmr_deploy.regression import BASELINE_FILE, POLICIES, ROOT, TOLERANCES, compare, evaluate_shipped
+from cmr_deploy.regression import (
+    BASELINE_FILE,
+    DURATION,
+    EPISODES,
+    POLICIES,
+    ROOT,
+    TOLERANCES,
+    Z,
+    compare,
+    evaluate_shipped,
+)
 
 
 def main() -> None:
@@ -28,11 +38,11 @@ def main() -> None:
     atomic_write_json(
         BASELINE_FILE,
         {
-            "about": "tools/update_baselines.py: 2 episodes x 10 s, seed 0, noise case I, flat and uneven; "
-            "tolerances in cmr_deploy/regression.py",
+            "about": f"tools/update_baselines.py: {EPISODES} episodes x {DURATION:g} s, seed 0, noise case I, "
+            "flat and uneven; mean and std over the episodes; tolerances in cmr_deploy/regression.py",
             "cmr_deploy_version": __version__,
             "policies_sha256": {p: sha256_file(ROOT / "export" / f"{p}.onnx") for p in POLICIES},
-            "tolerances": {k: {"rtol": r, "atol": a} for k, (r, a) in TOLERANCES.items()},
+            "tolerances": {"z": Z, **{k: {"rtol": r, "atol": a} for k, (r, a) in TOLERANCES.items()}},
             "metrics": current,
         },
     )
