@@ -89,6 +89,7 @@ class G1Env:
         self._act = fast_index(r.act_idx)
         self._act_action = fast_index(r.act_idx[r.action_sel])
         self._obs_sel = fast_index(r.obs_sel)
+        self._obs_all = self._obs_sel == slice(0, len(contract.joint_names))  # observes every joint, in order
         hist_terms = contract.history.terms if contract.history else []
         self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
         self.reset()
@@ -116,17 +117,23 @@ class G1Env:
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
         """Clean physical values of every observation term (frames as in `contract`)."""
         d, b, need = self.data, self.base, self._needed
-        values = {"command": command, "command_lin_vel": command[:2], "command_ang_vel": command[2:3]}
-        values["last_action"] = self.last_action
-        values["base_ang_vel"] = b.ang_vel_body
+        values = {
+            "command": command,
+            "command_lin_vel": command[:2],
+            "command_ang_vel": command[2:3],
+            "last_action": self.last_action,
+            "base_ang_vel": b.ang_vel_body,
+        }
         if "base_lin_vel" in need:
             values["base_lin_vel"] = b.lin_vel_body
         if "projected_gravity" in need:
             values["projected_gravity"] = b.projected_gravity
         if "dof_pos" in need:
-            values["dof_pos"] = (d.qpos[self._qpos] - self.default)[self._obs_sel]
+            q = d.qpos[self._qpos] - self.default
+            values["dof_pos"] = q if self._obs_all else q[self._obs_sel]
         if "dof_vel" in need:
-            values["dof_vel"] = d.qvel[self._dof][self._obs_sel]
+            v = d.qvel[self._dof]
+            values["dof_vel"] = v if self._obs_all else v[self._obs_sel]
         if self.clock:
             values["sin_phase"], values["cos_phase"] = self.clock.sin_cos(command)
         if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grid
@@ -212,4 +219,4 @@ class G1Env:
         if z - self.terrain.height_at_point(x, y) < self.cfg.fall_height:
             return True
         roll, pitch = roll_pitch_of(b.rot)
-        return abs(roll) > self.cfg.fall_tilt or abs(pitch) > self.cfg.fall_tilt
+        return max(abs(roll), abs(pitch)) > self.cfg.fall_tilt

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -91,6 +92,9 @@ class ObservationBuilder:
         self._raw = np.zeros(self.scale.size)
         self._any_clip = bool(np.isfinite(self.clip).any())
         self._names = [t.name for t in raw_terms]
+        # the raw terms' values in order, as a tuple, in one C call
+        get = operator.itemgetter(*self._names) if self._names else None
+        self._get = get if len(self._names) != 1 else (lambda v, g=get: (g(v),))
         self._hist_at = None  # where the history block sits among the raw terms
         start = 0
         for t in self.terms:
@@ -140,8 +144,8 @@ class ObservationBuilder:
         """The float32 observation vector for one step: written into `out` (e.g. the policy's bound
         input buffer) when given, else a fresh array the caller may keep. Term values are 1-D arrays."""
         raw = self._raw
-        if self._names:
-            np.concatenate([values[name] for name in self._names], out=raw)
+        if self._get is not None:
+            np.concatenate(self._get(values), out=raw)
         if out is None:
             out = np.empty(self.size, np.float32)
         at = self._hist_at
