@@ -327,6 +327,13 @@ def export(checkpoint, out, contract_path, activation):
     type=float,
     help="Each environment's terrain difficulty is drawn once from U(0, this).",
 )
+@click.option(
+    "--terrain",
+    "terrains",
+    multiple=True,
+    help="Training terrains, assigned to the environments in turn (repeatable; default flat, uneven).",
+)
+@click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
@@ -344,6 +351,8 @@ def train(
     alpha_proprio,
     beta_zero,
     max_difficulty,
+    terrains,
+    lr,
     smoke,
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
@@ -376,7 +385,18 @@ def train(
             beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
+            lr=lr,
         )
+        if terrains:
+            from cmr_deploy.terrain import PAPER_NAMES, TERRAINS
+
+            names = [PAPER_NAMES.get(t, t) for t in terrains]
+            bad = [t for t in names if t not in TERRAINS]
+            if bad:
+                raise CmrError(f"--terrain: unknown terrain '{bad[0]}' (known: {', '.join(TERRAINS)})")
+            cfg.terrains = names
+        if not lr > 0:
+            raise CmrError(f"--lr must be > 0, found {lr}")
     if init:
         cfg.init = str(init)
     if teacher:

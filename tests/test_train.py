@@ -98,3 +98,26 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
         levels.append(slot.env.noise.cfg.alpha_proprio)
         assert slot.env.noise.cfg.alpha_percept == 1.0
     assert 0.0 <= min(levels) and max(levels) <= 2.0 and len(set(levels)) == 20
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--terrain", "lava"], "--terrain: unknown terrain 'lava'"),
+        (["--max-difficulty", "1.5"], "--max-difficulty must be in [0, 1], found 1.5"),
+        (["--alpha-proprio", "-1"], "--alpha-proprio must be >= 0"),
+        (["--lr", "0"], "--lr must be > 0, found 0.0"),
+        (["--init", "missing.pt"], "--init: file not found: missing.pt"),
+    ],
+)
+def test_bad_training_options_are_one_line_errors(args, message, tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from cmr_deploy.cli import train
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "teacher.onnx").write_bytes(b"")  # only its existence is checked before these errors
+    r = CliRunner().invoke(train, ["--iterations", "1", "--out", "x.pt", "--teacher", "teacher.onnx", *args])
+    assert r.exit_code == 2, r.output
+    assert message in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "x.pt").exists()
