@@ -89,7 +89,8 @@ class G1Env:
         self._act = fast_index(r.act_idx)
         self._act_action = fast_index(r.act_idx[r.action_sel])
         self._obs_sel = fast_index(r.obs_sel)
-        self._obs_all = self._obs_sel == slice(0, len(contract.joint_names))  # observes every joint, in order
+        n = len(contract.joint_names)
+        self._obs_all = isinstance(self._obs_sel, slice) and self._obs_sel == slice(0, n)  # every joint, in order
         hist_terms = contract.history.terms if contract.history else []
         self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
         self.reset()

@@ -54,3 +54,16 @@ def test_reset_holds_the_default_pose():
     mujoco.mj_forward(env.model, env.data)
     f = env.data.actuator_force[env.robot.act_idx]
     assert np.all(np.abs(f) < 1e-6 + 1e-9 * np.abs(env.default).max())  # at the default pose, at rest
+
+
+def test_joint_observations_follow_the_contracts_obs_joint_order():
+    """dof_pos / dof_vel come in obs_joints order, bound by name (here reversed)."""
+    c = C.load_toml(TEACHER_TOML)
+    rev = dataclasses.replace(c, obs_joints=list(reversed(c.joint_names)))
+    env = G1Env(rev, make_terrain("flat"))
+    r, d = env.robot, env.data
+    d.qpos[r.qpos_idx] = np.asarray(c.default_pos) + np.linspace(-0.1, 0.1, len(c.joint_names))
+    d.qvel[r.dof_idx] = np.linspace(-1.0, 1.0, len(c.joint_names))
+    values = env.sense(np.zeros(3))
+    np.testing.assert_allclose(values["dof_pos"], np.linspace(-0.1, 0.1, len(c.joint_names))[::-1], atol=1e-12)
+    np.testing.assert_allclose(values["dof_vel"], np.linspace(-1.0, 1.0, len(c.joint_names))[::-1], atol=1e-12)
