@@ -369,6 +369,8 @@ def _load_init(model: ActorCritic, path: str, student_c) -> None:
     found = (cmr.get("arch") or {}).get("method")
     if found != model.cfg.method:
         raise CmrError(f"--init {path}: method '{found}', expected '{model.cfg.method}'")
+    if cmr.get("contract") != student_c.to_dict():
+        raise CmrError(f"--init {path}: trained on another observation contract than this student's")
     try:
         model.load_state_dict(st["model_state_dict"])
     except (KeyError, RuntimeError) as e:

@@ -13,13 +13,6 @@ import mujoco
 import numpy as np
 
 
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z)."""
-    out = np.empty(9)
-    mujoco.mju_quat2Mat(out, q)
-    return out.reshape(3, 3)
-
-
 def yaw_of(rot: np.ndarray) -> float:
     """Heading angle (rad) of a body -> world rotation matrix: atan2 of its x axis in the world plane."""
     return math.atan2(rot[1, 0], rot[0, 0])

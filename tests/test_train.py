@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -81,6 +82,9 @@ def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
         _load_init(c, str(tmp_path / "a.pt"), student)
     with pytest.raises(CmrError, match="file not found"):
         _load_init(c, str(tmp_path / "missing.pt"), student)
+    other = dataclasses.replace(student, kp=[k * 2 for k in student.kp])
+    with pytest.raises(CmrError, match="another observation contract"):
+        _load_init(b, str(tmp_path / "a.pt"), other)
 
 
 def test_proprioceptive_training_noise_is_drawn_per_episode():
