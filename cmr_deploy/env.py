@@ -68,14 +68,8 @@ class G1Env:
         model, notes = build_model(contract, Path(self.cfg.robot), terrain)
         self.robot = Robot.bind(model, contract, notes)
         self.model, self.data = self.robot.model, self.robot.data
-        self.default = np.asarray(contract.default_pos, dtype=float)
-        self.default_action_joints = self.default[self.robot.action_sel]
-        self.action_scale = np.broadcast_to(np.asarray(contract.action_scale, float), (len(contract.action_joints),))
-        clip = contract.action_clip
-        self.action_clip = np.inf if clip is None else float(clip)
-        # ctrl at rest: the default pose for held joints, action 0 for action joints (see Robot.bind)
-        self.ctrl_rest = self.default.copy()
-        self.ctrl_rest[self.robot.action_sel] = 0.0
+        self.default = self.robot.default
+        self.ctrl_rest = self.robot.rest_ctrl()
         self.obs_builder = ObservationBuilder(contract)
         self.clock = GaitClock(contract.phase, contract.control_dt) if contract.phase else None
         self.qadr, self.vadr = self.robot.base_qpos, self.robot.base_dof
@@ -181,10 +175,7 @@ class G1Env:
     def joint_targets(self) -> np.ndarray:
         """PD targets (rad) of every driven joint, contract.joint_names order: default + scale *
         clip(action) for action joints, the held default for the others."""
-        t = self.data.ctrl[self._act].copy()
-        a = np.clip(t[self.robot.action_sel], -self.action_clip, self.action_clip)
-        t[self.robot.action_sel] = self.default_action_joints + self.action_scale * a
-        return t
+        return self.robot.targets(self.data.ctrl[self._act])
 
     @property
     def joint_torque(self) -> np.ndarray:

@@ -86,7 +86,6 @@ class ObservationBuilder:
     def __init__(self, contract: PolicyContract):
         self.contract = contract
         self.terms = contract.terms
-        self.dims = [contract.term_dim(t.name) for t in self.terms]
         raw_terms = [t for t in self.terms if t.name != "history"]
         self.scale, self.clip = _scale_vector(raw_terms, [contract.term_dim(t.name) for t in raw_terms])
         self._raw = np.zeros(self.scale.size)

@@ -103,6 +103,24 @@ class Robot:
     obs_sel: np.ndarray  # positions of contract.obs_joints within joint_names
     base_body: int
     notes: list[str]
+    default: np.ndarray  # default pose per joint_names (rad)
+    action_scale: np.ndarray  # per action joint
+    action_clip: float  # inf when the contract has none
+
+    def rest_ctrl(self) -> np.ndarray:
+        """ctrl (per joint_names) that holds the default pose: action 0 for action joints (the
+        actuators add the default), the default itself for held joints."""
+        c = self.default.copy()
+        c[self.action_sel] = 0.0
+        return c
+
+    def targets(self, ctrl: np.ndarray) -> np.ndarray:
+        """PD targets (rad, per joint_names) the actuators form from their ctrl (per joint_names):
+        default + scale * clip(action) for action joints, ctrl itself for held joints."""
+        t = np.array(ctrl, dtype=float)
+        a = np.clip(t[self.action_sel], -self.action_clip, self.action_clip)
+        t[self.action_sel] = self.default[self.action_sel] + self.action_scale * a
+        return t
 
     @classmethod
     def bind(cls, model: mujoco.MjModel, contract: PolicyContract, notes: list[str] | None = None) -> Robot:
@@ -169,6 +187,9 @@ class Robot:
             obs_sel=np.asarray([index[n] for n in contract.obs_joints]),
             base_body=base,
             notes=list(notes or []),
+            default=default,
+            action_scale=np.array(scale),
+            action_clip=np.inf if contract.action_clip is None else float(contract.action_clip),
         )
 
     @property
