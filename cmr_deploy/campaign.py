@@ -9,15 +9,20 @@ the optional `ray` extra), and come back in job order.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
-from dataclasses import asdict, dataclass, field
+import tempfile
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from cmr_deploy.commands import CommandRanges
-from cmr_deploy.errors import CmrError
+from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.fileio import atomic_write_bytes, sha256_file
 from cmr_deploy.metrics import METRICS, summarize
 from cmr_deploy.noise import NoiseConfig
+from cmr_deploy.progress import bar
+from cmr_deploy.schema import SCHEMA_VERSION
+from cmr_deploy.sim2sim import RunConfig
 
 EXECUTORS = ("process", "ray")
 
@@ -26,7 +31,7 @@ EXECUTORS = ("process", "ray")
 class Job:
     policy: str
     contract: str | None
-    robot: str
+    robot: str | None  # None: the default robot, resolved on the node that runs the job
     terrain: str
     difficulty: float
     noise: NoiseConfig
@@ -35,10 +40,41 @@ class Job:
     duration: float
     resample: float
     commands: CommandRanges = field(default_factory=CommandRanges)
+    mode: str = "random"
+    forward_speed: float = 0.5
+    rrd_part: str | None = None  # record this episode into this .rrd part (see record_campaign)
+    recording_id: str | None = None
+    record_index: int = 0  # its entity root in the recording: episodes/<record_index>
+
+    @property
+    def label(self) -> str:
+        """The episode's name in recordings."""
+        from cmr_deploy.sim2sim import episode_label
+
+        return episode_label(Path(self.policy).stem, self.run_config(), self.episode)
+
+    @property
+    def terrain_key(self) -> str:
+        """The terrain's entity name in recordings (world/<key>): one per terrain, difficulty and seed."""
+        return f"{self.terrain}_d{self.difficulty:g}_s{self.seed}".replace(".", "p")
 
     @property
     def group(self) -> tuple:
-        return (self.policy, self.terrain, self.noise.label)
+        return (self.policy, self.terrain, self.difficulty, self.noise.label, self.mode)
+
+    def run_config(self) -> RunConfig:
+        return RunConfig(
+            episodes=1,
+            duration=self.duration,
+            resample=self.resample,
+            seed=self.seed,
+            commands=self.commands,
+            terrain=self.terrain,
+            difficulty=self.difficulty,
+            noise=self.noise,
+            mode=self.mode,
+            forward_speed=self.forward_speed,
+        )
 
 
 _CACHE: dict = {}
@@ -49,30 +85,33 @@ def run_job(job: Job) -> dict:
     from cmr_deploy import contract as contract_mod
     from cmr_deploy.env import EnvConfig
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, make_env, run_episode
+    from cmr_deploy.sim2sim import make_env, run_episode
 
     pkey = (job.policy, job.contract)
     if pkey not in _CACHE:
         _CACHE[pkey] = OnnxPolicy(job.policy, contract_mod.load_toml(job.contract) if job.contract else None)
     policy = _CACHE[pkey]
-    cfg = RunConfig(
-        episodes=1,
-        duration=job.duration,
-        resample=job.resample,
-        seed=job.seed,
-        commands=job.commands,
-        terrain=job.terrain,
-        difficulty=job.difficulty,
-        noise=job.noise,
-    )
+    cfg = job.run_config()
     ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
     if ekey not in _CACHE:
-        _CACHE[ekey] = make_env(policy.contract, cfg, EnvConfig(robot=Path(job.robot)))
-    r = run_episode(_CACHE[ekey], policy, cfg, job.episode)
+        _CACHE[ekey] = make_env(policy.contract, cfg, EnvConfig(robot=Path(job.robot)) if job.robot else None)
+    if job.rrd_part:
+        from cmr_deploy.record import RerunRecorder
+
+        rec = RerunRecorder(rrd=job.rrd_part, recording_id=job.recording_id, send_blueprint=False)
+        try:
+            tag = (job.record_index, job.label, job.terrain_key)
+            r = run_episode(_CACHE[ekey], policy, cfg, job.episode, recorder=rec, record_as=tag)
+        finally:
+            rec.close()
+    else:
+        r = run_episode(_CACHE[ekey], policy, cfg, job.episode)
     return {
         "policy": Path(job.policy).stem,
         "terrain": job.terrain,
+        "difficulty": job.difficulty,
         "noise": job.noise.label,
+        "commands": job.mode,
         "seed": job.seed,
         "episode": job.episode,
         **r.metrics,
@@ -80,94 +119,226 @@ def run_job(job: Job) -> dict:
     }
 
 
-def _map(jobs: list[Job], workers: int, executor: str) -> list[dict]:
-    if executor == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise CmrError("--executor ray needs ray: pip install 'cmr-deploy[ray]'") from None
-        if not ray.is_initialized():
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        remote = ray.remote(run_job)
-        return ray.get([remote.remote(j) for j in jobs])
-    if workers <= 1:
-        return [run_job(j) for j in jobs]
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+def _map(jobs: list[Job], workers: int, executor: str, ray_address: str | None, progress: bool) -> list[dict]:
+    """Run the jobs; rows come back in job order whatever the executor."""
+    with bar(len(jobs), enabled=progress) as pb:
+        if executor == "ray":
+            return _ray_map(jobs, workers, ray_address, pb)
+        if workers <= 1:
+            rows = []
+            for j in jobs:
+                rows.append(run_job(j))
+                pb.update(1)
+            return rows
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("forkserver")) as ex:
-        return list(ex.map(run_job, jobs))  # chunks of one job: even load, episodes dominate IPC
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("forkserver")) as ex:
+            futures = [ex.submit(run_job, j) for j in jobs]  # one job each: even load, episodes dominate IPC
+            for _ in as_completed(futures):
+                pb.update(1)
+            return [f.result() for f in futures]
+
+
+RAY_RETRIES = 3  # a job whose worker dies is run again (it is deterministic: the same episode comes back)
+
+
+def _ray_map(jobs: list[Job], workers: int, address: str | None, pb) -> list[dict]:
+    """Jobs as Ray tasks. Policy, contract and robot files go to the object store once and are
+    written to each worker's cache, so nodes need no shared file system."""
+    try:
+        import ray
+    except ImportError:
+        raise CmrError("--executor ray needs ray: pip install 'cmr-deploy[ray]'") from None
+    if not ray.is_initialized():
+        kw = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}
+        try:
+            ray.init(log_to_driver=False, **kw)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise CmrError(f"--ray-address {address}: cannot join the Ray cluster ({one_line(e, 160)})") from None
+    paths = {p for j in jobs for p in (j.policy, j.contract, j.robot) if p}
+    files = {p: ray.put(Path(p).read_bytes()) for p in sorted(paths)}
+    task = ray.remote(max_retries=RAY_RETRIES)(_run_shipped)
+    refs = [
+        task.remote(j, files[j.policy], files.get(j.contract), files.get(j.robot) if j.robot else None) for j in jobs
+    ]
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        pb.update(len(done))
+    try:
+        return ray.get(refs)
+    except ray.exceptions.RayTaskError as e:
+        cause = e.cause if isinstance(getattr(e, "cause", None), CmrError) else None
+        raise (cause or CmrError(f"a Ray job failed ({one_line(e, 200)})")) from None
+
+
+def _local_copy(path: str, data: bytes) -> str:
+    """A file on this node with `data` and `path`'s name: `path` itself when it holds those bytes,
+    else a copy in the node's cache (temporary folder / cmr-deploy-ray / sha256 / name)."""
+    digest = hashlib.sha256(data).hexdigest()
+    if _CACHE.get(("file", path)) == digest:
+        return path
+    p = Path(path)
+    if p.is_file() and sha256_file(p) == digest:
+        _CACHE[("file", path)] = digest
+        return path
+    dst = Path(tempfile.gettempdir()) / "cmr-deploy-ray" / digest / p.name
+    if not dst.is_file():
+        atomic_write_bytes(dst, data)
+    return str(dst)
+
+
+def _run_shipped(job: Job, policy: bytes, contract: bytes | None, robot: bytes | None) -> dict:
+    """A Ray task: run_job on this node's copies of the job's files."""
+    local = replace(
+        job,
+        policy=_local_copy(job.policy, policy),
+        contract=_local_copy(job.contract, contract) if job.contract else None,
+        robot=_local_copy(job.robot, robot) if job.robot else None,
+    )
+    return run_job(local)
 
 
 def make_jobs(
-    policies, contract, robot, terrains, noises, seeds, episodes, duration, resample, difficulty, commands=None
+    policies,
+    contract,
+    robot,
+    terrains,
+    noises,
+    seeds,
+    episodes,
+    duration,
+    resample,
+    difficulties,
+    commands=None,
+    mode: str = "random",
+    forward_speed: float = 0.5,
 ) -> list[Job]:
+    """One job per episode of every policy x terrain x difficulty x noise x seed (robot None: the default)."""
     return [
         Job(
             policy=str(p),
             contract=str(contract) if contract else None,
-            robot=str(robot),
+            robot=str(robot) if robot else None,
             terrain=t,
-            difficulty=difficulty,
+            difficulty=float(d),
             noise=n,
             seed=s,
             episode=e,
             duration=duration,
             resample=resample,
             commands=commands or CommandRanges(),
+            mode=mode,
+            forward_speed=forward_speed,
         )
         for p in policies
         for t in terrains
+        for d in difficulties
         for n in noises
         for s in seeds
         for e in range(episodes)
     ]
 
 
-def run_campaign(jobs: list[Job], workers: int = 1, executor: str = "process", progress=None) -> dict:
-    """Run every job; summarize per (policy, terrain, noise) over seeds and episodes."""
+def run_campaign(
+    jobs: list[Job],
+    workers: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    progress: bool = False,
+) -> dict:
+    """Run every job; summarize per (policy, terrain, difficulty, noise, commands) over seeds and episodes."""
     if executor not in EXECUTORS:
         raise CmrError(f"unknown executor '{executor}' (known: {', '.join(EXECUTORS)})")
     if workers < 1:
         raise CmrError(f"--workers must be >= 1, found {workers}")
-    rows = _map(jobs, workers, executor)
-    if progress:
-        progress(len(rows))
+    rows = _map(jobs, workers, executor, ray_address, progress)
     groups: dict[tuple, list[dict]] = {}
     for job, row in zip(jobs, rows):
         groups.setdefault(job.group, []).append(row)
     runs = []
-    for (pol, terrain, noise), eps in groups.items():
+    for (pol, terrain, difficulty, noise, mode), eps in groups.items():
         runs.append(
             {
                 "policy": Path(pol).stem,
                 "policy_path": pol,
                 "terrain": terrain,
+                "difficulty": difficulty,
                 "noise": noise,
+                "commands": mode,
                 "summary": summarize(eps),
                 "episodes": eps,
             }
         )
-    return {"runs": runs, "provenance": campaign_provenance(jobs, workers, executor)}
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "runs": runs,
+        "provenance": campaign_provenance(jobs, workers, executor),
+    }
+
+
+def record_campaign(jobs: list[Job], rrd: Path, workers: int = 1, progress: bool = False) -> dict:
+    """run_campaign with every episode recorded into one .rrd: each job writes its own part (in its
+    worker) under one recording id, then the parts and a blueprint with a tab per episode are merged
+    (`rerun rrd merge`) and moved into place; an interrupted campaign keeps what it recorded."""
+    import shutil
+    import subprocess
+    import sys
+    import uuid
+
+    from cmr_deploy.record import EpisodeTab, RerunRecorder, blueprint
+
+    rrd = Path(rrd)
+    parts = rrd.with_name(f".{rrd.name}.parts")
+    shutil.rmtree(parts, ignore_errors=True)
+    parts.mkdir(parents=True)
+    rid = str(uuid.uuid4())
+    jobs = [
+        replace(j, rrd_part=str(parts / f"{k:06d}.rrd"), recording_id=rid, record_index=k) for k, j in enumerate(jobs)
+    ]
+    result = None
+    try:
+        result = run_campaign(jobs, workers=workers, progress=progress)
+    finally:
+        meta = RerunRecorder(rrd=parts / "meta.rrd", recording_id=rid, send_blueprint=False)
+        tabs = [EpisodeTab(f"episodes/{j.record_index:03d}", j.label, f"world/{j.terrain_key}") for j in jobs]
+        meta.rec.send_blueprint(blueprint(tabs))
+        if result is not None:
+            meta.campaign_summary(result)
+        meta.close()
+        files = sorted(str(p) for p in parts.glob("*.rrd"))
+        tmp = rrd.with_name(f".{rrd.name}.partial")
+        merged = subprocess.run(
+            [sys.executable, "-m", "rerun", "rrd", "merge", *files, "-o", str(tmp)], capture_output=True, text=True
+        )
+        shutil.rmtree(parts, ignore_errors=True)
+        if merged.returncode != 0:
+            tmp.unlink(missing_ok=True)
+            raise CmrError(f"--rrd {rrd}: merging the episodes' recordings failed ({one_line(merged.stderr, 200)})")
+        tmp.replace(rrd)
+    return result
 
 
 def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
-    from cmr_deploy.sim2sim import git_commit, versions
+    from cmr_deploy.sim2sim import git_commit, robot_provenance, versions
 
     pols = sorted({j.policy for j in jobs})
     j0 = jobs[0]
     return {
         "policies": {Path(p).stem: {"path": p, "sha256": sha256_file(p)} for p in pols},
         "contract": j0.contract,
-        "robot": j0.robot,
+        "robot": robot_provenance(j0.robot),
         "terrains": sorted({j.terrain for j in jobs}),
-        "difficulty": j0.difficulty,
+        "difficulties": sorted({j.difficulty for j in jobs}),
         "noise": {j.noise.label: asdict(j.noise) for j in jobs},
         "seeds": sorted({j.seed for j in jobs}),
         "episodes_per_seed": max(j.episode for j in jobs) + 1,
         "duration": j0.duration,
         "resample": j0.resample,
-        "commands": asdict(j0.commands),
+        "commands": sorted({j.mode for j in jobs}),
+        "forward_speed": j0.forward_speed,
+        "command_ranges": asdict(j0.commands),
         "workers": workers,
         "executor": executor,
         "versions": versions(),
@@ -175,7 +346,7 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
     }
 
 
-CSV_FIELDS = ("policy", "terrain", "noise", "seed", "episode", *METRICS, "failure")
+CSV_FIELDS = ("policy", "terrain", "difficulty", "noise", "commands", "seed", "episode", *METRICS, "failure")
 
 
 def as_campaign(result: dict) -> dict:
@@ -188,11 +359,18 @@ def as_campaign(result: dict) -> dict:
         "policy": Path(p["policy"]).stem,
         "policy_path": p["policy"],
         "terrain": p["terrain"]["name"],
+        "difficulty": p["terrain"]["difficulty"],
         "noise": NoiseConfig(**p["noise"]).label,
+        "commands": p["commands"],
         "summary": result["summary"],
         "episodes": [dict(e, seed=p["seed"], episode=e["index"]) for e in result["episodes"]],
     }
-    return {"runs": [run], "provenance": p, "probe": result.get("probe", [])}
+    return {
+        "schema_version": result.get("schema_version"),
+        "runs": [run],
+        "provenance": p,
+        "probe": result.get("probe", []),
+    }
 
 
 def episodes_csv(result: dict) -> bytes:
@@ -202,7 +380,8 @@ def episodes_csv(result: dict) -> bytes:
     w.writeheader()
     for run in as_campaign(result)["runs"]:
         for e in run["episodes"]:
-            w.writerow({"policy": run["policy"], "terrain": run["terrain"], "noise": run["noise"], **e})
+            keys = ("policy", "terrain", "difficulty", "noise", "commands")
+            w.writerow({**{k: run[k] for k in keys}, **e})
     return buf.getvalue().encode()
 
 

@@ -8,10 +8,31 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.errors import CmrError
+from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.metrics import METRICS, UNITS
 
 EXIT_BAD_INPUT = 2
+
+
+class OneLineCommand(click.Command):
+    """A click command whose own usage errors (a bad type, a missing value, an unknown option) are
+    one line `error: ...` and exit code 2, like every other bad input."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.ClickException as e:
+            click.echo(f"error: {one_line(e.format_message())}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except click.Abort:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def command(fn=None, **kw):
+    """click.command with one-line usage errors and -h/--help."""
+    return click.command(cls=OneLineCommand, context_settings={"help_option_names": ["-h", "--help"]}, **kw)
 
 
 def one_line_errors(fn):
@@ -31,12 +52,28 @@ def one_line_errors(fn):
     return wrapper
 
 
+def serve_until_interrupted(url: str) -> None:
+    """Keep Rerun's servers (and so the recording) alive after the run, until Ctrl-C."""
+    import time
+
+    click.echo(f"run finished; still serving the recording at {url} (Ctrl-C to stop)", err=True)
+    sys.stderr.flush()
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        click.echo("stopped serving", err=True)
+
+
 def format_summary(result: dict) -> str:
     """A compact table: metric, mean +- std, unit."""
     prov = result["provenance"]
     t, n = prov["terrain"], prov["noise"]
     noise = n["case"] or f"alpha proprio {n['alpha_proprio']:g}, percept {n['alpha_percept']:g}"
-    lines = [f"terrain {t['name']} (difficulty {t['difficulty']:g}), noise {noise}, seed {prov['seed']}"]
+    lines = [
+        f"terrain {t['name']} (difficulty {t['difficulty']:g}), noise {noise}, {prov['commands']} commands, "
+        f"seed {prov['seed']}"
+    ]
     lines.append(f"{'metric':<20} {'mean':>12} {'std':>12}  unit")
     for k in METRICS:
         s = result["summary"][k]
@@ -52,19 +89,21 @@ def format_summary(result: dict) -> str:
 def format_campaign(result: dict) -> str:
     """One line per (policy, terrain, noise): falls and the main metrics."""
     lines = [
-        f"{'policy':<22} {'terrain':<16} {'noise':<8} {'falls':>7} {'track_lin':>10} {'power W':>9} {'distance':>9}"
+        f"{'policy':<22} {'terrain':<16} {'diff':>4} {'noise':<8} {'commands':<8} {'falls':>7} {'track_lin':>10} "
+        f"{'power W':>9} {'progress':>9} {'success':>8}"
     ]
     for r in result["runs"]:
         s, n = r["summary"], len(r["episodes"])
         falls = int(round(s["fall_rate"]["mean"] * n))
         lines.append(
-            f"{r['policy']:<22} {r['terrain']:<16} {r['noise']:<8} {falls:>3}/{n:<3} "
-            f"{s['tracking_error_lin']['mean']:>10.3f} {s['joint_power']['mean']:>9.1f} {s['distance']['mean']:>9.2f}"
+            f"{r['policy']:<22} {r['terrain']:<16} {r['difficulty']:>4.2g} {r['noise']:<8} {r['commands']:<8} "
+            f"{falls:>3}/{n:<3} {s['tracking_error_lin']['mean']:>10.3f} {s['joint_power']['mean']:>9.1f} "
+            f"{s['progress']['mean']:>9.2f} {s['success']['mean']:>8.2f}"
         )
     return "\n".join(lines)
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@command()
 @click.option(
     "--policy",
     "policy_paths",
@@ -102,7 +141,24 @@ def format_campaign(result: dict) -> str:
     show_default=True,
     help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or I..VI); repeatable.",
 )
-@click.option("--difficulty", default=0.5, show_default=True, type=float, help="Terrain difficulty in [0, 1].")
+@click.option(
+    "--difficulty",
+    "difficulties",
+    multiple=True,
+    type=float,
+    default=(0.5,),
+    show_default=True,
+    help="Terrain difficulty in [0, 1]; repeatable (a campaign sweeps them).",
+)
+@click.option(
+    "--commands",
+    "mode",
+    default="random",
+    show_default=True,
+    help="random: uniform draws from --vx/--vy/--yaw every --resample s; forward: --forward-speed straight "
+    "ahead along the traverse direction with a heading hold.",
+)
+@click.option("--forward-speed", default=0.5, show_default=True, type=float, help="vx of --commands forward, m/s.")
 @click.option(
     "--noise-case",
     "noise_cases",
@@ -112,8 +168,9 @@ def format_campaign(result: dict) -> str:
 )
 @click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
 @click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
-@click.option("--workers", default=1, show_default=True, type=int, help="Campaign: processes.")
+@click.option("--workers", default=1, show_default=True, type=int, help="Campaign: processes (>= 1).")
 @click.option("--executor", type=click.Choice(["process", "ray"]), default="process", show_default=True)
+@click.option("--ray-address", help="With --executor ray: join this Ray cluster (e.g. auto, or HOST:6379).")
 @click.option(
     "--metrics-out",
     type=click.Path(path_type=Path),
@@ -135,6 +192,16 @@ def format_campaign(result: dict) -> str:
     default=None,
     help="Stream to a running Rerun viewer [at ADDR, default its local gRPC address].",
 )
+@click.option(
+    "--web",
+    "web_port",
+    is_flag=False,
+    flag_value=9090,
+    default=None,
+    type=int,
+    help="Serve Rerun's web viewer on this port [9090] and stream the run to it live; keeps serving "
+    "after the run until Ctrl-C.",
+)
 @one_line_errors
 def sim2sim(
     policy_paths,
@@ -149,28 +216,35 @@ def sim2sim(
     vy,
     yaw,
     terrains,
-    difficulty,
+    difficulties,
+    mode,
+    forward_speed,
     noise_cases,
     noise_alpha,
     noise_on,
     workers,
     executor,
+    ray_address,
     metrics_out,
     do_probe,
     rrd,
     spawn,
     connect_addr,
+    web_port,
 ):
-    """Drive the G1 in MuJoCo with ONNX policies under random velocity commands and report metrics."""
+    """Drive the G1 in MuJoCo with ONNX policies under random or forward velocity commands and report metrics."""
+    from dataclasses import replace
+
+    from cmr_deploy import checks
     from cmr_deploy import contract as contract_mod
     from cmr_deploy.campaign import make_jobs, run_campaign, write_results
     from cmr_deploy.commands import CommandRanges
     from cmr_deploy.env import EnvConfig
     from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.robot import DEFAULT_ROBOT
     from cmr_deploy.sim2sim import RunConfig, evaluate, stop_on_sigint
 
+    # every option is checked before any file is read or any physics runs
     if noise_cases and noise_alpha is not None:
         raise CmrError("give either --noise-case or --noise-alpha, not both")
     if noise_cases:
@@ -179,69 +253,91 @@ def sim2sim(
         noises = [NoiseConfig.custom(noise_alpha, noise_on)]
     else:
         noises = [NoiseConfig()]
-    if seeds < 1:
-        raise CmrError(f"--seeds must be >= 1, found {seeds}")
-    commands = CommandRanges(vx=tuple(vx), vy=tuple(vy), yaw=tuple(yaw))
-    cfgs = [
-        RunConfig(
-            terrain=t,
-            difficulty=difficulty,
-            noise=noises[0],
-            episodes=episodes,
-            duration=duration,
-            resample=resample,
-            seed=seed,
-            commands=commands,
-        )
-        for t in terrains
-    ]
+    checks.integer("--seeds", seeds, 1, 10_000)
+    checks.integer("--workers", workers, 1, 1024)
+    if ray_address is not None and executor != "ray":
+        raise CmrError("--ray-address needs --executor ray")
+    base = RunConfig(
+        episodes=episodes,
+        duration=duration,
+        resample=resample,
+        seed=seed,
+        commands=CommandRanges(vx=tuple(vx), vy=tuple(vy), yaw=tuple(yaw)),
+        noise=noises[0],
+        mode=mode,
+        forward_speed=forward_speed,
+    )
+    cfgs = [replace(base, terrain=t, difficulty=d) for t in terrains for d in difficulties]
     for c in cfgs:
         c.check()
+    checks.integer("--seed", seed + seeds - 1, 0, 2**63 - 1)
+    checks.output_file("--metrics-out", metrics_out)
+    checks.output_file("--rrd", rrd)
+    if web_port is not None:
+        checks.integer("--web", web_port, 1, 65535)
+    if metrics_out and metrics_out.suffix.lower() == ".csv":
+        raise CmrError(f"--metrics-out {metrics_out}: give the JSON path; the CSV is written beside it")
     contract = contract_mod.load_toml(contract_path) if contract_path else None
     policies = [OnnxPolicy(p, contract) for p in policy_paths]  # validates every file before any physics
-    campaign = len(policies) > 1 or len(terrains) > 1 or len(noises) > 1 or seeds > 1 or workers > 1
+    if robot is not None:
+        from cmr_deploy.sim2sim import make_env
+
+        make_env(policies[0].contract, cfgs[0], EnvConfig(robot=robot))  # the robot file binds the contract
+    campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or seeds > 1 or workers > 1
+    campaign = campaign or executor == "ray"
     if campaign:
-        if rrd or spawn or connect_addr is not None:
-            raise CmrError("--rrd/--spawn/--connect record one run: give one policy, terrain and noise case")
+        if spawn or connect_addr is not None or web_port is not None:
+            raise CmrError("--spawn/--connect/--web stream one run: give one policy, terrain and noise case")
+        if rrd and executor == "ray":
+            raise CmrError("--rrd records a campaign on this machine: use --executor process")
         jobs = make_jobs(
             policy_paths,
             contract_path,
-            robot or DEFAULT_ROBOT,
-            [c.terrain for c in cfgs],
+            robot,
+            list(dict.fromkeys(c.terrain for c in cfgs)),
             noises,
             range(seed, seed + seeds),
             episodes,
             duration,
             resample,
-            difficulty,
-            commands,
+            list(dict.fromkeys(difficulties)),
+            base.commands,
+            mode,
+            forward_speed,
         )
-        result = run_campaign(jobs, workers=workers, executor=executor)
+        with stop_on_sigint():
+            if rrd:
+                from cmr_deploy.campaign import record_campaign
+
+                result = record_campaign(jobs, rrd, workers=workers, progress=True)
+            else:
+                result = run_campaign(jobs, workers=workers, executor=executor, ray_address=ray_address, progress=True)
         click.echo(format_campaign(result))
     else:
+        from cmr_deploy.progress import bar
+
         cfg = cfgs[0]
         env_cfg = EnvConfig(robot=robot) if robot else EnvConfig()
         recorder = None
-        if rrd or spawn or connect_addr is not None:
+        if rrd or spawn or connect_addr is not None or web_port is not None:
             from cmr_deploy.record import RerunRecorder
 
-            recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr)
+            recorder = RerunRecorder(rrd=rrd, spawn=spawn, connect=connect_addr, web=web_port)
+            if recorder.web_url:
+                click.echo(f"Rerun web viewer: open {recorder.web_url}", err=True)
         try:
-            with stop_on_sigint():
-                if episodes * duration >= 60.0 and sys.stderr.isatty():
-                    with click.progressbar(length=episodes, label="episodes", file=sys.stderr) as bar:
-                        result = evaluate(policies[0], cfg, env_cfg, progress=bar.update, recorder=recorder)
-                else:
-                    result = evaluate(policies[0], cfg, env_cfg, recorder=recorder)
+            with stop_on_sigint(), bar(episodes, enabled=episodes > 1 and episodes * duration >= 60.0) as pb:
+                result = evaluate(policies[0], cfg, env_cfg, progress=pb.update, recorder=recorder)
+            for note in result["notes"]:
+                click.echo(f"note: {note}", err=True)
+            click.echo(format_summary(result))
+            if recorder is not None and recorder.web_url:
+                recorder.rec.flush()
+                serve_until_interrupted(recorder.web_url)
         finally:
             if recorder is not None:
                 recorder.close()
-        for note in result["notes"]:
-            click.echo(f"note: {note}", err=True)
-        click.echo(format_summary(result))
     if do_probe:
-        from dataclasses import replace
-
         from cmr_deploy.probe import probe
 
         result["probe"] = []
@@ -262,7 +358,7 @@ def sim2sim(
         click.echo(f"recording written to {rrd}")
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@command()
 @click.argument("checkpoint", type=click.Path(path_type=Path))
 @click.option("-o", "--out", type=click.Path(path_type=Path), help="Output ONNX file (default export/<name>.onnx).")
 @click.option(
@@ -290,7 +386,7 @@ def export(checkpoint, out, contract_path, activation):
         click.echo(f"parity {name:<8} " + "  ".join(f"max|torch-ort| {o} {e:.2e}" for o, e in errs.items()))
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@command()
 @click.option("--method", type=click.Choice(["cmr", "him", "lcp", "naive"]), default="cmr", show_default=True)
 @click.option(
     "--out", type=click.Path(path_type=Path), help="Checkpoint to write (default checkpoints/<method>_g1_29dof.pt)."
@@ -361,18 +457,24 @@ def train(
         from cmr_deploy.distill import train as run_training
     except ImportError as e:
         raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+    from cmr_deploy import checks
+
     out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
+    checks.output_file("--out", Path(out))
     if smoke:
         cfg = smoke_config(out, method)
     else:
-        if iterations < 1 or envs < 1 or workers < 1 or envs < workers:
-            raise CmrError("--iterations, --envs and --workers must be >= 1, and --envs >= --workers")
-        if not 0.0 <= max_difficulty <= 1.0:
-            raise CmrError(f"--max-difficulty must be in [0, 1], found {max_difficulty}")
-        if alpha_proprio < 0 or not 0.0 <= beta_zero <= 1.0:
-            raise CmrError(
-                f"--alpha-proprio must be >= 0 and --beta-zero in [0, 1], found {alpha_proprio} and {beta_zero}"
-            )
+        checks.integer("--iterations", iterations, 1, 10_000_000)
+        checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
+        checks.integer("--envs", envs, 1, 4096)
+        checks.integer("--workers", workers, 1, 256)
+        checks.integer("--seed", seed, 0, 2**63 - 1)
+        if envs < workers:
+            raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
+        checks.number("--max-difficulty", max_difficulty, 0.0, 1.0)
+        checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
+        checks.number("--beta-zero", beta_zero, 0.0, 1.0)
+        checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
         cfg = TrainConfig(
             method=method,
             out=out,
@@ -395,8 +497,6 @@ def train(
             if bad:
                 raise CmrError(f"--terrain: unknown terrain '{bad[0]}' (known: {', '.join(TERRAINS)})")
             cfg.terrains = names
-        if not lr > 0:
-            raise CmrError(f"--lr must be > 0, found {lr}")
     if init:
         cfg.init = str(init)
     if teacher:
@@ -407,14 +507,17 @@ def train(
     click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
-@click.argument("results", type=click.Path(path_type=Path))
+@command()
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--out", type=click.Path(path_type=Path), default=Path("report"), show_default=True)
 @click.option("--tsne-trajectories", default=5, show_default=True, type=int, help="0 skips the t-SNE figure.")
 @one_line_errors
 def report(results, out, tsne_trajectories):
-    """Tables (markdown) and figures (PNG) in the paper's format from a cmr-sim2sim results file."""
+    """Tables (markdown) and figures (PNG) in the paper's format from cmr-sim2sim results files (merged)."""
+    from cmr_deploy import checks
     from cmr_deploy.report import report as make_report
+
+    checks.integer("--tsne-trajectories", tsne_trajectories, 0, 100)
 
     for p in make_report(results, out, tsne_trajectories):
         click.echo(str(p))

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cmr_deploy import checks
 from cmr_deploy.errors import CmrError
 
 CONTRACT_VERSION = 1
@@ -38,6 +39,8 @@ JOINT_TERMS = ("dof_pos", "dof_vel")  # one value per obs joint
 PHASE_TERMS = ("sin_phase", "cos_phase")  # one value per gait phase
 TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history")
 HISTORY_LAYOUTS = ("term_major", "frame_major")
+MIN_SIM_DT = 1e-4  # s
+MIN_CONTROL_DT, MAX_CONTROL_DT = 0.001, 0.05  # s: a 1000 Hz to 20 Hz policy
 
 
 @dataclass
@@ -115,8 +118,11 @@ class PolicyContract:
     version: int = CONTRACT_VERSION
 
     def __post_init__(self) -> None:
-        self.action_joints = list(self.action_joints) or list(self.joint_names)
-        self.obs_joints = list(self.obs_joints) or list(self.joint_names)
+        # empty action/obs joint lists mean joint_names; wrong types are left for validate() to name
+        for key in ("action_joints", "obs_joints"):
+            v = getattr(self, key)
+            if isinstance(v, list | tuple):
+                setattr(self, key, list(v) or (list(self.joint_names) if isinstance(self.joint_names, list) else []))
 
     @property
     def control_dt(self) -> float:
@@ -160,17 +166,90 @@ class PolicyContract:
         return json.dumps(self.to_dict(), separators=(",", ":"))
 
     # ------------------------------------------------------------------ validation
-    def validate(self) -> None:
-        """Check internal consistency; raise CmrError naming the first problem."""
+    def check_fields(self) -> None:
+        """Types and ranges of every field, naming the field: numbers finite, gains >= 0, scales and
+        clips > 0, timing of a 20-1000 Hz policy, lists one value per joint."""
+        f = "contract: "
+        checks.strings(f + "joint_names", self.joint_names)
         n = len(self.joint_names)
         if n == 0:
             raise CmrError("contract: joint_names is empty")
         if len(set(self.joint_names)) != n:
-            raise CmrError("contract: joint_names has duplicates")
-        for key in ("default_pos", "kp", "kd"):
-            got = len(getattr(self, key))
-            if got != n:
-                raise CmrError(f"contract: {key} has {got} values, expected {n} (one per joint_names)")
+            dup = next(j for j in self.joint_names if self.joint_names.count(j) > 1)
+            raise CmrError(f"contract: joint_names has '{dup}' twice")
+        checks.numbers(f + "default_pos", self.default_pos, n)
+        checks.numbers(f + "kp", self.kp, n, lo=0.0)
+        checks.numbers(f + "kd", self.kd, n, lo=0.0)
+        checks.strings(f + "action_joints", self.action_joints)
+        checks.strings(f + "obs_joints", self.obs_joints)
+        if isinstance(self.action_scale, list | tuple):
+            checks.numbers(f + "action_scale", self.action_scale, len(self.action_joints), lo=0.0, lo_open=True)
+        else:
+            checks.number(f + "action_scale", self.action_scale, 0.0, lo_open=True)
+        if self.action_clip is not None:
+            checks.number(f + "action_clip", self.action_clip, 0.0, lo_open=True)
+        checks.number(f + "sim_dt", self.sim_dt, MIN_SIM_DT, MAX_CONTROL_DT)
+        checks.integer(f + "decimation", self.decimation, 1, 1000)
+        dt = self.sim_dt * self.decimation
+        if not MIN_CONTROL_DT <= dt <= MAX_CONTROL_DT:
+            raise CmrError(
+                f"contract: sim_dt x decimation = {dt:g} s, expected a 20-1000 Hz policy "
+                f"({MIN_CONTROL_DT:g} .. {MAX_CONTROL_DT:g} s)"
+            )
+        for where, terms in (("terms", self.terms), ("history.terms", self.history.terms if self.history else [])):
+            for i, t in enumerate(terms):
+                w = f"{f}{where}[{i}] ('{t.name}')"
+                if isinstance(t.scale, list | tuple):
+                    checks.numbers(w + " scale", t.scale)
+                else:
+                    checks.number(w + " scale", t.scale)
+                if t.clip is not None:
+                    checks.number(w + " clip", t.clip, 0.0, lo_open=True)
+        if self.phase is not None:
+            p = self.phase
+            checks.number(f + "phase.period", p.period, 0.0, 60.0, lo_open=True)
+            checks.numbers(f + "phase.offsets", p.offsets)
+            if not p.offsets:
+                raise CmrError("contract: phase.offsets is empty, expected one offset per gait phase")
+            checks.number(f + "phase.stand_threshold", p.stand_threshold, 0.0)
+            checks.number(f + "phase.stand_value", p.stand_value)
+        if self.history is not None:
+            checks.integer(f + "history.length", self.history.length, 1, 1000)
+            if not isinstance(self.history.newest_first, bool):
+                raise CmrError(
+                    f"contract: history.newest_first must be true or false, found {self.history.newest_first!r}"
+                )
+            if not isinstance(self.history.layout, str) or self.history.layout not in HISTORY_LAYOUTS:
+                raise CmrError(
+                    f"contract: history.layout must be one of {', '.join(HISTORY_LAYOUTS)}, "
+                    f"found {self.history.layout!r}"
+                )
+        if self.height_map is not None:
+            h = self.height_map
+            checks.integer(f + "height_map.rows", h.rows, 1, 201)
+            checks.integer(f + "height_map.cols", h.cols, 1, 201)
+            checks.number(f + "height_map.spacing", h.spacing, 0.0, 1.0, lo_open=True)
+            checks.number(f + "height_map.offset", h.offset, -10.0, 10.0)
+            lo, hi = checks.numbers(f + "height_map.clip", h.clip, 2)
+            if lo >= hi:
+                raise CmrError(f"contract: height_map.clip must be [low, high] with low < high, found {h.clip}")
+        for key in ("obs_input", "action_output"):
+            if not isinstance(getattr(self, key), str) or not getattr(self, key):
+                raise CmrError(f"contract: {key} must be a non-empty string, found {getattr(self, key)!r}")
+        if self.latent_output is not None:
+            checks.string(f + "latent_output", self.latent_output)
+        checks.string(f + "name", self.name)
+        for i, r in enumerate(self.recurrent):
+            checks.string(f"{f}recurrent[{i}].input", r.input)
+            checks.string(f"{f}recurrent[{i}].output", r.output)
+            if not isinstance(r.shape, list) or not r.shape:
+                raise CmrError(f"contract: recurrent[{i}].shape must be a list of sizes, found {r.shape!r}")
+            for k, d in enumerate(r.shape):
+                checks.integer(f"{f}recurrent[{i}].shape[{k}]", d, 1, 1 << 20)
+
+    def validate(self) -> None:
+        """Check field types and ranges, then internal consistency; raise CmrError naming the first problem."""
+        self.check_fields()
         for key in ("action_joints", "obs_joints"):
             missing = [j for j in getattr(self, key) if j not in self.joint_names]
             if missing:
@@ -180,8 +259,6 @@ class PolicyContract:
                 f"contract: action_scale has {len(self.action_scale)} values, "
                 f"expected {len(self.action_joints)} (one per action joint)"
             )
-        if self.sim_dt <= 0 or self.decimation < 1:
-            raise CmrError(f"contract: sim_dt must be > 0 and decimation >= 1, found {self.sim_dt}, {self.decimation}")
         for t in self.terms + (self.history.terms if self.history else []):
             dim = self.term_dim(t.name)
             if t.name in PHASE_TERMS and self.phase is None:
@@ -237,13 +314,15 @@ class PolicyContract:
 
 # ---------------------------------------------------------------------- parsing
 def _terms(raw: list, where: str) -> list[Term]:
+    if not isinstance(raw, list) or (where == "terms" and not raw):
+        raise CmrError(f"contract: {where} must be a non-empty list of terms, found {raw!r}")
     out = []
     for i, t in enumerate(raw):
         if isinstance(t, str):
             t = {"name": t}
         if not isinstance(t, dict) or "name" not in t:
             raise CmrError(f"contract: {where}[{i}] must be a table with a 'name'")
-        if t["name"] not in TERM_NAMES:
+        if not isinstance(t["name"], str) or t["name"] not in TERM_NAMES:
             raise CmrError(f"contract: unknown observation term '{t['name']}' (known: {', '.join(TERM_NAMES)})")
         unknown = set(t) - {"name", "scale", "clip"}
         if unknown:
@@ -291,7 +370,10 @@ def from_dict(raw: dict[str, Any]) -> PolicyContract:
     d["phase"] = _sub(GaitPhase, d.get("phase"), "phase")
     d["history"] = _sub(History, d.get("history"), "history", terms=lambda v: _terms(v, "history.terms"))
     d["height_map"] = _sub(HeightMap, d.get("height_map"), "height_map")
-    d["recurrent"] = [_sub(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(d.get("recurrent", []))]
+    rec = d.get("recurrent", [])
+    if not isinstance(rec, list):
+        raise CmrError(f"contract: recurrent must be a list of tables, found {rec!r}")
+    d["recurrent"] = [_sub(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(rec)]
     c = _sub(PolicyContract, d, "top level")
     c.validate()
     return c

@@ -34,6 +34,7 @@ from cmr_deploy.errors import CmrError
 from cmr_deploy.nn import checkpoint
 from cmr_deploy.nn.losses import contraction, gradient_penalty, him_loss, info_nce
 from cmr_deploy.nn.models import METHODS, ActorCritic, ArchConfig
+from cmr_deploy.portable import portable_infos
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
@@ -354,6 +355,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         "command": " ".join(sys.argv),
         "history": json.dumps(history),
     }
+    infos = portable_infos(infos)  # no folder of this machine in the artifact
     model.eval()
     checkpoint.save(out, model, student_c, None, it + 1, infos)
     _save_state(state_path, model, opt, student_c, it + 1, samples, wall, history, cfg)
@@ -379,6 +381,7 @@ def _load_init(model: ActorCritic, path: str, student_c) -> None:
 
 def _save_state(path, model, opt, contract, it, samples, wall, history, cfg) -> None:
     infos = {"samples": samples, "wall_s": wall, "history": json.dumps(history), "config": dataclasses.asdict(cfg)}
+    infos = portable_infos(infos)
     checkpoint.save(path, model, contract, opt, it, infos)
 
 

@@ -7,6 +7,7 @@ go to the position servos, then `decimation` physics substeps run in MuJoCo.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.noise import NoiseConfig, ObservationNoise
 from cmr_deploy.observation import GaitClock, ObservationBuilder
 from cmr_deploy.robot import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
-from cmr_deploy.sensors import BaseState, HeightScanner, read_base, roll_pitch_of
+from cmr_deploy.sensors import BaseState, HeightScanner, read_base, roll_pitch_of, yaw_of
 from cmr_deploy.terrain import Terrain
 
 
@@ -85,18 +86,26 @@ class G1Env:
         self._obs_sel = fast_index(r.obs_sel)
         n = len(contract.joint_names)
         self._obs_all = isinstance(self._obs_sel, slice) and self._obs_sel == slice(0, n)  # every joint, in order
+        jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in contract.joint_names]
+        limited = self.model.jnt_limited[jids].astype(bool)
+        rng = self.model.jnt_range[jids]
+        self._q_lo = np.where(limited, rng[:, 0], -np.inf)  # rad, per joint_names
+        self._q_hi = np.where(limited, rng[:, 1], np.inf)
         hist_terms = contract.history.terms if contract.history else []
         self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
         self.reset()
 
     # ------------------------------------------------------------------ episode
-    def reset(self) -> None:
-        """Default pose, standing on the terrain at the origin, zero velocity and last action."""
+    def reset(self, heading: float = 0.0, joint_offsets: np.ndarray | None = None) -> None:
+        """Standing on the terrain at the origin, pelvis yawed by `heading` (rad, about world z), joints
+        at the default pose plus `joint_offsets` (rad, per joint_names; clipped to the joint ranges),
+        zero velocity and last action."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        d.qpos[self._qpos] = self.default
+        q = self.default if joint_offsets is None else np.clip(self.default + joint_offsets, self._q_lo, self._q_hi)
+        d.qpos[self._qpos] = q
         d.qpos[self.qadr : self.qadr + 3] = 0.0
-        d.qpos[self.qadr + 3 : self.qadr + 7] = (1.0, 0.0, 0.0, 0.0)
+        d.qpos[self.qadr + 3 : self.qadr + 7] = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))  # w x y z
         mujoco.mj_kinematics(m, d)
         ground = self.terrain.height_at_point(0.0, 0.0)
         d.qpos[self.qadr + 2] = ground - self.robot.lowest_point() + self.cfg.spawn_clearance
@@ -203,6 +212,10 @@ class G1Env:
         if not all(isinstance(i, slice) for i in (self._act, self._dof)):
             return None
         return self.base_qpos, self.base_qvel, self.joint_torque, self.joint_vel
+
+    def heading(self) -> float:
+        """Yaw of the pelvis (rad, about world z, 0 along +x)."""
+        return yaw_of(self.base.rot)
 
     def fallen(self) -> bool:
         """Pelvis below fall_height above the terrain, or roll/pitch beyond fall_tilt."""

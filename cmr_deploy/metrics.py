@@ -22,6 +22,8 @@ METRICS = (
     "action_rate",
     "action_smoothness",
     "distance",
+    "progress",
+    "success",
     "fall_rate",
     "episode_length",
 )
@@ -35,6 +37,8 @@ UNITS = {
     "action_rate": "-",
     "action_smoothness": "-",
     "distance": "m",
+    "progress": "m",
+    "success": "-",
     "fall_rate": "-",
     "episode_length": "s",
 }
@@ -59,12 +63,15 @@ class EpisodeRecord:
             start += w
         self.buf = np.zeros((max_steps, start))
         self.start_qpos = np.zeros(7)
+        self.direction = 0.0
         self.n = 0
 
-    def start(self, base_qpos: np.ndarray) -> None:
-        """Begin an episode at this base pose (free-joint qpos: position, quaternion w x y z)."""
+    def start(self, base_qpos: np.ndarray, direction: float = 0.0) -> None:
+        """Begin an episode at this base pose (free-joint qpos: position, quaternion w x y z), with
+        `direction` (rad, world yaw) the traverse direction along which progress is measured."""
         self.n = 0
         self.start_qpos[:] = base_qpos
+        self.direction = direction
 
     def add(self, command, base_qpos, base_qvel, tau, qdot, action) -> None:
         """Record one step: base_qvel is the free joint's (world linear, body angular) velocity."""
@@ -110,8 +117,17 @@ def step_metrics(rec: EpisodeRecord, dt: float) -> dict[str, np.ndarray]:
     }
 
 
-def episode_metrics(rec: EpisodeRecord, dt: float, fell: bool) -> dict[str, float]:
-    """Means over the episode's steps, plus distance, fall flag and length."""
+def progress_along(rec: EpisodeRecord) -> np.ndarray:
+    """(n,) displacement of the pelvis along the traverse direction u since the start (m):
+    progress_t = (p_t - p_0)_xy . u, u = (cos direction, sin direction)."""
+    u = np.array([np.cos(rec.direction), np.sin(rec.direction)])
+    return (rec.base_qpos[:, :2] - rec.start_qpos[:2]) @ u
+
+
+def episode_metrics(rec: EpisodeRecord, dt: float, fell: bool, goal: float = np.inf) -> dict[str, float]:
+    """Means over the episode's steps, plus distance, progress, success, fall flag and length.
+
+    `goal` (m): the progress that counts as having crossed the terrain's hard section."""
     n = rec.n
     series = step_metrics(rec, dt)
     first = {"dof_acc": 1, "action_rate": 1, "action_smoothness": 2}
@@ -121,6 +137,9 @@ def episode_metrics(rec: EpisodeRecord, dt: float, fell: bool) -> dict[str, floa
         out[k] = float(v.mean()) if v.size else float("nan")
     end = rec.base_qpos[-1, :2] if n else rec.start_qpos[:2]
     out["distance"] = float(np.linalg.norm(end - rec.start_qpos[:2]))  # planar net displacement ||p_T - p_0||_xy
+    prog = progress_along(rec)
+    out["progress"] = float(prog[-1]) if n else 0.0  # progress at the end or the fall
+    out["success"] = float(n > 0 and prog.max() >= goal)  # 1 when the goal was reached before the episode ended
     out["fall_rate"] = float(fell)  # 1 for an episode that fell; its mean over episodes is the fall rate
     out["episode_length"] = n * dt  # simulated seconds until the end or the fall
     return out

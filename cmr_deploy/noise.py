@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cmr_deploy import checks
 from cmr_deploy.errors import CmrError
 
 # Base scales from the paper's hyperparameter table (physical units of each channel).
@@ -36,6 +37,7 @@ HEIGHT_OFFSET = (-0.05, 0.02)  # m, per scan
 HEIGHT_EXTEND_PROB = 0.6
 CASES = {"I": (0.0, 2.0), "II": (0.01, 0.01), "III": (1.0, 1.0), "IV": (2.0, 2.0), "V": (3.0, 3.0)}
 CHANNELS = ("proprio", "percept")
+MAX_ALPHA = 10.0  # the paper's cases go to 3
 
 
 @dataclass(frozen=True)
@@ -59,15 +61,20 @@ class NoiseConfig:
         bad = chans - set(CHANNELS)
         if bad:
             raise CmrError(f"--noise-on: unknown channel '{sorted(bad)[0]}' (known: {', '.join(CHANNELS)})")
-        if alpha < 0:
-            raise CmrError(f"--noise-alpha must be >= 0, found {alpha}")
+        if not chans:
+            raise CmrError(f"--noise-on: expected a comma-separated list of {', '.join(CHANNELS)}, found '{on}'")
+        alpha = checks.number("--noise-alpha", alpha, 0.0, MAX_ALPHA)
         return cls(
             alpha_proprio=alpha if "proprio" in chans else 0.0, alpha_percept=alpha if "percept" in chans else 0.0
         )
 
     @property
     def label(self) -> str:
-        return self.case or f"proprio {self.alpha_proprio:g}, percept {self.alpha_percept:g}"
+        if self.case:
+            return self.case
+        if self.alpha_proprio == 0 and self.alpha_percept == 0:
+            return "none"
+        return f"proprio {self.alpha_proprio:g}, percept {self.alpha_percept:g}"
 
 
 def _extend(h: np.ndarray) -> np.ndarray:

@@ -22,6 +22,8 @@ class OnnxPolicy:
         import onnxruntime as ort
 
         path = Path(path)
+        if path.is_dir():
+            raise CmrError(f"policy file {path}: is a folder, expected an ONNX model")
         if not path.is_file():
             raise CmrError(f"policy file not found: {path}")
         opts = ort.SessionOptions()
@@ -31,7 +33,13 @@ class OnnxPolicy:
         try:
             self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as e:
-            raise CmrError(f"policy file {path}: not a loadable ONNX model ({one_line(e, 200)})") from None
+            from cmr_deploy.filekind import KINDS, sniff
+
+            kind = sniff(path)
+            if kind in ("checkpoint", "torchscript"):
+                raise CmrError(f"policy file {path}: is {KINDS[kind]}; export it first: cmr-export {path}") from None
+            what = "an ONNX model that onnxruntime cannot load" if kind == "onnx" else KINDS[kind]
+            raise CmrError(f"policy file {path}: is {what}, expected an ONNX model ({one_line(e, 160)})") from None
         self.path = path
         meta = self.session.get_modelmeta().custom_metadata_map
         if contract is None:

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 import mujoco
 import numpy as np
@@ -34,6 +36,7 @@ from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.metrics import step_metrics
 
 PCA_WARMUP = 50  # steps of an episode used to fit its latent PCA
+CAMERA_OFFSET = (-2.5, -2.0, 1.6)  # m, world frame: the 3D view's eye relative to the pelvis it follows
 
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
@@ -92,37 +95,64 @@ def hfield_mesh(m: mujoco.MjModel, g: int, max_side: int = 161) -> rr.Mesh3D:
     return rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, albedo_factor=_color(m.geom_rgba[g]))
 
 
-def blueprint(first_episode: str = "episodes/000") -> rrb.Blueprint:
-    """3D view following the robot, velocity tracking, latent views and metrics."""
-    ep = first_episode
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(
-                    name="robot",
-                    origin="/",
-                    contents=["world/**", f"{ep}/**"],
-                    eye_controls=rrb.EyeControls3D(tracking_entity=f"{ep}/bodies/pelvis"),
-                ),
-                rrb.TextLogView(name="events", origin="events"),
-                row_shares=[4, 1],
-            ),
-            rrb.Vertical(
-                rrb.TimeSeriesView(name="vx", origin=f"{ep}/velocity/vx"),
-                rrb.TimeSeriesView(name="vy", origin=f"{ep}/velocity/vy"),
-                rrb.TimeSeriesView(name="yaw rate", origin=f"{ep}/velocity/yaw"),
-                rrb.TimeSeriesView(name="metrics", origin=f"{ep}/metrics"),
-            ),
-            rrb.Vertical(
-                rrb.Spatial2DView(name="latent", origin=f"{ep}/latent/bars"),
-                rrb.TimeSeriesView(name="latent dims", origin=f"{ep}/latent/values"),
-                rrb.Spatial2DView(name="latent PCA", origin=f"{ep}/latent/pca"),
-                rrb.TextDocumentView(name="summary", origin="summary"),
-            ),
-            column_shares=[3, 2, 2],
-        ),
-        collapse_panels=True,
+@dataclass(frozen=True)
+class EpisodeTab:
+    """One recorded episode as the blueprint shows it: its entity root, its terrain and a tab name."""
+
+    root: str  # episodes/<k>
+    label: str  # policy / terrain difficulty / noise / seed and episode
+    terrain: str = "world/terrain"
+
+
+def episode_layout(tab: EpisodeTab) -> rrb.Horizontal:
+    """3D view following the pelvis, velocity tracking, metrics (one plot per unit), latent views."""
+    ep = tab.root
+    whole_episode = rrb.VisibleTimeRange(
+        "step", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative(seq=0)
     )
+    return rrb.Horizontal(
+        rrb.Vertical(
+            rrb.Spatial3DView(
+                name="robot",
+                origin="/",
+                contents=[f"{tab.terrain}/**", f"{ep}/bodies/**", f"{ep}/height_map/**"],
+                eye_controls=rrb.EyeControls3D(
+                    kind=rrb.components.Eye3DKind.Orbital,
+                    position=CAMERA_OFFSET,
+                    look_target=(0.0, 0.0, 0.7),
+                    eye_up=(0.0, 0.0, 1.0),
+                    tracking_entity=f"{ep}/bodies/pelvis",
+                ),
+            ),
+            rrb.TextLogView(name="events", origin="events"),
+            row_shares=[4, 1],
+        ),
+        rrb.Vertical(
+            rrb.TimeSeriesView(name="vx (m/s)", origin=f"{ep}/velocity/vx"),
+            rrb.TimeSeriesView(name="vy (m/s)", origin=f"{ep}/velocity/vy"),
+            rrb.TimeSeriesView(name="yaw rate (rad/s)", origin=f"{ep}/velocity/yaw"),
+            rrb.TimeSeriesView(name="tracking error", origin=f"{ep}/metrics/tracking_error"),
+            rrb.TimeSeriesView(name="joint power (W)", origin=f"{ep}/metrics/joint_power"),
+            rrb.TimeSeriesView(name="action rate", origin=f"{ep}/metrics/action_rate"),
+        ),
+        rrb.Vertical(
+            rrb.Spatial2DView(name="latent (bars, scaled to the episode's max |z|)", origin=f"{ep}/latent/bars"),
+            rrb.TimeSeriesView(name="latent dims", origin=f"{ep}/latent/values"),
+            rrb.Spatial2DView(
+                name="latent PCA (trajectory so far)", origin=f"{ep}/latent/pca", time_ranges=whole_episode
+            ),
+            rrb.TextDocumentView(name="summary", origin="summary"),
+        ),
+        column_shares=[3, 2, 2],
+        name=tab.label,
+    )
+
+
+def blueprint(tabs: list[EpisodeTab] | None = None) -> rrb.Blueprint:
+    """One tab per recorded episode (a single episode: its layout alone)."""
+    tabs = tabs or [EpisodeTab("episodes/000", "episode 0")]
+    body = episode_layout(tabs[0]) if len(tabs) == 1 else rrb.Tabs(*[episode_layout(t) for t in tabs])
+    return rrb.Blueprint(body, collapse_panels=True)
 
 
 class RerunRecorder:
@@ -133,12 +163,16 @@ class RerunRecorder:
         rrd: str | Path | None = None,
         spawn: bool = False,
         connect: str | None = None,
+        web: int | None = None,
+        grpc_port: int | None = None,
         application_id: str = "cmr-deploy",
         recording_id: str | None = None,
+        send_blueprint: bool = True,
     ):
         self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
         self.final_path = Path(rrd) if rrd else None
         self.tmp_path = None
+        self.web_url = None
         try:
             if self.final_path:
                 self.final_path.parent.mkdir(parents=True, exist_ok=True)
@@ -148,21 +182,31 @@ class RerunRecorder:
                 self.rec.spawn(connect=True)
             if connect is not None:
                 self.rec.connect_grpc(connect) if connect else self.rec.connect_grpc()
+            if web is not None:  # Rerun's own servers: gRPC for the data, HTTP for the web viewer
+                uri = self.rec.serve_grpc(grpc_port=grpc_port)
+                rr.serve_web_viewer(web_port=web, open_browser=False, connect_to=uri)
+                self.web_url = f"http://127.0.0.1:{web}/?url={quote(uri, safe='')}"
         except Exception as e:
             raise CmrError(f"rerun: could not open the recording ({one_line(e, 200)})") from None
-        self.rec.send_blueprint(blueprint())
-        self._terrain_logged = False
+        self.tabs: list[EpisodeTab] = []
+        self._send_blueprint = send_blueprint
+        if send_blueprint:
+            self.rec.send_blueprint(blueprint())
+        self._terrains: set[str] = set()
         self._ep = None
 
     # ------------------------------------------------------------------ scene
-    def log_terrain(self, env) -> None:
-        """World-body geoms (terrain) once, static."""
+    def log_terrain(self, env, path: str = "world/terrain") -> None:
+        """World-body geoms (terrain) once per `path`, static."""
+        if path in self._terrains:
+            return
+        self._terrains.add(path)
         m = env.model
         world = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0]
         boxes = [g for g in world if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
         if boxes:  # all terrain boxes as one batch
             self.rec.log(
-                "world/terrain/boxes",
+                f"{path}/boxes",
                 rr.Boxes3D(
                     centers=m.geom_pos[boxes],
                     half_sizes=m.geom_size[boxes],
@@ -174,8 +218,7 @@ class RerunRecorder:
         for g in world:
             if g in boxes:
                 continue
-            self._log_geom(f"world/terrain/{m.geom(g).name or f'geom{g}'}", m, g)
-        self._terrain_logged = True
+            self._log_geom(f"{path}/{m.geom(g).name or f'geom{g}'}", m, g)
 
     def _log_robot(self, env, root: str) -> None:
         m = env.model
@@ -193,10 +236,17 @@ class RerunRecorder:
             self.rec.log(path, arch, static=True)
 
     # ------------------------------------------------------------------ episodes
-    def begin_episode(self, index: int, env, n_steps: int, latent_dim: int = 0) -> None:
-        if not self._terrain_logged:
-            self.log_terrain(env)
+    def begin_episode(
+        self, index: int, env, n_steps: int, latent_dim: int = 0, label: str | None = None, terrain: str | None = None
+    ) -> None:
+        """Start buffering episode `index` (entity root episodes/<index>), shown in the blueprint as
+        a tab named `label`, over the terrain logged at world/<terrain> (default world/terrain)."""
+        tpath = f"world/{terrain}" if terrain else "world/terrain"
+        self.log_terrain(env, tpath)
         root = f"episodes/{index:03d}"
+        self.tabs.append(EpisodeTab(root, label or f"episode {index}", tpath))
+        if self._send_blueprint:
+            self.rec.send_blueprint(blueprint(self.tabs))
         self._log_robot(env, root)
         nb, n = env.model.nbody, env.n_joints
         T = n_steps
@@ -216,7 +266,7 @@ class RerunRecorder:
             self._ep["scan_noisy"] = np.zeros_like(self._ep["scan_clean"])
         self.rec.set_time("step", sequence=0)
         self.rec.set_time("sim_time", duration=0.0)
-        self.rec.log("events", rr.TextLog(f"episode {index} starts", level="INFO"))
+        self.rec.log("events", rr.TextLog(f"{self.tabs[-1].label} starts", level="INFO"))
 
     def step(self, env, latent: np.ndarray | None) -> None:
         """Buffer what the metrics record does not hold: body poses, joints, scans, latent."""
@@ -248,9 +298,10 @@ class RerunRecorder:
             self._send(e, env, record, n)
         self.rec.set_time("step", sequence=max(n - 1, 0))
         self.rec.set_time("sim_time", duration=max(n - 1, 0) * env.dt)
+        label = self.tabs[-1].label if self.tabs else f"episode {index}"
         if result is not None and result.failure:
-            self.rec.log("events", rr.TextLog(f"episode {index}: {result.failure}", level="WARN"))
-        self.rec.log("events", rr.TextLog(f"episode {index} ends after {n} steps", level="INFO"))
+            self.rec.log("events", rr.TextLog(f"{label}: {result.failure}", level="WARN"))
+        self.rec.log("events", rr.TextLog(f"{label} ends after {n} steps", level="INFO"))
 
     def _send(self, e: dict, env, record, n: int) -> None:
         root, dt = e["root"], env.dt
@@ -283,18 +334,24 @@ class RerunRecorder:
         if e["latent"] is not None:
             z = e["latent"][:n]
             send(f"{root}/latent/values", indexes=idx, columns=rr.Scalars.columns(scalars=z))
-            # bar chart as 2D boxes, one per dimension (column-wise; rr.BarChart takes one tensor per call)
+            # bar chart as 2D boxes, one per dimension (column-wise; rr.BarChart takes one tensor per call);
+            # heights scaled so that the episode's largest |z| is L / 2: the chart is about square, not
+            # a flat line, whatever the latent's scale (its values are in latent/values)
             L = z.shape[1]
-            centers = np.stack([np.tile(np.arange(L, dtype=float), n), z.ravel() / 2], axis=1)
-            halves = np.stack([np.full(n * L, 0.4), np.abs(z.ravel()) / 2], axis=1)
+            zs = z * (L / 2 / max(float(np.abs(z).max()), 1e-9))
+            centers = np.stack([np.tile(np.arange(L, dtype=float), n), -zs.ravel() / 2], axis=1)  # 2D y is down
+            halves = np.stack([np.full(n * L, 0.4), np.abs(zs.ravel()) / 2], axis=1)
             self.rec.log(f"{root}/latent/bars", rr.Boxes2D.from_fields(colors=[(90, 160, 255)]), static=True)
             send(
                 f"{root}/latent/bars",
                 indexes=idx,
                 columns=rr.Boxes2D.columns(centers=centers, half_sizes=halves).partition([L] * n),
             )
-            self.rec.log(f"{root}/latent/pca", rr.Points2D.from_fields(radii=[0.05]), static=True)
-            send(f"{root}/latent/pca", indexes=idx, columns=rr.Points2D.columns(positions=latent_pca(z, PCA_WARMUP)))
+            pca = latent_pca(z, PCA_WARMUP)
+            pca[:, 1] *= -1  # 2D views point y down: keep the second axis up
+            radius = 0.01 * max(float(np.ptp(pca)), 1e-6)
+            self.rec.log(f"{root}/latent/pca", rr.Points2D.from_fields(radii=[radius]), static=True)
+            send(f"{root}/latent/pca", indexes=idx, columns=rr.Points2D.columns(positions=pca))
 
     def summary(self, result: dict) -> None:
         """The run's summary metrics and provenance as a markdown document."""
@@ -303,6 +360,20 @@ class RerunRecorder:
             lines.append(f"| {k} | {v['mean']:.4g} | {v['std']:.4g} |")
         prov = {k: v for k, v in result["provenance"].items() if k != "contract"}
         lines += ["", "## provenance", "", "```json", json.dumps(prov, indent=2), "```"]
+        self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def campaign_summary(self, result: dict) -> None:
+        """A campaign's runs (falls, tracking, progress, success) as the summary document."""
+        lines = ["# cmr-sim2sim campaign", "", "| policy | terrain | difficulty | noise | commands | falls | "
+                 "tracking_error_lin | progress | success |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in result["runs"]:
+            s, n = r["summary"], len(r["episodes"])
+            falls = int(round(s["fall_rate"]["mean"] * n))
+            lines.append(
+                f"| {r['policy']} | {r['terrain']} | {r['difficulty']:g} | {r['noise']} | {r['commands']} | "
+                f"{falls}/{n} | {s['tracking_error_lin']['mean']:.3f} | {s['progress']['mean']:.2f} | "
+                f"{s['success']['mean']:.2f} |"
+            )
         self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
     def close(self) -> None:

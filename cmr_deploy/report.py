@@ -1,13 +1,16 @@
-"""cmr-report: the paper's tables and figures from a campaign results file.
+"""cmr-report: the paper's tables and figures from cmr-sim2sim results files (merged).
 
-Tables (markdown, mean +- std over episodes, best in bold: lowest, or highest for distance):
+Tables (markdown, mean +- std over episodes, best in bold: lowest, or highest for distance; every
+table also gives falls as count / episodes and the success rate), from random-command runs:
   sim2sim.md        tracking error, DoF velocity, action rate, joint power per method (noise case I,
                     flat terrain when present), as the paper's sim-to-sim table
   noise_<case>.md   all seven metrics per method and terrain, one file per noise case
-Figures (PNG, matplotlib): distance per terrain and method under noise cases IV and V (grouped bars),
-a radar chart of the metrics under noise case III, a t-SNE (scikit-learn) of latents along five
-trajectories of each latent policy under noise case I, and the contraction probe's latent deviation
-against time when the results hold a probe.
+and from forward runs:
+  forward.md        terrain level per policy x terrain and success per policy x difficulty, per case
+Figures (PNG, matplotlib): success against difficulty (forward; 95 % Wilson intervals), forward
+progress per terrain and method, a radar chart of the metrics under noise case III, a t-SNE
+(scikit-learn) of latents along five trajectories of each latent policy under noise case I, and
+the contraction probe's latent deviation against time when the results hold a probe.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.campaign import as_campaign
-from cmr_deploy.errors import CmrError
+from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.fileio import atomic_write_bytes
 
 SEVEN = ("joint_power", "action_rate", "action_smoothness", "dof_vel", "dof_acc", "distance", "tracking_error")
@@ -34,7 +37,7 @@ LABELS = {
     "dof_acc": "DoF Acc",
     "distance": "Distance",
 }
-METHOD_NAMES = {"cmr": "CMR", "him": "HIM", "lcp": "LCP", "naive": "Naive PPO", "teacher": "Teacher"}
+METHOD_NAMES = {"cmr": "CMR", "him": "HIM", "lcp": "LCP", "naive": "Naive PPO", "teacher": "Teacher", "ppo": "Teacher"}
 
 
 def method_of(policy: str) -> str:
@@ -42,17 +45,42 @@ def method_of(policy: str) -> str:
     return METHOD_NAMES.get(head, policy)
 
 
-def load(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise CmrError(f"results file not found: {path}")
-    try:
-        res = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise CmrError(f"results file {path}: not valid JSON ({e})") from None
-    if "runs" not in res and not ("summary" in res and "provenance" in res):
-        raise CmrError(f"results file {path}: missing key 'runs' (expected cmr-sim2sim --metrics-out output)")
-    return as_campaign(res)
+def load(paths) -> dict:
+    """Validate every results file against the schema, then merge them into one campaign shape."""
+    from cmr_deploy.schema import validate
+
+    paths = [paths] if isinstance(paths, str | Path) else list(paths)
+    merged: dict = {"runs": [], "probe": [], "provenance": []}
+    for path in map(Path, paths):
+        if not path.is_file():
+            raise CmrError(f"results file not found: {path}")
+        try:
+            res = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise CmrError(f"results file {path}: not valid JSON ({one_line(e, 120)})") from None
+        validate(res, f"results file {path}")
+        c = as_campaign(res)
+        merged["runs"] += c["runs"]
+        merged["probe"] += c.get("probe") or []
+        merged["provenance"].append(c["provenance"])
+    return merged
+
+
+def falls(run: dict) -> str:
+    """Falls (and other early ends) as count / episodes."""
+    eps = run["episodes"]
+    return f"{sum(1 for e in eps if e['fall_rate']):d}/{len(eps)}"
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (95 % for z = 1.96)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    c = z * z / n
+    mid = (p + c / 2) / (1 + c)
+    half = z * np.sqrt(p * (1 - p) / n + c / (4 * n)) / (1 + c)
+    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
 
 
 def _cell(s: dict, bold: bool) -> str:
@@ -81,17 +109,21 @@ def table(runs: list[dict], metrics, title: str, rows_are_metrics: bool) -> str:
                 + " | ".join(_cell(r["summary"][m], method_of(r["policy"]) == best) for r in runs)
                 + " |"
             )
+        lines.append("| Falls | " + " | ".join(falls(r) for r in runs) + " |")
+        lines.append("| Success rate | " + " | ".join(f"{r['summary']['success']['mean']:.2f}" for r in runs) + " |")
     else:
         lines += [
             "| Method | "
             + " | ".join(f"{LABELS.get(m, m)} {'(up)' if m in HIGHER_IS_BETTER else '(down)'}" for m in metrics)
-            + " |",
-            "|---|" + "---|" * len(metrics),
+            + " | Falls | Success |",
+            "|---|" + "---|" * (len(metrics) + 2),
         ]
         best = {m: _best({method_of(r["policy"]): r["summary"][m]["mean"] for r in runs}, m) for m in metrics}
         for r in runs:
             me = method_of(r["policy"])
-            lines.append(f"| {me} | " + " | ".join(_cell(r["summary"][m], best[m] == me) for m in metrics) + " |")
+            cells = [_cell(r["summary"][m], best[m] == me) for m in metrics]
+            cells += [falls(r), f"{r['summary']['success']['mean']:.2f}"]
+            lines.append(f"| {me} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -117,40 +149,6 @@ def _save(fig, path: Path) -> Path:
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return path
-
-
-def distance_bars(runs: list[dict], cases: list[str], out: Path) -> Path | None:
-    plt = _plt()
-    cases = [c for c in cases if any(r["noise"] == c for r in runs)]
-    if not cases:
-        return None
-    fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 3.6), squeeze=False)
-    for ax, case in zip(axes[0], cases):
-        sub = [r for r in runs if r["noise"] == case]
-        terrains = sorted({r["terrain"] for r in sub})
-        methods = sorted({method_of(r["policy"]) for r in sub})
-        w = 0.8 / max(len(methods), 1)
-        for k, me in enumerate(methods):
-            vals = [
-                next(
-                    (r["summary"]["distance"] for r in sub if r["terrain"] == t and method_of(r["policy"]) == me),
-                    {"mean": np.nan, "std": 0},
-                )
-                for t in terrains
-            ]
-            ax.bar(
-                np.arange(len(terrains)) + k * w,
-                [v["mean"] for v in vals],
-                w,
-                yerr=[v["std"] for v in vals],
-                label=me,
-                capsize=2,
-            )
-        ax.set_xticks(np.arange(len(terrains)) + w * (len(methods) - 1) / 2, terrains, rotation=20)
-        ax.set_ylabel("distance (m)")
-        ax.set_title(f"Noise case {case}")
-        ax.legend(fontsize=8)
-    return _save(fig, out / "distance_by_terrain.png")
 
 
 def radar(runs: list[dict], case: str, out: Path) -> Path | None:
@@ -251,12 +249,159 @@ def deviation_plot(probes: list[dict], out: Path) -> Path | None:
     return _save(fig, out / "latent_deviation.png")
 
 
-def report(results_path: str | Path, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
-    """Write every table and figure the results support into `out`; return their paths."""
-    res = load(results_path)
+ORDER = ("CMR", "HIM", "LCP", "Naive PPO", "Teacher")
+
+
+def _methods(runs: list[dict]) -> list[str]:
+    found = {method_of(r["policy"]) for r in runs}
+    return [m for m in ORDER if m in found] + sorted(found - set(ORDER))
+
+
+def _terrains(runs: list[dict]) -> list[str]:
+    from cmr_deploy.terrain import TERRAINS
+
+    found = {r["terrain"] for r in runs}
+    return [t for t in TERRAINS if t in found] + sorted(found - set(TERRAINS))
+
+
+def _pick(runs: list[dict], **kw) -> list[dict]:
+    return [r for r in runs if all((method_of(r["policy"]) if k == "method" else r[k]) == v for k, v in kw.items())]
+
+
+def terrain_level(runs: list[dict]) -> float | None:
+    """The highest difficulty run with success rate >= 0.5 (None: none reaches it)."""
+    ok = [r["difficulty"] for r in runs if r["summary"]["success"]["mean"] >= 0.5]
+    return max(ok) if ok else None
+
+
+def forward_tables(runs: list[dict], out: Path) -> Path | None:
+    """forward.md: terrain levels per policy x terrain, and success per policy x difficulty per terrain."""
+    fw = [r for r in runs if r["commands"] == "forward"]
+    if not fw:
+        return None
+    lines = [
+        "# Forward traverses",
+        "",
+        "Forward commands with a heading hold; success = the pelvis got GOAL m along its traverse direction before",
+        "the episode ended. Terrain level = the highest difficulty run with success rate >= 0.5 (- : none).",
+        "",
+    ]
+    methods, terrains = _methods(fw), _terrains(fw)
+    for case in sorted({r["noise"] for r in fw}):
+        sub = _pick(fw, noise=case)
+        lines += [f"## Terrain level, noise case {case}", "", "| Policy | " + " | ".join(terrains) + " |"]
+        lines.append("|---|" + "---|" * len(terrains))
+        for me in methods:
+            cells = []
+            for t in terrains:
+                rs = _pick(sub, method=me, terrain=t)
+                lv = terrain_level(rs) if rs else None
+                cells.append("n/a" if not rs else ("-" if lv is None else f"{lv:g}"))
+            lines.append(f"| {me} | " + " | ".join(cells) + " |")
+        lines.append("")
+        for t in terrains:
+            st = _pick(sub, terrain=t)
+            diffs = sorted({r["difficulty"] for r in st})
+            lines += [
+                f"### {t}, noise case {case}: success rate (falls, mean progress m)",
+                "",
+                "| Policy | " + " | ".join(f"difficulty {d:g}" for d in diffs) + " |",
+                "|---|" + "---|" * len(diffs),
+            ]
+            for me in methods:
+                cells = []
+                for d in diffs:
+                    rs = _pick(st, method=me, difficulty=d)
+                    if not rs:
+                        cells.append("n/a")
+                        continue
+                    r = rs[0]
+                    cells.append(
+                        f"{r['summary']['success']['mean']:.2f} ({falls(r)}, {r['summary']['progress']['mean']:.1f})"
+                    )
+                lines.append(f"| {me} | " + " | ".join(cells) + " |")
+            lines.append("")
+    p = out / "forward.md"
+    atomic_write_bytes(p, "\n".join(lines).encode())
+    return p
+
+
+def success_plot(runs: list[dict], out: Path) -> Path | None:
+    """success_vs_difficulty.png: a panel per terrain (a row per noise case), a line per policy, 95 %
+    Wilson intervals of the success rate."""
+    fw = [r for r in runs if r["commands"] == "forward"]
+    if not fw:
+        return None
+    plt = _plt()
+    cases, terrains, methods = sorted({r["noise"] for r in fw}), _terrains(fw), _methods(fw)
+    fig, axes = plt.subplots(
+        len(cases), len(terrains), figsize=(3.2 * len(terrains), 2.8 * len(cases)), squeeze=False, sharey=True
+    )
+    for i, case in enumerate(cases):
+        for j, t in enumerate(terrains):
+            ax = axes[i][j]
+            for k, me in enumerate(methods):
+                rs = sorted(_pick(fw, noise=case, terrain=t, method=me), key=lambda r: r["difficulty"])
+                if not rs:
+                    continue
+                d = np.array([r["difficulty"] for r in rs]) + (k - len(methods) / 2) * 0.008  # dodge
+                n = [len(r["episodes"]) for r in rs]
+                ks = [int(round(r["summary"]["success"]["mean"] * m)) for r, m in zip(rs, n)]
+                p = np.array([a / b for a, b in zip(ks, n)])
+                ci = np.array([wilson(a, b) for a, b in zip(ks, n)])
+                ax.errorbar(d, p, yerr=[p - ci[:, 0], ci[:, 1] - p], marker="o", ms=3, capsize=2, label=me)
+            ax.set_ylim(-0.05, 1.05)
+            ax.set_title(f"{t}, case {case}", fontsize=9)
+            if i == len(cases) - 1:
+                ax.set_xlabel("difficulty")
+            if j == 0:
+                ax.set_ylabel("success rate")
+    axes[0][-1].legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return _save(fig, out / "success_vs_difficulty.png")
+
+
+def progress_bars(runs: list[dict], out: Path) -> Path | None:
+    """progress_by_terrain.png: forward progress per terrain and method, per noise case, averaged over
+    the difficulties run (mean +- std over the difficulties' means)."""
+    fw = [r for r in runs if r["commands"] == "forward"]
+    if not fw:
+        return None
+    plt = _plt()
+    cases, terrains, methods = sorted({r["noise"] for r in fw}), _terrains(fw), _methods(fw)
+    fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 3.6), squeeze=False)
+    w = 0.8 / max(len(methods), 1)
+    for ax, case in zip(axes[0], cases):
+        for k, me in enumerate(methods):
+            vals = []
+            for t in terrains:
+                rs = _pick(fw, noise=case, terrain=t, method=me)
+                vals.append([r["summary"]["progress"]["mean"] for r in rs] or [np.nan])
+            ax.bar(
+                np.arange(len(terrains)) + k * w,
+                [np.mean(v) for v in vals],
+                w,
+                yerr=[np.std(v) for v in vals],
+                label=me,
+                capsize=2,
+            )
+        ax.set_xticks(np.arange(len(terrains)) + w * (len(methods) - 1) / 2, terrains, rotation=20)
+        ax.set_ylabel("forward progress (m)")
+        ax.set_title(f"Forward traverses, noise case {case} (mean over difficulties)")
+        ax.legend(fontsize=8)
+    return _save(fig, out / "progress_by_terrain.png")
+
+
+def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
+    """Write every table and figure the results support into `out`; return their paths. Every input
+    file is validated first: nothing is created when one is bad."""
+    res = load(results_paths)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CmrError(f"-o {out}: exists and is not a folder")
+    _plt()
     out.mkdir(parents=True, exist_ok=True)
-    runs = res["runs"]
+    runs = [r for r in res["runs"] if r["commands"] == "random"]
     written = []
     case_i = [r for r in runs if r["noise"] == "I"]
     if case_i:
@@ -267,14 +412,18 @@ def report(results_path: str | Path, out: str | Path, tsne_trajectories: int = 5
         written.append(p)
     for case in sorted({r["noise"] for r in runs}):
         parts = []
-        for terrain in sorted({r["terrain"] for r in runs if r["noise"] == case}):
-            sub = [r for r in runs if r["noise"] == case and r["terrain"] == terrain]
-            parts.append(table(sub, SEVEN, f"{terrain}, noise case {case}", False))
+        for terrain in _terrains([r for r in runs if r["noise"] == case]):
+            for d in sorted({r["difficulty"] for r in runs if r["noise"] == case and r["terrain"] == terrain}):
+                sub = [r for r in runs if r["noise"] == case and r["terrain"] == terrain and r["difficulty"] == d]
+                title = f"{terrain}" + ("" if terrain == "flat" else f" (difficulty {d:g})") + f", noise case {case}"
+                parts.append(table(sub, SEVEN, title + ", random commands", False))
         p = out / f"noise_{case.replace(' ', '_').replace(',', '')}.md"
         atomic_write_bytes(p, "\n".join(parts).encode())
         written.append(p)
     for fig in (
-        distance_bars(runs, ["IV", "V"], out),
+        forward_tables(res["runs"], out),
+        success_plot(res["runs"], out),
+        progress_bars(res["runs"], out),
         radar(runs, "III", out),
         tsne(runs, out, tsne_trajectories) if tsne_trajectories else None,
         deviation_plot(res.get("probe", []), out),

@@ -16,7 +16,16 @@ import numpy as np
 from cmr_deploy.contract import PolicyContract
 from cmr_deploy.errors import CmrError, one_line
 
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots" / "g1_mjcf"
+
+def _robots_dir() -> Path:
+    """The project's G1 model: package data in an installed wheel, robots/g1_mjcf/ in a checkout."""
+    installed = Path(__file__).resolve().parent / "robots"
+    if (installed / "g1_29dof.xml").is_file():
+        return installed
+    return Path(__file__).resolve().parent.parent / "robots" / "g1_mjcf"
+
+
+ROBOTS_DIR = _robots_dir()
 DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
 BASE_BODY = "pelvis"
 

@@ -19,15 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy import __version__
-from cmr_deploy.commands import CommandRanges, sample_schedule
+from cmr_deploy import __version__, checks
+from cmr_deploy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading_hold, sample_schedule
 from cmr_deploy.env import EnvConfig, G1Env
 from cmr_deploy.errors import CmrError
 from cmr_deploy.fileio import sha256_file
 from cmr_deploy.metrics import EpisodeRecord, episode_metrics, summarize
 from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.terrain import PAPER_NAMES, TERRAINS, make_terrain
+from cmr_deploy.robot import DEFAULT_ROBOT
+from cmr_deploy.schema import SCHEMA_VERSION
+from cmr_deploy.terrain import GOAL, HEADINGS, PAPER_NAMES, TERRAINS, make_terrain
+
+MAX_DURATION = 3600.0  # s: longest episode (and command period) a run accepts
+MAX_EPISODES = 100_000
 
 
 @dataclass
@@ -42,16 +47,24 @@ class RunConfig:
     terrain: str = "flat"
     difficulty: float = 0.5
     noise: NoiseConfig = field(default_factory=NoiseConfig)
+    mode: str = "random"  # commands: "random" (uniform draws) or "forward" (straight, heading hold)
+    forward_speed: float = 0.5  # m/s, vx of forward mode
+    spawn_yaw_jitter: float = 0.1  # rad: initial yaw = traverse direction + U(-this, this)
+    spawn_joint_jitter: float = 0.05  # rad: initial joint positions = default + U(-this, this) each
 
     def check(self) -> None:
-        if self.episodes < 1:
-            raise CmrError(f"--episodes must be >= 1, found {self.episodes}")
-        if not self.duration > 0:
-            raise CmrError(f"--duration must be > 0 s, found {self.duration}")
-        if not self.resample > 0:
-            raise CmrError(f"--resample must be > 0 s, found {self.resample}")
-        if not 0.0 <= self.difficulty <= 1.0:
-            raise CmrError(f"--difficulty must be in [0, 1], found {self.difficulty}")
+        """Every field in range, named as its CLI option; raises CmrError."""
+        checks.integer("--episodes", self.episodes, 1, MAX_EPISODES)
+        checks.number("--duration", self.duration, 0.0, MAX_DURATION, lo_open=True)
+        checks.number("--resample", self.resample, 0.0, MAX_DURATION, lo_open=True)
+        checks.integer("--seed", self.seed, 0, 2**63 - 1)
+        checks.number("--difficulty", self.difficulty, 0.0, 1.0)
+        if self.mode not in COMMAND_MODES:
+            raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{self.mode}'")
+        checks.number("--forward-speed", self.forward_speed, 0.0, MAX_SPEED, lo_open=True)
+        checks.number("spawn_yaw_jitter", self.spawn_yaw_jitter, 0.0, math.pi / 4)
+        checks.number("spawn_joint_jitter", self.spawn_joint_jitter, 0.0, 0.5)
+        self.commands.check()
         self.terrain = PAPER_NAMES.get(self.terrain, self.terrain)
         if self.terrain not in TERRAINS:
             raise CmrError(f"unknown terrain '{self.terrain}' (known: {', '.join(TERRAINS)}, or I..VI)")
@@ -96,31 +109,54 @@ def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
 
 
 def run_episode(
-    env: G1Env, policy: OnnxPolicy, cfg: RunConfig, index: int, on_step: Callable | None = None, recorder=None
+    env: G1Env,
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    index: int,
+    on_step: Callable | None = None,
+    recorder=None,
+    record_as: tuple[int, str, str | None] | None = None,
 ) -> EpisodeResult:
     """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early.
 
+    Spawn (stream "init"): the traverse direction is one of the terrain's HEADINGS, the initial yaw
+    that direction + U(-spawn_yaw_jitter, spawn_yaw_jitter), each joint default + U(-spawn_joint_jitter,
+    spawn_joint_jitter). Forward mode commands (forward_speed, 0, heading hold on the traverse direction).
+
     `on_step(env, obs, action, latent)` is called after every step with views of the policy's
     buffers (valid until the next step: copy what you keep); `recorder` (a RerunRecorder) gets the
+    episode as (entity index, tab label, terrain key) `record_as` (default: index, a label from cfg) and
     episode's steps, and what it has is flushed even if the episode is interrupted.
     """
     dt = env.dt
     n_steps = max(1, int(round(cfg.duration / dt)))
     rngs = episode_rngs(cfg.seed, index)
-    cmds = sample_schedule(rngs["commands"], n_steps, max(1, int(round(cfg.resample / dt))), cfg.commands)
-    env.reset()
+    init = rngs["init"]
+    direction = HEADINGS[int(init.integers(len(HEADINGS)))]
+    yaw0 = direction + init.uniform(-cfg.spawn_yaw_jitter, cfg.spawn_yaw_jitter)
+    env.reset(yaw0, init.uniform(-cfg.spawn_joint_jitter, cfg.spawn_joint_jitter, env.n_joints))
+    forward = cfg.mode == "forward"
+    if forward:
+        cmds = np.zeros((n_steps, 3))
+        cmds[:, 0] = cfg.forward_speed
+        yaw_range = cfg.commands.yaw
+    else:
+        cmds = sample_schedule(rngs["commands"], n_steps, max(1, int(round(cfg.resample / dt))), cfg.commands)
     policy.reset()
     rec = EpisodeRecord(n_steps, env.n_joints, env.n_actions)
-    rec.start(env.base_qpos)
+    rec.start(env.base_qpos, direction)
     fell, failure, result = False, None, None
     if recorder is not None:
-        recorder.begin_episode(index, env, n_steps, policy.latent_dim)
+        k, label, terrain_key = record_as or (index, episode_label(policy.path.stem, cfg, index), None)
+        recorder.begin_episode(k, env, n_steps, policy.latent_dim, label=label, terrain=terrain_key)
     noise_rng, buffer, live = rngs["noise"], policy.input, env.record_sources()
     try:
         for t in range(n_steps):
             if STOP.is_set():
                 raise KeyboardInterrupt
             cmd = cmds[t]
+            if forward:
+                cmd[2] = heading_hold(env.heading(), direction, yaw_range)
             obs = env.observe(cmd, noise_rng, out=buffer)
             action, latent = policy.run()
             if not math.isfinite(float(action.sum())):  # NaN or inf anywhere makes the sum non-finite
@@ -138,12 +174,18 @@ def run_episode(
             if env.fallen():
                 fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
                 break
-        m = episode_metrics(rec, dt, fell or failure is not None)
+        m = episode_metrics(rec, dt, fell or failure is not None, env.terrain.goal)
         result = EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
     finally:
         if recorder is not None:
-            recorder.end_episode(index, env, result, rec)
+            recorder.end_episode(record_as[0] if record_as else index, env, result, rec)
     return result
+
+
+def episode_label(policy: str, cfg: RunConfig, index: int) -> str:
+    """How recordings name an episode: policy / terrain and difficulty / noise / seed and episode."""
+    terrain = cfg.terrain if cfg.terrain == "flat" else f"{cfg.terrain} d{cfg.difficulty:g}"
+    return f"{policy} / {terrain} / noise {cfg.noise.label} / {cfg.mode} / seed {cfg.seed} ep {index}"
 
 
 def git_commit() -> str | None:
@@ -174,16 +216,24 @@ def versions() -> dict[str, str]:
     }
 
 
+def robot_provenance(robot: str | Path | None) -> dict:
+    """The robot file as results record it: the default robot by its name in the package (no path of
+    this machine), another by the path given; with its sha256."""
+    path = Path(robot) if robot else DEFAULT_ROBOT
+    shown = f"cmr_deploy default ({DEFAULT_ROBOT.name})" if path.resolve() == DEFAULT_ROBOT.resolve() else str(path)
+    return {"file": shown, "sha256": sha256_file(path)}
+
+
 def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
     return {
         "policy": str(policy.path),
         "policy_sha256": sha256_file(policy.path),
-        "robot": str(robot),
-        "robot_sha256": sha256_file(robot),
+        "robot": robot_provenance(robot),
         "contract": policy.contract.to_dict(),
         "config": asdict(cfg),
         "seed": cfg.seed,
-        "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty},
+        "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty, "goal": GOAL},
+        "commands": cfg.mode,
         "noise": asdict(cfg.noise),
         "versions": versions(),
         "git_commit": git_commit(),
@@ -213,6 +263,7 @@ def evaluate(
             progress(1)
     episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
     result = {
+        "schema_version": SCHEMA_VERSION,
         "summary": summarize([r.metrics for r in results]),
         "episodes": episodes,
         "notes": env.robot.notes,

@@ -1,8 +1,11 @@
 """Terrains built into the robot's MjSpec, each with an exact, vectorized height query.
 
-World frame: z up (m); the robot spawns at the origin, facing +x, on a flat square start pad of
-half-size `PAD` at height 0. Every terrain is symmetric about the pad so that random commands meet
-its hard part whichever way the robot walks. Heights come from the same parameters that build the
+World frame: z up (m); the robot spawns at the origin on a flat square start pad of half-size `PAD`
+at height 0, facing one of the four traverse directions `HEADINGS` (+x, +y, -x, -y). Every terrain
+is symmetric under those quarter turns, so random commands meet its hard part whichever way the
+robot walks, and a forward traverse along any of them meets the same course. The hard section ends
+`GOAL` m from the origin along a traverse direction (the last stair ring, the last stone, the end of
+the beam; a flat landing at height 0 lies beyond stones and beams). Heights come from the same parameters that build the
 geoms, so the query is exact: bilinear on heightfields (MuJoCo's grid samples), exact on boxes.
 
 | name            | paper | built from  | difficulty 0 -> 1                          |
@@ -14,6 +17,9 @@ geoms, so the query is exact: bilinear on heightfields (MuJoCo's grid samples), 
 | stairs_down     | IV    | boxes       | same, descending into a pit                |
 | stepping_stones | V     | boxes       | 0.5 -> 0.3 m stones, gaps 0.05 -> 0.25 m   |
 | balance_beam    | VI    | boxes       | a cross of beams 0.5 -> 0.2 m wide         |
+
+Stairs: 10 rings of 0.3 m treads end at GOAL (the top or bottom plateau beyond); stones and beams
+span PAD .. GOAL over a pit, with a flat landing ring from GOAL to EXTENT.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ PAD = 1.0  # m, half-size of the flat start pad
 EXTENT = 8.0  # m, half-size of the built terrain; outside it the ground is flat at the edge height
 HFIELD_RES = 0.05  # m between heightfield samples
 PIT_DEPTH = 0.6  # m below the pad: the floor of stepping stones and balance beam
+GOAL = 4.0  # m from the origin along a traverse direction: the end of every terrain's hard section
+HEADINGS = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)  # rad: the traverse directions (+x, +y, -x, -y)
 RGBA = (0.42, 0.45, 0.5, 1.0)
 
 
@@ -68,6 +76,7 @@ class Terrain:
     difficulty: float = 0.0
     seed: int = 0
     floor: float = 0.0
+    goal: float = GOAL  # m along a traverse direction from the origin: the end of the hard section
     boxes: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (center, half-size)
 
     def build(self) -> None:
@@ -250,29 +259,36 @@ class SteppingStones(Terrain):
         pitch = self.stone + self.gap
         h = PIT_DEPTH / 2
         self.boxes = [(np.array([0.0, 0.0, -h]), np.array([PAD, PAD, h]))]
-        n = int(EXTENT / pitch)
+        n = self._n()
         for i in range(-n, n + 1):
             for j in range(-n, n + 1):
                 cx, cy = i * pitch, j * pitch
                 if max(abs(cx), abs(cy)) + self.stone / 2 <= PAD:  # under the pad already
                     continue
                 self.boxes.append((np.array([cx, cy, -h]), np.array([self.stone / 2, self.stone / 2, h])))
+        self.boxes += _ring_boxes(GOAL, EXTENT, -PIT_DEPTH, 0.0)  # the landing
+
+    def _n(self) -> int:
+        """Stones per half-axis: the lattice rows whose stones lie within GOAL."""
+        return int((GOAL - self.stone / 2) / (self.stone + self.gap))
 
     def height_at(self, x, y):
         x, y = np.asarray(x, float), np.asarray(y, float)
         pitch = self.stone + self.gap
-        n = int(EXTENT / pitch)
+        n = self._n()
         ix, iy = np.round(x / pitch), np.round(y / pitch)
         on = (np.abs(x - ix * pitch) <= self.stone / 2) & (np.abs(y - iy * pitch) <= self.stone / 2)
         on &= (np.abs(ix) <= n) & (np.abs(iy) <= n)
-        pad = _cheb(x, y) <= PAD
-        return np.where(on | pad, 0.0, -PIT_DEPTH)
+        d = _cheb(x, y)
+        flat = (d <= PAD) | ((d >= GOAL) & (d <= EXTENT))
+        return np.where(on | flat, 0.0, -PIT_DEPTH)
 
     def height_at_point(self, x: float, y: float) -> float:
-        if max(abs(x), abs(y)) <= PAD:
+        d = max(abs(x), abs(y))
+        if d <= PAD or GOAL <= d <= EXTENT:
             return 0.0
         pitch = self.stone + self.gap
-        n = int(EXTENT / pitch)
+        n = self._n()
         ix, iy = round(x / pitch), round(y / pitch)
         on = abs(x - ix * pitch) <= self.stone / 2 and abs(y - iy * pitch) <= self.stone / 2
         return 0.0 if on and abs(ix) <= n and abs(iy) <= n else -PIT_DEPTH
@@ -287,7 +303,7 @@ class BalanceBeam(Terrain):
     def build(self) -> None:
         self.width = _lerp(self.difficulty, 0.5, 0.2)
         self.floor = -PIT_DEPTH
-        h, half = PIT_DEPTH / 2, (EXTENT - PAD) / 2
+        h, half = PIT_DEPTH / 2, (GOAL - PAD) / 2
         mid = PAD + half
         w = self.width / 2
         self.boxes = [
@@ -296,18 +312,20 @@ class BalanceBeam(Terrain):
             (np.array([-mid, 0.0, -h]), np.array([half, w, h])),
             (np.array([0.0, mid, -h]), np.array([w, half, h])),
             (np.array([0.0, -mid, -h]), np.array([w, half, h])),
+            *_ring_boxes(GOAL, EXTENT, -PIT_DEPTH, 0.0),  # the landing
         ]
 
     def height_at(self, x, y):
         x, y = np.asarray(x, float), np.asarray(y, float)
         w = self.width / 2
-        inside = _cheb(x, y) <= EXTENT
-        on = (_cheb(x, y) <= PAD) | (((np.abs(y) <= w) | (np.abs(x) <= w)) & inside)
+        d = _cheb(x, y)
+        on = (d <= PAD) | ((d >= GOAL) & (d <= EXTENT)) | (((np.abs(y) <= w) | (np.abs(x) <= w)) & (d <= GOAL))
         return np.where(on, 0.0, -PIT_DEPTH)
 
     def height_at_point(self, x: float, y: float) -> float:
         d, w = max(abs(x), abs(y)), self.width / 2
-        return 0.0 if d <= PAD or (d <= EXTENT and (abs(x) <= w or abs(y) <= w)) else -PIT_DEPTH
+        on = d <= PAD or GOAL <= d <= EXTENT or (d <= GOAL and (abs(x) <= w or abs(y) <= w))
+        return 0.0 if on else -PIT_DEPTH
 
 
 def make_terrain(name: str = "flat", difficulty: float = 0.5, seed: int = 0) -> Terrain:

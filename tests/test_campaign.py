@@ -27,7 +27,7 @@ def two_policies(tmp_path_factory):
 
 def jobs_for(policies):
     noises = [NoiseConfig.from_case("I"), NoiseConfig.from_case("IV")]
-    return make_jobs(policies, None, DEFAULT_ROBOT, ["flat", "uneven"], noises, [0, 1], 2, 0.4, 4.0, 0.5)
+    return make_jobs(policies, None, None, ["flat", "uneven"], noises, [0, 1], 2, 0.4, 4.0, [0.5])
 
 
 def test_worker_count_does_not_change_episodes(two_policies):
@@ -42,7 +42,7 @@ def test_worker_count_does_not_change_episodes(two_policies):
 def test_campaign_episode_equals_single_run(two_policies):
     camp = run_campaign(
         make_jobs(
-            two_policies[:1], None, DEFAULT_ROBOT, ["uneven"], [NoiseConfig.from_case("IV")], [3], 2, 0.4, 4.0, 0.5
+            two_policies[:1], None, DEFAULT_ROBOT, ["uneven"], [NoiseConfig.from_case("IV")], [3], 2, 0.4, 4.0, [0.5]
         )
     )
     single = evaluate(
@@ -88,6 +88,14 @@ def test_cli_campaign_writes_json_and_csv(two_policies, tmp_path):
 
 
 def test_ray_executor_matches(two_policies):
-    pytest.importorskip("ray")
+    """A local Ray cluster (2 CPUs) gives every episode of the process executor, bit for bit."""
+    import ray
+
     jobs = jobs_for(two_policies[:1])
-    assert run_campaign(jobs, workers=2, executor="ray")["runs"] == run_campaign(jobs)["runs"]
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        on_ray = run_campaign(jobs, workers=2, executor="ray")
+    finally:
+        ray.shutdown()
+    assert on_ray["runs"] == run_campaign(jobs, workers=2)["runs"]
+    assert on_ray["provenance"]["executor"] == "ray"

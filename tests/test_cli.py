@@ -70,7 +70,7 @@ def test_missing_policy_file(tmp_path):
 def test_not_onnx(tmp_path):
     bad = tmp_path / "bad.onnx"
     bad.write_text("definitely not protobuf")
-    _assert_one_line_error(run_cli("--policy", bad), "not a loadable ONNX model", "bad.onnx")
+    _assert_one_line_error(run_cli("--policy", bad), "expected an ONNX model", "bad.onnx")
 
 
 def test_no_contract_anywhere(tmp_path):

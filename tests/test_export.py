@@ -150,7 +150,7 @@ def test_truncated_file(cmr_ckpt, tmp_path):
     bad = tmp_path / "trunc.pt"
     bad.write_bytes(cmr_ckpt.read_bytes()[:5000])
     r = run_export(bad, "-o", tmp_path / "x.onnx")
-    one_line_error(r, "trunc.pt", "not a readable torch checkpoint")
+    one_line_error(r, "trunc.pt", "truncated or corrupt zip archive")
     assert not (tmp_path / "x.onnx").exists()
 
 

@@ -19,13 +19,18 @@ def test_table_bold_marks_the_best():
     def run(name, power, dist):
         return {
             "policy": name,
-            "summary": {"joint_power": {"mean": power, "std": 1.0}, "distance": {"mean": dist, "std": 0}},
+            "summary": {
+                "joint_power": {"mean": power, "std": 1.0},
+                "distance": {"mean": dist, "std": 0},
+                "success": {"mean": 0.5, "std": 0.5},
+            },
+            "episodes": [{"fall_rate": 1.0}, {"fall_rate": 0.0}],
         }
 
     runs = [run("cmr_x", 10.0, 2.0), run("him_x", 20.0, 3.0)]
     md = table(runs, ["joint_power", "distance"], "t", rows_are_metrics=False)
-    assert "| CMR | **10 +- 1** | 2 +- 0 |" in md
-    assert "| HIM | 20 +- 1 | **3 +- 0** |" in md
+    assert "| CMR | **10 +- 1** | 2 +- 0 | 1/2 | 0.50 |" in md
+    assert "| HIM | 20 +- 1 | **3 +- 0** | 1/2 | 0.50 |" in md
 
 
 def test_report_from_a_campaign(tmp_path):
@@ -54,16 +59,27 @@ def test_report_from_a_campaign(tmp_path):
     r = run_cli(*args, "--probe", "--metrics-out", out)
     assert r.returncode == 0, r.stderr
     assert len(json.loads(out.read_text())["probe"]) == 4
-    files = report(out, tmp_path / "rep", tsne_trajectories=2)
+    fwd = tmp_path / "fwd.json"
+    r = run_cli(
+        *args[:4], "--terrain", "stairs_up", "--difficulty", 0, "--difficulty", 1, "--commands", "forward",
+        "--episodes", 2, "--duration", 0.3, "--noise-case", "I", "--metrics-out", fwd,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    files = report([out, fwd], tmp_path / "rep", tsne_trajectories=2)
     names = {p.name for p in files}
     assert {
         "sim2sim.md",
         "noise_I.md",
         "noise_III.md",
-        "distance_by_terrain.png",
+        "forward.md",
+        "success_vs_difficulty.png",
+        "progress_by_terrain.png",
         "radar_noise_III.png",
         "latent_tsne.png",
         "latent_deviation.png",
     } <= names
     assert "Command Tracking Error" in (tmp_path / "rep" / "sim2sim.md").read_text()
+    assert "| Falls |" in (tmp_path / "rep" / "sim2sim.md").read_text()
+    fw = (tmp_path / "rep" / "forward.md").read_text()
+    assert "## Terrain level, noise case I" in fw and "difficulty 0 | difficulty 1" in fw
     assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")

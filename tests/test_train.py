@@ -109,8 +109,10 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
     [
         (["--terrain", "lava"], "--terrain: unknown terrain 'lava'"),
         (["--max-difficulty", "1.5"], "--max-difficulty must be in [0, 1], found 1.5"),
-        (["--alpha-proprio", "-1"], "--alpha-proprio must be >= 0"),
-        (["--lr", "0"], "--lr must be > 0, found 0.0"),
+        (["--alpha-proprio", "-1"], "--alpha-proprio must be in [0, 10], found -1"),
+        (["--lr", "0"], "--lr must be in (0, 1], found 0"),
+        (["--lr", "nan"], "--lr must be finite, found nan"),
+        (["--envs", "0"], "--envs must be >= 1"),
         (["--init", "missing.pt"], "--init: file not found: missing.pt"),
     ],
 )

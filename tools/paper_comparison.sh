@@ -1,14 +1,37 @@
 #!/usr/bin/env bash
 # Regenerates results/paper/: the paper's comparison (CMR against HIM, LCP and naive PPO) on the
-# shipped exports, in MuJoCo with random commands: every terrain under noise cases I to V, the
-# contraction probe, then cmr-report's tables and figures. About 10 minutes on 2 cores.
+# shipped exports, in MuJoCo:
+#   random.json   random commands on flat, uneven and slope ground under noise cases I to V, with the
+#                 contraction probe: the tracking, power and smoothness tables;
+#   forward.json  forward traverses of the four hard terrains at difficulties 0 .. 1 under noise
+#                 cases I and IV: success, progress and terrain levels (the paper's locomotion
+#                 distance "across all terrain types and difficulty levels");
+#   teacher.json  the same sweep for the blind teacher from ../shared (when present), for reference;
+# then cmr-report's tables and figures over all three. About 10 minutes on 2 cores.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 out=results/paper
-args=()
-for m in cmr him lcp naive; do args+=(--policy "export/${m}_g1_29dof.onnx"); done
-for t in flat uneven slope stairs_up stairs_down stepping_stones balance_beam; do args+=(--terrain "$t"); done
-for c in I II III IV V; do args+=(--noise-case "$c"); done
-cmr-sim2sim "${args[@]}" --episodes 8 --duration 20 --seed 0 --workers 2 --probe --metrics-out "$out/campaign.json"
-cmr-report "$out/campaign.json" -o "$out/report"
+pols=()
+for m in cmr him lcp naive; do pols+=(--policy "export/${m}_g1_29dof.onnx"); done
+sweep=()
+for t in stairs_up stairs_down stepping_stones balance_beam; do sweep+=(--terrain "$t"); done
+for d in 0 0.25 0.5 0.75 1; do sweep+=(--difficulty "$d"); done
+common=(--episodes 8 --duration 20 --seed 0 --workers 2)
+
+cmr-sim2sim "${pols[@]}" --terrain flat --terrain uneven --terrain slope \
+  --noise-case I --noise-case II --noise-case III --noise-case IV --noise-case V \
+  "${common[@]}" --probe --metrics-out "$out/random.json"
+start=$(date +%s)
+cmr-sim2sim "${pols[@]}" "${sweep[@]}" --commands forward --noise-case I --noise-case IV \
+  "${common[@]}" --metrics-out "$out/forward.json"
+echo "forward sweep (4 exports x 4 terrains x 5 difficulties x 2 noise cases x 8 episodes): $(( $(date +%s) - start )) s" >&2
+files=("$out/random.json" "$out/forward.json")
+teacher=../shared/teachers/ppo_g1_29dof.onnx
+if [ -f "$teacher" ]; then
+  cmr-sim2sim --policy "$teacher" --contract tests/fixtures/teacher_g1_29dof.toml "${sweep[@]}" \
+    --commands forward --noise-case I --noise-case IV "${common[@]}" --metrics-out "$out/teacher.json"
+  files+=("$out/teacher.json")
+fi
+rm -rf "$out/report"
+cmr-report "${files[@]}" -o "$out/report"

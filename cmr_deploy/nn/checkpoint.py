@@ -27,6 +27,7 @@ from torch import nn
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.contract import PolicyContract
 from cmr_deploy.errors import CmrError, one_line
+from cmr_deploy.filekind import KINDS, sniff
 from cmr_deploy.nn.models import ACTIVATIONS, ActorCritic, ArchConfig
 
 FORMAT = 1
@@ -35,8 +36,20 @@ FORMAT = 1
 def read(path: str | Path) -> dict:
     """torch.load(weights_only=True) with one-line errors for missing, truncated or unsafe files."""
     path = Path(path)
-    if not path.is_file():
+    kind = sniff(path)
+    if kind == "missing":
         raise CmrError(f"checkpoint not found: {path}")
+    if kind == "onnx":
+        raise CmrError(f"{path}: is an ONNX model, not a checkpoint (run it with cmr-sim2sim --policy {path})")
+    if kind == "torchscript":
+        raise CmrError(f"{path}: is a TorchScript archive; cmr-export reads torch checkpoints (state dicts)")
+    if kind == "pickle":
+        raise CmrError(
+            f"{path}: is {KINDS[kind]}, not a torch zip checkpoint; refused without unpickling "
+            "(re-save it with torch.save from a current torch)"
+        )
+    if kind != "checkpoint":
+        raise CmrError(f"checkpoint {path}: is {KINDS[kind]}, expected a torch checkpoint (.pt)")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
