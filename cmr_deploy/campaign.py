@@ -307,7 +307,8 @@ def record_campaign(jobs: list[Job], rrd: Path, workers: int = 1, progress: bool
         if result is not None:
             meta.campaign_summary(result)
         meta.close()
-        files = sorted(str(p) for p in parts.glob("*.rrd"))
+        # the blueprint first, as in a single run's recording: the viewer applies its 3D eye before the data
+        files = [str(parts / "meta.rrd"), *sorted(str(p) for p in parts.glob("0*.rrd"))]
         tmp = rrd.with_name(f".{rrd.name}.partial")
         merged = subprocess.run(
             [sys.executable, "-m", "rerun", "rrd", "merge", *files, "-o", str(tmp)], capture_output=True, text=True

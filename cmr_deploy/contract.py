@@ -114,6 +114,7 @@ class PolicyContract:
     action_output: str = "action"
     latent_output: str | None = None
     recurrent: list[Recurrent] = field(default_factory=list)
+    locked_joints: dict[str, float] = field(default_factory=dict)  # joint -> angle (rad): welded, not driven
     name: str = ""
     version: int = CONTRACT_VERSION
 
@@ -239,6 +240,12 @@ class PolicyContract:
         if self.latent_output is not None:
             checks.string(f + "latent_output", self.latent_output)
         checks.string(f + "name", self.name)
+        if not isinstance(self.locked_joints, dict):
+            raise CmrError(f"contract: locked_joints must be a table joint = angle, found {self.locked_joints!r}")
+        for j, angle in self.locked_joints.items():
+            checks.number(f"{f}locked_joints.{j}", angle, -2 * math.pi, 2 * math.pi)
+            if j in self.joint_names:
+                raise CmrError(f"contract: joint '{j}' is both in joint_names and in locked_joints")
         for i, r in enumerate(self.recurrent):
             checks.string(f"{f}recurrent[{i}].input", r.input)
             checks.string(f"{f}recurrent[{i}].output", r.output)

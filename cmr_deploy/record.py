@@ -1,8 +1,9 @@
 """Rerun recording of sim2sim runs: scene, robot, height map, commands, metrics and latents.
 
-One recording per run; entity paths (timelines `sim_time` in seconds and `step`, per episode):
+One recording per run or campaign; entity paths (timelines `sim_time` in seconds and `step`, per episode):
 
-    world/terrain                         static: plane, heightfield mesh, boxes
+    world/terrain                         static: plane, heightfield mesh, boxes (campaigns: one
+                                          world/<terrain>_d<difficulty>_s<seed> per terrain run)
     episodes/<i>/bodies/<body>            Transform3D of each body every policy step (world frame)
     episodes/<i>/bodies/<body>/<geom>     static: the geom as a primitive in its body frame
     episodes/<i>/height_map/clean, noisy  Points3D, the 15 x 15 samples (clean grey, noisy orange)
@@ -13,6 +14,9 @@ One recording per run; entity paths (timelines `sim_time` in seconds and `step`,
     episodes/<i>/latent/pca (Points2D: PCA fitted on the first steps of the episode)
     events                                TextLog: episode starts, falls, failures
     summary                               TextDocument: summary metrics and provenance
+
+The blueprint has a tab per episode (`EpisodeTab`): a 3D view of that episode's robot, height map
+and terrain following the pelvis, velocity and metric plots (one unit each), the latent views.
 
 Per-step data are buffered and sent column-wise (`send_columns`) at the end of each episode; an
 interrupted run flushes what it has. `.rrd` files are written to a temporary name and renamed when
@@ -34,9 +38,11 @@ import rerun.blueprint as rrb
 
 from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.metrics import step_metrics
+from cmr_deploy.robot import BASE_BODY
 
 PCA_WARMUP = 50  # steps of an episode used to fit its latent PCA
 CAMERA_OFFSET = (-2.5, -2.0, 1.6)  # m, world frame: the 3D view's eye relative to the pelvis it follows
+TRACK = "camera_target"  # a point at the pelvis origin that the 3D view follows (tracking needs geometry)
 
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
@@ -121,7 +127,7 @@ def episode_layout(tab: EpisodeTab) -> rrb.Horizontal:
                     position=CAMERA_OFFSET,
                     look_target=(0.0, 0.0, 0.7),
                     eye_up=(0.0, 0.0, 1.0),
-                    tracking_entity=f"{ep}/bodies/pelvis",
+                    tracking_entity=f"/{ep}/bodies/{BASE_BODY}/{TRACK}",
                 ),
             ),
             rrb.TextLogView(name="events", origin="events"),
@@ -222,6 +228,7 @@ class RerunRecorder:
 
     def _log_robot(self, env, root: str) -> None:
         m = env.model
+        self.rec.log(f"{root}/bodies/{BASE_BODY}/{TRACK}", rr.Points3D([[0.0, 0.0, 0.0]], radii=[0.001]), static=True)
         for g in range(m.ngeom):
             b = m.geom_bodyid[g]
             if b == 0:

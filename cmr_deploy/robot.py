@@ -51,8 +51,42 @@ def _motor_constants() -> dict[str, tuple[float, np.ndarray]]:
     return out
 
 
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (w, x, y, z)."""
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+    return out
+
+
+def weld_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float) -> None:
+    """Remove hinge `joint`, attaching its body rigidly to the parent at joint angle `angle` (rad).
+
+    The body turns by (angle - ref) about the joint axis through the joint anchor, both in the body
+    frame: pos' = pos + R (p - R_a p), quat' = quat * q_a (R the body's rotation, R_a, q_a the turn).
+    Actuators on the joint go with it."""
+    body = joint.parent
+    if body.alt.type != mujoco.mjtOrientation.mjORIENTATION_QUAT:
+        raise CmrError(f"robot model: body '{body.name}' is oriented by euler/axisangle; lock needs a quat")
+    axis = np.asarray(joint.axis, float)
+    axis = axis / np.linalg.norm(axis)
+    q_a = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q_a, axis, float(angle) - float(joint.ref))
+    r_a, r_b = np.zeros(9), np.zeros(9)
+    mujoco.mju_quat2Mat(r_a, q_a)
+    quat = np.asarray(body.quat, float) / np.linalg.norm(body.quat)
+    mujoco.mju_quat2Mat(r_b, quat)
+    p = np.asarray(joint.pos, float)
+    body.pos = np.asarray(body.pos, float) + r_b.reshape(3, 3) @ (p - r_a.reshape(3, 3) @ p)
+    body.quat = _quat_mul(quat, q_a)
+    for a in list(spec.actuators):
+        if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target == joint.name:
+            spec.delete(a)
+    spec.delete(joint)
+
+
 def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> list[str]:
-    """Edit `spec` in place so every contract joint has armature and a joint actuator.
+    """Edit `spec` in place: weld the contract's locked joints, give every driven joint armature
+    and a joint actuator. Every hinge of the robot must be driven or locked.
 
     Returns notes for the user (what was added). Raises CmrError if a contract joint is missing.
     """
@@ -66,6 +100,25 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
             raise CmrError(f"robot file {source}: joint '{name}' is not a hinge joint")
     if BASE_BODY not in {b.name for b in spec.bodies}:
         raise CmrError(f"robot file {source}: no body '{BASE_BODY}' (the floating base)")
+    for name, angle in contract.locked_joints.items():
+        j = joints.get(name)
+        if j is None:
+            raise CmrError(f"robot file {source}: no joint '{name}' (a locked_joints entry of the policy contract)")
+        if j.type != mujoco.mjtJoint.mjJNT_HINGE:
+            raise CmrError(f"robot file {source}: locked joint '{name}' is not a hinge joint")
+        weld_joint(spec, j, angle)
+    if contract.locked_joints:
+        notes.append(f"{source}: {len(contract.locked_joints)} joints locked (welded at the contract's angles)")
+    loose = [
+        j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE and j.name not in contract.joint_names
+    ]
+    if loose:
+        more = f" and {len(loose) - 3} more" if len(loose) > 3 else ""
+        raise CmrError(
+            f"robot file {source}: {len(loose)} joints are neither driven nor locked by the contract "
+            f"({', '.join(loose[:3])}{more}); add them to joint_names or locked_joints"
+        )
+    joints = {j.name: j for j in spec.joints}
     spec.option.timestep = contract.sim_dt
     # World geoms (floors) give way to the terrain.
     for g in list(spec.worldbody.geoms):
