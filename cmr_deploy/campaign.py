@@ -89,7 +89,8 @@ def run_job(job: Job) -> dict:
 
     pkey = (job.policy, job.contract)
     if pkey not in _CACHE:
-        _CACHE[pkey] = OnnxPolicy(job.policy, contract_mod.load_toml(job.contract) if job.contract else None)
+        table = contract_mod.read_toml(job.contract) if job.contract else None
+        _CACHE[pkey] = OnnxPolicy(job.policy, table, contract_source=job.contract)
     policy = _CACHE[pkey]
     cfg = job.run_config()
     ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
@@ -344,6 +345,16 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
         "executor": executor,
         "versions": versions(),
         "git_commit": git_commit(),
+    }
+
+
+def run_row(run: dict) -> dict:
+    """The headline figures of one run of a campaign: what the CLI table and the recording show."""
+    s, n = run["summary"], len(run["episodes"])
+    return {
+        **{k: run[k] for k in ("policy", "terrain", "difficulty", "noise", "commands")},
+        "falls": f"{int(round(s['fall_rate']['mean'] * n))}/{n}",
+        **{k: s[k]["mean"] for k in ("tracking_error_lin", "joint_power", "progress", "success")},
     }
 
 

@@ -92,13 +92,13 @@ def format_campaign(result: dict) -> str:
         f"{'policy':<22} {'terrain':<16} {'diff':>4} {'noise':<8} {'commands':<8} {'falls':>7} {'track_lin':>10} "
         f"{'power W':>9} {'progress':>9} {'success':>8}"
     ]
-    for r in result["runs"]:
-        s, n = r["summary"], len(r["episodes"])
-        falls = int(round(s["fall_rate"]["mean"] * n))
+    from cmr_deploy.campaign import run_row
+
+    for r in map(run_row, result["runs"]):
         lines.append(
             f"{r['policy']:<22} {r['terrain']:<16} {r['difficulty']:>4.2g} {r['noise']:<8} {r['commands']:<8} "
-            f"{falls:>3}/{n:<3} {s['tracking_error_lin']['mean']:>10.3f} {s['joint_power']['mean']:>9.1f} "
-            f"{s['progress']['mean']:>9.2f} {s['success']['mean']:>8.2f}"
+            f"{r['falls']:>7} {r['tracking_error_lin']:>10.3f} {r['joint_power']:>9.1f} "
+            f"{r['progress']:>9.2f} {r['success']:>8.2f}"
         )
     return "\n".join(lines)
 
@@ -277,8 +277,8 @@ def sim2sim(
         checks.integer("--web", web_port, 1, 65535)
     if metrics_out and metrics_out.suffix.lower() == ".csv":
         raise CmrError(f"--metrics-out {metrics_out}: give the JSON path; the CSV is written beside it")
-    contract = contract_mod.load_toml(contract_path) if contract_path else None
-    policies = [OnnxPolicy(p, contract) for p in policy_paths]  # validates every file before any physics
+    contract = contract_mod.read_toml(contract_path) if contract_path else None  # with the policy's metadata
+    policies = [OnnxPolicy(p, contract, contract_source=contract_path and str(contract_path)) for p in policy_paths]
     if robot is not None:
         from cmr_deploy.sim2sim import make_env
 
@@ -379,6 +379,11 @@ def export(checkpoint, out, contract_path, activation):
         raise CmrError(
             f"cmr-export needs torch and onnxscript ({e.name} is missing): pip install 'cmr-deploy[train]'"
         ) from None
+    from cmr_deploy import checks
+
+    checks.output_file("-o", out)
+    if out is not None and out.suffix.lower() != ".onnx":
+        raise CmrError(f"-o {out}: expected a .onnx file name")
     contract = contract_mod.load_toml(contract_path) if contract_path else None
     rep = export_checkpoint(checkpoint, out, contract, activation)
     click.echo(f"{checkpoint} ({rep.kind}) -> {rep.path}")

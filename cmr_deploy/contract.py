@@ -386,15 +386,23 @@ def from_dict(raw: dict[str, Any]) -> PolicyContract:
     return c
 
 
-def load_toml(path: str | Path) -> PolicyContract:
-    """Read a sidecar TOML contract."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The raw table of a sidecar TOML contract (complete, or the keys another framework's ONNX
+    metadata lacks), without validating it."""
     path = Path(path)
+    if path.is_dir():
+        raise CmrError(f"contract file {path}: is a folder, expected a TOML file")
     try:
-        raw = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise CmrError(f"contract file not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise CmrError(f"contract file {path}: not valid TOML ({e})") from None
+        raise CmrError(f"contract file {path}: not valid TOML ({' '.join(str(e).split())})") from None
+
+
+def load_toml(path: str | Path) -> PolicyContract:
+    """Read and validate a sidecar TOML contract."""
+    raw = read_toml(path)
     try:
         return from_dict(raw)
     except CmrError as e:

@@ -255,6 +255,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     if cfg.method not in METHODS:
         raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
     for p in (cfg.teacher, cfg.teacher_contract):
+        if Path(p).is_dir():
+            raise CmrError(f"{p}: is a folder, expected a file")
         if not Path(p).is_file():
             raise CmrError(f"file not found: {p}")
     teacher_c = contract_mod.load_toml(cfg.teacher_contract)

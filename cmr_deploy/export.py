@@ -23,10 +23,10 @@ import torch
 from torch import nn
 
 from cmr_deploy import __version__
-from cmr_deploy.contract import METADATA_KEY, PolicyContract
+from cmr_deploy.contract import METADATA_KEY, PolicyContract, Recurrent
 from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.fileio import atomic_write_bytes, sha256_file
-from cmr_deploy.nn.checkpoint import load_any
+from cmr_deploy.nn.checkpoint import load_for_export
 
 OPSET = 18
 TOLERANCE = 1e-5
@@ -72,6 +72,57 @@ def _to_onnx(net: nn.Module, obs_dim: int, outputs: list[str]) -> onnx.ModelProt
     return prog.model_proto
 
 
+def _to_onnx_recurrent(net: nn.Module, obs_dim: int) -> onnx.ModelProto:
+    """A RecurrentActor: inputs obs and <state>_in, outputs action and <state>_out (state batch-first)."""
+    logging.getLogger("torch.onnx").setLevel(logging.ERROR)
+    _, layers, hidden = net.state_shape
+    states = net.state_names
+    args = (torch.zeros(2, obs_dim), *[torch.zeros(2, layers, hidden) for _ in states])
+    batch = torch.export.Dim("batch", min=1, max=4096)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prog = torch.onnx.export(
+            net.eval(),
+            args,
+            dynamo=True,
+            external_data=False,
+            input_names=["obs", *[f"{s}_in" for s in states]],
+            output_names=["action", *[f"{s}_out" for s in states]],
+            opset_version=OPSET,
+            dynamic_shapes={"obs": {0: batch}, **{s: {0: batch} for s in states}},
+            verbose=False,
+        )
+    return prog.model_proto
+
+
+def stateful_parity(reference, net: nn.Module, sess, obs_seq: np.ndarray) -> float:
+    """max |torch - onnxruntime| of the action over a sequence, both from zero state: the reference
+    (a TorchScript archive with its state buffers zeroed first, or the rebuilt module with explicit
+    state) and onnxruntime feeding its state outputs back."""
+    from cmr_deploy.nn.foreign import reset_script_state
+
+    _, layers, hidden = net.state_shape
+    states = net.state_names
+    if isinstance(reference, torch.jit.ScriptModule):
+        reset_script_state(reference)
+    torch_state = [torch.zeros(1, layers, hidden) for _ in states]
+    ort_state = {f"{s}_in": np.zeros((1, layers, hidden), np.float32) for s in states}
+    worst = 0.0
+    with torch.no_grad():
+        for obs in obs_seq:
+            x = torch.from_numpy(obs[None].astype(np.float32))
+            if isinstance(reference, torch.jit.ScriptModule):
+                ref = reference(x)
+            else:
+                ref, *torch_state = reference(x, *torch_state)
+            out = sess.run(
+                ["action", *[f"{s}_out" for s in states]], {"obs": obs[None].astype(np.float32), **ort_state}
+            )
+            ort_state = {f"{s}_in": o for s, o in zip(states, out[1:])}
+            worst = max(worst, float(np.max(np.abs(ref.numpy() - out[0]))))
+    return worst
+
+
 def _torch_outputs(net: nn.Module, obs: np.ndarray) -> list[np.ndarray]:
     with torch.no_grad():
         out = net(torch.from_numpy(obs))
@@ -92,11 +143,15 @@ def rollout_observations(model_bytes: bytes, contract: PolicyContract, steps: in
     env = G1Env(contract, make_terrain("uneven", 0.3, seed), noise=NoiseConfig.from_case("I"))
     rng = np.random.default_rng(seed)
     cmds = sample_schedule(rng, steps, 50, CommandRanges())
+    state = {r.input: np.zeros(r.shape, np.float32) for r in contract.recurrent}
+    outs = ["action", *[r.output for r in contract.recurrent]]
     obs_log = []
     for t in range(steps):
         obs = env.observe(cmds[t], rng)
         obs_log.append(obs)
-        action = sess.run(["action"], {"obs": obs[None]})[0][0]
+        got = sess.run(outs, {"obs": obs[None].astype(np.float32), **state})
+        state = {r.input: o for r, o in zip(contract.recurrent, got[1:])}
+        action = got[0][0]
         env.step(action)
         if env.fallen():
             env.reset()
@@ -113,8 +168,10 @@ def export_checkpoint(
 ) -> ExportReport:
     """Checkpoint -> ONNX with embedded contract; raises CmrError (and writes nothing) on any failure."""
     ckpt = Path(ckpt)
-    net, contract, kind = load_any(ckpt, contract, activation)
+    net, contract, kind, reference = load_for_export(ckpt, contract, activation)
     out = Path(out) if out else Path("export") / f"{ckpt.stem}.onnx"
+    if hasattr(net, "state_names"):
+        return _export_recurrent(ckpt, out, net, reference, contract, kind, tolerance, rollout_steps)
     probe = _torch_outputs(net, np.zeros((1, contract.obs_dim), np.float32))
     outputs = ["action", "latent"][: len(probe)]
     contract = replace(
@@ -129,24 +186,13 @@ def export_checkpoint(
         model = _to_onnx(net, contract.obs_dim, outputs)
     except Exception as e:  # the exporter's own failures, reported in one line
         raise CmrError(f"{ckpt}: ONNX export failed ({one_line(e, 200)})") from None
-    meta = {
-        METADATA_KEY: contract.to_json(),
-        "cmr_checkpoint_sha256": sha256_file(ckpt),
-        "cmr_export_time": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "cmr_deploy_version": __version__,
-        "cmr_source": kind,
-    }
-    del model.metadata_props[:]
-    for k, v in meta.items():
-        model.metadata_props.add(key=k, value=v)
-    model.doc_string = (
+    doc = (
         f"cmr-deploy export of {ckpt.name} ({kind}). Input 'obs' [batch, {contract.obs_dim}] float32, "
         f"terms in the order of metadata '{METADATA_KEY}'. Output 'action' [batch, {len(contract.action_joints)}]: "
         "joint target = default + action_scale * clip(action)"
         + (f"; 'latent' [batch, {probe[1].shape[-1]}]: the policy's embedding." if len(probe) > 1 else ".")
     )
-    onnx.checker.check_model(model, full_check=True)
-    data = model.SerializeToString()
+    data = _finish(model, ckpt, contract, kind, doc)
 
     import onnxruntime as ort
 
@@ -158,14 +204,77 @@ def export_checkpoint(
     }
     parity: dict[str, dict[str, float]] = {}
     for name, obs in sets.items():
-        ref = _torch_outputs(net, obs)
+        ref = _torch_outputs(reference, obs)
         got = sess.run(outputs, {"obs": obs})
         parity[name] = {o: float(np.max(np.abs(r - g))) for o, r, g in zip(outputs, ref, got)}
+    _write_if_parity(ckpt, out, data, parity, tolerance, "parity")
+    return ExportReport(path=out, kind=kind, outputs=outputs, parity=parity)
+
+
+def _write_if_parity(ckpt: Path, out: Path, data: bytes, parity: dict, tolerance: float, what: str) -> None:
+    """Write the model atomically when every parity figure is within tolerance; else write nothing."""
     worst = max(v for d in parity.values() for v in d.values())
     if not worst <= tolerance:
         raise CmrError(
-            f"{ckpt}: parity check failed, max |torch - onnxruntime| = {worst:.3g} > {tolerance:g} "
+            f"{ckpt}: {what} check failed, max |torch - onnxruntime| = {worst:.3g} > {tolerance:g} "
             f"({json.dumps(parity)}); nothing written"
         )
     atomic_write_bytes(out, data)
-    return ExportReport(path=out, kind=kind, outputs=outputs, parity=parity)
+
+
+def _finish(model: onnx.ModelProto, ckpt: Path, contract: PolicyContract, kind: str, doc: str) -> bytes:
+    """Metadata, doc string, full check; the serialized model."""
+    meta = {
+        METADATA_KEY: contract.to_json(),
+        "cmr_checkpoint_sha256": sha256_file(ckpt),
+        "cmr_export_time": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "cmr_deploy_version": __version__,
+        "cmr_source": kind,
+    }
+    del model.metadata_props[:]
+    for k, v in meta.items():
+        model.metadata_props.add(key=k, value=v)
+    model.doc_string = doc
+    onnx.checker.check_model(model, full_check=True)
+    return model.SerializeToString()
+
+
+def _export_recurrent(ckpt, out, net, reference, contract, kind, tolerance, rollout_steps) -> ExportReport:
+    """A recurrent policy: its state explicit in the ONNX graph and in the contract's `recurrent`
+    list; parity statefully over a 60-step random sequence and over a MuJoCo rollout."""
+    import onnxruntime as ort
+
+    _, layers, hidden = net.state_shape
+    contract = replace(
+        contract,
+        obs_input="obs",
+        action_output="action",
+        latent_output=None,
+        recurrent=[Recurrent(input=f"{s}_in", output=f"{s}_out", shape=[1, layers, hidden]) for s in net.state_names],
+    )
+    shapes = {f"{s}_{io}": [None, layers, hidden] for s in net.state_names for io in ("in", "out")}
+    contract.validate_io(
+        {"obs": [None, contract.obs_dim], **{k: v for k, v in shapes.items() if k.endswith("_in")}},
+        {"action": [None, len(contract.action_joints)], **{k: v for k, v in shapes.items() if k.endswith("_out")}},
+    )
+    try:
+        model = _to_onnx_recurrent(net, contract.obs_dim)
+    except Exception as e:
+        raise CmrError(f"{ckpt}: ONNX export failed ({one_line(e, 200)})") from None
+    doc = (
+        f"cmr-deploy export of {ckpt.name} ({kind}). Input 'obs' [batch, {contract.obs_dim}] float32 and the "
+        f"recurrent state {', '.join(f'{s}_in' for s in net.state_names)} [batch, {layers}, {hidden}] (zeros at "
+        f"reset); outputs 'action' [batch, {len(contract.action_joints)}] and the next state "
+        f"{', '.join(f'{s}_out' for s in net.state_names)}, to feed back."
+    )
+    data = _finish(model, ckpt, contract, kind, doc)
+    sess = ort.InferenceSession(data, providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    parity = {
+        "sequence": {"action": stateful_parity(reference, net, sess, rng.normal(0, 1, (60, contract.obs_dim)))},
+        "rollout": {
+            "action": stateful_parity(reference, net, sess, rollout_observations(data, contract, rollout_steps))
+        },
+    }
+    _write_if_parity(ckpt, out, data, parity, tolerance, "stateful parity")
+    return ExportReport(path=out, kind=kind, outputs=["action"], parity=parity)

@@ -18,7 +18,15 @@ def _shape(value_info) -> list:
 class OnnxPolicy:
     """Load an ONNX policy, read or take its contract, validate I/O shapes, run one step at a time."""
 
-    def __init__(self, path: str | Path, contract: PolicyContract | None = None, threads: int = 1):
+    def __init__(
+        self,
+        path: str | Path,
+        contract: PolicyContract | dict | None = None,
+        threads: int = 1,
+        contract_source: str | None = None,
+    ):
+        """`contract`: a contract, or a TOML table (complete, or the keys another framework's
+        metadata lacks; `contract_source` names it in errors), or None (read the metadata)."""
         import onnxruntime as ort
 
         path = Path(path)
@@ -42,16 +50,21 @@ class OnnxPolicy:
             raise CmrError(f"policy file {path}: is {what}, expected an ONNX model ({one_line(e, 160)})") from None
         self.path = path
         meta = self.session.get_modelmeta().custom_metadata_map
-        if contract is None:
-            if contract_mod.METADATA_KEY not in meta:
-                raise CmrError(
-                    f"policy file {path}: no '{contract_mod.METADATA_KEY}' metadata; "
-                    "give its contract with --contract FILE.toml"
-                )
+        self.framework = None
+        if contract is None and contract_mod.METADATA_KEY in meta:
             try:
                 contract = contract_mod.from_json(meta[contract_mod.METADATA_KEY], where=str(path))
             except CmrError as e:
                 raise CmrError(f"policy file {path}: {e}") from None
+        elif contract is None or isinstance(contract, dict):  # another framework's metadata and/or a TOML table
+            from cmr_deploy.framework_meta import merged_contract_fields
+
+            raw, self.framework = merged_contract_fields(meta, contract, str(path))
+            try:
+                contract = contract_mod.from_dict(raw)
+            except CmrError as e:
+                where = contract_source or (f"{self.framework} metadata of {path}" if self.framework else str(path))
+                raise CmrError(f"{where}: {e}") from None
         self.contract = contract
         self.metadata = dict(meta)
         inputs = {i.name: _shape(i) for i in self.session.get_inputs()}

@@ -371,16 +371,12 @@ class RerunRecorder:
 
     def campaign_summary(self, result: dict) -> None:
         """A campaign's runs (falls, tracking, progress, success) as the summary document."""
-        lines = ["# cmr-sim2sim campaign", "", "| policy | terrain | difficulty | noise | commands | falls | "
-                 "tracking_error_lin | progress | success |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-        for r in result["runs"]:
-            s, n = r["summary"], len(r["episodes"])
-            falls = int(round(s["fall_rate"]["mean"] * n))
-            lines.append(
-                f"| {r['policy']} | {r['terrain']} | {r['difficulty']:g} | {r['noise']} | {r['commands']} | "
-                f"{falls}/{n} | {s['tracking_error_lin']['mean']:.3f} | {s['progress']['mean']:.2f} | "
-                f"{s['success']['mean']:.2f} |"
-            )
+        from cmr_deploy.campaign import run_row
+
+        rows = [run_row(r) for r in result["runs"]]
+        lines = ["# cmr-sim2sim campaign", "", "| " + " | ".join(rows[0]) + " |", "|---" * len(rows[0]) + "|"]
+        for row in rows:
+            lines.append("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row.values()) + " |")
         self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
     def close(self) -> None:

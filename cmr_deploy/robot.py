@@ -33,6 +33,8 @@ BASE_BODY = "pelvis"
 def load_spec(path: str | Path) -> mujoco.MjSpec:
     """Parse an MJCF file into an MjSpec; a one-line CmrError if it is missing or malformed."""
     path = Path(path)
+    if path.is_dir():
+        raise CmrError(f"robot file {path}: is a folder, expected an MJCF (.xml) file")
     if not path.is_file():
         raise CmrError(f"robot file not found: {path}")
     try:

@@ -195,7 +195,7 @@ def test_export_says_what_it_was_given(tmp_path):
     (tmp_path / "empty.pt").write_bytes(b"")
     cases = [
         (onnx_file, "is an ONNX model, not a checkpoint"),
-        (ts, "is a TorchScript archive"),
+        (ts, "a TorchScript archive holds no contract"),
         (pick, "is a plain pickle"),
         (trunc, "is a truncated or corrupt zip archive"),
         (tmp_path, "is a folder"),
@@ -402,9 +402,17 @@ def test_campaign_shows_progress(policy, tmp_path):
 
 def test_wheel_runs_outside_the_checkout(tmp_path):
     """pip wheel, install into a bare folder, run one short episode from another folder."""
+    import shutil
+
+    src = tmp_path / "src"  # a copy of what the wheel is built from: the build leaves nothing in the checkout
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    for name in ("cmr_deploy", "robots"):
+        shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
     whl = tmp_path / "whl"
     b = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(whl), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(whl), str(src)],
         capture_output=True,
         text=True,
         timeout=300,
