@@ -306,7 +306,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             t1 = time.perf_counter()
             for buf, r in zip(buffers, results):
                 buf.add(r)
-            samples += sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
+            new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
+            samples += new
             model.train()
             logs = []
             for _ in range(cfg.updates):
@@ -328,6 +329,10 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 rollout_s=t1 - t0,
                 update_s=time.perf_counter() - t1,
             )
+            # throughput of each phase alone: environment samples collected per second of rollout,
+            # training samples (minibatch rows) consumed per second of update
+            last_log["collect_per_s"] = new / max(last_log["rollout_s"], 1e-9)
+            last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
                 history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last_log})
