@@ -338,7 +338,7 @@ def sim2sim(
             if recorder is not None:
                 recorder.close()
     if do_probe:
-        from cmr_deploy.probe import probe
+        from cmr_deploy.probe import impulse, probe
 
         result["probe"] = []
         for pol, path in zip(policies, policy_paths):
@@ -350,6 +350,12 @@ def sim2sim(
                 click.echo(
                     f"probe {p['policy']} noise {p['noise']}: contraction factor {p['contraction_factor']:.3f}, "
                     f"Lipschitz ratio {p['lipschitz_ratio']:.3f}, relative deviation {p['relative_deviation']:.3f}"
+                )
+                q = impulse(path, replace(cfgs[0], noise=noise), contract=contract)
+                result["probe"].append(q)
+                click.echo(
+                    f"impulse {q['policy']} noise {q['noise']}: per-step decay {q['decay_factor']:.3f} over the "
+                    f"{q['history']}-frame history, area {q['area']:.2f} steps ({q['episodes_used']} episodes)"
                 )
     if metrics_out:
         csv_path = write_results(metrics_out, result)

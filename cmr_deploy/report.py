@@ -230,8 +230,56 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
     return _save(fig, out / "latent_tsne.png")
 
 
+def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
+    """probe.md (both probe modes, per method and noise case) and latent_impulse.png (the impulse
+    response d_t / d_t0 against steps after the perturbed frame)."""
+    fresh = [p for p in probes if p.get("mode", "fresh") == "fresh"]
+    imp = [p for p in probes if p.get("mode") == "impulse"]
+    if not fresh and not imp:
+        return []
+    lines = ["# Contraction probe", ""]
+    if fresh:
+        lines += [
+            "## Fresh noise every step (s_t, s'_t independent draws each step)",
+            "",
+            "| Method | Noise | Contraction factor | Lipschitz ratio | Relative deviation |",
+            "|---|---|---|---|---|",
+        ]
+        for p in fresh:
+            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['contraction_factor']:.3f} | "
+                         f"{p['lipschitz_ratio']:.3f} | {p['relative_deviation']:.3f} |")  # fmt: skip
+        lines.append("")
+    if imp:
+        lines += [
+            "## Impulse (one perturbed frame at t0, carried by the history)",
+            "",
+            "| Method | Noise | History | Per-step decay | Area (steps) | Episodes |",
+            "|---|---|---|---|---|---|",
+        ]
+        for p in imp:
+            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['history']} | {p['decay_factor']:.3f} | "
+                         f"{p['area']:.2f} | {p['episodes_used']} |")  # fmt: skip
+    written = [out / "probe.md"]
+    atomic_write_bytes(written[0], ("\n".join(lines) + "\n").encode())
+    if imp:
+        plt = _plt()
+        cases = sorted({p["noise"] for p in imp})
+        fig, axes = plt.subplots(1, len(cases), figsize=(4.5 * len(cases), 3.2), squeeze=False)
+        for ax, case in zip(axes[0], cases):
+            for p in (p for p in imp if p["noise"] == case and p["response"]):
+                ax.plot(np.arange(len(p["response"])), p["response"], ".-", label=method_of(p["policy"]))
+                ax.axvline(p["history"] - 0.5, color="grey", lw=0.5)
+            ax.set_xlabel("steps after the perturbed frame")
+            ax.set_ylabel("d_t / d_t0")
+            ax.set_title(f"Impulse response, noise case {case}")
+            ax.legend(fontsize=8)
+        written.append(_save(fig, out / "latent_impulse.png"))
+    return written
+
+
 def deviation_plot(probes: list[dict], out: Path) -> Path | None:
     plt = _plt()
+    probes = [p for p in probes if p.get("mode", "fresh") == "fresh"]
     if not probes:
         return None
     cases = sorted({p["noise"] for p in probes})
@@ -430,4 +478,5 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
     ):
         if fig is not None:
             written.append(fig)
+    written += impulse_outputs(res.get("probe", []), out)
     return written

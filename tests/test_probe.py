@@ -39,3 +39,25 @@ def test_needs_a_latent(tmp_path):
     path = linear_policy(tmp_path / "n.onnx", perceptive_contract())
     with pytest.raises(CmrError, match="no latent output"):
         probe(path, RunConfig(episodes=1, duration=0.1))
+
+
+def test_impulse_response_of_a_known_history_weighting(tmp_path):
+    """latent = sum_k g^k * (angular velocity in history frame k): one perturbed frame moves the latent
+    by g^k of its first deviation k steps later, and by nothing once it has left the 3-frame history."""
+    from cmr_deploy.probe import IMPULSE_AFTER, impulse
+
+    c = perceptive_contract()
+    start, _ = c.term_slices()["history"]
+    frame = sum(c.term_dim(t.name) for t in c.history.terms)  # frame-major, newest first
+    g = 0.5
+    w2 = np.zeros((c.obs_dim, 3))
+    for k in range(c.history.length):
+        w2[start + k * frame : start + k * frame + 3] = g**k * np.eye(3)
+    path = linear_policy(tmp_path / "h.onnx", c, latent_weight=w2)
+    res = impulse(path, RunConfig(episodes=2, duration=1.0, noise=NoiseConfig.custom(1.0, "proprio")))
+    assert res["mode"] == "impulse" and res["history"] == 3 and res["episodes_used"] == 2
+    assert len(res["response"]) == 3 + IMPULSE_AFTER
+    np.testing.assert_allclose(res["response"][:3], [1.0, g, g * g], rtol=1e-4)
+    assert max(res["response"][3:]) < 1e-4
+    assert res["decay_factor"] == pytest.approx(g, rel=1e-4)
+    assert res["area"] == pytest.approx(1 + g + g * g, rel=1e-3)

@@ -58,7 +58,8 @@ def test_report_from_a_campaign(tmp_path):
         args += ["--noise-case", case]
     r = run_cli(*args, "--probe", "--metrics-out", out)
     assert r.returncode == 0, r.stderr
-    assert len(json.loads(out.read_text())["probe"]) == 4
+    probes = json.loads(out.read_text())["probe"]
+    assert len(probes) == 8 and sorted({p["mode"] for p in probes}) == ["fresh", "impulse"]
     fwd = tmp_path / "fwd.json"
     r = run_cli(
         *args[:4], "--terrain", "stairs_up", "--difficulty", 0, "--difficulty", 1, "--commands", "forward",
@@ -77,6 +78,8 @@ def test_report_from_a_campaign(tmp_path):
         "radar_noise_III.png",
         "latent_tsne.png",
         "latent_deviation.png",
+        "latent_impulse.png",
+        "probe.md",
     } <= names
     assert "Command Tracking Error" in (tmp_path / "rep" / "sim2sim.md").read_text()
     assert "| Falls |" in (tmp_path / "rep" / "sim2sim.md").read_text()
