@@ -103,3 +103,18 @@ def test_mjlab_term_without_an_equivalent_is_named(tmp_path):
     assert_refused(
         invoke(sim2sim, ["--policy", p]), "mjlab observation term 'height_scan' has no cmr-deploy equivalent"
     )
+
+
+def test_real_holosoma_policy_from_its_metadata_and_the_example(teacher_onnx, tmp_path):
+    """../shared's teacher: its own metadata (joint order, kp, kd) plus
+    examples/contracts/holosoma_g1_29dof_rest.toml give the same episodes as its complete contract."""
+    from conftest import ROOT, TEACHER_TOML
+
+    from cmr_deploy.contract import load_toml
+
+    rest = ROOT / "examples" / "contracts" / "holosoma_g1_29dof_rest.toml"
+    merged = OnnxPolicy(teacher_onnx, read_toml(rest))
+    full = OnnxPolicy(teacher_onnx, load_toml(TEACHER_TOML))
+    assert merged.framework == "Holosoma" and merged.contract.to_dict() == full.contract.to_dict()
+    cfg = RunConfig(episodes=2, duration=2.0)
+    assert evaluate(merged, cfg)["episodes"] == evaluate(full, cfg)["episodes"]
