@@ -441,6 +441,7 @@ def export(checkpoint, out, contract_path, activation):
     help="Training terrains, assigned to the environments in turn (repeatable; default flat, uneven).",
 )
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
+@click.option("--gp-weight", default=0.002, show_default=True, type=float, help="LCP: gradient-penalty weight.")
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
@@ -460,6 +461,7 @@ def train(
     max_difficulty,
     terrains,
     lr,
+    gp_weight,
     smoke,
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
@@ -486,6 +488,7 @@ def train(
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
         checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
+        checks.number("--gp-weight", gp_weight, 0.0, 100.0)
         cfg = TrainConfig(
             method=method,
             out=out,
@@ -499,6 +502,7 @@ def train(
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
             lr=lr,
+            gp_weight=gp_weight,
         )
         if terrains:
             from cmr_deploy.terrain import PAPER_NAMES, TERRAINS

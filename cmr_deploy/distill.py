@@ -32,7 +32,7 @@ import torch
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.errors import CmrError
 from cmr_deploy.nn import checkpoint
-from cmr_deploy.nn.losses import contraction, gradient_penalty, him_loss, info_nce
+from cmr_deploy.nn.losses import contraction, gradient_penalty, him_loss, info_nce, policy_gradient_penalty
 from cmr_deploy.nn.models import METHODS, ActorCritic, ArchConfig
 from cmr_deploy.portable import portable_infos
 
@@ -71,6 +71,9 @@ class TrainConfig:
     kappa: float = 0.1
     lam: float = 0.05
     gp_weight: float = 0.002
+    # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);
+    # "teacher" = at the teacher's label (how the shipped LCP was trained; it never balanced)
+    gp_kind: str = "policy"
     seed: int = 0
     save_every: int = 200
     log_every: int = 10
@@ -231,7 +234,10 @@ def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig
         v_hat, z = enc[:, :3], enc[:, 3:]
         target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
         terms["velocity"], terms["infonce"] = him_loss(v_hat, b["v"], z, target, cfg.tau)
-    elif cfg.method == "lcp":
+    elif cfg.method == "lcp" and cfg.gp_kind == "policy":
+        std = model.log_std.detach().exp()
+        terms["gradient_penalty"] = cfg.gp_weight * policy_gradient_penalty(mean, s, std)
+    elif cfg.method == "lcp":  # the shipped LCP's variant: the gradient at the teacher's label
         std = model.log_std.detach().exp()
         logp = torch.distributions.Normal(mean, std).log_prob(b["a"]).sum(-1)
         terms["gradient_penalty"] = cfg.gp_weight * gradient_penalty(logp, s)

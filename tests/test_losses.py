@@ -59,3 +59,34 @@ def test_gradient_penalty_linear_gaussian_closed_form():
     gp = gradient_penalty(dist.log_prob(a).sum(-1), s)
     g = ((a - s.detach() @ W.T) / sigma**2) @ W  # rows: W^T Sigma^-1 (a - W s)
     assert gp.item() == pytest.approx(float((g**2).sum(-1).mean()), rel=1e-9)
+
+
+def test_policy_gradient_penalty_estimates_the_jacobian_norm_over_std():
+    """For mu = W s, E || d log pi(a|s) / ds ||^2 over a ~ pi = sum_k ||W_k||^2 / std_k^2: the one-sample
+    estimate averages to it (20000 states, one action draw each)."""
+    from cmr_deploy.nn.losses import policy_gradient_penalty
+
+    torch.manual_seed(0)
+    w = torch.randn(3, 5)
+    std = torch.tensor([0.5, 1.0, 2.0])
+    s = torch.randn(20000, 5, requires_grad=True)
+    est = policy_gradient_penalty(s @ w.T, s, std).item()
+    exact = float(((w**2).sum(1) / std**2).sum())
+    assert est == pytest.approx(exact, rel=0.03)
+
+
+def test_lcp_with_weight_zero_trains_exactly_like_naive(tmp_path, teacher_onnx):
+    """The LCP student is the naive one plus its penalty: at weight 0 the same seed gives the same weights."""
+    from dataclasses import replace
+
+    from cmr_deploy.distill import smoke_config, train
+    from cmr_deploy.nn.checkpoint import read
+
+    states = {}
+    for method in ("naive", "lcp"):
+        cfg = replace(smoke_config(str(tmp_path / f"{method}.pt"), method), gp_weight=0.0, iterations=2)
+        train(cfg, echo=lambda s: None)
+        states[method] = read(tmp_path / f"{method}.pt")["model_state_dict"]
+    assert states["naive"].keys() == states["lcp"].keys()
+    for k, v in states["naive"].items():
+        assert torch.equal(v, states["lcp"][k]), k

@@ -34,6 +34,16 @@ def gradient_penalty(log_prob: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
     return grad.pow(2).sum(-1).mean()
 
 
+def policy_gradient_penalty(mean: torch.Tensor, obs: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """LCP on the policy's own actions: E_s E_{a ~ pi(.|s)} || d log pi(a | s) / d s ||^2 for a Gaussian
+    pi = N(mu(s), diag std^2): with a = mu + std * v, v ~ N(0, I), the gradient is J^T (v / std), so
+    the penalty is || J^T (v / std) ||^2, an unbiased one-sample estimate of sum_k ||dmu_k/ds||^2 / std_k^2
+    (one vector-Jacobian product per batch; obs must require grad)."""
+    v = torch.randn_like(mean)
+    (grad,) = torch.autograd.grad((mean * (v / std)).sum(), obs, create_graph=True)
+    return grad.pow(2).sum(-1).mean()
+
+
 def him_loss(
     v_est: torch.Tensor, v_true: torch.Tensor, z: torch.Tensor, z_target: torch.Tensor, tau: float = 0.04
 ) -> tuple[torch.Tensor, torch.Tensor]:
