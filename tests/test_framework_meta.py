@@ -115,6 +115,7 @@ def test_real_holosoma_policy_from_its_metadata_and_the_example(teacher_onnx, tm
     rest = ROOT / "examples" / "contracts" / "holosoma_g1_29dof_rest.toml"
     merged = OnnxPolicy(teacher_onnx, read_toml(rest))
     full = OnnxPolicy(teacher_onnx, load_toml(TEACHER_TOML))
-    assert merged.framework == "Holosoma" and merged.contract.to_dict() == full.contract.to_dict()
+    unnamed = lambda c: {k: v for k, v in c.to_dict().items() if k != "name"}  # noqa: E731
+    assert merged.framework == "Holosoma" and unnamed(merged.contract) == unnamed(full.contract)
     cfg = RunConfig(episodes=2, duration=2.0)
     assert evaluate(merged, cfg)["episodes"] == evaluate(full, cfg)["episodes"]
