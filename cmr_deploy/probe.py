@@ -34,14 +34,18 @@ from cmr_deploy.sim2sim import RunConfig, make_env
 EPS = 1e-9
 
 
-def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = None, contract=None) -> dict:
-    """Run `cfg.episodes` paired episodes; needs a policy with a latent output."""
+def _pair(policy_path, cfg: RunConfig, env_cfg, contract):
+    """The main and twin policies (each with its own state), the environment, the twin's observation builder."""
     cfg.check()
     main, twin = OnnxPolicy(policy_path, contract), OnnxPolicy(policy_path, contract)
     if not main.contract.latent_output:
         raise CmrError(f"policy {policy_path}: no latent output to probe")
-    env = make_env(main.contract, cfg, env_cfg)
-    twin_obs = ObservationBuilder(main.contract)
+    return main, twin, make_env(main.contract, cfg, env_cfg), ObservationBuilder(main.contract)
+
+
+def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = None, contract=None) -> dict:
+    """Run `cfg.episodes` paired episodes; needs a policy with a latent output."""
+    main, twin, env, twin_obs = _pair(policy_path, cfg, env_cfg, contract)
     n_steps = max(1, int(round(cfg.duration / env.dt)))
     dev = np.full((cfg.episodes, n_steps), np.nan)
     ratios, lips, zs = [], [], []
@@ -108,12 +112,7 @@ def impulse(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None =
       response = mean over episodes of d_t / d_t0 against t - t0
     The physics follows the clean observations, so both observations share every state. Each episode
     runs IMPULSE_T0 + H + IMPULSE_AFTER steps whatever cfg.duration."""
-    cfg.check()
-    main, twin = OnnxPolicy(policy_path, contract), OnnxPolicy(policy_path, contract)
-    if not main.contract.latent_output:
-        raise CmrError(f"policy {policy_path}: no latent output to probe")
-    env = make_env(main.contract, cfg, env_cfg)
-    twin_obs = ObservationBuilder(main.contract)
+    main, twin, env, twin_obs = _pair(policy_path, cfg, env_cfg, contract)
     hist = main.contract.history.length if main.contract.history else 1
     span = hist + IMPULSE_AFTER
     n_steps = IMPULSE_T0 + span
