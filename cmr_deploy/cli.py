@@ -56,9 +56,9 @@ def serve_until_interrupted(url: str) -> None:
     """Keep Rerun's servers (and so the recording) alive after the run, until Ctrl-C."""
     import time
 
-    click.echo(f"run finished; still serving the recording at {url} (Ctrl-C to stop)", err=True)
-    sys.stderr.flush()
-    try:
+    try:  # from before the line is printed: a Ctrl-C right after it ends the serving cleanly too
+        click.echo(f"run finished; still serving the recording at {url} (Ctrl-C to stop)", err=True)
+        sys.stderr.flush()
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
