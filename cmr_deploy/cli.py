@@ -441,7 +441,7 @@ def export(checkpoint, out, contract_path, activation):
     help="Training terrains, assigned to the environments in turn (repeatable; default flat, uneven).",
 )
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
-@click.option("--gp-weight", default=1e-4, show_default=True, type=float, help="LCP: gradient-penalty weight.")
+@click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(

@@ -70,9 +70,7 @@ class TrainConfig:
     tau: float = 0.04
     kappa: float = 0.1
     lam: float = 0.05
-    gp_weight: float = (
-        1e-4  # the best of tools/lcp_sweep.sh so far (checkpoints/README.md); the shipped LCP: 0.002, teacher kind
-    )
+    gp_weight: float = 1e-6  # fewest falls in tools/lcp_sweep.sh (checkpoints/README.md); shipped LCP: 0.002
     # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);
     # "teacher" = at the teacher's label (how the shipped LCP was trained; it never balanced)
     gp_kind: str = "policy"

@@ -4,7 +4,7 @@
 # baselines' budget and recipe (1200 iterations x 8 environments x 24 steps = 230k samples, height-map
 # noise only), exports it, and evaluates 16 episodes x 20 s of random commands, seed 100 (not the
 # acceptance seeds), flat and uneven ground under noise case I. Weight 0 is naive PPO's student.
-#   bash tools/lcp_sweep.sh [WEIGHT ...]        (default 0.0001 0.0005 0.002 0.01)
+#   bash tools/lcp_sweep.sh [WEIGHT ...]        (default 0.000001 0.00001 0.0001 0.0005 0.002)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -12,7 +12,7 @@ out=results/lcp_sweep
 work=${LCP_SWEEP_WORK:-$(mktemp -d)}
 mkdir -p "$out"
 weights=("$@")
-[ ${#weights[@]} -gt 0 ] || weights=(0.0001 0.0005 0.002 0.01)
+[ ${#weights[@]} -gt 0 ] || weights=(0.000001 0.00001 0.0001 0.0005 0.002)
 for w in "${weights[@]}"; do
   ckpt="$work/lcp_w$w.pt"
   cmr-train --method lcp --gp-weight "$w" --iterations 1200 --envs 8 --workers 1 --seed 0 --out "$ckpt" \
