@@ -20,5 +20,6 @@ for w in "${weights[@]}"; do
   cmr-export "$ckpt" -o "$work/lcp_w$w.onnx" | head -1
   cmr-sim2sim --policy "$work/lcp_w$w.onnx" --terrain flat --terrain uneven --noise-case I \
     --episodes 16 --seed 100 --workers 2 --metrics-out "$out/eval_w$w.json" > "$out/eval_w$w.txt"
+  sed -i "s#$work/##g" "$out/eval_w$w.json" "$out/eval_w$w.csv" "$out/train_w$w.log"  # no paths of this machine
   cat "$out/eval_w$w.txt"
 done
