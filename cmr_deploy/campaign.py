@@ -22,7 +22,7 @@ from cmr_deploy.metrics import METRICS, summarize
 from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.progress import bar
 from cmr_deploy.schema import SCHEMA_VERSION
-from cmr_deploy.sim2sim import RunConfig
+from cmr_deploy.sim2sim import RunConfig, episode_label
 
 EXECUTORS = ("process", "ray")
 
@@ -49,8 +49,6 @@ class Job:
     @property
     def label(self) -> str:
         """The episode's name in recordings."""
-        from cmr_deploy.sim2sim import episode_label
-
         return episode_label(Path(self.policy).stem, self.run_config(), self.episode)
 
     @property
@@ -96,17 +94,17 @@ def run_job(job: Job) -> dict:
     ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
     if ekey not in _CACHE:
         _CACHE[ekey] = make_env(policy.contract, cfg, EnvConfig(robot=Path(job.robot)) if job.robot else None)
+    rec, tag = None, None
     if job.rrd_part:
         from cmr_deploy.record import RerunRecorder
 
         rec = RerunRecorder(rrd=job.rrd_part, recording_id=job.recording_id, send_blueprint=False)
-        try:
-            tag = (job.record_index, job.label, job.terrain_key)
-            r = run_episode(_CACHE[ekey], policy, cfg, job.episode, recorder=rec, record_as=tag)
-        finally:
+        tag = (job.record_index, job.label, job.terrain_key)
+    try:
+        r = run_episode(_CACHE[ekey], policy, cfg, job.episode, recorder=rec, record_as=tag)
+    finally:
+        if rec is not None:
             rec.close()
-    else:
-        r = run_episode(_CACHE[ekey], policy, cfg, job.episode)
     return {
         "policy": Path(job.policy).stem,
         "terrain": job.terrain,
@@ -160,9 +158,7 @@ def _ray_map(jobs: list[Job], workers: int, address: str | None, pb) -> list[dic
     paths = {p for j in jobs for p in (j.policy, j.contract, j.robot) if p}
     files = {p: ray.put(Path(p).read_bytes()) for p in sorted(paths)}
     task = ray.remote(max_retries=RAY_RETRIES)(_run_shipped)
-    refs = [
-        task.remote(j, files[j.policy], files.get(j.contract), files.get(j.robot) if j.robot else None) for j in jobs
-    ]
+    refs = [task.remote(j, files[j.policy], files.get(j.contract), files.get(j.robot)) for j in jobs]
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
@@ -348,12 +344,18 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
     }
 
 
+def falls(run: dict) -> str:
+    """Falls (and other early ends) of a run as count / episodes."""
+    eps = run["episodes"]
+    return f"{sum(1 for e in eps if e['fall_rate']):d}/{len(eps)}"
+
+
 def run_row(run: dict) -> dict:
     """The headline figures of one run of a campaign: what the CLI table and the recording show."""
-    s, n = run["summary"], len(run["episodes"])
+    s = run["summary"]
     return {
         **{k: run[k] for k in ("policy", "terrain", "difficulty", "noise", "commands")},
-        "falls": f"{int(round(s['fall_rate']['mean'] * n))}/{n}",
+        "falls": falls(run),
         **{k: s[k]["mean"] for k in ("tracking_error_lin", "joint_power", "progress", "success")},
     }
 

@@ -30,7 +30,7 @@ class OneLineCommand(click.Command):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
-def command(fn=None, **kw):
+def command(**kw):
     """click.command with one-line usage errors and -h/--help."""
     return click.command(cls=OneLineCommand, context_settings={"help_option_names": ["-h", "--help"]}, **kw)
 
@@ -279,10 +279,12 @@ def sim2sim(
         raise CmrError(f"--metrics-out {metrics_out}: give the JSON path; the CSV is written beside it")
     contract = contract_mod.read_toml(contract_path) if contract_path else None  # with the policy's metadata
     policies = [OnnxPolicy(p, contract, contract_source=contract_path and str(contract_path)) for p in policy_paths]
-    if robot is not None:
-        from cmr_deploy.sim2sim import make_env
+    if robot is not None:  # before any worker or recording starts: the robot file binds every contract
+        from cmr_deploy.env import build_model
+        from cmr_deploy.terrain import make_terrain
 
-        make_env(policies[0].contract, cfgs[0], EnvConfig(robot=robot))  # the robot file binds the contract
+        for pol in policies:
+            build_model(pol.contract, robot, make_terrain("flat"))
     campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or seeds > 1 or workers > 1
     campaign = campaign or executor == "ray"
     if campaign:

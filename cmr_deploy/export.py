@@ -51,48 +51,42 @@ class ExportReport:
     parity: dict[str, dict[str, float]]  # {"random": {"action": err, ...}, "rollout": {...}}
 
 
-def _to_onnx(net: nn.Module, obs_dim: int, outputs: list[str]) -> onnx.ModelProto:
-    """Export in memory with torch's exporter (weights embedded, no side .data file)."""
+def _export(module: nn.Module, args: tuple, inputs: list[str], outputs: list[str]) -> onnx.ModelProto:
+    """Export in memory with torch's exporter (weights embedded, no side .data file); every input's
+    first axis is the dynamic batch (the forward's argument names are keys of `dynamic_shapes`)."""
+    import inspect
+
     logging.getLogger("torch.onnx").setLevel(logging.ERROR)
     os.environ.setdefault("TORCH_LOGS", "-all")
     batch = torch.export.Dim("batch", min=1, max=4096)
+    params = list(inspect.signature(module.forward).parameters)[: len(args)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         prog = torch.onnx.export(
-            _Exported(net).eval(),
-            (torch.zeros(2, obs_dim),),
+            module.eval(),
+            args,
             dynamo=True,
             external_data=False,
-            input_names=["obs"],
+            input_names=inputs,
             output_names=outputs,
             opset_version=OPSET,
-            dynamic_shapes={"obs": {0: batch}},
+            dynamic_shapes={p: {0: batch} for p in params},
             verbose=False,
         )
     return prog.model_proto
+
+
+def _to_onnx(net: nn.Module, obs_dim: int, outputs: list[str]) -> onnx.ModelProto:
+    """obs -> action (, latent)."""
+    return _export(_Exported(net), (torch.zeros(2, obs_dim),), ["obs"], outputs)
 
 
 def _to_onnx_recurrent(net: nn.Module, obs_dim: int) -> onnx.ModelProto:
     """A RecurrentActor: inputs obs and <state>_in, outputs action and <state>_out (state batch-first)."""
-    logging.getLogger("torch.onnx").setLevel(logging.ERROR)
     _, layers, hidden = net.state_shape
     states = net.state_names
     args = (torch.zeros(2, obs_dim), *[torch.zeros(2, layers, hidden) for _ in states])
-    batch = torch.export.Dim("batch", min=1, max=4096)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        prog = torch.onnx.export(
-            net.eval(),
-            args,
-            dynamo=True,
-            external_data=False,
-            input_names=["obs", *[f"{s}_in" for s in states]],
-            output_names=["action", *[f"{s}_out" for s in states]],
-            opset_version=OPSET,
-            dynamic_shapes={"obs": {0: batch}, **{s: {0: batch} for s in states}},
-            verbose=False,
-        )
-    return prog.model_proto
+    return _export(net, args, ["obs", *[f"{s}_in" for s in states]], ["action", *[f"{s}_out" for s in states]])
 
 
 def stateful_parity(reference, net: nn.Module, sess, obs_seq: np.ndarray) -> float:

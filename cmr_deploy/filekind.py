@@ -45,11 +45,9 @@ def sniff(path: str | Path) -> str:
     if not head:
         return "empty"
     if head.startswith(b"PK\x03\x04") or head.startswith(b"PK\x05\x06"):
-        try:
+        try:  # the central directory is at the end: a truncated archive has none (its data is read later)
             with zipfile.ZipFile(path) as z:
                 names = z.namelist()
-                if z.testzip() is not None:
-                    return "bad-zip"
         except (zipfile.BadZipFile, OSError, EOFError, ValueError):
             return "bad-zip"
         parts = [n.split("/", 1)[1] if "/" in n else n for n in names]

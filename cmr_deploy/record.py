@@ -196,6 +196,7 @@ class RerunRecorder:
             raise CmrError(f"rerun: could not open the recording ({one_line(e, 200)})") from None
         self.tabs: list[EpisodeTab] = []
         self._send_blueprint = send_blueprint
+        self._tabs_sent = 0
         if send_blueprint:
             self.rec.send_blueprint(blueprint())
         self._terrains: set[str] = set()
@@ -252,8 +253,8 @@ class RerunRecorder:
         self.log_terrain(env, tpath)
         root = f"episodes/{index:03d}"
         self.tabs.append(EpisodeTab(root, label or f"episode {index}", tpath))
-        if self._send_blueprint:
-            self.rec.send_blueprint(blueprint(self.tabs))
+        if len(self.tabs) & (len(self.tabs) - 1) == 0:  # at 1, 2, 4, ... tabs: O(N) layouts for N episodes
+            self._blueprint_now()
         self._log_robot(env, root)
         nb, n = env.model.nbody, env.n_joints
         T = n_steps
@@ -305,7 +306,7 @@ class RerunRecorder:
             self._send(e, env, record, n)
         self.rec.set_time("step", sequence=max(n - 1, 0))
         self.rec.set_time("sim_time", duration=max(n - 1, 0) * env.dt)
-        label = self.tabs[-1].label if self.tabs else f"episode {index}"
+        label = self.tabs[-1].label
         if result is not None and result.failure:
             self.rec.log("events", rr.TextLog(f"{label}: {result.failure}", level="WARN"))
         self.rec.log("events", rr.TextLog(f"{label} ends after {n} steps", level="INFO"))
@@ -362,6 +363,7 @@ class RerunRecorder:
 
     def summary(self, result: dict) -> None:
         """The run's summary metrics and provenance as a markdown document."""
+        self._blueprint_now()  # the run is complete: every tab
         lines = ["# cmr-sim2sim run", "", "| metric | mean | std |", "|---|---|---|"]
         for k, v in result["summary"].items():
             lines.append(f"| {k} | {v['mean']:.4g} | {v['std']:.4g} |")
@@ -379,9 +381,16 @@ class RerunRecorder:
             lines.append("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row.values()) + " |")
         self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
+    def _blueprint_now(self) -> None:
+        """Send the blueprint with every tab so far, unless it has gone out already."""
+        if self._send_blueprint and self.tabs and self._tabs_sent != len(self.tabs):
+            self.rec.send_blueprint(blueprint(self.tabs))
+            self._tabs_sent = len(self.tabs)
+
     def close(self) -> None:
         """Flush everything; move the .rrd into place (also after an interrupted run)."""
         try:
+            self._blueprint_now()
             self.rec.flush()
         finally:
             self.rec.disconnect()

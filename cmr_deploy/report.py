@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.campaign import as_campaign
+from cmr_deploy.campaign import as_campaign, falls
 from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.fileio import atomic_write_bytes
 
@@ -50,7 +50,7 @@ def load(paths) -> dict:
     from cmr_deploy.schema import validate
 
     paths = [paths] if isinstance(paths, str | Path) else list(paths)
-    merged: dict = {"runs": [], "probe": [], "provenance": []}
+    merged: dict = {"runs": [], "probe": []}
     for path in map(Path, paths):
         if not path.is_file():
             raise CmrError(f"results file not found: {path}")
@@ -62,14 +62,7 @@ def load(paths) -> dict:
         c = as_campaign(res)
         merged["runs"] += c["runs"]
         merged["probe"] += c.get("probe") or []
-        merged["provenance"].append(c["provenance"])
     return merged
-
-
-def falls(run: dict) -> str:
-    """Falls (and other early ends) as count / episodes."""
-    eps = run["episodes"]
-    return f"{sum(1 for e in eps if e['fall_rate']):d}/{len(eps)}"
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -174,7 +174,7 @@ def run_episode(
             if env.fallen():
                 fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
                 break
-        m = episode_metrics(rec, dt, fell or failure is not None, env.terrain.goal)
+        m = episode_metrics(rec, dt, fell or failure is not None, GOAL)
         result = EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
     finally:
         if recorder is not None:

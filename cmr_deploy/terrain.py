@@ -76,7 +76,6 @@ class Terrain:
     difficulty: float = 0.0
     seed: int = 0
     floor: float = 0.0
-    goal: float = GOAL  # m along a traverse direction from the origin: the end of the hard section
     boxes: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (center, half-size)
 
     def build(self) -> None:

@@ -208,21 +208,24 @@ def load_any(path: str | Path, contract: PolicyContract | None = None, activatio
             from cmr_deploy.nn.foreign import RecurrentActor, rnn_from_state
 
             rnn = rnn_from_state(state, "memory_a.rnn.", where)
-            first = next(m for m in net.modules() if isinstance(m, nn.Linear))
-            if first.in_features != rnn.hidden_size:
-                raise CmrError(f"{where}: the actor takes {first.in_features} inputs, the {type(rnn).__name__} "
+            if io_sizes(net)[0] != rnn.hidden_size:
+                raise CmrError(f"{where}: the actor takes {io_sizes(net)[0]} inputs, the {type(rnn).__name__} "
                                f"gives {rnn.hidden_size}")  # fmt: skip
-            _check_sizes(rnn.input_size, _out_features(net), contract, where)
-            return RecurrentActor(rnn, net).eval(), contract, f"rsl_rl ActorCriticRecurrent ({type(rnn).__name__})"
+            net = RecurrentActor(rnn, net).eval()
+            _check_sizes(*io_sizes(net), contract, where)
+            return net, contract, f"rsl_rl ActorCriticRecurrent ({type(rnn).__name__})"
     else:
         raise CmrError(f"{where}: missing key 'model_state_dict' (or 'actor_state_dict', or 'cmr')")
-    lins = [m for m in net.modules() if isinstance(m, nn.Linear)]
-    _check_sizes(lins[0].in_features, lins[-1].out_features, contract, where)
+    _check_sizes(*io_sizes(net), contract, where)
     return net.eval(), contract, kind
 
 
-def _out_features(net: nn.Module) -> int:
-    return [m for m in net.modules() if isinstance(m, nn.Linear)][-1].out_features
+def io_sizes(net: nn.Module) -> tuple[int, int]:
+    """(observations in, actions out) of a rebuilt actor: its RNN's input (a RecurrentActor) or its
+    first Linear's, and its last Linear's output."""
+    lins = [m for m in net.modules() if isinstance(m, nn.Linear)]
+    rnn = getattr(net, "rnn", None)
+    return (rnn.input_size if rnn is not None else lins[0].in_features), lins[-1].out_features
 
 
 def load_for_export(path: str | Path, contract: PolicyContract | None = None, activation: str = "elu"):
@@ -232,13 +235,10 @@ def load_for_export(path: str | Path, contract: PolicyContract | None = None, ac
     if sniff(path) != "torchscript":
         net, contract, kind = load_any(path, contract, activation)
         return net, contract, kind, net
-    from cmr_deploy.nn.foreign import RecurrentActor, load_torchscript
+    from cmr_deploy.nn.foreign import load_torchscript
 
     if contract is None:
         raise CmrError(f"{where}: a TorchScript archive holds no contract; give it with --contract FILE.toml")
     net, script, kind = load_torchscript(path, where)
-    obs_dim = net.rnn.input_size if isinstance(net, RecurrentActor) else None
-    if obs_dim is None:
-        obs_dim = next(m for m in net.modules() if isinstance(m, nn.Linear)).in_features
-    _check_sizes(obs_dim, _out_features(net), contract, where)
+    _check_sizes(*io_sizes(net), contract, where)
     return net, contract, kind, script
