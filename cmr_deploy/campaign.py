@@ -1,9 +1,11 @@
 """Evaluation campaigns: policies x terrains x noise cases x seeds x episodes, as independent jobs.
 
 Each job is one episode, fully determined by its fields (terrain from the seed, commands and noise
-from SeedSequence([seed, episode])), so its numbers do not depend on which process runs it or on
-the worker count. Jobs run in this process, in a process pool (`workers`), or on Ray (`executor="ray"`,
-the optional `ray` extra), and come back in job order.
+from SeedSequence([seed, episode])), so its numbers do not depend on which process runs it, on the
+worker count or on the episodes batched with it. Consecutive jobs that share an environment (policy,
+terrain, seed, noise, commands) run together, up to `sim2sim.BATCH` at once on one batched
+environment (recorded jobs one at a time). Jobs run in this process, in a process pool (`workers`),
+or on Ray (`executor="ray"`, the optional `ray` extra), and come back in job order.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from cmr_deploy.metrics import METRICS, summarize
 from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.progress import bar
 from cmr_deploy.schema import SCHEMA_VERSION
-from cmr_deploy.sim2sim import RunConfig, episode_label
+from cmr_deploy.sim2sim import BATCH, RunConfig, episode_label
 
 EXECUTORS = ("process", "ray")
 
@@ -60,6 +62,13 @@ class Job:
     def group(self) -> tuple:
         return (self.policy, self.terrain, self.difficulty, self.noise.label, self.mode)
 
+    @property
+    def batch_key(self) -> tuple | None:
+        """Jobs with the same key can share one batched environment (None: this one runs alone)."""
+        if self.rrd_part:
+            return None
+        return (self.policy, self.contract, self.robot, self.run_config())
+
     def run_config(self) -> RunConfig:
         return RunConfig(
             episodes=1,
@@ -78,33 +87,29 @@ class Job:
 _CACHE: dict = {}
 
 
-def run_job(job: Job) -> dict:
-    """One episode; environments and sessions are cached per process."""
+def _policy(job: Job):
     from cmr_deploy import contract as contract_mod
-    from cmr_deploy.env import EnvConfig
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import make_env, run_episode
 
     pkey = (job.policy, job.contract)
     if pkey not in _CACHE:
         table = contract_mod.read_toml(job.contract) if job.contract else None
         _CACHE[pkey] = OnnxPolicy(job.policy, table, contract_source=job.contract)
-    policy = _CACHE[pkey]
-    cfg = job.run_config()
-    ekey = (pkey, job.robot, job.terrain, job.difficulty, job.seed, job.noise)
-    if ekey not in _CACHE:
-        _CACHE[ekey] = make_env(policy.contract, cfg, EnvConfig(robot=Path(job.robot)) if job.robot else None)
-    rec, tag = None, None
-    if job.rrd_part:
-        from cmr_deploy.record import RerunRecorder
+    return _CACHE[pkey]
 
-        rec = RerunRecorder(rrd=job.rrd_part, recording_id=job.recording_id, send_blueprint=False)
-        tag = (job.record_index, job.label, job.terrain_key)
-    try:
-        r = run_episode(_CACHE[ekey], policy, cfg, job.episode, recorder=rec, record_as=tag)
-    finally:
-        if rec is not None:
-            rec.close()
+
+def _env(job: Job, policy, n: int):
+    from cmr_deploy.env import EnvConfig
+    from cmr_deploy.sim2sim import make_env
+
+    ekey = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, n)
+    if ekey not in _CACHE:
+        env_cfg = EnvConfig(robot=Path(job.robot)) if job.robot else None
+        _CACHE[ekey] = make_env(policy.contract, job.run_config(), env_cfg, n)
+    return _CACHE[ekey]
+
+
+def _row(job: Job, r) -> dict:
     return {
         "policy": Path(job.policy).stem,
         "terrain": job.terrain,
@@ -118,32 +123,80 @@ def run_job(job: Job) -> dict:
     }
 
 
+def run_job(job: Job) -> dict:
+    """One episode; environments and sessions are cached per process."""
+    from cmr_deploy.sim2sim import run_episode
+
+    policy = _policy(job)
+    rec, tag = None, None
+    if job.rrd_part:
+        from cmr_deploy.record import RerunRecorder
+
+        rec = RerunRecorder(rrd=job.rrd_part, recording_id=job.recording_id, send_blueprint=False)
+        tag = (job.record_index, job.label, job.terrain_key)
+    try:
+        r = run_episode(_env(job, policy, 1), policy, job.run_config(), job.episode, recorder=rec, record_as=tag)
+    finally:
+        if rec is not None:
+            rec.close()
+    return _row(job, r)
+
+
+def run_jobs(jobs: list[Job]) -> list[dict]:
+    """Jobs of one batch key, on one batched environment (one at a time when the policy cannot batch)."""
+    from cmr_deploy.sim2sim import run_episodes
+
+    if len(jobs) == 1 or jobs[0].batch_key is None:
+        return [run_job(j) for j in jobs]
+    policy = _policy(jobs[0])
+    if not policy.batchable:
+        return [run_job(j) for j in jobs]
+    env = _env(jobs[0], policy, len(jobs))
+    results = run_episodes(env, policy, jobs[0].run_config(), [j.episode for j in jobs])
+    return [_row(j, r) for j, r in zip(jobs, results)]
+
+
+def batches(jobs: list[Job], size: int = BATCH) -> list[list[Job]]:
+    """Consecutive jobs of one batch key, in runs of at most `size` (job order kept)."""
+    out: list[list[Job]] = []
+    for j in jobs:
+        key = j.batch_key
+        if out and key is not None and out[-1][0].batch_key == key and len(out[-1]) < size:
+            out[-1].append(j)
+        else:
+            out.append([j])
+    return out
+
+
 def _map(jobs: list[Job], workers: int, executor: str, ray_address: str | None, progress: bool) -> list[dict]:
-    """Run the jobs; rows come back in job order whatever the executor."""
+    """Run the jobs, batched (`batches`); rows come back in job order whatever the executor."""
+    # with several workers, batches small enough that every worker gets a few: even load
+    size = max(1, min(BATCH, -(-len(jobs) // (4 * workers)))) if workers > 1 else BATCH
+    chunks = batches(jobs, size)
     with bar(len(jobs), enabled=progress) as pb:
         if executor == "ray":
-            return _ray_map(jobs, workers, ray_address, pb)
+            return _ray_map(chunks, workers, ray_address, pb)
         if workers <= 1:
             rows = []
-            for j in jobs:
-                rows.append(run_job(j))
-                pb.update(1)
+            for c in chunks:
+                rows.extend(run_jobs(c))
+                pb.update(len(c))
             return rows
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("forkserver")) as ex:
-            futures = [ex.submit(run_job, j) for j in jobs]  # one job each: even load, episodes dominate IPC
-            for _ in as_completed(futures):
-                pb.update(1)
-            return [f.result() for f in futures]
+            futures = {ex.submit(run_jobs, c): len(c) for c in chunks}
+            for f in as_completed(futures):
+                pb.update(futures[f])
+            return [row for f in futures for row in f.result()]
 
 
 RAY_RETRIES = 3  # a job whose worker dies is run again (it is deterministic: the same episode comes back)
 
 
-def _ray_map(jobs: list[Job], workers: int, address: str | None, pb) -> list[dict]:
-    """Jobs as Ray tasks. Policy, contract and robot files go to the object store once and are
+def _ray_map(chunks: list[list[Job]], workers: int, address: str | None, pb) -> list[dict]:
+    """Batches of jobs as Ray tasks. Policy, contract and robot files go to the object store once and are
     written to each worker's cache, so nodes need no shared file system."""
     try:
         import ray
@@ -155,16 +208,17 @@ def _ray_map(jobs: list[Job], workers: int, address: str | None, pb) -> list[dic
             ray.init(log_to_driver=False, **kw)
         except (ConnectionError, RuntimeError, ValueError) as e:
             raise CmrError(f"--ray-address {address}: cannot join the Ray cluster ({one_line(e, 160)})") from None
-    paths = {p for j in jobs for p in (j.policy, j.contract, j.robot) if p}
+    paths = {p for c in chunks for j in c for p in (j.policy, j.contract, j.robot) if p}
     files = {p: ray.put(Path(p).read_bytes()) for p in sorted(paths)}
     task = ray.remote(max_retries=RAY_RETRIES)(_run_shipped)
-    refs = [task.remote(j, files[j.policy], files.get(j.contract), files.get(j.robot)) for j in jobs]
+    refs = [task.remote(c, files[c[0].policy], files.get(c[0].contract), files.get(c[0].robot)) for c in chunks]
+    size = {r: len(c) for r, c in zip(refs, chunks)}
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
-        pb.update(len(done))
+        pb.update(sum(size[r] for r in done))
     try:
-        return ray.get(refs)
+        return [row for rows in ray.get(refs) for row in rows]
     except ray.exceptions.RayTaskError as e:
         cause = e.cause if isinstance(getattr(e, "cause", None), CmrError) else None
         raise (cause or CmrError(f"a Ray job failed ({one_line(e, 200)})")) from None
@@ -186,15 +240,18 @@ def _local_copy(path: str, data: bytes) -> str:
     return str(dst)
 
 
-def _run_shipped(job: Job, policy: bytes, contract: bytes | None, robot: bytes | None) -> dict:
-    """A Ray task: run_job on this node's copies of the job's files."""
-    local = replace(
-        job,
-        policy=_local_copy(job.policy, policy),
-        contract=_local_copy(job.contract, contract) if job.contract else None,
-        robot=_local_copy(job.robot, robot) if job.robot else None,
-    )
-    return run_job(local)
+def _run_shipped(chunk: list[Job], policy: bytes, contract: bytes | None, robot: bytes | None) -> list[dict]:
+    """A Ray task: run_jobs on this node's copies of the batch's files (one policy, contract and robot)."""
+    local = [
+        replace(
+            job,
+            policy=_local_copy(job.policy, policy),
+            contract=_local_copy(job.contract, contract) if job.contract else None,
+            robot=_local_copy(job.robot, robot) if job.robot else None,
+        )
+        for job in chunk
+    ]
+    return run_jobs(local)
 
 
 def make_jobs(

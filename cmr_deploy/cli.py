@@ -410,8 +410,12 @@ def export(checkpoint, out, contract_path, activation):
 @click.option("--teacher-contract", type=click.Path(path_type=Path), help="Teacher contract TOML.")
 @click.option("--iterations", default=3000, show_default=True, type=int)
 @click.option("--minutes", default=0.0, show_default=True, type=float, help="Wall-clock budget (0: none).")
-@click.option("--envs", default=16, show_default=True, type=int)
+@click.option("--envs", default=64, show_default=True, type=int)
 @click.option("--workers", default=2, show_default=True, type=int, help="Rollout processes.")
+@click.option("--group", default=16, show_default=True, type=int, help="Environments batched on one terrain.")
+@click.option("--steps", default=8, show_default=True, type=int, help="Rollout steps per environment per iteration.")
+@click.option("--updates", default=4, show_default=True, type=int, help="Minibatch updates per iteration.")
+@click.option("--batch", default=512, show_default=True, type=int, help="Minibatch size.")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--resume", is_flag=True, help="Continue from <out>.state.pt.")
 @click.option("--init", type=click.Path(path_type=Path), help="Start from this checkpoint's weights (fine-tuning).")
@@ -444,6 +448,9 @@ def export(checkpoint, out, contract_path, activation):
 )
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
+@click.option(
+    "--recipe", default="", help="Name of the training recipe this run is a stage of (kept in the checkpoint)."
+)
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
@@ -455,6 +462,10 @@ def train(
     minutes,
     envs,
     workers,
+    group,
+    steps,
+    updates,
+    batch,
     seed,
     resume,
     init,
@@ -464,6 +475,7 @@ def train(
     terrains,
     lr,
     gp_weight,
+    recipe,
     smoke,
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
@@ -483,6 +495,10 @@ def train(
         checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
         checks.integer("--envs", envs, 1, 4096)
         checks.integer("--workers", workers, 1, 256)
+        checks.integer("--group", group, 1, 4096)
+        checks.integer("--steps", steps, 2, 10_000)
+        checks.integer("--updates", updates, 1, 10_000)
+        checks.integer("--batch", batch, 2, 1_000_000)
         checks.integer("--seed", seed, 0, 2**63 - 1)
         if envs < workers:
             raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
@@ -498,6 +514,10 @@ def train(
             minutes=minutes,
             envs=envs,
             workers=workers,
+            group=group,
+            steps=steps,
+            updates=updates,
+            batch=batch,
             seed=seed,
             train_alpha_proprio_max=alpha_proprio,
             beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
@@ -516,6 +536,7 @@ def train(
             cfg.terrains = names
     if init:
         cfg.init = str(init)
+    cfg.recipe = recipe
     if teacher:
         cfg.teacher = str(teacher)
     if teacher_contract:

@@ -48,11 +48,11 @@ def sample_schedule(
     return np.repeat(draws, steps_per_resample, axis=0)[:n_steps]
 
 
-def wrap_angle(a: float) -> float:
-    """Angle wrapped into [-pi, pi) (rad)."""
+def wrap_angle(a):
+    """Angles (rad; a float or an array) wrapped into [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def heading_hold(heading: float, target: float, yaw_range: tuple[float, float], gain: float = HEADING_GAIN) -> float:
-    """Yaw-rate command (rad/s): yaw_rate = clip(gain * wrap(target - heading), yaw_range)."""
-    return min(max(gain * wrap_angle(target - heading), yaw_range[0]), yaw_range[1])
+def heading_hold(heading, target, yaw_range: tuple[float, float], gain: float = HEADING_GAIN):
+    """Yaw-rate commands (rad/s; floats or (n,) arrays): yaw_rate = clip(gain * wrap(target - heading), yaw_range)."""
+    return np.clip(gain * wrap_angle(target - heading), yaw_range[0], yaw_range[1])

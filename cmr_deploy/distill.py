@@ -49,12 +49,15 @@ class TrainConfig:
     teacher_contract: str = str(DEFAULT_TEACHER_CONTRACT)
     iterations: int = 3000
     minutes: float = 0.0  # wall-clock budget; 0 = none. Stops after the iteration that crosses it.
-    envs: int = 16  # total, split over workers
+    envs: int = 64  # total, split over workers
     workers: int = 2
-    steps: int = 24  # rollout steps per env per iteration
+    group: int = 16  # environments batched on one terrain (one MjModel) in a worker
+    # rollout k+1 runs while update k does (its policy one update older): the cores stay busy
+    pipeline: bool = True
+    steps: int = 8  # rollout steps per env per iteration
     buffer_samples: int = 200_000
     batch: int = 512
-    updates: int = 2  # minibatches per iteration
+    updates: int = 4  # minibatches per iteration
     lr: float = 3e-4
     beta_hold: float = 0.05  # fraction of iterations at beta = 1
     beta_zero: float = 0.4  # fraction of iterations where beta reaches 0
@@ -65,6 +68,7 @@ class TrainConfig:
     # the paper's setting (perception only); the shipped CMR was fine-tuned with 2 (see checkpoints/README.md).
     train_alpha_proprio_max: float = 0.0
     init: str = ""  # start from this checkpoint's weights (fine-tuning); "" = random init
+    recipe: str = ""  # the training recipe this run is a stage of (recorded in the checkpoint's infos)
     episode_s: float = 20.0
     history: int = 6
     tau: float = 0.04
@@ -80,69 +84,104 @@ class TrainConfig:
 
 
 # ------------------------------------------------------------------------------------------ rollout
-class _Slot:
-    """One environment of a worker, with the teacher's and the twin student's observation builders."""
+class _Group:
+    """`n` environments of a worker on one terrain (one batched G1Env), with the teacher's and the
+    twin student's observation builders. Each instance runs its own episodes: commands, noise
+    streams and (with train_alpha_proprio_max) a proprioceptive noise level drawn per episode."""
 
-    def __init__(self, cfg: TrainConfig, student_c, teacher_c, index: int):
+    def __init__(self, cfg: TrainConfig, student_c, teacher_c, index: int, n: int):
         from cmr_deploy.env import G1Env
         from cmr_deploy.noise import NoiseConfig
         from cmr_deploy.observation import ObservationBuilder
         from cmr_deploy.terrain import make_terrain
 
         ss = np.random.SeedSequence([cfg.seed, 0xD1, index])
-        self.rng, self.rng_a, self.rng_b = (np.random.default_rng(s) for s in ss.spawn(3))
+        g, *streams = ss.spawn(1 + 2 * n)
+        self.rng = np.random.default_rng(g)
+        self.rng_a = [np.random.default_rng(s) for s in streams[:n]]
+        self.rng_b = [np.random.default_rng(s) for s in streams[n:]]
         name = cfg.terrains[index % len(cfg.terrains)]
         diff = float(self.rng.uniform(0.0, cfg.max_difficulty))
-        self.alpha_percept, self.alpha_proprio_max = cfg.train_alpha_percept, cfg.train_alpha_proprio_max
-        self.env = G1Env(
-            student_c, make_terrain(name, diff, cfg.seed + index), noise=NoiseConfig(alpha_percept=self.alpha_percept)
-        )
-        self.teacher_obs = ObservationBuilder(teacher_c)
-        self.twin = ObservationBuilder(student_c)
+        self.proprio_max = cfg.train_alpha_proprio_max
+        noise = NoiseConfig(alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept)
+        self.env = G1Env(student_c, make_terrain(name, diff, cfg.seed + index), noise=noise, n=n)
+        if self.proprio_max > 0:
+            self.env.noise.proprio_gain = np.zeros(n)
+        self.teacher_obs = ObservationBuilder(teacher_c, n)
+        self.twin = ObservationBuilder(student_c, n)
         self.n_steps = int(round(cfg.episode_s / self.env.dt))
-        self.reset()
+        self.cmds = np.zeros((n, self.n_steps, 3))
+        self.t = np.zeros(n, dtype=np.int64)
+        self.rows = np.arange(n)
+        for i in range(n):
+            self.reset(i)
 
-    def reset(self) -> None:
+    def reset(self, i: int) -> None:
         from cmr_deploy.commands import CommandRanges, sample_schedule
-        from cmr_deploy.noise import NoiseConfig, ObservationNoise
 
-        if self.alpha_proprio_max > 0.0:  # a new proprioceptive noise level per episode
-            a = float(self.rng.uniform(0.0, self.alpha_proprio_max))
-            self.env.noise = ObservationNoise(NoiseConfig(alpha_proprio=a, alpha_percept=self.alpha_percept))
-        self.env.reset()
-        self.teacher_obs.reset()
-        self.twin.reset()
-        self.cmds = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
-        self.t = 0
+        if self.proprio_max > 0.0:  # a new proprioceptive noise level per episode: alpha ~ U(0, max)
+            self.env.noise.proprio_gain[i] = self.rng.uniform(0.0, self.proprio_max)
+        self.env.reset(i)
+        self.teacher_obs.reset(i)
+        self.twin.reset(i)
+        self.cmds[i] = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
+        self.t[i] = 0
 
-    def observe(self):
+    def command(self) -> np.ndarray:
+        return self.cmds[self.rows, self.t]
+
+    def observe(self, cmd: np.ndarray):
+        """(teacher obs, student obs s_t, twin obs s'_t, body-frame velocity), each (n, .)."""
         env = self.env
-        vals = env.sense(self.cmds[self.t])
+        vals = env.sense(cmd)
         t_obs = self.teacher_obs.build(vals)
         s_a = env.obs_builder.build(env.perceive(vals, self.rng_a))
         s_b = self.twin.build(env.perceive(vals, self.rng_b))
-        return t_obs, s_a, s_b, env.base.lin_vel_body.astype(np.float32), self.cmds[self.t]
+        return t_obs, s_a, s_b, env.base.lin_vel_body
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Act; (done, fell, planar tracking error) per instance; finished episodes restart."""
+        cmd = self.command()
+        self.env.step(action)
+        err = np.linalg.norm(cmd[:, :2] - self.env.base.heading_velocity()[:, :2], axis=1)
+        self.t += 1
+        fell = self.env.fallen()
+        done = fell | (self.t >= self.n_steps)
+        for i in np.flatnonzero(done).tolist():
+            self.reset(i)
+        return done, fell, err
 
 
-def _worker(conn, cfg_dict: dict, first_slot: int, n_slots: int) -> None:
-    """Persistent rollout process: holds its envs; each request rolls them `steps` steps."""
+def group_sizes(n_envs: int, group: int) -> list[int]:
+    """Split a worker's environments into batches of at most `group` (one terrain each)."""
+    k = -(-n_envs // max(group, 1))
+    return [n_envs // k + (1 if i < n_envs % k else 0) for i in range(k)]
+
+
+def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
+    """Persistent rollout process: holds its batched environments; each request rolls them `steps` steps."""
     torch.set_num_threads(1)
     cfg = TrainConfig(**cfg_dict)
-    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.nn.perceptive import mlp_from_onnx
 
     teacher_c = contract_mod.load_toml(cfg.teacher_contract)
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
-    teacher = OnnxPolicy(cfg.teacher, teacher_c)
+    teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval()
-    slots = [_Slot(cfg, student_c, teacher_c, first_slot + i) for i in range(n_slots)]
+    groups = [
+        _Group(cfg, student_c, teacher_c, first_group + k, n) for k, n in enumerate(group_sizes(n_envs, cfg.group))
+    ]
+    cuts = np.cumsum([0] + [g.env.n for g in groups]).tolist()
+    T, E = cfg.steps, n_envs
+    D, A = student_c.obs_dim, len(student_c.action_joints)
+    t_obs = np.zeros((E, teacher_c.obs_dim), np.float32)
     while True:
         msg = conn.recv()
         if msg is None:
             break
         state, beta = msg
+        w0 = time.perf_counter()
         model.load_state_dict(state)
-        T, E = cfg.steps, len(slots)
-        D, A = student_c.obs_dim, len(student_c.action_joints)
         s_a = np.zeros((T, E, D), np.float32)
         s_b = np.zeros((T, E, D), np.float32)
         a_t = np.zeros((T, E, A), np.float32)
@@ -150,22 +189,17 @@ def _worker(conn, cfg_dict: dict, first_slot: int, n_slots: int) -> None:
         done = np.zeros((T, E), bool)
         falls, err = 0, 0.0
         for t in range(T):
-            obs = [sl.observe() for sl in slots]
-            for e, (to, sa, sb, vel, _) in enumerate(obs):
-                s_a[t, e], s_b[t, e], v[t, e] = sa, sb, vel
-                a_t[t, e] = teacher(to)[0]
+            for g, a, b in zip(groups, cuts[:-1], cuts[1:]):
+                t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(g.command())
             with torch.inference_mode():
+                a_t[t] = teacher(torch.from_numpy(t_obs)).numpy()
                 a_s = model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
             act = beta * a_t[t] + (1.0 - beta) * a_s
-            for e, sl in enumerate(slots):
-                sl.env.step(act[e])
-                err += float(np.linalg.norm(obs[e][4][:2] - sl.env.base.heading_velocity()[:2]))
-                sl.t += 1
-                fell = sl.env.fallen()
-                if fell or sl.t >= sl.n_steps:
-                    falls += int(fell)
-                    done[t, e] = True
-                    sl.reset()
+            for g, a, b in zip(groups, cuts[:-1], cuts[1:]):
+                d, f, e = g.step(act[a:b])
+                done[t, a:b] = d
+                falls += int(f.sum())
+                err += float(e.sum())
         conn.send(
             {
                 "s_a": s_a,
@@ -176,6 +210,7 @@ def _worker(conn, cfg_dict: dict, first_slot: int, n_slots: int) -> None:
                 "falls": falls,
                 "episodes": int(done.sum()),
                 "err": err / (T * E),
+                "worker_s": time.perf_counter() - w0,
             }
         )
 
@@ -269,8 +304,9 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c))
+    prior: dict = {}  # the init checkpoint's infos: earlier stages of the recipe
     if cfg.init:
-        _load_init(model, cfg.init, student_c)
+        prior = _load_init(model, cfg.init, student_c)
     model.log_std.requires_grad_(False)  # distillation regresses the mean; std stays at its initial value
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
     out = Path(cfg.out)
@@ -292,24 +328,35 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         p.start()
         pipes.append(a)
         procs.append(p)
-        first += n
+        first += len(group_sizes(n, cfg.group))
     T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
     chunks = max(2, cfg.buffer_samples // (T * max(per)))
     buffers = [ChunkBuffer(max(1, chunks // cfg.workers), T, n, D, A) for n in per]
     rng = np.random.default_rng(cfg.seed)
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
+    torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
     t_start = time.time() - wall0
     last_log, window = {}, []
     it = it0
+
+    def request(k: int) -> None:
+        state = {n: v.detach().clone() for n, v in model.state_dict().items()}
+        for pipe in pipes:
+            pipe.send((state, beta_at(k, cfg)))
+
+    pending = False
     try:
+        request(it0)
+        pending = True
         for it in range(it0, cfg.iterations):
             beta = beta_at(it, cfg)
-            state = {k: v.detach().clone() for k, v in model.state_dict().items()}
             t0 = time.perf_counter()
-            for pipe in pipes:
-                pipe.send((state, beta))
             results = [pipe.recv() for pipe in pipes]
+            pending = False
             t1 = time.perf_counter()
+            if cfg.pipeline and it + 1 < cfg.iterations:
+                request(it + 1)  # the next rollout runs during this update, with the weights before it
+                pending = True
             for buf, r in zip(buffers, results):
                 buf.add(r)
             new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
@@ -325,6 +372,9 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
                 opt.step()
                 logs.append(terms)
+            if not cfg.pipeline and it + 1 < cfg.iterations:
+                request(it + 1)
+                pending = True
             window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
             falls, eps = (sum(x) for x in zip(*window[-50:]))  # over the last 50 iterations
             last_log = {k: float(np.mean([lg[k] for lg in logs])) for k in logs[0]}
@@ -333,11 +383,13 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 fall_rate=falls / eps if eps else float("nan"),
                 track_err=float(np.mean([r["err"] for r in results])),
                 rollout_s=t1 - t0,
+                worker_s=max(r["worker_s"] for r in results),
                 update_s=time.perf_counter() - t1,
             )
-            # throughput of each phase alone: environment samples collected per second of rollout,
-            # training samples (minibatch rows) consumed per second of update
-            last_log["collect_per_s"] = new / max(last_log["rollout_s"], 1e-9)
+            # throughput of each phase alone: environment samples collected per second of the
+            # workers' rollout (worker_s: the slowest worker's time), training samples (minibatch
+            # rows) consumed per second of update; rollout_s is how long the learner waited for them
+            last_log["collect_per_s"] = new / max(last_log["worker_s"], 1e-9)
             last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
@@ -352,6 +404,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     finally:
         for pipe in pipes:
             try:
+                if pending and pipe.poll(60):  # a rollout still in flight: take it, so the worker is free
+                    pipe.recv()
                 pipe.send(None)
             except (BrokenPipeError, OSError):
                 pass
@@ -368,6 +422,15 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         "command": " ".join(sys.argv),
         "history": json.dumps(history),
     }
+    # all stages together: this run's samples plus those of the checkpoint it started from
+    stages = list(
+        prior.get("stages")
+        or ([] if not prior else [{"command": prior.get("command", "?"), "samples": prior.get("samples", 0)}])
+    )
+    stages.append({"command": infos["command"], "samples": samples, "wall_s": infos["wall_s"]})
+    infos["stages"] = stages
+    infos["samples_total"] = int(sum(st["samples"] for st in stages))
+    infos["recipe"] = cfg.recipe
     infos = portable_infos(infos)  # no folder of this machine in the artifact
     model.eval()
     checkpoint.save(out, model, student_c, None, it + 1, infos)
@@ -375,8 +438,9 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     return infos
 
 
-def _load_init(model: ActorCritic, path: str, student_c) -> None:
-    """Copy the weights of a checkpoint of the same method and contract into `model` (fine-tuning)."""
+def _load_init(model: ActorCritic, path: str, student_c) -> dict:
+    """Copy the weights of a checkpoint of the same method and contract into `model` (fine-tuning);
+    returns the checkpoint's infos."""
     if not Path(path).is_file():
         raise CmrError(f"--init: file not found: {path}")
     st = checkpoint.read(path)
@@ -390,6 +454,8 @@ def _load_init(model: ActorCritic, path: str, student_c) -> None:
         model.load_state_dict(st["model_state_dict"])
     except (KeyError, RuntimeError) as e:
         raise CmrError(f"--init {path}: weights do not fit this student ({str(e).splitlines()[0]})") from None
+    infos = st.get("infos")
+    return infos if isinstance(infos, dict) else {}
 
 
 def _save_state(path, model, opt, contract, it, samples, wall, history, cfg) -> None:

@@ -1,8 +1,15 @@
-"""One G1 environment: model and scene, sensing, observation, actuation and fall checks.
+"""G1 environments: model and scene, sensing, observation, actuation and fall checks, batched.
 
-The only simulation path: evaluation (`sim2sim`) and training use it alike. One policy step is
-`observe(command)` -> policy -> `step(action)`: the joint targets default + scale * clip(action)
-go to the position servos, then `decimation` physics substeps run in MuJoCo.
+The only simulation path: evaluation (`sim2sim`) and training use it alike. `G1Env` holds n G1
+instances on one terrain: one MjModel, n MjData, each stepped by MuJoCo's own C code; everything
+between physics steps (state, sensing, noise, observation, fall checks) is numpy over the instance
+axis. A single episode is the n = 1 case. One policy step is `observe(commands)` -> policy ->
+`step(actions)`: the joint targets default + scale * clip(action) go to the position servos, then
+`decimation` physics substeps run.
+
+An instance's numbers depend on its own inputs and random streams only, not on n or its slot: the
+per-instance work is elementwise numpy (no BLAS reductions over the batch), so a batched run
+reproduces the same episodes one at a time (tests/test_batch.py).
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ from cmr_deploy.errors import CmrError, one_line
 from cmr_deploy.noise import NoiseConfig, ObservationNoise
 from cmr_deploy.observation import GaitClock, ObservationBuilder
 from cmr_deploy.robot import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
-from cmr_deploy.sensors import BaseState, HeightScanner, read_base, roll_pitch_of, yaw_of
+from cmr_deploy.sensors import BaseState, HeightScanner, roll_pitch_of, yaw_of
 from cmr_deploy.terrain import Terrain
 
 
@@ -54,25 +61,38 @@ def fast_index(idx: np.ndarray) -> slice | np.ndarray:
 
 
 class G1Env:
-    """A G1 on a terrain, driven through a policy contract."""
+    """n G1 instances on one terrain, driven through one policy contract.
+
+    State arrays (`qpos`, `qvel`, `tau`, `base`) are copies of the n MjData, refreshed by `reset`
+    and `step`; per-instance values below are (n, ...) arrays, joints in contract.joint_names order.
+    """
 
     def __init__(
-        self, contract: PolicyContract, terrain: Terrain, cfg: EnvConfig | None = None, noise: NoiseConfig | None = None
+        self,
+        contract: PolicyContract,
+        terrain: Terrain,
+        cfg: EnvConfig | None = None,
+        noise: NoiseConfig | None = None,
+        n: int = 1,
     ):
+        if n < 1:
+            raise CmrError(f"environment batch must be >= 1, found {n}")
         self.cfg = cfg or EnvConfig()
         self.contract = contract
         self.terrain = terrain
+        self.n = n
         self.noise = ObservationNoise(noise) if noise is not None else None
         hm = contract.height_map
         self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
         self.scan_clean = self.scan_noisy = None
         model, notes = build_model(contract, Path(self.cfg.robot), terrain)
         self.robot = Robot.bind(model, contract, notes)
-        self.model, self.data = self.robot.model, self.robot.data
+        self.model = self.robot.model
+        self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
         self.default = self.robot.default
         self.ctrl_rest = self.robot.rest_ctrl()
-        self.obs_builder = ObservationBuilder(contract)
-        self.clock = GaitClock(contract.phase, contract.control_dt) if contract.phase else None
+        self.obs_builder = ObservationBuilder(contract, n)
+        self.clock = GaitClock(contract.phase, contract.control_dt, n) if contract.phase else None
         self.qadr, self.vadr = self.robot.base_qpos, self.robot.base_dof
         self.n_joints = len(contract.joint_names)
         self.n_actions = len(contract.action_joints)
@@ -84,23 +104,38 @@ class G1Env:
         self._act = fast_index(r.act_idx)
         self._act_action = fast_index(r.act_idx[r.action_sel])
         self._obs_sel = fast_index(r.obs_sel)
-        n = len(contract.joint_names)
-        self._obs_all = isinstance(self._obs_sel, slice) and self._obs_sel == slice(0, n)  # every joint, in order
-        jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in contract.joint_names]
-        limited = self.model.jnt_limited[jids].astype(bool)
-        rng = self.model.jnt_range[jids]
+        jn = len(contract.joint_names)
+        self._obs_all = isinstance(self._obs_sel, slice) and self._obs_sel == slice(0, jn)  # every joint, in order
+        jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in contract.joint_names]
+        limited = model.jnt_limited[jids].astype(bool)
+        rng = model.jnt_range[jids]
         self._q_lo = np.where(limited, rng[:, 0], -np.inf)  # rad, per joint_names
         self._q_hi = np.where(limited, rng[:, 1], np.inf)
         hist_terms = contract.history.terms if contract.history else []
         self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
-        self.reset()
+        self.qpos = np.zeros((n, model.nq))
+        self.qvel = np.zeros((n, model.nv))
+        self.tau = np.zeros((n, jn))  # actuator force (N m) per joint_names
+        self.last_action = np.zeros((n, self.n_actions))
+        q, v = self.qadr, self.vadr
+        rot = np.zeros((n, 3, 3))
+        self._rot9 = rot.reshape(n, 9)
+        # views of the state arrays: current after every reset and step
+        self.base = BaseState(self.qpos[:, q : q + 3], rot, self.qvel[:, v : v + 3], self.qvel[:, v + 3 : v + 6])
+        for i in range(n):
+            self.reset(i)
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The first instance's MjData (the single-episode path's, and the recorder's)."""
+        return self.datas[0]
 
     # ------------------------------------------------------------------ episode
-    def reset(self, heading: float = 0.0, joint_offsets: np.ndarray | None = None) -> None:
-        """Standing on the terrain at the origin, pelvis yawed by `heading` (rad, about world z), joints
-        at the default pose plus `joint_offsets` (rad, per joint_names; clipped to the joint ranges),
-        zero velocity and last action."""
-        m, d = self.model, self.data
+    def reset(self, i: int = 0, heading: float = 0.0, joint_offsets: np.ndarray | None = None) -> None:
+        """Instance `i` standing on the terrain at the origin, pelvis yawed by `heading` (rad, about
+        world z), joints at the default pose plus `joint_offsets` (rad, per joint_names; clipped to
+        the joint ranges), zero velocity and last action."""
+        m, d = self.model, self.datas[i]
         mujoco.mj_resetData(m, d)
         q = self.default if joint_offsets is None else np.clip(self.default + joint_offsets, self._q_lo, self._q_hi)
         d.qpos[self._qpos] = q
@@ -108,23 +143,32 @@ class G1Env:
         d.qpos[self.qadr + 3 : self.qadr + 7] = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))  # w x y z
         mujoco.mj_kinematics(m, d)
         ground = self.terrain.height_at_point(0.0, 0.0)
-        d.qpos[self.qadr + 2] = ground - self.robot.lowest_point() + self.cfg.spawn_clearance
+        d.qpos[self.qadr + 2] = ground - self.robot.lowest_point(d) + self.cfg.spawn_clearance
         d.ctrl[self._act] = self.ctrl_rest
         mujoco.mj_forward(m, d)
-        self.last_action = np.zeros(self.n_actions)
-        self.obs_builder.reset()
+        self.last_action[i] = 0.0
+        self.obs_builder.reset(i)
         if self.clock:
-            self.clock.reset()
-        self.base = read_base(d.qpos, d.qvel, self.qadr, self.vadr)  # updated in place by step()
+            self.clock.reset(i)
+        self._gather(i)
+
+    def _gather(self, i: int) -> None:
+        """Copy instance i's MuJoCo state into the state arrays (base rotation from its quaternion)."""
+        d, q = self.datas[i], self.qpos[i]
+        q[:] = d.qpos
+        self.qvel[i] = d.qvel
+        self.tau[i] = d.actuator_force[self._act]
+        mujoco.mju_quat2Mat(self._rot9[i], q[self.qadr + 3 : self.qadr + 7])
 
     # ------------------------------------------------------------------ sensing
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
-        """Clean physical values of every observation term (frames as in `contract`)."""
-        d, b, need = self.data, self.base, self._needed
+        """Clean physical values of every observation term, (n, d) each (frames as in `contract`);
+        `command` (n, 3): vx, vy (m/s, heading frame), yaw rate (rad/s)."""
+        b, need = self.base, self._needed
         values = {
             "command": command,
-            "command_lin_vel": command[:2],
-            "command_ang_vel": command[2:3],
+            "command_lin_vel": command[:, :2],
+            "command_ang_vel": command[:, 2:3],
             "last_action": self.last_action,
             "base_ang_vel": b.ang_vel_body,
         }
@@ -133,95 +177,97 @@ class G1Env:
         if "projected_gravity" in need:
             values["projected_gravity"] = b.projected_gravity
         if "dof_pos" in need:
-            q = d.qpos[self._qpos] - self.default
-            values["dof_pos"] = q if self._obs_all else q[self._obs_sel]
+            q = self.qpos[:, self._qpos] - self.default
+            values["dof_pos"] = q if self._obs_all else q[:, self._obs_sel]
         if "dof_vel" in need:
-            v = d.qvel[self._dof]
-            values["dof_vel"] = v if self._obs_all else v[self._obs_sel]
+            v = self.qvel[:, self._dof]
+            values["dof_vel"] = v if self._obs_all else v[:, self._obs_sel]
         if self.clock:
             values["sin_phase"], values["cos_phase"] = self.clock.sin_cos(command)
-        if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grid
-            values["height_scan"] = self.scanner.scan(self.terrain, self.base)
+        if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grids
+            values["height_scan"] = self.scanner.scan(self.terrain, b)
         return values
 
-    def perceive(self, values: dict[str, np.ndarray], rng: np.random.Generator | None) -> dict[str, np.ndarray]:
-        """A noisy copy of `values` (noise drawn from `rng`; none without it), with the height map.
-
-        The clean and noisy terrain scans of the last call are kept in `scan_clean` / `scan_noisy`.
-        """
-        noisy = self.noise is not None and rng is not None
+    def perceive(self, values: dict[str, np.ndarray], rngs: list[np.random.Generator] | None) -> dict[str, np.ndarray]:
+        """A noisy copy of `values` (instance i's noise drawn from rngs[i]; none without rngs), with
+        the height map. The clean and noisy terrain scans of the last call are kept in `scan_clean` /
+        `scan_noisy` (n, rows, cols)."""
+        noisy = self.noise is not None and rngs is not None
         if not noisy and self.scanner is None:
             return values
         out = dict(values)
         if noisy:
-            self.noise.proprio(out, rng)
+            dims = {k: v.shape[-1] for k, v in values.items() if k != "height_scan"}
+            cells = values["height_scan"][0].size if self.scanner is not None else 0
+            u = self.noise.draw(rngs, self.noise.draw_size(dims, cells))
+            used = self.noise.proprio(out, u)
         if self.scanner is not None:
             self.scan_clean = values["height_scan"]
-            self.scan_noisy = self.noise.heights(self.scan_clean, rng) if noisy else self.scan_clean
+            self.scan_noisy = self.noise.heights(self.scan_clean, u[:, used:]) if noisy else self.scan_clean
             hm = self.contract.height_map
             # height map value = pelvis height - terrain height - offset, clipped (m)
-            rel = self.base.pos[2] - self.scan_noisy.ravel() - hm.offset
+            rel = self.base.pos[:, 2:3] - self.scan_noisy.reshape(self.n, -1) - hm.offset
             out["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
         return out
 
     def observe(
-        self, command: np.ndarray, rng: np.random.Generator | None = None, out: np.ndarray | None = None
+        self, command: np.ndarray, rngs: list[np.random.Generator] | None = None, out: np.ndarray | None = None
     ) -> np.ndarray:
-        """The policy input for this step: sensors -> noise (drawn from `rng`) -> observation,
+        """The (n, D) policy inputs for this step: sensors -> noise (from `rngs`) -> observation,
         written into `out` (the policy's input buffer) when given."""
-        return self.obs_builder.build(self.perceive(self.sense(command), rng), out)
+        return self.obs_builder.build(self.perceive(self.sense(command), rngs), out)
 
     # ------------------------------------------------------------------ acting
-    def step(self, action: np.ndarray) -> None:
-        """Apply one policy action and advance physics by one control period."""
-        self.data.ctrl[self._act_action] = action  # the actuators form default + scale * clip(a)
-        mujoco.mj_step(self.model, self.data, nstep=self.decimation)
-        self.last_action[:] = action
+    def step(self, action: np.ndarray, active: np.ndarray | None = None) -> None:
+        """Apply (n, A) policy actions and advance physics by one control period; with `active` (an
+        (n,) mask), only those instances move (the others keep their state)."""
+        m, sel, nstep = self.model, self._act_action, self.decimation
+        every = active is None or bool(active.all())
+        rows = range(self.n) if every else np.flatnonzero(active).tolist()
+        for i in rows:
+            d = self.datas[i]
+            d.ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
+            mujoco.mj_step(m, d, nstep=nstep)
+            self._gather(i)
+        if every:
+            self.last_action[:] = action
+        else:
+            self.last_action[active] = action[active]
         if self.clock:
-            self.clock.advance()
-        read_base(self.data.qpos, self.data.qvel, self.qadr, self.vadr, out=self.base)
+            self.clock.advance(None if every else active)
 
     def joint_targets(self) -> np.ndarray:
-        """PD targets (rad) of every driven joint, contract.joint_names order: default + scale *
+        """(n, J) PD targets (rad) of every driven joint, contract.joint_names order: default + scale *
         clip(action) for action joints, the held default for the others."""
-        return self.robot.targets(self.data.ctrl[self._act])
+        return np.stack([self.robot.targets(d.ctrl[self._act]) for d in self.datas])
 
     @property
     def joint_torque(self) -> np.ndarray:
-        """Actuator torque (N m) per driven joint, contract.joint_names order."""
-        return self.data.actuator_force[self._act]
+        """(n, J) actuator torque (N m) per driven joint, contract.joint_names order."""
+        return self.tau
 
     @property
     def base_qpos(self) -> np.ndarray:
-        """Free-joint qpos of the base: position (m, world) and quaternion (w, x, y, z)."""
-        return self.data.qpos[self.qadr : self.qadr + 7]
+        """(n, 7) free-joint qpos of the base: position (m, world) and quaternion (w, x, y, z)."""
+        return self.qpos[:, self.qadr : self.qadr + 7]
 
     @property
     def base_qvel(self) -> np.ndarray:
-        """Free-joint qvel of the base: linear velocity (world frame), angular velocity (body frame)."""
-        return self.data.qvel[self.vadr : self.vadr + 6]
+        """(n, 6) free-joint qvel of the base: linear velocity (world frame), angular velocity (body frame)."""
+        return self.qvel[:, self.vadr : self.vadr + 6]
 
     @property
     def joint_vel(self) -> np.ndarray:
-        return self.data.qvel[self._dof]
+        """(n, J) joint velocities (rad/s)."""
+        return self.qvel[:, self._dof]
 
-    def record_sources(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """(base_qpos, base_qvel, joint_torque, joint_vel) as views of MuJoCo's buffers that stay
-        current for the whole episode, when every joint index is a slice; None otherwise (then the
-        properties give copies and must be read each step)."""
-        if not all(isinstance(i, slice) for i in (self._act, self._dof)):
-            return None
-        return self.base_qpos, self.base_qvel, self.joint_torque, self.joint_vel
-
-    def heading(self) -> float:
-        """Yaw of the pelvis (rad, about world z, 0 along +x)."""
+    def heading(self) -> np.ndarray:
+        """(n,) yaw of the pelvis (rad, about world z, 0 along +x)."""
         return yaw_of(self.base.rot)
 
-    def fallen(self) -> bool:
-        """Pelvis below fall_height above the terrain, or roll/pitch beyond fall_tilt."""
-        b: BaseState = self.base
-        x, y, z = b.pos.tolist()
-        if z - self.terrain.height_at_point(x, y) < self.cfg.fall_height:
-            return True
+    def fallen(self) -> np.ndarray:
+        """(n,) pelvis below fall_height above the terrain, or roll/pitch beyond fall_tilt."""
+        b = self.base
+        low = b.pos[:, 2] - self.terrain.height_at(b.pos[:, 0], b.pos[:, 1]) < self.cfg.fall_height
         roll, pitch = roll_pitch_of(b.rot)
-        return max(abs(roll), abs(pitch)) > self.cfg.fall_tilt
+        return low | (np.maximum(np.abs(roll), np.abs(pitch)) > self.cfg.fall_tilt)

@@ -141,13 +141,12 @@ def rollout_observations(model_bytes: bytes, contract: PolicyContract, steps: in
     outs = ["action", *[r.output for r in contract.recurrent]]
     obs_log = []
     for t in range(steps):
-        obs = env.observe(cmds[t], rng)
-        obs_log.append(obs)
-        got = sess.run(outs, {"obs": obs[None].astype(np.float32), **state})
+        obs = env.observe(cmds[t : t + 1], [rng])  # (1, D): one instance
+        obs_log.append(obs[0])
+        got = sess.run(outs, {"obs": obs, **state})
         state = {r.input: o for r, o in zip(contract.recurrent, got[1:])}
-        action = got[0][0]
-        env.step(action)
-        if env.fallen():
+        env.step(got[0])
+        if env.fallen()[0]:
             env.reset()
     return np.asarray(obs_log, dtype=np.float32)
 

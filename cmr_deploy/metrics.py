@@ -44,6 +44,16 @@ UNITS = {
 }
 
 
+def record_columns(n_joints: int, n_actions: int) -> tuple[dict[str, slice], int]:
+    """Column slices of one record row (command, base qpos and qvel, torque, joint velocity, action) and its width."""
+    widths = {"command": 3, "base_qpos": 7, "base_qvel": 6, "tau": n_joints, "qdot": n_joints, "action": n_actions}
+    cols, start = {}, 0
+    for k, w in widths.items():
+        cols[k] = slice(start, start + w)
+        start += w
+    return cols, start
+
+
 def _column(name: str, doc: str) -> property:
     return property(lambda self: self.buf[: self.n, self.cols[name]], doc=doc)
 
@@ -54,14 +64,10 @@ class EpisodeRecord:
     vectorized at the end, so the per-step cost is one copy.
     """
 
-    def __init__(self, max_steps: int, n_joints: int, n_actions: int):
-        j, a = n_joints, n_actions
-        widths = {"command": 3, "base_qpos": 7, "base_qvel": 6, "tau": j, "qdot": j, "action": a}
-        self.cols, start = {}, 0
-        for k, w in widths.items():
-            self.cols[k] = slice(start, start + w)
-            start += w
-        self.buf = np.zeros((max_steps, start))
+    def __init__(self, max_steps: int, n_joints: int, n_actions: int, buf: np.ndarray | None = None):
+        """`buf`: (max_steps, width) rows to record into (a RecordBatch's), else its own."""
+        self.cols, width = record_columns(n_joints, n_actions)
+        self.buf = np.zeros((max_steps, width)) if buf is None else buf
         self.start_qpos = np.zeros(7)
         self.direction = 0.0
         self.n = 0
@@ -90,6 +96,36 @@ class EpisodeRecord:
         """(n, 3) measured (vx, vy, yaw rate) in the heading frame."""
         q, v = self.base_qpos, self.base_qvel
         return heading_velocity(quats_to_mats(q[:, 3:7]), v[:, :3], v[:, 3:6])
+
+
+class RecordBatch:
+    """EpisodeRecords of n instances in one (n, max_steps, width) buffer: a step of every instance is
+    one vectorized write; `episode(i)` is instance i's record (a view)."""
+
+    def __init__(self, n: int, max_steps: int, n_joints: int, n_actions: int):
+        self.cols, width = record_columns(n_joints, n_actions)
+        self.buf = np.zeros((n, max_steps, width))
+        self.row = np.zeros((n, width))
+        self.records = [EpisodeRecord(max_steps, n_joints, n_actions, self.buf[i]) for i in range(n)]
+        self.t = np.zeros(n, dtype=np.int64)
+        self._all = np.arange(n)
+
+    def start(self, i: int, base_qpos: np.ndarray, direction: float = 0.0) -> None:
+        self.records[i].start(base_qpos, direction)
+        self.t[i] = 0
+
+    def add(self, rows: np.ndarray, command, base_qpos, base_qvel, tau, qdot, action) -> None:
+        """Record one step of the instances where the (n,) mask `rows` is set; arguments are (n, .) arrays."""
+        np.concatenate((command, base_qpos, base_qvel, tau, qdot, action), axis=1, out=self.row)
+        idx = self._all if rows.all() else np.flatnonzero(rows)
+        t = self.t[idx]
+        self.buf[idx, t] = self.row[idx]
+        self.t[idx] = t + 1
+        for i in idx.tolist():
+            self.records[i].n += 1
+
+    def episode(self, i: int) -> EpisodeRecord:
+        return self.records[i]
 
 
 def step_metrics(rec: EpisodeRecord, dt: float) -> dict[str, np.ndarray]:

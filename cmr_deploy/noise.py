@@ -78,41 +78,67 @@ class NoiseConfig:
 
 
 def _extend(h: np.ndarray) -> np.ndarray:
-    """3 x 3 maximum filter, separable (rows then columns); edge cells use their existing neighbours."""
+    """3 x 3 maximum filter over the last two axes, separable (rows then columns); edge cells use
+    their existing neighbours."""
     r = h.copy()
-    np.maximum(r[1:], h[:-1], out=r[1:])
-    np.maximum(r[:-1], h[1:], out=r[:-1])
+    np.maximum(r[..., 1:, :], h[..., :-1, :], out=r[..., 1:, :])
+    np.maximum(r[..., :-1, :], h[..., 1:, :], out=r[..., :-1, :])
     c = r.copy()
-    np.maximum(c[:, 1:], r[:, :-1], out=c[:, 1:])
-    np.maximum(c[:, :-1], r[:, 1:], out=c[:, :-1])
+    np.maximum(c[..., 1:], r[..., :-1], out=c[..., 1:])
+    np.maximum(c[..., :-1], r[..., 1:], out=c[..., :-1])
     return c
 
 
 class ObservationNoise:
-    """Applies a NoiseConfig to the clean term values of one step, in place, from one random stream."""
+    """Applies a NoiseConfig to the clean term values of n instances, from uniform draws in [0, 1)
+    that the caller takes from each instance's own random stream (`draw`), so an instance's noise
+    does not depend on how many instances are batched with it."""
 
     def __init__(self, cfg: NoiseConfig):
         self.cfg = cfg
+        self.proprio_gain: np.ndarray | None = None  # (n,) per-instance factor on alpha_proprio (training)
 
-    def proprio(self, values: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """value += U(-1, 1) * base_scale * alpha for every proprioceptive term present."""
-        a = self.cfg.alpha_proprio
-        if a == 0.0:
-            return
-        for name, scale in PROPRIO_SCALES.items():
-            v = values.get(name)
-            if v is not None:
-                values[name] = v + rng.uniform(-1.0, 1.0, v.shape) * (scale * a)
+    def proprio_terms(self, dims: dict[str, int]) -> list[tuple[str, int]]:
+        """(name, dim) of the noised proprioceptive terms among `dims`, in the order draws are used."""
+        if self.cfg.alpha_proprio == 0.0:
+            return []
+        return [(k, dims[k]) for k in PROPRIO_SCALES if k in dims]
 
-    def heights(self, h: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Perturbed terrain heights (extension, offset, per-cell noise) of one scan."""
+    def draw_size(self, dims: dict[str, int], cells: int) -> int:
+        """Uniform numbers per instance and step: one per noised proprioceptive value, then the
+        height map's extension and offset draws and one per cell."""
+        n = sum(d for _, d in self.proprio_terms(dims))
+        return n + (cells + 2 if cells and self.cfg.alpha_percept > 0.0 else 0)
+
+    @staticmethod
+    def draw(rngs: list[np.random.Generator], size: int) -> np.ndarray:
+        """(n, size) uniform [0, 1) numbers, row i from rngs[i]."""
+        u = np.empty((len(rngs), size))
+        for i, rng in enumerate(rngs):
+            rng.random(out=u[i])
+        return u
+
+    def proprio(self, values: dict[str, np.ndarray], u: np.ndarray) -> int:
+        """value += U(-1, 1) * base_scale * alpha for every proprioceptive term present ((n, d) each),
+        U = 2 u - 1 from the leading columns of u; returns the number of columns used."""
+        a, k = self.cfg.alpha_proprio, 0
+        if self.proprio_gain is not None:
+            a = a * self.proprio_gain[:, None]
+        for name, d in self.proprio_terms({n: v.shape[-1] for n, v in values.items()}):
+            values[name] = values[name] + (2.0 * u[:, k : k + d] - 1.0) * (PROPRIO_SCALES[name] * a)
+            k += d
+        return k
+
+    def heights(self, h: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Perturbed terrain heights (n, rows, cols) (extension, offset, per-cell noise), from u
+        (n, cells + 2): u[:, 0] decides the extension, u[:, 1] the offset, the rest the cells."""
         a = self.cfg.alpha_percept
         if a == 0.0:
             return h
-        u = rng.random(h.size + 2)  # one draw: extension, offset, cells
-        if u[0] < min(1.0, HEIGHT_EXTEND_PROB * a):
-            h = _extend(h)
+        extend = u[:, 0] < min(1.0, HEIGHT_EXTEND_PROB * a)
+        if extend.any():
+            h = np.where(extend[:, None, None], _extend(h), h)
         lo, hi = HEIGHT_OFFSET
-        offset = lo + (hi - lo) * u[1]  # U(lo, hi)
-        cells = (2.0 * u[2:] - 1.0).reshape(h.shape)  # U(-1, 1)
-        return h + (offset * a) + cells * (HEIGHT_VERTICAL * a)
+        offset = lo + (hi - lo) * u[:, 1]  # U(lo, hi)
+        cells = (2.0 * u[:, 2:] - 1.0).reshape(h.shape)  # U(-1, 1)
+        return h + (offset * a)[:, None, None] + cells * (HEIGHT_VERTICAL * a)

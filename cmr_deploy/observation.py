@@ -11,62 +11,57 @@ from cmr_deploy.contract import GaitPhase, PolicyContract, Term
 
 
 class GaitClock:
-    """Per-foot gait phases (rad): phase_k = offsets + 2 pi k dt / period after k walking steps,
-    reported wrapped into [-pi, pi).
+    """Per-foot gait phases (rad) of n instances: phase_k = offsets + 2 pi k dt / period after k
+    walking steps, reported wrapped into [-pi, pi).
 
-    While the command is near zero every phase is held at `stand_value`; when motion resumes the
-    phases restart from their offsets (k = 0). Advancing is a counter, so the per-step cost is the
-    one evaluation in `observe` / `sin_cos`.
+    While an instance's command is near zero its phases are held at `stand_value`; when motion
+    resumes they restart from their offsets (k = 0).
     """
 
-    def __init__(self, cfg: GaitPhase, dt: float):
+    def __init__(self, cfg: GaitPhase, dt: float, n: int = 1):
         self.cfg = cfg
         self.dphi = 2.0 * math.pi * dt / cfg.period
         self.offsets = np.asarray(cfg.offsets, dtype=float)
         self._stand = np.full_like(self.offsets, cfg.stand_value)
         self._stand_sc = (np.sin(self._stand), np.cos(self._stand))
-        self._sc_cache: list[tuple[np.ndarray, np.ndarray]] = []  # (sin, cos) after k walking steps
-        self.reset()
+        self.k = np.zeros(n, dtype=np.int64)
+        self.standing = np.zeros(n, dtype=bool)
 
-    def reset(self) -> None:
-        self.k = 0
-        self.standing = False
+    def reset(self, i=slice(None)) -> None:
+        """Restart instances `i` (all by default)."""
+        self.k[i] = 0
+        self.standing[i] = False
 
-    def standing_command(self, command: np.ndarray) -> bool:
+    def _update(self, command: np.ndarray) -> np.ndarray:
+        """Track stand / walk for these (n, 3) commands; (n,) True where standing."""
         th = self.cfg.stand_threshold
-        vx, vy, wz = command.tolist()
-        return math.hypot(vx, vy) < th and abs(wz) < th
+        stand = (np.hypot(command[:, 0], command[:, 1]) < th) & (np.abs(command[:, 2]) < th)
+        self.k[self.standing & ~stand] = 0  # motion resumes: restart from the offsets
+        self.standing[:] = stand
+        return stand
 
-    def _update(self, command: np.ndarray) -> bool:
-        """Track stand / walk for this command; True while standing."""
-        if self.standing_command(command):
-            self.standing = True
-        elif self.standing:
-            self.standing = False
-            self.k = 0
-        return self.standing
+    def _phases(self) -> np.ndarray:
+        return self.offsets + self.k[:, None] * self.dphi
 
     def observe(self, command: np.ndarray) -> np.ndarray:
-        """Phases (rad, in [-pi, pi)) to show the policy for this command (restarting after a stand)."""
-        if self._update(command):
-            return self._stand.copy()
-        return np.remainder(self.offsets + (self.k * self.dphi + math.pi), 2.0 * math.pi) - math.pi
+        """(n, P) phases (rad, in [-pi, pi)) to show the policies for these commands."""
+        stand = self._update(command)
+        ph = np.remainder(self._phases() + math.pi, 2.0 * math.pi) - math.pi
+        return np.where(stand[:, None], self._stand, ph)
 
     def sin_cos(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(sin, cos) of the phases `observe` would give (the wrap does not change them); shared
-        arrays, computed once per step count k and reused by later episodes."""
-        if self._update(command):
-            return self._stand_sc
-        cache, k = self._sc_cache, self.k
-        if k < len(cache):
-            return cache[k]
-        ph = self.offsets + k * self.dphi
-        cache.append((np.sin(ph), np.cos(ph)))  # k only ever grows by one from a cached value
-        return cache[-1]
+        """(sin, cos), each (n, P), of the phases `observe` would give (the wrap does not change them)."""
+        stand = self._update(command)
+        ph = self._phases()
+        s, c = np.sin(ph), np.cos(ph)
+        if stand.any():
+            s[stand], c[stand] = self._stand_sc
+        return s, c
 
-    def advance(self) -> None:
-        if not self.standing:
-            self.k += 1
+    def advance(self, active: np.ndarray | None = None) -> None:
+        """One policy step for the walking instances (among `active`, a mask, when given)."""
+        walk = ~self.standing if active is None else active & ~self.standing
+        self.k += walk
 
 
 def _scale_vector(terms: list[Term], dims: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -77,18 +72,20 @@ def _scale_vector(terms: list[Term], dims: list[int]) -> tuple[np.ndarray, np.nd
 
 
 class ObservationBuilder:
-    """Assemble obs = clip(scale * concat(terms)) with an optional stacked history block.
+    """Assemble obs = clip(scale * concat(terms)) with an optional stacked history block, for n
+    instances at once.
 
-    `values` given to `build` maps each raw term name to its physical value (after noise); the
-    'history' term is produced here from past frames of the history's own terms.
+    `values` given to `build` maps each raw term name to its physical value (after noise), an (n, d)
+    array; the 'history' term is produced here from past frames of the history's own terms.
     """
 
-    def __init__(self, contract: PolicyContract):
+    def __init__(self, contract: PolicyContract, n: int = 1):
         self.contract = contract
+        self.n = n
         self.terms = contract.terms
         raw_terms = [t for t in self.terms if t.name != "history"]
         self.scale, self.clip = _scale_vector(raw_terms, [contract.term_dim(t.name) for t in raw_terms])
-        self._raw = np.zeros(self.scale.size)
+        self._raw = np.zeros((n, self.scale.size))
         self._any_clip = bool(np.isfinite(self.clip).any())
         self._names = [t.name for t in raw_terms]
         # the raw terms' values in order, as a tuple, in one C call
@@ -103,50 +100,53 @@ class ObservationBuilder:
                 start += contract.term_dim(t.name)
         self.size = contract.obs_dim
         self.hist = contract.history
+        self._fresh = np.ones(n, dtype=bool)
         if self.hist and self._hist_at is not None:
             hdims = [contract.term_dim(t.name) for t in self.hist.terms]
             self.h_scale, self.h_clip = _scale_vector(self.hist.terms, hdims)
             self._h_any_clip = bool(np.isfinite(self.h_clip).any())
             cols = np.cumsum([0, *hdims]).tolist()
             self._h_cols = list(zip(cols[:-1], cols[1:]))
-            self._frame = np.zeros(sum(hdims))
-            self.frames = np.zeros((self.hist.length, sum(hdims)), dtype=np.float32)  # newest at row 0
-        self.reset()
+            self._frame = np.zeros((n, sum(hdims)))
+            self.frames = np.zeros((n, self.hist.length, sum(hdims)), dtype=np.float32)  # newest at [:, 0]
 
-    def reset(self) -> None:
-        self._fresh = True
+    def reset(self, i=slice(None)) -> None:
+        """Start instances `i` (all by default) afresh: their next frame fills the whole history."""
+        self._fresh[i] = True
 
     def _history(self, values: dict[str, np.ndarray], out: np.ndarray) -> None:
-        """Push this step's frame and write the stacked history block into `out`."""
+        """Push this step's frames and write the stacked history blocks into `out` (n, n_hist)."""
         frame = self._frame
-        np.concatenate([values[t.name] for t in self.hist.terms], out=frame)
+        np.concatenate([values[t.name] for t in self.hist.terms], axis=1, out=frame)
         np.multiply(frame, self.h_scale, out=frame)
         if self._h_any_clip:
             np.clip(frame, -self.h_clip, self.h_clip, out=frame)
-        if self._fresh:  # at reset the history is the current frame repeated
-            self.frames[:] = frame
-        else:
-            self.frames[1:] = self.frames[:-1]
-            self.frames[0] = frame
-        stack = self.frames if self.hist.newest_first else self.frames[::-1]
+        f = self.frames
+        f[:, 1:] = f[:, :-1]
+        f[:, 0] = frame
+        fresh = self._fresh
+        if fresh.any():  # at reset the history is the current frame repeated
+            f[fresh] = f[fresh, :1]
+        stack = f if self.hist.newest_first else f[:, ::-1]
+        n = stack.shape[0]
         if self.hist.layout == "frame_major":
-            out[:] = stack.reshape(-1)
+            out[:] = stack.reshape(n, -1)
             return
         # term-major: for each term, its values over frames
         k = 0
         for a, b in self._h_cols:
-            n = (b - a) * stack.shape[0]
-            out[k : k + n] = stack[:, a:b].reshape(-1)
-            k += n
+            w = (b - a) * stack.shape[1]
+            out[:, k : k + w] = stack[:, :, a:b].reshape(n, -1)
+            k += w
 
     def build(self, values: dict[str, np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
-        """The float32 observation vector for one step: written into `out` (e.g. the policy's bound
-        input buffer) when given, else a fresh array the caller may keep. Term values are 1-D arrays."""
+        """The (n, D) float32 observations of one step: written into `out` (e.g. the policy's bound
+        input buffer) when given, else a fresh array the caller may keep. Term values are (n, d)."""
         raw = self._raw
         if self._get is not None:
-            np.concatenate(self._get(values), out=raw)
+            np.concatenate(self._get(values), axis=1, out=raw)
         if out is None:
-            out = np.empty(self.size, np.float32)
+            out = np.empty((self.n, self.size), np.float32)
         at = self._hist_at
         if at is None:  # scale straight into the float32 output
             np.multiply(raw, self.scale, out=out)
@@ -156,9 +156,9 @@ class ObservationBuilder:
             np.multiply(raw, self.scale, out=raw)
             if self._any_clip:
                 np.clip(raw, -self.clip, self.clip, out=raw)
-            n_hist = self.size - raw.size
-            out[:at] = raw[:at]
-            self._history(values, out[at : at + n_hist])
-            out[at + n_hist :] = raw[at:]
-        self._fresh = False
+            n_hist = self.size - raw.shape[1]
+            out[:, :at] = raw[:, :at]
+            self._history(values, out[:, at : at + n_hist])
+            out[:, at + n_hist :] = raw[:, at:]
+        self._fresh[:] = False
         return out

@@ -16,7 +16,8 @@ def _shape(value_info) -> list:
 
 
 class OnnxPolicy:
-    """Load an ONNX policy, read or take its contract, validate I/O shapes, run one step at a time."""
+    """Load an ONNX policy, read or take its contract, validate I/O shapes, run one step at a time
+    for a batch of n instances (n > 1 needs a model whose batch dimension is dynamic)."""
 
     def __init__(
         self,
@@ -24,6 +25,7 @@ class OnnxPolicy:
         contract: PolicyContract | dict | None = None,
         threads: int = 1,
         contract_source: str | None = None,
+        batch: int = 1,
     ):
         """`contract`: a contract, or a TOML table (complete, or the keys another framework's
         metadata lacks; `contract_source` names it in errors), or None (read the metadata)."""
@@ -74,7 +76,19 @@ class OnnxPolicy:
         if extra:
             raise CmrError(f"policy file {path}: input '{sorted(extra)[0]}' is not described by the contract")
         self.latent_dim = outputs[contract.latent_output][-1] if contract.latent_output else 0
-        self._bind(inputs, outputs)
+        # batchable: a dynamic first (batch) dimension on every input and output, and no recurrent
+        # state (whose batch axis need not be the first: rsl_rl's LSTM state is (layers, batch, hidden))
+        dims0 = [v[0] if v else 1 for v in (*inputs.values(), *outputs.values())]
+        self.batchable = not contract.recurrent and all(not isinstance(d, int) for d in dims0)
+        self._io = (inputs, outputs)
+        self.set_batch(batch)
+
+    def set_batch(self, n: int) -> None:
+        """Bind buffers for n instances at a time (zeroing the recurrent state)."""
+        if n != 1 and not self.batchable:
+            raise CmrError(f"policy file {self.path}: has a fixed batch dimension; it runs one instance at a time")
+        self.n = n
+        self._bind(*self._io)
         self.reset()
 
     def _bind(self, inputs: dict[str, list], outputs: dict[str, list]) -> None:
@@ -82,7 +96,7 @@ class OnnxPolicy:
         import onnxruntime as ort
 
         def buffer(shape: list, what: str) -> np.ndarray:
-            dims = [1, *shape[1:]]
+            dims = [self.n, *shape[1:]]
             if any(not isinstance(d, int) for d in dims):
                 raise CmrError(f"policy file {self.path}: {what} has a dynamic non-batch dimension {shape}")
             return np.zeros(dims, dtype=np.float32)
@@ -117,26 +131,26 @@ class OnnxPolicy:
             bind(r.input, self._state_in[r.input], False)
             bind(r.output, self._state_out[r.output], True)
 
-    def reset(self) -> None:
-        """Zero the recurrent state (start of an episode)."""
+    def reset(self, i=slice(None)) -> None:
+        """Zero the recurrent state of instances `i` (all by default): the start of their episodes."""
         for v in self._state_in.values():
-            v[:] = 0.0
+            v[i] = 0.0
 
     @property
     def input(self) -> np.ndarray:
-        """The bound observation buffer (D,) float32: write a step's observation here, then `run()`."""
-        return self._obs[0]
+        """The bound observation buffer (n, D) float32: write a step's observations here, then `run()`."""
+        return self._obs
 
     def run(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """One step on the observation in `input`: (action (A,), latent (L,) or None) as views of the
+        """One step on the observations in `input`: (actions (n, A), latents (n, L) or None) as the
         bound output buffers, valid until the next run (the episode loop's path: no copies)."""
         self._run()
         for r in self.contract.recurrent:
             self._state_in[r.input][:] = self._state_out[r.output]
-        return self._action[0], (self._latent[0] if self._latent is not None else None)
+        return self._action, self._latent
 
     def __call__(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """One step: obs (D,) float32 -> (action (A,), latent (L,) or None), fresh arrays."""
-        self._obs[0] = obs
+        """One step: obs (n, D) float32 -> (actions (n, A), latents (n, L) or None), fresh arrays."""
+        self._obs[:] = obs
         action, latent = self.run()
         return action.copy(), (latent.copy() if latent is not None else None)

@@ -58,11 +58,12 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
         main.reset()
         twin.reset()
         for t in range(n_steps):
-            vals = env.sense(cmds[t])
-            s = env.obs_builder.build(env.perceive(vals, r_a))
-            s2 = twin_obs.build(env.perceive(vals, r_b))
+            vals = env.sense(cmds[t : t + 1])  # one instance: (1, d) arrays
+            s = env.obs_builder.build(env.perceive(vals, [r_a]))
+            s2 = twin_obs.build(env.perceive(vals, [r_b]))
             action, z = main(s)
             _, z2 = twin(s2)
+            z, z2 = z[0], z2[0]
             zs.append(z)
             d = float(np.linalg.norm(z - z2))  # d_t = ||phi(s_t) - phi(s'_t)||
             dev[ep, t] = d
@@ -72,7 +73,7 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
             if t > 0 and dev[ep, t - 1] > EPS:
                 ratios.append(d / dev[ep, t - 1])  # d_{t+1} / d_t
             env.step(action)
-            if env.fallen():
+            if env.fallen()[0]:
                 break
     with warnings.catch_warnings():  # steps after every episode fell are all-NaN columns
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -127,16 +128,17 @@ def impulse(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None =
         twin.reset()
         d = np.full(span, np.nan)
         for t in range(n_steps):
-            vals = env.sense(cmds[t])
+            vals = env.sense(cmds[t : t + 1])  # one instance: (1, d) arrays
             clean = env.perceive(vals, None)
             s = env.obs_builder.build(clean)
-            s2 = twin_obs.build(env.perceive(vals, r_noise) if t == IMPULSE_T0 else clean)
+            s2 = twin_obs.build(env.perceive(vals, [r_noise]) if t == IMPULSE_T0 else clean)
             action, z = main(s)
             _, z2 = twin(s2)
+            z, z2 = z[0], z2[0]
             if t >= IMPULSE_T0:
                 d[t - IMPULSE_T0] = float(np.linalg.norm(z - z2))  # d_t = ||phi(s_t) - phi(s'_t)||
             env.step(action)
-            if env.fallen():
+            if env.fallen()[0]:
                 break
         if not np.all(np.isfinite(d)) or d[0] <= EPS:
             continue

@@ -277,19 +277,20 @@ class RerunRecorder:
         self.rec.log("events", rr.TextLog(f"{self.tabs[-1].label} starts", level="INFO"))
 
     def step(self, env, latent: np.ndarray | None) -> None:
-        """Buffer what the metrics record does not hold: body poses, joints, scans, latent."""
+        """Buffer what the metrics record does not hold: body poses, joints, scans, latent (of the
+        env's first instance: recording runs one episode at a time)."""
         e, i = self._ep, self._ep["n"]
         d = env.data
         e["xpos"][i] = d.xpos
         e["xquat"][i] = d.xquat
         e["q"][i] = d.qpos[env.robot.qpos_idx]
-        e["target"][i] = env.joint_targets()
+        e["target"][i] = env.joint_targets()[0]
         if e["scan_clean"] is not None and env.scan_clean is not None:
-            pts = env.scanner.last_points.T
+            pts = env.scanner.last_points[0].T
             e["scan_clean"][i, :, :2] = pts
-            e["scan_clean"][i, :, 2] = env.scan_clean.ravel()
+            e["scan_clean"][i, :, 2] = env.scan_clean[0].ravel()
             e["scan_noisy"][i, :, :2] = pts
-            e["scan_noisy"][i, :, 2] = env.scan_noisy.ravel()
+            e["scan_noisy"][i, :, 2] = env.scan_noisy[0].ravel()
         if e["latent"] is not None and latent is not None:
             e["latent"][i] = latent
         e["n"] = i + 1

@@ -264,9 +264,10 @@ class Robot:
     def base_dof(self) -> int:
         return int(self.model.jnt_dofadr[self.model.body_jntadr[self.base_body]])
 
-    def lowest_point(self) -> float:
-        """World z of the lowest point of any colliding geom (boxes, spheres, capsules, ellipsoids)."""
-        m, d = self.model, self.data
+    def lowest_point(self, data: mujoco.MjData | None = None) -> float:
+        """World z of the lowest point of any colliding geom (boxes, spheres, capsules, ellipsoids),
+        in `data` (default: the robot's own)."""
+        m, d = self.model, data if data is not None else self.data
         low = np.inf
         for g in range(m.ngeom):
             if m.geom_bodyid[g] == 0 or (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0):

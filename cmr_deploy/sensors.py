@@ -1,66 +1,25 @@
-"""Proprioception read from MuJoCo state, in the frames the contract states.
+"""Proprioception read from MuJoCo state, in the frames the contract states, batched over instances.
 
 MuJoCo conventions used here: quaternions are (w, x, y, z); the free joint's qvel[0:3] is the
 world-frame linear velocity of the base, qvel[3:6] its angular velocity in the base (body) frame.
+Every array carries a leading instance axis n (one row per simulated G1).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 
-def yaw_of(rot: np.ndarray) -> float:
-    """Heading angle (rad) of a body -> world rotation matrix: atan2 of its x axis in the world plane."""
-    return math.atan2(rot[1, 0], rot[0, 0])
+def yaw_of(rot: np.ndarray) -> np.ndarray:
+    """(n,) heading angles (rad) of (n, 3, 3) body -> world rotations: atan2 of their x axes in the world plane."""
+    return np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
 
 
-def roll_pitch_of(rot: np.ndarray) -> tuple[float, float]:
-    """Roll and pitch (rad, ZYX Euler) of a body -> world rotation matrix."""
-    r20, r21, r22 = rot[2].tolist()
-    return math.atan2(r21, r22), math.asin(min(1.0, max(-1.0, -r20)))
-
-
-@dataclass
-class BaseState:
-    """Base (pelvis) kinematics at one instant."""
-
-    pos: np.ndarray  # world frame, m
-    rot: np.ndarray  # body -> world rotation
-    lin_vel_world: np.ndarray  # m/s, world frame
-    ang_vel_body: np.ndarray  # rad/s, body frame
-
-    @property
-    def lin_vel_body(self) -> np.ndarray:
-        return self.rot.T @ self.lin_vel_world
-
-    @property
-    def projected_gravity(self) -> np.ndarray:
-        """Unit gravity direction (0, 0, -1) in the body frame: minus the third row of rot."""
-        return -self.rot[2]
-
-    @property
-    def yaw(self) -> float:
-        return yaw_of(self.rot)
-
-    def heading_velocity(self) -> np.ndarray:
-        """(vx, vy, yaw rate) in the yaw (heading) frame; see `heading_velocity`."""
-        return heading_velocity(self.rot[None], self.lin_vel_world[None], self.ang_vel_body[None])[0]
-
-
-def heading_velocity(rot: np.ndarray, lin_vel_world: np.ndarray, ang_vel_body: np.ndarray) -> np.ndarray:
-    """(N, 3) planar velocity (vx, vy) rotated by -yaw into the heading frame, and yaw rate = (R w_body)_z.
-
-    rot (N, 3, 3) body -> world; lin_vel_world (N, 3) m/s; ang_vel_body (N, 3) rad/s.
-    """
-    yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
-    c, s = np.cos(yaw), np.sin(yaw)
-    vx, vy = lin_vel_world[:, 0], lin_vel_world[:, 1]
-    wz = np.einsum("nj,nj->n", rot[:, 2, :], ang_vel_body)
-    return np.stack((c * vx + s * vy, -s * vx + c * vy, wz), axis=1)
+def roll_pitch_of(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) roll and pitch (rad, ZYX Euler) of (n, 3, 3) body -> world rotations."""
+    return np.arctan2(rot[:, 2, 1], rot[:, 2, 2]), np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
 
 
 def quats_to_mats(quat: np.ndarray) -> np.ndarray:
@@ -76,16 +35,60 @@ def quats_to_mats(quat: np.ndarray) -> np.ndarray:
     )
 
 
-def read_base(qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int, out: BaseState | None = None) -> BaseState:
-    """Base state from the free joint at qpos[qadr:qadr+7], qvel[vadr:vadr+6]; written into `out`'s
-    arrays when given (the env's per-step path: no allocations), else a new BaseState."""
-    if out is None:
-        out = BaseState(pos=np.zeros(3), rot=np.zeros((3, 3)), lin_vel_world=np.zeros(3), ang_vel_body=np.zeros(3))
-    out.pos[:] = qpos[qadr : qadr + 3]
-    mujoco.mju_quat2Mat(out.rot.reshape(9), qpos[qadr + 3 : qadr + 7])
-    out.lin_vel_world[:] = qvel[vadr : vadr + 3]
-    out.ang_vel_body[:] = qvel[vadr + 3 : vadr + 6]
-    return out
+def to_body(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n, 3) world vectors v in the body frame: R^T v, written out per component (no BLAS, so each
+    instance's result does not depend on how many are batched)."""
+    return rot[:, 0, :] * v[:, 0:1] + rot[:, 1, :] * v[:, 1:2] + rot[:, 2, :] * v[:, 2:3]
+
+
+@dataclass
+class BaseState:
+    """Base (pelvis) kinematics of n instances at one instant."""
+
+    pos: np.ndarray  # (n, 3) world frame, m
+    rot: np.ndarray  # (n, 3, 3) body -> world rotation
+    lin_vel_world: np.ndarray  # (n, 3) m/s, world frame
+    ang_vel_body: np.ndarray  # (n, 3) rad/s, body frame
+
+    @classmethod
+    def from_free_joint(cls, qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int) -> BaseState:
+        """From (n, nq) qpos and (n, nv) qvel with the free joint at qpos[:, qadr:qadr+7], qvel[:, vadr:vadr+6]."""
+        return cls(
+            pos=qpos[:, qadr : qadr + 3],
+            rot=quats_to_mats(qpos[:, qadr + 3 : qadr + 7]),
+            lin_vel_world=qvel[:, vadr : vadr + 3],
+            ang_vel_body=qvel[:, vadr + 3 : vadr + 6],
+        )
+
+    @property
+    def lin_vel_body(self) -> np.ndarray:
+        return to_body(self.rot, self.lin_vel_world)
+
+    @property
+    def projected_gravity(self) -> np.ndarray:
+        """(n, 3) unit gravity direction (0, 0, -1) in the body frame: minus the third row of rot."""
+        return -self.rot[:, 2]
+
+    @property
+    def yaw(self) -> np.ndarray:
+        return yaw_of(self.rot)
+
+    def heading_velocity(self) -> np.ndarray:
+        """(n, 3) (vx, vy, yaw rate) in the yaw (heading) frame; see `heading_velocity`."""
+        return heading_velocity(self.rot, self.lin_vel_world, self.ang_vel_body)
+
+
+def heading_velocity(rot: np.ndarray, lin_vel_world: np.ndarray, ang_vel_body: np.ndarray) -> np.ndarray:
+    """(N, 3) planar velocity (vx, vy) rotated by -yaw into the heading frame, and yaw rate = (R w_body)_z.
+
+    rot (N, 3, 3) body -> world; lin_vel_world (N, 3) m/s; ang_vel_body (N, 3) rad/s.
+    """
+    yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    vx, vy = lin_vel_world[:, 0], lin_vel_world[:, 1]
+    r2, w = rot[:, 2, :], ang_vel_body
+    wz = r2[:, 0] * w[:, 0] + r2[:, 1] * w[:, 1] + r2[:, 2] * w[:, 2]
+    return np.stack((c * vx + s * vy, -s * vx + c * vy, wz), axis=1)
 
 
 class HeightScanner:
@@ -99,17 +102,25 @@ class HeightScanner:
         ys = (np.arange(cols) - (cols - 1) / 2) * spacing
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         self.shape = (rows, cols)
-        self.local = np.stack((gx.ravel(), gy.ravel()))  # (2, N) heading-frame offsets, m
-        self.last_points = np.zeros_like(self.local)  # world (x, y) of the last scan
+        self.local = np.stack((gx.ravel(), gy.ravel()))  # (2, P) heading-frame offsets, m
+        self.last_points = np.zeros((1, *self.local.shape))  # (n, 2, P) world (x, y) of the last scan
 
     def points(self, base: BaseState) -> np.ndarray:
-        """(2, N) world (x, y) of the grid points."""
-        yaw = base.yaw
-        c, s = math.cos(yaw), math.sin(yaw)
-        rot = np.array(((c, -s), (s, c)))
-        return rot @ self.local + base.pos[:2, None]
+        """(n, 2, P) world (x, y) of the grid points: x = c lx - s ly + px, y = s lx + c ly + py."""
+        yaw = base.yaw[:, None]
+        c, s = np.cos(yaw), np.sin(yaw)
+        lx, ly = self.local
+        out = np.empty((len(yaw), 2, lx.size))
+        x, y = out[:, 0], out[:, 1]
+        np.multiply(c, lx, out=x)
+        x -= s * ly
+        x += base.pos[:, 0:1]
+        np.multiply(s, lx, out=y)
+        y += c * ly
+        y += base.pos[:, 1:2]
+        return out
 
     def scan(self, terrain, base: BaseState) -> np.ndarray:
-        """(rows, cols) terrain heights (m, world z) under the grid points."""
-        self.last_points = self.points(base)
-        return terrain.height_at(*self.last_points).reshape(self.shape)
+        """(n, rows, cols) terrain heights (m, world z) under the grid points."""
+        self.last_points = p = self.points(base)
+        return terrain.height_at(p[:, 0], p[:, 1]).reshape(-1, *self.shape)

@@ -24,7 +24,7 @@ from cmr_deploy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading
 from cmr_deploy.env import EnvConfig, G1Env
 from cmr_deploy.errors import CmrError
 from cmr_deploy.fileio import sha256_file
-from cmr_deploy.metrics import EpisodeRecord, episode_metrics, summarize
+from cmr_deploy.metrics import RecordBatch, episode_metrics, summarize
 from cmr_deploy.noise import NoiseConfig
 from cmr_deploy.policy import OnnxPolicy
 from cmr_deploy.robot import DEFAULT_ROBOT
@@ -108,6 +108,135 @@ def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
     return {n: np.random.default_rng(s) for n, s in zip(names, ss.spawn(len(names)))}
 
 
+class _Slots:
+    """The episodes running on an environment's instances: which episode each instance holds, its
+    spawn direction, commands and noise stream; an instance that finishes takes the next index."""
+
+    def __init__(self, env: G1Env, policy: OnnxPolicy, cfg: RunConfig, indices: list[int]):
+        self.env, self.policy, self.cfg = env, policy, cfg
+        self.n_steps = max(1, int(round(cfg.duration / env.dt)))
+        self.queue = list(indices)[::-1]  # next episode at the end
+        n = env.n
+        self.index = np.full(n, -1)
+        self.active = np.zeros(n, dtype=bool)
+        self.direction = np.zeros(n)
+        self.cmds = np.zeros((n, self.n_steps, 3))
+        self.noise: list[np.random.Generator] = [np.random.default_rng(0)] * n
+        self.rec = RecordBatch(n, self.n_steps, env.n_joints, env.n_actions)
+
+    def start(self, i: int) -> bool:
+        """Instance i begins the next queued episode (False when none is left).
+
+        Spawn (stream "init"): the traverse direction is one of the terrain's HEADINGS, the initial
+        yaw that direction + U(-spawn_yaw_jitter, spawn_yaw_jitter), each joint default +
+        U(-spawn_joint_jitter, spawn_joint_jitter)."""
+        self.active[i] = bool(self.queue)
+        if not self.queue:
+            return False
+        env, cfg = self.env, self.cfg
+        index = self.queue.pop()
+        rngs = episode_rngs(cfg.seed, index)
+        init = rngs["init"]
+        direction = HEADINGS[int(init.integers(len(HEADINGS)))]
+        yaw0 = direction + init.uniform(-cfg.spawn_yaw_jitter, cfg.spawn_yaw_jitter)
+        env.reset(i, yaw0, init.uniform(-cfg.spawn_joint_jitter, cfg.spawn_joint_jitter, env.n_joints))
+        if cfg.mode == "forward":
+            self.cmds[i] = (cfg.forward_speed, 0.0, 0.0)
+        else:
+            self.cmds[i] = sample_schedule(
+                rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands
+            )
+        self.policy.reset(i)
+        self.index[i], self.direction[i], self.noise[i] = index, direction, rngs["noise"]
+        self.rec.start(i, env.base_qpos[i], direction)
+        return True
+
+
+def run_episodes(
+    env: G1Env,
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    indices: list[int],
+    on_step: Callable | None = None,
+    recorder=None,
+    record_as: tuple[int, str, str | None] | None = None,
+    on_result: Callable[[EpisodeResult], None] | None = None,
+) -> list[EpisodeResult]:
+    """Episodes `indices` of `cfg.duration` seconds on the env's n instances (the policy is bound
+    for n), results in the order of `indices`; a fall or a non-finite action ends one early and its instance takes
+    the next index. Forward mode commands (forward_speed, 0, heading hold on the traverse direction).
+
+    With n = 1 (a single episode at a time): `on_step(env, obs, action, latent)` is called after
+    every step with views of the policy's buffers (valid until the next step: copy what you keep);
+    `recorder` (a RerunRecorder) gets the episode as (entity index, tab label, terrain key)
+    `record_as` (default: index, a label from cfg) and its steps, and what it has is flushed even if
+    the episode is interrupted. `on_result` is called as each episode ends.
+    """
+    if (on_step is not None or recorder is not None) and env.n != 1:
+        raise CmrError("per-step callbacks and recording run one episode at a time (an environment of n = 1)")
+    if policy.n != env.n:
+        policy.set_batch(env.n)
+    sl = _Slots(env, policy, cfg, indices)
+    dt, n_steps, rec = env.dt, sl.n_steps, sl.rec
+    forward, yaw_range = cfg.mode == "forward", cfg.commands.yaw
+    results: dict[int, EpisodeResult] = {}
+    rows = np.arange(env.n)
+    cmd = np.zeros((env.n, 3))
+    buffer = policy.input
+
+    def begin(i: int) -> None:
+        if sl.start(i) and recorder is not None:
+            k = sl.index[i]
+            key, label, terrain_key = record_as or (k, episode_label(policy.path.stem, cfg, k), None)
+            recorder.begin_episode(key, env, n_steps, policy.latent_dim, label=label, terrain=terrain_key)
+
+    def finish(i: int, fell: bool, failure: str | None) -> None:
+        r = sl.rec.episode(i)
+        m = episode_metrics(r, dt, fell or failure is not None, GOAL)
+        res = EpisodeResult(index=int(sl.index[i]), metrics=m, fell=fell, failure=failure)
+        results[res.index] = res
+        if recorder is not None:
+            recorder.end_episode(record_as[0] if record_as else res.index, env, res, r)
+        if on_result is not None:
+            on_result(res)
+        begin(i)
+
+    for i in range(env.n):
+        begin(i)
+    try:
+        while sl.active.any():
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            t = rec.t
+            cmd[:] = sl.cmds[rows, np.minimum(t, n_steps - 1)]
+            if forward:
+                cmd[:, 2] = heading_hold(env.heading(), sl.direction, yaw_range)
+            obs = env.observe(cmd, sl.noise, out=buffer)
+            action, latent = policy.run()
+            finite = np.isfinite(action.sum(axis=1))  # NaN or inf anywhere makes the sum non-finite
+            moving = sl.active & finite
+            env.step(action, moving)
+            rec.add(moving, cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
+            if recorder is not None and moving[0]:
+                recorder.step(env, None if latent is None else latent[0])
+            if on_step is not None and moving[0]:
+                on_step(env, obs[0], action[0], None if latent is None else latent[0])
+            fell = env.fallen() & moving
+            over = moving & ~fell & (rec.t >= n_steps)
+            if not (fell.any() or over.any()) and finite.all():
+                continue
+            for i in np.flatnonzero(sl.active & ~finite).tolist():
+                finish(i, False, f"non-finite action at t={rec.t[i] * dt:.2f} s")
+            for i in np.flatnonzero(fell).tolist():
+                finish(i, True, f"fall at t={rec.t[i] * dt:.2f} s")
+            for i in np.flatnonzero(over).tolist():
+                finish(i, False, None)
+    finally:
+        if recorder is not None and sl.active[0]:  # interrupted: flush what the recorder has
+            recorder.end_episode(record_as[0] if record_as else int(sl.index[0]), env, None, sl.rec.episode(0))
+    return [results[i] for i in indices]
+
+
 def run_episode(
     env: G1Env,
     policy: OnnxPolicy,
@@ -117,69 +246,8 @@ def run_episode(
     recorder=None,
     record_as: tuple[int, str, str | None] | None = None,
 ) -> EpisodeResult:
-    """One episode of `cfg.duration` seconds; a fall or a non-finite action ends it early.
-
-    Spawn (stream "init"): the traverse direction is one of the terrain's HEADINGS, the initial yaw
-    that direction + U(-spawn_yaw_jitter, spawn_yaw_jitter), each joint default + U(-spawn_joint_jitter,
-    spawn_joint_jitter). Forward mode commands (forward_speed, 0, heading hold on the traverse direction).
-
-    `on_step(env, obs, action, latent)` is called after every step with views of the policy's
-    buffers (valid until the next step: copy what you keep); `recorder` (a RerunRecorder) gets the
-    episode as (entity index, tab label, terrain key) `record_as` (default: index, a label from cfg) and
-    episode's steps, and what it has is flushed even if the episode is interrupted.
-    """
-    dt = env.dt
-    n_steps = max(1, int(round(cfg.duration / dt)))
-    rngs = episode_rngs(cfg.seed, index)
-    init = rngs["init"]
-    direction = HEADINGS[int(init.integers(len(HEADINGS)))]
-    yaw0 = direction + init.uniform(-cfg.spawn_yaw_jitter, cfg.spawn_yaw_jitter)
-    env.reset(yaw0, init.uniform(-cfg.spawn_joint_jitter, cfg.spawn_joint_jitter, env.n_joints))
-    forward = cfg.mode == "forward"
-    if forward:
-        cmds = np.zeros((n_steps, 3))
-        cmds[:, 0] = cfg.forward_speed
-        yaw_range = cfg.commands.yaw
-    else:
-        cmds = sample_schedule(rngs["commands"], n_steps, max(1, int(round(cfg.resample / dt))), cfg.commands)
-    policy.reset()
-    rec = EpisodeRecord(n_steps, env.n_joints, env.n_actions)
-    rec.start(env.base_qpos, direction)
-    fell, failure, result = False, None, None
-    if recorder is not None:
-        k, label, terrain_key = record_as or (index, episode_label(policy.path.stem, cfg, index), None)
-        recorder.begin_episode(k, env, n_steps, policy.latent_dim, label=label, terrain=terrain_key)
-    noise_rng, buffer, live = rngs["noise"], policy.input, env.record_sources()
-    try:
-        for t in range(n_steps):
-            if STOP.is_set():
-                raise KeyboardInterrupt
-            cmd = cmds[t]
-            if forward:
-                cmd[2] = heading_hold(env.heading(), direction, yaw_range)
-            obs = env.observe(cmd, noise_rng, out=buffer)
-            action, latent = policy.run()
-            if not math.isfinite(float(action.sum())):  # NaN or inf anywhere makes the sum non-finite
-                failure = f"non-finite action at t={t * dt:.2f} s"
-                break
-            env.step(action)
-            if live is not None:
-                rec.add(cmd, *live, action)
-            else:
-                rec.add(cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
-            if recorder is not None:
-                recorder.step(env, latent)
-            if on_step is not None:
-                on_step(env, obs, action, latent)
-            if env.fallen():
-                fell, failure = True, f"fall at t={(t + 1) * dt:.2f} s"
-                break
-        m = episode_metrics(rec, dt, fell or failure is not None, GOAL)
-        result = EpisodeResult(index=index, metrics=m, fell=fell, failure=failure)
-    finally:
-        if recorder is not None:
-            recorder.end_episode(record_as[0] if record_as else index, env, result, rec)
-    return result
+    """Episode `index` alone (an environment and policy of n = 1); see `run_episodes`."""
+    return run_episodes(env, policy, cfg, [index], on_step, recorder, record_as)[0]
 
 
 def episode_label(policy: str, cfg: RunConfig, index: int) -> str:
@@ -240,9 +308,20 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
     }
 
 
-def make_env(contract, cfg: RunConfig, env_cfg: EnvConfig | None = None) -> G1Env:
-    """The environment a run configuration describes: its terrain (seeded by the run's seed) and noise."""
-    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg or EnvConfig(), cfg.noise)
+def make_env(contract, cfg: RunConfig, env_cfg: EnvConfig | None = None, n: int = 1) -> G1Env:
+    """The environment a run configuration describes: its terrain (seeded by the run's seed) and
+    noise, with n instances."""
+    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg or EnvConfig(), cfg.noise, n)
+
+
+BATCH = 16  # episodes run at once in one process (per-step Python and policy costs shared)
+
+
+def batch_size(policy: OnnxPolicy, episodes: int, recorder=None, batch: int = BATCH) -> int:
+    """Instances per environment: one when recording or when the policy cannot batch, else up to `batch`."""
+    if recorder is not None or not policy.batchable:
+        return 1
+    return max(1, min(batch, episodes))
 
 
 def evaluate(
@@ -251,16 +330,22 @@ def evaluate(
     env_cfg: EnvConfig | None = None,
     progress: Callable[[int], None] | None = None,
     recorder=None,
+    batch: int = BATCH,
 ) -> dict:
-    """Run `cfg.episodes` episodes; return {"summary", "episodes", "provenance"}."""
+    """Run `cfg.episodes` episodes, up to `batch` at once (their results are the ones they have alone);
+    return {"summary", "episodes", "provenance"}."""
     cfg.check()
     env_cfg = env_cfg or EnvConfig()
-    env = make_env(policy.contract, cfg, env_cfg)
-    results = []
-    for i in range(cfg.episodes):
-        results.append(run_episode(env, policy, cfg, i, recorder=recorder))
-        if progress:
-            progress(1)
+    n = batch_size(policy, cfg.episodes, recorder, batch)
+    env = make_env(policy.contract, cfg, env_cfg, n)
+    results = run_episodes(
+        env,
+        policy,
+        cfg,
+        list(range(cfg.episodes)),
+        recorder=recorder,
+        on_result=(lambda r: progress(1)) if progress else None,
+    )
     episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
     result = {
         "schema_version": SCHEMA_VERSION,

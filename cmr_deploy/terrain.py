@@ -99,6 +99,8 @@ class Terrain:
     def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain height (m, world z) at world (x, y), vectorized: the highest box top over the point,
         else the floor. (Subclasses replace this generic O(points x boxes) query with a closed form.)"""
+        if not self.boxes:
+            return np.full(np.shape(x), self.floor)
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         h = np.full(x.shape, self.floor)
         if self.boxes:

@@ -45,12 +45,12 @@ def test_torque_is_pd_on_default_plus_scaled_clipped_action():
     limited = m.actuator_forcelimited[r.act_idx].astype(bool)
     tau = np.where(limited, np.clip(tau, lo, hi), tau)
     np.testing.assert_allclose(d.actuator_force[r.act_idx], tau, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(env.joint_targets(), target, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(env.joint_targets()[0], target, rtol=0, atol=1e-12)
 
 
 def test_reset_holds_the_default_pose():
     env = G1Env(legs_only_contract(), make_terrain("flat"))
-    np.testing.assert_allclose(env.joint_targets(), env.default, atol=1e-12)
+    np.testing.assert_allclose(env.joint_targets()[0], env.default, atol=1e-12)
     mujoco.mj_forward(env.model, env.data)
     f = env.data.actuator_force[env.robot.act_idx]
     assert np.all(np.abs(f) < 1e-6 + 1e-9 * np.abs(env.default).max())  # at the default pose, at rest
@@ -64,6 +64,7 @@ def test_joint_observations_follow_the_contracts_obs_joint_order():
     r, d = env.robot, env.data
     d.qpos[r.qpos_idx] = np.asarray(c.default_pos) + np.linspace(-0.1, 0.1, len(c.joint_names))
     d.qvel[r.dof_idx] = np.linspace(-1.0, 1.0, len(c.joint_names))
-    values = env.sense(np.zeros(3))
+    env._gather(0)  # the env's state arrays from MuJoCo's (as reset and step do)
+    values = {k: v[0] for k, v in env.sense(np.zeros((1, 3))).items()}
     np.testing.assert_allclose(values["dof_pos"], np.linspace(-0.1, 0.1, len(c.joint_names))[::-1], atol=1e-12)
     np.testing.assert_allclose(values["dof_vel"], np.linspace(-1.0, 1.0, len(c.joint_names))[::-1], atol=1e-12)

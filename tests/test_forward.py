@@ -85,7 +85,7 @@ def test_spawn_faces_a_traverse_direction(zero_policy):
     env = make_env(zero_policy.contract, cfg)
     first = []  # the yaw after each episode's single step
     for i in range(12):
-        run_episode(env, zero_policy, cfg, i, on_step=lambda e, *_: first.append(e.heading()))
+        run_episode(env, zero_policy, cfg, i, on_step=lambda e, *_: first.append(float(e.heading()[0])))
     assert len(first) == 12
     for y in first:  # within the jitter (plus one step's drift) of one of HEADINGS
         assert min(abs(wrap_angle(y - h)) for h in HEADINGS) < cfg.spawn_yaw_jitter + 0.05

@@ -27,16 +27,17 @@ def small_contract(terms, history=None):
 
 
 def values(k: float):
+    """One instance's term values, (1, d) each."""
     return {
-        "command": np.array([1.0, 2.0, 3.0]) * k,
-        "dof_pos": np.array([4.0, 5.0]) * k,
-        "base_ang_vel": np.ones(3) * k,
+        "command": np.array([[1.0, 2.0, 3.0]]) * k,
+        "dof_pos": np.array([[4.0, 5.0]]) * k,
+        "base_ang_vel": np.ones((1, 3)) * k,
     }
 
 
 def test_order_scale_clip():
     c = small_contract([{"name": "dof_pos", "scale": [1.0, 10.0], "clip": 30}, {"name": "command", "scale": 0.5}])
-    obs = ObservationBuilder(c).build(values(1.0))
+    obs = ObservationBuilder(c).build(values(1.0))[0]
     np.testing.assert_allclose(obs, [4.0, 30.0, 0.5, 1.0, 1.5])
     assert obs.dtype == np.float32
 
@@ -53,8 +54,8 @@ def test_history_layouts(layout, newest_first):
     c = small_contract([{"name": "history"}], hist)
     b = ObservationBuilder(c)
     for k in (1.0, 2.0, 3.0):
-        obs = b.build(values(k))
-    frames = {k: np.concatenate([values(k)["dof_pos"], 2.0 * values(k)["command"]]) for k in (1.0, 2.0, 3.0)}
+        obs = b.build(values(k))[0]
+    frames = {k: np.concatenate([values(k)["dof_pos"][0], 2.0 * values(k)["command"][0]]) for k in (1.0, 2.0, 3.0)}
     order = [3.0, 2.0, 1.0] if newest_first else [1.0, 2.0, 3.0]
     stack = np.stack([frames[k] for k in order])
     want = (
@@ -67,21 +68,21 @@ def test_history_layouts(layout, newest_first):
 
 def test_history_starts_filled_with_current_frame():
     c = small_contract([{"name": "history"}], {"length": 4, "terms": [{"name": "dof_pos"}]})
-    obs = ObservationBuilder(c).build(values(1.0))
+    obs = ObservationBuilder(c).build(values(1.0))[0]
     np.testing.assert_allclose(obs, np.tile([4.0, 5.0], 4))
 
 
 def test_gait_clock_advances_wraps_and_holds():
     clock = GaitClock(GaitPhase(period=1.0, offsets=[0.0, math.pi]), dt=0.02)
-    walk, stand = np.array([0.5, 0.0, 0.0]), np.zeros(3)
-    np.testing.assert_allclose(clock.observe(walk), [0.0, -math.pi])  # pi is reported wrapped, as -pi
+    walk, stand = np.array([[0.5, 0.0, 0.0]]), np.zeros((1, 3))
+    np.testing.assert_allclose(clock.observe(walk)[0], [0.0, -math.pi])  # pi is reported wrapped, as -pi
     clock.advance()
-    ph = clock.observe(walk)
+    ph = clock.observe(walk)[0]
     assert ph[0] == pytest.approx(2 * math.pi * 0.02)
     assert ph[1] == pytest.approx(-math.pi + 2 * math.pi * 0.02)
-    np.testing.assert_allclose(clock.observe(stand), [math.pi, math.pi])
+    np.testing.assert_allclose(clock.observe(stand)[0], [math.pi, math.pi])
     clock.advance()
-    np.testing.assert_allclose(clock.observe(walk), [0.0, -math.pi])  # restarts after standing
+    np.testing.assert_allclose(clock.observe(walk)[0], [0.0, -math.pi])  # restarts after standing
 
 
 def test_gait_clock_sin_cos_match_the_phase():
@@ -89,9 +90,9 @@ def test_gait_clock_sin_cos_match_the_phase():
     b = GaitClock(GaitPhase(period=0.8, offsets=[0.0, math.pi]), dt=0.02)
     rng = np.random.default_rng(0)
     for _ in range(300):
-        cmd = rng.uniform(-1, 1, 3) * (rng.random() > 0.1)  # standing now and then
+        cmd = rng.uniform(-1, 1, (1, 3)) * (rng.random() > 0.1)  # standing now and then
         ph = a.observe(cmd)
-        assert np.all((ph >= -math.pi) & (ph < math.pi)) or a.standing
+        assert np.all((ph >= -math.pi) & (ph < math.pi)) or a.standing[0]
         s, c = b.sin_cos(cmd)
         np.testing.assert_allclose(s, np.sin(ph), atol=1e-12)
         np.testing.assert_allclose(c, np.cos(ph), atol=1e-12)

@@ -62,6 +62,22 @@ def _student(method: str):
     return ActorCritic(ArchConfig.from_contract(method, student)), student
 
 
+def test_stages_add_up_to_samples_total(tmp_path, teacher_onnx):
+    """A fine-tuning stage's checkpoint records its recipe, both stages' commands and their samples together."""
+    from cmr_deploy.distill import smoke_config, train
+    from cmr_deploy.nn.checkpoint import read
+
+    one = smoke_config(str(tmp_path / "one.pt"), "naive")
+    one.teacher, one.recipe = str(teacher_onnx), "r1"
+    train(one, echo=lambda s: None)
+    two = smoke_config(str(tmp_path / "two.pt"), "naive")
+    two.teacher, two.recipe, two.init = str(teacher_onnx), "r1", one.out
+    train(two, echo=lambda s: None)
+    infos = read(tmp_path / "two.pt")["infos"]
+    assert infos["recipe"] == "r1" and len(infos["stages"]) == 2
+    assert infos["samples_total"] == 2 * infos["samples"] == 16
+
+
 def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
     import torch
 
@@ -89,18 +105,19 @@ def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
 
 def test_proprioceptive_training_noise_is_drawn_per_episode():
     from cmr_deploy import contract as C
-    from cmr_deploy.distill import DEFAULT_TEACHER_CONTRACT, TrainConfig, _Slot
+    from cmr_deploy.distill import DEFAULT_TEACHER_CONTRACT, TrainConfig, _Group
 
     teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
     student = C.cmr_observation(teacher, history=6)
-    paper = _Slot(TrainConfig(episode_s=1.0), student, teacher, 0)
+    paper = _Group(TrainConfig(episode_s=1.0), student, teacher, 0, 2)
     assert paper.env.noise.cfg.alpha_proprio == 0.0 and paper.env.noise.cfg.alpha_percept == 1.0
-    slot = _Slot(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0)
+    group = _Group(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0, 2)
     levels = []
-    for _ in range(20):
-        slot.reset()
-        levels.append(slot.env.noise.cfg.alpha_proprio)
-        assert slot.env.noise.cfg.alpha_percept == 1.0
+    for _ in range(10):
+        for i in range(2):
+            group.reset(i)
+        levels.extend(group.env.noise.proprio_gain * group.env.noise.cfg.alpha_proprio)
+        assert group.env.noise.cfg.alpha_percept == 1.0
     assert 0.0 <= min(levels) and max(levels) <= 2.0 and len(set(levels)) == 20
 
 

@@ -1,12 +1,14 @@
 """Benchmark: the full sim2sim loop against raw physics over the same steps, in one process.
 
-The full loop is sim2sim's own `run_episode` (observation, ONNX policy, actuation, metrics record,
-fall check, the episode's metrics). Raw physics replays, open loop, the controls it produced, from
+The full loop is sim2sim's own `run_episodes` (observation, ONNX policy, actuation, metrics record,
+fall check, the episode's metrics) on a batch of n instances that all run episode 0 (so each
+follows the same trajectory). Raw physics replays, open loop, the controls episode 0 produced, from
 the same initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else
-around it.
-Prints per-step times, the ratio full / raw and the real-time factor of the full loop.
+around it. Prints, per batch size, the time per episode-step (full loop time / (n x steps)), the
+ratio full / raw and the real-time factor per core.
 
     python tools/bench_sim2sim.py [--policy FILE.onnx --contract FILE.toml] [--steps 1000] [--repeats 5]
+        [--batch 1 8 16]
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.env import G1Env
 from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.sim2sim import RunConfig, run_episode
+from cmr_deploy.sim2sim import RunConfig, run_episode, run_episodes
 from cmr_deploy.terrain import make_terrain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,16 +48,19 @@ def recorded_controls(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> np.ndar
 
 
 def full_loop(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> float:
-    """Seconds for sim2sim's own episode loop (run_episode, exactly as cmr-sim2sim runs it). The
-    episode is deterministic (fixed seed, no noise), so every repeat follows the recorded trajectory."""
+    """Seconds for sim2sim's own episode loop (run_episodes, as cmr-sim2sim runs it) with every
+    instance on episode 0. The episode is deterministic (fixed seed, no noise), so every instance
+    and repeat follows the recorded trajectory."""
     t0 = time.perf_counter()
-    run_episode(env, policy, cfg, 0)
+    for r in run_episodes(env, policy, cfg, [0] * env.n):
+        if r.failure:
+            raise SystemExit(f"error: the batched episode did not complete ({r.failure})")
     return time.perf_counter() - t0
 
 
 def raw_physics(env: G1Env, ctrl: np.ndarray) -> float:
     """Seconds for the same substeps with the recorded controls and nothing else."""
-    env.reset()
+    env.reset(0)
     m, d, n = env.model, env.data, env.contract.decimation
     t0 = time.perf_counter()
     for c in ctrl:
@@ -70,6 +75,7 @@ def main() -> None:
     ap.add_argument("--contract", type=Path, help="sidecar TOML (default: the teacher's, for the teacher)")
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 8, 16])
     args = ap.parse_args()
     if not args.policy.is_file():
         raise SystemExit(f"error: policy file not found: {args.policy} (give --policy and --contract)")
@@ -77,24 +83,26 @@ def main() -> None:
         args.contract = TEACHER_TOML
     contract = contract_mod.load_toml(args.contract) if args.contract else None
     policy = OnnxPolicy(args.policy, contract)
-    env = G1Env(policy.contract, make_terrain("flat"))
-    cfg = RunConfig(episodes=1, duration=args.steps * env.dt, seed=0)
-    ctrl = recorded_controls(env, policy, cfg)
-    full, raw = [], []
-    for _ in range(args.repeats):  # interleaved, so both see the same machine conditions
-        tf = full_loop(env, policy, cfg)
-        tr = raw_physics(env, ctrl)
-        full.append(tf)
-        raw.append(tr)
-    tf, tr = min(full), min(raw)  # least-disturbed repeat of each
-    us = 1e6 / args.steps
+    if not policy.batchable and max(args.batch) > 1:
+        raise SystemExit(f"error: {args.policy} has a fixed batch dimension; give --batch 1")
+    one = G1Env(policy.contract, make_terrain("flat"))
+    cfg = RunConfig(episodes=1, duration=args.steps * one.dt, seed=0)
+    ctrl = recorded_controls(one, policy, cfg)
     print(
-        f"steps per repeat      {args.steps} policy steps x {env.contract.decimation} substeps, {args.repeats} repeats"
+        f"steps per repeat      {args.steps} policy steps x {one.contract.decimation} substeps, {args.repeats} repeats"
     )
-    print(f"raw physics           {tr * us:8.1f} us / policy step")
-    print(f"full loop             {tf * us:8.1f} us / policy step")
-    print(f"ratio full / raw      {tf / tr:8.2f}   (target <= 1.5)")
-    print(f"real-time factor      {args.steps * env.dt / tf:8.1f}x  (target >= 60x, one core)")
+    for n in args.batch:
+        env = G1Env(policy.contract, make_terrain("flat"), n=n)
+        full, raw = [], []
+        for _ in range(args.repeats):  # interleaved, so both see the same machine conditions
+            full.append(full_loop(env, policy, cfg) / n)
+            raw.append(raw_physics(one, ctrl))
+        tf, tr = min(full), min(raw)  # least-disturbed repeat of each
+        us = 1e6 / args.steps
+        print(
+            f"batch {n:3d}: raw physics {tr * us:7.1f} us, full loop {tf * us:7.1f} us per episode-step; "
+            f"ratio full / raw {tf / tr:5.2f}; real-time factor {args.steps * one.dt / tf:6.1f}x per core"
+        )
 
 
 if __name__ == "__main__":

@@ -1,14 +1,21 @@
-"""Training throughput against the physics ceiling, on the same cores in one run.
+"""Training throughput against the physics ceiling, on the same cores in one run; optionally the
+wall-clock to a walking CMR student.
 
-    python tools/bench_train.py [--iterations 60] [--seconds 20]
+    python tools/bench_train.py [--iterations 60] [--seconds 10] [--lcp] [--collection-heavy] [--walk-minutes 20]
 
-(a) raw physics: open-loop mj_step of the project's G1 (4 substeps per policy step, the teacher's
-    contract), one process per core, policy steps per second summed over the cores;
-(b) collection: samples per second of cmr-train's rollout phase alone (its environments, the
-    teacher acting and labelling), from cmr-train's own `collect_per_s`;
-(c) end-to-end: samples per second of `cmr-train --method cmr` (16 environments, 2 workers) over
-    `--iterations` iterations, wall clock of the training loop.
-(d) wall-clock to a walking CMR student is not measured by this tool yet.
+(a) raw physics: open-loop replay of the controls the teacher produced in one 20 s episode on each
+    training terrain (flat; uneven at difficulty 0.3), the project's G1 with 4 substeps per policy
+    step, one process per core; policy steps per second summed over the cores, per terrain, and for
+    cmr-train's mix (half its environments on each: the harmonic mean);
+(b) collection: samples per second of cmr-train's rollout phase alone (its batched environments,
+    the teacher acting and labelling), the median of cmr-train's own `collect_per_s`;
+(c) end-to-end: samples per second of `cmr-train --method cmr` with its default settings over
+    `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`;
+(d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume),
+    each chunk followed by a check: 16 episodes x 20 s of random commands on flat and on uneven
+    (difficulty 0.5) under noise case I, seed 1; it passes with <= 1/16 falls on both and
+    tracking_error_lin <= 1.25x the teacher's on the same episodes. Reports the training wall-clock
+    at the first pass (checks and exports not counted) and confirms it on seed 2.
 Needs ../shared/teachers/ppo_g1_29dof.onnx. Run it on a quiet machine.
 """
 
@@ -27,56 +34,157 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+TERRAINS = (("flat", 0.5), ("uneven", 0.3))
+CHUNK_MIN = 3.0
 
 
-def raw_physics(seconds: float) -> float:
-    """Policy steps per second of open-loop physics in this process."""
+def raw_physics(job: tuple[str, float, float]) -> float:
+    """Policy steps per second of open-loop physics in this process: the controls of one teacher
+    episode (20 s of random commands, no noise, seed 0), replayed from its initial state so MuJoCo
+    integrates the same trajectory with nothing around it."""
     import mujoco
 
     from cmr_deploy import contract
-    from cmr_deploy.env import G1Env
-    from cmr_deploy.terrain import make_terrain
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, make_env, run_episode
 
-    env = G1Env(contract.load_toml(TEACHER_TOML), make_terrain("flat"))
+    terrain, difficulty, seconds = job
+    pol = OnnxPolicy(TEACHER, contract.load_toml(TEACHER_TOML))
+    cfg = RunConfig(episodes=1, duration=20.0, seed=0, terrain=terrain, difficulty=difficulty)
+    env = make_env(pol.contract, cfg)
+    ctrl, start = [], []
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.zeros(mujoco.mj_stateSize(env.model, spec))
+
+    def keep(e, *_):
+        ctrl.append(e.data.ctrl.copy())
+
+    real_reset = env.reset
+
+    def reset_and_save(*a, **k):  # the episode's initial state, to replay from
+        real_reset(*a, **k)
+        mujoco.mj_getState(env.model, env.data, state, spec)
+        start.append(state.copy())
+
+    env.reset = reset_and_save
+    r = run_episode(env, pol, cfg, 0, on_step=keep)
+    if r.failure:
+        raise SystemExit(f"error: the teacher's {terrain} episode ended early ({r.failure})")
     m, d = env.model, env.data
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        for _ in range(100):
+        mujoco.mj_setState(m, d, start[-1], spec)
+        mujoco.mj_forward(m, d)
+        for c in ctrl:
+            d.ctrl[:] = c
             mujoco.mj_step(m, d, nstep=env.decimation)
-        steps += 100
-        if steps % 2000 == 0:
-            env.reset()
+        steps += len(ctrl)
     return steps / (time.perf_counter() - t0)
+
+
+def cmr_train(args: list[str], timeout: float | None = None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli import train; train()", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def throughput(method: str, iterations: int, extra: list[str] | None = None) -> tuple[float, float]:
+    """(end-to-end, median collection) samples/s of cmr-train with its defaults (and `extra` options)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        args = ["--method", method, "--iterations", str(iterations), "--out", str(Path(tmp) / "b.pt"), *(extra or [])]
+        r = cmr_train(args)
+    if r.returncode != 0:
+        raise SystemExit(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "cmr-train failed")
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith(f"[{method}] it ")]
+    collect = [float(m.group(1)) for ln in lines if (m := re.search(r"collect_per_s ([\d.e+]+)", ln))]
+    end = [float(m.group(1)) for ln in lines if (m := re.search(r" samples \d+ (\d+)/s", ln))]
+    return end[-1], float(np.median(collect[1:] or collect))
+
+
+def check(policy_path: str, contract: str | None, seed: int) -> dict:
+    """Falls and tracking_error_lin on flat and uneven, noise case I, 16 x 20 s."""
+    from cmr_deploy import contract as C
+    from cmr_deploy.noise import NoiseConfig
+    from cmr_deploy.policy import OnnxPolicy
+    from cmr_deploy.sim2sim import RunConfig, evaluate
+
+    pol = OnnxPolicy(policy_path, C.load_toml(contract) if contract else None)
+    out = {}
+    for terrain in ("flat", "uneven"):
+        cfg = RunConfig(episodes=16, duration=20.0, seed=seed, terrain=terrain, noise=NoiseConfig.from_case("I"))
+        res = evaluate(pol, cfg)
+        out[terrain] = (int(sum(e["fall_rate"] for e in res["episodes"])), res["summary"]["tracking_error_lin"]["mean"])
+    return out
+
+
+def walk(max_minutes: float, workdir: Path) -> None:
+    """(d): train in chunks, check after each, stop at the first pass."""
+    from cmr_deploy.export import export_checkpoint
+
+    teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
+    print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
+    ckpt = workdir / "walk_cmr.pt"
+    total = 0.0
+    while total < max_minutes:
+        total += CHUNK_MIN
+        r = cmr_train(["--method", "cmr", "--minutes", str(total), "--out", str(ckpt), "--resume"])
+        if r.returncode != 0:
+            raise SystemExit(r.stderr.strip().splitlines()[-1])
+        last = [ln for ln in r.stderr.splitlines() if ln.startswith("[cmr] it ")][-1]
+        it, samples = re.search(r"it (\d+)/", last).group(1), re.search(r" samples (\d+) ", last).group(1)
+        wall = float(re.search(r", ([\d.]+) s$", r.stdout.strip().splitlines()[-1]).group(1))
+        onnx = export_checkpoint(ckpt, workdir / "walk_cmr.onnx").path
+        got = check(str(onnx), None, 1)
+        ok = all(f <= 1 and e <= 1.25 * teacher[1][t][1] for t, (f, e) in got.items())
+        print(f"(d) {wall / 60:.1f} min of training, iteration {it}, {samples} samples: seed 1 {got} "
+              f"{'PASS' if ok else 'not yet'}", flush=True)  # fmt: skip
+        if ok:
+            conf = check(str(onnx), None, 2)
+            ok2 = all(f <= 1 and e <= 1.25 * teacher[2][t][1] for t, (f, e) in conf.items())
+            print(f"(d) wall-clock to a walking CMR student: {wall / 60:.1f} min ({samples} samples); "
+                  f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL'}")  # fmt: skip
+            return
+    print(f"(d) no pass within {max_minutes} min of training")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--iterations", type=int, default=60)
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--lcp", action="store_true", help="also measure cmr-train --method lcp")
+    ap.add_argument("--collection-heavy", action="store_true", help="also measure --steps 24 --updates 2")
+    ap.add_argument("--walk-minutes", type=float, default=0.0, help="(d): at most this much training; 0 skips")
+    ap.add_argument("--workdir", type=Path, help="(d): keep the student here (default: a temporary folder)")
     a = ap.parse_args()
+    if not TEACHER.is_file():
+        raise SystemExit(f"error: teacher not found: {TEACHER}")
     cores = os.cpu_count() or 1
+    per = {}
     with mp.get_context("spawn").Pool(cores) as pool:
-        raw = sum(pool.map(raw_physics, [a.seconds] * cores))
-    print(f"(a) raw physics: {raw:.0f} policy steps/s on {cores} cores")
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-c", "from cmr_deploy.cli import train; train()", "--method", "cmr",
-               "--iterations", str(a.iterations), "--out", str(Path(tmp) / "bench.pt")]  # fmt: skip
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-    if r.returncode != 0:
-        print(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "cmr-train failed", file=sys.stderr)
-        return 1
-    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("[cmr] it ")]
-    collect = [float(m.group(1)) for ln in lines if (m := re.search(r"collect_per_s ([\d.e+]+)", ln))]
-    samples = [int(m.group(1)) for ln in lines if (m := re.search(r" samples (\d+) ", ln))]
-    end = [float(m.group(1)) for ln in lines if (m := re.search(r" samples \d+ (\d+)/s", ln))]
-    coll = float(np.median(collect[1:] or collect))
-    e2e = end[-1]
+        for terrain, diff in TERRAINS:
+            per[terrain] = sum(pool.map(raw_physics, [(terrain, diff, a.seconds)] * cores))
+            print(f"(a) raw physics, {terrain}: {per[terrain]:.0f} policy steps/s on {cores} cores")
+    raw = len(per) / sum(1.0 / v for v in per.values())  # half the steps on each terrain
+    print(f"(a) raw physics, cmr-train's mix (half flat, half uneven): {raw:.0f} policy steps/s")
+    e2e, coll = throughput("cmr", a.iterations)
     print(f"(b) collection: {coll:.0f} samples/s (median of cmr-train's collect_per_s)")
-    print(f"(c) end-to-end: {e2e:.0f} samples/s ({samples[-1]} samples; process wall {wall:.0f} s with start-up)")
-    print("(d) wall-clock to a walking CMR student: not measured by this tool yet")
+    print(f"(c) end-to-end, cmr: {e2e:.0f} samples/s over {a.iterations} iterations")
+    if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
+        heavy, heavy_coll = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
+        print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
+    if a.lcp:
+        lcp, _ = throughput("lcp", a.iterations)
+        print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s ({e2e / lcp:.2f}x slower than cmr)")
+    if a.walk_minutes:
+        if a.workdir:
+            a.workdir.mkdir(parents=True, exist_ok=True)
+            walk(a.walk_minutes, a.workdir)
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                walk(a.walk_minutes, Path(tmp))
+    print(f"ratios to the mix's raw physics: collection {coll / raw:.3f}, end-to-end {e2e / raw:.3f}; "
+          f"to flat's: {coll / per['flat']:.3f}, {e2e / per['flat']:.3f}")  # fmt: skip
     print(f"end-to-end {e2e:.0f} samples/s; collection {coll:.0f} samples/s; raw physics {raw:.0f} steps/s; "
           f"ratio X/Z {e2e / raw:.3f}")  # fmt: skip
     return 0

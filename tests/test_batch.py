@@ -1,0 +1,59 @@
+"""Batched environments: an episode's numbers are the ones it has alone, whatever the batch."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmr_deploy.noise import NoiseConfig
+from cmr_deploy.policy import OnnxPolicy
+from cmr_deploy.sim2sim import RunConfig, evaluate
+
+CMR = Path(__file__).resolve().parent.parent / "export" / "cmr_g1_29dof.onnx"
+
+
+@pytest.mark.parametrize(
+    "terrain, mode, case",
+    [("uneven", "random", "IV"), ("stairs_up", "forward", "I")],
+)
+def test_batched_episodes_equal_single_episodes(terrain, mode, case):
+    """The shipped CMR export (height map, history, latent) on 5 episodes: batches of 1, 2 and 4
+    (4 refills a finished instance with the fifth episode) give bit-identical per-episode metrics."""
+    policy = OnnxPolicy(CMR)
+    cfg = RunConfig(episodes=5, duration=1.5, seed=11, terrain=terrain, mode=mode, noise=NoiseConfig.from_case(case))
+    runs = {b: evaluate(policy, cfg, batch=b)["episodes"] for b in (1, 2, 4)}
+    assert [e["index"] for e in runs[4]] == list(range(5))
+    for b in (2, 4):
+        for one, many in zip(runs[1], runs[b]):
+            assert one == many  # every metric, exactly
+    assert len({e["joint_power"] for e in runs[1]}) == 5  # the episodes differ from each other
+
+
+def test_falls_end_only_their_own_episode(tmp_path):
+    """A random linear policy falls at a different time in each episode; batched, each instance ends
+    its own episode and takes the next, with the single episodes' results."""
+    from onnx_models import linear_policy
+    from test_cli import contract_for_tests
+
+    c = contract_for_tests()
+    w = np.random.default_rng(0).normal(0.0, 0.05, (c.obs_dim, len(c.action_joints)))
+    pol = OnnxPolicy(linear_policy(tmp_path / "random.onnx", c, weight=w))
+    cfg = RunConfig(episodes=4, duration=3.0, seed=2, terrain="uneven", noise=NoiseConfig.from_case("III"))
+    one = evaluate(pol, cfg, batch=1)["episodes"]
+    many = evaluate(pol, cfg, batch=3)["episodes"]
+    assert sum(e["failure"] is not None for e in one) >= 2
+    assert len({e["episode_length"] for e in one}) >= 2
+    assert one == many
+    assert np.isfinite([e["episode_length"] for e in many]).all()
+
+
+def test_campaign_batches_give_the_single_jobs_rows():
+    """A campaign runs consecutive jobs of one environment together; each row equals its job run alone."""
+    from cmr_deploy.campaign import batches, make_jobs, run_job, run_jobs
+
+    jobs = make_jobs([CMR], None, None, ["uneven"], [NoiseConfig.from_case("III")], [3], 3, 1.0, 4.0, [0.4])
+    assert [len(c) for c in batches(jobs)] == [3]
+    assert [len(c) for c in batches(jobs, 2)] == [2, 1]
+    assert run_jobs(jobs) == [run_job(j) for j in jobs]
