@@ -7,6 +7,8 @@ table also gives falls as count / episodes and the success rate), from random-co
   noise_<case>.md   all seven metrics per method and terrain, one file per noise case
 and from forward runs:
   forward.md        terrain level per policy x terrain and success per policy x difficulty, per case
+  significance.md   per terrain, noise case and metric: CMR's difference to each baseline and whether
+                    it exceeds two standard errors of the difference
 Figures (PNG, matplotlib): success against difficulty (forward; 95 % Wilson intervals), forward
 progress per terrain and method, a radar chart of the metrics under noise case III, a t-SNE
 (scikit-learn) of latents along five trajectories of each latent policy under noise case I, and
@@ -36,6 +38,7 @@ LABELS = {
     "dof_vel": "DoF Vel",
     "dof_acc": "DoF Acc",
     "distance": "Distance",
+    "fall_rate": "Fall Rate",
 }
 METHOD_NAMES = {"cmr": "CMR", "him": "HIM", "lcp": "LCP", "naive": "Naive PPO", "teacher": "Teacher", "ppo": "Teacher"}
 
@@ -433,6 +436,48 @@ def progress_bars(runs: list[dict], out: Path) -> Path | None:
     return _save(fig, out / "progress_by_terrain.png")
 
 
+def difference(a: list[float], b: list[float]) -> tuple[float, float]:
+    """(mean(a) - mean(b), its standard error sqrt(s_a^2 / n_a + s_b^2 / n_b)), sample variances."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return float("nan"), float("nan")
+    return float(a.mean() - b.mean()), float(np.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size))
+
+
+def significance_table(runs: list[dict], metrics=(*SEVEN, "fall_rate")) -> str | None:
+    """Markdown: for every terrain and noise case with a CMR run, per metric and baseline, CMR - baseline
+    = d +- se and whether |d| > 2 se (and which is better), from the runs' per-episode values."""
+    lines = []
+    for case in sorted({r["noise"] for r in runs}):
+        for terrain in _terrains([r for r in runs if r["noise"] == case]):
+            sub = [r for r in runs if r["noise"] == case and r["terrain"] == terrain]
+            cmr = [r for r in sub if method_of(r["policy"]) == "CMR"]
+            others = [r for r in sub if method_of(r["policy"]) not in ("CMR", "Teacher")]
+            if not cmr or not others:
+                continue
+            c = cmr[0]
+            lines += [f"### {terrain}, noise case {case} ({len(c['episodes'])} episodes each)", ""]
+            lines += ["| Metric | " + " | ".join(f"CMR - {method_of(o['policy'])}" for o in others) + " |"]
+            lines += ["|---|" + "---|" * len(others)]
+            for m in metrics:
+                cells = []
+                for o in others:
+                    d, se = difference([e[m] for e in c["episodes"]], [e[m] for e in o["episodes"]])
+                    if not np.isfinite(se):
+                        cells.append("n/a")
+                        continue
+                    if abs(d) > 2 * se:  # (se 0 with d != 0: every episode of each differs alike)
+                        better = (d > 0) == (m in HIGHER_IS_BETTER)
+                        verdict = "**CMR better**" if better else "**CMR worse**"
+                    else:
+                        verdict = "within 2 se"
+                    cells.append(f"{d:+.4g} +- {se:.2g}: {verdict}")
+                lines.append(f"| {LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+            lines.append("")
+    return "\n".join(lines) if lines else None
+
+
 def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
     """Write every table and figure the results support into `out`; return their paths. Every input
     file is validated first: nothing is created when one is bad."""
@@ -460,6 +505,12 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
                 parts.append(table(sub, SEVEN, title + ", random commands", False))
         p = out / f"noise_{case.replace(' ', '_').replace(',', '')}.md"
         atomic_write_bytes(p, "\n".join(parts).encode())
+        written.append(p)
+    sig = significance_table(runs)
+    if sig:
+        p = out / "significance.md"
+        head = "Differences of means over episodes; se = sqrt(s_cmr^2 / n + s_baseline^2 / n).\n\n"
+        atomic_write_bytes(p, (head + sig).encode())
         written.append(p)
     for fig in (
         forward_tables(res["runs"], out),

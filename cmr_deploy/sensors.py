@@ -124,3 +124,46 @@ class HeightScanner:
         """(n, rows, cols) terrain heights (m, world z) under the grid points."""
         self.last_points = p = self.points(base)
         return terrain.height_at(p[:, 0], p[:, 1]).reshape(-1, *self.shape)
+
+
+FOOT_GEOMS = ("left_foot", "right_foot")  # the project's G1 model (robots/g1_mjcf)
+
+
+class FootSensor:
+    """Contact state of the feet of n instances: contact (n, F) bool, world-frame contact force split
+    into horizontal (n, F) and vertical (n, F) magnitudes (N), foot height (n, F) above the terrain
+    (m, the geom's centre z minus the terrain under it). For training rewards; needs the named geoms."""
+
+    def __init__(self, model, names: tuple[str, ...] = FOOT_GEOMS):
+        import mujoco
+
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
+        missing = [n for n, i in zip(names, ids) if i < 0]
+        if missing:
+            from cmr_deploy.errors import CmrError
+
+            raise CmrError(f"robot model: no foot geom '{missing[0]}' (needed for training rewards)")
+        self.model, self.ids = model, np.asarray(ids)
+        self._slot = {g: k for k, g in enumerate(ids)}
+        self._f6 = np.zeros(6)
+
+    def read(self, datas: list, terrain) -> dict[str, np.ndarray]:
+        import mujoco
+
+        n, nf = len(datas), len(self.ids)
+        fz, fxy = np.zeros((n, nf)), np.zeros((n, nf))
+        pos = np.zeros((n, nf, 3))
+        m, f6 = self.model, self._f6
+        for i, d in enumerate(datas):
+            pos[i] = d.geom_xpos[self.ids]
+            for c in range(d.ncon):
+                con = d.contact[c]
+                k = self._slot.get(con.geom1, self._slot.get(con.geom2))
+                if k is None:
+                    continue
+                mujoco.mj_contactForce(m, d, c, f6)
+                world = con.frame.reshape(3, 3).T @ f6[:3]  # contact frame (normal first) -> world
+                fz[i, k] += abs(world[2])
+                fxy[i, k] += float(np.hypot(world[0], world[1]))
+        height = pos[:, :, 2] - terrain.height_at(pos[:, :, 0], pos[:, :, 1])
+        return {"contact": fz > 1.0, "force_z": fz, "force_xy": fxy, "height": height}

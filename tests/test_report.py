@@ -86,3 +86,34 @@ def test_report_from_a_campaign(tmp_path):
     fw = (tmp_path / "rep" / "forward.md").read_text()
     assert "## Terrain level, noise case I" in fw and "difficulty 0 | difficulty 1" in fw
     assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")
+
+
+def test_significance_marks_differences_beyond_two_standard_errors():
+    from cmr_deploy.report import difference, significance_table
+
+    a, b = [1.0, 1.1, 0.9, 1.0], [2.0, 2.1, 1.9, 2.0]
+    d, se = difference(a, b)
+    assert d == pytest.approx(-1.0) and se == pytest.approx(np.sqrt(2 * np.var(a, ddof=1) / 4))
+
+    def run(policy, power, falls):
+        eps = [{"joint_power": p, "fall_rate": f} for p, f in zip(power, falls)]
+        return {
+            "policy": policy,
+            "terrain": "flat",
+            "difficulty": 0.5,
+            "noise": "I",
+            "commands": "random",
+            "episodes": eps,
+        }
+
+    md = significance_table(
+        [
+            run("cmr_x", a, [0, 0, 0, 0]),
+            run("naive_x", b, [1, 1, 1, 1]),
+            run("lcp_x", [1.0, 1.2, 0.8, 1.0], [0, 1, 0, 0]),
+        ],
+        metrics=("joint_power", "fall_rate"),
+    )
+    power = next(ln for ln in md.splitlines() if ln.startswith("| Joint Power"))
+    assert "**CMR better**" in power.split("|")[2] and "within 2 se" in power.split("|")[3]
+    assert "**CMR better**" in next(ln for ln in md.splitlines() if ln.startswith("| Fall Rate")).split("|")[2]

@@ -7,7 +7,7 @@
 #                 cases I and IV: success, progress and terrain levels (the paper's locomotion
 #                 distance "across all terrain types and difficulty levels");
 #   teacher.json  the same sweep for the blind teacher from ../shared (when present), for reference;
-# then cmr-report's tables and figures over all three. About 10 minutes on 2 cores.
+# then cmr-report's tables and figures over all three (significance.md: CMR against each baseline).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -19,9 +19,10 @@ for t in stairs_up stairs_down stepping_stones balance_beam; do sweep+=(--terrai
 for d in 0 0.25 0.5 0.75 1; do sweep+=(--difficulty "$d"); done
 common=(--episodes 8 --duration 20 --seed 0 --workers 2)
 
+# 16 episodes per setting for the random-command tables: their differences are tested at 2 standard errors
 cmr-sim2sim "${pols[@]}" --terrain flat --terrain uneven --terrain slope \
   --noise-case I --noise-case II --noise-case III --noise-case IV --noise-case V \
-  "${common[@]}" --probe --metrics-out "$out/random.json"
+  --episodes 16 --duration 20 --seed 0 --workers 2 --probe --metrics-out "$out/random.json"
 start=$(date +%s)
 cmr-sim2sim "${pols[@]}" "${sweep[@]}" --commands forward --noise-case I --noise-case IV \
   "${common[@]}" --metrics-out "$out/forward.json"
