@@ -400,6 +400,13 @@ def export(checkpoint, out, contract_path, activation):
 
 
 @command()
+@click.option(
+    "--algo",
+    type=click.Choice(["dagger", "ppo"]),
+    default="dagger",
+    show_default=True,
+    help="dagger: distil a student (--method); ppo: fine-tune the teacher with the height map.",
+)
 @click.option("--method", type=click.Choice(["cmr", "him", "lcp", "naive"]), default="cmr", show_default=True)
 @click.option(
     "--out", type=click.Path(path_type=Path), help="Checkpoint to write (default checkpoints/<method>_g1_29dof.pt)."
@@ -454,6 +461,7 @@ def export(checkpoint, out, contract_path, activation):
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
+    algo,
     method,
     out,
     teacher,
@@ -486,6 +494,8 @@ def train(
         raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
     from cmr_deploy import checks
 
+    if algo == "ppo":
+        return _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke)
     out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
     checks.output_file("--out", Path(out))
     if smoke:
@@ -542,6 +552,33 @@ def train(
     if teacher_contract:
         cfg.teacher_contract = str(teacher_contract)
     infos = run_training(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
+    click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
+
+
+def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke) -> None:
+    """cmr-train --algo ppo: the perceptive teacher (cmr_deploy/finetune.py)."""
+    from cmr_deploy import checks
+    from cmr_deploy.finetune import FinetuneConfig, finetune
+
+    out = str(out or Path("checkpoints") / "teacher_perceptive_g1_29dof.pt")
+    checks.output_file("--out", Path(out))
+    if smoke:  # two iterations of the critic alone: the actor stays the teacher
+        cfg = FinetuneConfig(out=out, iterations=2, envs=2, workers=1, group=2, steps=4, epochs=1, minibatches=1,
+                             critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
+    else:
+        checks.integer("--iterations", iterations, 1, 10_000_000)
+        checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
+        checks.integer("--envs", envs, 1, 4096)
+        checks.integer("--workers", workers, 1, 256)
+        checks.integer("--seed", seed, 0, 2**63 - 1)
+        if envs < workers:
+            raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
+        cfg = FinetuneConfig(out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed)
+    if teacher:
+        cfg.teacher = str(teacher)
+    if teacher_contract:
+        cfg.teacher_contract = str(teacher_contract)
+    infos = finetune(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
     click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 

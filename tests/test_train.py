@@ -144,3 +144,27 @@ def test_bad_training_options_are_one_line_errors(args, message, tmp_path, monke
     assert r.exit_code == 2, r.output
     assert message in r.output and "Traceback" not in r.output
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
+    """cmr-train --algo ppo --smoke: critic-only iterations through the real env and rewards; the export
+    of its checkpoint acts as the blind teacher on any observation (the height-map branch adds zeros)."""
+    import numpy as np
+    import onnxruntime as ort
+
+    from cmr_deploy.export import export_checkpoint
+
+    out = tmp_path / "perceptive.pt"
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli import train; train()", "--algo", "ppo", "--smoke",
+           "--out", str(out), "--teacher", str(teacher_onnx)]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "[ppo] it 2/2" in r.stderr and " value " in r.stderr and "reward" in r.stderr
+    rep = export_checkpoint(out, tmp_path / "perceptive.onnx")
+    assert rep.kind == "cmr-deploy perceptive teacher"
+    obs = np.random.default_rng(0).normal(size=(64, 325)).astype(np.float32)
+    got = ort.InferenceSession(str(rep.path)).run(None, {"obs": obs})[0]
+    want = np.concatenate(
+        [ort.InferenceSession(str(teacher_onnx)).run(None, {"actor_obs": o[None, :100]})[0] for o in obs]
+    )
+    np.testing.assert_allclose(got, want, atol=2e-5)

@@ -187,6 +187,16 @@ def load_any(path: str | Path, contract: PolicyContract | None = None, activatio
     """(module, contract, kind): module(obs) -> action or (action, latent)."""
     where = str(path)
     obj = read(path)
+    meta = obj.get("cmr")
+    if (
+        isinstance(meta, dict)
+        and isinstance(meta.get("arch"), dict)
+        and meta["arch"].get("method") == "perceptive-teacher"
+    ):
+        from cmr_deploy.finetune import load_perceptive
+
+        model, contract = load_perceptive(obj, where)
+        return model, contract, "cmr-deploy perceptive teacher"
     if "cmr" in obj:
         model, contract = load_project(obj, where, contract)
         return model, contract, f"cmr-deploy {model.cfg.method}"
