@@ -501,17 +501,11 @@ def train(
     if smoke:
         cfg = smoke_config(out, method)
     else:
-        checks.integer("--iterations", iterations, 1, 10_000_000)
-        checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
-        checks.integer("--envs", envs, 1, 4096)
-        checks.integer("--workers", workers, 1, 256)
+        _check_budget(iterations, minutes, envs, workers, seed)
         checks.integer("--group", group, 1, 4096)
         checks.integer("--steps", steps, 2, 10_000)
         checks.integer("--updates", updates, 1, 10_000)
         checks.integer("--batch", batch, 2, 1_000_000)
-        checks.integer("--seed", seed, 0, 2**63 - 1)
-        if envs < workers:
-            raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
         checks.number("--max-difficulty", max_difficulty, 0.0, 1.0)
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
@@ -555,6 +549,19 @@ def train(
     click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 
+def _check_budget(iterations, minutes, envs, workers, seed) -> None:
+    """cmr-train's options common to both algorithms, each in range (one-line errors)."""
+    from cmr_deploy import checks
+
+    checks.integer("--iterations", iterations, 1, 10_000_000)
+    checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
+    checks.integer("--envs", envs, 1, 4096)
+    checks.integer("--workers", workers, 1, 256)
+    checks.integer("--seed", seed, 0, 2**63 - 1)
+    if envs < workers:
+        raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
+
+
 def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke) -> None:
     """cmr-train --algo ppo: the perceptive teacher (cmr_deploy/finetune.py)."""
     from cmr_deploy import checks
@@ -566,13 +573,7 @@ def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, worker
         cfg = FinetuneConfig(out=out, iterations=2, envs=2, workers=1, group=2, steps=4, epochs=1, minibatches=1,
                              critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
     else:
-        checks.integer("--iterations", iterations, 1, 10_000_000)
-        checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
-        checks.integer("--envs", envs, 1, 4096)
-        checks.integer("--workers", workers, 1, 256)
-        checks.integer("--seed", seed, 0, 2**63 - 1)
-        if envs < workers:
-            raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
+        _check_budget(iterations, minutes, envs, workers, seed)
         cfg = FinetuneConfig(out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed)
     if teacher:
         cfg.teacher = str(teacher)

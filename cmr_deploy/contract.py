@@ -431,17 +431,33 @@ def cmr_observation(base: PolicyContract, history: int = 6, phase: bool = True) 
     if phase and base.phase is not None:
         terms += [Term("sin_phase"), Term("cos_phase")]
     terms.append(Term("history"))
-    c = dataclasses.replace(
+    return _with_height_map(
         base,
         name=f"cmr-{base.name}" if base.name else "cmr",
         terms=terms,
         phase=base.phase if phase else None,
         history=History(length=history, terms=[dataclasses.replace(t) for t in proprio], layout="frame_major"),
+    )
+
+
+def perceptive_observation(base: PolicyContract) -> PolicyContract:
+    """`base`'s observation with the 15 x 15 height map appended (the perceptive teacher's)."""
+    return _with_height_map(
+        base, name=f"perceptive-{base.name}" if base.name else "perceptive", terms=[*base.terms, Term("height_map")]
+    )
+
+
+def _with_height_map(base: PolicyContract, **fields) -> PolicyContract:
+    """`base` with `fields`, the students' 15 x 15 map (0.1 m, offset 0.5 m, clip +-1 m) and the project's
+    export names (input obs, output action, no latent, no recurrent state); validated."""
+    c = dataclasses.replace(
+        base,
         height_map=HeightMap(rows=15, cols=15, spacing=0.1, offset=0.5, clip=[-1.0, 1.0]),
         obs_input="obs",
         action_output="action",
         latent_output=None,
         recurrent=[],
+        **fields,
     )
     c.validate()
     return c

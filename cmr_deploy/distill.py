@@ -402,15 +402,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 echo(f"[{cfg.method}] time budget of {cfg.minutes} min reached at iteration {it + 1}")
                 break
     finally:
-        for pipe in pipes:
-            try:
-                if pending and pipe.poll(60):  # a rollout still in flight: take it, so the worker is free
-                    pipe.recv()
-                pipe.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for p in procs:
-            p.join(timeout=10)
+        stop_workers(pipes, procs, pending)
     wall = time.time() - t_start
     infos = {
         "method": cfg.method,
@@ -436,6 +428,20 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     checkpoint.save(out, model, student_c, None, it + 1, infos)
     _save_state(state_path, model, opt, student_c, it + 1, samples, wall, history, cfg)
     return infos
+
+
+def stop_workers(pipes: list, procs: list, pending: bool = False) -> None:
+    """Ask every rollout process to exit (taking a rollout still in flight first, so none blocks on
+    sending it) and wait for them."""
+    for pipe in pipes:
+        try:
+            if pending and pipe.poll(60):
+                pipe.recv()
+            pipe.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+    for p in procs:
+        p.join(timeout=10)
 
 
 def _load_init(model: ActorCritic, path: str, student_c) -> dict:

@@ -31,7 +31,8 @@ import torch
 from torch import nn
 
 from cmr_deploy import contract as contract_mod
-from cmr_deploy.contract import HeightMap, PolicyContract, Term
+from cmr_deploy.contract import PolicyContract
+from cmr_deploy.distill import stop_workers
 from cmr_deploy.errors import CmrError
 from cmr_deploy.nn.perceptive import PerceptiveActor, mlp_from_onnx
 from cmr_deploy.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
@@ -76,22 +77,6 @@ class FinetuneConfig:
     save_every: int = 50
     log_every: int = 5
     ppo: PPOConfig = field(default_factory=PPOConfig)
-
-
-def perceptive_contract(teacher: PolicyContract) -> PolicyContract:
-    """The teacher's observation with the 15 x 15 height map appended (the students' map settings)."""
-    c = dataclasses.replace(
-        teacher,
-        name=f"perceptive-{teacher.name}" if teacher.name else "perceptive",
-        terms=[*teacher.terms, Term("height_map")],
-        height_map=HeightMap(rows=15, cols=15, spacing=0.1, offset=0.5, clip=[-1.0, 1.0]),
-        obs_input="obs",
-        action_output="action",
-        latent_output=None,
-        recurrent=[],
-    )
-    c.validate()
-    return c
 
 
 class PerceptivePolicy(nn.Module):
@@ -163,7 +148,7 @@ def load_perceptive(obj: dict, where: str) -> tuple[PerceptivePolicy, PolicyCont
 
 def build_policy(cfg: FinetuneConfig) -> tuple[PerceptivePolicy, PolicyContract]:
     teacher_c = contract_mod.load_toml(cfg.teacher_contract)
-    pc = perceptive_contract(teacher_c)
+    pc = contract_mod.perceptive_observation(teacher_c)
     net = mlp_from_onnx(cfg.teacher)
     if net[0].in_features != teacher_c.obs_dim:
         raise CmrError(f"{cfg.teacher}: input {net[0].in_features}, contract {teacher_c.obs_dim}")
@@ -448,16 +433,17 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     n_groups = [len(_group_sizes(n, cfg.group)) for n in per]
     it0, samples, wall0, lr, history = 0, 0, 0.0, cfg.lr, []
     levels = [[0] * k for k in n_groups]
-    if resume and state_path.is_file():
+    src = state_path if state_path.is_file() else out  # the checkpoint holds the same (committed; the state is not)
+    if resume and src.is_file():
         from cmr_deploy.nn.checkpoint import read
 
-        st = read(state_path)
+        st = read(src)
         policy.load_state_dict(st["model_state_dict"])
         opt.load_state_dict(st["optimizer_state_dict"])
         inf = st["infos"]
         it0, samples, wall0, lr = st["iter"], inf["samples"], inf["wall_s"], inf["lr"]
         levels, history = inf["levels"], json.loads(inf["history"])
-        echo(f"resumed from {state_path} at iteration {it0}")
+        echo(f"resumed from {src} at iteration {it0}")
     ctx = mp.get_context("spawn")
     pipes, procs, first = [], [], 0
     cfg_dict = dataclasses.asdict(cfg)
@@ -550,13 +536,7 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
                 echo(f"[ppo] time budget of {cfg.minutes} min reached at iteration {it + 1}")
                 break
     finally:
-        for pipe in pipes:
-            try:
-                pipe.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for p in procs:
-            p.join(timeout=10)
+        stop_workers(pipes, procs)
     save(out, it + 1)
     save(state_path, it + 1)
     return {"iterations": it + 1, "samples": samples, "wall_s": round(time.time() - t_start, 1), "final": last}

@@ -1,10 +1,13 @@
 """Acceptance figures of the shipped students against the teacher (checkpoints/README.md).
 
-Runs cmr-sim2sim's evaluation, 16 episodes x 20 s of random commands, seeds 0..15 (one run, seed 0),
+Runs cmr-sim2sim's evaluation, 16 episodes x 20 s of random commands (one run of `--seed`, default 0),
 for the teacher and every export/<method>_g1_29dof.onnx present: flat and uneven terrain under noise
 case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json and prints markdown.
 
-    python tools/acceptance.py [--episodes 16] [--workers 2]
+    python tools/acceptance.py [--episodes 16] [--workers 2] [--seed 0]
+
+Verdicts: every student on flat and uneven under case I (<= 1 fall, tracking_error_lin <= 1.25x the
+teacher's), and CMR under case IV on flat (no more falls than the teacher).
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ METHODS = ("cmr", "him", "lcp", "naive")
 SETTINGS = [("flat", "I"), ("uneven", "I"), ("flat", "III"), ("flat", "IV"), ("flat", "V"), ("uneven", "IV")]
 
 
-def run_policy(job: tuple[str, str, str | None, int]) -> tuple[str, dict]:
-    name, path, contract, episodes = job
+def run_policy(job: tuple[str, str, str | None, int, int]) -> tuple[str, dict]:
+    name, path, contract, episodes, seed = job
     from cmr_deploy import contract as C
     from cmr_deploy.noise import NoiseConfig
     from cmr_deploy.policy import OnnxPolicy
@@ -33,7 +36,12 @@ def run_policy(job: tuple[str, str, str | None, int]) -> tuple[str, dict]:
     out = {}
     for terrain, case in SETTINGS:
         cfg = RunConfig(
-            episodes=episodes, duration=20.0, seed=0, terrain=terrain, difficulty=0.5, noise=NoiseConfig.from_case(case)
+            episodes=episodes,
+            duration=20.0,
+            seed=seed,
+            terrain=terrain,
+            difficulty=0.5,
+            noise=NoiseConfig.from_case(case),
         )
         res = evaluate(pol, cfg)
         out[f"{terrain}/{case}"] = {
@@ -59,12 +67,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes)]
+    jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed)]
     for m in METHODS:
         p = ROOT / "export" / f"{m}_g1_29dof.onnx"
         if p.is_file():
-            jobs.append((m, str(p), None, args.episodes))
+            jobs.append((m, str(p), None, args.episodes, args.seed))
     with ProcessPoolExecutor(args.workers) as ex:
         results = dict(ex.map(run_policy, jobs))
     n = args.episodes
@@ -80,21 +89,28 @@ def main() -> None:
                 f"{r['action_rate']['mean']:.3f} | {r['distance']['mean']:.2f} |"
             )
     verdict = []
-    if "cmr" in results:
-        t, c = results["teacher"], results["cmr"]
+    t = results["teacher"]
+    for m in METHODS:
+        if m not in results:
+            continue
+        c = results[m]
         for key in ("flat/I", "uneven/I"):
             ratio = c[key]["tracking_error_lin"]["mean"] / t[key]["tracking_error_lin"]["mean"]
             verdict.append(
-                f"{key}: CMR falls {c[key]['falls']}/{n} (<= 1), tracking_error_lin {ratio:.2f}x teacher (<= 1.25)"
+                f"{key}: {m} falls {c[key]['falls']}/{n} (<= 1), tracking_error_lin {ratio:.2f}x teacher (<= 1.25)"
                 f" -> {'PASS' if c[key]['falls'] <= 1 and ratio <= 1.25 else 'FAIL'}"
             )
-        key = "flat/IV"
+    if "cmr" in results:
+        c, key = results["cmr"], "flat/IV"
         verdict.append(
-            f"{key}: CMR falls {c[key]['falls']}/{n}, teacher {t[key]['falls']}/{n} -> "
+            f"{key}: cmr falls {c[key]['falls']}/{n}, teacher {t[key]['falls']}/{n} -> "
             f"{'PASS' if c[key]['falls'] <= t[key]['falls'] else 'FAIL'}"
         )
     print("\n".join(lines + [""] + verdict))
-    atomic_write_json(ROOT / "checkpoints" / "acceptance.json", {"episodes": n, "results": results, "verdict": verdict})
+    atomic_write_json(
+        ROOT / "checkpoints" / "acceptance.json",
+        {"episodes": n, "seed": args.seed, "results": results, "verdict": verdict},
+    )
 
 
 if __name__ == "__main__":
