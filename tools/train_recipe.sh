@@ -1,37 +1,47 @@
 #!/usr/bin/env bash
-# One training recipe for the four methods (the fair comparison): the same stages, noise, terrains,
-# difficulty ranges, iterations (so samples: every iteration collects --envs x --steps) and learning
-# rates for cmr, him, lcp and naive; each method adds only its own loss terms.
+# One training recipe for the four methods (the fair comparison), "fair-v1": the same stages, noise,
+# terrains, difficulty ranges, iterations (so samples: every iteration collects --envs x --steps =
+# 512) and learning rates for cmr, him, lcp and naive; each method adds only its own loss terms.
 #
-#   stage 1 (the paper's setting): height-map noise alpha 1 only, flat and uneven terrain, difficulty
-#           U(0, 0.6), beta (the teacher's share of the executed action) 1 -> 0 over 40 % of it;
-#   stage 2 (fine-tuning from stage 1): proprioceptive noise alpha ~ U(0, 2) per episode as well,
-#           difficulty U(0, 0.9), pure DAgger (beta 0).
+#   stage 1 (the paper's setting): height-map noise alpha 1 only, flat and uneven terrain (half the
+#           environment groups each), difficulty U(0, 0.6), beta (the teacher's share of the
+#           executed action) 1 -> 0 over 40 % of it; 2600 iterations;
+#   stage 2 (from stage 1): proprioceptive noise alpha ~ U(0, 2) per episode as well, difficulty
+#           U(0, 0.9), pure DAgger (beta 0); 1600 iterations;
+#   stage 3 (from stage 2): as stage 2 with three uneven groups for each flat one and learning rate
+#           1e-4; 1000 iterations.
 #
-#   bash tools/train_recipe.sh            # all four; METHODS="him lcp" for some
+#   bash tools/train_recipe.sh            # all four; METHODS="him lcp" for some; GP_WEIGHT for LCP's
 #
 # Resumable: a finished stage (its checkpoint exists) is skipped, an interrupted one resumes from
-# its state file. Logs go to checkpoints/train_<method>_stage<k>.log.
+# its state file. Logs go to checkpoints/train_<method>_stage<k>.log, stage checkpoints to
+# checkpoints/stages/, the last stage to checkpoints/<method>_g1_29dof.pt (then exported).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-two-stage-v1}
-S1=${S1:-1500}
-S2=${S2:-1500}
+RECIPE=${RECIPE:-fair-v1}
+S1=${S1:-2600}
+S2=${S2:-1600}
+S3=${S3:-1000}
 SEED=${SEED:-0}
+GP_WEIGHT=${GP_WEIGHT:-1e-7}  # LCP's penalty weight (the other methods ignore it)
 METHODS=${METHODS:-"cmr him lcp naive"}
 mkdir -p checkpoints/stages
+stage() {  # stage <method> <k> <out> <iterations> [options...]
+  local m=$1 k=$2 out=$3 its=$4
+  shift 4
+  if [ ! -f "checkpoints/stages/${m}_stage${k}.done" ]; then
+    cmr-train --method "$m" --recipe "$RECIPE" --seed "$SEED" --gp-weight "$GP_WEIGHT" --iterations "$its" \
+      --out "$out" --resume "$@" \
+      2> "checkpoints/train_${m}_stage${k}.log"
+    rm -f "${out%.pt}.state.pt"
+    touch "checkpoints/stages/${m}_stage${k}.done"
+  fi
+}
 for m in $METHODS; do
-  one=checkpoints/stages/${m}_stage1.pt
-  two=checkpoints/${m}_g1_29dof.pt
-  if [ ! -f "$one" ]; then
-    cmr-train --method "$m" --recipe "$RECIPE" --seed "$SEED" --iterations "$S1" --out "$one" --resume \
-      2> "checkpoints/train_${m}_stage1.log"
-    rm -f "$two" "${two%.pt}.state.pt"  # a new stage 1: stage 2 starts over from it
-  fi
-  if [ ! -f "checkpoints/stages/${m}_stage2.done" ]; then
-    cmr-train --method "$m" --recipe "$RECIPE" --seed "$SEED" --init "$one" --alpha-proprio 2 --beta-zero 0 \
-      --max-difficulty 0.9 --iterations "$S2" --out "$two" --resume 2> "checkpoints/train_${m}_stage2.log"
-    touch "checkpoints/stages/${m}_stage2.done"
-  fi
-  cmr-export "$two"
+  s=checkpoints/stages/${m}
+  stage "$m" 1 "${s}_stage1.pt" "$S1"
+  stage "$m" 2 "${s}_stage2.pt" "$S2" --init "${s}_stage1.pt" --alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9
+  stage "$m" 3 "checkpoints/${m}_g1_29dof.pt" "$S3" --init "${s}_stage2.pt" --alpha-proprio 2 --beta-zero 0 \
+    --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4
+  cmr-export "checkpoints/${m}_g1_29dof.pt"
 done
