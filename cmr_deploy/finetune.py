@@ -517,7 +517,7 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
                 "reward": float(batch["rew"].mean()),
                 "done_rate": float(batch["done"].mean()),
                 "lr": lr,
-                "std": float(policy.log_std.exp().mean()),
+                "std": float(policy.log_std.detach().exp().mean()),
                 **{f"level_{k}": float(np.mean(v)) for k, v in by_terrain.items()},
                 "collect_per_s": batch["rew"].size / max(max(r["worker_s"] for r in res), 1e-9),
                 "update_s": time.perf_counter() - t1,

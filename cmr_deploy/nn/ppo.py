@@ -97,4 +97,4 @@ def ppo_loss(
     v = value_loss(value, old_value, returns, cfg.clip)
     h = dist.entropy().sum(-1).mean()
     total = s + cfg.value_coef * v - cfg.entropy_coef * h
-    return total, {"surrogate": float(s), "value": float(v), "entropy": float(h)}
+    return total, {"surrogate": float(s.detach()), "value": float(v.detach()), "entropy": float(h.detach())}
