@@ -541,12 +541,17 @@ def train(
     if init:
         cfg.init = str(init)
     cfg.recipe = recipe
+    _run_training(run_training, cfg, teacher, teacher_contract, resume)
+
+
+def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
+    """Either algorithm: the teacher overrides, the run, its one-line summary."""
     if teacher:
         cfg.teacher = str(teacher)
     if teacher_contract:
         cfg.teacher_contract = str(teacher_contract)
-    infos = run_training(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
-    click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
+    infos = run(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
+    click.echo(f"{cfg.out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 
 def _check_budget(iterations, minutes, envs, workers, seed) -> None:
@@ -575,12 +580,7 @@ def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, worker
     else:
         _check_budget(iterations, minutes, envs, workers, seed)
         cfg = FinetuneConfig(out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed)
-    if teacher:
-        cfg.teacher = str(teacher)
-    if teacher_contract:
-        cfg.teacher_contract = str(teacher_contract)
-    infos = finetune(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
-    click.echo(f"{out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
+    _run_training(finetune, cfg, teacher, teacher_contract, resume)
 
 
 @command()

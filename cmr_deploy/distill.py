@@ -139,9 +139,9 @@ class _Group:
         s_b = self.twin.build(env.perceive(vals, self.rng_b))
         return t_obs, s_a, s_b, env.base.lin_vel_body
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Act; (done, fell, planar tracking error) per instance; finished episodes restart."""
-        cmd = self.command()
+    def step(self, action: np.ndarray, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Act on this step's commands `cmd`; (done, fell, planar tracking error) per instance;
+        finished episodes restart."""
         self.env.step(action)
         err = np.linalg.norm(cmd[:, :2] - self.env.base.heading_velocity()[:, :2], axis=1)
         self.t += 1
@@ -152,10 +152,14 @@ class _Group:
         return done, fell, err
 
 
+def split_even(n: int, parts: int) -> list[int]:
+    """n as `parts` counts differing by at most one (the first ones larger)."""
+    return [n // parts + (1 if i < n % parts else 0) for i in range(parts)]
+
+
 def group_sizes(n_envs: int, group: int) -> list[int]:
     """Split a worker's environments into batches of at most `group` (one terrain each)."""
-    k = -(-n_envs // max(group, 1))
-    return [n_envs // k + (1 if i < n_envs % k else 0) for i in range(k)]
+    return split_even(n_envs, -(-n_envs // max(group, 1)))
 
 
 def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
@@ -189,14 +193,15 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
         done = np.zeros((T, E), bool)
         falls, err = 0, 0.0
         for t in range(T):
-            for g, a, b in zip(groups, cuts[:-1], cuts[1:]):
-                t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(g.command())
+            cmds = [g.command() for g in groups]
+            for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
+                t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(c)
             with torch.inference_mode():
                 a_t[t] = teacher(torch.from_numpy(t_obs)).numpy()
                 a_s = model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
             act = beta * a_t[t] + (1.0 - beta) * a_s
-            for g, a, b in zip(groups, cuts[:-1], cuts[1:]):
-                d, f, e = g.step(act[a:b])
+            for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
+                d, f, e = g.step(act[a:b], c)
                 done[t, a:b] = d
                 falls += int(f.sum())
                 err += float(e.sum())
@@ -319,7 +324,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         it0, samples, wall0 = st["iter"], st["infos"]["samples"], st["infos"]["wall_s"]
         history = json.loads(st["infos"]["history"])
         echo(f"resumed from {state_path} at iteration {it0}")
-    per = [cfg.envs // cfg.workers + (1 if w < cfg.envs % cfg.workers else 0) for w in range(cfg.workers)]
+    per = split_even(cfg.envs, cfg.workers)
     ctx = mp.get_context("spawn")
     pipes, procs, first = [], [], 0
     for n in per:

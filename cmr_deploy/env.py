@@ -82,6 +82,7 @@ class G1Env:
         self.terrain = terrain
         self.n = n
         self.noise = ObservationNoise(noise) if noise is not None else None
+        self._draws: int | None = None  # uniform numbers per instance and step (set on the first noisy perceive)
         hm = contract.height_map
         self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
         self.scan_clean = self.scan_noisy = None
@@ -197,9 +198,11 @@ class G1Env:
             return values
         out = dict(values)
         if noisy:
-            dims = {k: v.shape[-1] for k, v in values.items() if k != "height_scan"}
-            cells = values["height_scan"][0].size if self.scanner is not None else 0
-            u = self.noise.draw(rngs, self.noise.draw_size(dims, cells))
+            if self._draws is None:  # the terms present never change: size the draw once
+                dims = {k: v.shape[-1] for k, v in values.items() if k != "height_scan"}
+                cells = values["height_scan"][0].size if self.scanner is not None else 0
+                self._draws = self.noise.draw_size(dims, cells)
+            u = self.noise.draw(rngs, self._draws)
             used = self.noise.proprio(out, u)
         if self.scanner is not None:
             self.scan_clean = values["height_scan"]

@@ -32,7 +32,7 @@ from torch import nn
 
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.contract import PolicyContract
-from cmr_deploy.distill import stop_workers
+from cmr_deploy.distill import group_sizes, split_even, stop_workers
 from cmr_deploy.errors import CmrError
 from cmr_deploy.nn.perceptive import PerceptiveActor, mlp_from_onnx
 from cmr_deploy.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
@@ -199,6 +199,7 @@ class _Group:
         self.outcomes = []
         for i in range(n):
             self.reset(i)
+        self._feet = self.feet.read(env.datas, env.terrain)  # the feet of the current state
 
     def reset(self, i: int) -> None:
         from cmr_deploy.commands import CommandRanges
@@ -233,7 +234,7 @@ class _Group:
         vals = env.sense(cmd)
         obs = env.obs_builder.build(env.perceive(vals, self.noise_rngs))
         clean = self.clean.build(env.perceive(vals, None))
-        feet = self.feet.read(env.datas, env.terrain)
+        feet = self._feet
         b = env.base
         height = b.pos[:, 2] - env.terrain.height_at(b.pos[:, 0], b.pos[:, 1])
         priv = np.concatenate([b.lin_vel_body, height[:, None], feet["contact"], feet["height"]], axis=1)
@@ -278,6 +279,8 @@ class _Group:
             ok = (progress[i] >= GOAL) if self.forward else not fell[i]
             self.outcomes.append((bool(ok and not fell[i]), bool(fell[i])))
             self.reset(i)
+        # the next observation's feet: this step's unless an instance restarted (pushes move no foot)
+        self._feet = self.feet.read(env.datas, env.terrain) if done.any() else feet
         pushed = ((self.t + self.push_phase) % self.push_every == 0) & ~done
         for i in np.flatnonzero(pushed).tolist():
             d = env.datas[i]
@@ -299,17 +302,12 @@ class _Group:
             self.outcomes = []
 
 
-def _group_sizes(n: int, group: int) -> list[int]:
-    k = -(-n // max(group, 1))
-    return [n // k + (1 if i < n % k else 0) for i in range(k)]
-
-
 def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int, levels: list[int]) -> None:
     torch.set_num_threads(1)
     cfg = FinetuneConfig(**{**cfg_dict, "ppo": PPOConfig(**cfg_dict["ppo"])})
     policy, contract = build_policy(cfg)
     policy.eval()
-    sizes = _group_sizes(n_envs, cfg.group)
+    sizes = group_sizes(n_envs, cfg.group)
     groups = [_Group(cfg, contract, first_group + k, n, levels[k]) for k, n in enumerate(sizes)]
     cuts = np.cumsum([0] + sizes).tolist()
     T, E = cfg.steps, n_envs
@@ -429,8 +427,8 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
     out = Path(cfg.out)
     state_path = out.with_suffix(".state.pt")
-    per = [cfg.envs // cfg.workers + (1 if w < cfg.envs % cfg.workers else 0) for w in range(cfg.workers)]
-    n_groups = [len(_group_sizes(n, cfg.group)) for n in per]
+    per = split_even(cfg.envs, cfg.workers)
+    n_groups = [len(group_sizes(n, cfg.group)) for n in per]
     it0, samples, wall0, lr, history = 0, 0, 0.0, cfg.lr, []
     levels = [[0] * k for k in n_groups]
     src = state_path if state_path.is_file() else out  # the checkpoint holds the same (committed; the state is not)

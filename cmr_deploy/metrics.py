@@ -121,11 +121,12 @@ class RecordBatch:
         t = self.t[idx]
         self.buf[idx, t] = self.row[idx]
         self.t[idx] = t + 1
-        for i in idx.tolist():
-            self.records[i].n += 1
 
     def episode(self, i: int) -> EpisodeRecord:
-        return self.records[i]
+        """Instance i's record, its length the steps recorded since its start."""
+        r = self.records[i]
+        r.n = int(self.t[i])
+        return r
 
 
 def step_metrics(rec: EpisodeRecord, dt: float) -> dict[str, np.ndarray]:

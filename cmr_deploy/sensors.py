@@ -50,16 +50,6 @@ class BaseState:
     lin_vel_world: np.ndarray  # (n, 3) m/s, world frame
     ang_vel_body: np.ndarray  # (n, 3) rad/s, body frame
 
-    @classmethod
-    def from_free_joint(cls, qpos: np.ndarray, qvel: np.ndarray, qadr: int, vadr: int) -> BaseState:
-        """From (n, nq) qpos and (n, nv) qvel with the free joint at qpos[:, qadr:qadr+7], qvel[:, vadr:vadr+6]."""
-        return cls(
-            pos=qpos[:, qadr : qadr + 3],
-            rot=quats_to_mats(qpos[:, qadr + 3 : qadr + 7]),
-            lin_vel_world=qvel[:, vadr : vadr + 3],
-            ang_vel_body=qvel[:, vadr + 3 : vadr + 6],
-        )
-
     @property
     def lin_vel_body(self) -> np.ndarray:
         return to_body(self.rot, self.lin_vel_world)

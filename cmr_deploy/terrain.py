@@ -102,14 +102,11 @@ class Terrain:
         if not self.boxes:
             return np.full(np.shape(x), self.floor)
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        h = np.full(x.shape, self.floor)
-        if self.boxes:
-            c = np.array([b[0] for b in self.boxes])
-            e = np.array([b[1] for b in self.boxes])
-            over = (np.abs(x[..., None] - c[:, 0]) <= e[:, 0]) & (np.abs(y[..., None] - c[:, 1]) <= e[:, 1])
-            tops = np.where(over, c[:, 2] + e[:, 2], -np.inf).max(axis=-1)
-            h = np.maximum(h, tops)
-        return h
+        c = np.array([b[0] for b in self.boxes])
+        e = np.array([b[1] for b in self.boxes])
+        over = (np.abs(x[..., None] - c[:, 0]) <= e[:, 0]) & (np.abs(y[..., None] - c[:, 1]) <= e[:, 1])
+        tops = np.where(over, c[:, 2] + e[:, 2], -np.inf).max(axis=-1)
+        return np.maximum(self.floor, tops)
 
     def height_at_point(self, x: float, y: float) -> float:
         """Terrain height (m) at one world point (the per-step fall check; scalar fast paths below)."""

@@ -45,37 +45,25 @@ def raw_physics(job: tuple[str, float, float]) -> float:
     episode (20 s of random commands, no noise, seed 0), replayed from its initial state so MuJoCo
     integrates the same trajectory with nothing around it."""
     import mujoco
+    from bench_sim2sim import recorded_controls  # tools/, beside this script
 
     from cmr_deploy import contract
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, make_env, run_episode
+    from cmr_deploy.sim2sim import RunConfig, _Slots, make_env
 
     terrain, difficulty, seconds = job
     pol = OnnxPolicy(TEACHER, contract.load_toml(TEACHER_TOML))
     cfg = RunConfig(episodes=1, duration=20.0, seed=0, terrain=terrain, difficulty=difficulty)
     env = make_env(pol.contract, cfg)
-    ctrl, start = [], []
+    ctrl = recorded_controls(env, pol, cfg)
+    _Slots(env, pol, cfg, [0]).start(0)  # episode 0's initial state, spawned as sim2sim spawns it
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.zeros(mujoco.mj_stateSize(env.model, spec))
-
-    def keep(e, *_):
-        ctrl.append(e.data.ctrl.copy())
-
-    real_reset = env.reset
-
-    def reset_and_save(*a, **k):  # the episode's initial state, to replay from
-        real_reset(*a, **k)
-        mujoco.mj_getState(env.model, env.data, state, spec)
-        start.append(state.copy())
-
-    env.reset = reset_and_save
-    r = run_episode(env, pol, cfg, 0, on_step=keep)
-    if r.failure:
-        raise SystemExit(f"error: the teacher's {terrain} episode ended early ({r.failure})")
+    start = np.zeros(mujoco.mj_stateSize(env.model, spec))
+    mujoco.mj_getState(env.model, env.data, start, spec)
     m, d = env.model, env.data
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        mujoco.mj_setState(m, d, start[-1], spec)
+        mujoco.mj_setState(m, d, start, spec)
         mujoco.mj_forward(m, d)
         for c in ctrl:
             d.ctrl[:] = c
