@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One training recipe for the four methods (the fair comparison), "fair-v1": the same stages, noise,
+# One training recipe for the four methods (the fair comparison), "fair-v2": the same stages, noise,
 # terrains, difficulty ranges, iterations (so samples: every iteration collects --envs x --steps =
 # 512) and learning rates for cmr, him, lcp and naive; each method adds only its own loss terms.
 #
@@ -9,7 +9,9 @@
 #   stage 2 (from stage 1): proprioceptive noise alpha ~ U(0, 2) per episode as well, difficulty
 #           U(0, 0.9), pure DAgger (beta 0); 1600 iterations;
 #   stage 3 (from stage 2): as stage 2 with three uneven groups for each flat one and learning rate
-#           1e-4; 1000 iterations.
+#           1e-4; 1000 iterations;
+#   stage 4 (from stage 3, added in fair-v2): stage 3 continued for 1000 more iterations on new terrain
+#           and command streams (seed + 3). fair-v1 was stages 1-3.
 #
 #   bash tools/train_recipe.sh            # all four; METHODS="him lcp" for some; GP_WEIGHT for LCP's
 #
@@ -18,19 +20,21 @@
 # checkpoints/stages/, the last stage to checkpoints/<method>_g1_29dof.pt (then exported).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair-v1}
+RECIPE=${RECIPE:-fair-v2}
 S1=${S1:-2600}
 S2=${S2:-1600}
 S3=${S3:-1000}
+S4=${S4:-1000}
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-1e-7}  # LCP's penalty weight (the other methods ignore it)
 METHODS=${METHODS:-"cmr him lcp naive"}
+PRECISION=${PRECISION:-fp32}  # the learner's arithmetic: fair-v2 ran fp32 (before --precision existed)
 mkdir -p checkpoints/stages
 stage() {  # stage <method> <k> <out> <iterations> [options...]
   local m=$1 k=$2 out=$3 its=$4
   shift 4
   if [ ! -f "checkpoints/stages/${m}_stage${k}.done" ]; then
-    cmr-train --method "$m" --recipe "$RECIPE" --seed "$SEED" --gp-weight "$GP_WEIGHT" --iterations "$its" \
+    cmr-train --method "$m" --recipe "$RECIPE" --precision "$PRECISION" --seed "${STAGE_SEED:-$SEED}" --gp-weight "$GP_WEIGHT" --iterations "$its" \
       --out "$out" --resume "$@" \
       2> "checkpoints/train_${m}_stage${k}.log"
     rm -f "${out%.pt}.state.pt"
@@ -41,7 +45,9 @@ for m in $METHODS; do
   s=checkpoints/stages/${m}
   stage "$m" 1 "${s}_stage1.pt" "$S1"
   stage "$m" 2 "${s}_stage2.pt" "$S2" --init "${s}_stage1.pt" --alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9
-  stage "$m" 3 "checkpoints/${m}_g1_29dof.pt" "$S3" --init "${s}_stage2.pt" --alpha-proprio 2 --beta-zero 0 \
-    --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4
+  late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven
+    --terrain uneven --lr 1e-4)
+  stage "$m" 3 "${s}_stage3.pt" "$S3" --init "${s}_stage2.pt" "${late[@]}"
+  STAGE_SEED=$((SEED + 3)) stage "$m" 4 "checkpoints/${m}_g1_29dof.pt" "$S4" --init "${s}_stage3.pt" "${late[@]}"
   cmr-export "checkpoints/${m}_g1_29dof.pt"
 done
