@@ -58,6 +58,10 @@ class TrainConfig:
     buffer_samples: int = 200_000
     batch: int = 512
     updates: int = 4  # minibatches per iteration
+    # the learner's forward and backward passes: "bf16" under CPU autocast (bfloat16 matrix products,
+    # fp32 weights, optimizer and losses' reductions), "fp32", or "auto" (bf16 where the CPU has
+    # native bf16 arithmetic: AVX512-BF16 or AMX); the teacher's labels are fp32 always
+    precision: str = "auto"
     lr: float = 3e-4
     beta_hold: float = 0.05  # fraction of iterations at beta = 1
     beta_zero: float = 0.4  # fraction of iterations where beta reaches 0
@@ -150,6 +154,20 @@ class _Group:
         for i in np.flatnonzero(done).tolist():
             self.reset(i)
         return done, fell, err
+
+
+def start_workers(cfg: TrainConfig) -> tuple[list, list]:
+    """Spawn the rollout processes (`_worker`): cfg.envs split evenly over cfg.workers; (pipes, processes)."""
+    ctx = mp.get_context("spawn")
+    pipes, procs, first = [], [], 0
+    for n in split_even(cfg.envs, cfg.workers):
+        a, b = ctx.Pipe()
+        p = ctx.Process(target=_worker, args=(b, dataclasses.asdict(cfg), first, n), daemon=True)
+        p.start()
+        pipes.append(a)
+        procs.append(p)
+        first += len(group_sizes(n, cfg.group))
+    return pipes, procs
 
 
 def split_even(n: int, parts: int) -> list[int]:
@@ -285,6 +303,14 @@ def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig
     return total, {k: float(v.detach()) for k, v in terms.items()}
 
 
+def learner_bf16(precision: str) -> bool:
+    """Whether the learner runs under bfloat16 autocast (TrainConfig.precision)."""
+    if precision not in ("auto", "bf16", "fp32"):
+        raise CmrError(f"--precision must be auto, bf16 or fp32, found '{precision}'")
+    native = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    return precision == "bf16" or (precision == "auto" and native)
+
+
 def beta_at(it: int, cfg: TrainConfig) -> float:
     """1 for the first beta_hold of training, then linear to 0 at beta_zero, then 0."""
     x = it / max(cfg.iterations, 1)
@@ -325,21 +351,14 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         history = json.loads(st["infos"]["history"])
         echo(f"resumed from {state_path} at iteration {it0}")
     per = split_even(cfg.envs, cfg.workers)
-    ctx = mp.get_context("spawn")
-    pipes, procs, first = [], [], 0
-    for n in per:
-        a, b = ctx.Pipe()
-        p = ctx.Process(target=_worker, args=(b, dataclasses.asdict(cfg), first, n), daemon=True)
-        p.start()
-        pipes.append(a)
-        procs.append(p)
-        first += len(group_sizes(n, cfg.group))
+    pipes, procs = start_workers(cfg)
     T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
     chunks = max(2, cfg.buffer_samples // (T * max(per)))
     buffers = [ChunkBuffer(max(1, chunks // cfg.workers), T, n, D, A) for n in per]
     rng = np.random.default_rng(cfg.seed)
     # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
+    bf16 = learner_bf16(cfg.precision)
     t_start = time.time() - wall0
     last_log, window = {}, []
     it = it0
@@ -371,7 +390,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             for _ in range(cfg.updates):
                 parts = [buf.sample(rng, cfg.batch // len(buffers)) for buf in buffers]
                 batch = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
-                loss, terms = method_loss(model, batch, cfg)
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    loss, terms = method_loss(model, batch, cfg)
                 opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -416,6 +436,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         "wall_s": round(wall, 1),
         "final": last_log,
         "config": dataclasses.asdict(cfg),
+        "learner_precision": "bf16" if bf16 else "fp32",
         "command": " ".join(sys.argv),
         "history": json.dumps(history),
     }

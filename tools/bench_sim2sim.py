@@ -5,7 +5,10 @@ fall check, the episode's metrics) on a batch of n instances that all run episod
 follows the same trajectory). Raw physics replays, open loop, the controls episode 0 produced, from
 the same initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else
 around it. Prints, per batch size, the time per episode-step (full loop time / (n x steps)), the
-ratio full / raw and the real-time factor per core.
+ratio full / raw and the real-time factor per core. Then the policy call alone at batch 1 (one
+onnxruntime run, as the loop makes it): back to back (its weights stay in the cache) and after a
+32 MB copy (as after a physics step, which evicts them), beside the size of its weights: a
+single episode pays the cold call every step.
 
     python tools/bench_sim2sim.py [--policy FILE.onnx --contract FILE.toml] [--steps 1000] [--repeats 5]
         [--batch 1 8 16]
@@ -103,6 +106,28 @@ def main() -> None:
             f"batch {n:3d}: raw physics {tr * us:7.1f} us, full loop {tf * us:7.1f} us per episode-step; "
             f"ratio full / raw {tf / tr:5.2f}; real-time factor {args.steps * one.dt / tf:6.1f}x per core"
         )
+    import onnx
+
+    size = sum(int(np.prod(t.dims)) * 4 for t in onnx.load(str(args.policy)).graph.initializer) / 1e6
+    warm, cold = policy_call(policy)
+    print(f"policy call, batch 1: {warm * 1e6:.1f} us warm, {cold * 1e6:.1f} us cold; weights {size:.2f} MB (fp32)")
+
+
+def policy_call(policy: OnnxPolicy, repeats: int = 300) -> tuple[float, float]:
+    """(warm, cold) median seconds of one batch-1 policy call; cold: after evicting the caches."""
+    policy.set_batch(1)
+    big, dst = np.ones(8_000_000, np.float32), np.zeros(8_000_000, np.float32)  # 32 MB, beyond L2
+    warm, cold = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        policy.run()
+        warm.append(time.perf_counter() - t0)
+    for _ in range(repeats // 3):
+        np.copyto(dst, big)
+        t0 = time.perf_counter()
+        policy.run()
+        cold.append(time.perf_counter() - t0)
+    return float(np.median(warm)), float(np.median(cold))
 
 
 if __name__ == "__main__":

@@ -7,8 +7,12 @@ wall-clock to a walking CMR student.
     training terrain (flat; uneven at difficulty 0.3), the project's G1 with 4 substeps per policy
     step, one process per core; policy steps per second summed over the cores, per terrain, and for
     cmr-train's mix (half its environments on each: the harmonic mean);
-(b) collection: samples per second of cmr-train's rollout phase alone (its batched environments,
-    the teacher acting and labelling), the median of cmr-train's own `collect_per_s`;
+(b) collection: samples per second of cmr-train's environments with the teacher acting, alone: its
+    rollout workers (`distill._worker`, default settings: 64 environments in groups of 16 on two
+    processes, the teacher acting and labelling, the CMR student's twin observations built) asked
+    for rollouts back to back with no learner beside them; the median over iterations of samples /
+    the slowest worker's rollout time. Also reported: the median of cmr-train's own `collect_per_s`
+    while it trains (the learner thread takes its share of the cores then);
 (c) end-to-end: samples per second of `cmr-train --method cmr` with its default settings over
     `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`;
 (d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume),
@@ -90,6 +94,28 @@ def throughput(method: str, iterations: int, extra: list[str] | None = None) -> 
     return end[-1], float(np.median(collect[1:] or collect))
 
 
+def collection_alone(iterations: int) -> float:
+    """(b): median samples/s of cmr-train's rollout workers with the teacher acting (beta 1), no learner."""
+    from cmr_deploy import contract as C
+    from cmr_deploy.distill import TrainConfig, start_workers, stop_workers
+    from cmr_deploy.nn.models import ActorCritic, ArchConfig
+
+    cfg = TrainConfig()
+    student_c = C.cmr_observation(C.load_toml(cfg.teacher_contract), history=cfg.history)
+    state = ActorCritic(ArchConfig.from_contract("cmr", student_c)).state_dict()
+    pipes, procs = start_workers(cfg)
+    rates = []
+    try:
+        for _ in range(iterations):
+            for pipe in pipes:
+                pipe.send((state, 1.0))
+            res = [pipe.recv() for pipe in pipes]
+            rates.append(cfg.envs * cfg.steps / max(r["worker_s"] for r in res))
+    finally:
+        stop_workers(pipes, procs)
+    return float(np.median(rates[2:] or rates))
+
+
 def check(policy_path: str, contract: str | None, seed: int) -> dict:
     """Falls and tracking_error_lin on flat and uneven, noise case I, 16 x 20 s."""
     from cmr_deploy import contract as C
@@ -155,8 +181,10 @@ def main() -> int:
             print(f"(a) raw physics, {terrain}: {per[terrain]:.0f} policy steps/s on {cores} cores")
     raw = len(per) / sum(1.0 / v for v in per.values())  # half the steps on each terrain
     print(f"(a) raw physics, cmr-train's mix (half flat, half uneven): {raw:.0f} policy steps/s")
-    e2e, coll = throughput("cmr", a.iterations)
-    print(f"(b) collection: {coll:.0f} samples/s (median of cmr-train's collect_per_s)")
+    coll = collection_alone(a.iterations)
+    print(f"(b) collection, teacher acting, no learner: {coll:.0f} samples/s")
+    e2e, coll_training = throughput("cmr", a.iterations)
+    print(f"(b) collection while training (median of cmr-train's collect_per_s): {coll_training:.0f} samples/s")
     print(f"(c) end-to-end, cmr: {e2e:.0f} samples/s over {a.iterations} iterations")
     if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
         heavy, heavy_coll = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
