@@ -458,6 +458,14 @@ def export(checkpoint, out, contract_path, activation):
 @click.option(
     "--recipe", default="", help="Name of the training recipe this run is a stage of (kept in the checkpoint)."
 )
+@click.option(
+    "--precision",
+    type=click.Choice(["auto", "bf16", "fp32"]),
+    default="auto",
+    show_default=True,
+    help="DAgger learner arithmetic: bf16 autocast (fp32 weights and optimizer), fp32, or auto (bf16 where the "
+    "CPU has native bf16: AVX512-BF16 or AMX).",
+)
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
@@ -484,6 +492,7 @@ def train(
     lr,
     gp_weight,
     recipe,
+    precision,
     smoke,
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
@@ -495,7 +504,9 @@ def train(
     from cmr_deploy import checks
 
     if algo == "ppo":
-        return _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke)
+        return _train_ppo(
+            out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
+        )
     out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
     checks.output_file("--out", Path(out))
     if smoke:
@@ -529,6 +540,7 @@ def train(
             max_difficulty=max_difficulty,
             lr=lr,
             gp_weight=gp_weight,
+            precision=precision,
         )
         if terrains:
             from cmr_deploy.terrain import PAPER_NAMES, TERRAINS
@@ -567,7 +579,9 @@ def _check_budget(iterations, minutes, envs, workers, seed) -> None:
         raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
 
 
-def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke) -> None:
+def _train_ppo(
+    out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
+) -> None:
     """cmr-train --algo ppo: the perceptive teacher (cmr_deploy/finetune.py)."""
     from cmr_deploy import checks
     from cmr_deploy.finetune import FinetuneConfig, finetune
@@ -579,7 +593,11 @@ def _train_ppo(out, teacher, teacher_contract, iterations, minutes, envs, worker
                              critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
     else:
         _check_budget(iterations, minutes, envs, workers, seed)
-        cfg = FinetuneConfig(out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed)
+        checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
+        cfg = FinetuneConfig(
+            out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed,
+            alpha_proprio_max=alpha_proprio,
+        )  # fmt: skip
     _run_training(finetune, cfg, teacher, teacher_contract, resume)
 
 

@@ -7,8 +7,17 @@ branch whose output layer is zero), with a small trainable action std. Per itera
      `rewards.reward` (the legged_gym table); pushes and friction randomize the physics;
   2. update: the asymmetric critic values every state from privileged inputs (the clean observation,
      true base velocity, base height, foot contacts and heights); GAE; `epochs` x `minibatches` PPO
-     steps with the KL-adaptive step size (`nn.ppo`). The first `critic_warmup` iterations train the
-     critic alone, so the actor does not move on an untrained baseline.
+     steps; the actor's step size is KL-adaptive (`nn.ppo`), the critic's fixed (`critic_lr`). The
+     first `critic_warmup` iterations train the critic alone, so the actor does not move on an
+     untrained baseline. The actor's loss adds an anchor to the blind teacher: anchor_kl x the KL
+     from the teacher's action distribution (same std) to the policy's (in `update`). With ~3k
+     samples per iteration the surrogate's gradient is mostly noise; without the anchor the policy
+     random-walks away from the gait it started with (the second run, checkpoints/README.md); with
+     it the policy moves only where the advantages agree. The teacher's own layers learn at
+     `trunk_lr_scale` x the actor's rate: 0 (the default) keeps the blind teacher fixed, so the
+     policy changes only through the height-map branch (and the std): it can learn to use the map
+     but not forget how to walk. (A first run that trained every weight at Adam's step lost its gait
+     within 900 iterations: Adam moves every weight by about lr per step, noise gradients included.)
 Curriculum per group: after every `n` finished episodes of a group, success rate >= 0.7 promotes it
 one difficulty level (the group's terrain is rebuilt), fall rate >= 0.5 demotes it. Success: forward
 episodes (hard terrains) reach the terrain's GOAL; random-command episodes (uneven, slope) do not fall.
@@ -42,6 +51,17 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 DEFAULT_TEACHER_CONTRACT = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
 FORWARD_TERRAINS = ("stairs_up", "stairs_down", "stepping_stones", "balance_beam")
+# group k's terrain is PPO_TERRAINS[k % 8]: with 8 groups, stairs up 3, stairs down 2, the others 1
+PPO_TERRAINS = (
+    "stairs_up",
+    "stairs_down",
+    "stepping_stones",
+    "uneven",
+    "stairs_up",
+    "stairs_down",
+    "slope",
+    "stairs_up",
+)
 PRIVILEGED = 3 + 1 + 2 + 2  # base linear velocity (body), base height, foot contacts, foot heights
 
 
@@ -55,15 +75,15 @@ class FinetuneConfig:
     envs: int = 64
     workers: int = 2
     group: int = 8
-    steps: int = 24
+    steps: int = 48  # per environment per iteration: 3072 samples with 64 environments
     epochs: int = 5
     minibatches: int = 4
-    lr: float = 1e-4
+    lr: float = 1e-4  # the actor's initial step size (then KL-adaptive)
+    critic_lr: float = 3e-4
+    trunk_lr_scale: float = 0.0  # the teacher's layers' step size / the actor's (0: frozen)
     init_std: float = 0.1
-    critic_warmup: int = 50
-    terrains: list[str] = field(
-        default_factory=lambda: ["stairs_up", "stairs_down", "stepping_stones", "slope", "uneven"]
-    )
+    critic_warmup: int = 100
+    terrains: list[str] = field(default_factory=lambda: list(PPO_TERRAINS))
     levels: int = 11  # difficulty = level / (levels - 1)
     promote_after: int = 8  # episodes of a group between curriculum decisions
     episode_s: float = 20.0
@@ -71,12 +91,14 @@ class FinetuneConfig:
     push_interval_s: float = 8.0
     push_velocity: float = 0.5  # m/s, U(-this, this) added to the base's planar velocity
     friction: tuple[float, float] = (0.5, 1.25)  # factor on every geom's sliding friction, per group
-    alpha_proprio_max: float = 2.0
+    alpha_proprio_max: float = 0.0  # U(0, this) per episode: 0 as the students' stage 1, 2 as their stage 2
     alpha_percept: float = 1.0
     seed: int = 0
     save_every: int = 50
     log_every: int = 5
-    ppo: PPOConfig = field(default_factory=PPOConfig)
+    anchor_kl: float = 0.2  # weight of the KL to the blind teacher's action distribution
+    # no entropy bonus: it only widened the std (0.100 -> 0.107 in 270 actor iterations), i.e. more falls
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(lr_min=1e-6, entropy_coef=0.0))
 
 
 class PerceptivePolicy(nn.Module):
@@ -168,6 +190,7 @@ class _Group:
         self.terrain_name = cfg.terrains[index % len(cfg.terrains)]
         self.forward = self.terrain_name in FORWARD_TERRAINS
         self.outcomes: list[tuple[bool, bool]] = []  # (success, fell) since the last decision
+        self.finished: list[tuple[bool, bool]] = []  # (success, fell) since the last report
         self.build(level)
 
     def build(self, level: int) -> None:
@@ -278,6 +301,7 @@ class _Group:
         for i in np.flatnonzero(done).tolist():
             ok = (progress[i] >= GOAL) if self.forward else not fell[i]
             self.outcomes.append((bool(ok and not fell[i]), bool(fell[i])))
+            self.finished.append(self.outcomes[-1])
             self.reset(i)
         # the next observation's feet: this step's unless an instance restarted (pushes move no foot)
         self._feet = self.feet.read(env.datas, env.terrain) if done.any() else feet
@@ -341,8 +365,11 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int, levels: list[in
                 rew[t, a:b], done[t, a:b], p = g.step(act[t, a:b], c)
                 for k, v in p.items():
                     parts[k] = parts.get(k, 0.0) + v / (T * len(groups))
+        episodes = []  # (terrain, level, success, fell) of the episodes that ended in this rollout
         for g, a, b in zip(groups, cuts[:-1], cuts[1:]):
             _, priv[T, a:b] = g.observe(g.command())
+            episodes += [(g.terrain_name, g.level, s, f) for s, f in g.finished]
+            g.finished = []
             g.curriculum()
         conn.send(
             {
@@ -356,6 +383,7 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int, levels: list[in
                 "parts": parts,
                 "levels": [g.level for g in groups],
                 "terrains": [g.terrain_name for g in groups],
+                "episodes": episodes,
                 "worker_s": time.perf_counter() - w0,
             }
         )
@@ -363,9 +391,10 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int, levels: list[in
 
 # ------------------------------------------------------------------------------------------ update
 def update(
-    policy: PerceptivePolicy, opt, batch: dict, cfg: FinetuneConfig, lr: float, actor: bool
+    policy: PerceptivePolicy, opt, batch: dict, cfg: FinetuneConfig, lr: float, actor: bool, teacher: nn.Module
 ) -> tuple[float, dict]:
-    """GAE and `epochs` x `minibatches` PPO steps (value loss only when not `actor`); returns the new lr."""
+    """GAE and `epochs` x `minibatches` PPO steps (value loss only when not `actor`); returns the new lr.
+    `teacher`: the blind teacher's MLP (frozen), for the anchor."""
     pc = cfg.ppo
     obs = torch.from_numpy(batch["obs"])
     priv = torch.from_numpy(batch["priv"])
@@ -385,6 +414,9 @@ def update(
         "ret": ret.reshape(-1),
         "val": values[:T].reshape(-1),
     }
+    if actor and cfg.anchor_kl > 0:
+        with torch.no_grad():
+            flat["mu_teacher"] = teacher(flat["obs"][:, : policy.blind_dim])
     std_old = policy.log_std.detach().exp()
     n = T * E
     logs: dict[str, list[float]] = {}
@@ -396,6 +428,12 @@ def update(
             if actor:
                 dist = policy.distribution(b["obs"])
                 loss, terms = ppo_loss(dist, value, b["act"], b["logp"], b["val"], normalize(b["adv"]), b["ret"], pc)
+                # anchor = E[KL(N(mu_teacher, std) || N(mu, std))] = E[sum_j (mu_j - mu_teacher_j)^2 / (2 std_j^2)]
+                if cfg.anchor_kl > 0:  # (std detached)
+                    var = dist.stddev.detach().pow(2)
+                    anchor = ((dist.mean - b["mu_teacher"]).pow(2) / (2.0 * var)).sum(-1).mean()
+                    loss = loss + cfg.anchor_kl * anchor
+                    terms["anchor"] = float(anchor.detach())
                 with torch.no_grad():
                     kl = float(gaussian_kl(b["mu"], std_old.expand_as(b["mu"]), dist.mean, dist.stddev))
                 lr = adapt_lr(lr, kl, pc)
@@ -404,7 +442,7 @@ def update(
                 loss = pc.value_coef * value_loss(value, b["val"], b["ret"], pc.clip)
                 terms = {"value": float(loss.detach())}
             for g in opt.param_groups:
-                g["lr"] = lr
+                g["lr"] = g["scale"] * lr if g["name"] != "critic" else cfg.critic_lr
             opt.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
@@ -412,6 +450,24 @@ def update(
             for k, v in terms.items():
                 logs.setdefault(k, []).append(v)
     return lr, {k: float(np.mean(v)) for k, v in logs.items()}
+
+
+def make_optimizer(policy: PerceptivePolicy, cfg: FinetuneConfig) -> torch.optim.Adam:
+    """Adam with three groups: the teacher's layers (lr x trunk_lr_scale; none when frozen), the new
+    parts of the actor (height-map branch, log std; lr), the critic (critic_lr)."""
+    trunk = [*policy.actor.first.parameters(), *policy.actor.rest.parameters()]
+    for p in trunk:
+        p.requires_grad_(cfg.trunk_lr_scale > 0)
+    groups = [
+        {"name": "actor", "scale": 1.0, "params": [*policy.actor.branch.parameters(), policy.log_std]},
+        {"name": "critic", "scale": 1.0, "params": list(policy.critic.parameters())},
+    ]
+    if cfg.trunk_lr_scale > 0:
+        groups.append({"name": "trunk", "scale": cfg.trunk_lr_scale, "params": trunk})
+    opt = torch.optim.Adam(groups, lr=cfg.lr)
+    for g in opt.param_groups:
+        g["lr"] = g["scale"] * cfg.lr if g["name"] != "critic" else cfg.critic_lr
+    return opt
 
 
 # ------------------------------------------------------------------------------------------ main loop
@@ -424,7 +480,8 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
             raise CmrError(f"file not found: {p}")
     torch.manual_seed(cfg.seed)
     policy, contract = build_policy(cfg)
-    opt = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
+    teacher = mlp_from_onnx(cfg.teacher).eval().requires_grad_(False)  # the anchor's reference, never trained
+    opt = make_optimizer(policy, cfg)
     out = Path(cfg.out)
     state_path = out.with_suffix(".state.pt")
     per = split_even(cfg.envs, cfg.workers)
@@ -454,6 +511,7 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
         first += n_groups[w]
     t_start = time.time() - wall0
     it, last = it0, {}
+    ended: list = []  # episodes ended since the last log line
 
     def save(path: Path, it: int) -> None:
         import io
@@ -505,11 +563,12 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
             samples += batch["rew"].size
             levels = [r["levels"] for r in res]
             policy.train()
-            lr, terms = update(policy, opt, batch, cfg, lr, actor=it >= cfg.critic_warmup)
+            lr, terms = update(policy, opt, batch, cfg, lr, actor=it >= cfg.critic_warmup, teacher=teacher)
             by_terrain: dict[str, list[int]] = {}
             for r in res:
                 for name, lv in zip(r["terrains"], r["levels"]):
                     by_terrain.setdefault(name, []).append(lv)
+                ended += r["episodes"]
             last = {
                 **terms,
                 "reward": float(batch["rew"].mean()),
@@ -523,6 +582,12 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
             }
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
+                for name in by_terrain:  # success and falls of the episodes ended since the last line
+                    mine = [(s, f) for t, _, s, f in ended if t == name]
+                    if mine:
+                        last[f"success_{name}"] = float(np.mean([s for s, _ in mine]))
+                        last[f"falls_{name}"] = float(np.mean([f for _, f in mine]))
+                ended = []
                 history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last})
                 echo(
                     f"[ppo] it {it + 1}/{cfg.iterations} samples {samples} "

@@ -121,6 +121,50 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
     assert 0.0 <= min(levels) and max(levels) <= 2.0 and len(set(levels)) == 20
 
 
+@pytest.mark.parametrize("method", ["cmr", "him", "lcp", "naive"])
+def test_bf16_learner_gives_the_fp32_losses_and_gradient(method):
+    """The learner's bf16 autocast (--precision bf16) on one minibatch: every loss term within 3 % of
+    fp32's and the gradient pointing the same way (cosine > 0.99), LCP's double backward included."""
+    import torch
+
+    from cmr_deploy.distill import TrainConfig, method_loss
+
+    torch.manual_seed(0)
+    model, student = _student(method)
+    cfg = TrainConfig(method=method, gp_weight=1e-3)
+    g = torch.Generator().manual_seed(1)
+    b = {k: torch.randn(256, student.obs_dim, generator=g) for k in ("s", "s2", "s_next", "s2_next")}
+    b["a"], b["v"] = 0.3 * torch.randn(256, 29, generator=g), torch.randn(256, 3, generator=g)
+    out = {}
+    for bf16 in (False, True):
+        torch.manual_seed(2)  # LCP's penalty samples actions: the same draws for both
+        model.zero_grad()
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss, terms = method_loss(model, b, cfg)
+        loss.backward()
+        grad = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None])
+        out[bf16] = (terms, grad)
+    (t32, g32), (t16, g16) = out[False], out[True]
+    for k in t32:
+        assert t16[k] == pytest.approx(t32[k], rel=0.03), k
+    assert float(torch.nn.functional.cosine_similarity(g32, g16, dim=0)) > 0.99
+
+
+def test_precision_auto_follows_the_cpu(monkeypatch):
+    import torch
+
+    from cmr_deploy.distill import learner_bf16
+    from cmr_deploy.errors import CmrError
+
+    assert learner_bf16("bf16") and not learner_bf16("fp32")
+    for native in (True, False):
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda n=native: n)
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda n=native: n)
+        assert learner_bf16("auto") is native
+    with pytest.raises(CmrError, match="--precision must be auto, bf16 or fp32, found 'fp16'"):
+        learner_bf16("fp16")
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -168,3 +212,42 @@ def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
         [ort.InferenceSession(str(teacher_onnx)).run(None, {"actor_obs": o[None, :100]})[0] for o in obs]
     )
     np.testing.assert_allclose(got, want, atol=2e-5)
+
+
+def test_ppo_update_moves_only_the_map_branch_and_reports_the_anchor(teacher_onnx):
+    """One actor update on a synthetic rollout: the teacher's layers stay exactly as read (frozen by
+    default), the height-map branch and the std move, the critic learns, and the anchor to the
+    teacher is in the terms (0 before the update: the actor starts as the teacher)."""
+    import numpy as np
+    import torch
+
+    from cmr_deploy.finetune import PRIVILEGED, FinetuneConfig, build_policy, make_optimizer, update
+    from cmr_deploy.nn.perceptive import mlp_from_onnx
+
+    cfg = FinetuneConfig(teacher=str(teacher_onnx), epochs=2, minibatches=2)
+    policy, contract = build_policy(cfg)
+    teacher = mlp_from_onnx(cfg.teacher).eval().requires_grad_(False)
+    before = {k: v.clone() for k, v in policy.state_dict().items()}
+    opt = make_optimizer(policy, cfg)
+    T, E, D = 6, 8, contract.obs_dim
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(T, E, D)).astype(np.float32)
+    with torch.no_grad():
+        mu = policy(torch.from_numpy(obs)).numpy()
+    act = (mu + 0.1 * rng.normal(size=mu.shape)).astype(np.float32)
+    dist = policy.distribution(torch.from_numpy(obs))
+    batch = {
+        "obs": obs,
+        "priv": rng.normal(size=(T + 1, E, D + PRIVILEGED)).astype(np.float32),
+        "act": act,
+        "mu": mu,
+        "logp": dist.log_prob(torch.from_numpy(act)).sum(-1).detach().numpy(),
+        "rew": rng.normal(size=(T, E)).astype(np.float32),
+        "done": np.zeros((T, E), bool),
+    }
+    _, terms = update(policy, opt, batch, cfg, cfg.lr, actor=True, teacher=teacher)
+    after = policy.state_dict()
+    for k in before:
+        moved = not torch.equal(before[k], after[k])
+        assert moved == (k.startswith(("actor.branch", "critic", "log_std"))), k
+    assert 0.0 < terms["anchor"] < 1.0 and "surrogate" in terms
