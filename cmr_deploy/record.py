@@ -161,6 +161,15 @@ def blueprint(tabs: list[EpisodeTab] | None = None) -> rrb.Blueprint:
     return rrb.Blueprint(body, collapse_panels=True)
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (the OS's choice)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 class RerunRecorder:
     """Buffers one episode at a time and sends it column-wise; sinks: .rrd file, spawned viewer, gRPC."""
 
@@ -189,7 +198,9 @@ class RerunRecorder:
             if connect is not None:
                 self.rec.connect_grpc(connect) if connect else self.rec.connect_grpc()
             if web is not None:  # Rerun's own servers: gRPC for the data, HTTP for the web viewer
-                uri = self.rec.serve_grpc(grpc_port=grpc_port)
+                # a free gRPC port of its own: Rerun's default (9876) may be held by a viewer or another
+                # run, and serve_grpc then only logs the failure and returns that other server's URI
+                uri = self.rec.serve_grpc(grpc_port=grpc_port or free_port())
                 rr.serve_web_viewer(web_port=web, open_browser=False, connect_to=uri)
                 self.web_url = f"http://127.0.0.1:{web}/?url={quote(uri, safe='')}"
         except Exception as e:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,6 +18,8 @@ from onnx_models import linear_policy
 from test_cli import perceptive_contract
 from test_record import read
 
+from cmr_deploy.record import free_port
+
 # console lines of a headless machine that say nothing about the recording (as ../shared/tools/rrd_view.py)
 NOISE = (
     "Software rasterizer",
@@ -30,12 +31,6 @@ NOISE = (
     'values for "notebook"',
     'values for "persist"',
 )
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def sim2sim(*args, **kw):
