@@ -53,9 +53,13 @@ def one_line_errors(fn):
 
 
 def serve_until_interrupted(url: str) -> None:
-    """Keep Rerun's servers (and so the recording) alive after the run, until Ctrl-C."""
+    """Keep Rerun's servers (and so the recording) alive after the run, until Ctrl-C (SIGINT)."""
+    import signal
     import time
 
+    # Python leaves SIGINT ignored when the process started with it ignored (a background job of a
+    # script, some process managers, a test runner): the serving would never end. Ctrl-C ends it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:  # from before the line is printed: a Ctrl-C right after it ends the serving cleanly too
         click.echo(f"run finished; still serving the recording at {url} (Ctrl-C to stop)", err=True)
         sys.stderr.flush()

@@ -139,6 +139,8 @@ def test_web_serves_the_run_until_ctrl_c(latent_policy):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # started with SIGINT ignored, as a script's background job is: Ctrl-C must still end the serving
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
     )
     try:
         err = ""
