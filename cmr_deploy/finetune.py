@@ -27,6 +27,7 @@ steps of 1000, stated here.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import multiprocessing as mp
@@ -480,7 +481,8 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
             raise CmrError(f"file not found: {p}")
     torch.manual_seed(cfg.seed)
     policy, contract = build_policy(cfg)
-    teacher = mlp_from_onnx(cfg.teacher).eval().requires_grad_(False)  # the anchor's reference, never trained
+    # the anchor's reference: the blind teacher as read, never trained (a copy, not a second read)
+    teacher = copy.deepcopy(nn.Sequential(policy.actor.first, *policy.actor.rest)).eval().requires_grad_(False)
     opt = make_optimizer(policy, cfg)
     out = Path(cfg.out)
     state_path = out.with_suffix(".state.pt")
