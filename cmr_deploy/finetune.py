@@ -442,8 +442,7 @@ def update(
             else:
                 loss = pc.value_coef * value_loss(value, b["val"], b["ret"], pc.clip)
                 terms = {"value": float(loss.detach())}
-            for g in opt.param_groups:
-                g["lr"] = g["scale"] * lr if g["name"] != "critic" else cfg.critic_lr
+            set_step_sizes(opt, lr, cfg)
             opt.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
@@ -466,9 +465,14 @@ def make_optimizer(policy: PerceptivePolicy, cfg: FinetuneConfig) -> torch.optim
     if cfg.trunk_lr_scale > 0:
         groups.append({"name": "trunk", "scale": cfg.trunk_lr_scale, "params": trunk})
     opt = torch.optim.Adam(groups, lr=cfg.lr)
-    for g in opt.param_groups:
-        g["lr"] = g["scale"] * cfg.lr if g["name"] != "critic" else cfg.critic_lr
+    set_step_sizes(opt, cfg.lr, cfg)
     return opt
+
+
+def set_step_sizes(opt: torch.optim.Adam, lr: float, cfg: FinetuneConfig) -> None:
+    """The actor's groups at lr x their scale (the KL-adaptive lr), the critic at its fixed critic_lr."""
+    for g in opt.param_groups:
+        g["lr"] = g["scale"] * lr if g["name"] != "critic" else cfg.critic_lr
 
 
 # ------------------------------------------------------------------------------------------ main loop
