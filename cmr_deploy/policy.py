@@ -15,9 +15,44 @@ def _shape(value_info) -> list:
     return [d if isinstance(d, int) else None for d in value_info.shape]
 
 
+CHECK_ROWS = (2, 5, 16)  # batch sizes at which a rewritten fixed-batch model must equal row-by-row runs
+
+
+def _dynamic_batch(path: Path, opts, session, inputs: dict, outputs: dict):
+    """(session, (inputs, outputs)) of the model at `path` with its fixed batch dimension of 1 made
+    dynamic (models exported from a batch-1 example, as legged_gym's and many Isaac Lab exports are),
+    or None where the rewritten graph does not run or differs from the original row by row: it must
+    give, bit for bit, what the given model gives one observation at a time (so a batched episode's
+    results stay the ones it has alone), at CHECK_ROWS rows of distinct observations."""
+    import onnx
+    import onnxruntime as ort
+
+    try:
+        model = onnx.load(str(path))
+        for v in (*model.graph.input, *model.graph.output):
+            dims = v.type.tensor_type.shape.dim
+            if dims:
+                dims[0].ClearField("dim_value")
+                dims[0].dim_param = "batch"
+        del model.graph.value_info[:]  # inferred intermediate shapes carry the batch of one
+        batched = ort.InferenceSession(model.SerializeToString(), opts, providers=["CPUExecutionProvider"])
+        rng = np.random.default_rng(0)
+        for n in CHECK_ROWS:
+            feed = {k: rng.normal(0.0, 1.0, (n, *v[1:])).astype(np.float32) for k, v in inputs.items()}
+            many = batched.run(None, feed)
+            rows = [session.run(None, {k: x[i : i + 1] for k, x in feed.items()}) for i in range(n)]
+            for j, out in enumerate(many):
+                if out.shape[0] != n or not np.array_equal(out, np.concatenate([r[j] for r in rows])):
+                    return None
+    except Exception:  # a graph that hard-codes its batch (a Reshape to (1, -1), ...) stays unbatched
+        return None
+    return batched, tuple({k: [None, *v[1:]] for k, v in io.items()} for io in (inputs, outputs))
+
+
 class OnnxPolicy:
     """Load an ONNX policy, read or take its contract, validate I/O shapes, run one step at a time
-    for a batch of n instances (n > 1 needs a model whose batch dimension is dynamic)."""
+    for a batch of n instances (n > 1 needs a dynamic batch dimension, or a fixed one of 1 that
+    `_dynamic_batch` can make dynamic without changing a number)."""
 
     def __init__(
         self,
@@ -81,6 +116,11 @@ class OnnxPolicy:
         dims0 = [v[0] if v else 1 for v in (*inputs.values(), *outputs.values())]
         self.batchable = not contract.recurrent and all(not isinstance(d, int) for d in dims0)
         self._io = (inputs, outputs)
+        self._single = (self.session, self._io)  # the model as given, for batches of one
+        self._batched = (self.session, self._io) if self.batchable else None
+        if not self.batchable and not contract.recurrent and all(d == 1 for d in dims0):
+            self._batched = _dynamic_batch(path, opts, self.session, inputs, outputs)
+            self.batchable = self._batched is not None
         self.set_batch(batch)
 
     def set_batch(self, n: int) -> None:
@@ -88,6 +128,7 @@ class OnnxPolicy:
         if n != 1 and not self.batchable:
             raise CmrError(f"policy file {self.path}: has a fixed batch dimension; it runs one instance at a time")
         self.n = n
+        self.session, self._io = self._single if n == 1 else self._batched
         self._bind(*self._io)
         self.reset()
 

@@ -57,3 +57,44 @@ def test_campaign_batches_give_the_single_jobs_rows():
     assert [len(c) for c in batches(jobs)] == [3]
     assert [len(c) for c in batches(jobs, 2)] == [2, 1]
     assert run_jobs(jobs) == [run_job(j) for j in jobs]
+
+
+def test_a_fixed_batch_of_one_is_made_dynamic_only_where_rows_are_unchanged(tmp_path):
+    """A model declaring batch 1 (a batch-1 export) batches: its rows equal the row-by-row runs; one
+    whose graph pins the batch (a Reshape to (1, A)) stays unbatched with a one-line error at batch 2."""
+    from onnx_models import linear_policy
+    from test_cli import contract_for_tests
+
+    from cmr_deploy.errors import CmrError
+
+    c = contract_for_tests()
+    w = np.random.default_rng(1).normal(0.0, 0.1, (c.obs_dim, len(c.action_joints)))
+    pol = OnnxPolicy(linear_policy(tmp_path / "fixed.onnx", c, weight=w, latent_dim=4, batch=1))
+    assert pol.batchable
+    obs = np.random.default_rng(2).normal(0.0, 1.0, (3, c.obs_dim)).astype(np.float32)
+    pol.set_batch(3)
+    action, latent = pol(obs)
+    pol.set_batch(1)
+    rows = [pol(obs[i : i + 1]) for i in range(3)]
+    assert np.array_equal(action, np.concatenate([r[0] for r in rows]))
+    assert np.array_equal(latent, np.concatenate([r[1] for r in rows]))
+    pinned = OnnxPolicy(linear_policy(tmp_path / "pinned.onnx", c, weight=w, batch=1, pin_batch=True))
+    assert not pinned.batchable
+    with pytest.raises(CmrError, match="fixed batch dimension"):
+        pinned.set_batch(2)
+
+
+TEACHER = Path(__file__).resolve().parent.parent.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
+
+
+@pytest.mark.skipif(not TEACHER.is_file(), reason="needs ../shared/teachers")
+def test_the_batch_one_teacher_batches_with_its_single_episodes_results():
+    """The shared teacher declares batch 1; evaluation batches it, each episode bit-identical to alone."""
+    from cmr_deploy import contract as C
+
+    pol = OnnxPolicy(TEACHER, C.load_toml(Path(__file__).parent / "fixtures" / "teacher_g1_29dof.toml"))
+    assert pol.batchable
+    cfg = RunConfig(episodes=5, duration=1.5, seed=11, terrain="uneven", noise=NoiseConfig.from_case("IV"))
+    one, many = (evaluate(pol, cfg, batch=b)["episodes"] for b in (1, 4))
+    assert one == many
+    assert len({e["joint_power"] for e in one}) == 5
