@@ -203,7 +203,9 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
             break
         state, beta = msg
         w0 = time.perf_counter()
-        model.load_state_dict(state)
+        student_acts = beta < 1.0  # at beta 1 the teacher alone acts: the student's forward pass is skipped
+        if student_acts:
+            model.load_state_dict(state)
         s_a = np.zeros((T, E, D), np.float32)
         s_b = np.zeros((T, E, D), np.float32)
         a_t = np.zeros((T, E, A), np.float32)
@@ -216,8 +218,10 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
                 t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(c)
             with torch.inference_mode():
                 a_t[t] = teacher(torch.from_numpy(t_obs)).numpy()
-                a_s = model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
-            act = beta * a_t[t] + (1.0 - beta) * a_s
+                if student_acts:  # executed action = beta * teacher + (1 - beta) * student (DAgger's mixture)
+                    act = beta * a_t[t] + (1.0 - beta) * model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
+                else:
+                    act = a_t[t]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
                 d, f, e = g.step(act[a:b], c)
                 done[t, a:b] = d

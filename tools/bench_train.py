@@ -2,6 +2,7 @@
 wall-clock to a walking CMR student.
 
     python tools/bench_train.py [--iterations 60] [--seconds 10] [--lcp] [--collection-heavy] [--walk-minutes 20]
+        [--chunk-minutes 3] [--walk-options "" --walk-options "--steps 8 --updates 4"]
 
 (a) raw physics: open-loop replay of the controls the teacher produced in one 20 s episode on each
     training terrain (flat; uneven at difficulty 0.3), the project's G1 with 4 substeps per policy
@@ -15,11 +16,13 @@ wall-clock to a walking CMR student.
     while it trains (the learner thread takes its share of the cores then);
 (c) end-to-end: samples per second of `cmr-train --method cmr` with its default settings over
     `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`;
-(d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume),
-    each chunk followed by a check: 16 episodes x 20 s of random commands on flat and on uneven
+(d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume;
+    --chunk-minutes), each chunk followed by a check: 16 episodes x 20 s of random commands on flat and on uneven
     (difficulty 0.5) under noise case I, seed 1; it passes with <= 1/16 falls on both and
     tracking_error_lin <= 1.25x the teacher's on the same episodes. Reports the training wall-clock
-    at the first pass (checks and exports not counted) and confirms it on seed 2.
+    at the first pass (checks and exports not counted) and confirms it on seed 2. Each
+    --walk-options string (cmr-train options; "" = its defaults) gets its own run from scratch, so
+    settings are compared on wall-clock to the same quality.
 Needs ../shared/teachers/ppo_g1_29dof.onnx. Run it on a quiet machine.
 """
 
@@ -132,17 +135,17 @@ def check(policy_path: str, contract: str | None, seed: int) -> dict:
     return out
 
 
-def walk(max_minutes: float, workdir: Path) -> None:
-    """(d): train in chunks, check after each, stop at the first pass."""
+def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, teacher: dict) -> None:
+    """(d): train with cmr-train `options` in chunks, check after each, stop at the first pass."""
     from cmr_deploy.export import export_checkpoint
 
-    teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
-    print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
+    label = " ".join(options) or "defaults"
+    print(f"(d) cmr-train {label}:", flush=True)
     ckpt = workdir / "walk_cmr.pt"
     total = 0.0
     while total < max_minutes:
-        total += CHUNK_MIN
-        r = cmr_train(["--method", "cmr", "--minutes", str(total), "--out", str(ckpt), "--resume"])
+        total += chunk
+        r = cmr_train(["--method", "cmr", "--minutes", str(total), "--out", str(ckpt), "--resume", *options])
         if r.returncode != 0:
             raise SystemExit(r.stderr.strip().splitlines()[-1])
         last = [ln for ln in r.stderr.splitlines() if ln.startswith("[cmr] it ")][-1]
@@ -156,10 +159,10 @@ def walk(max_minutes: float, workdir: Path) -> None:
         if ok:
             conf = check(str(onnx), None, 2)
             ok2 = all(f <= 1 and e <= 1.25 * teacher[2][t][1] for t, (f, e) in conf.items())
-            print(f"(d) wall-clock to a walking CMR student: {wall / 60:.1f} min ({samples} samples); "
+            print(f"(d) wall-clock to a walking CMR student ({label}): {wall / 60:.1f} min ({samples} samples); "
                   f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL'}")  # fmt: skip
             return
-    print(f"(d) no pass within {max_minutes} min of training")
+    print(f"(d) no pass within {max_minutes} min of training ({label})")
 
 
 def main() -> int:
@@ -169,7 +172,9 @@ def main() -> int:
     ap.add_argument("--lcp", action="store_true", help="also measure cmr-train --method lcp")
     ap.add_argument("--collection-heavy", action="store_true", help="also measure --steps 24 --updates 2")
     ap.add_argument("--walk-minutes", type=float, default=0.0, help="(d): at most this much training; 0 skips")
-    ap.add_argument("--workdir", type=Path, help="(d): keep the student here (default: a temporary folder)")
+    ap.add_argument("--chunk-minutes", type=float, default=CHUNK_MIN, help="(d): training between checks")
+    ap.add_argument("--walk-options", action="append", help="(d): cmr-train options of one run (repeatable)")
+    ap.add_argument("--workdir", type=Path, help="(d): keep the students here (default: a temporary folder)")
     a = ap.parse_args()
     if not TEACHER.is_file():
         raise SystemExit(f"error: teacher not found: {TEACHER}")
@@ -193,12 +198,13 @@ def main() -> int:
         lcp, _ = throughput("lcp", a.iterations)
         print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s ({e2e / lcp:.2f}x slower than cmr)")
     if a.walk_minutes:
-        if a.workdir:
-            a.workdir.mkdir(parents=True, exist_ok=True)
-            walk(a.walk_minutes, a.workdir)
-        else:
+        teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
+        print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
+        for k, opts in enumerate(a.walk_options or [""]):
             with tempfile.TemporaryDirectory() as tmp:
-                walk(a.walk_minutes, Path(tmp))
+                work = a.workdir / f"walk{k}" if a.workdir else Path(tmp)
+                work.mkdir(parents=True, exist_ok=True)
+                walk(a.walk_minutes, work, opts.split(), a.chunk_minutes, teacher)
     print(f"ratios to the mix's raw physics: collection {coll / raw:.3f}, end-to-end {e2e / raw:.3f}; "
           f"to flat's: {coll / per['flat']:.3f}, {e2e / per['flat']:.3f}")  # fmt: skip
     print(f"end-to-end {e2e:.0f} samples/s; collection {coll:.0f} samples/s; raw physics {raw:.0f} steps/s; "
