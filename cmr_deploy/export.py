@@ -73,7 +73,27 @@ def _export(module: nn.Module, args: tuple, inputs: list[str], outputs: list[str
             dynamic_shapes={p: {0: batch} for p in params},
             verbose=False,
         )
-    return prog.model_proto
+    return _without_stack_traces(prog.model_proto)
+
+
+def _without_stack_traces(model: onnx.ModelProto) -> onnx.ModelProto:
+    """Drop the exporter's per-node Python stack traces (`pkg.torch.onnx.stack_trace`): they hold the
+    exporting machine's source paths. Module names and scopes stay."""
+
+    def graphs(g: onnx.GraphProto):
+        yield g
+        for n in g.node:
+            for a in n.attribute:
+                for sub in ([a.g] if a.HasField("g") else []) + list(a.graphs):
+                    yield from graphs(sub)
+
+    for g in graphs(model.graph):
+        for n in g.node:
+            keep = [(p.key, p.value) for p in n.metadata_props if not p.key.endswith("stack_trace")]
+            del n.metadata_props[:]
+            for k, v in keep:
+                n.metadata_props.add(key=k, value=v)
+    return model
 
 
 def _to_onnx(net: nn.Module, obs_dim: int, outputs: list[str]) -> onnx.ModelProto:

@@ -42,3 +42,11 @@ def test_checkpoint_infos_hold_no_machine_paths():
     for p in ckpts:
         infos = torch.load(p, map_location="cpu", weights_only=True)["infos"]
         assert absolute_paths(infos) == [], (p.name, absolute_paths(infos)[:3])
+
+
+def test_exports_hold_no_machine_paths():
+    """The shipped ONNX files: no source path of the exporting machine (torch's per-node stack traces)."""
+    exports = tracked("export/*.onnx")
+    assert exports
+    bad = [p.name for p in exports if MACHINE_PATH.search(p.read_bytes().decode("latin-1"))]
+    assert not bad, bad

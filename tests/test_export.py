@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,6 +67,11 @@ def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
     assert [i.name for i in model.graph.input] == ["obs"]
     assert [o.name for o in model.graph.output] == ["action", "latent"]
     assert model.graph.input[0].type.tensor_type.shape.dim[0].dim_param  # dynamic batch
+    import cmr_deploy
+
+    src = str(Path(cmr_deploy.__file__).resolve().parent)  # no stack trace names this machine's sources
+    assert src.encode() not in out.read_bytes()
+    assert not [p.key for n in model.graph.node for p in n.metadata_props if "stack_trace" in p.key]
     pol = OnnxPolicy(out)  # no sidecar: the contract travels in the file
     assert pol.latent_dim == 32
     from cmr_deploy.env import G1Env
