@@ -26,7 +26,7 @@ import numpy as np
 from cmr_deploy import contract as contract_mod
 from cmr_deploy.env import G1Env
 from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.sim2sim import RunConfig, run_episode, run_episodes
+from cmr_deploy.sim2sim import RunConfig, _Slots, run_episode, run_episodes
 from cmr_deploy.terrain import make_terrain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -61,10 +61,21 @@ def full_loop(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> float:
     return time.perf_counter() - t0
 
 
-def raw_physics(env: G1Env, ctrl: np.ndarray) -> float:
-    """Seconds for the same substeps with the recorded controls and nothing else."""
-    env.reset(0)
+def initial_state(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> np.ndarray:
+    """Episode 0's initial MuJoCo state, spawned as sim2sim spawns it (heading and joint jitter)."""
+    _Slots(env, policy, cfg, [0]).start(0)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.zeros(mujoco.mj_stateSize(env.model, spec))
+    mujoco.mj_getState(env.model, env.data, state, spec)
+    return state
+
+
+def raw_physics(env: G1Env, ctrl: np.ndarray, start: np.ndarray) -> float:
+    """Seconds for the same substeps with the recorded controls and nothing else, from episode 0's
+    initial state `start` (so the same trajectory as the full loop's)."""
     m, d, n = env.model, env.data, env.contract.decimation
+    mujoco.mj_setState(m, d, start, mujoco.mjtState.mjSTATE_INTEGRATION)
+    mujoco.mj_forward(m, d)
     t0 = time.perf_counter()
     for c in ctrl:
         d.ctrl[:] = c
@@ -91,6 +102,7 @@ def main() -> None:
     one = G1Env(policy.contract, make_terrain("flat"))
     cfg = RunConfig(episodes=1, duration=args.steps * one.dt, seed=0)
     ctrl = recorded_controls(one, policy, cfg)
+    start = initial_state(one, policy, cfg)
     print(
         f"steps per repeat      {args.steps} policy steps x {one.contract.decimation} substeps, {args.repeats} repeats"
     )
@@ -99,7 +111,7 @@ def main() -> None:
         full, raw = [], []
         for _ in range(args.repeats):  # interleaved, so both see the same machine conditions
             full.append(full_loop(env, policy, cfg) / n)
-            raw.append(raw_physics(one, ctrl))
+            raw.append(raw_physics(one, ctrl, start))
         tf, tr = min(full), min(raw)  # least-disturbed repeat of each
         us = 1e6 / args.steps
         print(
