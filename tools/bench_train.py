@@ -160,8 +160,9 @@ def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, te
             conf = check(str(onnx), None, 2)
             ok2 = all(f <= 1 and e <= 1.25 * teacher[2][t][1] for t, (f, e) in conf.items())
             print(f"(d) wall-clock to a walking CMR student ({label}): {wall / 60:.1f} min ({samples} samples); "
-                  f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL'}")  # fmt: skip
-            return
+                  f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL: training on'}")  # fmt: skip
+            if ok2:
+                return
     print(f"(d) no pass within {max_minutes} min of training ({label})")
 
 
@@ -196,7 +197,7 @@ def main() -> int:
         print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
     if a.lcp:
         lcp, _ = throughput("lcp", a.iterations)
-        print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s ({e2e / lcp:.2f}x slower than cmr)")
+        print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s (LCP / CMR throughput {lcp / e2e:.2f})")
     if a.walk_minutes:
         teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
         print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
