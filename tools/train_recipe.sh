@@ -32,7 +32,7 @@ S5=${S5:-1000}
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # LCP's penalty weight (the other methods ignore it); fair-v1/v2: 1e-7
 METHODS=${METHODS:-"cmr him lcp naive"}
-PRECISION=${PRECISION:-fp32}  # the learner's arithmetic: fair-v2 ran fp32 (before --precision existed)
+PRECISION=${PRECISION:-fp32}  # the learner's arithmetic: fp32, as stages 1-4 ran before --precision existed
 mkdir -p checkpoints/stages
 stage() {  # stage <method> <k> <out> <iterations> [options...]
   local m=$1 k=$2 out=$3 its=$4
