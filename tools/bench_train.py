@@ -52,21 +52,19 @@ def raw_physics(job: tuple[str, float, float]) -> float:
     episode (20 s of random commands, no noise, seed 0), replayed from its initial state so MuJoCo
     integrates the same trajectory with nothing around it."""
     import mujoco
-    from bench_sim2sim import recorded_controls  # tools/, beside this script
+    from bench_sim2sim import initial_state, recorded_controls  # tools/, beside this script
 
     from cmr_deploy import contract
     from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, _Slots, make_env
+    from cmr_deploy.sim2sim import RunConfig, make_env
 
     terrain, difficulty, seconds = job
     pol = OnnxPolicy(TEACHER, contract.load_toml(TEACHER_TOML))
     cfg = RunConfig(episodes=1, duration=20.0, seed=0, terrain=terrain, difficulty=difficulty)
     env = make_env(pol.contract, cfg)
     ctrl = recorded_controls(env, pol, cfg)
-    _Slots(env, pol, cfg, [0]).start(0)  # episode 0's initial state, spawned as sim2sim spawns it
+    start = initial_state(env, pol, cfg)  # episode 0's, spawned as sim2sim spawns it
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    start = np.zeros(mujoco.mj_stateSize(env.model, spec))
-    mujoco.mj_getState(env.model, env.data, start, spec)
     m, d = env.model, env.data
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
