@@ -422,7 +422,18 @@ def export(checkpoint, out, contract_path, activation):
 @click.option("--iterations", default=3000, show_default=True, type=int)
 @click.option("--minutes", default=0.0, show_default=True, type=float, help="Wall-clock budget (0: none).")
 @click.option("--envs", default=64, show_default=True, type=int)
-@click.option("--workers", default=2, show_default=True, type=int, help="Rollout processes.")
+@click.option(
+    "--workers",
+    type=int,
+    help="Rollout processes (default: 1 for DAgger, beside the learner's own environments; 2 for PPO).",
+)
+@click.option(
+    "--learner-envs",
+    default=16,
+    show_default=True,
+    type=int,
+    help="DAgger: environments the learner's process steps itself between its updates (of --envs).",
+)
 @click.option("--group", default=16, show_default=True, type=int, help="Environments batched on one terrain.")
 @click.option("--steps", default=8, show_default=True, type=int, help="Rollout steps per environment per iteration.")
 @click.option("--updates", default=4, show_default=True, type=int, help="Minibatch updates per iteration.")
@@ -470,6 +481,15 @@ def export(checkpoint, out, contract_path, activation):
     help="DAgger learner arithmetic: bf16 autocast (fp32 weights and optimizer), fp32, or auto (bf16 where the "
     "CPU has native bf16: AVX512-BF16 or AMX).",
 )
+@click.option(
+    "--compile",
+    "compile_",
+    type=click.Choice(["auto", "on", "off"]),
+    default="auto",
+    show_default=True,
+    help="DAgger learner's loss graph through torch.compile (needs a C++ compiler; auto: where one is found; "
+    "never for LCP).",
+)
 @click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
 @one_line_errors
 def train(
@@ -482,6 +502,7 @@ def train(
     minutes,
     envs,
     workers,
+    learner_envs,
     group,
     steps,
     updates,
@@ -497,6 +518,7 @@ def train(
     gp_weight,
     recipe,
     precision,
+    compile_,
     smoke,
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
@@ -508,16 +530,19 @@ def train(
     from cmr_deploy import checks
 
     if algo == "ppo":
+        workers = 2 if workers is None else workers
         return _train_ppo(
             out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
         )
     out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
     checks.output_file("--out", Path(out))
+    workers = TrainConfig.workers if workers is None else workers
     if smoke:
         cfg = smoke_config(out, method)
     else:
         _check_budget(iterations, minutes, envs, workers, seed)
         checks.integer("--group", group, 1, 4096)
+        checks.integer("--learner-envs", learner_envs, 0, 4096)
         checks.integer("--steps", steps, 2, 10_000)
         checks.integer("--updates", updates, 1, 10_000)
         checks.integer("--batch", batch, 2, 1_000_000)
@@ -533,6 +558,7 @@ def train(
             minutes=minutes,
             envs=envs,
             workers=workers,
+            learner_envs=learner_envs,
             group=group,
             steps=steps,
             updates=updates,
@@ -545,6 +571,7 @@ def train(
             lr=lr,
             gp_weight=gp_weight,
             precision=precision,
+            compile=compile_,
         )
         if terrains:
             from cmr_deploy.terrain import PAPER_NAMES, TERRAINS

@@ -21,6 +21,7 @@ import dataclasses
 import json
 import multiprocessing as mp
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -49,8 +50,11 @@ class TrainConfig:
     teacher_contract: str = str(DEFAULT_TEACHER_CONTRACT)
     iterations: int = 3000
     minutes: float = 0.0  # wall-clock budget; 0 = none. Stops after the iteration that crosses it.
-    envs: int = 64  # total, split over workers
-    workers: int = 2
+    envs: int = 64  # total: learner_envs in the learner's process, the rest split over the workers
+    # rollout processes; the learner's own process steps learner_envs between its updates, so each
+    # core runs one process (two processes on two cores, no time-slicing of three)
+    workers: int = 1
+    learner_envs: int = 16
     group: int = 16  # environments batched on one terrain (one MjModel) in a worker
     # rollout k+1 runs while update k does (its policy one update older): the cores stay busy
     pipeline: bool = True
@@ -62,6 +66,10 @@ class TrainConfig:
     # fp32 weights, optimizer and losses' reductions), "fp32", or "auto" (bf16 where the CPU has
     # native bf16 arithmetic: AVX512-BF16 or AMX); the teacher's labels are fp32 always
     precision: str = "auto"
+    # the learner's loss graph through torch.compile (inductor: fused elementwise kernels, fewer
+    # passes over memory; about 30 % less time per CMR update here, ~30 s to compile once):
+    # "auto" = where a C++ compiler is found (inductor needs one), "on", "off"
+    compile: str = "auto"
     lr: float = 3e-4
     beta_hold: float = 0.05  # fraction of iterations at beta = 1
     beta_zero: float = 0.4  # fraction of iterations where beta reaches 0
@@ -156,18 +164,58 @@ class _Group:
         return done, fell, err
 
 
+Plan = list[tuple[int, int]]  # one process's environment groups: (group index, environments)
+
+
+def layout(cfg: TrainConfig) -> tuple[list[Plan], Plan]:
+    """Which process steps which environment groups: (one plan per rollout worker, the learner's own).
+    The learner's cfg.learner_envs come first (group 0 is on the first terrain, flat by default: the
+    cheapest physics goes beside the updates), then the other environments split evenly over
+    cfg.workers; each process's into groups of at most cfg.group. Group k is seeded by its index,
+    so a layout that keeps the group sizes keeps the environments."""
+    check_layout(cfg)
+    plans, k = [], 0
+    sizes = split_even(cfg.envs - cfg.learner_envs, cfg.workers) if cfg.workers else []
+    for n in [cfg.learner_envs, *sizes]:
+        groups = group_sizes(n, cfg.group) if n else []
+        plans.append([(k + j, g) for j, g in enumerate(groups)])
+        k += len(groups)
+    return plans[1:], plans[0]
+
+
+def check_layout(cfg: TrainConfig) -> None:
+    """Environments, workers and the learner's own environments fit together (one-line errors)."""
+    if not 0 <= cfg.learner_envs <= cfg.envs:
+        raise CmrError(f"--learner-envs must be in [0, {cfg.envs}] (--envs), found {cfg.learner_envs}")
+    if cfg.workers < 0:
+        raise CmrError(f"--workers must be >= 0, found {cfg.workers}")
+    rest = cfg.envs - cfg.learner_envs
+    if cfg.workers == 0 and rest:
+        raise CmrError(f"--workers 0 needs --learner-envs = --envs ({cfg.envs}), found {cfg.learner_envs}")
+    if cfg.workers > rest:
+        raise CmrError(f"--envs - --learner-envs must be >= --workers, found {rest} < {cfg.workers}")
+
+
 def start_workers(cfg: TrainConfig) -> tuple[list, list]:
-    """Spawn the rollout processes (`_worker`): cfg.envs split evenly over cfg.workers; (pipes, processes)."""
+    """Spawn the rollout processes (`_worker`), one per worker plan of `layout`; (pipes, processes)."""
     ctx = mp.get_context("spawn")
-    pipes, procs, first = [], [], 0
-    for n in split_even(cfg.envs, cfg.workers):
+    pipes, procs = [], []
+    for plan in layout(cfg)[0]:
         a, b = ctx.Pipe()
-        p = ctx.Process(target=_worker, args=(b, dataclasses.asdict(cfg), first, n), daemon=True)
+        p = ctx.Process(target=_worker, args=(b, dataclasses.asdict(cfg), plan), daemon=True)
         p.start()
         pipes.append(a)
         procs.append(p)
-        first += len(group_sizes(n, cfg.group))
     return pipes, procs
+
+
+def proportional(total: int, weights: list[int]) -> list[int]:
+    """`total` split in proportion to `weights`, summing to `total` (largest remainders first)."""
+    exact = [total * w / sum(weights) for w in weights]
+    out = [int(x) for x in exact]
+    for k in sorted(range(len(out)), key=lambda k: out[k] - exact[k])[: total - sum(out)]:
+        out[k] += 1
+    return out
 
 
 def split_even(n: int, parts: int) -> list[int]:
@@ -180,35 +228,37 @@ def group_sizes(n_envs: int, group: int) -> list[int]:
     return split_even(n_envs, -(-n_envs // max(group, 1)))
 
 
-def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
-    """Persistent rollout process: holds its batched environments; each request rolls them `steps` steps."""
-    torch.set_num_threads(1)
-    cfg = TrainConfig(**cfg_dict)
-    from cmr_deploy.nn.perceptive import mlp_from_onnx
+class Collector:
+    """The environment groups of one `layout` plan, the teacher, and the student acting with it;
+    `rollout` steps them cfg.steps steps and returns the chunk the learner buffers."""
 
-    teacher_c = contract_mod.load_toml(cfg.teacher_contract)
-    student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
-    teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
-    model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval()
-    groups = [
-        _Group(cfg, student_c, teacher_c, first_group + k, n) for k, n in enumerate(group_sizes(n_envs, cfg.group))
-    ]
-    cuts = np.cumsum([0] + [g.env.n for g in groups]).tolist()
-    T, E = cfg.steps, n_envs
-    D, A = student_c.obs_dim, len(student_c.action_joints)
-    t_obs = np.zeros((E, teacher_c.obs_dim), np.float32)
-    while True:
-        msg = conn.recv()
-        if msg is None:
-            break
-        state, beta = msg
+    def __init__(self, cfg: TrainConfig, plan: Plan, model: ActorCritic | None = None):
+        from cmr_deploy.nn.perceptive import mlp_from_onnx
+
+        self.cfg = cfg
+        teacher_c = contract_mod.load_toml(cfg.teacher_contract)
+        student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
+        self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
+        # a worker's own copy of the student (weights sent with each request), or the learner's model
+        self.own = model is None
+        self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if self.own else model
+        self.groups = [_Group(cfg, student_c, teacher_c, k, n) for k, n in plan]
+        self.cuts = np.cumsum([0] + [n for _, n in plan]).tolist()
+        self.E, self.D, self.A = self.cuts[-1], student_c.obs_dim, len(student_c.action_joints)
+        self.t_obs = np.zeros((self.E, teacher_c.obs_dim), np.float32)
+
+    def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
+        """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
+        student (DAgger's mixture; at beta 1 the student's forward pass is skipped); `weights`: the
+        student's parameters as one vector (parameters_to_vector order), for a worker's copy."""
         w0 = time.perf_counter()
-        student_acts = beta < 1.0  # at beta 1 the teacher alone acts: the student's forward pass is skipped
-        if student_acts:
-            model.load_state_dict(state)
-        s_a = np.zeros((T, E, D), np.float32)
-        s_b = np.zeros((T, E, D), np.float32)
-        a_t = np.zeros((T, E, A), np.float32)
+        T, E, groups, cuts, t_obs = self.cfg.steps, self.E, self.groups, self.cuts, self.t_obs
+        student_acts = beta < 1.0
+        if student_acts and weights is not None:
+            torch.nn.utils.vector_to_parameters(torch.from_numpy(weights), self.model.parameters())
+        s_a = np.zeros((T, E, self.D), np.float32)
+        s_b = np.zeros((T, E, self.D), np.float32)
+        a_t = np.zeros((T, E, self.A), np.float32)
         v = np.zeros((T, E, 3), np.float32)
         done = np.zeros((T, E), bool)
         falls, err = 0, 0.0
@@ -217,9 +267,9 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
                 t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(c)
             with torch.inference_mode():
-                a_t[t] = teacher(torch.from_numpy(t_obs)).numpy()
-                if student_acts:  # executed action = beta * teacher + (1 - beta) * student (DAgger's mixture)
-                    act = beta * a_t[t] + (1.0 - beta) * model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
+                a_t[t] = self.teacher(torch.from_numpy(t_obs)).numpy()
+                if student_acts:
+                    act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
                 else:
                     act = a_t[t]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -227,19 +277,29 @@ def _worker(conn, cfg_dict: dict, first_group: int, n_envs: int) -> None:
                 done[t, a:b] = d
                 falls += int(f.sum())
                 err += float(e.sum())
-        conn.send(
-            {
-                "s_a": s_a,
-                "s_b": s_b,
-                "a_t": a_t,
-                "v": v,
-                "done": done,
-                "falls": falls,
-                "episodes": int(done.sum()),
-                "err": err / (T * E),
-                "worker_s": time.perf_counter() - w0,
-            }
-        )
+        return {
+            "s_a": s_a,
+            "s_b": s_b,
+            "a_t": a_t,
+            "v": v,
+            "done": done,
+            "falls": falls,
+            "episodes": int(done.sum()),
+            "err": err / (T * E),
+            "worker_s": time.perf_counter() - w0,
+        }
+
+
+def _worker(conn, cfg_dict: dict, plan: Plan) -> None:
+    """Persistent rollout process: holds a Collector; each request (weights, beta) gets one rollout."""
+    torch.set_num_threads(1)
+    collector = Collector(TrainConfig(**cfg_dict), plan)
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            break
+        weights, beta = msg
+        conn.send(collector.rollout(beta, weights))
 
 
 # ------------------------------------------------------------------------------------------ buffer
@@ -278,8 +338,9 @@ class ChunkBuffer:
 
 
 # ------------------------------------------------------------------------------------------ losses
-def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> tuple[torch.Tensor, dict]:
-    """Total loss and its terms for one minibatch."""
+def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """The loss terms of one minibatch (their sum is the loss), as tensors: the graph `torch.compile`
+    takes (no host synchronisation inside)."""
     terms: dict[str, torch.Tensor] = {}
     s = b["s"]
     if cfg.method == "lcp":
@@ -303,8 +364,34 @@ def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig
         std = model.log_std.detach().exp()
         logp = torch.distributions.Normal(mean, std).log_prob(b["a"]).sum(-1)
         terms["gradient_penalty"] = cfg.gp_weight * gradient_penalty(logp, s)
-    total = sum(terms.values())
-    return total, {k: float(v.detach()) for k, v in terms.items()}
+    return terms
+
+
+def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> tuple[torch.Tensor, dict]:
+    """Total loss and its terms (floats) for one minibatch."""
+    terms = method_terms(model, b, cfg)
+    return sum(terms.values()), {k: float(v.detach()) for k, v in terms.items()}
+
+
+def learner_compiled(choice: str, method: str) -> bool:
+    """Whether the learner's loss graph goes through torch.compile (TrainConfig.compile): "auto"
+    where inductor finds a C++ compiler, and not for LCP (its penalty differentiates the graph
+    twice, which torch.compile does not trace)."""
+    if choice not in ("auto", "on", "off"):
+        raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
+    if method == "lcp" or choice == "off":
+        return False
+    return choice == "on" or bool(shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++"))
+
+
+def learner_terms(model: ActorCritic, cfg: TrainConfig, bf16: bool, compiled: bool):
+    """minibatch -> its loss terms (tensors), under the learner's precision, compiled or eager."""
+
+    def terms(b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            return method_terms(model, b, cfg)
+
+    return torch.compile(terms) if compiled else terms
 
 
 def learner_bf16(precision: str) -> bool:
@@ -330,6 +417,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     """Run DAgger; write the checkpoint (and a resumable state every save_every iterations)."""
     if cfg.method not in METHODS:
         raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
+    check_layout(cfg)
+    learner_compiled(cfg.compile, cfg.method)  # a bad choice fails before anything starts
     for p in (cfg.teacher, cfg.teacher_contract):
         if Path(p).is_dir():
             raise CmrError(f"{p}: is a folder, expected a file")
@@ -343,7 +432,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     if cfg.init:
         prior = _load_init(model, cfg.init, student_c)
     model.log_std.requires_grad_(False)  # distillation regresses the mean; std stays at its initial value
-    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr)
+    # fused: one kernel over all parameters (0.9 ms per CMR step here against 2.0 for the per-tensor loop)
+    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
     out = Path(cfg.out)
     state_path = out.with_suffix(".state.pt")
     it0, samples, wall0, history = 0, 0, 0.0, []
@@ -354,37 +444,45 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         it0, samples, wall0 = st["iter"], st["infos"]["samples"], st["infos"]["wall_s"]
         history = json.loads(st["infos"]["history"])
         echo(f"resumed from {state_path} at iteration {it0}")
-    per = split_even(cfg.envs, cfg.workers)
+    plans, mine = layout(cfg)
     pipes, procs = start_workers(cfg)
+    local = Collector(cfg, mine, model) if mine else None
+    sizes = [sum(n for _, n in p) for p in plans + ([mine] if mine else [])]  # environments per buffer, as `results`
     T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
-    chunks = max(2, cfg.buffer_samples // (T * max(per)))
-    buffers = [ChunkBuffer(max(1, chunks // cfg.workers), T, n, D, A) for n in per]
+    cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
+    buffers = [ChunkBuffer(cap, T, n, D, A) for n in sizes]
+    shares = proportional(cfg.batch, sizes)  # minibatch rows per buffer, by its environments
     rng = np.random.default_rng(cfg.seed)
     # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
     bf16 = learner_bf16(cfg.precision)
+    compiled = learner_compiled(cfg.compile, cfg.method)
+    loss_terms = learner_terms(model, cfg, bf16, compiled)
     t_start = time.time() - wall0
     last_log, window = {}, []
     it = it0
 
-    def request(k: int) -> None:
-        state = {n: v.detach().clone() for n, v in model.state_dict().items()}
+    def request(k: int) -> bool:
+        # the weights as one flat float32 array (parameters_to_vector order): it pickles as a plain
+        # buffer, about 10x faster than a state dict of tensors (3.9 ms for the CMR student's here)
+        weights = torch.nn.utils.parameters_to_vector(model.parameters()).detach().numpy()
         for pipe in pipes:
-            pipe.send((state, beta_at(k, cfg)))
+            pipe.send((weights, beta_at(k, cfg)))
+        return bool(pipes)
 
     pending = False
     try:
-        request(it0)
-        pending = True
+        pending = request(it0)
         for it in range(it0, cfg.iterations):
             beta = beta_at(it, cfg)
             t0 = time.perf_counter()
-            results = [pipe.recv() for pipe in pipes]
+            mine = [local.rollout(beta)] if local else []  # the learner's environments, beside the workers'
+            t_local = time.perf_counter()
+            results = [pipe.recv() for pipe in pipes] + mine
             pending = False
             t1 = time.perf_counter()
             if cfg.pipeline and it + 1 < cfg.iterations:
-                request(it + 1)  # the next rollout runs during this update, with the weights before it
-                pending = True
+                pending = request(it + 1)  # the next rollout runs during this update, with the weights before it
             for buf, r in zip(buffers, results):
                 buf.add(r)
             new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
@@ -392,33 +490,35 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             model.train()
             logs = []
             for _ in range(cfg.updates):
-                parts = [buf.sample(rng, cfg.batch // len(buffers)) for buf in buffers]
+                parts = [buf.sample(rng, k) for buf, k in zip(buffers, shares)]
                 batch = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
-                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                    loss, terms = method_loss(model, batch, cfg)
+                terms = loss_terms(batch)
                 opt.zero_grad()
-                loss.backward()
+                sum(terms.values()).backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
                 opt.step()
                 logs.append(terms)
             if not cfg.pipeline and it + 1 < cfg.iterations:
-                request(it + 1)
-                pending = True
+                pending = request(it + 1)
             window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
             falls, eps = (sum(x) for x in zip(*window[-50:]))  # over the last 50 iterations
-            last_log = {k: float(np.mean([lg[k] for lg in logs])) for k in logs[0]}
+            last_log = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in logs[0]}
             last_log.update(
                 beta=beta,
                 fall_rate=falls / eps if eps else float("nan"),
                 track_err=float(np.mean([r["err"] for r in results])),
-                rollout_s=t1 - t0,
+                local_s=t_local - t0,
+                rollout_s=t1 - t_local,
                 worker_s=max(r["worker_s"] for r in results),
                 update_s=time.perf_counter() - t1,
             )
-            # throughput of each phase alone: environment samples collected per second of the
-            # workers' rollout (worker_s: the slowest worker's time), training samples (minibatch
-            # rows) consumed per second of update; rollout_s is how long the learner waited for them
-            last_log["collect_per_s"] = new / max(last_log["worker_s"], 1e-9)
+            # throughput of each phase alone: environment samples collected per second of rollout
+            # (each collector's samples over its own rollout time, summed: the learner's own
+            # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
+            # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
+            last_log["collect_per_s"] = sum(
+                r["a_t"].shape[0] * r["a_t"].shape[1] / max(r["worker_s"], 1e-9) for r in results
+            )
             last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
@@ -441,6 +541,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         "final": last_log,
         "config": dataclasses.asdict(cfg),
         "learner_precision": "bf16" if bf16 else "fp32",
+        "learner_compiled": compiled,
         "command": " ".join(sys.argv),
         "history": json.dumps(history),
     }
@@ -508,6 +609,7 @@ def smoke_config(out: str, method: str = "cmr") -> TrainConfig:
         iterations=1,
         envs=2,
         workers=1,
+        learner_envs=1,  # one environment in a worker, one in the learner's process
         steps=4,
         buffer_samples=64,
         batch=4,
@@ -515,4 +617,5 @@ def smoke_config(out: str, method: str = "cmr") -> TrainConfig:
         save_every=0,
         log_every=1,
         episode_s=1.0,
+        compile="off",  # a test's one update would wait ~30 s for inductor
     )

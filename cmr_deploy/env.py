@@ -90,11 +90,14 @@ class G1Env:
         self.robot = Robot.bind(model, contract, notes)
         self.model = self.robot.model
         self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
+        # each MjData's arrays as numpy views, fetched once (an attribute access builds a new view)
+        self._views = [(d, d.ctrl, d.qpos, d.qvel, d.actuator_force) for d in self.datas]
         self.default = self.robot.default
         self.ctrl_rest = self.robot.rest_ctrl()
         self.obs_builder = ObservationBuilder(contract, n)
         self.clock = GaitClock(contract.phase, contract.control_dt, n) if contract.phase else None
         self.qadr, self.vadr = self.robot.base_qpos, self.robot.base_dof
+        self._quat = slice(self.qadr + 3, self.qadr + 7)  # the base quaternion (w, x, y, z) in qpos
         self.n_joints = len(contract.joint_names)
         self.n_actions = len(contract.action_joints)
         self.dt = contract.control_dt
@@ -155,11 +158,12 @@ class G1Env:
 
     def _gather(self, i: int) -> None:
         """Copy instance i's MuJoCo state into the state arrays (base rotation from its quaternion)."""
-        d, q = self.datas[i], self.qpos[i]
-        q[:] = d.qpos
-        self.qvel[i] = d.qvel
-        self.tau[i] = d.actuator_force[self._act]
-        mujoco.mju_quat2Mat(self._rot9[i], q[self.qadr + 3 : self.qadr + 7])
+        _, _, qpos, qvel, force = self._views[i]
+        q = self.qpos[i]
+        q[:] = qpos
+        self.qvel[i] = qvel
+        self.tau[i] = force[self._act]
+        mujoco.mju_quat2Mat(self._rot9[i], q[self._quat])
 
     # ------------------------------------------------------------------ sensing
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
@@ -224,14 +228,14 @@ class G1Env:
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> None:
         """Apply (n, A) policy actions and advance physics by one control period; with `active` (an
         (n,) mask), only those instances move (the others keep their state)."""
-        m, sel, nstep = self.model, self._act_action, self.decimation
+        m, sel, nstep, views, gather = self.model, self._act_action, self.decimation, self._views, self._gather
         every = active is None or bool(active.all())
         rows = range(self.n) if every else np.flatnonzero(active).tolist()
         for i in rows:
-            d = self.datas[i]
-            d.ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
+            d, ctrl = views[i][:2]
+            ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
             mujoco.mj_step(m, d, nstep=nstep)
-            self._gather(i)
+            gather(i)
         if every:
             self.last_action[:] = action
         else:

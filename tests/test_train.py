@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import subprocess
 import sys
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 pytest.importorskip("torch")
 
@@ -150,6 +153,73 @@ def test_bf16_learner_gives_the_fp32_losses_and_gradient(method):
     assert float(torch.nn.functional.cosine_similarity(g32, g16, dim=0)) > 0.99
 
 
+def test_layouts_that_keep_the_group_sizes_keep_the_environments():
+    """The learner stepping a group itself moves that group, not its environments: the same (group
+    index, size) pairs in the default layout (one worker of 48 and the learner's 16) as in two
+    workers of 32; minibatch rows follow each buffer's share of the environments."""
+    from cmr_deploy.distill import TrainConfig, layout, proportional
+
+    def groups(cfg):
+        workers, mine = layout(cfg)
+        return sorted(g for plan in [*workers, mine] for g in plan), [sum(n for _, n in p) for p in [*workers, mine]]
+
+    default, sizes = groups(TrainConfig())
+    assert sizes == [48, 16] and default == [(0, 16), (1, 16), (2, 16), (3, 16)]
+    assert layout(TrainConfig())[1] == [(0, 16)]  # the learner's: group 0, on flat ground
+    assert groups(TrainConfig(workers=2, learner_envs=0)) == (default, [32, 32, 0])
+    assert groups(TrainConfig(workers=0, learner_envs=64))[1] == [64]
+    assert proportional(512, [48, 16]) == [384, 128] and proportional(512, [32, 32]) == [256, 256]
+
+
+@given(st.integers(1, 4096), st.lists(st.integers(1, 512), min_size=1, max_size=8))
+def test_proportional_shares_sum_and_stay_within_one_row(total, weights):
+    from cmr_deploy.distill import proportional
+
+    out = proportional(total, weights)
+    assert sum(out) == total
+    assert all(abs(k - total * w / sum(weights)) < 1 for k, w in zip(out, weights))
+
+
+def test_a_workers_student_copy_acts_as_the_learners():
+    """The weights go to the workers as one flat vector: the copy they load acts bit for bit as the learner's."""
+    import torch
+
+    torch.manual_seed(3)
+    learner, student = _student("cmr")
+    torch.manual_seed(4)
+    copy, _ = _student("cmr")
+    vec = torch.nn.utils.parameters_to_vector(learner.parameters()).detach().numpy().copy()
+    torch.nn.utils.vector_to_parameters(torch.from_numpy(vec), copy.parameters())
+    obs = torch.randn(5, student.obs_dim)
+    with torch.inference_mode():
+        assert torch.equal(learner.act_mean(obs)[0], copy.act_mean(obs)[0])
+
+
+@pytest.mark.skipif(not shutil.which("g++"), reason="torch.compile's CPU backend needs a C++ compiler")
+def test_compiled_learner_gives_the_eager_losses():
+    """--compile on (inductor) computes the eager loss terms and gradient (naive: the smallest graph to compile)."""
+    import torch
+
+    from cmr_deploy.distill import TrainConfig, learner_compiled, learner_terms
+
+    assert not learner_compiled("on", "lcp") and not learner_compiled("off", "cmr") and learner_compiled("on", "cmr")
+    torch.manual_seed(0)
+    model, student = _student("naive")
+    cfg = TrainConfig(method="naive")
+    g = torch.Generator().manual_seed(1)
+    b = {"s": torch.randn(64, student.obs_dim, generator=g), "a": 0.3 * torch.randn(64, 29, generator=g)}
+    out = []
+    for compiled in (False, True):
+        model.zero_grad()
+        terms = learner_terms(model, cfg, False, compiled)(b)
+        sum(terms.values()).backward()
+        out.append(
+            (float(terms["imitation"]), torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]))
+        )
+    assert out[1][0] == pytest.approx(out[0][0], rel=1e-5)
+    assert torch.allclose(out[1][1], out[0][1], rtol=1e-4, atol=1e-7)
+
+
 def test_precision_auto_follows_the_cpu(monkeypatch):
     import torch
 
@@ -174,6 +244,10 @@ def test_precision_auto_follows_the_cpu(monkeypatch):
         (["--lr", "0"], "--lr must be in (0, 1], found 0"),
         (["--lr", "nan"], "--lr must be finite, found nan"),
         (["--envs", "0"], "--envs must be >= 1"),
+        (["--learner-envs", "65"], "--learner-envs must be in [0, 64] (--envs), found 65"),
+        (["--learner-envs", "64"], "--envs - --learner-envs must be >= --workers, found 0 < 1"),
+        (["--workers", "4", "--envs", "8", "--learner-envs", "6"], "found 2 < 4"),
+        (["--compile", "maybe"], "Invalid value for '--compile'"),
         (["--init", "missing.pt"], "--init: file not found: missing.pt"),
     ],
 )

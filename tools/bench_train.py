@@ -9,11 +9,12 @@ wall-clock to a walking CMR student.
     step, one process per core; policy steps per second summed over the cores, per terrain, and for
     cmr-train's mix (half its environments on each: the harmonic mean);
 (b) collection: samples per second of cmr-train's environments with the teacher acting, alone: its
-    rollout workers (`distill._worker`, default settings: 64 environments in groups of 16 on two
-    processes, the teacher acting and labelling, the CMR student's twin observations built) asked
-    for rollouts back to back with no learner beside them; the median over iterations of samples /
-    the slowest worker's rollout time. Also reported: the median of cmr-train's own `collect_per_s`
-    while it trains (the learner thread takes its share of the cores then);
+    64 environments (default groups of 16, the teacher acting and labelling, the CMR student's twin
+    observations built) on two rollout processes (`distill._worker`) asked for rollouts back to back
+    with no learner beside them; the median over iterations of samples / the slowest worker's
+    rollout time. Also reported: the median of cmr-train's own `collect_per_s` while it trains
+    (each collector's samples over its own rollout time, summed; the learner takes its share of
+    the cores then);
 (c) end-to-end: samples per second of `cmr-train --method cmr` with its default settings over
     `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`;
 (d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume;
@@ -96,20 +97,26 @@ def throughput(method: str, iterations: int, extra: list[str] | None = None) -> 
 
 
 def collection_alone(iterations: int) -> float:
-    """(b): median samples/s of cmr-train's rollout workers with the teacher acting (beta 1), no learner."""
+    """(b): median samples/s of cmr-train's 64 environments (its default groups) with the teacher
+    acting (beta 1) and no learner: on two rollout processes of 32 (the layout that keeps both cores
+    collecting; cmr-train itself steps 16 of them in the learner's process, between its updates), each
+    iteration's samples / the slowest worker's rollout time."""
+    import torch
+
     from cmr_deploy import contract as C
     from cmr_deploy.distill import TrainConfig, start_workers, stop_workers
     from cmr_deploy.nn.models import ActorCritic, ArchConfig
 
-    cfg = TrainConfig()
+    cfg = TrainConfig(workers=2, learner_envs=0)
     student_c = C.cmr_observation(C.load_toml(cfg.teacher_contract), history=cfg.history)
-    state = ActorCritic(ArchConfig.from_contract("cmr", student_c)).state_dict()
+    model = ActorCritic(ArchConfig.from_contract("cmr", student_c))
+    weights = torch.nn.utils.parameters_to_vector(model.parameters()).detach().numpy()
     pipes, procs = start_workers(cfg)
     rates = []
     try:
         for _ in range(iterations):
             for pipe in pipes:
-                pipe.send((state, 1.0))
+                pipe.send((weights, 1.0))
             res = [pipe.recv() for pipe in pipes]
             rates.append(cfg.envs * cfg.steps / max(r["worker_s"] for r in res))
     finally:
