@@ -214,7 +214,10 @@ def test_compiled_learner_gives_the_eager_losses():
         terms = learner_terms(model, cfg, False, compiled)(b)
         sum(terms.values()).backward()
         out.append(
-            (float(terms["imitation"]), torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]))
+            (
+                float(terms["imitation"].detach()),
+                torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]),
+            )
         )
     assert out[1][0] == pytest.approx(out[0][0], rel=1e-5)
     assert torch.allclose(out[1][1], out[0][1], rtol=1e-4, atol=1e-7)
