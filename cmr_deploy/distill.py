@@ -125,6 +125,7 @@ class _Group:
         self.cmds = np.zeros((n, self.n_steps, 3))
         self.t = np.zeros(n, dtype=np.int64)
         self.rows = np.arange(n)
+        self.physics_s = 0.0  # seconds in env.step (MuJoCo's substeps and the state copy), cumulative
         for i in range(n):
             self.reset(i)
 
@@ -154,7 +155,9 @@ class _Group:
     def step(self, action: np.ndarray, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Act on this step's commands `cmd`; (done, fell, planar tracking error) per instance;
         finished episodes restart."""
+        t0 = time.perf_counter()
         self.env.step(action)
+        self.physics_s += time.perf_counter() - t0
         err = np.linalg.norm(cmd[:, :2] - self.env.base.heading_velocity()[:, :2], axis=1)
         self.t += 1
         fell = self.env.fallen()
@@ -261,7 +264,7 @@ class Collector:
         a_t = np.zeros((T, E, self.A), np.float32)
         v = np.zeros((T, E, 3), np.float32)
         done = np.zeros((T, E), bool)
-        falls, err = 0, 0.0
+        falls, err, p0 = 0, 0.0, sum(g.physics_s for g in groups)
         for t in range(T):
             cmds = [g.command() for g in groups]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -287,6 +290,7 @@ class Collector:
             "episodes": int(done.sum()),
             "err": err / (T * E),
             "worker_s": time.perf_counter() - w0,
+            "physics_s": sum(g.physics_s for g in groups) - p0,
         }
 
 
@@ -320,21 +324,51 @@ class ChunkBuffer:
         self.i = (self.i + 1) % self.cap
         self.n = min(self.n + 1, self.cap)
 
-    def sample(self, rng: np.random.Generator, batch: int) -> dict[str, torch.Tensor]:
+    def pairs(self, rng: np.random.Generator, batch: int) -> tuple[np.ndarray, np.ndarray]:
+        """Flat row indices (into [chunk, t, env] order) of `batch` (s_t, s_t+1) pairs that stay inside
+        one episode, drawn uniformly: candidates two at a time per row, more while any are short."""
         T, E = self.done.shape[1:]
-        c = rng.integers(0, self.n, batch * 2)
-        t = rng.integers(0, T - 1, batch * 2)
-        e = rng.integers(0, E, batch * 2)
-        ok = ~self.done[c, t, e]  # s_t and s_t+1 belong to the same episode
-        c, t, e = c[ok][:batch], t[ok][:batch], e[ok][:batch]
-        return {
-            "s": torch.from_numpy(self.s_a[c, t, e]),
-            "s2": torch.from_numpy(self.s_b[c, t, e]),
-            "s_next": torch.from_numpy(self.s_a[c, t + 1, e]),
-            "s2_next": torch.from_numpy(self.s_b[c, t + 1, e]),
-            "a": torch.from_numpy(self.a_t[c, t, e]),
-            "v": torch.from_numpy(self.v[c, t, e]),
-        }
+        rows: list[np.ndarray] = []
+        need = batch
+        while need > 0:
+            c = rng.integers(0, self.n, need * 2)
+            t = rng.integers(0, T - 1, need * 2)
+            e = rng.integers(0, E, need * 2)
+            ok = ~self.done[c, t, e]  # s_t and s_t+1 belong to the same episode
+            rows.append(((c * T + t) * E + e)[ok][:need])
+            need -= len(rows[-1])
+        i = np.concatenate(rows)
+        return i, i + E  # s_t+1 is the same environment's next step
+
+    def sample_into(self, rng: np.random.Generator, out: dict[str, np.ndarray]) -> None:
+        """Fill `out`'s arrays (rows = its share of a minibatch) with pairs from this buffer: s, s2
+        (s_t, s'_t), s_next, s2_next (s_t+1, s'_t+1), a (the teacher's label at s_t), v (velocity)."""
+        i, j = self.pairs(rng, len(out["s"]))
+        s_a, s_b = self.s_a.reshape(-1, self.s_a.shape[-1]), self.s_b.reshape(-1, self.s_b.shape[-1])
+        np.take(s_a, i, axis=0, out=out["s"])
+        np.take(s_b, i, axis=0, out=out["s2"])
+        np.take(s_a, j, axis=0, out=out["s_next"])
+        np.take(s_b, j, axis=0, out=out["s2_next"])
+        np.take(self.a_t.reshape(-1, self.a_t.shape[-1]), i, axis=0, out=out["a"])
+        np.take(self.v.reshape(-1, 3), i, axis=0, out=out["v"])
+
+
+class Minibatch:
+    """One minibatch's arrays, filled in place from the buffers (each its share of rows, in buffer
+    order) and seen by torch without a copy."""
+
+    def __init__(self, shares: list[int], D: int, A: int):
+        n = sum(shares)
+        widths = {"s": D, "s2": D, "s_next": D, "s2_next": D, "a": A, "v": 3}
+        self.arrays = {k: np.zeros((n, w), np.float32) for k, w in widths.items()}
+        self.tensors = {k: torch.from_numpy(v) for k, v in self.arrays.items()}
+        cuts = np.cumsum([0, *shares]).tolist()
+        self.parts = [{k: v[a:b] for k, v in self.arrays.items()} for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def fill(self, buffers: list[ChunkBuffer], rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        for buf, part in zip(buffers, self.parts):
+            buf.sample_into(rng, part)
+        return self.tensors
 
 
 # ------------------------------------------------------------------------------------------ losses
@@ -451,7 +485,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
     cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
     buffers = [ChunkBuffer(cap, T, n, D, A) for n in sizes]
-    shares = proportional(cfg.batch, sizes)  # minibatch rows per buffer, by its environments
+    minibatch = Minibatch(proportional(cfg.batch, sizes), D, A)  # rows per buffer, by its environments
     rng = np.random.default_rng(cfg.seed)
     # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
@@ -490,8 +524,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             model.train()
             logs = []
             for _ in range(cfg.updates):
-                parts = [buf.sample(rng, k) for buf, k in zip(buffers, shares)]
-                batch = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+                batch = minibatch.fill(buffers, rng)  # written over the last one's arrays: its backward is done
                 terms = loss_terms(batch)
                 opt.zero_grad()
                 sum(terms.values()).backward()
@@ -520,6 +553,10 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 r["a_t"].shape[0] * r["a_t"].shape[1] / max(r["worker_s"], 1e-9) for r in results
             )
             last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
+            # the physics of the states training visits, as (a) of tools/bench_train.py measures a replay's
+            last_log["physics_per_s"] = sum(
+                r["a_t"].shape[0] * r["a_t"].shape[1] / max(r["physics_s"], 1e-9) for r in results
+            )
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
                 history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last_log})

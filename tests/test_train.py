@@ -180,6 +180,32 @@ def test_proportional_shares_sum_and_stay_within_one_row(total, weights):
     assert all(abs(k - total * w / sum(weights)) < 1 for k, w in zip(out, weights))
 
 
+def test_minibatch_pairs_stay_inside_episodes_and_fill_every_row():
+    """Sampled (s_t, s_t+1) pairs never cross an episode end, even where most steps end one (more
+    candidates are drawn until every row is filled), and each buffer fills only its own rows."""
+    import numpy as np
+
+    from cmr_deploy.distill import ChunkBuffer, Minibatch
+
+    rng = np.random.default_rng(0)
+    T, D, A = 6, 5, 2
+    bufs = [ChunkBuffer(4, T, E, D, A) for E in (3, 1)]
+    for buf in bufs:
+        E = buf.done.shape[2]
+        for _ in range(4):
+            s = rng.normal(size=(T, E, D)).astype(np.float32)
+            buf.add({"s_a": s, "s_b": s + 100, "a_t": s[..., :A], "v": s[..., :3], "done": rng.random((T, E)) < 0.8})
+    mb = Minibatch([30, 10], D, A)
+    b = {k: v.numpy() for k, v in mb.fill(bufs, rng).items()}
+    for buf, rows in zip(bufs, (slice(0, 30), slice(30, 40))):
+        flat_s, flat_done = buf.s_a.reshape(-1, D), buf.done.reshape(-1)
+        at = [int(np.flatnonzero((flat_s == x).all(axis=1))[0]) for x in b["s"][rows]]  # each row's s_t
+        E = buf.done.shape[2]
+        assert not flat_done[at].any()  # s_t does not end its episode: s_t+1 follows it
+        assert np.array_equal(b["s_next"][rows], flat_s[np.array(at) + E])
+        assert np.array_equal(b["s2"][rows], b["s"][rows] + 100) and np.array_equal(b["a"][rows], b["s"][rows][:, :A])
+
+
 def test_a_workers_student_copy_acts_as_the_learners():
     """The weights go to the workers as one flat vector: the copy they load acts bit for bit as the learner's."""
     import torch

@@ -83,8 +83,9 @@ def cmr_train(args: list[str], timeout: float | None = None) -> subprocess.Compl
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
-def throughput(method: str, iterations: int, extra: list[str] | None = None) -> tuple[float, float]:
-    """(end-to-end, median collection) samples/s of cmr-train with its defaults (and `extra` options)."""
+def throughput(method: str, iterations: int, extra: list[str] | None = None) -> tuple[float, float, float]:
+    """(end-to-end, median collection, median physics) samples/s of cmr-train with its defaults (and
+    `extra` options); physics: its `physics_per_s`, MuJoCo's rate on the states training visits."""
     with tempfile.TemporaryDirectory() as tmp:
         args = ["--method", method, "--iterations", str(iterations), "--out", str(Path(tmp) / "b.pt"), *(extra or [])]
         r = cmr_train(args)
@@ -92,8 +93,9 @@ def throughput(method: str, iterations: int, extra: list[str] | None = None) -> 
         raise SystemExit(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "cmr-train failed")
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith(f"[{method}] it ")]
     collect = [float(m.group(1)) for ln in lines if (m := re.search(r"collect_per_s ([\d.e+]+)", ln))]
+    physics = [float(m.group(1)) for ln in lines if (m := re.search(r"physics_per_s ([\d.e+]+)", ln))]
     end = [float(m.group(1)) for ln in lines if (m := re.search(r" samples \d+ (\d+)/s", ln))]
-    return end[-1], float(np.median(collect[1:] or collect))
+    return end[-1], float(np.median(collect[1:] or collect)), float(np.median(physics[1:] or physics))
 
 
 def collection_alone(iterations: int) -> float:
@@ -194,14 +196,16 @@ def main() -> int:
     print(f"(a) raw physics, cmr-train's mix (half flat, half uneven): {raw:.0f} policy steps/s")
     coll = collection_alone(a.iterations)
     print(f"(b) collection, teacher acting, no learner: {coll:.0f} samples/s")
-    e2e, coll_training = throughput("cmr", a.iterations)
+    e2e, coll_training, phys = throughput("cmr", a.iterations)
     print(f"(b) collection while training (median of cmr-train's collect_per_s): {coll_training:.0f} samples/s")
     print(f"(c) end-to-end, cmr: {e2e:.0f} samples/s over {a.iterations} iterations")
+    print(f"(c) the physics of the states that run visits (median physics_per_s): {phys:.0f} policy steps/s "
+          f"({phys / raw:.2f} of the replay's); end-to-end / that: {e2e / phys:.3f}")  # fmt: skip
     if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
-        heavy, heavy_coll = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
+        heavy, heavy_coll, _ = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
         print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
     if a.lcp:
-        lcp, _ = throughput("lcp", a.iterations)
+        lcp, _, _ = throughput("lcp", a.iterations)
         print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s (LCP / CMR throughput {lcp / e2e:.2f})")
     if a.walk_minutes:
         teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
