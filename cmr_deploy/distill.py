@@ -498,7 +498,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
 
     def request(k: int) -> bool:
         # the weights as one flat float32 array (parameters_to_vector order): it pickles as a plain
-        # buffer, about 10x faster than a state dict of tensors (3.9 ms for the CMR student's here)
+        # buffer (the CMR student's, there and loaded: 2.2 ms here, against 7.3 for a state dict)
         weights = torch.nn.utils.parameters_to_vector(model.parameters()).detach().numpy()
         for pipe in pipes:
             pipe.send((weights, beta_at(k, cfg)))
