@@ -67,8 +67,8 @@ class TrainConfig:
     # native bf16 arithmetic: AVX512-BF16 or AMX); the teacher's labels are fp32 always
     precision: str = "auto"
     # the learner's loss graph through torch.compile (inductor: fused elementwise kernels, fewer
-    # passes over memory; about 30 % less time per CMR update here, ~30 s to compile once):
-    # "auto" = where a C++ compiler is found (inductor needs one), "on", "off"
+    # passes over memory; 13.2 against 19.2 ms per CMR update here, ~10 s to compile the first
+    # time, a few from inductor's cache): "auto" = where a C++ compiler is found, "on", "off"
     compile: str = "auto"
     lr: float = 3e-4
     beta_hold: float = 0.05  # fraction of iterations at beta = 1
@@ -243,8 +243,7 @@ class Collector:
         student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
         self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
         # a worker's own copy of the student (weights sent with each request), or the learner's model
-        self.own = model is None
-        self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if self.own else model
+        self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if model is None else model
         self.groups = [_Group(cfg, student_c, teacher_c, k, n) for k, n in plan]
         self.cuts = np.cumsum([0] + [n for _, n in plan]).tolist()
         self.E, self.D, self.A = self.cuts[-1], student_c.obs_dim, len(student_c.action_joints)
@@ -328,6 +327,8 @@ class ChunkBuffer:
         """Flat row indices (into [chunk, t, env] order) of `batch` (s_t, s_t+1) pairs that stay inside
         one episode, drawn uniformly: candidates two at a time per row, more while any are short."""
         T, E = self.done.shape[1:]
+        if batch and self.done[: self.n, : T - 1].all():
+            raise CmrError("training: no step of the buffer continues its episode (episodes shorter than two steps)")
         rows: list[np.ndarray] = []
         need = batch
         while need > 0:
@@ -410,7 +411,7 @@ def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig
 def learner_compiled(choice: str, method: str) -> bool:
     """Whether the learner's loss graph goes through torch.compile (TrainConfig.compile): "auto"
     where inductor finds a C++ compiler, and not for LCP (its penalty differentiates the graph
-    twice, which torch.compile does not trace)."""
+    twice: "torch.compile with aot_autograd does not currently support double backward")."""
     if choice not in ("auto", "on", "off"):
         raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
     if method == "lcp" or choice == "off":
@@ -510,9 +511,9 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         for it in range(it0, cfg.iterations):
             beta = beta_at(it, cfg)
             t0 = time.perf_counter()
-            mine = [local.rollout(beta)] if local else []  # the learner's environments, beside the workers'
+            own = [local.rollout(beta)] if local else []  # the learner's environments, beside the workers'
             t_local = time.perf_counter()
-            results = [pipe.recv() for pipe in pipes] + mine
+            results = [pipe.recv() for pipe in pipes] + own
             pending = False
             t1 = time.perf_counter()
             if cfg.pipeline and it + 1 < cfg.iterations:
@@ -542,7 +543,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 track_err=float(np.mean([r["err"] for r in results])),
                 local_s=t_local - t0,
                 rollout_s=t1 - t_local,
-                worker_s=max(r["worker_s"] for r in results),
+                worker_s=max(r["worker_s"] for r in results[: len(pipes)] or results),
                 update_s=time.perf_counter() - t1,
             )
             # throughput of each phase alone: environment samples collected per second of rollout
@@ -654,5 +655,5 @@ def smoke_config(out: str, method: str = "cmr") -> TrainConfig:
         save_every=0,
         log_every=1,
         episode_s=1.0,
-        compile="off",  # a test's one update would wait ~30 s for inductor
+        compile="off",  # a test's one update would wait ~10 s for inductor
     )

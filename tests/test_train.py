@@ -186,6 +186,7 @@ def test_minibatch_pairs_stay_inside_episodes_and_fill_every_row():
     import numpy as np
 
     from cmr_deploy.distill import ChunkBuffer, Minibatch
+    from cmr_deploy.errors import CmrError
 
     rng = np.random.default_rng(0)
     T, D, A = 6, 5, 2
@@ -204,6 +205,11 @@ def test_minibatch_pairs_stay_inside_episodes_and_fill_every_row():
         assert not flat_done[at].any()  # s_t does not end its episode: s_t+1 follows it
         assert np.array_equal(b["s_next"][rows], flat_s[np.array(at) + E])
         assert np.array_equal(b["s2"][rows], b["s"][rows] + 100) and np.array_equal(b["a"][rows], b["s"][rows][:, :A])
+    ended = ChunkBuffer(2, T, 1, D, A)  # every step ends an episode: no pair to draw, an error instead of a hang
+    zeros = {k: np.zeros((T, 1, w)) for k, w in (("s_a", D), ("s_b", D), ("a_t", A), ("v", 3))}
+    ended.add({**zeros, "done": np.ones((T, 1), bool)})
+    with pytest.raises(CmrError, match="no step of the buffer continues its episode"):
+        Minibatch([4], D, A).fill([ended], rng)
 
 
 def test_a_workers_student_copy_acts_as_the_learners():
