@@ -429,6 +429,11 @@ def learner_terms(model: ActorCritic, cfg: TrainConfig, bf16: bool, compiled: bo
     return torch.compile(terms) if compiled else terms
 
 
+def per_second(results: list[dict], seconds: str) -> float:
+    """Samples per second of the collectors side by side: sum over them of samples / their `seconds`."""
+    return sum(r["a_t"].shape[0] * r["a_t"].shape[1] / max(r[seconds], 1e-9) for r in results)
+
+
 def learner_bf16(precision: str) -> bool:
     """Whether the learner runs under bfloat16 autocast (TrainConfig.precision)."""
     if precision not in ("auto", "bf16", "fp32"):
@@ -453,7 +458,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     if cfg.method not in METHODS:
         raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
     check_layout(cfg)
-    learner_compiled(cfg.compile, cfg.method)  # a bad choice fails before anything starts
+    compiled = learner_compiled(cfg.compile, cfg.method)  # a bad choice fails before anything starts
     for p in (cfg.teacher, cfg.teacher_contract):
         if Path(p).is_dir():
             raise CmrError(f"{p}: is a folder, expected a file")
@@ -491,7 +496,6 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
     bf16 = learner_bf16(cfg.precision)
-    compiled = learner_compiled(cfg.compile, cfg.method)
     loss_terms = learner_terms(model, cfg, bf16, compiled)
     t_start = time.time() - wall0
     last_log, window = {}, []
@@ -550,14 +554,10 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             # (each collector's samples over its own rollout time, summed: the learner's own
             # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
             # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
-            last_log["collect_per_s"] = sum(
-                r["a_t"].shape[0] * r["a_t"].shape[1] / max(r["worker_s"], 1e-9) for r in results
-            )
+            last_log["collect_per_s"] = per_second(results, "worker_s")
             last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
             # the physics of the states training visits, as (a) of tools/bench_train.py measures a replay's
-            last_log["physics_per_s"] = sum(
-                r["a_t"].shape[0] * r["a_t"].shape[1] / max(r["physics_s"], 1e-9) for r in results
-            )
+            last_log["physics_per_s"] = per_second(results, "physics_s")
             wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
                 history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last_log})
