@@ -414,9 +414,10 @@ def learner_compiled(choice: str, method: str) -> bool:
     twice: "torch.compile with aot_autograd does not currently support double backward")."""
     if choice not in ("auto", "on", "off"):
         raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
-    if method == "lcp" or choice == "off":
-        return False
-    return choice == "on" or bool(shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++"))
+    compiler = shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++")
+    if choice == "on" and not compiler:
+        raise CmrError("--compile on needs a C++ compiler (g++, clang++ or $CXX), found none")
+    return choice != "off" and method != "lcp" and bool(compiler)
 
 
 def learner_terms(model: ActorCritic, cfg: TrainConfig, bf16: bool, compiled: bool):

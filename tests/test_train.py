@@ -235,6 +235,7 @@ def test_compiled_learner_gives_the_eager_losses():
     from cmr_deploy.distill import TrainConfig, learner_compiled, learner_terms
 
     assert not learner_compiled("on", "lcp") and not learner_compiled("off", "cmr") and learner_compiled("on", "cmr")
+    assert learner_compiled("auto", "cmr") and not learner_compiled("auto", "lcp")
     torch.manual_seed(0)
     model, student = _student("naive")
     cfg = TrainConfig(method="naive")
@@ -253,6 +254,16 @@ def test_compiled_learner_gives_the_eager_losses():
         )
     assert out[1][0] == pytest.approx(out[0][0], rel=1e-5)
     assert torch.allclose(out[1][1], out[0][1], rtol=1e-4, atol=1e-7)
+
+
+def test_compile_on_without_a_compiler_is_a_one_line_error(monkeypatch):
+    from cmr_deploy import distill
+    from cmr_deploy.errors import CmrError
+
+    monkeypatch.setattr(distill.shutil, "which", lambda name: None)
+    assert not distill.learner_compiled("auto", "cmr")  # auto: eager where no compiler is found
+    with pytest.raises(CmrError, match="--compile on needs a C\\+\\+ compiler"):
+        distill.learner_compiled("on", "cmr")
 
 
 def test_precision_auto_follows_the_cpu(monkeypatch):
