@@ -400,7 +400,9 @@ def export(checkpoint, out, contract_path, activation):
     rep = export_checkpoint(checkpoint, out, contract, activation)
     click.echo(f"{checkpoint} ({rep.kind}) -> {rep.path}")
     for name, errs in rep.parity.items():
-        click.echo(f"parity {name:<8} " + "  ".join(f"max|torch-ort| {o} {e:.2e}" for o, e in errs.items()))
+        click.echo(
+            f"parity {name:<8} " + "  ".join(f"max|torch-ort|/max(1,|torch|) {o} {e:.2e}" for o, e in errs.items())
+        )
 
 
 @command()
@@ -429,7 +431,7 @@ def export(checkpoint, out, contract_path, activation):
 )
 @click.option(
     "--learner-envs",
-    default=16,
+    default=32,
     show_default=True,
     type=int,
     help="DAgger: environments the learner's process steps itself between its updates (of --envs).",
@@ -466,7 +468,7 @@ def export(checkpoint, out, contract_path, activation):
     "--terrain",
     "terrains",
     multiple=True,
-    help="Training terrains, assigned to the environments in turn (repeatable; default flat, uneven).",
+    help="Training terrains, each on an equal share of the environment groups (repeatable; default flat, uneven).",
 )
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")

@@ -54,7 +54,7 @@ class TrainConfig:
     # rollout processes; the learner's own process steps learner_envs between its updates, so each
     # core runs one process (two processes on two cores, no time-slicing of three)
     workers: int = 1
-    learner_envs: int = 16
+    learner_envs: int = 32
     group: int = 16  # environments batched on one terrain (one MjModel) in a worker
     # rollout k+1 runs while update k does (its policy one update older): the cores stay busy
     pipeline: bool = True
@@ -101,7 +101,7 @@ class _Group:
     twin student's observation builders. Each instance runs its own episodes: commands, noise
     streams and (with train_alpha_proprio_max) a proprioceptive noise level drawn per episode."""
 
-    def __init__(self, cfg: TrainConfig, student_c, teacher_c, index: int, n: int):
+    def __init__(self, cfg: TrainConfig, student_c, teacher_c, index: int, n: int, terrain: str):
         from cmr_deploy.env import G1Env
         from cmr_deploy.noise import NoiseConfig
         from cmr_deploy.observation import ObservationBuilder
@@ -112,11 +112,10 @@ class _Group:
         self.rng = np.random.default_rng(g)
         self.rng_a = [np.random.default_rng(s) for s in streams[:n]]
         self.rng_b = [np.random.default_rng(s) for s in streams[n:]]
-        name = cfg.terrains[index % len(cfg.terrains)]
         diff = float(self.rng.uniform(0.0, cfg.max_difficulty))
         self.proprio_max = cfg.train_alpha_proprio_max
         noise = NoiseConfig(alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept)
-        self.env = G1Env(student_c, make_terrain(name, diff, cfg.seed + index), noise=noise, n=n)
+        self.env = G1Env(student_c, make_terrain(terrain, diff, cfg.seed + index), noise=noise, n=n)
         if self.proprio_max > 0:
             self.env.noise.proprio_gain = np.zeros(n)
         self.teacher_obs = ObservationBuilder(teacher_c, n)
@@ -172,10 +171,9 @@ Plan = list[tuple[int, int]]  # one process's environment groups: (group index, 
 
 def layout(cfg: TrainConfig) -> tuple[list[Plan], Plan]:
     """Which process steps which environment groups: (one plan per rollout worker, the learner's own).
-    The learner's cfg.learner_envs come first (group 0 is on the first terrain, flat by default: the
-    cheapest physics goes beside the updates), then the other environments split evenly over
-    cfg.workers; each process's into groups of at most cfg.group. Group k is seeded by its index,
-    so a layout that keeps the group sizes keeps the environments."""
+    The learner's cfg.learner_envs come first (groups 0, 1, ...: on flat ground by default, see
+    `group_terrains`), then the other environments split evenly over cfg.workers; each process's
+    into groups of at most cfg.group. Group k is seeded by its index."""
     check_layout(cfg)
     plans, k = [], 0
     sizes = split_even(cfg.envs - cfg.learner_envs, cfg.workers) if cfg.workers else []
@@ -184,6 +182,26 @@ def layout(cfg: TrainConfig) -> tuple[list[Plan], Plan]:
         plans.append([(k + j, g) for j, g in enumerate(groups)])
         k += len(groups)
     return plans[1:], plans[0]
+
+
+def group_terrains(cfg: TrainConfig) -> list[str]:
+    """The terrain of each environment group of `layout`, each terrain on an equal share of the
+    environments: in index order, the learner's groups go to the first terrain with room left in its
+    share (flat by default: the cheapest physics beside the updates), the workers' to the terrain
+    furthest below its share (ties to the earlier one), so a worker's groups interleave the terrains
+    and the workers' loads stay even."""
+    workers, mine = layout(cfg)
+    room = [cfg.envs / len(cfg.terrains)] * len(cfg.terrains)  # environments left in each terrain's share
+    out = []
+    for plan, learner in [(mine, True), *[(p, False) for p in workers]]:
+        for _, n in plan:
+            if learner:
+                t = next((i for i, r in enumerate(room) if r > 0), 0)
+            else:
+                t = max(range(len(room)), key=lambda i: (room[i], -i))
+            room[t] -= n
+            out.append(cfg.terrains[t])
+    return out
 
 
 def check_layout(cfg: TrainConfig) -> None:
@@ -244,7 +262,8 @@ class Collector:
         self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
         # a worker's own copy of the student (weights sent with each request), or the learner's model
         self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if model is None else model
-        self.groups = [_Group(cfg, student_c, teacher_c, k, n) for k, n in plan]
+        terrain = group_terrains(cfg)
+        self.groups = [_Group(cfg, student_c, teacher_c, k, n, terrain[k]) for k, n in plan]
         self.cuts = np.cumsum([0] + [n for _, n in plan]).tolist()
         self.E, self.D, self.A = self.cuts[-1], student_c.obs_dim, len(student_c.action_joints)
         self.t_obs = np.zeros((self.E, teacher_c.obs_dim), np.float32)

@@ -3,8 +3,10 @@
 Inputs and outputs: `obs` [batch, obs_dim] -> `action` [batch, act_dim] (the deterministic action),
 plus `latent` [batch, latent_dim] for CMR (phi(s)) and HIM (z). Metadata: `cmr_contract` (JSON),
 `cmr_checkpoint_sha256`, `cmr_export_time` (UTC, ISO 8601), `cmr_deploy_version`, `cmr_source`.
-Parity: max |torch - onnxruntime| over 1000 random observations and over observations recorded
-from a short MuJoCo rollout, for every output; above the tolerance nothing is written.
+Parity: max |torch - onnxruntime| / max(1, max |torch|) (absolute for outputs of order one, relative
+for larger ones, since fp32 rounding grows with magnitude and differs between CPUs' kernels) over 1000
+random observations and over observations recorded from a short MuJoCo rollout, for every output;
+above the tolerance nothing is written.
 """
 
 from __future__ import annotations
@@ -30,6 +32,12 @@ from cmr_deploy.nn.checkpoint import load_for_export
 
 OPSET = 18
 TOLERANCE = 1e-5
+
+
+def parity_error(ref: np.ndarray, got: np.ndarray) -> float:
+    """The parity figure of one output over a set of observations."""
+    # e = max |ref - got| / max(1, max |ref|)
+    return float(np.max(np.abs(ref - got)) / max(1.0, float(np.max(np.abs(ref)))))
 
 
 class _Exported(nn.Module):
@@ -110,7 +118,7 @@ def _to_onnx_recurrent(net: nn.Module, obs_dim: int) -> onnx.ModelProto:
 
 
 def stateful_parity(reference, net: nn.Module, sess, obs_seq: np.ndarray) -> float:
-    """max |torch - onnxruntime| of the action over a sequence, both from zero state: the reference
+    """The parity figure (`parity_error`) of the action over a sequence, both from zero state: the reference
     (a TorchScript archive with its state buffers zeroed first, or the rebuilt module with explicit
     state) and onnxruntime feeding its state outputs back."""
     from cmr_deploy.nn.foreign import reset_script_state
@@ -121,7 +129,7 @@ def stateful_parity(reference, net: nn.Module, sess, obs_seq: np.ndarray) -> flo
         reset_script_state(reference)
     torch_state = [torch.zeros(1, layers, hidden) for _ in states]
     ort_state = {f"{s}_in": np.zeros((1, layers, hidden), np.float32) for s in states}
-    worst = 0.0
+    refs, gots = [], []
     with torch.no_grad():
         for obs in obs_seq:
             x = torch.from_numpy(obs[None].astype(np.float32))
@@ -133,8 +141,9 @@ def stateful_parity(reference, net: nn.Module, sess, obs_seq: np.ndarray) -> flo
                 ["action", *[f"{s}_out" for s in states]], {"obs": obs[None].astype(np.float32), **ort_state}
             )
             ort_state = {f"{s}_in": o for s, o in zip(states, out[1:])}
-            worst = max(worst, float(np.max(np.abs(ref.numpy() - out[0]))))
-    return worst
+            refs.append(ref.numpy())
+            gots.append(out[0])
+    return parity_error(np.concatenate(refs), np.concatenate(gots))
 
 
 def _torch_outputs(net: nn.Module, obs: np.ndarray) -> list[np.ndarray]:
@@ -219,7 +228,7 @@ def export_checkpoint(
     for name, obs in sets.items():
         ref = _torch_outputs(reference, obs)
         got = sess.run(outputs, {"obs": obs})
-        parity[name] = {o: float(np.max(np.abs(r - g))) for o, r, g in zip(outputs, ref, got)}
+        parity[name] = {o: parity_error(r, g) for o, r, g in zip(outputs, ref, got)}
     _write_if_parity(ckpt, out, data, parity, tolerance, "parity")
     return ExportReport(path=out, kind=kind, outputs=outputs, parity=parity)
 
@@ -229,7 +238,8 @@ def _write_if_parity(ckpt: Path, out: Path, data: bytes, parity: dict, tolerance
     worst = max(v for d in parity.values() for v in d.values())
     if not worst <= tolerance:
         raise CmrError(
-            f"{ckpt}: {what} check failed, max |torch - onnxruntime| = {worst:.3g} > {tolerance:g} "
+            f"{ckpt}: {what} check failed, max |torch - onnxruntime| / max(1, max |torch|) = {worst:.3g} "
+            f"> {tolerance:g} "
             f"({json.dumps(parity)}); nothing written"
         )
     atomic_write_bytes(out, data)

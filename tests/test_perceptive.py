@@ -9,6 +9,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from cmr_deploy.errors import CmrError  # noqa: E402
+from cmr_deploy.export import TOLERANCE, parity_error  # noqa: E402
 from cmr_deploy.nn.perceptive import PerceptiveActor, mlp_from_onnx  # noqa: E402
 
 
@@ -24,7 +25,7 @@ def test_teacher_weights_from_its_onnx_match_onnxruntime(teacher_onnx):
     obs = np.random.default_rng(0).normal(0, 1, (200, 100)).astype(np.float32)
     with torch.no_grad():
         mine = net(torch.from_numpy(obs)).numpy()
-    assert np.max(np.abs(mine - ort_actions(teacher_onnx, obs, "actor_obs"))) <= 1e-5
+    assert parity_error(mine, ort_actions(teacher_onnx, obs, "actor_obs")) <= TOLERANCE
 
 
 def test_zero_branch_keeps_the_teachers_actions_and_can_learn(teacher_onnx):

@@ -112,9 +112,9 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
 
     teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
     student = C.cmr_observation(teacher, history=6)
-    paper = _Group(TrainConfig(episode_s=1.0), student, teacher, 0, 2)
+    paper = _Group(TrainConfig(episode_s=1.0), student, teacher, 0, 2, "flat")
     assert paper.env.noise.cfg.alpha_proprio == 0.0 and paper.env.noise.cfg.alpha_percept == 1.0
-    group = _Group(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0, 2)
+    group = _Group(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0, 2, "flat")
     levels = []
     for _ in range(10):
         for i in range(2):
@@ -153,21 +153,34 @@ def test_bf16_learner_gives_the_fp32_losses_and_gradient(method):
     assert float(torch.nn.functional.cosine_similarity(g32, g16, dim=0)) > 0.99
 
 
-def test_layouts_that_keep_the_group_sizes_keep_the_environments():
-    """The learner stepping a group itself moves that group, not its environments: the same (group
-    index, size) pairs in the default layout (one worker of 48 and the learner's 16) as in two
-    workers of 32; minibatch rows follow each buffer's share of the environments."""
-    from cmr_deploy.distill import TrainConfig, layout, proportional
+def test_layouts_keep_the_groups_and_the_terrain_shares():
+    """The learner stepping groups itself moves those groups, not their environments: the same
+    (group index, size) pairs in the default layout (the learner's 32 on flat ground, one worker of
+    32 on uneven) as in two workers of 32, each of which interleaves the terrains; every layout
+    keeps each terrain on half the environments; minibatch rows follow each buffer's share."""
+    from collections import Counter
+
+    from cmr_deploy.distill import TrainConfig, group_terrains, layout, proportional
 
     def groups(cfg):
         workers, mine = layout(cfg)
         return sorted(g for plan in [*workers, mine] for g in plan), [sum(n for _, n in p) for p in [*workers, mine]]
 
     default, sizes = groups(TrainConfig())
-    assert sizes == [48, 16] and default == [(0, 16), (1, 16), (2, 16), (3, 16)]
-    assert layout(TrainConfig())[1] == [(0, 16)]  # the learner's: group 0, on flat ground
-    assert groups(TrainConfig(workers=2, learner_envs=0)) == (default, [32, 32, 0])
+    assert sizes == [32, 32] and default == [(0, 16), (1, 16), (2, 16), (3, 16)]
+    assert layout(TrainConfig())[1] == [(0, 16), (1, 16)]
+    assert group_terrains(TrainConfig()) == ["flat", "flat", "uneven", "uneven"]
+    two = TrainConfig(workers=2, learner_envs=0)
+    assert groups(two) == (default, [32, 32, 0])
+    assert group_terrains(two) == ["flat", "uneven"] * 2  # each worker one flat and one uneven group
     assert groups(TrainConfig(workers=0, learner_envs=64))[1] == [64]
+    for cfg in [TrainConfig(), two, TrainConfig(learner_envs=16), TrainConfig(group=8, learner_envs=24),
+                TrainConfig(envs=96, workers=2, terrains=["flat", "uneven", "stairs_up"])]:  # fmt: skip
+        workers, mine = layout(cfg)
+        envs = Counter()
+        for (_, n), name in zip([g for p in [mine, *workers] for g in p], group_terrains(cfg)):
+            envs[name] += n
+        assert sorted(envs.values()) == [cfg.envs // len(cfg.terrains)] * len(cfg.terrains), (cfg, envs)
     assert proportional(512, [48, 16]) == [384, 128] and proportional(512, [32, 32]) == [256, 256]
 
 
@@ -316,7 +329,7 @@ def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
     import numpy as np
     import onnxruntime as ort
 
-    from cmr_deploy.export import export_checkpoint
+    from cmr_deploy.export import TOLERANCE, export_checkpoint, parity_error
 
     out = tmp_path / "perceptive.pt"
     cmd = [sys.executable, "-c", "from cmr_deploy.cli import train; train()", "--algo", "ppo", "--smoke",
@@ -331,7 +344,7 @@ def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
     want = np.concatenate(
         [ort.InferenceSession(str(teacher_onnx)).run(None, {"actor_obs": o[None, :100]})[0] for o in obs]
     )
-    np.testing.assert_allclose(got, want, atol=2e-5)
+    assert parity_error(want, got) <= TOLERANCE
 
 
 def test_ppo_update_moves_only_the_map_branch_and_reports_the_anchor(teacher_onnx):

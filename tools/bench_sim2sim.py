@@ -4,8 +4,9 @@ The full loop is sim2sim's own `run_episodes` (observation, ONNX policy, actuati
 fall check, the episode's metrics) on a batch of n instances that all run episode 0 (so each
 follows the same trajectory). Raw physics replays, open loop, the controls episode 0 produced, from
 the same initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else
-around it. Prints, per batch size, the time per episode-step (full loop time / (n x steps)), the
-ratio full / raw and the real-time factor per core. Then the policy call alone at batch 1 (one
+around it: on one MjData, and on the batch's n MjData stepped in turn (the physics a batch must do,
+its data sets sharing the caches). Prints, per batch size, the time per episode-step (full loop time / (n x steps)), the
+ratios full / raw (both) and the real-time factor per core. Then the policy call alone at batch 1 (one
 onnxruntime run, as the loop makes it): back to back (its weights stay in the cache) and after a
 32 MB copy (as after a physics step, which evicts them), beside the size of its weights: a
 single episode pays the cold call every step.
@@ -83,6 +84,22 @@ def raw_physics(env: G1Env, ctrl: np.ndarray, start: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
+def raw_physics_batch(env: G1Env, ctrl: np.ndarray, start: np.ndarray) -> float:
+    """Seconds for the batch's own physics and nothing else: the n MjData of the batched `env`, each
+    from `start`, stepped in turn with the recorded controls, as the loop steps them (n data sets
+    share the caches, so this is the physics a batch of n must do); per episode-step after / n."""
+    m, nstep = env.model, env.contract.decimation
+    for d in env.datas:
+        mujoco.mj_setState(m, d, start, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(m, d)
+    t0 = time.perf_counter()
+    for c in ctrl:
+        for d in env.datas:
+            d.ctrl[:] = c
+            mujoco.mj_step(m, d, nstep=nstep)
+    return (time.perf_counter() - t0) / env.n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, default=TEACHER)
@@ -108,15 +125,17 @@ def main() -> None:
     )
     for n in args.batch:
         env = G1Env(policy.contract, make_terrain("flat"), n=n)
-        full, raw = [], []
-        for _ in range(args.repeats):  # interleaved, so both see the same machine conditions
+        full, raw, raw_n = [], [], []
+        for _ in range(args.repeats):  # interleaved, so all see the same machine conditions
             full.append(full_loop(env, policy, cfg) / n)
             raw.append(raw_physics(one, ctrl, start))
-        tf, tr = min(full), min(raw)  # least-disturbed repeat of each
+            raw_n.append(raw_physics_batch(env, ctrl, start))
+        tf, tr, tn = min(full), min(raw), min(raw_n)  # least-disturbed repeat of each
         us = 1e6 / args.steps
         print(
-            f"batch {n:3d}: raw physics {tr * us:7.1f} us, full loop {tf * us:7.1f} us per episode-step; "
-            f"ratio full / raw {tf / tr:5.2f}; real-time factor {args.steps * one.dt / tf:6.1f}x per core"
+            f"batch {n:3d}: raw physics {tr * us:7.1f} us (the batch's own {tn * us:7.1f} us), full loop "
+            f"{tf * us:7.1f} us per episode-step; ratio full / raw {tf / tr:5.2f} (/ the batch's {tf / tn:5.2f}); "
+            f"real-time factor {args.steps * one.dt / tf:6.1f}x per core"
         )
     import onnx
 

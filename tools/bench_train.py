@@ -4,7 +4,8 @@ wall-clock to a walking CMR student.
     python tools/bench_train.py [--iterations 60] [--seconds 10] [--lcp] [--collection-heavy] [--walk-minutes 20]
         [--chunk-minutes 3] [--walk-options "" --walk-options "--steps 8 --updates 4"]
 
-(a) raw physics: open-loop replay of the controls the teacher produced in one 20 s episode on each
+(a) raw physics (before (b) and again after (c): the machine's speed drifts; the ratios use the
+    mean): open-loop replay of the controls the teacher produced in one 20 s episode on each
     training terrain (flat; uneven at difficulty 0.3), the project's G1 with 4 substeps per policy
     step, one process per core; policy steps per second summed over the cores, per terrain, and for
     cmr-train's mix (half its environments on each: the harmonic mean);
@@ -173,6 +174,19 @@ def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, te
     print(f"(d) no pass within {max_minutes} min of training ({label})")
 
 
+def raw_ceiling(seconds: float, when: str) -> dict[str, float]:
+    """(a) on every core: policy steps/s per terrain, summed over the cores, and printed with the mix."""
+    cores = os.cpu_count() or 1
+    per = {}
+    with mp.get_context("spawn").Pool(cores) as pool:
+        for terrain, diff in TERRAINS:
+            per[terrain] = sum(pool.map(raw_physics, [(terrain, diff, seconds)] * cores))
+            print(f"(a) raw physics {when}, {terrain}: {per[terrain]:.0f} policy steps/s on {cores} cores")
+    mix = len(per) / sum(1.0 / v for v in per.values())  # half the steps on each terrain: the harmonic mean
+    print(f"(a) raw physics {when}, cmr-train's mix (half flat, half uneven): {mix:.0f} policy steps/s", flush=True)
+    return per
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--iterations", type=int, default=60)
@@ -186,27 +200,24 @@ def main() -> int:
     a = ap.parse_args()
     if not TEACHER.is_file():
         raise SystemExit(f"error: teacher not found: {TEACHER}")
-    cores = os.cpu_count() or 1
-    per = {}
-    with mp.get_context("spawn").Pool(cores) as pool:
-        for terrain, diff in TERRAINS:
-            per[terrain] = sum(pool.map(raw_physics, [(terrain, diff, a.seconds)] * cores))
-            print(f"(a) raw physics, {terrain}: {per[terrain]:.0f} policy steps/s on {cores} cores")
-    raw = len(per) / sum(1.0 / v for v in per.values())  # half the steps on each terrain
-    print(f"(a) raw physics, cmr-train's mix (half flat, half uneven): {raw:.0f} policy steps/s")
+    per = raw_ceiling(a.seconds, "before")
     coll = collection_alone(a.iterations)
     print(f"(b) collection, teacher acting, no learner: {coll:.0f} samples/s")
     e2e, coll_training, phys = throughput("cmr", a.iterations)
     print(f"(b) collection while training (median of cmr-train's collect_per_s): {coll_training:.0f} samples/s")
     print(f"(c) end-to-end, cmr: {e2e:.0f} samples/s over {a.iterations} iterations")
-    print(f"(c) the physics of the states that run visits (median physics_per_s): {phys:.0f} policy steps/s "
-          f"({phys / raw:.2f} of the replay's); end-to-end / that: {e2e / phys:.3f}")  # fmt: skip
     if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
         heavy, heavy_coll, _ = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
         print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
     if a.lcp:
         lcp, _, _ = throughput("lcp", a.iterations)
         print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s (LCP / CMR throughput {lcp / e2e:.2f})")
+    after = raw_ceiling(a.seconds, "after")  # the machine's speed drifts: the ceiling around (b) and (c)
+    per = {t: (per[t] + after[t]) / 2 for t in per}
+    raw = len(per) / sum(1.0 / v for v in per.values())
+    print(f"(a) raw physics, the mean of before and after: flat {per['flat']:.0f}, mix {raw:.0f} policy steps/s")
+    print(f"(c) the physics of the states that run visits (median physics_per_s): {phys:.0f} policy steps/s "
+          f"({phys / raw:.2f} of the replay's); end-to-end / that: {e2e / phys:.3f}")  # fmt: skip
     if a.walk_minutes:
         teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
         print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
