@@ -439,6 +439,13 @@ def export(checkpoint, out, contract_path, activation):
 @click.option("--group", default=16, show_default=True, type=int, help="Environments batched on one terrain.")
 @click.option("--steps", default=8, show_default=True, type=int, help="Rollout steps per environment per iteration.")
 @click.option("--updates", default=4, show_default=True, type=int, help="Minibatch updates per iteration.")
+@click.option(
+    "--keep-up/--no-keep-up",
+    default=False,
+    show_default=True,
+    help="DAgger: stop an iteration's updates early (after one, at most --updates) when another would make the "
+    "workers wait (the sample reuse follows the machine; timing-dependent; the count is in the progress lines).",
+)
 @click.option("--batch", default=512, show_default=True, type=int, help="Minibatch size.")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--resume", is_flag=True, help="Continue from <out>.state.pt.")
@@ -508,6 +515,7 @@ def train(
     group,
     steps,
     updates,
+    keep_up,
     batch,
     seed,
     resume,
@@ -564,6 +572,7 @@ def train(
             group=group,
             steps=steps,
             updates=updates,
+            keep_up=keep_up,
             batch=batch,
             seed=seed,
             train_alpha_proprio_max=alpha_proprio,

@@ -61,7 +61,11 @@ class TrainConfig:
     steps: int = 8  # rollout steps per env per iteration
     buffer_samples: int = 200_000
     batch: int = 512
-    updates: int = 4  # minibatches per iteration
+    updates: int = 4  # minibatches per iteration (with keep_up: at most)
+    # keep_up: the learner stops an iteration's updates early (after one) when another would make the
+    # workers wait for it: cores stay on the physics and the sample reuse follows the machine's
+    # arithmetic (timing-dependent, so not bit-reproducible; each iteration's count is logged)
+    keep_up: bool = False
     # the learner's forward and backward passes: "bf16" under CPU autocast (bfloat16 matrix products,
     # fp32 weights, optimizer and losses' reductions), "fp32", or "auto" (bf16 where the CPU has
     # native bf16 arithmetic: AVX512-BF16 or AMX); the teacher's labels are fp32 always
@@ -462,6 +466,13 @@ def learner_bf16(precision: str) -> bool:
     return precision == "bf16" or (precision == "auto" and native)
 
 
+def another_update(elapsed_s: float, update_s: float, worker_s: float, local_s: float) -> bool:
+    """keep_up's rule: one more minibatch still ends before the learner must start its own rollout
+    for both sides to finish it together (times since the workers were sent the weights)."""
+    # elapsed + update + local <= worker
+    return elapsed_s + update_s + local_s <= worker_s
+
+
 def beta_at(it: int, cfg: TrainConfig) -> float:
     """1 for the first beta_hold of training, then linear to 0 at beta_zero, then 0."""
     x = it / max(cfg.iterations, 1)
@@ -530,6 +541,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         return bool(pipes)
 
     pending = False
+    recent = {"worker": [], "local": [], "update": []}  # keep_up's estimates: medians of the last 20
     try:
         pending = request(it0)
         for it in range(it0, cfg.iterations):
@@ -542,13 +554,23 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             t1 = time.perf_counter()
             if cfg.pipeline and it + 1 < cfg.iterations:
                 pending = request(it + 1)  # the next rollout runs during this update, with the weights before it
+            t_sent = time.perf_counter()
+            if pipes:
+                recent["worker"].append(max(r["worker_s"] for r in results[: len(pipes)]))
+                recent["local"].append(t_local - t0)
+            est = {k: float(np.median(v[-20:])) if v else 0.0 for k, v in recent.items()}
+            keep_up = cfg.keep_up and pending and len(recent["update"]) > 0
             for buf, r in zip(buffers, results):
                 buf.add(r)
             new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
             samples += new
             model.train()
             logs = []
-            for _ in range(cfg.updates):
+            for u in range(cfg.updates):
+                elapsed = time.perf_counter() - t_sent
+                if keep_up and u and not another_update(elapsed, est["update"], est["worker"], est["local"]):
+                    break
+                t_u = time.perf_counter()
                 batch = minibatch.fill(buffers, rng)  # written over the last one's arrays: its backward is done
                 terms = loss_terms(batch)
                 opt.zero_grad()
@@ -556,6 +578,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
                 opt.step()
                 logs.append(terms)
+                recent["update"].append(time.perf_counter() - t_u)
             if not cfg.pipeline and it + 1 < cfg.iterations:
                 pending = request(it + 1)
             window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
@@ -569,13 +592,14 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 rollout_s=t1 - t_local,
                 worker_s=max(r["worker_s"] for r in results[: len(pipes)] or results),
                 update_s=time.perf_counter() - t1,
+                updates=len(logs),
             )
             # throughput of each phase alone: environment samples collected per second of rollout
             # (each collector's samples over its own rollout time, summed: the learner's own
             # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
             # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
             last_log["collect_per_s"] = per_second(results, "worker_s")
-            last_log["update_per_s"] = cfg.updates * cfg.batch / max(last_log["update_s"], 1e-9)
+            last_log["update_per_s"] = len(logs) * cfg.batch / max(last_log["update_s"], 1e-9)
             # the physics of the states training visits, as (a) of tools/bench_train.py measures a replay's
             last_log["physics_per_s"] = per_second(results, "physics_s")
             wall = time.time() - t_start

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import subprocess
 import sys
@@ -223,6 +224,36 @@ def test_minibatch_pairs_stay_inside_episodes_and_fill_every_row():
     ended.add({**zeros, "done": np.ones((T, 1), bool)})
     with pytest.raises(CmrError, match="no step of the buffer continues its episode"):
         Minibatch([4], D, A).fill([ended], rng)
+
+
+@given(
+    st.floats(0, 1),
+    st.floats(1e-4, 1),
+    st.floats(1e-4, 1),
+    st.floats(0, 1),
+)
+def test_keep_up_adds_an_update_only_while_it_ends_before_the_workers(elapsed, update, worker, local):
+    from cmr_deploy.distill import another_update
+
+    assert another_update(elapsed, update, worker, local) == (elapsed + update + local <= worker)
+    assert not another_update(worker, update, worker, local)  # the workers are done: no more
+    assert another_update(0.0, update, update + local, local)  # exactly fits
+
+
+@pytest.mark.parametrize("keep_up, fits, want", [(False, False, [3, 3, 3, 3]), (True, False, [3, 1, 1, 3]),
+                                                 (True, True, [3, 3, 3, 3])])  # fmt: skip
+def test_keep_up_stops_the_updates_when_the_workers_would_wait(keep_up, fits, want, tmp_path, teacher_onnx,
+                                                                monkeypatch):  # fmt: skip
+    """With keep_up, after the first iteration (nothing timed yet) the learner does one update and then
+    only those another_update allows, except in the last (no rollout in flight to wait for); without it
+    always --updates; the count is logged."""
+    from cmr_deploy import distill
+
+    monkeypatch.setattr(distill, "another_update", lambda *a: fits)
+    cfg = dataclasses.replace(distill.smoke_config(str(tmp_path / "k.pt")), iterations=4, updates=3, keep_up=keep_up)
+    cfg.teacher = str(teacher_onnx)
+    infos = distill.train(cfg, echo=lambda s: None)
+    assert [h["updates"] for h in json.loads(infos["history"])] == want
 
 
 def test_a_workers_student_copy_acts_as_the_learners():

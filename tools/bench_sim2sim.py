@@ -4,12 +4,12 @@ The full loop is sim2sim's own `run_episodes` (observation, ONNX policy, actuati
 fall check, the episode's metrics) on a batch of n instances that all run episode 0 (so each
 follows the same trajectory). Raw physics replays, open loop, the controls episode 0 produced, from
 the same initial state, so MuJoCo integrates the same trajectory (same contacts) with nothing else
-around it: on one MjData, and on the batch's n MjData stepped in turn (the physics a batch must do,
-its data sets sharing the caches). Prints, per batch size, the time per episode-step (full loop time / (n x steps)), the
-ratios full / raw (both) and the real-time factor per core. Then the policy call alone at batch 1 (one
-onnxruntime run, as the loop makes it): back to back (its weights stay in the cache) and after a
-32 MB copy (as after a physics step, which evicts them), beside the size of its weights: a
-single episode pays the cold call every step.
+around it: on one MjData, and on the batch's n MjData stepped in turn (the physics a batch must
+do, its data sets sharing the caches). Prints, per batch size, the time per episode-step (full
+loop time / (n x steps)), the ratios full / raw (both) and the real-time factor per core. Then
+the policy call alone at batch 1 (one onnxruntime run, as the loop makes it): back to back (its
+weights stay in the cache) and after a 32 MB copy (as after a physics step, which evicts them),
+beside the size of its weights: a single episode pays the cold call every step.
 
     python tools/bench_sim2sim.py [--policy FILE.onnx --contract FILE.toml] [--steps 1000] [--repeats 5]
         [--batch 1 8 16]

@@ -1,8 +1,8 @@
 """Training throughput against the physics ceiling, on the same cores in one run; optionally the
 wall-clock to a walking CMR student.
 
-    python tools/bench_train.py [--iterations 60] [--seconds 10] [--lcp] [--collection-heavy] [--walk-minutes 20]
-        [--chunk-minutes 3] [--walk-options "" --walk-options "--steps 8 --updates 4"]
+    python tools/bench_train.py [--iterations 60] [--seconds 10] [--lcp] [--collection-heavy] [--also=--keep-up]
+        [--walk-minutes 20] [--chunk-minutes 3] [--walk-options= --walk-options="--steps 8 --updates 4"]
 
 (a) raw physics (before (b) and again after (c): the machine's speed drifts; the ratios use the
     mean): open-loop replay of the controls the teacher produced in one 20 s episode on each
@@ -17,7 +17,8 @@ wall-clock to a walking CMR student.
     (each collector's samples over its own rollout time, summed; the learner takes its share of
     the cores then);
 (c) end-to-end: samples per second of `cmr-train --method cmr` with its default settings over
-    `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`;
+    `--iterations` iterations (wall clock of the training loop); with --lcp also `--method lcp`, with
+    --also OPTIONS also `--method cmr OPTIONS`;
 (d) with --walk-minutes M: `cmr-train --method cmr` from scratch in 3-minute chunks (--resume;
     --chunk-minutes), each chunk followed by a check: 16 episodes x 20 s of random commands on flat and on uneven
     (difficulty 0.5) under noise case I, seed 1; it passes with <= 1/16 falls on both and
@@ -156,7 +157,11 @@ def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, te
         r = cmr_train(["--method", "cmr", "--minutes", str(total), "--out", str(ckpt), "--resume", *options])
         if r.returncode != 0:
             raise SystemExit(r.stderr.strip().splitlines()[-1])
-        last = [ln for ln in r.stderr.splitlines() if ln.startswith("[cmr] it ")][-1]
+        lines = [ln for ln in r.stderr.splitlines() if ln.startswith("[cmr] it ")]
+        if not lines:  # resumed at its last iteration: the run's --iterations are done
+            print(f"(d) training ended at its last iteration within {total - chunk:.1f} min ({label})")
+            break
+        last = lines[-1]
         it, samples = re.search(r"it (\d+)/", last).group(1), re.search(r" samples (\d+) ", last).group(1)
         wall = float(re.search(r", ([\d.]+) s$", r.stdout.strip().splitlines()[-1]).group(1))
         onnx = export_checkpoint(ckpt, workdir / "walk_cmr.onnx").path
@@ -193,6 +198,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--lcp", action="store_true", help="also measure cmr-train --method lcp")
     ap.add_argument("--collection-heavy", action="store_true", help="also measure --steps 24 --updates 2")
+    ap.add_argument("--also", action="append", default=[], help="(c): also these cmr-train options (repeatable)")
     ap.add_argument("--walk-minutes", type=float, default=0.0, help="(d): at most this much training; 0 skips")
     ap.add_argument("--chunk-minutes", type=float, default=CHUNK_MIN, help="(d): training between checks")
     ap.add_argument("--walk-options", action="append", help="(d): cmr-train options of one run (repeatable)")
@@ -209,6 +215,9 @@ def main() -> int:
     if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
         heavy, heavy_coll, _ = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
         print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
+    for opts in a.also:
+        other, other_coll, _ = throughput("cmr", a.iterations, opts.split())
+        print(f"(c) end-to-end, cmr {opts}: {other:.0f} samples/s (collection {other_coll:.0f})")
     if a.lcp:
         lcp, _, _ = throughput("lcp", a.iterations)
         print(f"(c) end-to-end, lcp: {lcp:.0f} samples/s (LCP / CMR throughput {lcp / e2e:.2f})")
