@@ -24,6 +24,7 @@ import os
 import shutil
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -541,7 +542,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         return bool(pipes)
 
     pending = False
-    recent = {"worker": [], "local": [], "update": []}  # keep_up's estimates: medians of the last 20
+    recent = {k: deque(maxlen=20) for k in ("worker", "local", "update")}  # keep_up's estimates: their medians
     try:
         pending = request(it0)
         for it in range(it0, cfg.iterations):
@@ -558,8 +559,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             if pipes:
                 recent["worker"].append(max(r["worker_s"] for r in results[: len(pipes)]))
                 recent["local"].append(t_local - t0)
-            est = {k: float(np.median(v[-20:])) if v else 0.0 for k, v in recent.items()}
-            keep_up = cfg.keep_up and pending and len(recent["update"]) > 0
+            keep_up = cfg.keep_up and pending and bool(recent["update"])
+            est = {k: float(np.median(v)) for k, v in recent.items()} if keep_up else {}
             for buf, r in zip(buffers, results):
                 buf.add(r)
             new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
