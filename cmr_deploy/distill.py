@@ -556,8 +556,9 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             if cfg.pipeline and it + 1 < cfg.iterations:
                 pending = request(it + 1)  # the next rollout runs during this update, with the weights before it
             t_sent = time.perf_counter()
+            worker_s = max(r["worker_s"] for r in results[: len(pipes)] or results)
             if pipes:
-                recent["worker"].append(max(r["worker_s"] for r in results[: len(pipes)]))
+                recent["worker"].append(worker_s)
                 recent["local"].append(t_local - t0)
             keep_up = cfg.keep_up and pending and bool(recent["update"])
             est = {k: float(np.median(v)) for k, v in recent.items()} if keep_up else {}
@@ -591,7 +592,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 track_err=float(np.mean([r["err"] for r in results])),
                 local_s=t_local - t0,
                 rollout_s=t1 - t_local,
-                worker_s=max(r["worker_s"] for r in results[: len(pipes)] or results),
+                worker_s=worker_s,
                 update_s=time.perf_counter() - t1,
                 updates=len(logs),
             )

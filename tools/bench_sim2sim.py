@@ -72,22 +72,10 @@ def initial_state(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> np.ndarray:
 
 
 def raw_physics(env: G1Env, ctrl: np.ndarray, start: np.ndarray) -> float:
-    """Seconds for the same substeps with the recorded controls and nothing else, from episode 0's
-    initial state `start` (so the same trajectory as the full loop's)."""
-    m, d, n = env.model, env.data, env.contract.decimation
-    mujoco.mj_setState(m, d, start, mujoco.mjtState.mjSTATE_INTEGRATION)
-    mujoco.mj_forward(m, d)
-    t0 = time.perf_counter()
-    for c in ctrl:
-        d.ctrl[:] = c
-        mujoco.mj_step(m, d, nstep=n)
-    return time.perf_counter() - t0
-
-
-def raw_physics_batch(env: G1Env, ctrl: np.ndarray, start: np.ndarray) -> float:
-    """Seconds for the batch's own physics and nothing else: the n MjData of the batched `env`, each
-    from `start`, stepped in turn with the recorded controls, as the loop steps them (n data sets
-    share the caches, so this is the physics a batch of n must do); per episode-step after / n."""
+    """Seconds per instance for the same substeps with the recorded controls and nothing else: each
+    of `env`'s n MjData from episode 0's initial state `start` (so the full loop's trajectory),
+    stepped in turn as the loop steps them (n data sets share the caches: the physics a batch of n
+    must do); per episode-step after / steps."""
     m, nstep = env.model, env.contract.decimation
     for d in env.datas:
         mujoco.mj_setState(m, d, start, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -129,7 +117,7 @@ def main() -> None:
         for _ in range(args.repeats):  # interleaved, so all see the same machine conditions
             full.append(full_loop(env, policy, cfg) / n)
             raw.append(raw_physics(one, ctrl, start))
-            raw_n.append(raw_physics_batch(env, ctrl, start))
+            raw_n.append(raw_physics(env, ctrl, start))
         tf, tr, tn = min(full), min(raw), min(raw_n)  # least-disturbed repeat of each
         us = 1e6 / args.steps
         print(

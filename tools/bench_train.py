@@ -213,8 +213,7 @@ def main() -> int:
     print(f"(b) collection while training (median of cmr-train's collect_per_s): {coll_training:.0f} samples/s")
     print(f"(c) end-to-end, cmr: {e2e:.0f} samples/s over {a.iterations} iterations")
     if a.collection_heavy:  # more samples per update: the throughput end of the trade-off
-        heavy, heavy_coll, _ = throughput("cmr", a.iterations, ["--steps", "24", "--updates", "2"])
-        print(f"(c) end-to-end, cmr --steps 24 --updates 2: {heavy:.0f} samples/s (collection {heavy_coll:.0f})")
+        a.also.insert(0, "--steps 24 --updates 2")
     for opts in a.also:
         other, other_coll, _ = throughput("cmr", a.iterations, opts.split())
         print(f"(c) end-to-end, cmr {opts}: {other:.0f} samples/s (collection {other_coll:.0f})")
