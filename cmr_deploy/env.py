@@ -126,6 +126,11 @@ class G1Env:
         self._rot9 = rot.reshape(n, 9)
         # views of the state arrays: current after every reset and step
         self.base = BaseState(self.qpos[:, q : q + 3], rot, self.qvel[:, v : v + 3], self.qvel[:, v + 3 : v + 6])
+        # per instance: its MjData's arrays and its rows of the state arrays, as views made once
+        self._rows = [
+            (qpos, qvel, force, self.qpos[i], self.qvel[i], self.tau[i], self._rot9[i], self.qpos[i, self._quat])
+            for i, (_, _, qpos, qvel, force) in enumerate(self._views)
+        ]
         for i in range(n):
             self.reset(i)
 
@@ -158,12 +163,11 @@ class G1Env:
 
     def _gather(self, i: int) -> None:
         """Copy instance i's MuJoCo state into the state arrays (base rotation from its quaternion)."""
-        _, _, qpos, qvel, force = self._views[i]
-        q = self.qpos[i]
+        qpos, qvel, force, q, v, tau, rot9, quat = self._rows[i]
         q[:] = qpos
-        self.qvel[i] = qvel
-        self.tau[i] = force[self._act]
-        mujoco.mju_quat2Mat(self._rot9[i], q[self._quat])
+        v[:] = qvel
+        tau[:] = force[self._act]
+        mujoco.mju_quat2Mat(rot9, quat)
 
     # ------------------------------------------------------------------ sensing
     def sense(self, command: np.ndarray) -> dict[str, np.ndarray]:
@@ -213,8 +217,9 @@ class G1Env:
             self.scan_noisy = self.noise.heights(self.scan_clean, u[:, used:]) if noisy else self.scan_clean
             hm = self.contract.height_map
             # height map value = pelvis height - terrain height - offset, clipped (m)
-            rel = self.base.pos[:, 2:3] - self.scan_noisy.reshape(self.n, -1) - hm.offset
-            out["height_map"] = np.clip(rel, hm.clip[0], hm.clip[1])
+            rel = self.base.pos[:, 2:3] - self.scan_noisy.reshape(self.n, -1)
+            rel -= hm.offset
+            out["height_map"] = np.maximum(np.minimum(rel, hm.clip[1], out=rel), hm.clip[0], out=rel)
         return out
 
     def observe(
@@ -230,8 +235,7 @@ class G1Env:
         (n,) mask), only those instances move (the others keep their state)."""
         m, sel, nstep, views, gather = self.model, self._act_action, self.decimation, self._views, self._gather
         every = active is None or bool(active.all())
-        rows = range(self.n) if every else np.flatnonzero(active).tolist()
-        for i in rows:
+        for i in range(self.n) if every else np.flatnonzero(active).tolist():
             d, ctrl = views[i][:2]
             ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
             mujoco.mj_step(m, d, nstep=nstep)

@@ -114,12 +114,18 @@ class RecordBatch:
         self.records[i].start(base_qpos, direction)
         self.t[i] = 0
 
-    def add(self, rows: np.ndarray, command, base_qpos, base_qvel, tau, qdot, action) -> None:
-        """Record one step of the instances where the (n,) mask `rows` is set; arguments are (n, .) arrays."""
-        np.concatenate((command, base_qpos, base_qvel, tau, qdot, action), axis=1, out=self.row)
-        idx = self._all if rows.all() else np.flatnonzero(rows)
+    def add(self, rows: np.ndarray | None, command, base_qpos, base_qvel, tau, qdot, action) -> None:
+        """Record one step of the instances where the (n,) mask `rows` is set (all when None);
+        arguments are (n, .) arrays."""
+        row = self.row
+        np.concatenate((command, base_qpos, base_qvel, tau, qdot, action), axis=1, out=row)
+        if rows is None:
+            self.buf[self._all, self.t] = row
+            self.t += 1
+            return
+        idx = np.flatnonzero(rows)
         t = self.t[idx]
-        self.buf[idx, t] = self.row[idx]
+        self.buf[idx, t] = row[idx]
         self.t[idx] = t + 1
 
     def episode(self, i: int) -> EpisodeRecord:

@@ -15,7 +15,8 @@ class GaitClock:
     walking steps, reported wrapped into [-pi, pi).
 
     While an instance's command is near zero its phases are held at `stand_value`; when motion
-    resumes they restart from their offsets (k = 0).
+    resumes they restart from their offsets (k = 0). sin and cos of phase_k come from a table over k,
+    computed from the same phase_k and grown as k reaches its end (two lookups a step, no trigonometry).
     """
 
     def __init__(self, cfg: GaitPhase, dt: float, n: int = 1):
@@ -26,6 +27,8 @@ class GaitClock:
         self._stand_sc = (np.sin(self._stand), np.cos(self._stand))
         self.k = np.zeros(n, dtype=np.int64)
         self.standing = np.zeros(n, dtype=bool)
+        self._sin = self._cos = np.zeros((0, self.offsets.size))
+        self._k_bound = 0  # >= every k (one more per advance; re-measured when it passes the table)
 
     def reset(self, i=slice(None)) -> None:
         """Restart instances `i` (all by default)."""
@@ -35,33 +38,44 @@ class GaitClock:
     def _update(self, command: np.ndarray) -> np.ndarray:
         """Track stand / walk for these (n, 3) commands; (n,) True where standing."""
         th = self.cfg.stand_threshold
-        stand = (np.hypot(command[:, 0], command[:, 1]) < th) & (np.abs(command[:, 2]) < th)
-        self.k[self.standing & ~stand] = 0  # motion resumes: restart from the offsets
+        stand = np.hypot(command[:, 0], command[:, 1]) < th
+        stand &= np.abs(command[:, 2]) < th
+        np.multiply(self.k, self.standing <= stand, out=self.k)  # motion resumes (standing, not stand): k = 0
         self.standing[:] = stand
         return stand
 
-    def _phases(self) -> np.ndarray:
-        return self.offsets + self.k[:, None] * self.dphi
+    def _phases(self, k: np.ndarray) -> np.ndarray:
+        return self.offsets + k[:, None] * self.dphi
 
     def observe(self, command: np.ndarray) -> np.ndarray:
         """(n, P) phases (rad, in [-pi, pi)) to show the policies for these commands."""
         stand = self._update(command)
-        ph = np.remainder(self._phases() + math.pi, 2.0 * math.pi) - math.pi
+        ph = np.remainder(self._phases(self.k) + math.pi, 2.0 * math.pi) - math.pi
         return np.where(stand[:, None], self._stand, ph)
 
     def sin_cos(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(sin, cos), each (n, P), of the phases `observe` would give (the wrap does not change them)."""
         stand = self._update(command)
-        ph = self._phases()
-        s, c = np.sin(ph), np.cos(ph)
+        if self._k_bound >= len(self._sin):
+            self._k_bound = int(self.k.max())
+            if self._k_bound >= len(self._sin):  # grow the table to twice the k reached
+                ph = self._phases(np.arange(2 * self._k_bound + 64))
+                self._sin, self._cos = np.sin(ph), np.cos(ph)
+        s, c = self._sin[self.k], self._cos[self.k]
         if stand.any():
             s[stand], c[stand] = self._stand_sc
         return s, c
 
     def advance(self, active: np.ndarray | None = None) -> None:
         """One policy step for the walking instances (among `active`, a mask, when given)."""
-        walk = ~self.standing if active is None else active & ~self.standing
-        self.k += walk
+        self.k += ~self.standing if active is None else active & ~self.standing
+        self._k_bound += 1
+
+
+def _clip_into(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:
+    """out = clip(x, lo, hi), lo <= hi, as two ufuncs (np.clip's Python wrapper costs more than both)."""
+    np.minimum(x, hi, out=out)
+    np.maximum(out, lo, out=out)
 
 
 def _scale_vector(terms: list[Term], dims: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +100,7 @@ class ObservationBuilder:
         raw_terms = [t for t in self.terms if t.name != "history"]
         self.scale, self.clip = _scale_vector(raw_terms, [contract.term_dim(t.name) for t in raw_terms])
         self._raw = np.zeros((n, self.scale.size))
+        self._lo = -self.clip
         self._any_clip = bool(np.isfinite(self.clip).any())
         self._names = [t.name for t in raw_terms]
         # the raw terms' values in order, as a tuple, in one C call
@@ -104,6 +119,7 @@ class ObservationBuilder:
         if self.hist and self._hist_at is not None:
             hdims = [contract.term_dim(t.name) for t in self.hist.terms]
             self.h_scale, self.h_clip = _scale_vector(self.hist.terms, hdims)
+            self._h_lo = -self.h_clip
             self._h_any_clip = bool(np.isfinite(self.h_clip).any())
             cols = np.cumsum([0, *hdims]).tolist()
             self._h_cols = list(zip(cols[:-1], cols[1:]))
@@ -120,7 +136,7 @@ class ObservationBuilder:
         np.concatenate([values[t.name] for t in self.hist.terms], axis=1, out=frame)
         np.multiply(frame, self.h_scale, out=frame)
         if self._h_any_clip:
-            np.clip(frame, -self.h_clip, self.h_clip, out=frame)
+            _clip_into(frame, self._h_lo, self.h_clip, frame)
         f = self.frames
         f[:, 1:] = f[:, :-1]
         f[:, 0] = frame
@@ -151,11 +167,11 @@ class ObservationBuilder:
         if at is None:  # scale straight into the float32 output
             np.multiply(raw, self.scale, out=out)
             if self._any_clip:
-                np.clip(out, -self.clip, self.clip, out=out)
+                _clip_into(out, self._lo, self.clip, out)
         else:
             np.multiply(raw, self.scale, out=raw)
             if self._any_clip:
-                np.clip(raw, -self.clip, self.clip, out=raw)
+                _clip_into(raw, self._lo, self.clip, raw)
             n_hist = self.size - raw.shape[1]
             out[:, :at] = raw[:, :at]
             self._history(values, out[:, at : at + n_hist])

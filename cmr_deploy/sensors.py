@@ -19,7 +19,8 @@ def yaw_of(rot: np.ndarray) -> np.ndarray:
 
 def roll_pitch_of(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(n,) roll and pitch (rad, ZYX Euler) of (n, 3, 3) body -> world rotations."""
-    return np.arctan2(rot[:, 2, 1], rot[:, 2, 2]), np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
+    s = np.minimum(-rot[:, 2, 0], 1.0)  # sin(pitch), clipped into [-1, 1] against rounding
+    return np.arctan2(rot[:, 2, 1], rot[:, 2, 2]), np.arcsin(np.maximum(s, -1.0, out=s))
 
 
 def quats_to_mats(quat: np.ndarray) -> np.ndarray:

@@ -120,7 +120,7 @@ class _Slots:
         self.index = np.full(n, -1)
         self.active = np.zeros(n, dtype=bool)
         self.direction = np.zeros(n)
-        self.cmds = np.zeros((n, self.n_steps, 3))
+        self.cmds = np.zeros((n, self.n_steps + 1, 3))  # one more step: an idle instance's t is n_steps
         self.noise: list[np.random.Generator] = [np.random.default_rng(0)] * n
         self.rec = RecordBatch(n, self.n_steps, env.n_joints, env.n_actions)
 
@@ -143,9 +143,10 @@ class _Slots:
         if cfg.mode == "forward":
             self.cmds[i] = (cfg.forward_speed, 0.0, 0.0)
         else:
-            self.cmds[i] = sample_schedule(
+            self.cmds[i, :-1] = sample_schedule(
                 rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands
             )
+            self.cmds[i, -1] = self.cmds[i, -2]
         self.policy.reset(i)
         self.index[i], self.direction[i], self.noise[i] = index, direction, rngs["noise"]
         self.rec.start(i, env.base_qpos[i], direction)
@@ -181,7 +182,6 @@ def run_episodes(
     forward, yaw_range = cfg.mode == "forward", cfg.commands.yaw
     results: dict[int, EpisodeResult] = {}
     rows = np.arange(env.n)
-    cmd = np.zeros((env.n, 3))
     buffer = policy.input
 
     def begin(i: int) -> None:
@@ -203,34 +203,41 @@ def run_episodes(
 
     for i in range(env.n):
         begin(i)
+    running, all_active = bool(sl.active.any()), bool(sl.active.all())
     try:
-        while sl.active.any():
+        while running:
             if STOP.is_set():
                 raise KeyboardInterrupt
-            t = rec.t
-            cmd[:] = sl.cmds[rows, np.minimum(t, n_steps - 1)]
+            cmd = sl.cmds[rows, rec.t]
             if forward:
                 cmd[:, 2] = heading_hold(env.heading(), sl.direction, yaw_range)
             obs = env.observe(cmd, sl.noise, out=buffer)
             action, latent = policy.run()
-            finite = np.isfinite(action.sum(axis=1))  # NaN or inf anywhere makes the sum non-finite
-            moving = sl.active & finite
+            # the common step: every instance active, every action finite (NaN or inf anywhere makes a sum non-finite)
+            every = all_active and bool(np.isfinite(action.sum()))
+            finite = None if every else np.isfinite(action.sum(axis=1))
+            moving = None if every else sl.active & finite  # None: all
             env.step(action, moving)
             rec.add(moving, cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
-            if recorder is not None and moving[0]:
+            first = every or moving[0]
+            if recorder is not None and first:
                 recorder.step(env, None if latent is None else latent[0])
-            if on_step is not None and moving[0]:
+            if on_step is not None and first:
                 on_step(env, obs[0], action[0], None if latent is None else latent[0])
-            fell = env.fallen() & moving
-            over = moving & ~fell & (rec.t >= n_steps)
-            if not (fell.any() or over.any()) and finite.all():
-                continue
+            fallen, over = env.fallen(), rec.t >= n_steps
+            if every:
+                if not (fallen | over).any():
+                    continue
+                finite = moving = np.ones(env.n, dtype=bool)
+            fell = fallen & moving
+            over &= moving & ~fell
             for i in np.flatnonzero(sl.active & ~finite).tolist():
                 finish(i, False, f"non-finite action at t={rec.t[i] * dt:.2f} s")
             for i in np.flatnonzero(fell).tolist():
                 finish(i, True, f"fall at t={rec.t[i] * dt:.2f} s")
             for i in np.flatnonzero(over).tolist():
                 finish(i, False, None)
+            running, all_active = bool(sl.active.any()), bool(sl.active.all())
     finally:
         if recorder is not None and sl.active[0]:  # interrupted: flush what the recorder has
             recorder.end_episode(record_as[0] if record_as else int(sl.index[0]), env, None, sl.rec.episode(0))

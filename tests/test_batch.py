@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -98,3 +99,55 @@ def test_the_batch_one_teacher_batches_with_its_single_episodes_results():
     one, many = (evaluate(pol, cfg, batch=b)["episodes"] for b in (1, 4))
     assert one == many
     assert len({e["joint_power"] for e in one}) == 5
+
+
+def nan_when_backward(path: Path, contract) -> Path:
+    """action = 0 x log(commanded vx): zero (the robot stands) while vx > 0, NaN from the step the
+    command turns backward or to zero (log of a negative number is NaN, 0 x -inf too)."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from cmr_deploy.contract import METADATA_KEY
+
+    k = contract.term_slices()["command_lin_vel"][0]
+    n_act = len(contract.action_joints)
+    inits = [
+        numpy_helper.from_array(np.array([k], np.int64), "start"),
+        numpy_helper.from_array(np.array([k + 1], np.int64), "end"),
+        numpy_helper.from_array(np.array([1], np.int64), "axis"),
+        numpy_helper.from_array(np.zeros((1, n_act), np.float32), "W"),
+    ]
+    nodes = [
+        helper.make_node("Slice", ["obs", "start", "end", "axis"], ["vx"]),
+        helper.make_node("Log", ["vx"], ["log_vx"]),
+        helper.make_node("MatMul", ["log_vx", "W"], ["action"]),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "nan_when_backward",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", contract.obs_dim])],
+        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", n_act])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    helper.set_model_props(model, {METADATA_KEY: contract.to_json()})
+    onnx.save(model, str(path))
+    return path
+
+
+def test_non_finite_actions_end_only_their_own_episode(tmp_path):
+    """Episodes whose policy output turns NaN (each at its own step, when its command turns
+    backward) end there with the reason and time; batched, the others run on, with the single
+    episodes' results."""
+    from test_cli import contract_for_tests
+
+    pol = OnnxPolicy(nan_when_backward(tmp_path / "nan.onnx", contract_for_tests()))
+    cfg = RunConfig(episodes=6, duration=3.0, resample=1.0, seed=4)
+    one = evaluate(pol, cfg, batch=1)["episodes"]
+    many = evaluate(pol, cfg, batch=4)["episodes"]
+    reasons = [e["failure"] or "" for e in one]
+    ended = [r for r in reasons if r.startswith("non-finite action at t=")]
+    assert 1 <= len(ended) < len(one)  # some end early, some run their 3 s
+    assert len({e["episode_length"] for e in one}) >= 2
+    assert json.dumps(one) == json.dumps(many)  # exactly, NaN metrics of a 0 s episode included

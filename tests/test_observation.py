@@ -102,3 +102,26 @@ def test_gait_clock_sin_cos_match_the_phase():
 
 def test_contract_json_is_plain(teacher_contract):
     assert json.loads(teacher_contract.to_json())["phase"]["period"] == 1.0
+
+
+def test_gait_clock_table_grows_and_follows_each_instance():
+    """Over 700 walking steps (past the table's first sizes) with instances restarting at different
+    times, the looked-up sin and cos equal those of offsets + k dphi for each instance's own k."""
+    cfg = GaitPhase(period=0.8, offsets=[0.0, math.pi])
+    clock = GaitClock(cfg, dt=0.02, n=3)
+    walk = np.tile([[0.5, 0.0, 0.0]], (3, 1))
+    k = np.zeros(3)
+    for step in range(700):
+        cmd = walk.copy()
+        if step % 250 == 100:  # instance 1 stands for a step now and then: it restarts from k = 0
+            cmd[1] = 0.0
+        s, c = clock.sin_cos(cmd)
+        if not cmd[1].any():
+            k[1] = -1  # standing this step; the next walking step is k = 0
+        ph = np.asarray(cfg.offsets) + np.maximum(k, 0)[:, None] * (2 * math.pi * 0.02 / 0.8)
+        walking = k >= 0
+        np.testing.assert_allclose(s[walking], np.sin(ph)[walking], atol=1e-12)
+        np.testing.assert_allclose(c[walking], np.cos(ph)[walking], atol=1e-12)
+        clock.advance()
+        k += 1
+    assert clock.k.tolist() == [700, 99, 700]  # instance 1 last stood at step 600

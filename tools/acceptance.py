@@ -4,7 +4,10 @@ Runs cmr-sim2sim's evaluation, 16 episodes x 20 s of random commands (one run of
 for the teacher and every export/<method>_g1_29dof.onnx present: flat and uneven terrain under noise
 case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json and prints markdown.
 
-    python tools/acceptance.py [--episodes 16] [--workers 2] [--seed 0]
+    python tools/acceptance.py [--episodes 16] [--workers 2] [--seed 0] [--policy METHOD=FILE.onnx ... --out FILE.json]
+
+With --policy (repeatable) it checks those exports instead (a student trained elsewhere, METHOD one
+of cmr, him, lcp, naive) and writes its JSON only where --out says.
 
 Verdicts: every student on flat and uneven under case I (<= 1 fall, tracking_error_lin <= 1.25x the
 teacher's), and CMR under case IV on flat (no more falls than the teacher).
@@ -68,11 +71,21 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--policy", action="append", default=[], metavar="METHOD=FILE", help="check this export instead")
+    ap.add_argument("--out", type=Path, help="JSON results (default: checkpoints/acceptance.json without --policy)")
     args = ap.parse_args()
+    given = dict(p.split("=", 1) if "=" in p else ("", p) for p in args.policy)
+    bad = [m for m in given if m not in METHODS]
+    if bad:
+        raise SystemExit(f"error: --policy METHOD=FILE: METHOD must be one of {', '.join(METHODS)}, found '{bad[0]}'")
+    missing = [f for f in given.values() if not Path(f).is_file()]
+    if missing:
+        raise SystemExit(f"error: --policy: file not found: {missing[0]}")
+    out = args.out or (None if given else ROOT / "checkpoints" / "acceptance.json")
     jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed)]
     for m in METHODS:
-        p = ROOT / "export" / f"{m}_g1_29dof.onnx"
-        if p.is_file():
+        p = Path(given[m]) if m in given else ROOT / "export" / f"{m}_g1_29dof.onnx"
+        if m in given or (not given and p.is_file()):
             jobs.append((m, str(p), None, args.episodes, args.seed))
     with ProcessPoolExecutor(args.workers) as ex:
         results = dict(ex.map(run_policy, jobs))
@@ -107,10 +120,8 @@ def main() -> None:
             f"{'PASS' if c[key]['falls'] <= t[key]['falls'] else 'FAIL'}"
         )
     print("\n".join(lines + [""] + verdict))
-    atomic_write_json(
-        ROOT / "checkpoints" / "acceptance.json",
-        {"episodes": n, "seed": args.seed, "results": results, "verdict": verdict},
-    )
+    if out is not None:
+        atomic_write_json(out, {"episodes": n, "seed": args.seed, "results": results, "verdict": verdict})
 
 
 if __name__ == "__main__":
