@@ -90,8 +90,7 @@ class G1Env:
         self.robot = Robot.bind(model, contract, notes)
         self.model = self.robot.model
         self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
-        # each MjData's arrays as numpy views, fetched once (an attribute access builds a new view)
-        self._views = [(d, d.ctrl, d.qpos, d.qvel, d.actuator_force) for d in self.datas]
+        self._views = [(d, d.ctrl) for d in self.datas]  # fetched once: an attribute access builds a new view
         self.default = self.robot.default
         self.ctrl_rest = self.robot.rest_ctrl()
         self.obs_builder = ObservationBuilder(contract, n)
@@ -126,10 +125,19 @@ class G1Env:
         self._rot9 = rot.reshape(n, 9)
         # views of the state arrays: current after every reset and step
         self.base = BaseState(self.qpos[:, q : q + 3], rot, self.qvel[:, v : v + 3], self.qvel[:, v + 3 : v + 6])
-        # per instance: its MjData's arrays and its rows of the state arrays, as views made once
+        # per instance, as views made once: its MjData's state arrays and its rows of the copies
         self._rows = [
-            (qpos, qvel, force, self.qpos[i], self.qvel[i], self.tau[i], self._rot9[i], self.qpos[i, self._quat])
-            for i, (_, _, qpos, qvel, force) in enumerate(self._views)
+            (
+                d.qpos,
+                d.qvel,
+                d.actuator_force,
+                self.qpos[i],
+                self.qvel[i],
+                self.tau[i],
+                self._rot9[i],
+                self.qpos[i, self._quat],
+            )
+            for i, d in enumerate(self.datas)
         ]
         for i in range(n):
             self.reset(i)
@@ -236,7 +244,7 @@ class G1Env:
         m, sel, nstep, views, gather = self.model, self._act_action, self.decimation, self._views, self._gather
         every = active is None or bool(active.all())
         for i in range(self.n) if every else np.flatnonzero(active).tolist():
-            d, ctrl = views[i][:2]
+            d, ctrl = views[i]
             ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
             mujoco.mj_step(m, d, nstep=nstep)
             gather(i)
