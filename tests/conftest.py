@@ -30,6 +30,6 @@ def reference_g1() -> Path:
 
 @pytest.fixture
 def teacher_contract():
-    from cmr_deploy import contract
+    from cmr_deploy.core import contract
 
     return contract.load_toml(TEACHER_TOML)

@@ -9,7 +9,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from cmr_deploy.contract import METADATA_KEY, PolicyContract
+from cmr_deploy.core.contract import METADATA_KEY, PolicyContract
 
 
 def linear_policy(

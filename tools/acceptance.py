@@ -19,7 +19,7 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from cmr_deploy.fileio import atomic_write_json
+from cmr_deploy.core.fileio import atomic_write_json
 
 ROOT = Path(__file__).resolve().parent.parent
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
@@ -30,10 +30,10 @@ SETTINGS = [("flat", "I"), ("uneven", "I"), ("flat", "III"), ("flat", "IV"), ("f
 
 def run_policy(job: tuple[str, str, str | None, int, int]) -> tuple[str, dict]:
     name, path, contract, episodes, seed = job
-    from cmr_deploy import contract as C
-    from cmr_deploy.noise import NoiseConfig
-    from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, evaluate
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.sim.noise import NoiseConfig
 
     pol = OnnxPolicy(path, C.load_toml(contract) if contract else None)
     out = {}

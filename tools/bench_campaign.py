@@ -9,9 +9,9 @@ import argparse
 import time
 from pathlib import Path
 
-from cmr_deploy.campaign import make_jobs, run_campaign
-from cmr_deploy.noise import NoiseConfig
-from cmr_deploy.robot import DEFAULT_ROBOT
+from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.study.campaign import make_jobs, run_campaign
 
 ROOT = Path(__file__).resolve().parent.parent
 

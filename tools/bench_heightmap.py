@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from cmr_deploy.noise import NoiseConfig, ObservationNoise
-from cmr_deploy.sensors import BaseState, HeightScanner
-from cmr_deploy.terrain import TERRAINS, make_terrain
+from cmr_deploy.sim.noise import NoiseConfig, ObservationNoise
+from cmr_deploy.sim.sensors import BaseState, HeightScanner
+from cmr_deploy.sim.terrain import TERRAINS, make_terrain
 
 
 def main() -> None:

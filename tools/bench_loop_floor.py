@@ -21,11 +21,11 @@ import mujoco
 import numpy as np
 from bench_sim2sim import TEACHER, TEACHER_TOML, initial_state, raw_physics, recorded_controls
 
-from cmr_deploy import contract as contract_mod
-from cmr_deploy.env import G1Env
-from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.sim2sim import RunConfig, _Slots, run_episode
-from cmr_deploy.terrain import make_terrain
+from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.evaluate.sim2sim import RunConfig, _Slots, run_episode
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import G1Env
+from cmr_deploy.sim.terrain import make_terrain
 
 TERMS = {
     "last_action",

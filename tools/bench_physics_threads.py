@@ -17,9 +17,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _model():
-    from cmr_deploy import contract
-    from cmr_deploy.env import G1Env
-    from cmr_deploy.terrain import make_terrain
+    from cmr_deploy.core import contract
+    from cmr_deploy.sim.env import G1Env
+    from cmr_deploy.sim.terrain import make_terrain
 
     env = G1Env(contract.load_toml(ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"), make_terrain("flat"))
     return env.model, env.data, env.decimation

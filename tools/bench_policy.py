@@ -37,10 +37,10 @@ def main() -> None:
     ap.add_argument("checkpoint", nargs="?", type=Path)
     ap.add_argument("--iters", type=int, default=5000)
     args = ap.parse_args()
-    from cmr_deploy import contract as C
-    from cmr_deploy.export import export_checkpoint
-    from cmr_deploy.nn import checkpoint
-    from cmr_deploy.nn.models import ActorCritic, ArchConfig
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.learn.export import export_checkpoint
+    from cmr_deploy.learn.nn import checkpoint
+    from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
 
     tmp = Path(tempfile.mkdtemp())
     if args.model is None:

@@ -12,11 +12,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from cmr_deploy import contract as contract_mod
-from cmr_deploy.noise import NoiseConfig
-from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.record import RerunRecorder
-from cmr_deploy.sim2sim import RunConfig, evaluate
+from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.evaluate.record import RerunRecorder
+from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.noise import NoiseConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_POLICY = ROOT / "export" / "cmr_g1_29dof.onnx"

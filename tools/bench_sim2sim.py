@@ -24,11 +24,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from cmr_deploy import contract as contract_mod
-from cmr_deploy.env import G1Env
-from cmr_deploy.policy import OnnxPolicy
-from cmr_deploy.sim2sim import RunConfig, _Slots, run_episode, run_episodes
-from cmr_deploy.terrain import make_terrain
+from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.evaluate.sim2sim import RunConfig, _Slots, run_episode, run_episodes
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import G1Env
+from cmr_deploy.sim.terrain import make_terrain
 
 ROOT = Path(__file__).resolve().parent.parent
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"

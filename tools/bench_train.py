@@ -11,7 +11,7 @@ wall-clock to a walking CMR student.
     cmr-train's mix (half its environments on each: the harmonic mean);
 (b) collection: samples per second of cmr-train's environments with the teacher acting, alone: its
     64 environments (default groups of 16, the teacher acting and labelling, the CMR student's twin
-    observations built) on two rollout processes (`distill._worker`) asked for rollouts back to back
+    observations built) on two rollout processes (`learn.workers.serve`) asked for rollouts back to back
     with no learner beside them; the median over iterations of samples / the slowest worker's
     rollout time. Also reported: the median of cmr-train's own `collect_per_s` while it trains
     (each collector's samples over its own rollout time, summed; the learner takes its share of
@@ -57,9 +57,9 @@ def raw_physics(job: tuple[str, float, float]) -> float:
     import mujoco
     from bench_sim2sim import initial_state, recorded_controls  # tools/, beside this script
 
-    from cmr_deploy import contract
-    from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, make_env
+    from cmr_deploy.core import contract
+    from cmr_deploy.evaluate.sim2sim import RunConfig, make_env
+    from cmr_deploy.policy.onnx import OnnxPolicy
 
     terrain, difficulty, seconds = job
     pol = OnnxPolicy(TEACHER, contract.load_toml(TEACHER_TOML))
@@ -81,7 +81,7 @@ def raw_physics(job: tuple[str, float, float]) -> float:
 
 
 def cmr_train(args: list[str], timeout: float | None = None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-c", "from cmr_deploy.cli import train; train()", *args]
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.train import main; main()", *args]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
@@ -107,9 +107,11 @@ def collection_alone(iterations: int) -> float:
     iteration's samples / the slowest worker's rollout time."""
     import torch
 
-    from cmr_deploy import contract as C
-    from cmr_deploy.distill import TrainConfig, start_workers, stop_workers
-    from cmr_deploy.nn.models import ActorCritic, ArchConfig
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.learn.distill import TrainConfig
+    from cmr_deploy.learn.distill_runner import start_workers
+    from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
+    from cmr_deploy.learn.workers import stop as stop_workers
 
     cfg = TrainConfig(workers=2, learner_envs=0)
     student_c = C.cmr_observation(C.load_toml(cfg.teacher_contract), history=cfg.history)
@@ -120,7 +122,7 @@ def collection_alone(iterations: int) -> float:
     try:
         for _ in range(iterations):
             for pipe in pipes:
-                pipe.send((weights, 1.0))
+                pipe.send((1.0, weights))
             res = [pipe.recv() for pipe in pipes]
             rates.append(cfg.envs * cfg.steps / max(r["worker_s"] for r in res))
     finally:
@@ -130,10 +132,10 @@ def collection_alone(iterations: int) -> float:
 
 def check(policy_path: str, contract: str | None, seed: int) -> dict:
     """Falls and tracking_error_lin on flat and uneven, noise case I, 16 x 20 s."""
-    from cmr_deploy import contract as C
-    from cmr_deploy.noise import NoiseConfig
-    from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, evaluate
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.sim.noise import NoiseConfig
 
     pol = OnnxPolicy(policy_path, C.load_toml(contract) if contract else None)
     out = {}
@@ -146,7 +148,7 @@ def check(policy_path: str, contract: str | None, seed: int) -> dict:
 
 def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, teacher: dict) -> None:
     """(d): train with cmr-train `options` in chunks, check after each, stop at the first pass."""
-    from cmr_deploy.export import export_checkpoint
+    from cmr_deploy.learn.export import export_checkpoint
 
     label = " ".join(options) or "defaults"
     print(f"(d) cmr-train {label}:", flush=True)

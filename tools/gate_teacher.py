@@ -21,7 +21,7 @@ import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from cmr_deploy.fileio import atomic_write_json
+from cmr_deploy.core.fileio import atomic_write_json
 
 ROOT = Path(__file__).resolve().parent.parent
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
@@ -46,10 +46,10 @@ GATES = {
 
 def run(job: tuple) -> tuple[str, str, dict]:
     name, path, contract, terrain, difficulty, mode, episodes, seed = job
-    from cmr_deploy import contract as C
-    from cmr_deploy.noise import NoiseConfig
-    from cmr_deploy.policy import OnnxPolicy
-    from cmr_deploy.sim2sim import RunConfig, evaluate
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.sim.noise import NoiseConfig
 
     pol = OnnxPolicy(path, C.load_toml(contract) if contract else None)
     cfg = RunConfig(
@@ -81,7 +81,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = args.policy
         if path.suffix == ".pt":
-            from cmr_deploy.export import export_checkpoint
+            from cmr_deploy.learn.export import export_checkpoint
 
             path = export_checkpoint(path, Path(tmp) / "candidate.onnx").path
         settings = GATES[args.gate]

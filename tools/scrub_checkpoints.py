@@ -15,8 +15,8 @@ from pathlib import Path
 import onnx
 import torch
 
-from cmr_deploy.fileio import atomic_write_bytes, sha256_file
-from cmr_deploy.portable import portable_infos
+from cmr_deploy.core.fileio import atomic_write_bytes, sha256_file
+from cmr_deploy.core.portable import portable_infos
 
 ROOT = Path(__file__).resolve().parent.parent
 

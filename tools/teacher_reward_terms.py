@@ -16,7 +16,8 @@ import argparse
 import numpy as np
 import torch
 
-from cmr_deploy.finetune import FinetuneConfig, _Group, build_policy
+from cmr_deploy.learn.finetune import FinetuneConfig, build_policy
+from cmr_deploy.learn.ppo_rollout import PPOGroup as _Group
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Regenerate tests/regression/baselines.json from the shipped exports and print what changed.
+"""Regenerate tests/study/regression/baselines.json from the shipped exports and print what changed.
 
 python tools/update_baselines.py [--check]   (--check: compare only, exit 1 on a regression)
 """
@@ -10,13 +10,13 @@ import json
 import sys
 
 from cmr_deploy import __version__
-from cmr_deploy.fileio import atomic_write_json, sha256_file
-from cmr_deploy.regression import (
+from cmr_deploy.core.fileio import atomic_write_json, sha256_file
+from cmr_deploy.core.paths import REPO as ROOT
+from cmr_deploy.study.regression import (
     BASELINE_FILE,
     DURATION,
     EPISODES,
     POLICIES,
-    ROOT,
     TOLERANCES,
     Z,
     compare,
@@ -39,7 +39,7 @@ def main() -> None:
         BASELINE_FILE,
         {
             "about": f"tools/update_baselines.py: {EPISODES} episodes x {DURATION:g} s, seed 0, noise case I, "
-            "flat and uneven; mean and std over the episodes; tolerances in cmr_deploy/regression.py",
+            "flat and uneven; mean and std over the episodes; tolerances in cmr_deploy/study/regression.py",
             "cmr_deploy_version": __version__,
             "policies_sha256": {p: sha256_file(ROOT / "export" / f"{p}.onnx") for p in POLICIES},
             "tolerances": {"z": Z, **{k: {"rtol": r, "atol": a} for k, (r, a) in TOLERANCES.items()}},

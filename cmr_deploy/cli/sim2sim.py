@@ -1,0 +1,116 @@
+"""cmr-sim2sim: drive the G1 in MuJoCo with ONNX policies and report metrics (`study.sim2sim_run`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+
+
+@command(name="cmr-sim2sim")
+@click.option(
+    "--policy",
+    "policy_paths",
+    required=True,
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="ONNX policy file (repeat for a campaign).",
+)
+@click.option(
+    "--contract",
+    "contract_path",
+    type=click.Path(path_type=Path),
+    help="Sidecar TOML contract (else read from ONNX metadata).",
+)
+@click.option(
+    "--robot",
+    type=click.Path(path_type=Path),
+    help="G1 MJCF file (default: the project's robots/g1_mjcf/g1_29dof.xml).",
+)
+@click.option("--episodes", default=8, show_default=True, type=int, help="Episodes per seed.")
+@click.option("--duration", default=20.0, show_default=True, type=float, help="Seconds of simulated time per episode.")
+@click.option("--resample", default=4.0, show_default=True, type=float, help="Seconds between command draws.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Derives every random stream of the run.")
+@click.option("--seeds", default=1, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1.")
+@click.option("--vx", nargs=2, type=float, default=(-0.5, 1.0), show_default=True, help="Range of vx commands, m/s.")
+@click.option("--vy", nargs=2, type=float, default=(-0.3, 0.3), show_default=True, help="Range of vy commands, m/s.")
+@click.option(
+    "--yaw", nargs=2, type=float, default=(-0.5, 0.5), show_default=True, help="Range of yaw-rate commands, rad/s."
+)
+@click.option(
+    "--terrain",
+    "terrains",
+    multiple=True,
+    default=("flat",),
+    show_default=True,
+    help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or I..VI); repeatable.",
+)
+@click.option(
+    "--difficulty",
+    "difficulties",
+    multiple=True,
+    type=float,
+    default=(0.5,),
+    show_default=True,
+    help="Terrain difficulty in [0, 1]; repeatable (a campaign sweeps them).",
+)
+@click.option(
+    "--commands",
+    "mode",
+    default="random",
+    show_default=True,
+    help="random: uniform draws from --vx/--vy/--yaw every --resample s; forward: --forward-speed straight "
+    "ahead along the traverse direction with a heading hold.",
+)
+@click.option("--forward-speed", default=0.5, show_default=True, type=float, help="vx of --commands forward, m/s.")
+@click.option(
+    "--noise-case",
+    "noise_cases",
+    multiple=True,
+    type=click.Choice(["I", "II", "III", "IV", "V"]),
+    help="The paper's noise cases; repeatable.",
+)
+@click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
+@click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
+@click.option("--workers", default=1, show_default=True, type=int, help="Campaign: processes (>= 1).")
+@click.option("--executor", type=click.Choice(["process", "ray"]), default="process", show_default=True)
+@click.option("--ray-address", help="With --executor ray: join this Ray cluster (e.g. auto, or HOST:6379).")
+@click.option(
+    "--metrics-out",
+    type=click.Path(path_type=Path),
+    help="Write results as JSON, and one row per episode as CSV beside it.",
+)
+@click.option(
+    "--probe",
+    "do_probe",
+    is_flag=True,
+    help="Also run the contraction probe for policies with a latent, per noise case.",
+)
+@click.option("--rrd", type=click.Path(path_type=Path), help="Write a Rerun recording (.rrd).")
+@click.option("--spawn", is_flag=True, help="Open a Rerun viewer and stream to it.")
+@click.option(
+    "--connect",
+    "connect_addr",
+    is_flag=False,
+    flag_value="",
+    default=None,
+    help="Stream to a running Rerun viewer [at ADDR, default its local gRPC address].",
+)
+@click.option(
+    "--web",
+    "web_port",
+    is_flag=False,
+    flag_value=9090,
+    default=None,
+    type=int,
+    help="Serve Rerun's web viewer on this port [9090] and stream the run to it live; keeps serving "
+    "after the run until Ctrl-C.",
+)
+@one_line_errors
+def main(**options) -> None:
+    """Drive the G1 in MuJoCo with ONNX policies under random or forward velocity commands and report metrics."""
+    from cmr_deploy.study.sim2sim_run import Sim2simOptions, run_sim2sim
+
+    run_sim2sim(Sim2simOptions(**options), echo=click.echo)

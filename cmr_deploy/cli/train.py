@@ -1,0 +1,250 @@
+"""cmr-train: distil a student by DAgger (`learn.distill_runner`) or fine-tune the teacher by PPO
+(`learn.finetune_runner`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.core.errors import CmrError
+
+
+@command(name="cmr-train")
+@click.option(
+    "--algo",
+    type=click.Choice(["dagger", "ppo"]),
+    default="dagger",
+    show_default=True,
+    help="dagger: distil a student (--method); ppo: fine-tune the teacher with the height map.",
+)
+@click.option("--method", type=click.Choice(["cmr", "him", "lcp", "naive"]), default="cmr", show_default=True)
+@click.option(
+    "--out", type=click.Path(path_type=Path), help="Checkpoint to write (default checkpoints/<method>_g1_29dof.pt)."
+)
+@click.option(
+    "--teacher", type=click.Path(path_type=Path), help="Teacher ONNX (default ../shared/teachers/ppo_g1_29dof.onnx)."
+)
+@click.option("--teacher-contract", type=click.Path(path_type=Path), help="Teacher contract TOML.")
+@click.option("--iterations", default=3000, show_default=True, type=int)
+@click.option("--minutes", default=0.0, show_default=True, type=float, help="Wall-clock budget (0: none).")
+@click.option("--envs", default=64, show_default=True, type=int)
+@click.option(
+    "--workers",
+    type=int,
+    help="Rollout processes (default: 1 for DAgger, beside the learner's own environments; 2 for PPO).",
+)
+@click.option(
+    "--learner-envs",
+    default=32,
+    show_default=True,
+    type=int,
+    help="DAgger: environments the learner's process steps itself between its updates (of --envs).",
+)
+@click.option("--group", default=16, show_default=True, type=int, help="Environments batched on one terrain.")
+@click.option("--steps", default=8, show_default=True, type=int, help="Rollout steps per environment per iteration.")
+@click.option("--updates", default=4, show_default=True, type=int, help="Minibatch updates per iteration.")
+@click.option(
+    "--keep-up/--no-keep-up",
+    default=False,
+    show_default=True,
+    help="DAgger: stop an iteration's updates early (after one, at most --updates) when another would make the "
+    "workers wait (the sample reuse follows the machine; timing-dependent; the count is in the progress lines).",
+)
+@click.option("--batch", default=512, show_default=True, type=int, help="Minibatch size.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--resume", is_flag=True, help="Continue from <out>.state.pt.")
+@click.option("--init", type=click.Path(path_type=Path), help="Start from this checkpoint's weights (fine-tuning).")
+@click.option(
+    "--alpha-proprio",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="Proprioceptive training noise: each episode draws alpha ~ U(0, this). 0 is the paper's setting.",
+)
+@click.option(
+    "--beta-zero",
+    default=0.4,
+    show_default=True,
+    type=float,
+    help="Fraction of iterations where the teacher's action share reaches 0 (0: pure DAgger from the start).",
+)
+@click.option(
+    "--max-difficulty",
+    default=0.6,
+    show_default=True,
+    type=float,
+    help="Each environment's terrain difficulty is drawn once from U(0, this).",
+)
+@click.option(
+    "--terrain",
+    "terrains",
+    multiple=True,
+    help="Training terrains, each on an equal share of the environment groups (repeatable; default flat, uneven).",
+)
+@click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
+@click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
+@click.option(
+    "--recipe", default="", help="Name of the training recipe this run is a stage of (kept in the checkpoint)."
+)
+@click.option(
+    "--precision",
+    type=click.Choice(["auto", "bf16", "fp32"]),
+    default="auto",
+    show_default=True,
+    help="DAgger learner arithmetic: bf16 autocast (fp32 weights and optimizer), fp32, or auto (bf16 where the "
+    "CPU has native bf16: AVX512-BF16 or AMX).",
+)
+@click.option(
+    "--compile",
+    "compile_",
+    type=click.Choice(["auto", "on", "off"]),
+    default="auto",
+    show_default=True,
+    help="DAgger learner's loss graph through torch.compile (needs a C++ compiler; auto: where one is found; "
+    "never for LCP).",
+)
+@click.option("--smoke", is_flag=True, help="One short iteration (for tests).")
+@one_line_errors
+def main(
+    algo,
+    method,
+    out,
+    teacher,
+    teacher_contract,
+    iterations,
+    minutes,
+    envs,
+    workers,
+    learner_envs,
+    group,
+    steps,
+    updates,
+    keep_up,
+    batch,
+    seed,
+    resume,
+    init,
+    alpha_proprio,
+    beta_zero,
+    max_difficulty,
+    terrains,
+    lr,
+    gp_weight,
+    recipe,
+    precision,
+    compile_,
+    smoke,
+):
+    """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
+    try:
+        from cmr_deploy.learn.distill import TrainConfig, smoke_config
+        from cmr_deploy.learn.distill_runner import train as run_training
+    except ImportError as e:
+        raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+    from cmr_deploy.core import checks
+
+    if algo == "ppo":
+        workers = 2 if workers is None else workers
+        return _train_ppo(
+            out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
+        )
+    out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
+    checks.output_file("--out", Path(out))
+    workers = TrainConfig.workers if workers is None else workers
+    if smoke:
+        cfg = smoke_config(out, method)
+    else:
+        _check_budget(iterations, minutes, envs, workers, seed)
+        checks.integer("--group", group, 1, 4096)
+        checks.integer("--learner-envs", learner_envs, 0, 4096)
+        checks.integer("--steps", steps, 2, 10_000)
+        checks.integer("--updates", updates, 1, 10_000)
+        checks.integer("--batch", batch, 2, 1_000_000)
+        checks.number("--max-difficulty", max_difficulty, 0.0, 1.0)
+        checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
+        checks.number("--beta-zero", beta_zero, 0.0, 1.0)
+        checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
+        checks.number("--gp-weight", gp_weight, 0.0, 100.0)
+        cfg = TrainConfig(
+            method=method,
+            out=out,
+            iterations=iterations,
+            minutes=minutes,
+            envs=envs,
+            workers=workers,
+            learner_envs=learner_envs,
+            group=group,
+            steps=steps,
+            updates=updates,
+            keep_up=keep_up,
+            batch=batch,
+            seed=seed,
+            train_alpha_proprio_max=alpha_proprio,
+            beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
+            beta_zero=beta_zero,
+            max_difficulty=max_difficulty,
+            lr=lr,
+            gp_weight=gp_weight,
+            precision=precision,
+            compile=compile_,
+        )
+        if terrains:
+            from cmr_deploy.sim.terrain import PAPER_NAMES, TERRAINS
+
+            names = [PAPER_NAMES.get(t, t) for t in terrains]
+            bad = [t for t in names if t not in TERRAINS]
+            if bad:
+                raise CmrError(f"--terrain: unknown terrain '{bad[0]}' (known: {', '.join(TERRAINS)})")
+            cfg.terrains = names
+    if init:
+        cfg.init = str(init)
+    cfg.recipe = recipe
+    _run_training(run_training, cfg, teacher, teacher_contract, resume)
+
+
+def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
+    """Either algorithm: the teacher overrides, the run, its one-line summary."""
+    if teacher:
+        cfg.teacher = str(teacher)
+    if teacher_contract:
+        cfg.teacher_contract = str(teacher_contract)
+    infos = run(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
+    click.echo(f"{cfg.out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
+
+
+def _check_budget(iterations, minutes, envs, workers, seed) -> None:
+    """cmr-train's options common to both algorithms, each in range (one-line errors)."""
+    from cmr_deploy.core import checks
+
+    checks.integer("--iterations", iterations, 1, 10_000_000)
+    checks.number("--minutes", minutes, 0.0, 7 * 24 * 60.0)
+    checks.integer("--envs", envs, 1, 4096)
+    checks.integer("--workers", workers, 1, 256)
+    checks.integer("--seed", seed, 0, 2**63 - 1)
+    if envs < workers:
+        raise CmrError(f"--envs must be >= --workers, found {envs} < {workers}")
+
+
+def _train_ppo(
+    out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
+) -> None:
+    """cmr-train --algo ppo: the perceptive teacher (cmr_deploy/learn/finetune.py)."""
+    from cmr_deploy.core import checks
+    from cmr_deploy.learn.finetune import FinetuneConfig
+    from cmr_deploy.learn.finetune_runner import finetune
+
+    out = str(out or Path("checkpoints") / "teacher_perceptive_g1_29dof.pt")
+    checks.output_file("--out", Path(out))
+    if smoke:  # two iterations of the critic alone: the actor stays the teacher
+        cfg = FinetuneConfig(out=out, iterations=2, envs=2, workers=1, group=2, steps=4, epochs=1, minibatches=1,
+                             critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
+    else:
+        _check_budget(iterations, minutes, envs, workers, seed)
+        checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
+        cfg = FinetuneConfig(
+            out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed,
+            alpha_proprio_max=alpha_proprio,
+        )  # fmt: skip
+    _run_training(finetune, cfg, teacher, teacher_contract, resume)

@@ -1,0 +1,108 @@
+"""Contract fields from the ONNX metadata that other frameworks' exporters write.
+
+- Holosoma (`holosoma-inference` models): `dof_names`, `kp`, `kd` (JSON lists, per joint, in the
+  action order), `command_ranges` (JSON). It says nothing of the observation, the default pose, the
+  action scale or the control rate.
+- mjlab (`attach_metadata_to_onnx`): `joint_names`, `joint_stiffness`, `joint_damping`,
+  `default_joint_pos`, `action_scale` (comma-separated lists or a number), `observation_names`
+  (the policy's observation terms, in order), `command_names`. It says nothing of the control rate
+  or of observation scales and history.
+
+What a framework's metadata lacks comes from `--contract FILE.toml`, which may then hold only those
+keys (its keys win over the metadata's); what neither gives is named in one error line.
+"""
+
+from __future__ import annotations
+
+import json
+
+from cmr_deploy.core.errors import CmrError
+
+# keys a contract needs that have no safe default when a policy comes from elsewhere
+REQUIRED = ("joint_names", "default_pos", "kp", "kd", "terms", "action_scale", "sim_dt", "decimation")
+# mjlab observation term -> cmr-deploy term
+MJLAB_TERMS = {
+    "base_lin_vel": "base_lin_vel",
+    "base_ang_vel": "base_ang_vel",
+    "projected_gravity": "projected_gravity",
+    "joint_pos": "dof_pos",
+    "joint_pos_rel": "dof_pos",
+    "joint_vel": "dof_vel",
+    "joint_vel_rel": "dof_vel",
+    "actions": "last_action",
+    "last_action": "last_action",
+    "command": "command",
+    "velocity_commands": "command",
+    "twist": "command",
+}
+
+
+def _json_list(meta: dict, key: str, where: str) -> list:
+    try:
+        v = json.loads(meta[key])
+    except json.JSONDecodeError:
+        raise CmrError(f"{where}: metadata '{key}' is not a JSON list") from None
+    if not isinstance(v, list):
+        raise CmrError(f"{where}: metadata '{key}' is not a JSON list")
+    return v
+
+
+def _csv(meta: dict, key: str, numbers: bool, where: str) -> list:
+    items = [x.strip() for x in meta[key].strip().strip("[]").split(",") if x.strip()]
+    if not numbers:
+        return [x.strip("'\"") for x in items]
+    try:
+        return [float(x) for x in items]
+    except ValueError:
+        raise CmrError(f"{where}: metadata '{key}' is not a list of numbers") from None
+
+
+def from_metadata(meta: dict[str, str], where: str) -> tuple[str, dict] | None:
+    """(framework, contract fields) from a recognized framework's metadata, or None."""
+    if "dof_names" in meta and "kp" in meta and "kd" in meta:
+        raw = {k2: _json_list(meta, k1, where) for k1, k2 in (("dof_names", "joint_names"), ("kp", "kp"), ("kd", "kd"))}
+        return "Holosoma", raw
+    if "joint_names" in meta and "joint_stiffness" in meta:
+        raw = {
+            "joint_names": _csv(meta, "joint_names", False, where),
+            "kp": _csv(meta, "joint_stiffness", True, where),
+        }
+        if "joint_damping" in meta:
+            raw["kd"] = _csv(meta, "joint_damping", True, where)
+        if "default_joint_pos" in meta:
+            raw["default_pos"] = _csv(meta, "default_joint_pos", True, where)
+        if "action_scale" in meta:
+            scale = _csv(meta, "action_scale", True, where)
+            raw["action_scale"] = scale[0] if len(scale) == 1 else scale
+        if "observation_names" in meta:
+            names = _csv(meta, "observation_names", False, where)
+            unknown = [n for n in names if n not in MJLAB_TERMS]
+            if unknown:
+                raise CmrError(
+                    f"{where}: mjlab observation term '{unknown[0]}' has no cmr-deploy equivalent; give 'terms' "
+                    "in --contract FILE.toml"
+                )
+            raw["terms"] = [{"name": MJLAB_TERMS[n]} for n in names]
+        return "mjlab", raw
+    return None
+
+
+def merged_contract_fields(meta: dict[str, str], given: dict | None, where: str) -> tuple[dict, str | None]:
+    """The contract fields: the framework metadata's, overridden by `given` (a TOML table); raises
+    CmrError naming what is still missing and which --contract keys supply it."""
+    found = from_metadata(meta, where)
+    if found is None:  # a plain ONNX model: the TOML is the whole contract (its documented defaults apply)
+        if given is None:
+            raise CmrError(
+                f"policy file {where}: no 'cmr_contract' metadata; give its contract with --contract FILE.toml"
+            )
+        return given, None
+    framework, base = found
+    raw = {**base, **(given or {})}
+    missing = [k for k in REQUIRED if k not in raw]
+    if missing:
+        raise CmrError(
+            f"policy file {where}: {framework} metadata gives {', '.join(base)}; the contract lacks "
+            f"{', '.join(missing)}: give {'them' if len(missing) > 1 else 'it'} in --contract FILE.toml"
+        )
+    return raw, framework

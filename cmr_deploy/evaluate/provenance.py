@@ -1,0 +1,51 @@
+"""What every results file records about where its numbers came from: library versions, the source
+commit, the robot file (by name and sha256, never a folder of this machine)."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy import __version__
+from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
+
+
+def git_commit() -> str | None:
+    """The commit of the source tree this package runs from, when it is a git checkout."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+        )
+        if out.returncode != 0:
+            return None
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def versions() -> dict[str, str]:
+    """Versions of the libraries that decide the numbers."""
+    import mujoco
+    import onnxruntime
+
+    return {
+        "cmr_deploy": __version__,
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "onnxruntime": onnxruntime.__version__,
+        "platform": platform.platform(),
+    }
+
+
+def robot_provenance(robot: str | Path | None) -> dict:
+    """The robot file as results record it: the default robot by its name in the package (no path of
+    this machine), another by the path given; with its sha256."""
+    path = Path(robot) if robot else DEFAULT_ROBOT
+    shown = f"cmr_deploy default ({DEFAULT_ROBOT.name})" if path.resolve() == DEFAULT_ROBOT.resolve() else str(path)
+    return {"file": shown, "sha256": sha256_file(path)}

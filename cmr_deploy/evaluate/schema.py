@@ -1,0 +1,101 @@
+"""The results file that `cmr-sim2sim --metrics-out` writes, as a JSON Schema, and its validation.
+
+Two shapes share `schema_version`: a single run (`summary`, `episodes`, `provenance`) and a
+campaign (`runs`, each with its own `summary` and `episodes`, and `provenance`). `cmr-report`
+validates a file against it before it writes anything and names the first missing or wrong key.
+"""
+
+from __future__ import annotations
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate.metrics import METRICS
+from cmr_deploy.policy.commands import COMMAND_MODES
+
+SCHEMA_VERSION = 1
+
+_NUM = {"type": ["number", "null"]}
+_STAT = {"type": "object", "required": ["mean", "std"], "properties": {"mean": _NUM, "std": _NUM}}
+_SUMMARY = {"type": "object", "required": list(METRICS), "properties": {m: _STAT for m in METRICS}}
+_EPISODE = {
+    "type": "object",
+    "required": [*METRICS, "failure"],
+    "properties": {**{m: _NUM for m in METRICS}, "failure": {"type": ["string", "null"]}},
+}
+_RUN = {
+    "type": "object",
+    "required": ["policy", "terrain", "difficulty", "noise", "commands", "summary", "episodes"],
+    "properties": {
+        "policy": {"type": "string"},
+        "policy_path": {"type": "string"},
+        "terrain": {"type": "string"},
+        "difficulty": {"type": "number", "minimum": 0, "maximum": 1},
+        "noise": {"type": "string"},
+        "commands": {"enum": list(COMMAND_MODES)},
+        "summary": _SUMMARY,
+        "episodes": {"type": "array", "minItems": 1, "items": _EPISODE},
+    },
+}
+_VERSION = {"const": SCHEMA_VERSION}
+CAMPAIGN = {
+    "type": "object",
+    "required": ["schema_version", "runs", "provenance"],
+    "properties": {
+        "schema_version": _VERSION,
+        "runs": {"type": "array", "minItems": 1, "items": _RUN},
+        "provenance": {"type": "object"},
+        "probe": {"type": "array", "items": {"type": "object"}},
+    },
+}
+SINGLE = {
+    "type": "object",
+    "required": ["schema_version", "summary", "episodes", "provenance"],
+    "properties": {
+        "schema_version": _VERSION,
+        "summary": _SUMMARY,
+        "episodes": {"type": "array", "minItems": 1, "items": {**_EPISODE, "required": [*METRICS, "failure", "index"]}},
+        "provenance": {
+            "type": "object",
+            "required": ["policy", "seed", "terrain", "noise", "commands"],
+            "properties": {
+                "policy": {"type": "string"},
+                "seed": {"type": "integer"},
+                "terrain": {
+                    "type": "object",
+                    "required": ["name", "difficulty"],
+                    "properties": {"name": {"type": "string"}, "difficulty": {"type": "number"}},
+                },
+                "noise": {
+                    "type": "object",
+                    "required": ["alpha_proprio", "alpha_percept", "case"],
+                    "properties": {
+                        "alpha_proprio": {"type": "number"},
+                        "alpha_percept": {"type": "number"},
+                        "case": {"type": ["string", "null"]},
+                    },
+                    "additionalProperties": False,
+                },
+                "commands": {"enum": list(COMMAND_MODES)},
+            },
+        },
+        "probe": {"type": "array", "items": {"type": "object"}},
+    },
+}
+
+
+def validate(res: object, where: str) -> None:
+    """Raise CmrError naming the first missing or wrong key of a results file."""
+    try:
+        import jsonschema
+    except ImportError:
+        raise CmrError("cmr-report needs jsonschema: pip install 'cmr-deploy[report]'") from None
+    if not isinstance(res, dict):
+        raise CmrError(f"{where}: expected a JSON object at the top level, found {type(res).__name__}")
+    if "schema_version" not in res:
+        raise CmrError(f"{where}: missing key 'schema_version' (not a cmr-sim2sim --metrics-out file, or an older one)")
+    schema = CAMPAIGN if "runs" in res else SINGLE
+    err = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(schema).iter_errors(res))
+    if err is not None:
+        msg = " ".join(err.message.split())
+        if len(msg) > 160:
+            msg = msg[:157] + "..."
+        raise CmrError(f"{where}: at {err.json_path}: {msg}")

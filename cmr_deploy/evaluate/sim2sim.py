@@ -1,0 +1,327 @@
+"""Evaluation runs: episodes of random velocity commands, metrics per episode and summarized, provenance.
+
+Seeds: episode i of a run with seed K draws every random stream (commands, noise) from
+SeedSequence([K, i]), so an episode's numbers do not depend on which other episodes run or where.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.core import checks
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.evaluate.metrics import RecordBatch, episode_metrics, summarize
+from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, versions
+from cmr_deploy.evaluate.schema import SCHEMA_VERSION
+from cmr_deploy.policy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading_hold, sample_schedule
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.terrain import GOAL, HEADINGS, PAPER_NAMES, TERRAINS, make_terrain
+
+MAX_DURATION = 3600.0  # s: longest episode (and command period) a run accepts
+MAX_EPISODES = 100_000
+
+
+@dataclass
+class RunConfig:
+    """What one evaluation run does."""
+
+    episodes: int = 8
+    duration: float = 20.0  # s of simulated time per episode
+    resample: float = 4.0  # s between command draws
+    seed: int = 0
+    commands: CommandRanges = field(default_factory=CommandRanges)
+    terrain: str = "flat"
+    difficulty: float = 0.5
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    mode: str = "random"  # commands: "random" (uniform draws) or "forward" (straight, heading hold)
+    forward_speed: float = 0.5  # m/s, vx of forward mode
+    spawn_yaw_jitter: float = 0.1  # rad: initial yaw = traverse direction + U(-this, this)
+    spawn_joint_jitter: float = 0.05  # rad: initial joint positions = default + U(-this, this) each
+
+    def check(self) -> None:
+        """Every field in range, named as its CLI option; raises CmrError."""
+        checks.integer("--episodes", self.episodes, 1, MAX_EPISODES)
+        checks.number("--duration", self.duration, 0.0, MAX_DURATION, lo_open=True)
+        checks.number("--resample", self.resample, 0.0, MAX_DURATION, lo_open=True)
+        checks.integer("--seed", self.seed, 0, 2**63 - 1)
+        checks.number("--difficulty", self.difficulty, 0.0, 1.0)
+        if self.mode not in COMMAND_MODES:
+            raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{self.mode}'")
+        checks.number("--forward-speed", self.forward_speed, 0.0, MAX_SPEED, lo_open=True)
+        checks.number("spawn_yaw_jitter", self.spawn_yaw_jitter, 0.0, math.pi / 4)
+        checks.number("spawn_joint_jitter", self.spawn_joint_jitter, 0.0, 0.5)
+        self.commands.check()
+        self.terrain = PAPER_NAMES.get(self.terrain, self.terrain)
+        if self.terrain not in TERRAINS:
+            raise CmrError(f"unknown terrain '{self.terrain}' (known: {', '.join(TERRAINS)}, or I..VI)")
+
+
+@dataclass
+class EpisodeResult:
+    index: int
+    metrics: dict[str, float]
+    fell: bool
+    failure: str | None  # reason the episode ended early (fall, non-finite action), else None
+
+
+STOP = threading.Event()  # set by the CLI's SIGINT handler; the episode loop stops at the next step
+
+
+@contextlib.contextmanager
+def stop_on_sigint():
+    """Ctrl-C sets STOP instead of raising inside native code (onnxruntime, MuJoCo, Rerun), where a
+    KeyboardInterrupt can be swallowed; the episode loop then raises it itself. A second Ctrl-C
+    interrupts at once."""
+
+    def handler(signum, frame):
+        if STOP.is_set():
+            raise KeyboardInterrupt
+        STOP.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    STOP.clear()
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        STOP.clear()
+
+
+def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
+    """Independent named random streams of one episode."""
+    ss = np.random.SeedSequence([seed, index])
+    names = ("commands", "noise", "init")
+    return {n: np.random.default_rng(s) for n, s in zip(names, ss.spawn(len(names)))}
+
+
+class _Slots:
+    """The episodes running on an environment's instances: which episode each instance holds, its
+    spawn direction, commands and noise stream; an instance that finishes takes the next index."""
+
+    def __init__(self, env: G1Env, policy: OnnxPolicy, cfg: RunConfig, indices: list[int]):
+        self.env, self.policy, self.cfg = env, policy, cfg
+        self.n_steps = max(1, int(round(cfg.duration / env.dt)))
+        self.queue = list(indices)[::-1]  # next episode at the end
+        n = env.n
+        self.index = np.full(n, -1)
+        self.active = np.zeros(n, dtype=bool)
+        self.direction = np.zeros(n)
+        self.cmds = np.zeros((n, self.n_steps + 1, 3))  # one more step: an idle instance's t is n_steps
+        self.noise: list[np.random.Generator] = [np.random.default_rng(0)] * n
+        self.rec = RecordBatch(n, self.n_steps, env.n_joints, env.n_actions)
+
+    def start(self, i: int) -> bool:
+        """Instance i begins the next queued episode (False when none is left).
+
+        Spawn (stream "init"): the traverse direction is one of the terrain's HEADINGS, the initial
+        yaw that direction + U(-spawn_yaw_jitter, spawn_yaw_jitter), each joint default +
+        U(-spawn_joint_jitter, spawn_joint_jitter)."""
+        self.active[i] = bool(self.queue)
+        if not self.queue:
+            return False
+        env, cfg = self.env, self.cfg
+        index = self.queue.pop()
+        rngs = episode_rngs(cfg.seed, index)
+        init = rngs["init"]
+        direction = HEADINGS[int(init.integers(len(HEADINGS)))]
+        yaw0 = direction + init.uniform(-cfg.spawn_yaw_jitter, cfg.spawn_yaw_jitter)
+        env.reset(i, yaw0, init.uniform(-cfg.spawn_joint_jitter, cfg.spawn_joint_jitter, env.n_joints))
+        if cfg.mode == "forward":
+            self.cmds[i] = (cfg.forward_speed, 0.0, 0.0)
+        else:
+            self.cmds[i, :-1] = sample_schedule(
+                rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands
+            )
+            self.cmds[i, -1] = self.cmds[i, -2]
+        self.policy.reset(i)
+        self.index[i], self.direction[i], self.noise[i] = index, direction, rngs["noise"]
+        self.rec.start(i, env.base_qpos[i], direction)
+        return True
+
+
+def run_episodes(
+    env: G1Env,
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    indices: list[int],
+    on_step: Callable | None = None,
+    recorder=None,
+    record_as: tuple[int, str, str | None] | None = None,
+    on_result: Callable[[EpisodeResult], None] | None = None,
+) -> list[EpisodeResult]:
+    """Episodes `indices` of `cfg.duration` seconds on the env's n instances (the policy is bound
+    for n), results in the order of `indices`; a fall or a non-finite action ends one early and its instance takes
+    the next index. Forward mode commands (forward_speed, 0, heading hold on the traverse direction).
+
+    With n = 1 (a single episode at a time): `on_step(env, obs, action, latent)` is called after
+    every step with views of the policy's buffers (valid until the next step: copy what you keep);
+    `recorder` (a RerunRecorder) gets the episode as (entity index, tab label, terrain key)
+    `record_as` (default: index, a label from cfg) and its steps, and what it has is flushed even if
+    the episode is interrupted. `on_result` is called as each episode ends.
+    """
+    if (on_step is not None or recorder is not None) and env.n != 1:
+        raise CmrError("per-step callbacks and recording run one episode at a time (an environment of n = 1)")
+    if policy.n != env.n:
+        policy.set_batch(env.n)
+    sl = _Slots(env, policy, cfg, indices)
+    dt, n_steps, rec = env.dt, sl.n_steps, sl.rec
+    forward, yaw_range = cfg.mode == "forward", cfg.commands.yaw
+    results: dict[int, EpisodeResult] = {}
+    rows = np.arange(env.n)
+    buffer = policy.input
+
+    def begin(i: int) -> None:
+        if sl.start(i) and recorder is not None:
+            k = sl.index[i]
+            key, label, terrain_key = record_as or (k, episode_label(policy.path.stem, cfg, k), None)
+            recorder.begin_episode(key, env, n_steps, policy.latent_dim, label=label, terrain=terrain_key)
+
+    def finish(i: int, fell: bool, failure: str | None) -> None:
+        r = sl.rec.episode(i)
+        m = episode_metrics(r, dt, fell or failure is not None, GOAL)
+        res = EpisodeResult(index=int(sl.index[i]), metrics=m, fell=fell, failure=failure)
+        results[res.index] = res
+        if recorder is not None:
+            recorder.end_episode(record_as[0] if record_as else res.index, env, res, r)
+        if on_result is not None:
+            on_result(res)
+        begin(i)
+
+    for i in range(env.n):
+        begin(i)
+    running, all_active = bool(sl.active.any()), bool(sl.active.all())
+    try:
+        while running:
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            cmd = sl.cmds[rows, rec.t]
+            if forward:
+                cmd[:, 2] = heading_hold(env.heading(), sl.direction, yaw_range)
+            obs = env.observe(cmd, sl.noise, out=buffer)
+            action, latent = policy.run()
+            # the common step: every instance active, every action finite (NaN or inf anywhere makes a sum non-finite)
+            every = all_active and bool(np.isfinite(action.sum()))
+            finite = None if every else np.isfinite(action.sum(axis=1))
+            moving = None if every else sl.active & finite  # None: all
+            env.step(action, moving)
+            rec.add(moving, cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
+            first = every or moving[0]
+            if recorder is not None and first:
+                recorder.step(env, None if latent is None else latent[0])
+            if on_step is not None and first:
+                on_step(env, obs[0], action[0], None if latent is None else latent[0])
+            fallen, over = env.fallen(), rec.t >= n_steps
+            if every:
+                if not (fallen | over).any():
+                    continue
+                finite = moving = np.ones(env.n, dtype=bool)
+            fell = fallen & moving
+            over &= moving & ~fell
+            for i in np.flatnonzero(sl.active & ~finite).tolist():
+                finish(i, False, f"non-finite action at t={rec.t[i] * dt:.2f} s")
+            for i in np.flatnonzero(fell).tolist():
+                finish(i, True, f"fall at t={rec.t[i] * dt:.2f} s")
+            for i in np.flatnonzero(over).tolist():
+                finish(i, False, None)
+            running, all_active = bool(sl.active.any()), bool(sl.active.all())
+    finally:
+        if recorder is not None and sl.active[0]:  # interrupted: flush what the recorder has
+            recorder.end_episode(record_as[0] if record_as else int(sl.index[0]), env, None, sl.rec.episode(0))
+    return [results[i] for i in indices]
+
+
+def run_episode(
+    env: G1Env,
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    index: int,
+    on_step: Callable | None = None,
+    recorder=None,
+    record_as: tuple[int, str, str | None] | None = None,
+) -> EpisodeResult:
+    """Episode `index` alone (an environment and policy of n = 1); see `run_episodes`."""
+    return run_episodes(env, policy, cfg, [index], on_step, recorder, record_as)[0]
+
+
+def episode_label(policy: str, cfg: RunConfig, index: int) -> str:
+    """How recordings name an episode: policy / terrain and difficulty / noise / seed and episode."""
+    terrain = cfg.terrain if cfg.terrain == "flat" else f"{cfg.terrain} d{cfg.difficulty:g}"
+    return f"{policy} / {terrain} / noise {cfg.noise.label} / {cfg.mode} / seed {cfg.seed} ep {index}"
+
+
+def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
+    return {
+        "policy": str(policy.path),
+        "policy_sha256": sha256_file(policy.path),
+        "robot": robot_provenance(robot),
+        "contract": policy.contract.to_dict(),
+        "config": asdict(cfg),
+        "seed": cfg.seed,
+        "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty, "goal": GOAL},
+        "commands": cfg.mode,
+        "noise": asdict(cfg.noise),
+        "versions": versions(),
+        "git_commit": git_commit(),
+    }
+
+
+def make_env(contract, cfg: RunConfig, env_cfg: EnvConfig | None = None, n: int = 1) -> G1Env:
+    """The environment a run configuration describes: its terrain (seeded by the run's seed) and
+    noise, with n instances."""
+    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg or EnvConfig(), cfg.noise, n)
+
+
+BATCH = 16  # episodes run at once in one process (per-step Python and policy costs shared)
+
+
+def batch_size(policy: OnnxPolicy, episodes: int, recorder=None, batch: int = BATCH) -> int:
+    """Instances per environment: one when recording or when the policy cannot batch, else up to `batch`."""
+    if recorder is not None or not policy.batchable:
+        return 1
+    return max(1, min(batch, episodes))
+
+
+def evaluate(
+    policy: OnnxPolicy,
+    cfg: RunConfig,
+    env_cfg: EnvConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+    recorder=None,
+    batch: int = BATCH,
+) -> dict:
+    """Run `cfg.episodes` episodes, up to `batch` at once (their results are the ones they have alone);
+    return {"summary", "episodes", "provenance"}."""
+    cfg.check()
+    env_cfg = env_cfg or EnvConfig()
+    n = batch_size(policy, cfg.episodes, recorder, batch)
+    env = make_env(policy.contract, cfg, env_cfg, n)
+    results = run_episodes(
+        env,
+        policy,
+        cfg,
+        list(range(cfg.episodes)),
+        recorder=recorder,
+        on_result=(lambda r: progress(1)) if progress else None,
+    )
+    episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
+    result = {
+        "schema_version": SCHEMA_VERSION,
+        "summary": summarize([r.metrics for r in results]),
+        "episodes": episodes,
+        "notes": env.robot.notes,
+        "provenance": provenance(policy, cfg, Path(env_cfg.robot)),
+    }
+    if recorder is not None:
+        recorder.summary(result)
+    return result

@@ -1,0 +1,150 @@
+"""DAgger's rollouts: batched G1 groups with the teacher's and the twin student's observations, and the
+Collector that steps them with the teacher (and the student) acting, in the learner's process or a worker's."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.learn.distill import TrainConfig
+from cmr_deploy.learn.layout import Plan, group_terrains
+from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
+from cmr_deploy.learn.nn.perceptive import mlp_from_onnx
+from cmr_deploy.policy.commands import CommandRanges, sample_schedule
+from cmr_deploy.policy.observation import ObservationBuilder
+from cmr_deploy.sim.env import G1Env
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.terrain import make_terrain
+
+
+class DistillGroup:
+    """`n` environments of a worker on one terrain (one batched G1Env), with the teacher's and the
+    twin student's observation builders. Each instance runs its own episodes: commands, noise
+    streams and (with train_alpha_proprio_max) a proprioceptive noise level drawn per episode."""
+
+    def __init__(self, cfg: TrainConfig, student_c, teacher_c, index: int, n: int, terrain: str):
+        ss = np.random.SeedSequence([cfg.seed, 0xD1, index])
+        g, *streams = ss.spawn(1 + 2 * n)
+        self.rng = np.random.default_rng(g)
+        self.rng_a = [np.random.default_rng(s) for s in streams[:n]]
+        self.rng_b = [np.random.default_rng(s) for s in streams[n:]]
+        diff = float(self.rng.uniform(0.0, cfg.max_difficulty))
+        self.proprio_max = cfg.train_alpha_proprio_max
+        noise = NoiseConfig(alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept)
+        self.env = G1Env(student_c, make_terrain(terrain, diff, cfg.seed + index), noise=noise, n=n)
+        if self.proprio_max > 0:
+            self.env.noise.proprio_gain = np.zeros(n)
+        self.teacher_obs = ObservationBuilder(teacher_c, n)
+        self.twin = ObservationBuilder(student_c, n)
+        self.n_steps = int(round(cfg.episode_s / self.env.dt))
+        self.cmds = np.zeros((n, self.n_steps, 3))
+        self.t = np.zeros(n, dtype=np.int64)
+        self.rows = np.arange(n)
+        self.physics_s = 0.0  # seconds in env.step (MuJoCo's substeps and the state copy), cumulative
+        for i in range(n):
+            self.reset(i)
+
+    def reset(self, i: int) -> None:
+        if self.proprio_max > 0.0:  # a new proprioceptive noise level per episode: alpha ~ U(0, max)
+            self.env.noise.proprio_gain[i] = self.rng.uniform(0.0, self.proprio_max)
+        self.env.reset(i)
+        self.teacher_obs.reset(i)
+        self.twin.reset(i)
+        self.cmds[i] = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
+        self.t[i] = 0
+
+    def command(self) -> np.ndarray:
+        return self.cmds[self.rows, self.t]
+
+    def observe(self, cmd: np.ndarray):
+        """(teacher obs, student obs s_t, twin obs s'_t, body-frame velocity), each (n, .)."""
+        env = self.env
+        vals = env.sense(cmd)
+        t_obs = self.teacher_obs.build(vals)
+        s_a = env.obs_builder.build(env.perceive(vals, self.rng_a))
+        s_b = self.twin.build(env.perceive(vals, self.rng_b))
+        return t_obs, s_a, s_b, env.base.lin_vel_body
+
+    def step(self, action: np.ndarray, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Act on this step's commands `cmd`; (done, fell, planar tracking error) per instance;
+        finished episodes restart."""
+        t0 = time.perf_counter()
+        self.env.step(action)
+        self.physics_s += time.perf_counter() - t0
+        err = np.linalg.norm(cmd[:, :2] - self.env.base.heading_velocity()[:, :2], axis=1)
+        self.t += 1
+        fell = self.env.fallen()
+        done = fell | (self.t >= self.n_steps)
+        for i in np.flatnonzero(done).tolist():
+            self.reset(i)
+        return done, fell, err
+
+
+class Collector:
+    """The environment groups of one `layout` plan, the teacher, and the student acting with it;
+    `rollout` steps them cfg.steps steps and returns the chunk the learner buffers."""
+
+    def __init__(self, cfg: TrainConfig, plan: Plan, model: ActorCritic | None = None):
+        self.cfg = cfg
+        teacher_c = contract_mod.load_toml(cfg.teacher_contract)
+        student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
+        self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
+        # a worker's own copy of the student (weights sent with each request), or the learner's model
+        self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if model is None else model
+        terrain = group_terrains(cfg)
+        self.groups = [DistillGroup(cfg, student_c, teacher_c, k, n, terrain[k]) for k, n in plan]
+        self.cuts = np.cumsum([0] + [n for _, n in plan]).tolist()
+        self.E, self.D, self.A = self.cuts[-1], student_c.obs_dim, len(student_c.action_joints)
+        self.t_obs = np.zeros((self.E, teacher_c.obs_dim), np.float32)
+
+    def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
+        """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
+        student (DAgger's mixture; at beta 1 the student's forward pass is skipped); `weights`: the
+        student's parameters as one vector (parameters_to_vector order), for a worker's copy."""
+        w0 = time.perf_counter()
+        T, E, groups, cuts, t_obs = self.cfg.steps, self.E, self.groups, self.cuts, self.t_obs
+        student_acts = beta < 1.0
+        if student_acts and weights is not None:
+            torch.nn.utils.vector_to_parameters(torch.from_numpy(weights), self.model.parameters())
+        s_a = np.zeros((T, E, self.D), np.float32)
+        s_b = np.zeros((T, E, self.D), np.float32)
+        a_t = np.zeros((T, E, self.A), np.float32)
+        v = np.zeros((T, E, 3), np.float32)
+        done = np.zeros((T, E), bool)
+        falls, err, p0 = 0, 0.0, sum(g.physics_s for g in groups)
+        for t in range(T):
+            cmds = [g.command() for g in groups]
+            for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
+                t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(c)
+            with torch.inference_mode():
+                a_t[t] = self.teacher(torch.from_numpy(t_obs)).numpy()
+                if student_acts:
+                    act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
+                else:
+                    act = a_t[t]
+            for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
+                d, f, e = g.step(act[a:b], c)
+                done[t, a:b] = d
+                falls += int(f.sum())
+                err += float(e.sum())
+        return {
+            "s_a": s_a,
+            "s_b": s_b,
+            "a_t": a_t,
+            "v": v,
+            "done": done,
+            "falls": falls,
+            "episodes": int(done.sum()),
+            "err": err / (T * E),
+            "worker_s": time.perf_counter() - w0,
+            "physics_s": sum(g.physics_s for g in groups) - p0,
+        }
+
+
+def worker_collector(cfg_dict: dict, plan: Plan) -> Collector:
+    """A rollout worker's Collector (built in the worker process from picklable arguments); each request
+    there is (beta, weights)."""
+    return Collector(TrainConfig(**cfg_dict), plan)

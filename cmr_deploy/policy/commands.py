@@ -1,0 +1,58 @@
+"""Velocity commands: (vx, vy, yaw rate), in the pelvis heading frame.
+
+Two modes: `random` draws each command uniformly from its range and redraws it on a fixed period;
+`forward` walks straight at a fixed speed along the episode's traverse direction, the yaw rate
+coming from a proportional heading hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmr_deploy.core import checks
+
+COMMAND_MODES = ("random", "forward")
+MAX_SPEED = 5.0  # m/s: no G1 command range goes beyond this
+MAX_YAW_RATE = 5.0  # rad/s
+HEADING_GAIN = 1.0  # 1/s: yaw-rate command per rad of heading error in forward mode
+
+
+@dataclass
+class CommandRanges:
+    """Uniform ranges: vx, vy in m/s (heading frame), yaw rate in rad/s (also the heading hold's clip)."""
+
+    vx: tuple[float, float] = (-0.5, 1.0)
+    vy: tuple[float, float] = (-0.3, 0.3)
+    yaw: tuple[float, float] = (-0.5, 0.5)
+
+    def check(self) -> None:
+        """Each range finite and ordered, within +-MAX_SPEED (m/s) or +-MAX_YAW_RATE (rad/s)."""
+        self.vx = checks.ordered_range("--vx", self.vx, MAX_SPEED)
+        self.vy = checks.ordered_range("--vy", self.vy, MAX_SPEED)
+        self.yaw = checks.ordered_range("--yaw", self.yaw, MAX_YAW_RATE)
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.vx, self.vy, self.yaw], dtype=float)
+
+
+def sample_schedule(
+    rng: np.random.Generator, n_steps: int, steps_per_resample: int, ranges: CommandRanges
+) -> np.ndarray:
+    """A (n_steps, 3) command per policy step: a fresh uniform draw every `steps_per_resample` steps."""
+    n_draws = -(-n_steps // max(steps_per_resample, 1))
+    lo, hi = ranges.as_array().T
+    draws = rng.uniform(lo, hi, size=(n_draws, 3))
+    return np.repeat(draws, steps_per_resample, axis=0)[:n_steps]
+
+
+def wrap_angle(a):
+    """Angles (rad; a float or an array) wrapped into [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def heading_hold(heading, target, yaw_range: tuple[float, float], gain: float = HEADING_GAIN):
+    """Yaw-rate commands (rad/s; floats or (n,) arrays): yaw_rate = clip(gain * wrap(target - heading), yaw_range)."""
+    return np.clip(gain * wrap_angle(target - heading), yaw_range[0], yaw_range[1])

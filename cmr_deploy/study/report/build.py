@@ -1,0 +1,88 @@
+"""cmr-report's job: validate and merge results files, then write every table and figure they support."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.evaluate.results import as_campaign
+from cmr_deploy.study.report.figures import (
+    _plt,
+    deviation_plot,
+    impulse_outputs,
+    progress_bars,
+    radar,
+    success_plot,
+    tsne,
+)
+from cmr_deploy.study.report.tables import SEVEN, SIM2SIM, _terrains, forward_tables, significance_table, table
+
+
+def load(paths) -> dict:
+    """Validate every results file against the schema, then merge them into one campaign shape."""
+    from cmr_deploy.evaluate.schema import validate
+
+    paths = [paths] if isinstance(paths, str | Path) else list(paths)
+    merged: dict = {"runs": [], "probe": []}
+    for path in map(Path, paths):
+        if not path.is_file():
+            raise CmrError(f"results file not found: {path}")
+        try:
+            res = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise CmrError(f"results file {path}: not valid JSON ({one_line(e, 120)})") from None
+        validate(res, f"results file {path}")
+        c = as_campaign(res)
+        merged["runs"] += c["runs"]
+        merged["probe"] += c.get("probe") or []
+    return merged
+
+
+def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
+    """Write every table and figure the results support into `out`; return their paths. Every input
+    file is validated first: nothing is created when one is bad."""
+    res = load(results_paths)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CmrError(f"-o {out}: exists and is not a folder")
+    _plt()
+    out.mkdir(parents=True, exist_ok=True)
+    runs = [r for r in res["runs"] if r["commands"] == "random"]
+    written = []
+    case_i = [r for r in runs if r["noise"] == "I"]
+    if case_i:
+        terrain = "flat" if any(r["terrain"] == "flat" for r in case_i) else case_i[0]["terrain"]
+        sub = [r for r in case_i if r["terrain"] == terrain]
+        p = out / "sim2sim.md"
+        atomic_write_bytes(p, table(sub, SIM2SIM, f"Sim-to-sim (MuJoCo), noise case I, {terrain}", True).encode())
+        written.append(p)
+    for case in sorted({r["noise"] for r in runs}):
+        parts = []
+        for terrain in _terrains([r for r in runs if r["noise"] == case]):
+            for d in sorted({r["difficulty"] for r in runs if r["noise"] == case and r["terrain"] == terrain}):
+                sub = [r for r in runs if r["noise"] == case and r["terrain"] == terrain and r["difficulty"] == d]
+                title = f"{terrain}" + ("" if terrain == "flat" else f" (difficulty {d:g})") + f", noise case {case}"
+                parts.append(table(sub, SEVEN, title + ", random commands", False))
+        p = out / f"noise_{case.replace(' ', '_').replace(',', '')}.md"
+        atomic_write_bytes(p, "\n".join(parts).encode())
+        written.append(p)
+    sig = significance_table(runs)
+    if sig:
+        p = out / "significance.md"
+        head = "Differences of means over episodes; se = sqrt(s_cmr^2 / n + s_baseline^2 / n).\n\n"
+        atomic_write_bytes(p, (head + sig).encode())
+        written.append(p)
+    for fig in (
+        forward_tables(res["runs"], out),
+        success_plot(res["runs"], out),
+        progress_bars(res["runs"], out),
+        radar(runs, "III", out),
+        tsne(runs, out, tsne_trajectories) if tsne_trajectories else None,
+        deviation_plot(res.get("probe", []), out),
+    ):
+        if fig is not None:
+            written.append(fig)
+    written += impulse_outputs(res.get("probe", []), out)
+    return written

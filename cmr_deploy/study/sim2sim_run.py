@@ -1,0 +1,267 @@
+"""What `cmr-sim2sim` does with its options: one run (optionally recorded or streamed to Rerun), or a
+campaign (several policies, terrains, difficulties, noise cases or seeds, on processes or Ray), the
+contraction probe, and the results files. The CLI face only parses into `Sim2simOptions`."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from cmr_deploy.core import checks
+from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate.metrics import METRICS, UNITS
+from cmr_deploy.evaluate.results import run_row, write_results
+from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate, stop_on_sigint
+from cmr_deploy.policy.commands import CommandRanges
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import EnvConfig
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.study.campaign import make_jobs, run_campaign
+
+
+def _echo(message: str, err: bool = False) -> None:
+    print(message, file=sys.stderr if err else sys.stdout, flush=True)
+
+
+@dataclass(frozen=True)
+class Sim2simOptions:
+    """cmr-sim2sim's options as given (units and meanings in its --help); checked by `run_sim2sim`."""
+
+    policy_paths: tuple[Path, ...] = ()
+    contract_path: Path | None = None
+    robot: Path | None = None
+    episodes: int = 8
+    duration: float = 20.0
+    resample: float = 4.0
+    seed: int = 0
+    seeds: int = 1
+    vx: tuple[float, float] = (-0.5, 1.0)
+    vy: tuple[float, float] = (-0.3, 0.3)
+    yaw: tuple[float, float] = (-0.5, 0.5)
+    terrains: tuple[str, ...] = ("flat",)
+    difficulties: tuple[float, ...] = (0.5,)
+    mode: str = "random"
+    forward_speed: float = 0.5
+    noise_cases: tuple[str, ...] = ()
+    noise_alpha: float | None = None
+    noise_on: str = "proprio,percept"
+    workers: int = 1
+    executor: str = "process"
+    ray_address: str | None = None
+    metrics_out: Path | None = None
+    do_probe: bool = False
+    rrd: Path | None = None
+    spawn: bool = False
+    connect_addr: str | None = None
+    web_port: int | None = None
+
+
+def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
+    """Check every option before any file is read or any physics runs, then run, print and write;
+    returns the result. `echo(message, err=False)` prints (click.echo's signature)."""
+    if o.noise_cases and o.noise_alpha is not None:
+        raise CmrError("give either --noise-case or --noise-alpha, not both")
+    if o.noise_cases:
+        noises = [NoiseConfig.from_case(c) for c in o.noise_cases]
+    elif o.noise_alpha is not None:
+        noises = [NoiseConfig.custom(o.noise_alpha, o.noise_on)]
+    else:
+        noises = [NoiseConfig()]
+    checks.integer("--seeds", o.seeds, 1, 10_000)
+    checks.integer("--workers", o.workers, 1, 1024)
+    if o.ray_address is not None and o.executor != "ray":
+        raise CmrError("--ray-address needs --executor ray")
+    base = RunConfig(
+        episodes=o.episodes,
+        duration=o.duration,
+        resample=o.resample,
+        seed=o.seed,
+        commands=CommandRanges(vx=tuple(o.vx), vy=tuple(o.vy), yaw=tuple(o.yaw)),
+        noise=noises[0],
+        mode=o.mode,
+        forward_speed=o.forward_speed,
+    )
+    cfgs = [replace(base, terrain=t, difficulty=d) for t in o.terrains for d in o.difficulties]
+    for c in cfgs:
+        c.check()
+    checks.integer("--seed", o.seed + o.seeds - 1, 0, 2**63 - 1)
+    checks.output_file("--metrics-out", o.metrics_out)
+    checks.output_file("--rrd", o.rrd)
+    if o.web_port is not None:
+        checks.integer("--web", o.web_port, 1, 65535)
+    if o.metrics_out and o.metrics_out.suffix.lower() == ".csv":
+        raise CmrError(f"--metrics-out {o.metrics_out}: give the JSON path; the CSV is written beside it")
+    contract = contract_mod.read_toml(o.contract_path) if o.contract_path else None  # with the policy's metadata
+    policies = [
+        OnnxPolicy(p, contract, contract_source=o.contract_path and str(o.contract_path)) for p in o.policy_paths
+    ]
+    if o.robot is not None:  # before any worker or recording starts: the robot file binds every contract
+        from cmr_deploy.sim.env import build_model
+        from cmr_deploy.sim.terrain import make_terrain
+
+        for pol in policies:
+            build_model(pol.contract, o.robot, make_terrain("flat"))
+    campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or o.seeds > 1 or o.workers > 1
+    campaign = campaign or o.executor == "ray"
+    if campaign:
+        result = _campaign(o, cfgs, noises, base.commands, echo)
+    else:
+        result = _one_run(o, policies[0], cfgs[0], echo)
+    if o.do_probe:
+        _probe(o, policies, cfgs[0], noises, contract, result, echo)
+    if o.metrics_out:
+        csv_path = write_results(o.metrics_out, result)
+        echo(f"metrics written to {o.metrics_out} and {csv_path}")
+    if o.rrd:
+        echo(f"recording written to {o.rrd}")
+    return result
+
+
+def _campaign(
+    o: Sim2simOptions, cfgs: list[RunConfig], noises: list[NoiseConfig], commands: CommandRanges, echo
+) -> dict:
+    """Several policies, terrains, difficulties, noise cases or seeds: jobs on processes or Ray, or recorded."""
+    if o.spawn or o.connect_addr is not None or o.web_port is not None:
+        raise CmrError("--spawn/--connect/--web stream one run: give one policy, terrain and noise case")
+    if o.rrd and o.executor == "ray":
+        raise CmrError("--rrd records a campaign on this machine: use --executor process")
+    jobs = make_jobs(
+        o.policy_paths,
+        o.contract_path,
+        o.robot,
+        list(dict.fromkeys(c.terrain for c in cfgs)),
+        noises,
+        range(o.seed, o.seed + o.seeds),
+        o.episodes,
+        o.duration,
+        o.resample,
+        list(dict.fromkeys(o.difficulties)),
+        commands,
+        o.mode,
+        o.forward_speed,
+    )
+    with stop_on_sigint():
+        if o.rrd:
+            from cmr_deploy.study.campaign import record_campaign
+
+            result = record_campaign(jobs, o.rrd, workers=o.workers, progress=True)
+        else:
+            result = run_campaign(
+                jobs, workers=o.workers, executor=o.executor, ray_address=o.ray_address, progress=True
+            )
+    echo(format_campaign(result))
+    return result
+
+
+def _one_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, echo) -> dict:
+    """One policy on one terrain and noise case, optionally recorded or streamed to Rerun."""
+    from cmr_deploy.core.progress import bar
+
+    env_cfg = EnvConfig(robot=o.robot) if o.robot else EnvConfig()
+    recorder = None
+    if o.rrd or o.spawn or o.connect_addr is not None or o.web_port is not None:
+        from cmr_deploy.evaluate.record import RerunRecorder
+
+        recorder = RerunRecorder(rrd=o.rrd, spawn=o.spawn, connect=o.connect_addr, web=o.web_port)
+        if recorder.web_url:
+            echo(f"Rerun web viewer: open {recorder.web_url}", err=True)
+    try:
+        with stop_on_sigint(), bar(o.episodes, enabled=o.episodes > 1 and o.episodes * o.duration >= 60.0) as pb:
+            result = evaluate(policy, cfg, env_cfg, progress=pb.update, recorder=recorder)
+        for note in result["notes"]:
+            echo(f"note: {note}", err=True)
+        echo(format_summary(result))
+        if recorder is not None and recorder.web_url:
+            recorder.rec.flush()
+            serve_until_interrupted(recorder.web_url, echo)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    return result
+
+
+def _probe(
+    o: Sim2simOptions,
+    policies: list[OnnxPolicy],
+    cfg: RunConfig,
+    noises: list[NoiseConfig],
+    contract,
+    result: dict,
+    echo,
+) -> None:
+    """The contraction probe and the impulse response of each policy with a latent, per noise case
+    (appended to result["probe"])."""
+    from cmr_deploy.study.probe import impulse, probe
+
+    result["probe"] = []
+    for pol, path in zip(policies, o.policy_paths):
+        if not pol.contract.latent_output:
+            continue
+        for noise in noises:
+            p = probe(path, replace(cfg, noise=noise), contract=contract)
+            result["probe"].append(p)
+            echo(
+                f"probe {p['policy']} noise {p['noise']}: contraction factor {p['contraction_factor']:.3f}, "
+                f"Lipschitz ratio {p['lipschitz_ratio']:.3f}, relative deviation {p['relative_deviation']:.3f}"
+            )
+            q = impulse(path, replace(cfg, noise=noise), contract=contract)
+            result["probe"].append(q)
+            echo(
+                f"impulse {q['policy']} noise {q['noise']}: per-step decay {q['decay_factor']:.3f} over the "
+                f"{q['history']}-frame history, area {q['area']:.2f} steps ({q['episodes_used']} episodes)"
+            )
+
+
+def serve_until_interrupted(url: str, echo) -> None:
+    """Keep Rerun's servers (and so the recording) alive after the run, until Ctrl-C (SIGINT)."""
+    import signal
+    import time
+
+    # Python leaves SIGINT ignored when the process started with it ignored (a background job of a
+    # script, some process managers, a test runner): the serving would never end. Ctrl-C ends it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:  # from before the line is printed: a Ctrl-C right after it ends the serving cleanly too
+        echo(f"run finished; still serving the recording at {url} (Ctrl-C to stop)", err=True)
+        sys.stderr.flush()
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        echo("stopped serving", err=True)
+
+
+def format_summary(result: dict) -> str:
+    """A compact table: metric, mean +- std, unit."""
+    prov = result["provenance"]
+    t, n = prov["terrain"], prov["noise"]
+    noise = n["case"] or f"alpha proprio {n['alpha_proprio']:g}, percept {n['alpha_percept']:g}"
+    lines = [
+        f"terrain {t['name']} (difficulty {t['difficulty']:g}), noise {noise}, {prov['commands']} commands, "
+        f"seed {prov['seed']}"
+    ]
+    lines.append(f"{'metric':<20} {'mean':>12} {'std':>12}  unit")
+    for k in METRICS:
+        s = result["summary"][k]
+        lines.append(f"{k:<20} {s['mean']:>12.4g} {s['std']:>12.4g}  {UNITS[k]}")
+    fails = [e for e in result["episodes"] if e["failure"]]
+    n = len(result["episodes"])
+    lines.append(
+        f"{n} episodes, {len(fails)} ended early" + "".join(f"\n  episode {e['index']}: {e['failure']}" for e in fails)
+    )
+    return "\n".join(lines)
+
+
+def format_campaign(result: dict) -> str:
+    """One line per (policy, terrain, noise): falls and the main metrics."""
+    lines = [
+        f"{'policy':<22} {'terrain':<16} {'diff':>4} {'noise':<8} {'commands':<8} {'falls':>7} {'track_lin':>10} "
+        f"{'power W':>9} {'progress':>9} {'success':>8}"
+    ]
+    for r in map(run_row, result["runs"]):
+        lines.append(
+            f"{r['policy']:<22} {r['terrain']:<16} {r['difficulty']:>4.2g} {r['noise']:<8} {r['commands']:<8} "
+            f"{r['falls']:>7} {r['tracking_error_lin']:>10.3f} {r['joint_power']:>9.1f} "
+            f"{r['progress']:>9.2f} {r['success']:>8.2f}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,101 @@
+"""Campaigns: per-episode numbers independent of the worker count, results JSON + CSV."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from helpers import perceptive_contract, run_cli
+from onnx_models import linear_policy
+
+from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.study.campaign import make_jobs, run_campaign
+
+
+@pytest.fixture(scope="module")
+def two_policies(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pol")
+    c = perceptive_contract()
+    rng = np.random.default_rng(0)
+    return [linear_policy(d / f"p{i}.onnx", c, weight=rng.normal(0, 0.02, (c.obs_dim, 29))) for i in range(2)]
+
+
+def jobs_for(policies):
+    noises = [NoiseConfig.from_case("I"), NoiseConfig.from_case("IV")]
+    return make_jobs(policies, None, None, ["flat", "uneven"], noises, [0, 1], 2, 0.4, 4.0, [0.5])
+
+
+def test_worker_count_does_not_change_episodes(two_policies):
+    one = run_campaign(jobs_for(two_policies), workers=1)
+    two = run_campaign(jobs_for(two_policies), workers=2)
+    assert len(one["runs"]) == 2 * 2 * 2
+    for a, b in zip(one["runs"], two["runs"]):
+        assert a["episodes"] == b["episodes"]
+        assert len(a["episodes"]) == 2 * 2  # seeds x episodes
+
+
+def test_campaign_episode_equals_single_run(two_policies):
+    camp = run_campaign(
+        make_jobs(
+            two_policies[:1], None, DEFAULT_ROBOT, ["uneven"], [NoiseConfig.from_case("IV")], [3], 2, 0.4, 4.0, [0.5]
+        )
+    )
+    single = evaluate(
+        OnnxPolicy(two_policies[0]),
+        RunConfig(episodes=2, duration=0.4, seed=3, terrain="uneven", noise=NoiseConfig.from_case("IV")),
+    )
+    for c, s in zip(camp["runs"][0]["episodes"], single["episodes"]):
+        assert c["tracking_error"] == s["tracking_error"] and c["joint_power"] == s["joint_power"]
+
+
+def test_cli_campaign_writes_json_and_csv(two_policies, tmp_path):
+    out = tmp_path / "camp.json"
+    r = run_cli(
+        "--policy",
+        two_policies[0],
+        "--policy",
+        two_policies[1],
+        "--terrain",
+        "flat",
+        "--terrain",
+        "slope",
+        "--noise-case",
+        "I",
+        "--noise-case",
+        "III",
+        "--episodes",
+        1,
+        "--duration",
+        0.3,
+        "--seeds",
+        2,
+        "--workers",
+        2,
+        "--metrics-out",
+        out,
+    )
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert len(res["runs"]) == 8 and res["provenance"]["workers"] == 2
+    rows = list(csv.DictReader(open(tmp_path / "camp.csv")))
+    assert len(rows) == 2 * 2 * 2 * 2 * 1
+    assert {r["terrain"] for r in rows} == {"flat", "slope"} and {r["noise"] for r in rows} == {"I", "III"}
+
+
+def test_ray_executor_matches(two_policies):
+    """A local Ray cluster (2 CPUs) gives every episode of the process executor, bit for bit."""
+    import ray
+
+    jobs = jobs_for(two_policies[:1])
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        on_ray = run_campaign(jobs, workers=2, executor="ray")
+    finally:
+        ray.shutdown()
+    assert on_ray["runs"] == run_campaign(jobs, workers=2)["runs"]
+    assert on_ray["provenance"]["executor"] == "ray"

@@ -1,0 +1,121 @@
+"""cmr-report on a small campaign: tables with the best in bold, figures written."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from helpers import perceptive_contract, run_cli
+from onnx_models import linear_policy
+
+pytest.importorskip("matplotlib")
+pytest.importorskip("sklearn")
+
+from cmr_deploy.study.report.build import report
+from cmr_deploy.study.report.tables import table  # noqa: E402
+
+
+def test_table_bold_marks_the_best():
+    def run(name, power, dist):
+        return {
+            "policy": name,
+            "summary": {
+                "joint_power": {"mean": power, "std": 1.0},
+                "distance": {"mean": dist, "std": 0},
+                "success": {"mean": 0.5, "std": 0.5},
+            },
+            "episodes": [{"fall_rate": 1.0}, {"fall_rate": 0.0}],
+        }
+
+    runs = [run("cmr_x", 10.0, 2.0), run("him_x", 20.0, 3.0)]
+    md = table(runs, ["joint_power", "distance"], "t", rows_are_metrics=False)
+    assert "| CMR | **10 +- 1** | 2 +- 0 | 1/2 | 0.50 |" in md
+    assert "| HIM | 20 +- 1 | **3 +- 0** | 1/2 | 0.50 |" in md
+
+
+def test_report_from_a_campaign(tmp_path):
+    c = perceptive_contract()
+    a, b = c.term_slices()["height_map"]
+    w2 = np.zeros((c.obs_dim, 4))
+    w2[a : a + 4] = np.eye(4)
+    pols = [linear_policy(tmp_path / "cmr_t.onnx", c, latent_weight=w2), linear_policy(tmp_path / "naive_t.onnx", c)]
+    out = tmp_path / "camp.json"
+    args = [
+        "--policy",
+        pols[0],
+        "--policy",
+        pols[1],
+        "--terrain",
+        "flat",
+        "--terrain",
+        "uneven",
+        "--episodes",
+        1,
+        "--duration",
+        0.3,
+    ]
+    for case in ("I", "III", "IV", "V"):
+        args += ["--noise-case", case]
+    r = run_cli(*args, "--probe", "--metrics-out", out)
+    assert r.returncode == 0, r.stderr
+    probes = json.loads(out.read_text())["probe"]
+    assert len(probes) == 8 and sorted({p["mode"] for p in probes}) == ["fresh", "impulse"]
+    fwd = tmp_path / "fwd.json"
+    r = run_cli(
+        *args[:4], "--terrain", "stairs_up", "--difficulty", 0, "--difficulty", 1, "--commands", "forward",
+        "--episodes", 2, "--duration", 0.3, "--noise-case", "I", "--metrics-out", fwd,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    files = report([out, fwd], tmp_path / "rep", tsne_trajectories=2)
+    names = {p.name for p in files}
+    assert {
+        "sim2sim.md",
+        "noise_I.md",
+        "noise_III.md",
+        "forward.md",
+        "success_vs_difficulty.png",
+        "progress_by_terrain.png",
+        "radar_noise_III.png",
+        "latent_tsne.png",
+        "latent_deviation.png",
+        "latent_impulse.png",
+        "probe.md",
+    } <= names
+    assert "Command Tracking Error" in (tmp_path / "rep" / "sim2sim.md").read_text()
+    assert "| Falls |" in (tmp_path / "rep" / "sim2sim.md").read_text()
+    fw = (tmp_path / "rep" / "forward.md").read_text()
+    assert "## Terrain level, noise case I" in fw and "difficulty 0 | difficulty 1" in fw
+    assert all(p.stat().st_size > 1000 for p in files if p.suffix == ".png")
+
+
+def test_significance_marks_differences_beyond_two_standard_errors():
+    from cmr_deploy.study.report.stats import difference
+    from cmr_deploy.study.report.tables import significance_table
+
+    a, b = [1.0, 1.1, 0.9, 1.0], [2.0, 2.1, 1.9, 2.0]
+    d, se = difference(a, b)
+    assert d == pytest.approx(-1.0) and se == pytest.approx(np.sqrt(2 * np.var(a, ddof=1) / 4))
+
+    def run(policy, power, falls):
+        eps = [{"joint_power": p, "fall_rate": f} for p, f in zip(power, falls)]
+        return {
+            "policy": policy,
+            "terrain": "flat",
+            "difficulty": 0.5,
+            "noise": "I",
+            "commands": "random",
+            "episodes": eps,
+        }
+
+    md = significance_table(
+        [
+            run("cmr_x", a, [0, 0, 0, 0]),
+            run("naive_x", b, [1, 1, 1, 1]),
+            run("lcp_x", [1.0, 1.2, 0.8, 1.0], [0, 1, 0, 0]),
+        ],
+        metrics=("joint_power", "fall_rate"),
+    )
+    power = next(ln for ln in md.splitlines() if ln.startswith("| Joint Power"))
+    assert "**CMR better**" in power.split("|")[2] and "within 2 se" in power.split("|")[3]
+    assert "**CMR better**" in next(ln for ln in md.splitlines() if ln.startswith("| Fall Rate")).split("|")[2]
