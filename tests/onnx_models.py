@@ -22,19 +22,21 @@ def linear_policy(
     latent_weight: np.ndarray | None = None,
     batch: int | str = "batch",
     pin_batch: bool = False,
+    output: str = "action",
 ) -> Path:
     """action = obs @ weight (zeros by default); optional latent = tanh(obs @ W2); contract in metadata.
     `batch`: the first dimension of inputs and outputs (1: fixed, as a batch-1 export declares it);
-    `pin_batch`: the action passes a Reshape to (1, A), a graph that hard-codes its batch of one."""
+    `pin_batch`: the action passes a Reshape to (1, A), a graph that hard-codes its batch of one;
+    `output`: the action output's name (Isaac Lab's exporter calls it actions)."""
     obs_dim = obs_dim or contract.obs_dim
     act_dim = act_dim or len(contract.action_joints)
     w = np.zeros((obs_dim, act_dim), np.float32) if weight is None else weight.astype(np.float32)
     inits = [numpy_helper.from_array(w, "W")]
-    nodes = [helper.make_node("MatMul", ["obs", "W"], ["a0" if pin_batch else "action"])]
+    nodes = [helper.make_node("MatMul", ["obs", "W"], ["a0" if pin_batch else output])]
     if pin_batch:
         inits.append(numpy_helper.from_array(np.array([1, act_dim], np.int64), "pinned"))
-        nodes.append(helper.make_node("Reshape", ["a0", "pinned"], ["action"]))
-    outputs = [helper.make_tensor_value_info("action", TensorProto.FLOAT, [batch, act_dim])]
+        nodes.append(helper.make_node("Reshape", ["a0", "pinned"], [output]))
+    outputs = [helper.make_tensor_value_info(output, TensorProto.FLOAT, [batch, act_dim])]
     if latent_weight is not None:  # a linear latent: latent = obs @ latent_weight
         latent_dim = latent_weight.shape[1]
         inits.append(numpy_helper.from_array(latent_weight.astype(np.float32), "W2"))

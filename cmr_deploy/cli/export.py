@@ -17,13 +17,14 @@ from cmr_deploy.core.errors import CmrError
     "--contract",
     "contract_path",
     type=click.Path(path_type=Path),
-    help="Contract TOML (needed for rsl_rl checkpoints; overrides a cmr-deploy checkpoint's own).",
+    help="Contract: TOML, a unitree_rl_lab deploy.yaml or a unitree_rl_gym config (needed for rsl_rl checkpoints "
+    "and TorchScript; overrides a cmr-deploy checkpoint's own).",
 )
 @click.option("--activation", default="elu", show_default=True, help="Activation of rsl_rl MLPs (not in their files).")
 @one_line_errors
 def main(checkpoint, out, contract_path, activation):
     """Export a trained checkpoint to ONNX with its contract in metadata, checked for parity."""
-    from cmr_deploy.core import contract as contract_mod
+    from cmr_deploy.core.frameworks.source import load_contract_file
 
     try:
         from cmr_deploy.learn.export import export_checkpoint
@@ -36,7 +37,7 @@ def main(checkpoint, out, contract_path, activation):
     checks.output_file("-o", out)
     if out is not None and out.suffix.lower() != ".onnx":
         raise CmrError(f"-o {out}: expected a .onnx file name")
-    contract = contract_mod.load_toml(contract_path) if contract_path else None
+    contract = load_contract_file(contract_path) if contract_path else None
     rep = export_checkpoint(checkpoint, out, contract, activation)
     click.echo(f"{checkpoint} ({rep.kind}) -> {rep.path}")
     for name, errs in rep.parity.items():

@@ -22,7 +22,8 @@ from cmr_deploy.cli.common import command, one_line_errors
     "--contract",
     "contract_path",
     type=click.Path(path_type=Path),
-    help="Sidecar TOML contract (else read from ONNX metadata).",
+    help="Contract: a TOML contract, a unitree_rl_lab deploy.yaml or a unitree_rl_gym config (else the ONNX "
+    "metadata; given, it completes or replaces it).",
 )
 @click.option(
     "--robot",
@@ -34,10 +35,10 @@ from cmr_deploy.cli.common import command, one_line_errors
 @click.option("--resample", default=4.0, show_default=True, type=float, help="Seconds between command draws.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Derives every random stream of the run.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1.")
-@click.option("--vx", nargs=2, type=float, default=(-0.5, 1.0), show_default=True, help="Range of vx commands, m/s.")
-@click.option("--vy", nargs=2, type=float, default=(-0.3, 0.3), show_default=True, help="Range of vy commands, m/s.")
+@click.option("--vx", nargs=2, type=float, help="Range of vx commands, m/s [the contract's commands, else -0.5 1.0].")
+@click.option("--vy", nargs=2, type=float, help="Range of vy commands, m/s [the contract's commands, else -0.3 0.3].")
 @click.option(
-    "--yaw", nargs=2, type=float, default=(-0.5, 0.5), show_default=True, help="Range of yaw-rate commands, rad/s."
+    "--yaw", nargs=2, type=float, help="Range of yaw-rate commands, rad/s [the contract's commands, else -0.5 0.5]."
 )
 @click.option(
     "--terrain",

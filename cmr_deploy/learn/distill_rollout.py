@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.learn.distill import TrainConfig
 from cmr_deploy.learn.layout import Plan, group_terrains
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
@@ -89,7 +90,7 @@ class Collector:
 
     def __init__(self, cfg: TrainConfig, plan: Plan, model: ActorCritic | None = None):
         self.cfg = cfg
-        teacher_c = contract_mod.load_toml(cfg.teacher_contract)
+        teacher_c = load_contract_file(cfg.teacher_contract)
         student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
         self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
         # a worker's own copy of the student (weights sent with each request), or the learner's model

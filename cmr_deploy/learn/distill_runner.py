@@ -17,6 +17,7 @@ import torch
 
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import workers
 from cmr_deploy.learn.distill import (
@@ -62,7 +63,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             raise CmrError(f"{p}: is a folder, expected a file")
         if not Path(p).is_file():
             raise CmrError(f"file not found: {p}")
-    teacher_c = contract_mod.load_toml(cfg.teacher_contract)
+    teacher_c = load_contract_file(cfg.teacher_contract)
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c))

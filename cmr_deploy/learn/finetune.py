@@ -36,6 +36,7 @@ from torch import nn
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.core.paths import REPO, SHARED
 from cmr_deploy.learn.nn.perceptive import PerceptivePolicy, mlp_from_onnx
 from cmr_deploy.learn.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
@@ -92,7 +93,7 @@ class FinetuneConfig:
 
 
 def build_policy(cfg: FinetuneConfig) -> tuple[PerceptivePolicy, PolicyContract]:
-    teacher_c = contract_mod.load_toml(cfg.teacher_contract)
+    teacher_c = load_contract_file(cfg.teacher_contract)
     pc = contract_mod.perceptive_observation(teacher_c)
     net = mlp_from_onnx(cfg.teacher)
     if net[0].in_features != teacher_c.obs_dim:

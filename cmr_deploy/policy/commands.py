@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cmr_deploy.core import checks
+from cmr_deploy.core.errors import CmrError
 
 COMMAND_MODES = ("random", "forward")
 MAX_SPEED = 5.0  # m/s: no G1 command range goes beyond this
@@ -56,3 +57,19 @@ def wrap_angle(a):
 def heading_hold(heading, target, yaw_range: tuple[float, float], gain: float = HEADING_GAIN):
     """Yaw-rate commands (rad/s; floats or (n,) arrays): yaw_rate = clip(gain * wrap(target - heading), yaw_range)."""
     return np.clip(gain * wrap_angle(target - heading), yaw_range[0], yaw_range[1])
+
+
+def ranges_for(given: dict[str, tuple[float, float] | None], contracts: list) -> CommandRanges:
+    """The command ranges of a run: per axis (vx, vy, yaw) the option when given, else the ranges in the
+    policies' contracts (`commands`, which must agree), else CommandRanges' default."""
+    out = {}
+    for axis in ("vx", "vy", "yaw"):
+        if given.get(axis) is not None:
+            out[axis] = tuple(given[axis])
+            continue
+        found = {tuple(c.commands[axis]) for c in contracts if c.commands and axis in c.commands}
+        if len(found) > 1:
+            raise CmrError(f"the policies' contracts give different {axis} ranges ({sorted(found)}): give --{axis}")
+        if found:
+            out[axis] = found.pop()
+    return CommandRanges(**out)

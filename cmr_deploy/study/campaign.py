@@ -86,12 +86,12 @@ _CACHE: dict = {}
 
 
 def _policy(job: Job):
-    from cmr_deploy.core import contract as contract_mod
+    from cmr_deploy.core.frameworks.source import read_contract_file
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     pkey = (job.policy, job.contract)
     if pkey not in _CACHE:
-        table = contract_mod.read_toml(job.contract) if job.contract else None
+        table = read_contract_file(job.contract) if job.contract else None
         _CACHE[pkey] = OnnxPolicy(job.policy, table, contract_source=job.contract)
     return _CACHE[pkey]
 

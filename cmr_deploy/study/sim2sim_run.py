@@ -9,12 +9,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from cmr_deploy.core import checks
-from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.frameworks.source import read_contract_file
 from cmr_deploy.evaluate.metrics import METRICS, UNITS
 from cmr_deploy.evaluate.results import run_row, write_results
 from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate, stop_on_sigint
-from cmr_deploy.policy.commands import CommandRanges
+from cmr_deploy.policy.commands import CommandRanges, ranges_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
 from cmr_deploy.sim.noise import NoiseConfig
@@ -37,9 +37,9 @@ class Sim2simOptions:
     resample: float = 4.0
     seed: int = 0
     seeds: int = 1
-    vx: tuple[float, float] = (-0.5, 1.0)
-    vy: tuple[float, float] = (-0.3, 0.3)
-    yaw: tuple[float, float] = (-0.5, 0.5)
+    vx: tuple[float, float] | None = None  # None: the contract's commands, else CommandRanges' default
+    vy: tuple[float, float] | None = None
+    yaw: tuple[float, float] | None = None
     terrains: tuple[str, ...] = ("flat",)
     difficulties: tuple[float, ...] = (0.5,)
     mode: str = "random"
@@ -78,7 +78,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         duration=o.duration,
         resample=o.resample,
         seed=o.seed,
-        commands=CommandRanges(vx=tuple(o.vx), vy=tuple(o.vy), yaw=tuple(o.yaw)),
+        commands=ranges_for({"vx": o.vx, "vy": o.vy, "yaw": o.yaw}, []),  # the options alone, checked now
         noise=noises[0],
         mode=o.mode,
         forward_speed=o.forward_speed,
@@ -93,10 +93,13 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         checks.integer("--web", o.web_port, 1, 65535)
     if o.metrics_out and o.metrics_out.suffix.lower() == ".csv":
         raise CmrError(f"--metrics-out {o.metrics_out}: give the JSON path; the CSV is written beside it")
-    contract = contract_mod.read_toml(o.contract_path) if o.contract_path else None  # with the policy's metadata
+    contract = read_contract_file(o.contract_path) if o.contract_path else None  # with the policy's metadata
     policies = [
         OnnxPolicy(p, contract, contract_source=o.contract_path and str(o.contract_path)) for p in o.policy_paths
     ]
+    commands = ranges_for({"vx": o.vx, "vy": o.vy, "yaw": o.yaw}, [p.contract for p in policies])
+    base = replace(base, commands=commands)
+    cfgs = [replace(c, commands=commands) for c in cfgs]
     if o.robot is not None:  # before any worker or recording starts: the robot file binds every contract
         from cmr_deploy.sim.env import build_model
         from cmr_deploy.sim.terrain import make_terrain

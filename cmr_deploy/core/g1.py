@@ -1,0 +1,24 @@
+"""The Unitree G1's motor table: Unitree SDK motor index -> joint name (the order of `motor_cmd` and
+`motor_state` in unitree_hg's LowCmd_ and LowState_, and of the frameworks' `joint_sdk_names`).
+
+0-11 legs (left, then right: hip pitch, roll, yaw, knee, ankle pitch, roll), 12-14 waist (yaw, roll,
+pitch), 15-21 left arm, 22-28 right arm (shoulder pitch, roll, yaw, elbow, wrist roll, pitch, yaw).
+The names are the joint names of the G1 MJCF (the project's and Unitree's): joints are bound by name.
+"""
+
+from __future__ import annotations
+
+_LEG = ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+_ARM = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
+
+G1_MOTORS: tuple[str, ...] = (
+    *(f"left_{j}_joint" for j in _LEG),
+    *(f"right_{j}_joint" for j in _LEG),
+    "waist_yaw_joint",
+    "waist_roll_joint",
+    "waist_pitch_joint",
+    *(f"left_{j}_joint" for j in _ARM),
+    *(f"right_{j}_joint" for j in _ARM),
+)
+G1_LEGS = G1_MOTORS[:12]  # the 12-DOF policies' joints (unitree_rl_gym), in motor order
+MOTOR_INDEX = {name: i for i, name in enumerate(G1_MOTORS)}
