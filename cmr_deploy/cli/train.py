@@ -21,12 +21,16 @@ from cmr_deploy.core.errors import CmrError
 )
 @click.option("--method", type=click.Choice(["cmr", "him", "lcp", "naive"]), default="cmr", show_default=True)
 @click.option(
-    "--out", type=click.Path(path_type=Path), help="Checkpoint to write (default checkpoints/<method>_g1_29dof.pt)."
+    "--out", type=click.Path(path_type=Path), help="Checkpoint (default checkpoints/<method>_g1_<teacher's DOF>dof.pt)."
 )
 @click.option(
     "--teacher", type=click.Path(path_type=Path), help="Teacher ONNX (default ../shared/teachers/ppo_g1_29dof.onnx)."
 )
-@click.option("--teacher-contract", type=click.Path(path_type=Path), help="Teacher contract TOML.")
+@click.option(
+    "--teacher-contract",
+    type=click.Path(path_type=Path),
+    help="Teacher contract: TOML or a deploy config (default: with --teacher, its ONNX metadata).",
+)
 @click.option("--iterations", default=3000, show_default=True, type=int)
 @click.option("--minutes", default=0.0, show_default=True, type=float, help="Wall-clock budget (0: none).")
 @click.option("--envs", default=64, show_default=True, type=int)
@@ -150,7 +154,17 @@ def main(
         return _train_ppo(
             out, teacher, teacher_contract, iterations, minutes, envs, workers, seed, resume, smoke, alpha_proprio
         )
-    out = str(out or Path("checkpoints") / f"{method}_g1_29dof.pt")
+    from cmr_deploy.learn.teacher import carries_contract
+    from cmr_deploy.learn.teacher import teacher_contract as contract_of
+
+    if teacher and not teacher_contract and carries_contract(str(teacher)):
+        teacher_contract = ""  # a cmr-export teacher: its contract from its own metadata
+    if out is None:  # checkpoints/<method>_g1_<the teacher's action joints>dof.pt
+        dof = 29
+        if teacher and teacher_contract is not None:
+            dof = len(contract_of(str(teacher), str(teacher_contract)).action_joints)
+        out = Path("checkpoints") / f"{method}_g1_{dof}dof.pt"
+    out = str(out)
     checks.output_file("--out", Path(out))
     workers = TrainConfig.workers if workers is None else workers
     if smoke:
@@ -208,7 +222,7 @@ def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
     """Either algorithm: the teacher overrides, the run, its one-line summary."""
     if teacher:
         cfg.teacher = str(teacher)
-    if teacher_contract:
+    if teacher_contract is not None:  # "" (with --teacher alone): the teacher ONNX's own metadata
         cfg.teacher_contract = str(teacher_contract)
     infos = run(cfg, resume=resume, echo=lambda s: click.echo(s, err=True))
     click.echo(f"{cfg.out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")

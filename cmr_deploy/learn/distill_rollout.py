@@ -9,11 +9,10 @@ import numpy as np
 import torch
 
 from cmr_deploy.core import contract as contract_mod
-from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.learn.distill import TrainConfig
 from cmr_deploy.learn.layout import Plan, group_terrains
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
-from cmr_deploy.learn.nn.perceptive import mlp_from_onnx
+from cmr_deploy.learn.teacher import Teacher, teacher_contract
 from cmr_deploy.policy.commands import CommandRanges, sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
 from cmr_deploy.sim.env import G1Env
@@ -90,9 +89,10 @@ class Collector:
 
     def __init__(self, cfg: TrainConfig, plan: Plan, model: ActorCritic | None = None):
         self.cfg = cfg
-        teacher_c = load_contract_file(cfg.teacher_contract)
+        teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
         student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
-        self.teacher = mlp_from_onnx(cfg.teacher).eval()  # the ONNX teacher's weights, batched in torch
+        # the teacher on all of this process's environments at once (its recurrent state per environment)
+        self.teacher = Teacher(cfg.teacher, teacher_c, sum(n for _, n in plan))
         # a worker's own copy of the student (weights sent with each request), or the learner's model
         self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if model is None else model
         terrain = group_terrains(cfg)
@@ -120,8 +120,8 @@ class Collector:
             cmds = [g.command() for g in groups]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
                 t_obs[a:b], s_a[t, a:b], s_b[t, a:b], v[t, a:b] = g.observe(c)
+            a_t[t] = self.teacher(t_obs)
             with torch.inference_mode():
-                a_t[t] = self.teacher(torch.from_numpy(t_obs)).numpy()
                 if student_acts:
                     act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
                 else:
@@ -129,6 +129,8 @@ class Collector:
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
                 d, f, e = g.step(act[a:b], c)
                 done[t, a:b] = d
+                if self.teacher.recurrent and d.any():  # restarted episodes: the teacher's state from zero
+                    self.teacher.reset(a + np.flatnonzero(d))
                 falls += int(f.sum())
                 err += float(e.sum())
         return {

@@ -17,7 +17,6 @@ import torch
 
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import workers
 from cmr_deploy.learn.distill import (
@@ -32,6 +31,7 @@ from cmr_deploy.learn.layout import check_layout, layout, proportional
 from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.models import METHODS, ActorCritic, ArchConfig
 from cmr_deploy.learn.storage import ChunkBuffer, Minibatch
+from cmr_deploy.learn.teacher import teacher_contract
 
 
 def start_workers(cfg: TrainConfig) -> tuple[list, list]:
@@ -58,12 +58,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
         raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
     check_layout(cfg)
     compiled = learner_compiled(cfg.compile, cfg.method)  # a bad choice fails before anything starts
-    for p in (cfg.teacher, cfg.teacher_contract):
-        if Path(p).is_dir():
-            raise CmrError(f"{p}: is a folder, expected a file")
-        if not Path(p).is_file():
-            raise CmrError(f"file not found: {p}")
-    teacher_c = load_contract_file(cfg.teacher_contract)
+    teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c))

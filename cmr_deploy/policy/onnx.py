@@ -111,10 +111,11 @@ class OnnxPolicy:
         if extra:
             raise CmrError(f"policy file {path}: input '{sorted(extra)[0]}' is not described by the contract")
         self.latent_dim = outputs[contract.latent_output][-1] if contract.latent_output else 0
-        # batchable: a dynamic first (batch) dimension on every input and output, and no recurrent
-        # state (whose batch axis need not be the first: rsl_rl's LSTM state is (layers, batch, hidden))
+        # batchable: a dynamic first (batch) dimension on every input and output, recurrent state
+        # included (cmr-export's [batch, layers, hidden]; a state whose batch axis is not the first, as
+        # rsl_rl's (layers, batch, hidden), has a fixed first dimension and runs one instance at a time)
         dims0 = [v[0] if v else 1 for v in (*inputs.values(), *outputs.values())]
-        self.batchable = not contract.recurrent and all(not isinstance(d, int) for d in dims0)
+        self.batchable = all(not isinstance(d, int) for d in dims0)
         self._io = (inputs, outputs)
         self._single = (self.session, self._io)  # the model as given, for batches of one
         self._batched = (self.session, self._io) if self.batchable else None

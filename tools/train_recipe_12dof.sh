@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v1": DAgger from unitree_rl_gym's G1 LSTM
+# policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
+# contract; its LSTM state carried per environment and zeroed with each episode), the student on the
+# paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
+# 12 joint positions and velocities, the 15 x 15 height map, the last 12-DOF action, the teacher's gait
+# clock, a 6-frame proprioceptive history), the 17 upper-body joints locked at 0 rad as in the
+# teacher's model.
+#
+#   stage 1 (the paper's setting): height-map noise alpha 1 only, flat and uneven terrain, difficulty
+#           U(0, 0.6), beta 1 -> 0 over 40 % of it; S1 iterations;
+#   stage 2 (from stage 1): proprioceptive noise alpha ~ U(0, 2) per episode as well, difficulty
+#           U(0, 0.9), pure DAgger (beta 0); S2 iterations.
+# Every iteration collects 64 x 8 = 512 samples, so each method gets (S1 + S2) x 512 samples. The
+# learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
+# is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
+# in the checkpoint's history).
+#
+#   bash tools/train_recipe_12dof.sh        # METHODS="cmr him" for some
+#
+# Resumable: a finished stage (its .done marker) is skipped, an interrupted one resumes from its state
+# file. Logs: checkpoints/train12_<method>_stage<k>.log; stages in checkpoints/stages/; the last stage
+# to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RECIPE=${RECIPE:-fair12-v1}
+S1=${S1:-2000}
+S2=${S2:-1000}
+SEED=${SEED:-0}
+GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
+METHODS=${METHODS:-"cmr him lcp naive"}
+SHARED=${SHARED:-../shared/teachers}
+TEACHER=checkpoints/stages/urg_teacher_g1_12dof.onnx  # the teacher's export: shared data, never committed
+mkdir -p checkpoints/stages
+[ -f "$TEACHER" ] || cmr-export "$SHARED/urg_g1_12dof_lstm.pt" --contract "$SHARED/unitree_rl_gym_g1.yaml" -o "$TEACHER"
+stage() {  # stage <method> <k> <out> <iterations> [options...]
+  local m=$1 k=$2 out=$3 its=$4
+  shift 4
+  if [ ! -f "checkpoints/stages/${m}_12dof_stage${k}.done" ]; then
+    cmr-train --method "$m" --teacher "$TEACHER" --recipe "$RECIPE" --seed "$SEED" --gp-weight "$GP_WEIGHT" \
+      --envs 64 --steps 8 --updates 4 --batch 512 --keep-up --iterations "$its" --out "$out" --resume "$@" \
+      2> "checkpoints/train12_${m}_stage${k}.log"
+    rm -f "${out%.pt}.state.pt"
+    touch "checkpoints/stages/${m}_12dof_stage${k}.done"
+  fi
+}
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  stage "$m" 1 "${s}_stage1.pt" "$S1"
+  stage "$m" 2 "checkpoints/${m}_g1_12dof.pt" "$S2" --init "${s}_stage1.pt" --alpha-proprio 2 --beta-zero 0 \
+    --max-difficulty 0.9
+  cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
+done
