@@ -1,0 +1,100 @@
+"""cmr-deploy: run an ONNX policy on a G1 over Unitree's DDS (or on cmr-robot-sim), safely (`real.runtime`)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+
+
+@command(name="cmr-deploy")
+@click.option("--policy", required=True, type=click.Path(path_type=Path), help="ONNX policy (its contract inside).")
+@click.option("--contract", type=click.Path(path_type=Path), help="Contract: TOML or a deploy config (as cmr-sim2sim).")
+@click.option("--interface", default="lo", show_default=True, help="Network interface to the robot (e.g. eth0).")
+@click.option(
+    "--domain", default=1, show_default=True, type=int, help="DDS domain: 0 on a real G1, 1 for the emulator."
+)
+@click.option(
+    "--arm",
+    is_flag=True,
+    help="Run the whole sequence unattended: damping, ramp, hold, policy (for rehearsals and tests).",
+)
+@click.option("--duration", default=0.0, show_default=True, type=float, help="With --arm: s of policy, then damping.")
+@click.option(
+    "--commands", type=click.Path(path_type=Path), help="Command script (JSON: t, vx, vy, yaw) instead of sticks."
+)
+@click.option("--height-map", help="Source of a height-map term: flat[:PELVIS_HEIGHT_M] (flat ground).")
+@click.option("--wait", "wait_s", default=5.0, show_default=True, type=float, help="s to wait for the first LowState.")
+@click.option(
+    "--ramp", "ramp_s", default=2.0, show_default=True, type=float, help="s from the measured to the default pose."
+)
+@click.option("--hold", "hold_s", default=1.0, show_default=True, type=float, help="With --arm: s at the default pose.")
+@click.option("--watchdog-ms", default=50.0, show_default=True, type=float, help="Stale LowState after this: damping.")
+@click.option("--slew", default=50.0, show_default=True, type=float, help="Largest target change, rad/s.")
+@click.option(
+    "--margin", default=0.05, show_default=True, type=float, help="Targets stay this far inside the ranges, rad."
+)
+@click.option("--mode-machine", type=int, help="Accept this mode_machine besides the known G1 29-DOF ones.")
+@click.option(
+    "--log",
+    type=click.Path(path_type=Path),
+    default=Path("cmr-deploy.mcap"),
+    show_default=True,
+    help="MCAP log of every LowState and LowCmd and each state change.",
+)
+@one_line_errors
+def main(
+    policy,
+    contract,
+    interface,
+    domain,
+    arm,
+    duration,
+    commands,
+    height_map,
+    wait_s,
+    ramp_s,
+    hold_s,
+    watchdog_ms,
+    slew,
+    margin,
+    mode_machine,
+    log,
+):
+    """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
+    from cmr_deploy.core import checks
+    from cmr_deploy.real.runtime import DeployConfig, run
+
+    checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
+    checks.number("--wait", wait_s, 0.0, 3600.0, lo_open=True)
+    checks.number("--ramp", ramp_s, 0.1, 60.0)
+    checks.number("--hold", hold_s, 0.0, 3600.0)
+    checks.number("--watchdog-ms", watchdog_ms, 4.0, 1000.0)
+    checks.number("--slew", slew, 0.1, 1000.0)
+    checks.number("--margin", margin, 0.0, 0.5)
+    checks.output_file("--log", log)
+    cfg = DeployConfig(
+        policy=policy,
+        contract=contract,
+        interface=interface,
+        domain=domain,
+        arm=arm,
+        duration=duration,
+        commands=commands,
+        height_map=height_map,
+        wait_s=wait_s,
+        ramp_s=ramp_s,
+        hold_s=hold_s,
+        watchdog_ms=watchdog_ms,
+        slew=slew,
+        margin=margin,
+        mode_machine=mode_machine,
+        log=log,
+    )
+    out = run(cfg, echo=lambda s: click.echo(s, err=True))
+    if arm and duration and not out["completed"]:  # an unattended run that ended in damping early
+        click.echo(f"run ended in damping before --duration: {out['latched']}", err=True)
+        sys.exit(3)

@@ -1,0 +1,64 @@
+"""cmr-robot-sim: the project's G1 in MuJoCo behind the robot's DDS wire, to rehearse cmr-deploy (`real.emulator`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+
+
+@command(name="cmr-robot-sim")
+@click.option("--interface", default="lo", show_default=True, help="Network interface DDS binds to.")
+@click.option("--domain", default=1, show_default=True, type=int, help="DDS domain (simulators: 1; a real G1: 0).")
+@click.option("--terrain", default="flat", show_default=True, help="An evaluation terrain (cmr-sim2sim's names).")
+@click.option("--difficulty", default=0.5, show_default=True, type=float, help="Terrain difficulty in [0, 1].")
+@click.option("--seed", default=0, show_default=True, type=int, help="Terrain seed and fault draws.")
+@click.option("--mode-machine", default=5, show_default=True, type=int, help="The mode_machine it reports.")
+@click.option(
+    "--gantry",
+    "band_s",
+    default=3.5,
+    show_default=True,
+    type=float,
+    help="s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
+)
+@click.option("--duration", default=0.0, show_default=True, type=float, help="s to run (0: until Ctrl-C).")
+@click.option("--remote", type=click.Path(path_type=Path), help="Wireless remote script (JSON: t, buttons, sticks).")
+@click.option(
+    "--fault",
+    "faults",
+    multiple=True,
+    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, freeze_imu, stop, die (repeatable).",
+)
+@click.option("--truth", type=click.Path(path_type=Path), help="Write the true base motion here at the end (JSON).")
+@one_line_errors
+def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, duration, remote, faults, truth):
+    """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
+    from cmr_deploy.core import checks
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.real.emulator import EmulatorConfig, Fault, run
+    from cmr_deploy.sim.terrain import PAPER_NAMES, TERRAINS
+
+    terrain = PAPER_NAMES.get(terrain, terrain)
+    if terrain not in TERRAINS:
+        raise CmrError(f"--terrain: unknown terrain '{terrain}' (known: {', '.join(TERRAINS)})")
+    checks.number("--difficulty", difficulty, 0.0, 1.0)
+    checks.integer("--mode-machine", mode_machine, 0, 255)
+    checks.number("--gantry", band_s, 0.0, 3600.0)
+    checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
+    cfg = EmulatorConfig(
+        interface=interface,
+        domain=domain,
+        terrain=terrain,
+        difficulty=difficulty,
+        seed=seed,
+        mode_machine=mode_machine,
+        band_s=band_s,
+        duration=duration,
+        remote=str(remote) if remote else None,
+        truth=truth,
+        faults=[Fault.parse(f) for f in faults],
+    )
+    run(cfg, echo=lambda s: click.echo(s, err=True))

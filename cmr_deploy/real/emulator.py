@@ -1,0 +1,311 @@
+"""A G1 that speaks the robot's wire: the project's G1 in MuJoCo (the one environment, `sim.env.G1Env`,
+on any evaluation terrain) behind rt/lowstate and rt/lowcmd, for rehearsing `cmr-deploy` with no robot.
+
+What it does as the G1 does: LowState at 500 Hz with a `tick` (ms since start), the vendor's CRC and a
+`mode_machine`; the IMU from the pelvis IMU site (quaternion w, x, y, z, body to world; gyroscope rad/s
+and accelerometer m/s^2 in the pelvis frame); motors in motor order (`core.g1`). It takes the newest
+LowCmd, checks its CRC and `mode_machine` (frames that fail are dropped, as the robot drops them), and
+applies each enabled motor's PD with the latest command at every physics step (500 Hz):
+tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the joint's effort limit; a disabled
+motor (mode 0) or no command yet: no torque. A wireless remote is fed from a script of stick and
+button values.
+
+What it does not: the robot's own controllers, motor dynamics beyond MuJoCo's armature and damping,
+sensor noise, the real network. It runs in real time (a deadline loop; overruns are counted); there is
+no lockstep mode, so tests see real scheduling jitter, as a robot would.
+
+A gantry holds the pelvis (a spring-damper on its position and orientation) until `band_s` seconds
+after the first command that holds a pose (kp > 0: cmr-deploy's ramp), as a real G1 hangs on its
+gantry through damping, the ramp and the hold and is lowered as the policy takes over; the default
+3.5 s is cmr-deploy's ramp (2 s) and hold (1 s) and half a second of the policy.
+
+Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from start): drop (a fraction VALUE of
+LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
+crc (LowState sent with a wrong CRC), freeze_imu (the IMU stops changing), stop (no LowState from then
+on), die (the process exits).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from cmr_deploy.core import checks
+from cmr_deploy.core.contract import PolicyContract, Term
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.real import wire
+from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.terrain import make_terrain
+
+RATE = 500.0  # Hz: LowState and physics
+FAULTS = ("drop", "delay", "duplicate", "crc", "freeze_imu", "stop", "die")
+MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
+STAND = {"hip_pitch": -0.1, "knee": 0.3, "ankle_pitch": -0.2}  # rad: the pose it spawns in on the gantry
+BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    start: float  # s from start
+    duration: float = math.inf  # s
+    value: float = 0.0
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.start + self.duration
+
+    @classmethod
+    def parse(cls, text: str) -> Fault:
+        """KIND@START[+DURATION][:VALUE], e.g. stop@5, drop@2+1:0.5, delay@3+2:40."""
+        where = f"--fault {text}"
+        kind, at, rest = text.partition("@")
+        if kind not in FAULTS or not at:
+            raise CmrError(f"{where}: expected KIND@START[+DURATION][:VALUE] with KIND one of {', '.join(FAULTS)}")
+        rest, _, value = rest.partition(":")
+        start, _, dur = rest.partition("+")
+        try:
+            f = cls(kind, float(start), float(dur) if dur else math.inf, float(value) if value else 0.0)
+        except ValueError:
+            raise CmrError(f"{where}: START, DURATION and VALUE must be numbers") from None
+        checks.number(f"{where}: START", f.start, 0.0)
+        checks.number(f"{where}: DURATION", f.duration if f.duration != math.inf else 1.0, 0.0, lo_open=True)
+        if kind == "drop":
+            checks.number(f"{where}: VALUE (fraction dropped)", f.value, 0.0, 1.0)
+        if kind == "delay":
+            checks.number(f"{where}: VALUE (ms)", f.value, 0.0, 5000.0)
+        return f
+
+
+@dataclass
+class EmulatorConfig:
+    interface: str = "lo"
+    domain: int = 1
+    terrain: str = "flat"
+    difficulty: float = 0.5
+    seed: int = 0
+    mode_machine: int = MODE_MACHINE
+    band_s: float = 3.5  # s the gantry holds after the first command with kp > 0 (0: no gantry)
+    duration: float = 0.0  # s; 0: until interrupted
+    remote: str | None = None  # a JSON script: [{"t": s, "buttons": ["start"], "lx": .., "ly": .., "rx": ..}]
+    faults: list[Fault] = field(default_factory=list)
+    robot: Path | None = None
+    truth: Path | None = None  # write the true base motion here at the end (JSON), for rehearsal metrics
+
+
+def motor_contract() -> PolicyContract:
+    """Every G1 motor a joint, no gains (the emulator's actuators are torque motors), 500 Hz."""
+    n = len(G1_MOTORS)
+    stand = [next((v for k, v in STAND.items() if f"_{k}_" in j), 0.0) for j in G1_MOTORS]
+    return PolicyContract(joint_names=list(G1_MOTORS), default_pos=stand, kp=[0.0] * n, kd=[0.0] * n,
+                          terms=[Term("command")], action_joints=[], sim_dt=1.0 / RATE, decimation=1,
+                          name="emulator")  # fmt: skip
+
+
+def load_remote(path: str | None) -> list[dict]:
+    if path is None:
+        return []
+    try:
+        script = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise CmrError(f"--remote: file not found: {path}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise CmrError(f"--remote {path}: not valid JSON ({e})") from None
+    if not isinstance(script, list) or not all(isinstance(e, dict) and "t" in e for e in script):
+        raise CmrError(f'--remote {path}: expected a list of {{"t": s, ...}} entries')
+    for e in script:
+        unknown = set(e) - {"t", "buttons", "lx", "ly", "rx", "ry", "l2"}
+        if unknown:
+            raise CmrError(f"--remote {path}: unknown key '{sorted(unknown)[0]}'")
+        bad = [b for b in e.get("buttons", []) if b not in wire.BUTTONS]
+        if bad:
+            raise CmrError(f"--remote {path}: unknown button '{bad[0]}' (known: {', '.join(wire.BUTTONS)})")
+    return sorted(script, key=lambda e: e["t"])
+
+
+def _remote_at(script: list[dict], t: float) -> np.ndarray:
+    cur = next((e for e in reversed(script) if e["t"] <= t), None)
+    if cur is None:
+        return np.zeros(40, np.uint8)
+    bits = sum(1 << wire.BUTTONS[b] for b in cur.get("buttons", []))
+    return wire.remote_bytes(bits, cur.get("lx", 0.0), cur.get("rx", 0.0), cur.get("ry", 0.0), cur.get("l2", 0.0),
+                             cur.get("ly", 0.0))  # fmt: skip
+
+
+class Emulator:
+    """The simulated G1 (no DDS here: `step(cmd)` -> LowState record), so tests can drive it directly."""
+
+    def __init__(self, cfg: EmulatorConfig):
+        self.cfg = cfg
+        contract = motor_contract()
+        env_cfg = EnvConfig(robot=cfg.robot) if cfg.robot else EnvConfig()
+        self.env = env = G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg)
+        m, self.data = env.model, env.data
+        act = env.robot.act_idx
+        m.actuator_gainprm[act, 0] = 1.0  # torque motors: tau = ctrl, clamped to the actuator's force range
+        m.actuator_biasprm[act, :3] = 0.0
+        self.act, self.qadr, self.dadr = act, env.robot.qpos_idx, env.robot.dof_idx
+        lim = m.actuator_forcerange[act]
+        self.effort = np.where(m.actuator_forcelimited[act].astype(bool), np.abs(lim).min(axis=1), np.inf)
+        self.gyro = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_ang_vel")]
+        self.acc = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_lin_acc")]
+        if min(self.gyro, self.acc) < 0:
+            raise CmrError("robot model: needs the pelvis IMU sensors imu_ang_vel and imu_lin_acc")
+        self.pelvis = env.robot.base_body
+        self.home = self.data.qpos[env.qadr : env.qadr + 7].copy()
+        self.cmd = wire.new_cmd()  # the newest accepted command (all motors disabled at first)
+        self.state = wire.new_state()
+        self.state["mode_machine"] = cfg.mode_machine
+        self.state["version"] = (1, 0)
+        self.remote = load_remote(cfg.remote)
+        self.t = 0.0
+        self.enabled_at: float | None = None  # when a command first enabled the motors
+        self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0}
+        self.k = 0
+        self.truth: dict[str, list] = {"t": [], "heading_velocity": [], "height": [], "tilt": []}
+
+    def accept(self, rec: np.ndarray) -> bool:
+        """Take a LowCmd as the robot would: a bad CRC or another mode_machine is dropped."""
+        if not wire.crc_ok(rec):
+            self.counts["crc_bad"] += 1
+            return False
+        if int(rec["mode_machine"]) != self.cfg.mode_machine:
+            self.counts["foreign_mode_machine"] += 1
+            return False
+        self.cmd = rec
+        self.counts["cmd"] += 1
+        mc = rec["motor_cmd"]
+        if self.enabled_at is None and np.any((mc["mode"][: len(G1_MOTORS)] == 1) & (mc["kp"][: len(G1_MOTORS)] > 0)):
+            self.enabled_at = self.t  # the first command that holds a pose (damping frames have kp 0)
+        return True
+
+    def _band(self) -> None:
+        d = self.data
+        xfrc = d.xfrc_applied[self.pelvis]
+        release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
+        if self.cfg.band_s <= 0 or release:
+            xfrc[:] = 0.0
+            return
+        q, v = self.env.qadr, self.env.vadr
+        xfrc[:3] = BAND_K * (self.home[:3] - d.qpos[q : q + 3]) - BAND_D * d.qvel[v : v + 3]
+        err = np.zeros(3)
+        mujoco.mju_subQuat(err, self.home[3:7], d.qpos[q + 3 : q + 7])  # body-frame rotation to home
+        rot = d.xmat[self.pelvis].reshape(3, 3)
+        xfrc[3:] = rot @ (BAND_KR * err - BAND_DR * d.qvel[v + 3 : v + 6])
+
+    def step(self) -> np.ndarray:
+        """One physics step (1/RATE s) under the newest command; the LowState that follows it."""
+        d, mc, n = self.data, self.cmd["motor_cmd"], len(G1_MOTORS)
+        q, dq = d.qpos[self.qadr], d.qvel[self.dadr]
+        on = mc["mode"][:n] == 1
+        # tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the effort limit; disabled: none
+        tau = mc["tau"][:n] + mc["kp"][:n] * (mc["q"][:n] - q) + mc["kd"][:n] * (mc["dq"][:n] - dq)
+        d.ctrl[self.act] = np.where(on, np.clip(tau, -self.effort, self.effort), 0.0)
+        self._band()
+        mujoco.mj_step(self.env.model, d)
+        self.t += 1.0 / RATE
+        self.k += 1
+        if self.k % 10 == 0:  # every 20 ms: the truth cmr-sim2sim's metrics use
+            b = self.env.base
+            self.env._gather(0)
+            self.truth["t"].append(self.t)
+            self.truth["heading_velocity"].append(b.heading_velocity()[0].copy())  # vx, vy (m/s), yaw rate
+            self.truth["height"].append(self.pelvis_height())
+            self.truth["tilt"].append(float(np.arccos(np.clip(-b.projected_gravity[0, 2], -1, 1))))
+        return self._state(tau=d.actuator_force[self.act])
+
+    def _state(self, tau: np.ndarray) -> np.ndarray:
+        d, s, n = self.data, self.state, len(G1_MOTORS)
+        s["tick"] = int(round(self.t * 1000.0)) & 0xFFFFFFFF  # ms
+        imu = s["imu_state"]
+        frozen = any(f.kind == "freeze_imu" and f.active(self.t) for f in self.cfg.faults)
+        if not frozen:
+            qa = self.env.qadr
+            imu["quaternion"] = d.qpos[qa + 3 : qa + 7]  # w, x, y, z: pelvis to world
+            # the pelvis's angular velocity after the step (body frame: the free joint's qvel[3:6], what the
+            # pelvis IMU site measures; MuJoCo's gyro sensor holds the value from before the step)
+            imu["gyroscope"] = d.qvel[self.env.vadr + 3 : self.env.vadr + 6]
+            imu["accelerometer"] = d.sensordata[self.acc : self.acc + 3]  # from the step's start
+            w, x, y, z = d.qpos[qa + 3 : qa + 7]
+            imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                          math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+                          math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))  # fmt: skip
+        ms = s["motor_state"]
+        ms["q"][:n] = d.qpos[self.qadr]
+        ms["dq"][:n] = d.qvel[self.dadr]
+        ms["tau_est"][:n] = tau
+        ms["mode"][:n] = self.cmd["motor_cmd"]["mode"][:n]
+        if self.remote:
+            s["wireless_remote"] = _remote_at(self.remote, self.t)
+        return wire.sign(s)
+
+    def pelvis_height(self) -> float:
+        """m above the terrain below the pelvis (for the flat-ground height map's error)."""
+        p = self.data.qpos[self.env.qadr : self.env.qadr + 3]
+        return float(p[2] - self.env.terrain.height_at_point(float(p[0]), float(p[1])))
+
+
+def run(cfg: EmulatorConfig, echo=print) -> dict:
+    """Serve the emulated G1 on DDS in real time until `duration` (or Ctrl-C, or a die fault)."""
+    from cmr_deploy.real.dds import Bus
+
+    emu = Emulator(cfg)
+    bus = Bus(cfg.interface, cfg.domain)
+    out, inp = bus.writer(wire.STATE_TOPIC), bus.reader(wire.CMD_TOPIC)
+    rng = np.random.default_rng(cfg.seed)
+    delayed: deque = deque()
+    period = 1.0 / RATE
+    echo(f"G1 emulator on {cfg.interface}, domain {cfg.domain}: {cfg.terrain} terrain, mode_machine "
+         f"{cfg.mode_machine}, gantry until {cfg.band_s:g} s after the first command with kp > 0")  # fmt: skip
+    sent = overruns = 0
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))  # ends as Ctrl-C does
+    t0 = time.monotonic()
+    k = 0
+    try:
+        while not cfg.duration or emu.t < cfg.duration:
+            got = inp.take()
+            if got is not None:
+                emu.accept(got[0])
+            rec = emu.step()
+            t = emu.t
+            active = {f.kind: f for f in cfg.faults if f.active(t)}
+            if "die" in active:
+                echo(f"fault: die at {t:.3f} s")
+                os._exit(3)
+            now = time.monotonic()
+            if "stop" not in active and not ("drop" in active and rng.random() < active["drop"].value):
+                data = wire.STATE_LAYOUT.to_cdr(rec)
+                if "crc" in active:
+                    bad = rec.copy()
+                    bad["crc"] ^= 0x1
+                    data = wire.STATE_LAYOUT.to_cdr(bad)
+                copies = 2 if "duplicate" in active else 1
+                due = now + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
+                delayed.extend([(due, data)] * copies)
+            while delayed and delayed[0][0] <= now:
+                out.write_bytes(delayed.popleft()[1])
+                sent += 1
+            k += 1
+            wait = t0 + k * period - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                overruns += 1
+    except KeyboardInterrupt:
+        pass
+    stats = {"steps": k, "sent": sent, "overruns": overruns, **emu.counts}
+    if cfg.truth is not None:
+        from cmr_deploy.core.fileio import atomic_write_json
+
+        atomic_write_json(cfg.truth, {"stats": stats, **{k: np.asarray(v).tolist() for k, v in emu.truth.items()}})
+    echo("emulator: " + ", ".join(f"{a} {b}" for a, b in stats.items()))
+    return stats

@@ -1,0 +1,401 @@
+"""cmr-deploy's loop: one ONNX policy with its contract on a G1 over DDS (or the emulator behind the same
+wire).
+
+One thread, a deadline loop at 500 Hz (the writer's rate): each tick takes the newest LowState, runs the
+watchdog and the state machine, and sends one LowCmd; every `control_dt / 0.002` ticks in the policy
+state it builds the observation (the one `ObservationBuilder`, fed by `state.StateSource`) and calls the
+policy. Every frame passes `safety.limit` before it is signed and sent.
+
+States, each change printed and logged: waiting (for the first LowState; a one-line error after
+`wait_s`) -> damping -> ramp (from the measured pose to the default pose over ramp_s) -> hold -> policy
+-> damping. With `arm` the sequence runs unattended (damping damping_s, ramp, hold hold_s, policy for
+`duration`); without it the remote's buttons (or keys on a terminal) move it on: start = ramp, A =
+policy, B = damping (latched), select = damping and exit. The policy never starts by itself. Any
+stale state (no LowState for watchdog_ms, or a tick that stops advancing), a non-finite action, a fall
+(tilt > fall_tilt) -> damping, latched until the run ends; SIGINT / SIGTERM -> damping frames for
+exit_damping_s, then exit; so does any error.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
+from cmr_deploy.real import safety, wire
+from cmr_deploy.real.commands import CommandInput, load_script
+from cmr_deploy.real.state import FLAT, StateSource, gravity_of, motor_indices
+
+TICK = 0.002  # s: the writer's period (500 Hz)
+KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)"}  # as users report them
+# motors a contract does not drive (a 12-DOF policy's waist and arms) are held at their locked angle
+# with unitree_rl_gym deploy_real's gains (kps / kds for the legs, arm_waist_kps / kds), per motor
+HOLD_KP = np.array([100.0, 100, 100, 150, 40, 40] * 2 + [300.0] * 3 + [100, 100, 50, 50, 20, 20, 20] * 2)
+HOLD_KD = np.array([2.0, 2, 2, 4, 2, 2] * 2 + [3.0] * 3 + [2, 2, 2, 2, 1, 1, 1] * 2)
+
+
+@dataclass
+class DeployConfig:
+    policy: Path
+    contract: Path | None = None
+    interface: str = "lo"
+    domain: int = 1  # 1: a simulator on lo; a real G1: 0 on its network interface
+    arm: bool = False
+    wait_s: float = 5.0
+    damping_s: float = 1.0
+    ramp_s: float = 2.0
+    hold_s: float = 1.0
+    duration: float = 0.0  # s of policy with --arm (0: until stopped)
+    commands: Path | None = None
+    height_map: str | None = None  # "flat" or "flat:PELVIS_HEIGHT_M"
+    watchdog_ms: float = 50.0
+    margin: float = 0.05  # rad inside each joint's range
+    slew: float = 50.0  # rad/s: largest target change rate
+    kp_max_scale: float = 1.5  # gains bounded by this x the contract's (held motors: x the hold gains)
+    fall_tilt: float = 1.0  # rad
+    exit_damping_s: float = 1.0
+    mode_machine: int | None = None  # accept this mode_machine besides the known ones
+    log: Path | None = None
+    robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
+
+
+def _percentiles(x: list[float]) -> dict[str, float]:
+    a = np.asarray(x) * 1000.0
+    if a.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+class Runtime:
+    def __init__(self, cfg: DeployConfig, echo=print):
+        from cmr_deploy.core.frameworks.source import read_contract_file
+        from cmr_deploy.policy.commands import ranges_for
+        from cmr_deploy.policy.observation import GaitClock, ObservationBuilder
+        from cmr_deploy.policy.onnx import OnnxPolicy
+        from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
+
+        self.cfg, self.echo = cfg, echo
+        if cfg.height_map is not None and cfg.height_map.split(":")[0] != FLAT:
+            raise CmrError(f"--height-map {cfg.height_map}: expected flat or flat:PELVIS_HEIGHT (m)")
+        table = read_contract_file(cfg.contract) if cfg.contract else None
+        self.policy = OnnxPolicy(cfg.policy, table, contract_source=cfg.contract and str(cfg.contract))
+        c = self.contract = self.policy.contract
+        self.decim = round(c.control_dt / TICK)
+        if abs(self.decim * TICK - c.control_dt) > 1e-9:
+            raise CmrError(
+                f"contract: control period {c.control_dt:g} s is not a multiple of the {TICK * 1000:g} ms writer"
+            )
+        self.joint_motors = motor_indices(c.joint_names, "contract joint_names")
+        self.action_motors = motor_indices(c.action_joints, "contract action_joints")
+        locked = motor_indices(list(c.locked_joints), "contract locked_joints")
+        driven = set(self.joint_motors.tolist()) | set(locked.tolist())
+        idle = [G1_MOTORS[i] for i in range(len(G1_MOTORS)) if i not in driven]
+        if idle:
+            raise CmrError(f"contract: motor '{idle[0]}' is neither driven nor locked: the robot would leave it limp")
+        pelvis = float(cfg.height_map.split(":")[1]) if cfg.height_map and ":" in cfg.height_map else 0.78
+        self.source = StateSource(c, cfg.height_map, pelvis)
+        self.builder = ObservationBuilder(c, 1)
+        self.clock = GaitClock(c.phase, c.control_dt, 1) if c.phase else None
+        script = load_script(cfg.commands) if cfg.commands else None
+        self.commands = CommandInput(ranges_for({}, [c]), c.control_dt, script)
+        # targets and gains per motor when holding the default pose (the contract's joints; locked ones)
+        n = len(G1_MOTORS)
+        self.default_q, self.kp, self.kd = np.zeros(n), HOLD_KP.copy(), HOLD_KD.copy()
+        self.default_q[self.joint_motors] = c.default_pos
+        self.kp[self.joint_motors], self.kd[self.joint_motors] = c.kp, c.kd
+        for j, a in c.locked_joints.items():
+            self.default_q[MOTOR_INDEX[j]] = a
+        index = {nm: i for i, nm in enumerate(c.joint_names)}
+        sel = [index[j] for j in c.action_joints]
+        self.offset = np.asarray(c.default_pos)[sel] if c.action_offset is None else np.asarray(c.action_offset)
+        self.scale = np.broadcast_to(np.asarray(c.action_scale, float), (len(sel),))
+        self.clip = np.inf if c.action_clip is None else float(c.action_clip)
+        spec = load_spec(Path(cfg.robot) if cfg.robot else DEFAULT_ROBOT)
+        self.limits = safety.Limits.from_model(spec.compile(), cfg.margin, cfg.slew, TICK,
+                                               cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
+        self.last_action = np.zeros(len(sel))
+        self.state = "waiting"
+        self.latched: str | None = None
+        self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
+        self.completed = False  # --arm: the policy ran its whole --duration
+        self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
+                      "frames_sent": 0, "damped_frames": 0}  # fmt: skip
+        self.periods: list[float] = []
+        self.latency: list[float] = []
+
+    # ------------------------------------------------------------------ state machine
+    def enter(self, state: str, why: str) -> None:
+        if state == self.state:
+            return
+        self.echo(f"state {self.state} -> {state} ({why})")
+        if self.log is not None:
+            self.log.event(kind="state", previous=self.state, state=state, why=why)
+        self.state, self.t_state = state, time.monotonic()
+        if state == "ramp":
+            self.ramp_from = self.frame_q.copy()
+        if state == "policy":
+            self.builder.reset()
+            if self.clock:
+                self.clock.reset()
+            self.policy.reset()
+            self.last_action[:] = 0.0
+            self.t_policy, self.k_policy = time.monotonic(), 0
+
+    def latch(self, why: str) -> None:
+        if self.latched is None:
+            self.latched = why
+            self.echo(f"damping latched: {why}")
+            self.enter("damping", why)
+            if self.cfg.arm and self.ending is None:  # unattended: damp, then end the run
+                self.ending = (time.monotonic() + self.cfg.exit_damping_s, why)
+
+    # ------------------------------------------------------------------ frames
+    def _frame(self, now: float) -> dict[str, np.ndarray]:
+        if self.state == "damping" or self.latched:
+            return safety.damping()
+        if self.state == "ramp":
+            x = min(1.0, (now - self.t_state) / max(self.cfg.ramp_s, 1e-9))
+            q = self.ramp_from + x * (self.default_q - self.ramp_from)
+            return {"q": q, "dq": np.zeros_like(q), "kp": self.kp, "kd": self.kd, "tau": np.zeros_like(q)}
+        q = self.target_q if self.state == "policy" else self.default_q
+        return {"q": q, "dq": np.zeros_like(q), "kp": self.kp, "kd": self.kd, "tau": np.zeros_like(q)}
+
+    def _policy_step(self, rec: np.ndarray, now: float) -> None:
+        cmd = self.commands.update(now - self.t_policy, wire.read_remote(rec["wireless_remote"]))
+        phase = self.clock.sin_cos(cmd[None]) if self.clock else None
+        values = self.source.values(rec, cmd, self.last_action, phase)
+        self.builder.build(values, out=self.policy.input)
+        action, _ = self.policy.run()
+        a = action[0]
+        if not np.isfinite(a).all():
+            self.latch("the policy's action is not finite")
+            return
+        self.last_action = a.astype(float)
+        if self.clock:
+            self.clock.advance()
+        q = self.default_q.copy()
+        q[self.action_motors] = self.offset + self.scale * np.clip(
+            a, -self.clip, self.clip
+        )  # target = offset + s clip(a)
+        self.target_q = q
+        self.k_policy += 1
+
+    def _send(self, frame: dict[str, np.ndarray]) -> np.ndarray:
+        safe, damped = safety.limit(frame, self.last_q if self.state != "damping" else None, self.limits)
+        if damped and not self.latched:
+            self.latch("a frame had a non-finite value")
+        self.stats["damped_frames"] += int(self.state == "damping" or damped)
+        cmd = self.cmd
+        mc = cmd["motor_cmd"]
+        n = len(G1_MOTORS)
+        mc["mode"][:n] = 1
+        for k in ("q", "dq", "kp", "kd", "tau"):
+            mc[k][:n] = safe[k]
+        wire.sign(cmd)
+        data = wire.CMD_LAYOUT.to_cdr(cmd)
+        self.writer.write_bytes(data)
+        t = time.monotonic_ns()
+        if self.log is not None:
+            self.log.lowcmd(data, t)
+        self.stats["frames_sent"] += 1
+        self.last_q = safe["q"]
+        return safe
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> dict:
+        from cmr_deploy.real.dds import Bus
+        from cmr_deploy.real.log import RunLog
+
+        cfg = self.cfg
+        bus = Bus(cfg.interface, cfg.domain)
+        states = bus.reader(wire.STATE_TOPIC)
+        others = bus.reader(wire.CMD_TOPIC)  # before our writer exists: who else writes commands
+        self.log = RunLog(cfg.log) if cfg.log else None
+        self.cmd = wire.new_cmd()
+        self.frame_q = np.zeros(len(G1_MOTORS))
+        self.last_q = None
+        self.target_q = self.default_q.copy()
+        stop = {"why": None}
+
+        def on_signal(sig, _frame):
+            stop["why"] = f"{signal.Signals(sig).name} received"
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            rec, t_rec = self._wait(states)
+            self.cmd["mode_machine"] = rec["mode_machine"]  # copied from the first LowState, as the SDK does
+            time.sleep(0.3)  # discovery: another controller's writer shows up within it
+            if others.writers() > 0:
+                raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
+                               "release the robot's own controller (or stop the other program) first")  # fmt: skip
+            self.writer = bus.writer(wire.CMD_TOPIC)
+            self.frame_q = np.asarray(rec["motor_state"]["q"][: len(G1_MOTORS)], float)
+            self.enter("damping", "first LowState received")
+            try:
+                self._loop(states, rec, t_rec, stop)
+            except BaseException as e:  # any way out of the loop ends in damping frames
+                self.latch(f"error: {type(e).__name__}")
+                self._damp_out()
+                raise
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            if self.log is not None:
+                self.log.close()
+        return self.summary()
+
+    def _damp_out(self) -> None:
+        """Damping frames for exit_damping_s (after an error: the loop is gone, the robot must not be limp)."""
+        t_end = time.monotonic() + self.cfg.exit_damping_s
+        while time.monotonic() < t_end:
+            self._send(safety.damping())
+            time.sleep(TICK)
+
+    def _wait(self, states) -> tuple[np.ndarray, float]:
+        cfg = self.cfg
+        t_end = time.monotonic() + cfg.wait_s
+        while time.monotonic() < t_end:
+            got = states.take()
+            if got is not None:
+                rec, t = got
+                if not wire.crc_ok(rec):
+                    self.stats["crc_bad"] += 1
+                    continue
+                self._self_check(rec)
+                return rec, t
+            time.sleep(0.001)
+        raise CmrError(f"no LowState from a robot on interface {cfg.interface}, domain {cfg.domain} within "
+                       f"{cfg.wait_s:g} s (is the robot on, the interface right, the domain its?)")  # fmt: skip
+
+    def _self_check(self, rec: np.ndarray) -> None:
+        """Refuse to arm with a one-line reason: a foreign mode_machine, gravity with the wrong sign."""
+        mm = int(rec["mode_machine"])
+        if mm not in KNOWN_MODE_MACHINES and mm != self.cfg.mode_machine:
+            known = ", ".join(map(str, KNOWN_MODE_MACHINES))
+            raise CmrError(f"mode_machine {mm} is not a known G1 29-DOF's ({known}): refusing to arm for a robot "
+                           "this contract does not fit (--mode-machine N accepts one)")  # fmt: skip
+        g = gravity_of(rec["imu_state"]["quaternion"])
+        if not np.isfinite(g).all() or abs(np.linalg.norm(g) - 1.0) > 1e-3 or g[2] > 0.0:
+            raise CmrError(f"first LowState: projected gravity {np.round(g, 3).tolist()} points up or is not unit "
+                           "(IMU quaternion order or sign wrong): refusing to arm")  # fmt: skip
+
+    def _loop(self, states, rec: np.ndarray, t_rec: float, stop: dict) -> None:
+        cfg = self.cfg
+        t0 = time.monotonic()
+        k, last_tick, tick_seen, imu_seen = 0, int(rec["tick"]), t_rec, t_rec
+        last_policy = None
+        while True:
+            now = time.monotonic()
+            got = states.take()
+            if got is not None:
+                new, t_new = got
+                if self.log is not None:
+                    self.log.lowstate(wire.STATE_LAYOUT.to_cdr(new), time.monotonic_ns())
+                if not wire.crc_ok(new):
+                    self.stats["crc_bad"] += 1
+                else:
+                    self.stats["states_received"] += 1
+                    tick = int(new["tick"])
+                    if tick == last_tick:
+                        self.stats["tick_repeats"] += 1
+                    else:
+                        if tick - last_tick > 3:  # the robot's tick counts ms; LowState comes every 2
+                            self.stats["tick_gaps"] += 1
+                        imu = new["imu_state"]
+                        if not (np.array_equal(imu["gyroscope"], rec["imu_state"]["gyroscope"])
+                                and np.array_equal(imu["quaternion"], rec["imu_state"]["quaternion"])):  # fmt: skip
+                            imu_seen = t_new  # a live IMU never repeats its gyro and quaternion bit for bit
+                        last_tick, tick_seen = tick, t_new
+                        rec, t_rec = new, t_new
+            stale_ms = (now - t_rec) * 1000.0
+            if stale_ms > cfg.watchdog_ms or (now - tick_seen) * 1000.0 > cfg.watchdog_ms:
+                self.latch(f"stale state: no new LowState tick for {max(stale_ms, (now - tick_seen) * 1000):.0f} ms")
+            elif (now - imu_seen) * 1000.0 > cfg.watchdog_ms:
+                self.latch(f"stale IMU: gyroscope and quaternion unchanged for {(now - imu_seen) * 1000:.0f} ms")
+            if stop["why"] and self.ending is None:
+                self.latch(stop["why"])
+                self.ending = (now + cfg.exit_damping_s, stop["why"])
+            why = self._transitions(rec, now)
+            if why and not stop["why"]:
+                stop["why"] = why
+            if self.state == "policy" and not self.latched and k % self.decim == 0:
+                if last_policy is not None:
+                    self.periods.append(now - last_policy)
+                    if now - last_policy > self.contract.control_dt * 1.5:
+                        self.stats["overruns"] += 1
+                last_policy = now
+                self._policy_step(rec, now)
+                if cfg.arm and cfg.duration and now - self.t_policy >= cfg.duration and self.ending is None:
+                    self.completed = True
+                    self.latch(f"--duration {cfg.duration:g} s of policy done")
+                tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
+                if tilt > cfg.fall_tilt:
+                    self.latch(f"fall: tilt {tilt:.2f} rad > {cfg.fall_tilt:g}")
+                sent_policy = True
+            else:
+                sent_policy = False
+            self.frame_q = self._send(self._frame(now))["q"]
+            if sent_policy:
+                self.latency.append(time.monotonic() - t_rec)
+            if self.ending is not None and now >= self.ending[0]:
+                self.echo(f"exit after {cfg.exit_damping_s:g} s of damping ({self.ending[1]})")
+                return
+            k += 1
+            wait = t0 + k * TICK - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+
+    def _transitions(self, rec: np.ndarray, now: float) -> str | None:
+        """Move the state machine on; a reason to end the run, or None."""
+        cfg, s, dt = self.cfg, self.state, now - getattr(self, "t_state", now)
+        if self.latched:
+            return None
+        if cfg.arm:
+            if s == "damping" and dt >= cfg.damping_s:
+                self.enter("ramp", "--arm: damping done")
+            elif s == "ramp" and dt >= cfg.ramp_s:
+                self.enter("hold", "--arm: at the default pose")
+            elif s == "hold" and dt >= cfg.hold_s:
+                self.enter("policy", "--arm: hold done")
+            return None
+        buttons = wire.read_remote(rec["wireless_remote"])["buttons"]
+        pressed = {b for b, bit in wire.BUTTONS.items() if buttons >> bit & 1}
+        if "select" in pressed:
+            return "select pressed"
+        if "B" in pressed:
+            self.latch("B pressed")
+        elif s == "damping" and "start" in pressed:
+            self.enter("ramp", "start pressed")
+        elif s == "ramp" and dt >= cfg.ramp_s:
+            self.enter("hold", "at the default pose")
+        elif s == "hold" and "A" in pressed:
+            self.enter("policy", "A pressed")
+        return None
+
+    def summary(self) -> dict:
+        return {
+            "loop_period_ms": _percentiles(self.periods),
+            "state_to_command_ms": _percentiles(self.latency),
+            **self.stats,
+            "policy_steps": len(self.latency),
+            "latched": self.latched,
+            "completed": self.completed,
+        }
+
+
+def run(cfg: DeployConfig, echo=print) -> dict:
+    rt = Runtime(cfg, echo)
+    out = rt.run()
+    lp, lat = out["loop_period_ms"], out["state_to_command_ms"]
+    echo(f"loop period ms p50 {lp['p50']:.2f} p99 {lp['p99']:.2f} max {lp['max']:.2f}, overruns {out['overruns']}; "
+         f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "
+         f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}; "
+         f"LowCmd sent {out['frames_sent']}")  # fmt: skip
+    sys.stdout.flush()
+    return out

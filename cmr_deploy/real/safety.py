@@ -1,0 +1,71 @@
+"""The safety layer every outgoing LowCmd passes, whatever produced it (the policy, the ramp, a bug):
+position targets clipped to each joint's range less a margin, a slew limit per frame, kp and kd within
+bounds, non-finite values replaced by damping; and the checks that latch damping (fall, stale state).
+
+Units: rad, rad/s, N m/rad, N m s/rad; `dt` s between frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.g1 import G1_MOTORS
+
+DAMPING_KD = 8.0  # N m s/rad on every motor, kp 0: unitree_rl_gym's damping frame
+
+
+@dataclass
+class Limits:
+    """Per motor (motor order, the G1's 29): joint range less `margin`, the largest target change per
+    frame, and the gain bounds."""
+
+    q_lo: np.ndarray
+    q_hi: np.ndarray
+    max_step: float  # rad per frame (slew rate x dt)
+    kp_max: np.ndarray
+    kd_max: np.ndarray
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, margin: float, slew: float, dt: float, kp_max: np.ndarray,
+                   kd_max: np.ndarray) -> Limits:  # fmt: skip
+        """Ranges from the robot model's joints, bound by name (every G1 motor must be a limited hinge)."""
+        lo, hi = np.zeros(len(G1_MOTORS)), np.zeros(len(G1_MOTORS))
+        for i, name in enumerate(G1_MOTORS):
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0 or not model.jnt_limited[j]:
+                raise CmrError(f"robot model: joint '{name}' is missing or has no range: no safe target clip")
+            lo[i], hi[i] = model.jnt_range[j] + (margin, -margin)
+        return cls(lo, hi, slew * dt, np.asarray(kp_max, float), np.asarray(kd_max, float))
+
+
+def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
+    """A damping frame: every motor enabled with kp 0, kd DAMPING_KD, no feed-forward torque."""
+    return {"q": np.zeros(n), "dq": np.zeros(n), "kp": np.zeros(n), "kd": np.full(n, DAMPING_KD), "tau": np.zeros(n)}
+
+
+def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits) -> tuple[dict[str, np.ndarray], bool]:
+    """The frame made safe: (frame, damped). Any non-finite value -> a damping frame (damped True);
+    else targets clipped to the ranges, then to last_q +- max_step (the previous frame sent), gains to
+    [0, max], no feed-forward torque and no velocity target."""
+    if not all(np.isfinite(v).all() for v in frame.values()):
+        return damping(len(lim.q_lo)), True
+    q = np.clip(frame["q"], lim.q_lo, lim.q_hi)
+    if last_q is not None:
+        q = np.clip(q, last_q - lim.max_step, last_q + lim.max_step)
+    out = {
+        "q": q,
+        "dq": np.zeros_like(q),
+        "kp": np.clip(frame["kp"], 0.0, lim.kp_max),
+        "kd": np.clip(frame["kd"], 0.0, lim.kd_max),
+        "tau": np.zeros_like(q),
+    }
+    return out, False
+
+
+def tilt(gravity: np.ndarray) -> float:
+    """rad between the pelvis z axis and up, from the projected gravity (pelvis frame, unit)."""
+    return float(np.arccos(np.clip(-gravity[2], -1.0, 1.0)))

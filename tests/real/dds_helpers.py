@@ -1,0 +1,73 @@
+"""Running the emulator and the runtime as their own processes on loopback, each test on its own DDS
+domain (derived from the test process so that parallel runs never meet), bounded in time."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.real import wire
+
+_next = itertools.count()
+
+
+def domain() -> int:
+    """A domain id no other test of this run or of a parallel run uses (100..229)."""
+    return 100 + (os.getpid() * 7 + next(_next)) % 130
+
+
+def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(dom),
+           "--duration", str(duration), *map(str, args)]  # fmt: skip
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def deploy(dom: int, *args, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
+           *map(str, args)]  # fmt: skip
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def stop(p: subprocess.Popen) -> str:
+    if p.poll() is None:
+        p.terminate()
+    try:
+        _, err = p.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+    return err
+
+
+def read_log(path: Path) -> dict[str, list]:
+    """(monotonic ns, record or event) per channel of a cmr-deploy MCAP log."""
+    import json
+
+    from mcap.reader import make_reader
+
+    out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "events": []}
+    with open(path, "rb") as f:
+        for _, ch, msg in make_reader(f).iter_messages():
+            if ch.topic == "events":
+                out["events"].append((msg.log_time, json.loads(msg.data)))
+            else:
+                layout = wire.STATE_LAYOUT if ch.topic == "rt/lowstate" else wire.CMD_LAYOUT
+                out[ch.topic].append((msg.log_time, layout.from_cdr(msg.data)))
+    return out
+
+
+def wait_for_states(bus, seconds: float) -> list[np.ndarray]:
+    r = bus.reader(wire.STATE_TOPIC)
+    got, t_end = [], time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        x = r.take()
+        if x is not None:
+            got.append(x[0])
+        time.sleep(0.0005)
+    return got

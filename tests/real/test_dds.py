@@ -1,0 +1,203 @@
+"""The emulator and cmr-deploy on the wire (loopback, own domain each): conformance of both, the
+refusals, and (slow) every fault's damping and the closed loop against cmr-sim2sim."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from dds_helpers import deploy, domain, emulator, read_log, stop, wait_for_states
+from onnx_models import linear_policy
+
+from cmr_deploy.core import contract as C
+from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
+from cmr_deploy.real import wire
+
+pytest.importorskip("unitree_sdk2py")
+CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
+
+
+def one_line(r, *needles):
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2, r.stderr
+    assert lines and lines[-1].startswith("error: ") and "Traceback" not in r.stderr, r.stderr
+    for n in needles:
+        assert n in lines[-1], lines[-1]
+
+
+def test_emulator_speaks_the_wire():
+    from cmr_deploy.real.dds import Bus
+
+    d = domain()
+    p = emulator(d, duration=4)
+    try:
+        got = wait_for_states(Bus("lo", d), 1.5)
+    finally:
+        stop(p)
+    assert len(got) > 100
+    ticks = np.array([int(s["tick"]) for s in got])
+    assert np.all(np.diff(ticks) > 0) and np.median(np.diff(ticks)) == 2  # ms, one LowState every 2
+    assert all(wire.crc_ok(s) for s in got) and {int(s["mode_machine"]) for s in got} == {5}
+    first = got[0]["motor_state"]["q"]
+    assert first[MOTOR_INDEX["left_knee_joint"]] == pytest.approx(0.3, abs=0.05)  # motor order: the stand pose
+    assert first[MOTOR_INDEX["waist_yaw_joint"]] == pytest.approx(0.0, abs=0.05)
+    q = got[0]["imu_state"]["quaternion"]
+    assert q[0] == pytest.approx(1.0, abs=0.01)  # w first: upright on its gantry
+
+
+def test_runtime_speaks_the_wire(tmp_path):
+    """cmr-deploy --arm: CRC valid by the vendor's CRC, mode_machine copied, every motor enabled, the hold
+    frame the contract's default pose in motor order, and a summary of its timing."""
+    from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_
+    from unitree_sdk2py.utils.crc import CRC
+
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    d = domain()
+    p = emulator(d, "--mode-machine", 6, duration=20)
+    log = tmp_path / "run.mcap"
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
+                   "flat", "--log", log)  # fmt: skip
+    finally:
+        stop(p)
+    assert r.returncode == 0, r.stderr
+    assert "state hold -> policy" in r.stderr and "loop period ms p50" in r.stderr
+    rec = read_log(log)
+    cmds = [c for _, c in rec["rt/lowcmd"]]
+    assert len(cmds) > 500 and len(rec["rt/lowstate"]) > 500
+    for c in cmds[::50]:
+        vendor = LowCmd_.deserialize(wire.CMD_LAYOUT.to_cdr(c))  # the vendor's type reads our bytes
+        assert vendor.crc == CRC().Crc(vendor) and vendor.mode_machine == 6
+        assert all(m.mode == 1 for m in vendor.motor_cmd[: len(G1_MOTORS)])
+    events = [e["state"] for _, e in rec["events"]]
+    assert events == ["damping", "ramp", "hold", "policy", "damping"]
+    t_hold = next(t for t, e in rec["events"] if e["state"] == "hold")
+    t_policy = next(t for t, e in rec["events"] if e["state"] == "policy")
+    hold = [c for t, c in rec["rt/lowcmd"] if t_hold + 2e8 < t < t_policy]
+    contract = OnnxPolicy(CMR).contract
+    want = np.zeros(len(G1_MOTORS))
+    want[[MOTOR_INDEX[j] for j in contract.joint_names]] = contract.default_pos
+    np.testing.assert_allclose(hold[-1]["motor_cmd"]["q"][: len(G1_MOTORS)], want, atol=1e-6)
+    kp = np.zeros(len(G1_MOTORS))
+    kp[[MOTOR_INDEX[j] for j in contract.joint_names]] = contract.kp
+    np.testing.assert_allclose(hold[-1]["motor_cmd"]["kp"][: len(G1_MOTORS)], kp, rtol=1e-6)
+    damping = [c for t, c in rec["rt/lowcmd"] if t > rec["events"][-1][0]]
+    assert damping and all(np.all(c["motor_cmd"]["kp"][: len(G1_MOTORS)] == 0) for c in damping)
+
+
+def test_no_robot_on_the_domain():
+    r = deploy(domain(), "--policy", CMR, "--height-map", "flat", "--wait", 0.5, "--log", "/dev/null/x.mcap")
+    one_line(r, "--log")  # the log's folder is checked before anything else
+    r = deploy(domain(), "--policy", CMR, "--height-map", "flat", "--wait", 0.5)
+    one_line(r, "no LowState", "interface lo", "domain")
+
+
+def test_wrong_interface_and_foreign_mode_machine(tmp_path):
+    one_line(deploy(domain(), "--policy", CMR, "--height-map", "flat", "--interface", "nope0"), "--interface nope0")
+    d = domain()
+    p = emulator(d, "--mode-machine", 9, duration=10)
+    try:
+        r = deploy(d, "--policy", CMR, "--height-map", "flat", "--arm", "--log", tmp_path / "x.mcap")
+    finally:
+        stop(p)
+    one_line(r, "mode_machine 9")
+
+
+def test_a_contract_that_does_not_fit(tmp_path):
+    raw = json.loads(C.load_toml(ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml").to_json())
+    raw["terms"] = [{"name": "base_lin_vel"}, *raw["terms"]]
+    raw["obs_input"] = "obs"
+    pol = linear_policy(tmp_path / "lin.onnx", C.from_dict(raw))
+    one_line(deploy(domain(), "--policy", pol), "base_lin_vel")
+    one_line(deploy(domain(), "--policy", CMR), "height_map", "--height-map flat")
+
+
+def test_another_controller_on_lowcmd_is_refused(tmp_path):
+    from cmr_deploy.real.dds import Bus
+
+    d = domain()
+    p = emulator(d, duration=15)
+    bus = Bus("lo", d)
+    other = bus.writer(wire.CMD_TOPIC)  # the robot's own controller, say
+    try:
+        time.sleep(0.5)
+        r = deploy(d, "--policy", CMR, "--height-map", "flat", "--arm", "--log", tmp_path / "x.mcap")
+    finally:
+        stop(p)
+    assert other.matched() >= 0
+    one_line(r, "another writer publishes rt/lowcmd")
+
+
+FAULTS = {  # fault -> (latches damping?, what the runtime says)
+    "stop@4.5": (True, "stale state"),
+    "die@4.5": (True, "stale state"),
+    "crc@4.5": (True, "stale state"),  # every frame dropped for its CRC: no state
+    "freeze_imu@4.5": (True, "stale IMU"),
+    "drop@4.5+1:0.5": (False, None),  # half the frames lost: the loop goes on, gaps counted
+    "duplicate@4.5+1": (False, None),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
+    damps, says = FAULTS[fault]
+    d = domain()
+    p = emulator(d, "--fault", fault, duration=20)
+    log = tmp_path / "run.mcap"
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 3, "--height-map", "flat", "--log", log, timeout=60)
+    finally:
+        stop(p)
+    rec = read_log(log)
+    if not damps:
+        assert r.returncode == 0, r.stderr
+        assert "tick gaps" in r.stderr
+        return
+    assert r.returncode == 3 and says in r.stderr, r.stderr
+    latch = next(t for t, e in rec["events"] if e.get("state") == "damping" and says.split()[0] in e["why"])
+    good = [t for t, s in rec["rt/lowstate"] if wire.crc_ok(s)]
+    last_good = max(t for t in good if t < latch) if fault.startswith(("stop", "die", "crc")) else None
+    first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch and np.all(c["motor_cmd"]["kp"][:29] == 0))
+    if last_good is not None:
+        assert (first_damp - last_good) / 1e6 <= 50 + 20  # watchdog 50 ms + one 2 ms tick + scheduling slack
+    assert all(np.all(c["motor_cmd"]["kp"][:29] == 0) for t, c in rec["rt/lowcmd"] if t >= first_damp)
+
+
+@pytest.mark.slow
+def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
+    """The shipped CMR export walks 20 s through DDS on flat ground: 0 falls, and its tracking error is
+    within the spread of cmr-sim2sim's episodes on the same command (vx 0.5 m/s)."""
+    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.policy.commands import CommandRanges
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    d = domain()
+    truth = tmp_path / "truth.json"
+    script = tmp_path / "cmd.json"
+    script.write_text(json.dumps([{"t": 0, "vx": 0.5}]))
+    p = emulator(d, "--truth", truth, duration=32)
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 20, "--commands", script, "--height-map", "flat",
+                   "--log", tmp_path / "run.mcap", timeout=90)  # fmt: skip
+    finally:
+        stop(p)
+        time.sleep(0.5)
+    assert r.returncode == 0, r.stderr
+    deadline = time.monotonic() + 20
+    while not truth.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    tr = json.loads(truth.read_text())
+    t, v, tilt = np.array(tr["t"]), np.array(tr["heading_velocity"]), np.array(tr["tilt"])
+    start = 3.5 + 2.0  # the policy holds the robot from ~3.5 s (damping 1, ramp 2, hold 1 after the first frame)
+    walk = (t > start + 2.0) & (t < start + 18.0)
+    assert tilt[walk].max() < 1.0  # no fall
+    err = np.linalg.norm(v[walk, :2] - [0.5, 0.0], axis=1).mean()
+    straight = CommandRanges(vx=(0.5, 0.5), vy=(0, 0), yaw=(0, 0))
+    sim = evaluate(OnnxPolicy(CMR), RunConfig(episodes=8, duration=20.0, seed=1, commands=straight))
+    s = sim["summary"]["tracking_error_lin"]
+    assert err <= s["mean"] + 3 * s["std"] + 0.05, (err, s)

@@ -1,0 +1,83 @@
+"""The safety layer over random frames (every frame it lets out is within ranges, slew and gain bounds),
+and the robot's observation values equal the simulator's for the same physical state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.real import safety
+from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
+
+N = len(G1_MOTORS)
+MODEL = load_spec(DEFAULT_ROBOT).compile()
+KP, KD = np.full(N, 100.0), np.full(N, 5.0)
+LIM = safety.Limits.from_model(MODEL, 0.05, 50.0, 0.002, 1.5 * KP, 1.5 * KD)
+wild = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=arrays(float, N, elements=wild), kp=arrays(float, N, elements=wild), kd=arrays(float, N, elements=wild),
+       last=arrays(float, N, elements=st.floats(-3, 3)))  # fmt: skip
+def test_every_frame_let_out_is_within_bounds(q, kp, kd, last):
+    last = np.clip(last, LIM.q_lo, LIM.q_hi)
+    frame = {"q": q, "dq": np.zeros(N), "kp": kp, "kd": kd, "tau": np.zeros(N)}
+    out, damped = safety.limit(frame, last, LIM)
+    finite = all(np.isfinite(v).all() for v in frame.values())
+    assert damped == (not finite)
+    if damped:  # non-finite anywhere: a damping frame, nothing of the input
+        assert np.all(out["kp"] == 0) and np.all(out["kd"] == safety.DAMPING_KD)
+        return
+    assert np.all(out["q"] >= LIM.q_lo - 1e-12) and np.all(out["q"] <= LIM.q_hi + 1e-12)
+    assert np.all(np.abs(out["q"] - last) <= LIM.max_step + 1e-12)
+    assert np.all((0 <= out["kp"]) & (out["kp"] <= LIM.kp_max)) and np.all((0 <= out["kd"]) & (out["kd"] <= LIM.kd_max))
+    assert np.all(out["tau"] == 0) and np.all(out["dq"] == 0)
+
+
+def test_the_left_knee_target_that_reached_a_real_g1():
+    """holosoma's incident: a left-knee target of -3.94 rad against a range of [-0.087, 2.88]."""
+    knee = G1_MOTORS.index("left_knee_joint")
+    q = np.zeros(N)
+    q[knee] = -3.94
+    out, _ = safety.limit({"q": q, "dq": q * 0, "kp": KP, "kd": KD, "tau": q * 0}, None, LIM)
+    lo = MODEL.jnt_range[MODEL.joint("left_knee_joint").id][0]
+    assert out["q"][knee] == pytest.approx(lo + 0.05)
+
+
+def test_lowstate_values_are_the_simulators():
+    """One observation implementation: the values a LowState gives the builder (gyro, gravity from the
+    quaternion, joints by motor index) are G1Env.sense's for the same state."""
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.real import wire
+    from cmr_deploy.real.emulator import Emulator, EmulatorConfig
+    from cmr_deploy.real.state import StateSource
+    from cmr_deploy.sim.env import G1Env
+    from cmr_deploy.sim.terrain import make_terrain
+
+    emu = Emulator(EmulatorConfig(band_s=0.0))
+    c = wire.new_cmd()
+    c["mode_machine"] = 5
+    c["motor_cmd"]["mode"][:N], c["motor_cmd"]["kp"][:N], c["motor_cmd"]["kd"][:N] = 1, 40.0, 2.0
+    emu.accept(wire.sign(c))
+    for _ in range(200):  # falling and flailing: every joint and the base moving
+        rec = emu.step()
+    contract = OnnxPolicy(ROOT / "export" / "cmr_g1_29dof.onnx").contract
+    env = G1Env(contract, make_terrain("flat"))
+    d = env.data
+    d.qpos[env.robot.qpos_idx] = emu.data.qpos[emu.qadr]
+    d.qvel[env.robot.dof_idx] = emu.data.qvel[emu.dadr]
+    d.qpos[env.qadr : env.qadr + 7] = emu.data.qpos[emu.env.qadr : emu.env.qadr + 7]
+    d.qvel[env.vadr : env.vadr + 6] = emu.data.qvel[emu.env.vadr : emu.env.vadr + 6]
+    env._gather(0)
+    cmd = np.array([0.3, 0.1, -0.2])
+    sim = env.sense(cmd[None])
+    robot = StateSource(contract, "flat", 0.78).values(rec, cmd, env.last_action[0], None)
+    for k in ("base_ang_vel", "projected_gravity", "dof_pos", "dof_vel", "command"):
+        np.testing.assert_allclose(robot[k], sim[k], atol=2e-6, err_msg=k)  # float32 on the wire
+    assert C.from_dict(contract.to_dict()).obs_dim == contract.obs_dim
