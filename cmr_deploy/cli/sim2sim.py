@@ -109,6 +109,11 @@ from cmr_deploy.cli.common import command, one_line_errors
     help="Serve Rerun's web viewer on this port [9090] and stream the run to it live; keeps serving "
     "after the run until Ctrl-C.",
 )
+@click.option(
+    "--bind-all",
+    is_flag=True,
+    help="With --web: listen on every network interface (default: loopback only; see docs for an SSH tunnel).",
+)
 @one_line_errors
 def main(**options) -> None:
     """Drive the G1 in MuJoCo with ONNX policies under random or forward velocity commands and report metrics."""

@@ -171,6 +171,40 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+LOOPBACK = "127.0.0.1"
+
+
+def _serve_web(web: int, grpc: int, bind: str):
+    """Rerun's gRPC server and web viewer (the `rerun` CLI of this environment), listening on `bind`
+    (loopback unless asked otherwise: Rerun's Python servers listen on every interface); (process, URI
+    the recording connects to). Waits until the gRPC port accepts connections."""
+    import shutil
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if exe is None:
+        raise CmrError("--web needs Rerun's CLI (rerun-sdk installs it as `rerun`), found none")
+    cmd = [exe, "--serve-web", "--bind", bind, "--port", str(grpc), "--web-viewer-port", str(web)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise CmrError(f"--web {web}: Rerun's server exited at once (port {web} or {grpc} taken?)")
+        try:
+            with socket.create_connection(("127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind, grpc), 0.2):
+                break
+        except OSError:
+            time.sleep(0.1)
+    else:
+        proc.terminate()
+        raise CmrError(f"--web {web}: Rerun's server did not listen within 20 s")
+    host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
+    return proc, f"rerun+http://{host}:{grpc}/proxy"
+
+
 class RerunRecorder:
     """Buffers one episode at a time and sends it column-wise; sinks: .rrd file, spawned viewer, gRPC."""
 
@@ -181,6 +215,7 @@ class RerunRecorder:
         connect: str | None = None,
         web: int | None = None,
         grpc_port: int | None = None,
+        bind: str = "127.0.0.1",
         application_id: str = "cmr-deploy",
         recording_id: str | None = None,
         send_blueprint: bool = True,
@@ -189,6 +224,7 @@ class RerunRecorder:
         self.final_path = Path(rrd) if rrd else None
         self.tmp_path = None
         self.web_url = None
+        self._server = None
         try:
             if self.final_path:
                 self.final_path.parent.mkdir(parents=True, exist_ok=True)
@@ -198,12 +234,11 @@ class RerunRecorder:
                 self.rec.spawn(connect=True)
             if connect is not None:
                 self.rec.connect_grpc(connect) if connect else self.rec.connect_grpc()
-            if web is not None:  # Rerun's own servers: gRPC for the data, HTTP for the web viewer
-                # a free gRPC port of its own: Rerun's default (9876) may be held by a viewer or another
-                # run, and serve_grpc then only logs the failure and returns that other server's URI
-                uri = self.rec.serve_grpc(grpc_port=grpc_port or free_port())
-                rr.serve_web_viewer(web_port=web, open_browser=False, connect_to=uri)
-                self.web_url = f"http://127.0.0.1:{web}/?url={quote(uri, safe='')}"
+            if web is not None:  # Rerun's own servers (its CLI), bound where asked: loopback by default
+                self._server, uri = _serve_web(web, grpc_port or free_port(), bind)
+                self.rec.connect_grpc(uri)
+                host = "127.0.0.1" if bind == LOOPBACK else bind
+                self.web_url = f"http://{host}:{web}/?url={quote(uri, safe='')}"
         except Exception as e:
             raise CmrError(f"rerun: could not open the recording ({one_line(e, 200)})") from None
         self.tabs: list[EpisodeTab] = []
@@ -405,6 +440,9 @@ class RerunRecorder:
             self.rec.flush()
         finally:
             self.rec.disconnect()
+            if self._server is not None:
+                self._server.terminate()
+                self._server.wait(timeout=10)
             if self.tmp_path is not None and self.tmp_path.exists():
                 os.replace(self.tmp_path, self.final_path)
 

@@ -1,3 +1,3 @@
-"""The real robot over Unitree's DDS (planned: wire types and CRC, the MuJoCo emulator behind the same
-wire, the runtime's state machine, safety, watchdog, command input, packet log). Empty so far: the
-layering contract already places it above `evaluate` and beside `study`, and forbids it torch."""
+"""The robot over Unitree's DDS: the wire (unitree_hg records, CDR bytes, the vendor's CRC), DDS endpoints,
+the MuJoCo emulator behind the same wire (cmr-robot-sim), LowState as the observation's values, the
+safety layer, velocity commands, the MCAP log, and cmr-deploy's loop and state machine. No torch."""

@@ -56,6 +56,7 @@ class Sim2simOptions:
     spawn: bool = False
     connect_addr: str | None = None
     web_port: int | None = None
+    bind_all: bool = False  # --web listens on every interface (else loopback)
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -91,6 +92,8 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     checks.output_file("--rrd", o.rrd)
     if o.web_port is not None:
         checks.integer("--web", o.web_port, 1, 65535)
+    elif o.bind_all:
+        raise CmrError("--bind-all opens --web's servers to the network: give --web PORT with it")
     if o.metrics_out and o.metrics_out.suffix.lower() == ".csv":
         raise CmrError(f"--metrics-out {o.metrics_out}: give the JSON path; the CSV is written beside it")
     contract = read_contract_file(o.contract_path) if o.contract_path else None  # with the policy's metadata
@@ -167,7 +170,8 @@ def _one_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, echo) -> dic
     if o.rrd or o.spawn or o.connect_addr is not None or o.web_port is not None:
         from cmr_deploy.evaluate.record import RerunRecorder
 
-        recorder = RerunRecorder(rrd=o.rrd, spawn=o.spawn, connect=o.connect_addr, web=o.web_port)
+        bind = "0.0.0.0" if o.bind_all else "127.0.0.1"
+        recorder = RerunRecorder(rrd=o.rrd, spawn=o.spawn, connect=o.connect_addr, web=o.web_port, bind=bind)
         if recorder.web_url:
             echo(f"Rerun web viewer: open {recorder.web_url}", err=True)
     try:
