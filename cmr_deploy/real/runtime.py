@@ -381,6 +381,7 @@ class Runtime:
     def summary(self) -> dict:
         return {
             "loop_period_ms": _percentiles(self.periods),
+            "period_error_ms": _percentiles([abs(x - self.contract.control_dt) for x in self.periods]),
             "state_to_command_ms": _percentiles(self.latency),
             **self.stats,
             "policy_steps": len(self.latency),
@@ -397,5 +398,7 @@ def run(cfg: DeployConfig, echo=print) -> dict:
          f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "
          f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}; "
          f"LowCmd sent {out['frames_sent']}")  # fmt: skip
+    pe = out["period_error_ms"]
+    echo(f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}")
     sys.stdout.flush()
     return out
