@@ -32,13 +32,15 @@ from cmr_deploy.cli.common import command, one_line_errors
     multiple=True,
     help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, freeze_imu, stop, die (repeatable).",
 )
+@click.option("--perturb", "perturb", multiple=True, help="cmr-sim2sim's reality-gap axes, NAME=VALUE (repeatable).")
 @click.option("--truth", type=click.Path(path_type=Path), help="Write the true base motion here at the end (JSON).")
 @one_line_errors
-def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, duration, remote, faults, truth):
+def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, duration, remote, faults, truth, perturb):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
     from cmr_deploy.real.emulator import EmulatorConfig, Fault, run
+    from cmr_deploy.sim.perturb import Perturbation
     from cmr_deploy.sim.terrain import PAPER_NAMES, TERRAINS
 
     terrain = PAPER_NAMES.get(terrain, terrain)
@@ -59,6 +61,7 @@ def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, dur
         duration=duration,
         remote=str(remote) if remote else None,
         truth=truth,
+        perturb=Perturbation.parse(perturb),
         faults=[Fault.parse(f) for f in faults],
     )
     run(cfg, echo=lambda s: click.echo(s, err=True))

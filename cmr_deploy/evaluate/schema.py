@@ -7,9 +7,12 @@ validates a file against it before it writes anything and names the first missin
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate.metrics import METRICS
 from cmr_deploy.policy.commands import COMMAND_MODES
+from cmr_deploy.sim.perturb import Perturbation
 
 SCHEMA_VERSION = 1
 
@@ -33,6 +36,12 @@ _RUN = {
         "commands": {"enum": list(COMMAND_MODES)},
         "summary": _SUMMARY,
         "episodes": {"type": "array", "minItems": 1, "items": _EPISODE},
+        # the run's reality-gap axes away from neutral (sim.perturb), by name
+        "perturb": {
+            "type": "object",
+            "propertyNames": {"enum": [f.name for f in fields(Perturbation)]},
+            "additionalProperties": {"type": "number"},
+        },
     },
 }
 _VERSION = {"const": SCHEMA_VERSION}

@@ -11,7 +11,7 @@ import math
 import signal
 import threading
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ from cmr_deploy.policy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, 
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.perturb import Perturbation
 from cmr_deploy.sim.terrain import GOAL, HEADINGS, PAPER_NAMES, TERRAINS, make_terrain
 
 MAX_DURATION = 3600.0  # s: longest episode (and command period) a run accepts
@@ -48,6 +49,7 @@ class RunConfig:
     forward_speed: float = 0.5  # m/s, vx of forward mode
     spawn_yaw_jitter: float = 0.1  # rad: initial yaw = traverse direction + U(-this, this)
     spawn_joint_jitter: float = 0.05  # rad: initial joint positions = default + U(-this, this) each
+    perturb: Perturbation = Perturbation()  # the reality-gap axes (sim.perturb); neutral: none
 
     def check(self) -> None:
         """Every field in range, named as its CLI option; raises CmrError."""
@@ -62,6 +64,7 @@ class RunConfig:
         checks.number("spawn_yaw_jitter", self.spawn_yaw_jitter, 0.0, math.pi / 4)
         checks.number("spawn_joint_jitter", self.spawn_joint_jitter, 0.0, 0.5)
         self.commands.check()
+        self.perturb.check()
         self.terrain = PAPER_NAMES.get(self.terrain, self.terrain)
         if self.terrain not in TERRAINS:
             raise CmrError(f"unknown terrain '{self.terrain}' (known: {', '.join(TERRAINS)}, or I..VI)")
@@ -101,7 +104,7 @@ def stop_on_sigint():
 def episode_rngs(seed: int, index: int) -> dict[str, np.random.Generator]:
     """Independent named random streams of one episode."""
     ss = np.random.SeedSequence([seed, index])
-    names = ("commands", "noise", "init")
+    names = ("commands", "noise", "init", "perturb")  # a new name goes last: the others' streams stay
     return {n: np.random.default_rng(s) for n, s in zip(names, ss.spawn(len(names)))}
 
 
@@ -145,6 +148,7 @@ class _Slots:
             )
             self.cmds[i, -1] = self.cmds[i, -2]
         self.policy.reset(i)
+        env.perturb_episode(i, rngs["perturb"])
         self.index[i], self.direction[i], self.noise[i] = index, direction, rngs["noise"]
         self.rec.start(i, env.base_qpos[i], direction)
         return True
@@ -279,7 +283,8 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
 def make_env(contract, cfg: RunConfig, env_cfg: EnvConfig | None = None, n: int = 1) -> G1Env:
     """The environment a run configuration describes: its terrain (seeded by the run's seed) and
     noise, with n instances."""
-    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg or EnvConfig(), cfg.noise, n)
+    env_cfg = replace(env_cfg or EnvConfig(), perturb=cfg.perturb)
+    return G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg, cfg.noise, n)
 
 
 BATCH = 16  # episodes run at once in one process (per-step Python and policy costs shared)

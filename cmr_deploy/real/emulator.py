@@ -45,6 +45,7 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real import wire
 from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.perturb import Perturbation, episode_biases
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
@@ -100,6 +101,7 @@ class EmulatorConfig:
     faults: list[Fault] = field(default_factory=list)
     robot: Path | None = None
     truth: Path | None = None  # write the true base motion here at the end (JSON), for rehearsal metrics
+    perturb: Perturbation = Perturbation()  # cmr-sim2sim's reality-gap axes (the model's, latency, IMU bias)
 
 
 def motor_contract() -> PolicyContract:
@@ -147,7 +149,7 @@ class Emulator:
     def __init__(self, cfg: EmulatorConfig):
         self.cfg = cfg
         contract = motor_contract()
-        env_cfg = EnvConfig(robot=cfg.robot) if cfg.robot else EnvConfig()
+        env_cfg = EnvConfig(robot=cfg.robot, perturb=cfg.perturb) if cfg.robot else EnvConfig(perturb=cfg.perturb)
         self.env = env = G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg)
         m, self.data = env.model, env.data
         act = env.robot.act_idx
@@ -171,6 +173,10 @@ class Emulator:
         self.enabled_at: float | None = None  # when a command first enabled the motors
         self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0}
         self.k = 0
+        # the perturbation's wire-level axes: commands take effect action_latency_ms late; the IMU's biases
+        self.latency = cfg.perturb.action_latency_ms / 1000.0
+        self.pending: deque = deque()  # (time it takes effect, command)
+        self.gyro_bias, self.att_bias = episode_biases(cfg.perturb, np.random.default_rng([cfg.seed, 0xB1A5]))
         self.truth: dict[str, list] = {"t": [], "heading_velocity": [], "height": [], "tilt": []}
 
     def accept(self, rec: np.ndarray) -> bool:
@@ -181,7 +187,10 @@ class Emulator:
         if int(rec["mode_machine"]) != self.cfg.mode_machine:
             self.counts["foreign_mode_machine"] += 1
             return False
-        self.cmd = rec
+        if self.latency > 0:
+            self.pending.append((self.t + self.latency, rec))
+        else:
+            self.cmd = rec
         self.counts["cmd"] += 1
         mc = rec["motor_cmd"]
         if self.enabled_at is None and np.any((mc["mode"][: len(G1_MOTORS)] == 1) & (mc["kp"][: len(G1_MOTORS)] > 0)):
@@ -204,11 +213,18 @@ class Emulator:
 
     def step(self) -> np.ndarray:
         """One physics step (1/RATE s) under the newest command; the LowState that follows it."""
+        while self.pending and self.pending[0][0] <= self.t + 1e-9:
+            self.cmd = self.pending.popleft()[1]
         d, mc, n = self.data, self.cmd["motor_cmd"], len(G1_MOTORS)
         q, dq = d.qpos[self.qadr], d.qvel[self.dadr]
         on = mc["mode"][:n] == 1
         # tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the effort limit; disabled: none
-        tau = mc["tau"][:n] + mc["kp"][:n] * (mc["q"][:n] - q) + mc["kd"][:n] * (mc["dq"][:n] - dq)
+        pt = self.cfg.perturb  # kp_scale / kd_scale: the motors' real gains / the commanded
+        tau = (
+            mc["tau"][:n]
+            + pt.kp_scale * mc["kp"][:n] * (mc["q"][:n] - q)
+            + pt.kd_scale * mc["kd"][:n] * (mc["dq"][:n] - dq)
+        )
         d.ctrl[self.act] = np.where(on, np.clip(tau, -self.effort, self.effort), 0.0)
         self._band()
         mujoco.mj_step(self.env.model, d)
@@ -230,10 +246,15 @@ class Emulator:
         frozen = any(f.kind == "freeze_imu" and f.active(self.t) for f in self.cfg.faults)
         if not frozen:
             qa = self.env.qadr
-            imu["quaternion"] = d.qpos[qa + 3 : qa + 7]  # w, x, y, z: pelvis to world
+            quat = d.qpos[qa + 3 : qa + 7].copy()  # w, x, y, z: pelvis to world
+            if self.cfg.perturb.orientation_bias_rad > 0:  # the attitude error R_err: reported R R_err
+                err = np.zeros(4)
+                mujoco.mju_mat2Quat(err, self.att_bias.reshape(9))
+                mujoco.mju_mulQuat(quat, quat, err)
+            imu["quaternion"] = quat
             # the pelvis's angular velocity after the step (body frame: the free joint's qvel[3:6], what the
             # pelvis IMU site measures; MuJoCo's gyro sensor holds the value from before the step)
-            imu["gyroscope"] = d.qvel[self.env.vadr + 3 : self.env.vadr + 6]
+            imu["gyroscope"] = d.qvel[self.env.vadr + 3 : self.env.vadr + 6] + self.gyro_bias
             imu["accelerometer"] = d.sensordata[self.acc : self.acc + 3]  # from the step's start
             w, x, y, z = d.qpos[qa + 3 : qa + 7]
             imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),

@@ -26,6 +26,7 @@ from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.policy.observation import GaitClock, ObservationBuilder
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
 from cmr_deploy.sim.noise import NoiseConfig, ObservationNoise
+from cmr_deploy.sim.perturb import Perturbation, apply_to_model, episode_biases, latency_split
 from cmr_deploy.sim.sensors import BaseState, HeightScanner, roll_pitch_of, yaw_of
 from cmr_deploy.sim.terrain import Terrain
 
@@ -38,6 +39,7 @@ class EnvConfig:
     fall_height: float = 0.4  # m: pelvis above the terrain below it
     fall_tilt: float = 1.0  # rad: |roll| or |pitch| beyond this is a fall
     spawn_clearance: float = 0.002  # m between the lowest geom and the ground at reset
+    perturb: Perturbation = Perturbation()  # the reality-gap axes (neutral: none)
 
 
 def build_model(contract: PolicyContract, robot_path: Path, terrain: Terrain) -> tuple[mujoco.MjModel, list[str]]:
@@ -89,6 +91,18 @@ class G1Env:
         model, notes = build_model(contract, Path(self.cfg.robot), terrain)
         self.robot = Robot.bind(model, contract, notes)
         self.model = self.robot.model
+        p = self.perturb = self.cfg.perturb
+        if not p.neutral:
+            apply_to_model(p, model, self.robot.act_idx, self.robot.dof_idx)
+        self._lat_q, self._lat_r = latency_split(p, contract.sim_dt, contract.decimation)
+        self._latent = bool(self._lat_q or self._lat_r)
+        self._ahist = np.zeros((n, self._lat_q + 2, len(contract.action_joints)))  # newest first
+        self._gyro_bias = np.zeros((n, 3))
+        self._att_bias = np.tile(np.eye(3), (n, 1, 1))  # the IMU's attitude error (pelvis frame)
+        self._biased = p.gyro_bias_rad_s > 0 or p.orientation_bias_rad > 0
+        self._push_every = max(1, int(round(p.push_interval_s / contract.control_dt))) if p.push_mps > 0 else 0
+        self._push_k = np.zeros(n, dtype=np.int64)
+        self._push_rng: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
         self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
         self._views = [(d, d.ctrl) for d in self.datas]  # fetched once: an attribute access builds a new view
         self.default = self.robot.default
@@ -164,10 +178,21 @@ class G1Env:
         d.ctrl[self._act] = self.ctrl_rest
         mujoco.mj_forward(m, d)
         self.last_action[i] = 0.0
+        self._ahist[i] = 0.0
+        self._push_k[i] = 0
         self.obs_builder.reset(i)
         if self.clock:
             self.clock.reset(i)
         self._gather(i)
+
+    def perturb_episode(self, i: int, rng: np.random.Generator) -> None:
+        """Instance i's episode draws of the perturbation (IMU biases, the pushes' phase and directions)."""
+        p = self.perturb
+        if self._biased:
+            self._gyro_bias[i], self._att_bias[i] = episode_biases(p, rng)
+        if self._push_every:
+            self._push_k[i] = -int(rng.integers(self._push_every))  # the first push at a drawn phase
+            self._push_rng[i] = rng
 
     def _gather(self, i: int) -> None:
         """Copy instance i's MuJoCo state into the state arrays (base rotation from its quaternion)."""
@@ -189,10 +214,13 @@ class G1Env:
             "last_action": self.last_action,
             "base_ang_vel": b.ang_vel_body,
         }
+        if self._biased:  # the IMU's gyro bias and attitude error: g' = R_err^T g
+            values["base_ang_vel"] = b.ang_vel_body + self._gyro_bias
         if "base_lin_vel" in need:
             values["base_lin_vel"] = b.lin_vel_body
         if "projected_gravity" in need:
-            values["projected_gravity"] = b.projected_gravity
+            g = b.projected_gravity
+            values["projected_gravity"] = np.einsum("nji,nj->ni", self._att_bias, g) if self._biased else g
         if "dof_pos" in need:
             q = self.qpos[:, self._qpos] - self.default
             values["dof_pos"] = q if self._obs_all else q[:, self._obs_sel]
@@ -243,10 +271,23 @@ class G1Env:
         (n,) mask), only those instances move (the others keep their state)."""
         m, sel, nstep, views, gather = self.model, self._act_action, self.decimation, self._views, self._gather
         every = active is None or bool(active.all())
+        if self._latent:  # newest first: the action the motors see this step is q steps old
+            self._ahist[:, 1:] = self._ahist[:, :-1]
+            self._ahist[:, 0] = action
+        q, r = self._lat_q, self._lat_r
         for i in range(self.n) if every else np.flatnonzero(active).tolist():
             d, ctrl = views[i]
-            ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
-            mujoco.mj_step(m, d, nstep=nstep)
+            if not self._latent:
+                ctrl[sel] = action[i]  # the actuators form default + scale * clip(a)
+                mujoco.mj_step(m, d, nstep=nstep)
+            else:  # latency q decimation + r substeps: action t-q-1 for r substeps, then action t-q
+                if r:
+                    ctrl[sel] = self._ahist[i, q + 1]
+                    mujoco.mj_step(m, d, nstep=r)
+                ctrl[sel] = self._ahist[i, q]
+                mujoco.mj_step(m, d, nstep=nstep - r)
+            if self._push_every:
+                self._push(i, d)
             gather(i)
         if every:
             self.last_action[:] = action
@@ -254,6 +295,13 @@ class G1Env:
             self.last_action[active] = action[active]
         if self.clock:
             self.clock.advance(None if every else active)
+
+    def _push(self, i: int, d: mujoco.MjData) -> None:
+        """Every push_interval_s: the base's planar velocity + push_mps in a drawn direction (world frame)."""
+        self._push_k[i] += 1
+        if self._push_k[i] > 0 and self._push_k[i] % self._push_every == 0:
+            a = self._push_rng[i].uniform(0.0, 2 * math.pi)
+            d.qvel[self.vadr : self.vadr + 2] += self.perturb.push_mps * np.array([math.cos(a), math.sin(a)])
 
     def joint_targets(self) -> np.ndarray:
         """(n, J) PD targets (rad) of every driven joint, contract.joint_names order: default + scale *

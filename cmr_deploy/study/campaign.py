@@ -23,8 +23,10 @@ from cmr_deploy.evaluate.schema import SCHEMA_VERSION
 from cmr_deploy.evaluate.sim2sim import BATCH, RunConfig, episode_label
 from cmr_deploy.policy.commands import CommandRanges
 from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.perturb import Perturbation
 
 EXECUTORS = ("process", "ray")
+NEUTRAL = Perturbation()
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,7 @@ class Job:
     rrd_part: str | None = None  # record this episode into this .rrd part (see record_campaign)
     recording_id: str | None = None
     record_index: int = 0  # its entity root in the recording: episodes/<record_index>
+    perturb: Perturbation = Perturbation()  # the reality-gap axes of this run (sim.perturb)
 
     @property
     def label(self) -> str:
@@ -58,7 +61,7 @@ class Job:
 
     @property
     def group(self) -> tuple:
-        return (self.policy, self.terrain, self.difficulty, self.noise.label, self.mode)
+        return (self.policy, self.terrain, self.difficulty, self.noise.label, self.mode, self.perturb)
 
     @property
     def batch_key(self) -> tuple | None:
@@ -79,6 +82,7 @@ class Job:
             noise=self.noise,
             mode=self.mode,
             forward_speed=self.forward_speed,
+            perturb=self.perturb,
         )
 
 
@@ -266,8 +270,10 @@ def make_jobs(
     commands=None,
     mode: str = "random",
     forward_speed: float = 0.5,
+    perturbs: tuple[Perturbation, ...] = (NEUTRAL,),
 ) -> list[Job]:
-    """One job per episode of every policy x terrain x difficulty x noise x seed (robot None: the default)."""
+    """One job per episode of every policy x terrain x difficulty x noise x perturbation x seed (robot
+    None: the default)."""
     return [
         Job(
             policy=str(p),
@@ -283,11 +289,13 @@ def make_jobs(
             commands=commands or CommandRanges(),
             mode=mode,
             forward_speed=forward_speed,
+            perturb=pt,
         )
         for p in policies
         for t in terrains
         for d in difficulties
         for n in noises
+        for pt in perturbs
         for s in seeds
         for e in range(episodes)
     ]
@@ -310,19 +318,20 @@ def run_campaign(
     for job, row in zip(jobs, rows):
         groups.setdefault(job.group, []).append(row)
     runs = []
-    for (pol, terrain, difficulty, noise, mode), eps in groups.items():
-        runs.append(
-            {
-                "policy": Path(pol).stem,
-                "policy_path": pol,
-                "terrain": terrain,
-                "difficulty": difficulty,
-                "noise": noise,
-                "commands": mode,
-                "summary": summarize(eps),
-                "episodes": eps,
-            }
-        )
+    for (pol, terrain, difficulty, noise, mode, perturb), eps in groups.items():
+        run = {
+            "policy": Path(pol).stem,
+            "policy_path": pol,
+            "terrain": terrain,
+            "difficulty": difficulty,
+            "noise": noise,
+            "commands": mode,
+            "summary": summarize(eps),
+            "episodes": eps,
+        }
+        if not perturb.neutral:  # the axes away from neutral, by name (sim.perturb)
+            run["perturb"] = perturb.changed()
+        runs.append(run)
     return {
         "schema_version": SCHEMA_VERSION,
         "runs": runs,

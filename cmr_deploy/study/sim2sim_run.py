@@ -18,6 +18,7 @@ from cmr_deploy.policy.commands import CommandRanges, ranges_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
 from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.perturb import Perturbation
 from cmr_deploy.study.campaign import make_jobs, run_campaign
 
 
@@ -57,6 +58,7 @@ class Sim2simOptions:
     connect_addr: str | None = None
     web_port: int | None = None
     bind_all: bool = False  # --web listens on every interface (else loopback)
+    perturb: tuple[str, ...] = ()  # NAME=VALUE reality-gap axes (sim.perturb)
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -83,6 +85,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         noise=noises[0],
         mode=o.mode,
         forward_speed=o.forward_speed,
+        perturb=Perturbation.parse(o.perturb),
     )
     cfgs = [replace(base, terrain=t, difficulty=d) for t in o.terrains for d in o.difficulties]
     for c in cfgs:
@@ -147,6 +150,7 @@ def _campaign(
         commands,
         o.mode,
         o.forward_speed,
+        (cfgs[0].perturb,),
     )
     with stop_on_sigint():
         if o.rrd:

@@ -1,0 +1,107 @@
+"""The reality-gap axes inside the one environment: latency is the same trajectory with the actions
+delayed, scales reach the model, draws are seeded (bit-identical on rerun), bad values are one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from helpers import assert_refused, contract_for_tests, invoke
+from onnx_models import linear_policy
+
+from cmr_deploy.cli.sim2sim import main as sim2sim
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.perturb import Perturbation
+from cmr_deploy.sim.terrain import make_terrain
+
+CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
+
+
+def _rollout(perturb: Perturbation, actions: np.ndarray) -> np.ndarray:
+    env = G1Env(contract_for_tests(), make_terrain("flat"), EnvConfig(perturb=perturb))
+    out = []
+    for a in actions:
+        env.step(a[None])
+        out.append(env.qpos[0].copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("ms, shift", [(20.0, 1), (40.0, 2)])
+def test_latency_of_whole_steps_is_the_actions_delayed(ms, shift):
+    """20 ms at 50 Hz (4 substeps of 5 ms): the motors see action t-1; the same trajectory as the
+    unperturbed environment given the actions one step late (zeros first)."""
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-0.3, 0.3, (12, 29))
+    late = np.concatenate([np.zeros((shift, 29)), a[:-shift]])
+    np.testing.assert_array_equal(_rollout(Perturbation(action_latency_ms=ms), a), _rollout(Perturbation(), late))
+
+
+def test_latency_within_a_step_splits_its_substeps():
+    a = np.random.default_rng(1).uniform(-0.3, 0.3, (6, 29))
+    ten = _rollout(Perturbation(action_latency_ms=10.0), a)  # 2 of 4 substeps with the previous action
+    assert not np.array_equal(ten, _rollout(Perturbation(), a))
+    assert not np.array_equal(ten, _rollout(Perturbation(action_latency_ms=20.0), a))
+
+
+def test_model_axes_reach_the_model():
+    c = contract_for_tests()
+    base = G1Env(c, make_terrain("flat"))
+    p = Perturbation(kp_scale=0.5, kd_scale=2.0, effort_scale=0.8, damping_scale=3.0, foot_friction=0.4,
+                     added_mass_kg=5.0, com_offset_x_m=0.02)  # fmt: skip
+    env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=p))
+    act = env.robot.act_idx
+    np.testing.assert_allclose(env.model.actuator_biasprm[act, 1], 0.5 * base.model.actuator_biasprm[act, 1])
+    np.testing.assert_allclose(env.model.actuator_biasprm[act, 2], 2.0 * base.model.actuator_biasprm[act, 2])
+    np.testing.assert_allclose(env.model.actuator_forcerange[act], 0.8 * base.model.actuator_forcerange[act])
+    torso = env.model.body("torso_link").id
+    assert env.model.body_mass[torso] == pytest.approx(base.model.body_mass[torso] + 5.0)
+    assert np.all(env.model.geom_friction[:, 0] == 0.4)
+
+
+def test_drawn_axes_are_seeded_and_recorded():
+    p = Perturbation(push_mps=0.8, push_interval_s=2.0, gyro_bias_rad_s=0.2, orientation_bias_rad=0.05)
+    cfg = RunConfig(episodes=2, duration=3.0, seed=3, perturb=p)
+    pol = OnnxPolicy(CMR)
+    a, b = evaluate(pol, cfg), evaluate(pol, cfg)
+    assert a["episodes"] == b["episodes"]
+    plain = evaluate(pol, RunConfig(episodes=2, duration=3.0, seed=3))
+    assert a["episodes"] != plain["episodes"]
+    assert a["provenance"]["config"]["perturb"]["push_mps"] == 0.8
+
+
+def test_a_neutral_perturbation_changes_nothing():
+    pol = OnnxPolicy(CMR)
+    cfg = RunConfig(episodes=2, duration=2.0, seed=2)
+    assert evaluate(pol, cfg)["episodes"] == evaluate(pol, RunConfig(episodes=2, duration=2.0, seed=2,
+                                                                     perturb=Perturbation()))["episodes"]  # fmt: skip
+
+
+@pytest.mark.parametrize("item, needle", [("mass=1", "NAME one of"), ("kp_scale=-1", "kp_scale"),
+                                          ("action_latency_ms=200", "action_latency_ms"),
+                                          ("push_mps=0.5", "push_interval_s"), ("added_mass_kg=-2", "added_mass_kg"),
+                                          ("kd_scale=abc", "not a number")])  # fmt: skip
+def test_bad_axes_are_one_line_and_write_nothing(tmp_path, item, needle):
+    pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
+    out = tmp_path / "m.json"
+    assert_refused(invoke(sim2sim, ["--policy", pol, "--perturb", item, "--metrics-out", out]), needle)
+    assert not out.exists()
+    with pytest.raises(CmrError):
+        Perturbation.parse([item])
+
+
+def test_campaign_runs_carry_their_axes(tmp_path):
+    pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
+    out = tmp_path / "c.json"
+    r = invoke(sim2sim, ["--policy", pol, "--episodes", 1, "--duration", 0.2, "--seeds", 2, "--perturb",
+                         "kp_scale=0.8", "--metrics-out", out])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    res = json.loads(out.read_text())
+    assert res["runs"][0]["perturb"] == {"kp_scale": 0.8}
+    from cmr_deploy.evaluate.schema import validate
+
+    validate(res, "c.json")
