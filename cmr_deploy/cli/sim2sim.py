@@ -118,6 +118,12 @@ from cmr_deploy.cli.common import command, one_line_errors
     "gyro_bias_rad_s, orientation_bias_rad, push_mps, push_interval_s (docs/noise_and_metrics.md).",
 )
 @click.option(
+    "--sweep",
+    "sweeps",
+    multiple=True,
+    help="AXIS=v1,v2,...: a campaign over those levels of a --perturb axis, one axis at a time (repeatable).",
+)
+@click.option(
     "--bind-all",
     is_flag=True,
     help="With --web: listen on every network interface (default: loopback only; see docs for an SSH tunnel).",

@@ -28,6 +28,7 @@ def run_row(run: dict) -> dict:
         **{k: run[k] for k in ("policy", "terrain", "difficulty", "noise", "commands")},
         "falls": falls(run),
         **{k: s[k]["mean"] for k in ("tracking_error_lin", "joint_power", "progress", "success")},
+        "perturb": " ".join(f"{k}={v:g}" for k, v in (run.get("perturb") or {}).items()) or "-",
     }
 
 

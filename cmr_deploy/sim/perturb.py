@@ -136,3 +136,27 @@ def episode_biases(p: Perturbation, rng: np.random.Generator) -> tuple[np.ndarra
     mujoco.mju_axisAngle2Quat(quat, axis, p.orientation_bias_rad)
     mujoco.mju_quat2Mat(rot, quat)
     return gyro, rot.reshape(3, 3)
+
+
+def sweep_levels(base: Perturbation, sweeps: list[str] | tuple[str, ...]) -> list[Perturbation]:
+    """`base` at every level of each `AXIS=v1,v2,...` (one axis varied at a time, the others at base):
+    the levels an envelope plots. One line for an unknown axis, a bad value, or an axis swept twice."""
+    import dataclasses
+
+    out, seen = [], set()
+    for s in sweeps:
+        name, eq, values = s.partition("=")
+        if name in seen:
+            raise CmrError(f"--sweep {s}: {name} is swept twice")
+        seen.add(name)
+        levels = [v for v in values.split(",") if v.strip()]
+        if not eq or not levels:
+            names = ", ".join(f.name for f in fields(Perturbation))
+            raise CmrError(f"--sweep {s}: expected AXIS=v1,v2,... with AXIS one of {names}")
+        for v in levels:
+            one = Perturbation.parse([f"{name}={v}"])  # names and checks the axis and the value
+            p = dataclasses.replace(base, **{name: getattr(one, name)})
+            p.check()
+            if p not in out:
+                out.append(p)
+    return out or [base]

@@ -104,7 +104,7 @@ def _env(job: Job, policy, n: int):
     from cmr_deploy.evaluate.sim2sim import make_env
     from cmr_deploy.sim.env import EnvConfig
 
-    ekey = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, n)
+    ekey = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, job.perturb, n)
     if ekey not in _CACHE:
         env_cfg = EnvConfig(robot=Path(job.robot)) if job.robot else None
         _CACHE[ekey] = make_env(policy.contract, job.run_config(), env_cfg, n)

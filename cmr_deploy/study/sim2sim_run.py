@@ -18,7 +18,7 @@ from cmr_deploy.policy.commands import CommandRanges, ranges_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
 from cmr_deploy.sim.noise import NoiseConfig
-from cmr_deploy.sim.perturb import Perturbation
+from cmr_deploy.sim.perturb import Perturbation, sweep_levels
 from cmr_deploy.study.campaign import make_jobs, run_campaign
 
 
@@ -59,6 +59,7 @@ class Sim2simOptions:
     web_port: int | None = None
     bind_all: bool = False  # --web listens on every interface (else loopback)
     perturb: tuple[str, ...] = ()  # NAME=VALUE reality-gap axes (sim.perturb)
+    sweeps: tuple[str, ...] = ()  # AXIS=v1,v2,...: a campaign over those levels (one axis at a time)
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -112,10 +113,11 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
 
         for pol in policies:
             build_model(pol.contract, o.robot, make_terrain("flat"))
-    campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or o.seeds > 1 or o.workers > 1
+    levels = sweep_levels(base.perturb, o.sweeps)
+    campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or o.seeds > 1 or o.workers > 1 or o.sweeps
     campaign = campaign or o.executor == "ray"
     if campaign:
-        result = _campaign(o, cfgs, noises, base.commands, echo)
+        result = _campaign(o, cfgs, noises, base.commands, echo, levels)
     else:
         result = _one_run(o, policies[0], cfgs[0], echo)
     if o.do_probe:
@@ -129,7 +131,12 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
 
 
 def _campaign(
-    o: Sim2simOptions, cfgs: list[RunConfig], noises: list[NoiseConfig], commands: CommandRanges, echo
+    o: Sim2simOptions,
+    cfgs: list[RunConfig],
+    noises: list[NoiseConfig],
+    commands: CommandRanges,
+    echo,
+    levels: list[Perturbation],
 ) -> dict:
     """Several policies, terrains, difficulties, noise cases or seeds: jobs on processes or Ray, or recorded."""
     if o.spawn or o.connect_addr is not None or o.web_port is not None:
@@ -150,7 +157,7 @@ def _campaign(
         commands,
         o.mode,
         o.forward_speed,
-        (cfgs[0].perturb,),
+        tuple(levels),
     )
     with stop_on_sigint():
         if o.rrd:
@@ -267,12 +274,12 @@ def format_campaign(result: dict) -> str:
     """One line per (policy, terrain, noise): falls and the main metrics."""
     lines = [
         f"{'policy':<22} {'terrain':<16} {'diff':>4} {'noise':<8} {'commands':<8} {'falls':>7} {'track_lin':>10} "
-        f"{'power W':>9} {'progress':>9} {'success':>8}"
+        f"{'power W':>9} {'progress':>9} {'success':>8}  perturb"
     ]
     for r in map(run_row, result["runs"]):
         lines.append(
             f"{r['policy']:<22} {r['terrain']:<16} {r['difficulty']:>4.2g} {r['noise']:<8} {r['commands']:<8} "
             f"{r['falls']:>7} {r['tracking_error_lin']:>10.3f} {r['joint_power']:>9.1f} "
-            f"{r['progress']:>9.2f} {r['success']:>8.2f}"
+            f"{r['progress']:>9.2f} {r['success']:>8.2f}  {r['perturb']}"
         )
     return "\n".join(lines)

@@ -105,3 +105,19 @@ def test_campaign_runs_carry_their_axes(tmp_path):
     from cmr_deploy.evaluate.schema import validate
 
     validate(res, "c.json")
+
+
+def test_a_sweep_runs_each_level_on_its_own_environment(tmp_path):
+    """--sweep AXIS=v1,v2: one run per level, each its own physics (a cached environment of another
+    level would give the same numbers: the bug this guards)."""
+    pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
+    out = tmp_path / "s.json"
+    r = invoke(sim2sim, ["--policy", pol, "--episodes", 2, "--duration", 1.0, "--sweep", "kp_scale=1,0.3",
+                         "--sweep", "added_mass_kg=10", "--metrics-out", out])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    runs = json.loads(out.read_text())["runs"]
+    assert [run.get("perturb") for run in runs] == [None, {"kp_scale": 0.3}, {"added_mass_kg": 10.0}]
+    powers = [run["summary"]["joint_power"]["mean"] for run in runs]
+    assert len(set(powers)) == 3
+    assert_refused(invoke(sim2sim, ["--policy", pol, "--sweep", "kp_scale=1,-2"]), "kp_scale")
+    assert_refused(invoke(sim2sim, ["--policy", pol, "--sweep", "kp_scale=1", "--sweep", "kp_scale=2"]), "twice")

@@ -119,3 +119,24 @@ def test_significance_marks_differences_beyond_two_standard_errors():
     power = next(ln for ln in md.splitlines() if ln.startswith("| Joint Power"))
     assert "**CMR better**" in power.split("|")[2] and "within 2 se" in power.split("|")[3]
     assert "**CMR better**" in next(ln for ln in md.splitlines() if ln.startswith("| Fall Rate")).split("|")[2]
+
+
+def test_envelope_margin_is_the_last_level_within_both_bounds(tmp_path):
+    from cmr_deploy.study.report.envelope import envelope_outputs, levels, margin
+
+    def run(level, falls, track):
+        eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track, "success": 0.0} for i in range(16)]
+        r = {"policy": "cmr_g1_29dof", "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
+             "episodes": eps, "summary": {}}  # fmt: skip
+        if level:
+            r["perturb"] = {"action_latency_ms": level}
+        return r
+
+    runs = [run(0, 0, 0.30), run(40, 1, 0.33), run(80, 8, 0.60), run(120, 16, 0.9)]
+    env = levels(runs)
+    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == 40
+    runs[1] = run(40, 0, 0.40)  # 1.33x the unperturbed tracking: fails
+    env = levels(runs)
+    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == 0
+    envelope_outputs(runs, tmp_path)
+    assert (tmp_path / "envelope_action_latency_ms.png").is_file() and "| 0 |" in (tmp_path / "envelope.md").read_text()

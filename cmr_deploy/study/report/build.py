@@ -8,6 +8,7 @@ from pathlib import Path
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.evaluate.results import as_campaign
+from cmr_deploy.study.report.envelope import envelope_outputs
 from cmr_deploy.study.report.figures import (
     _plt,
     deviation_plot,
@@ -85,4 +86,5 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
         if fig is not None:
             written.append(fig)
     written += impulse_outputs(res.get("probe", []), out)
+    written += envelope_outputs(res["runs"], out)
     return written
