@@ -73,6 +73,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--policy", action="append", default=[], metavar="METHOD=FILE", help="check this export instead")
     ap.add_argument("--out", type=Path, help="JSON results (default: checkpoints/acceptance.json without --policy)")
+    ap.add_argument("--dof", type=int, choices=(29, 12), default=29,
+                    help="12: unitree_rl_gym's LSTM teacher (exported by tools/train_recipe_12dof.sh) and the "
+                    "export/<method>_g1_12dof.onnx students; checkpoints/acceptance_12dof.json")  # fmt: skip
     args = ap.parse_args()
     given = dict(p.split("=", 1) if "=" in p else ("", p) for p in args.policy)
     bad = [m for m in given if m not in METHODS]
@@ -81,10 +84,17 @@ def main() -> None:
     missing = [f for f in given.values() if not Path(f).is_file()]
     if missing:
         raise SystemExit(f"error: --policy: file not found: {missing[0]}")
-    out = args.out or (None if given else ROOT / "checkpoints" / "acceptance.json")
-    jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed)]
+    default_out = "acceptance.json" if args.dof == 29 else "acceptance_12dof.json"
+    out = args.out or (None if given else ROOT / "checkpoints" / default_out)
+    if args.dof == 29:
+        jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed)]
+    else:
+        teacher12 = ROOT / "checkpoints" / "stages" / "urg_teacher_g1_12dof.onnx"
+        if not teacher12.is_file():
+            raise SystemExit(f"error: {teacher12} not found: bash tools/train_recipe_12dof.sh exports it")
+        jobs = [("teacher", str(teacher12), None, args.episodes, args.seed)]
     for m in METHODS:
-        p = Path(given[m]) if m in given else ROOT / "export" / f"{m}_g1_29dof.onnx"
+        p = Path(given[m]) if m in given else ROOT / "export" / f"{m}_g1_{args.dof}dof.onnx"
         if m in given or (not given and p.is_file()):
             jobs.append((m, str(p), None, args.episodes, args.seed))
     with ProcessPoolExecutor(args.workers) as ex:

@@ -28,9 +28,12 @@ def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def deploy(dom: int, *args, timeout: float = 60.0) -> subprocess.CompletedProcess:
+def deploy(dom: int, *args, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    """cmr-deploy on domain `dom`; it waits up to 30 s for the emulator's first LowState (a loaded CI
+    machine starts the emulator's process slowly) unless the test gives --wait itself."""
+    wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
-           *map(str, args)]  # fmt: skip
+           *wait, *map(str, args)]  # fmt: skip
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
 
 
@@ -62,10 +65,18 @@ def read_log(path: Path) -> dict[str, list]:
     return out
 
 
-def wait_for_states(bus, seconds: float) -> list[np.ndarray]:
+def wait_for_states(bus, seconds: float, start_within: float = 60.0) -> list[np.ndarray]:
+    """The LowStates of `seconds` from the first one (which must come within `start_within` s: the
+    emulator's process starts, imports MuJoCo and builds its model first)."""
     r = bus.reader(wire.STATE_TOPIC)
-    got, t_end = [], time.monotonic() + seconds
-    while time.monotonic() < t_end:
+    got, t_end = [], time.monotonic() + start_within
+    while not got and time.monotonic() < t_end:
+        x = r.take()
+        if x is not None:
+            got.append(x[0])
+        time.sleep(0.001)
+    t_end = time.monotonic() + seconds
+    while got and time.monotonic() < t_end:
         x = r.take()
         if x is not None:
             got.append(x[0])

@@ -32,7 +32,7 @@ def test_emulator_speaks_the_wire():
     from cmr_deploy.real.dds import Bus
 
     d = domain()
-    p = emulator(d, duration=4)
+    p = emulator(d, duration=60)
     try:
         got = wait_for_states(Bus("lo", d), 1.5)
     finally:
