@@ -8,12 +8,17 @@
 #                 distance "across all terrain types and difficulty levels");
 #   teacher.json  the same sweep for the blind teacher from ../shared (when present), for reference;
 # then cmr-report's tables and figures over all three (significance.md: CMR against each baseline).
+#   DOF=12 bash tools/paper_comparison.sh   the paper's 12-DOF setting: export/<method>_g1_12dof.onnx and
+#                                           unitree_rl_gym's LSTM teacher, into results/paper_12dof/
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
+DOF=${DOF:-29}
 out=results/paper
+[ "$DOF" = 12 ] && out=results/paper_12dof
+mkdir -p "$out"
 pols=()
-for m in cmr him lcp naive; do pols+=(--policy "export/${m}_g1_29dof.onnx"); done
+for m in cmr him lcp naive; do pols+=(--policy "export/${m}_g1_${DOF}dof.onnx"); done
 sweep=()
 for t in stairs_up stairs_down stepping_stones balance_beam; do sweep+=(--terrain "$t"); done
 for d in 0 0.25 0.5 0.75 1; do sweep+=(--difficulty "$d"); done
@@ -29,8 +34,10 @@ cmr-sim2sim "${pols[@]}" "${sweep[@]}" --commands forward --noise-case I --noise
 echo "forward sweep (4 exports x 4 terrains x 5 difficulties x 2 noise cases x 8 episodes): $(( $(date +%s) - start )) s" >&2
 files=("$out/random.json" "$out/forward.json")
 teacher=../shared/teachers/ppo_g1_29dof.onnx
+teacher_contract=(--contract tests/fixtures/teacher_g1_29dof.toml)
+if [ "$DOF" = 12 ]; then teacher=checkpoints/stages/urg_teacher_g1_12dof.onnx; teacher_contract=(); fi
 if [ -f "$teacher" ]; then
-  cmr-sim2sim --policy "$teacher" --contract tests/fixtures/teacher_g1_29dof.toml "${sweep[@]}" \
+  cmr-sim2sim --policy "$teacher" "${teacher_contract[@]}" "${sweep[@]}" \
     --commands forward --noise-case I --noise-case IV "${common[@]}" --metrics-out "$out/teacher.json"
   files+=("$out/teacher.json")
 fi

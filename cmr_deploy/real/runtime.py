@@ -9,8 +9,8 @@ policy. Every frame passes `safety.limit` before it is signed and sent.
 States, each change printed and logged: waiting (for the first LowState; a one-line error after
 `wait_s`) -> damping -> ramp (from the measured pose to the default pose over ramp_s) -> hold -> policy
 -> damping. With `arm` the sequence runs unattended (damping damping_s, ramp, hold hold_s, policy for
-`duration`); without it the remote's buttons (or keys on a terminal) move it on: start = ramp, A =
-policy, B = damping (latched), select = damping and exit. The policy never starts by itself. Any
+`duration`); without it the remote's buttons (or keys on a terminal: s, a, b, q) move it on: start = ramp,
+A = policy, B = damping (latched), select = damping and exit. The policy never starts by itself. Any
 stale state (no LowState for watchdog_ms, or a tick that stops advancing), a non-finite action, a fall
 (tilt > fall_tilt) -> damping, latched until the run ends; SIGINT / SIGTERM -> damping frames for
 exit_damping_s, then exit; so does any error.
@@ -70,6 +70,40 @@ def _percentiles(x: list[float]) -> dict[str, float]:
     if a.size == 0:
         return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+class Keys:
+    """Keys on a terminal as the remote's buttons (s = start, a = A, b = B, q = select); nothing when stdin
+    is not a terminal (the policy never starts because input happened to be piped)."""
+
+    MAP = {"s": "start", "a": "A", "b": "B", "q": "select"}
+
+    def __init__(self, enabled: bool):
+        self.fd = None
+        if enabled and sys.stdin.isatty():
+            import termios
+            import tty
+
+            self.fd = sys.stdin.fileno()
+            self.saved = termios.tcgetattr(self.fd)
+            tty.setcbreak(self.fd)
+
+    def pressed(self) -> set[str]:
+        if self.fd is None:
+            return set()
+        import os
+        import select
+
+        out = set()
+        while select.select([self.fd], [], [], 0)[0]:
+            out.add(self.MAP.get(os.read(self.fd, 1).decode(errors="ignore").lower(), ""))
+        return out - {""}
+
+    def close(self) -> None:
+        if self.fd is not None:
+            import termios
+
+            termios.tcsetattr(self.fd, termios.TCSADRAIN, self.saved)
 
 
 class Runtime:
@@ -227,6 +261,9 @@ class Runtime:
             stop["why"] = f"{signal.Signals(sig).name} received"
 
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        self.keys = Keys(enabled=not cfg.arm)
+        if self.keys.fd is not None:
+            self.echo("keys: s = start (ramp to the default pose), a = policy, b = damping, q = damping and exit")
         try:
             rec, t_rec = self._wait(states)
             self.cmd["mode_machine"] = rec["mode_machine"]  # copied from the first LowState, as the SDK does
@@ -244,6 +281,7 @@ class Runtime:
                 self._damp_out()
                 raise
         finally:
+            self.keys.close()
             for s, h in old.items():
                 signal.signal(s, h)
             if self.log is not None:
@@ -354,9 +392,9 @@ class Runtime:
     def _transitions(self, rec: np.ndarray, now: float) -> str | None:
         """Move the state machine on; a reason to end the run, or None."""
         cfg, s, dt = self.cfg, self.state, now - getattr(self, "t_state", now)
-        if self.latched:
-            return None
         if cfg.arm:
+            if self.latched:
+                return None
             if s == "damping" and dt >= cfg.damping_s:
                 self.enter("ramp", "--arm: damping done")
             elif s == "ramp" and dt >= cfg.ramp_s:
@@ -365,9 +403,11 @@ class Runtime:
                 self.enter("policy", "--arm: hold done")
             return None
         buttons = wire.read_remote(rec["wireless_remote"])["buttons"]
-        pressed = {b for b, bit in wire.BUTTONS.items() if buttons >> bit & 1}
-        if "select" in pressed:
+        pressed = {b for b, bit in wire.BUTTONS.items() if buttons >> bit & 1} | self.keys.pressed()
+        if "select" in pressed:  # read in every state, latched damping included: the way out
             return "select pressed"
+        if self.latched:
+            return None
         if "B" in pressed:
             self.latch("B pressed")
         elif s == "damping" and "start" in pressed:
