@@ -5,13 +5,12 @@ range's larger bound."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.core.errors import CmrError
 from cmr_deploy.policy.commands import CommandRanges
+from cmr_deploy.real.script import load_timed
 
 DEADZONE = 0.05  # of full stick
 TAU = 0.2  # s: smoothing time constant
@@ -20,18 +19,7 @@ RATE = (1.0, 1.0, 2.0)  # m/s^2, m/s^2, rad/s^2: the largest change of each comm
 
 def load_script(path: str | Path) -> list[dict]:
     """[{"t": s from the policy's start, "vx": m/s, "vy": m/s, "yaw": rad/s}, ...]; each holds until the next."""
-    try:
-        script = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise CmrError(f"--commands: file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise CmrError(f"--commands {path}: not valid JSON ({e})") from None
-    if not isinstance(script, list) or not script:
-        raise CmrError(f'--commands {path}: expected a non-empty list of {{"t", "vx", "vy", "yaw"}} entries')
-    for i, e in enumerate(script):
-        if not isinstance(e, dict) or set(e) - {"t", "vx", "vy", "yaw"} or "t" not in e:
-            raise CmrError(f"--commands {path}: entry {i} must have t and any of vx, vy, yaw, found {e!r}")
-    return sorted(script, key=lambda e: e["t"])
+    return load_timed(path, "--commands", {"vx", "vy", "yaw"})
 
 
 class CommandInput:

@@ -27,7 +27,6 @@ on), die (the process exits).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -44,6 +43,7 @@ from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real import wire
+from cmr_deploy.real.script import load_timed
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation, episode_biases
 from cmr_deploy.sim.terrain import make_terrain
@@ -114,24 +114,15 @@ def motor_contract() -> PolicyContract:
 
 
 def load_remote(path: str | None) -> list[dict]:
+    """A remote script: entries {"t": s, "buttons": [names], "lx", "ly", "rx", "ry", "l2": -1..1}."""
     if path is None:
         return []
-    try:
-        script = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise CmrError(f"--remote: file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise CmrError(f"--remote {path}: not valid JSON ({e})") from None
-    if not isinstance(script, list) or not all(isinstance(e, dict) and "t" in e for e in script):
-        raise CmrError(f'--remote {path}: expected a list of {{"t": s, ...}} entries')
+    script = load_timed(path, "--remote", {"buttons", "lx", "ly", "rx", "ry", "l2"})
     for e in script:
-        unknown = set(e) - {"t", "buttons", "lx", "ly", "rx", "ry", "l2"}
-        if unknown:
-            raise CmrError(f"--remote {path}: unknown key '{sorted(unknown)[0]}'")
         bad = [b for b in e.get("buttons", []) if b not in wire.BUTTONS]
         if bad:
             raise CmrError(f"--remote {path}: unknown button '{bad[0]}' (known: {', '.join(wire.BUTTONS)})")
-    return sorted(script, key=lambda e: e["t"])
+    return script
 
 
 def _remote_at(script: list[dict], t: float) -> np.ndarray:

@@ -81,3 +81,34 @@ def test_lowstate_values_are_the_simulators():
     for k in ("base_ang_vel", "projected_gravity", "dof_pos", "dof_vel", "command"):
         np.testing.assert_allclose(robot[k], sim[k], atol=2e-6, err_msg=k)  # float32 on the wire
     assert C.from_dict(contract.to_dict()).obs_dim == contract.obs_dim
+
+
+BAD_SCRIPTS = [
+    ('[{"t": 0, "vx": "a"}]', "vx must be a finite number"),
+    ('[{"vx": 0.3}]', "needs a number t"),
+    ("{}", "non-empty list"),
+    ('[{"t": 0, "speed": 1}]', "unknown key 'speed'"),
+    ("[", "not valid JSON"),
+]
+
+
+@pytest.mark.parametrize("text, needle", BAD_SCRIPTS)
+def test_bad_command_scripts_are_one_line(tmp_path, text, needle):
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.real.commands import load_script
+
+    p = tmp_path / "c.json"
+    p.write_text(text)
+    with pytest.raises(CmrError, match=needle):
+        load_script(p)
+
+
+def test_commands_are_clamped_smoothed_and_rate_limited():
+    from cmr_deploy.policy.commands import CommandRanges
+    from cmr_deploy.real.commands import CommandInput
+
+    ci = CommandInput(CommandRanges(vx=(-0.5, 1.0), vy=(-0.3, 0.3), yaw=(-0.5, 0.5)), 0.02)
+    sticks = {"ly": 1.0, "lx": -1.0, "rx": 0.02, "ry": 0.0, "l2": 0.0, "buttons": 0}
+    c = [ci.update(0.02 * k, sticks).copy() for k in range(200)]
+    assert np.all(np.abs(np.diff(np.array(c), axis=0)) <= np.array([1.0, 1.0, 2.0]) * 0.02 + 1e-12)  # rate limit
+    assert c[-1] == pytest.approx([1.0, 0.3, 0.0], abs=1e-3)  # full stick -> the range's bound; rx in the deadzone
