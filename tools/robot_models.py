@@ -59,9 +59,8 @@ def main() -> None:
     table = {}
     for name, model, r in rows:
         table.setdefault(name, {})[model] = r
-    print(
-        "| policy | model | falls | tracking_error_lin (m/s) | joint_power (W) | action_rate |\n|---|---|---|---|---|---|"
-    )
+    print("| policy | model | falls | tracking_error_lin (m/s) | joint_power (W) | action_rate |")
+    print("|---|---|---|---|---|---|")
     for name, by in table.items():
         for model, r in by.items():
             print(f"| {name} | {model} | {r['falls']}/{r['n']} | {r['tracking_error_lin']:.3f} | "
