@@ -17,6 +17,7 @@ OUT=results/envelope
 mkdir -p "$OUT"
 SWEEPS=(
   --sweep action_latency_ms=20,40,60,80,100
+  --sweep obs_delay_ms=20,40,60
   --sweep kp_scale=0.5,0.7,0.85,1.3
   --sweep kd_scale=0.5,2
   --sweep effort_scale=0.5,0.7,0.85

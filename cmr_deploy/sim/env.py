@@ -15,6 +15,7 @@ reproduces the same episodes one at a time (tests/test_batch.py).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -102,6 +103,9 @@ class G1Env:
         self._biased = p.gyro_bias_rad_s > 0 or p.orientation_bias_rad > 0
         self._push_every = max(1, int(round(p.push_interval_s / contract.control_dt))) if p.push_mps > 0 else 0
         self._push_k = np.zeros(n, dtype=np.int64)
+        self._obs_delay = int(round(p.obs_delay_ms / 1000.0 / contract.control_dt))  # policy steps
+        self._obs_hist: deque = deque()
+        self._obs_fresh = np.ones(n, dtype=bool)
         self._push_rng: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
         self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
         self._views = [(d, d.ctrl) for d in self.datas]  # fetched once: an attribute access builds a new view
@@ -180,6 +184,7 @@ class G1Env:
         self.last_action[i] = 0.0
         self._ahist[i] = 0.0
         self._push_k[i] = 0
+        self._obs_fresh[i] = True
         self.obs_builder.reset(i)
         if self.clock:
             self.clock.reset(i)
@@ -231,7 +236,26 @@ class G1Env:
             values["sin_phase"], values["cos_phase"] = self.clock.sin_cos(command)
         if self.scanner is not None:  # terrain heights (m, world z) under the egocentric grids
             values["height_scan"] = self.scanner.scan(self.terrain, b)
+        if self._obs_delay:
+            return self._delayed(values)
         return values
+
+    def _delayed(self, values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The sensed values of obs_delay policy steps ago (the command and last action are the policy's
+        own, never late); an instance that just restarted sees its current values in every slot."""
+        late = ("command", "command_lin_vel", "command_ang_vel", "last_action")
+        frame = {k: np.array(v, copy=True) for k, v in values.items() if k not in late}
+        hist = self._obs_hist
+        hist.append(frame)
+        fresh = self._obs_fresh
+        if fresh.any():
+            for old in hist:
+                for k, v in old.items():
+                    v[fresh] = frame[k][fresh]
+            fresh[:] = False
+        while len(hist) > self._obs_delay + 1:
+            hist.popleft()
+        return {**values, **hist[0]}
 
     def perceive(self, values: dict[str, np.ndarray], rngs: list[np.random.Generator] | None) -> dict[str, np.ndarray]:
         """A noisy copy of `values` (instance i's noise drawn from rngs[i]; none without rngs), with

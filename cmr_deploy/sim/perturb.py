@@ -4,6 +4,7 @@ not a number of any run).
 
 Axes (`--perturb NAME=VALUE` in cmr-sim2sim and cmr-robot-sim):
   action_latency_ms   0-150   the action reaches the motors this late (rounded to physics substeps)
+  obs_delay_ms        0-150   the policy senses the state this late (rounded to policy steps)
   kp_scale, kd_scale  > 0     the servos' gains / the contract's
   effort_scale        > 0     every actuator's effort limit x this
   damping_scale, frictionloss_scale, armature_scale  >= 0   the joints' damping, friction loss, armature x this
@@ -34,6 +35,7 @@ MAX_LATENCY_MS = 150.0
 @dataclass(frozen=True)
 class Perturbation:
     action_latency_ms: float = 0.0
+    obs_delay_ms: float = 0.0
     kp_scale: float = 1.0
     kd_scale: float = 1.0
     effort_scale: float = 1.0
@@ -54,6 +56,7 @@ class Perturbation:
         """Each axis in range, named as its option; one line each."""
         n = "--perturb "
         checks.number(n + "action_latency_ms", self.action_latency_ms, 0.0, MAX_LATENCY_MS)
+        checks.number(n + "obs_delay_ms", self.obs_delay_ms, 0.0, MAX_LATENCY_MS)
         for k in ("kp_scale", "kd_scale", "effort_scale"):
             checks.number(n + k, getattr(self, k), 0.0, 10.0, lo_open=True)
         for k in ("damping_scale", "frictionloss_scale", "armature_scale"):

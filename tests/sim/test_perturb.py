@@ -121,3 +121,22 @@ def test_a_sweep_runs_each_level_on_its_own_environment(tmp_path):
     assert len(set(powers)) == 3
     assert_refused(invoke(sim2sim, ["--policy", pol, "--sweep", "kp_scale=1,-2"]), "kp_scale")
     assert_refused(invoke(sim2sim, ["--policy", pol, "--sweep", "kp_scale=1", "--sweep", "kp_scale=2"]), "twice")
+
+
+def test_observation_delay_is_the_state_one_step_old():
+    c = contract_for_tests()
+    plain, late = (
+        G1Env(c, make_terrain("flat")),
+        G1Env(c, make_terrain("flat"), EnvConfig(perturb=Perturbation(obs_delay_ms=20.0))),
+    )
+    a = np.random.default_rng(2).uniform(-0.3, 0.3, (5, 29))
+    cmd = np.zeros((1, 3))
+    seen_plain, seen_late = [], []
+    for k in range(5):
+        seen_plain.append(plain.sense(cmd)["dof_pos"].copy())
+        seen_late.append(late.sense(cmd)["dof_pos"].copy())
+        plain.step(a[k][None])
+        late.step(a[k][None])
+    np.testing.assert_array_equal(seen_late[0], seen_plain[0])  # at reset: the current state in every slot
+    for k in range(1, 5):
+        np.testing.assert_array_equal(seen_late[k], seen_plain[k - 1])
