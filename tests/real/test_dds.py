@@ -4,6 +4,7 @@ refusals, and (slow) every fault's damping and the closed loop against cmr-sim2s
 from __future__ import annotations
 
 import json
+import re
 import time
 
 import numpy as np
@@ -137,6 +138,8 @@ FAULTS = {  # fault -> (latches damping?, what the runtime says)
     "die@4.5": (True, "stale state"),
     "crc@4.5": (True, "stale state"),  # every frame dropped for its CRC: no state
     "freeze_imu@4.5": (True, "stale IMU"),
+    "delay@4.5:80": (True, "stale state"),  # at its onset no frame for 80 ms: beyond the 50 ms watchdog
+    "delay@4.5:20": (False, None),  # a 20 ms onset gap, then frames as regular as before, 20 ms late: goes on
     "drop@4.5+1:0.5": (False, None),  # half the frames lost: the loop goes on, gaps counted
     "duplicate@4.5+1": (False, None),
 }
@@ -161,7 +164,7 @@ def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
     assert r.returncode == 3 and says in r.stderr, r.stderr
     latch = next(t for t, e in rec["events"] if e.get("state") == "damping" and says.split()[0] in e["why"])
     good = [t for t, s in rec["rt/lowstate"] if wire.crc_ok(s)]
-    last_good = max(t for t in good if t < latch) if fault.startswith(("stop", "die", "crc")) else None
+    last_good = max(t for t in good if t < latch) if fault.startswith(("stop", "die", "crc", "delay")) else None
     first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch and np.all(c["motor_cmd"]["kp"][:29] == 0))
     if last_good is not None:
         assert (first_damp - last_good) / 1e6 <= 50 + 20  # watchdog 50 ms + one 2 ms tick + scheduling slack
@@ -175,6 +178,7 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
     from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
     from cmr_deploy.policy.commands import CommandRanges
     from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.sim.perturb import Perturbation
 
     d = domain()
     truth = tmp_path / "truth.json"
@@ -198,6 +202,10 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
     assert tilt[walk].max() < 1.0  # no fall
     err = np.linalg.norm(v[walk, :2] - [0.5, 0.0], axis=1).mean()
     straight = CommandRanges(vx=(0.5, 0.5), vy=(0, 0), yaw=(0, 0))
-    sim = evaluate(OnnxPolicy(CMR), RunConfig(episodes=8, duration=20.0, seed=1, commands=straight))
+    # the same measured latency in the simulator: the runtime's state-to-command p50 (a DDS hop and the
+    # policy call) as the action latency, in physics substeps
+    lat = float(re.search(r"state-to-command ms p50 ([\d.]+)", r.stderr).group(1))
+    late = Perturbation(action_latency_ms=min(lat, 150.0))
+    sim = evaluate(OnnxPolicy(CMR), RunConfig(episodes=8, duration=20.0, seed=1, commands=straight, perturb=late))
     s = sim["summary"]["tracking_error_lin"]
     assert err <= s["mean"] + 3 * s["std"] + 0.05, (err, s)
