@@ -29,9 +29,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def emulator(domain: int, seconds: float) -> subprocess.Popen:
+def emulator(domain: int, seconds: float, truth: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(domain),
-           "--duration", str(seconds)]  # fmt: skip
+           "--duration", str(seconds), "--truth", str(truth)]  # fmt: skip
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
@@ -60,7 +60,9 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_deploy" / "bench_deploy.json"))
     a = ap.parse_args()
     run_s = a.minutes * 60.0
-    emu = emulator(a.domain, a.floor_s + run_s + 30.0)
+    truth = Path(a.out).with_suffix(".truth.json")
+    truth.parent.mkdir(parents=True, exist_ok=True)
+    emu = emulator(a.domain, a.floor_s + run_s + 30.0, truth)
     time.sleep(2.0)
     fl = floor(a.floor_s)
     print(f"floor (50 Hz sleep loop beside the emulator, {a.floor_s:g} s): |period error| ms p50 {fl['p50']:.3f} "
@@ -84,7 +86,18 @@ def main() -> None:
     pe = {
         k: float(m.group(1)) for k, rx in labels.items() if k in ("p50", "p99", "max") and (m := re.search(rx, pe_line))
     }
+    # the flat-ground height map's error: it assumes the pelvis at 0.78 m above flat ground
+    tr = json.loads(truth.read_text()) if truth.is_file() else {"t": [], "height": []}
+    t_emu, h = np.asarray(tr["t"]), np.asarray(tr["height"])
+    walking = t_emu > a.floor_s + 2.0 + 6.0  # after the emulator's start, the floor and damping/ramp/hold
+    err = (0.78 - h[walking]) if walking.any() else np.array([np.nan])
+    hm = {
+        "mean_m": float(np.mean(err)),
+        "mean_abs_m": float(np.mean(np.abs(err))),
+        "max_abs_m": float(np.max(np.abs(err))),
+    }
     out = {
+        "flat_height_map_error": hm,
         "floor_ms": fl,
         "deploy": nums,
         "deploy_period_error_ms": pe,
@@ -99,6 +112,8 @@ def main() -> None:
     print(f"|period error| p99 {pe.get('p99', float('nan')):.3f} ms (target <= 1; floor {fl['p99']:.3f}); "
           f"latency p99 {nums.get('lat_p99', float('nan')):.2f} ms (target <= 2)")  # fmt: skip
     print(emu_err.strip().splitlines()[-1:] if emu_err else "")
+    print(f"flat height map: the assumed 0.78 m pelvis height - the true one, mean {hm['mean_m']:+.3f} m, "
+          f"mean |.| {hm['mean_abs_m']:.3f} m, max |.| {hm['max_abs_m']:.3f} m (every cell off by this)")  # fmt: skip
 
 
 if __name__ == "__main__":
