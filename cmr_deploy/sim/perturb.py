@@ -142,11 +142,12 @@ def episode_biases(p: Perturbation, rng: np.random.Generator) -> tuple[np.ndarra
 
 
 def sweep_levels(base: Perturbation, sweeps: list[str] | tuple[str, ...]) -> list[Perturbation]:
-    """`base` at every level of each `AXIS=v1,v2,...` (one axis varied at a time, the others at base):
-    the levels an envelope plots. One line for an unknown axis, a bad value, or an axis swept twice."""
+    """`base` itself (the reference every level is compared with), then `base` at every level of each
+    `AXIS=v1,v2,...` (one axis varied at a time, the others at base): the levels an envelope plots.
+    One line for an unknown axis, a bad value, or an axis swept twice."""
     import dataclasses
 
-    out, seen = [], set()
+    out, seen = [base], set()
     for s in sweeps:
         name, eq, values = s.partition("=")
         if name in seen:
@@ -162,4 +163,4 @@ def sweep_levels(base: Perturbation, sweeps: list[str] | tuple[str, ...]) -> lis
             p.check()
             if p not in out:
                 out.append(p)
-    return out or [base]
+    return out

@@ -134,9 +134,13 @@ def test_envelope_margin_is_the_last_level_within_both_bounds(tmp_path):
 
     runs = [run(0, 0, 0.30), run(40, 1, 0.33), run(80, 8, 0.60), run(120, 16, 0.9)]
     env = levels(runs)
-    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == 40
+    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == (
+        None, 40)  # fmt: skip
     runs[1] = run(40, 0, 0.40)  # 1.33x the unperturbed tracking: fails
     env = levels(runs)
-    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == 0
+    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == (
+        None, 0)  # fmt: skip
     envelope_outputs(runs, tmp_path)
-    assert (tmp_path / "envelope_action_latency_ms.png").is_file() and "| 0 |" in (tmp_path / "envelope.md").read_text()
+    assert (tmp_path / "envelope_action_latency_ms.png").is_file() and "| none |" in (
+        tmp_path / "envelope.md"
+    ).read_text()

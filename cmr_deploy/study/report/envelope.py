@@ -22,6 +22,9 @@ from cmr_deploy.study.report.tables import method_of
 FALLS_OK = 1 / 16  # at most 1 fall in 16 episodes
 TRACK_OK = 1.25  # tracking within 1.25x of the unperturbed run
 NEUTRAL = {f: getattr(Perturbation(), f) for f in Perturbation.__dataclass_fields__}
+# where an axis's neutral value is a sentinel, the physical value it stands for (to order levels by how far
+# they go): foot_friction 0 = the model's own sliding friction, 1.0 for both G1 models here
+EFFECTIVE_NEUTRAL = {"foot_friction": 1.0}
 
 
 def _setting(r: dict) -> tuple:
@@ -58,23 +61,46 @@ def _stats(run: dict) -> dict:
             "track": float(np.nanmean(tr)), "track_se": se}  # fmt: skip
 
 
-def margin(points: list[tuple[float, dict]], axis: str) -> float | None:
-    """The largest level (walking away from neutral) up to which every level keeps falls <= 1/16 and
-    tracking <= 1.25x the unperturbed; None when the unperturbed level itself fails or is missing."""
+def margin(points: list[tuple[float, dict]], axis: str) -> tuple[float | None, float | None] | None:
+    """(lowest, highest) level reached walking away from neutral on each side while every level keeps
+    falls <= 1/16 and tracking <= 1.25x the unperturbed (None for a side not swept); None when the
+    unperturbed run is missing or itself fails."""
     neutral = NEUTRAL[axis]
     base = next((r for v, r in points if v == neutral), None)
     if base is None:
         return None
-    ref = _stats(base)["track"]
-    ok = None
-    # levels ordered by their distance from neutral (scales below 1 and above 1 are two directions:
-    # the margin is on the side the sweep goes; a sweep on both sides reports the smaller side's)
-    for v, r in sorted(points, key=lambda x: abs(x[0] - neutral)):
+    ref = _stats(base)
+    if ref["falls"] / ref["n"] > FALLS_OK:
+        return None
+    centre = EFFECTIVE_NEUTRAL.get(axis, neutral)
+
+    def ok(r: dict) -> bool:
         s = _stats(r)
-        if s["falls"] / s["n"] > FALLS_OK or s["track"] > TRACK_OK * ref:
-            break
-        ok = v
-    return ok
+        return s["falls"] / s["n"] <= FALLS_OK and s["track"] <= TRACK_OK * ref["track"]
+
+    sides = []
+    for below in (True, False):
+        side = sorted(((v, r) for v, r in points if v != neutral and (v < centre) == below),
+                      key=lambda x: abs(x[0] - centre))  # fmt: skip
+        if not side:
+            sides.append(None)
+            continue
+        reached = neutral
+        for v, r in side:
+            if not ok(r):
+                break
+            reached = v
+        sides.append(reached)
+    return sides[0], sides[1]
+
+
+def _cell(m, axis: str) -> str:
+    if m is None:
+        return "fails unperturbed"
+    neutral = NEUTRAL[axis]
+    lo, hi = m
+    parts = [f"{v:g}" if v != neutral else "none" for v in (lo, hi) if v is not None]
+    return " / ".join(parts) if len(parts) > 1 else parts[0]
 
 
 def margins_table(env: dict) -> str:
@@ -84,12 +110,13 @@ def margins_table(env: dict) -> str:
         cells = []
         for axis in sorted(env):
             pts = env[axis].get((policy, setting))
-            m = margin(pts, axis) if pts else None
-            cells.append("-" if pts is None else ("fails unperturbed" if m is None else f"{m:g}"))
+            cells.append("-" if pts is None else _cell(margin(pts, axis), axis))
         name = f"{method_of(policy)} ({policy})"
         lines.append(f"| {name} | {setting[0]} d{setting[1]:g}, noise {setting[2]} | " + " | ".join(cells) + " |")
-    head = (f"Largest level of each axis at which falls <= 1 in 16 and tracking_error_lin <= {TRACK_OK}x the "
-            "policy's unperturbed run, every level between it and neutral passing too.\n\n")  # fmt: skip
+    head = (f"The farthest level of each axis (each side of neutral, low / high, where swept both ways) at which "
+            f"falls <= 1 in 16 and tracking_error_lin <= {TRACK_OK}x the policy's unperturbed run, every level "
+            "between it and neutral passing too; none: not even the first level swept passes. foot_friction "
+            "0 is the model's own coefficient (1.0).\n\n")  # fmt: skip
     return head + "\n".join(lines) + "\n"
 
 
