@@ -18,8 +18,10 @@ _next = itertools.count()
 
 
 def domain() -> int:
-    """A domain id no other test of this run or of a parallel run uses (100..229)."""
-    return 100 + (os.getpid() * 7 + next(_next)) % 130
+    """A domain id no other test of this run uses: each xdist worker its own range of 40 (100..219), a
+    fresh id per call within it, offset by the process id so that a parallel run is unlikely to meet."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or 0) % 3
+    return 100 + 40 * worker + (os.getpid() + next(_next)) % 40
 
 
 def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
