@@ -189,19 +189,19 @@ def _serve_web(web: int, grpc: int, bind: str):
         raise CmrError("--web needs Rerun's CLI (rerun-sdk installs it as `rerun`), found none")
     cmd = [exe, "--serve-web", "--bind", bind, "--port", str(grpc), "--web-viewer-port", str(web)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise CmrError(f"--web {web}: Rerun's server exited at once (port {web} or {grpc} taken?)")
         try:
-            with socket.create_connection(("127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind, grpc), 0.2):
+            with socket.create_connection((host, grpc), 0.2):
                 break
         except OSError:
             time.sleep(0.1)
     else:
         proc.terminate()
         raise CmrError(f"--web {web}: Rerun's server did not listen within 20 s")
-    host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
     return proc, f"rerun+http://{host}:{grpc}/proxy"
 
 

@@ -149,10 +149,10 @@ class Emulator:
         self.act, self.qadr, self.dadr = act, env.robot.qpos_idx, env.robot.dof_idx
         lim = m.actuator_forcerange[act]
         self.effort = np.where(m.actuator_forcelimited[act].astype(bool), np.abs(lim).min(axis=1), np.inf)
-        self.gyro = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_ang_vel")]
-        self.acc = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_lin_acc")]
-        if min(self.gyro, self.acc) < 0:
-            raise CmrError("robot model: needs the pelvis IMU sensors imu_ang_vel and imu_lin_acc")
+        acc = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_lin_acc")
+        if acc < 0:
+            raise CmrError("robot model: needs the pelvis IMU's accelerometer sensor imu_lin_acc")
+        self.acc = m.sensor_adr[acc]
         self.pelvis = env.robot.base_body
         self.home = self.data.qpos[env.qadr : env.qadr + 7].copy()
         self.cmd = wire.new_cmd()  # the newest accepted command (all motors disabled at first)

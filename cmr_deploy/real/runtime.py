@@ -141,6 +141,7 @@ class Runtime:
         # targets and gains per motor when holding the default pose (the contract's joints; locked ones)
         n = len(G1_MOTORS)
         self.default_q, self.kp, self.kd = np.zeros(n), HOLD_KP.copy(), HOLD_KD.copy()
+        self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
         self.default_q[self.joint_motors] = c.default_pos
         self.kp[self.joint_motors], self.kd[self.joint_motors] = c.kp, c.kd
         for j, a in c.locked_joints.items():
@@ -179,7 +180,7 @@ class Runtime:
                 self.clock.reset()
             self.policy.reset()
             self.last_action[:] = 0.0
-            self.t_policy, self.k_policy = time.monotonic(), 0
+            self.t_policy = time.monotonic()
 
     def latch(self, why: str) -> None:
         if self.latched is None:
@@ -196,9 +197,9 @@ class Runtime:
         if self.state == "ramp":
             x = min(1.0, (now - self.t_state) / max(self.cfg.ramp_s, 1e-9))
             q = self.ramp_from + x * (self.default_q - self.ramp_from)
-            return {"q": q, "dq": np.zeros_like(q), "kp": self.kp, "kd": self.kd, "tau": np.zeros_like(q)}
-        q = self.target_q if self.state == "policy" else self.default_q
-        return {"q": q, "dq": np.zeros_like(q), "kp": self.kp, "kd": self.kd, "tau": np.zeros_like(q)}
+        else:
+            q = self.target_q if self.state == "policy" else self.default_q
+        return {"q": q, "dq": self._zeros, "kp": self.kp, "kd": self.kd, "tau": self._zeros}
 
     def _policy_step(self, rec: np.ndarray, now: float) -> None:
         cmd = self.commands.update(now - self.t_policy, wire.read_remote(rec["wireless_remote"]))
@@ -218,7 +219,6 @@ class Runtime:
             a, -self.clip, self.clip
         )  # target = offset + s clip(a)
         self.target_q = q
-        self.k_policy += 1
 
     def _send(self, frame: dict[str, np.ndarray]) -> np.ndarray:
         safe, damped = safety.limit(frame, self.last_q if self.state != "damping" else None, self.limits)

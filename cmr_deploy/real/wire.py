@@ -55,13 +55,12 @@ class _Layout:
         self.start, self.motors = gap  # C: [0, start) fields, [start, motors) padding, motors at `motors`
         mode_to_q = 4  # inside a motor struct: mode (u1) at 0, its first float at 4
         # CDR: after the fields, the motor's mode at `start`; its float at the next multiple of 4
-        q_at = -(-(self.start + 1) // 4) * 4
-        self.cdr_len = self.start + (q_at - self.start) + (dtype.itemsize - self.motors - mode_to_q)
+        self.q_at = -(-(self.start + 1) // 4) * 4
+        self.cdr_len = self.q_at + (dtype.itemsize - self.motors - mode_to_q)
 
     def to_cdr(self, rec: np.ndarray) -> bytes:
         raw = rec.tobytes()
-        s, m = self.start, self.motors
-        q_at = -(-(s + 1) // 4) * 4
+        s, m, q_at = self.start, self.motors, self.q_at
         body = raw[:s] + raw[m : m + 1] + b"\0" * (q_at - s - 1) + raw[m + 4 :]
         return CDR_HEADER + body
 
@@ -69,8 +68,7 @@ class _Layout:
         if len(data) < 4 + self.cdr_len or data[:2] != CDR_HEADER[:2]:
             raise CmrError(f"{self.name}: {len(data)} bytes, expected {4 + self.cdr_len} in little-endian CDR")
         body = data[4 : 4 + self.cdr_len]
-        s, m = self.start, self.motors
-        q_at = -(-(s + 1) // 4) * 4
+        s, m, q_at = self.start, self.motors, self.q_at
         raw = body[:s] + b"\0" * (m - s) + body[s : s + 1] + b"\0\0\0" + body[q_at:]
         return np.frombuffer(bytearray(raw), self.dtype).reshape(())  # a writable 0-d record, padding zero
 
