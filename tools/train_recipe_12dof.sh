@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v1": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v2": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -11,8 +11,14 @@
 #   stage 1 (the paper's setting): height-map noise alpha 1 only, flat and uneven terrain, difficulty
 #           U(0, 0.6), beta 1 -> 0 over 40 % of it; S1 iterations;
 #   stage 2 (from stage 1): proprioceptive noise alpha ~ U(0, 2) per episode as well, difficulty
-#           U(0, 0.9), pure DAgger (beta 0); S2 iterations.
-# Every iteration collects 64 x 8 = 512 samples, so each method gets (S1 + S2) x 512 samples. The
+#           U(0, 0.9), pure DAgger (beta 0); S2 iterations;
+#   stage 3 (from stage 2, added in fair12-v2, as fair-v3's stage 3 for 29 DOF): three uneven groups
+#           for each flat one, learning rate 1e-4; S3 iterations;
+#   stage 4 (from stage 3): stage 3 continued on new terrain and command streams (seed + 3); S4;
+#   stage 5 (from stage 4): stage 4 at learning rate 3e-5 (the step annealed) on new streams (seed + 4); S5.
+# fair12-v1 was stages 1-2. Every iteration collects 64 x 8 = 512 samples, so each method gets
+# (S1 + ... + S5) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
+# before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
 # learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
 # is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
 # in the checkpoint's history).
@@ -24,9 +30,12 @@
 # to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v1}
+RECIPE=${RECIPE:-fair12-v2}
 S1=${S1:-2000}
 S2=${S2:-1000}
+S3=${S3:-1000}
+S4=${S4:-1000}
+S5=${S5:-1000}
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -38,17 +47,31 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
   local m=$1 k=$2 out=$3 its=$4
   shift 4
   if [ ! -f "checkpoints/stages/${m}_12dof_stage${k}.done" ]; then
-    cmr-train --method "$m" --teacher "$TEACHER" --recipe "$RECIPE" --seed "$SEED" --gp-weight "$GP_WEIGHT" \
+    cmr-train --method "$m" --teacher "$TEACHER" --recipe "$RECIPE" --seed "${STAGE_SEED:-$SEED}" --gp-weight "$GP_WEIGHT" \
       --envs 64 --steps 8 --updates 4 --batch 512 --keep-up --iterations "$its" --out "$out" --resume "$@" \
       2> "checkpoints/train12_${m}_stage${k}.log"
     rm -f "${out%.pt}.state.pt"
     touch "checkpoints/stages/${m}_12dof_stage${k}.done"
   fi
 }
+late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven
+  --terrain uneven)
+for m in $METHODS; do stage "$m" 1 "checkpoints/stages/${m}_12dof_stage1.pt" "$S1"; done
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  stage "$m" 1 "${s}_stage1.pt" "$S1"
-  stage "$m" 2 "checkpoints/${m}_g1_12dof.pt" "$S2" --init "${s}_stage1.pt" --alpha-proprio 2 --beta-zero 0 \
-    --max-difficulty 0.9
+  stage "$m" 2 "${s}_stage2.pt" "$S2" --init "${s}_stage1.pt" --alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9
+done
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  stage "$m" 3 "${s}_stage3.pt" "$S3" --init "${s}_stage2.pt" "${late[@]}" --lr 1e-4
+done
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 3)) stage "$m" 4 "${s}_stage4.pt" "$S4" --init "${s}_stage3.pt" "${late[@]}" --lr 1e-4
+done
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 4)) stage "$m" 5 "checkpoints/${m}_g1_12dof.pt" "$S5" --init "${s}_stage4.pt" "${late[@]}" \
+    --lr 3e-5
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done

@@ -26,7 +26,19 @@ from cmr_deploy.cli.common import command, one_line_errors
 @click.option(
     "--commands", type=click.Path(path_type=Path), help="Command script (JSON: t, vx, vy, yaw) instead of sticks."
 )
-@click.option("--height-map", help="Source of a height-map term: flat[:PELVIS_HEIGHT_M] (flat ground).")
+@click.option(
+    "--height-map",
+    help="Source of a height-map term: topic (rt/heightmap, cmr_deploy::msg::dds_::HeightMap_) or "
+    "flat[:PELVIS_HEIGHT_M] (flat ground).",
+)
+@click.option(
+    "--height-map-timeout-ms",
+    "map_timeout_ms",
+    default=250.0,
+    show_default=True,
+    type=float,
+    help="With --height-map topic: no new map for this long in the policy state: damping.",
+)
 @click.option("--wait", "wait_s", default=5.0, show_default=True, type=float, help="s to wait for the first LowState.")
 @click.option(
     "--ramp", "ramp_s", default=2.0, show_default=True, type=float, help="s from the measured to the default pose."
@@ -55,6 +67,7 @@ def main(
     duration,
     commands,
     height_map,
+    map_timeout_ms,
     wait_s,
     ramp_s,
     hold_s,
@@ -73,6 +86,7 @@ def main(
     checks.number("--ramp", ramp_s, 0.1, 60.0)
     checks.number("--hold", hold_s, 0.0, 3600.0)
     checks.number("--watchdog-ms", watchdog_ms, 4.0, 1000.0)
+    checks.number("--height-map-timeout-ms", map_timeout_ms, 20.0, 5000.0)
     checks.number("--slew", slew, 0.1, 1000.0)
     checks.number("--margin", margin, 0.0, 0.5)
     checks.output_file("--log", log)
@@ -85,6 +99,7 @@ def main(
         duration=duration,
         commands=commands,
         height_map=height_map,
+        map_timeout_ms=map_timeout_ms,
         wait_s=wait_s,
         ramp_s=ramp_s,
         hold_s=hold_s,

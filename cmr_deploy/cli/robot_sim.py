@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import click
@@ -30,12 +31,33 @@ from cmr_deploy.cli.common import command, one_line_errors
     "--fault",
     "faults",
     multiple=True,
-    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, freeze_imu, stop, die (repeatable).",
+    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, short, freeze_imu, stop, die (repeatable).",
+)
+@click.option(
+    "--height-map",
+    "height_map",
+    default="15x15@0.1",
+    show_default=True,
+    help="rt/heightmap's grid, ROWSxCOLS@SPACING_M (the policy's contract states its own), or none.",
 )
 @click.option("--perturb", "perturb", multiple=True, help="cmr-sim2sim's reality-gap axes, NAME=VALUE (repeatable).")
 @click.option("--truth", type=click.Path(path_type=Path), help="Write the true base motion here at the end (JSON).")
 @one_line_errors
-def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, duration, remote, faults, truth, perturb):
+def main(
+    interface,
+    domain,
+    terrain,
+    difficulty,
+    seed,
+    mode_machine,
+    band_s,
+    duration,
+    remote,
+    faults,
+    height_map,
+    truth,
+    perturb,
+):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
@@ -50,6 +72,13 @@ def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, dur
     checks.integer("--mode-machine", mode_machine, 0, 255)
     checks.number("--gantry", band_s, 0.0, 3600.0)
     checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
+    grid = None
+    if height_map != "none":
+        m = re.fullmatch(r"(\d+)x(\d+)@(\d*\.?\d+)", height_map)
+        if not m or not (1 <= int(m[1]) <= 201 and 1 <= int(m[2]) <= 201 and 0 < float(m[3]) <= 1):
+            raise CmrError(f"--height-map: expected ROWSxCOLS@SPACING (1-201 x 1-201 @ 0-1 m) or none, "
+                           f"found {height_map}")  # fmt: skip
+        grid = (int(m[1]), int(m[2]), float(m[3]))
     cfg = EmulatorConfig(
         interface=interface,
         domain=domain,
@@ -63,5 +92,6 @@ def main(interface, domain, terrain, difficulty, seed, mode_machine, band_s, dur
         truth=truth,
         perturb=Perturbation.parse(perturb),
         faults=[Fault.parse(f) for f in faults],
+        height_map=grid,
     )
     run(cfg, echo=lambda s: click.echo(s, err=True))

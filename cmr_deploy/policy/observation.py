@@ -7,7 +7,7 @@ import operator
 
 import numpy as np
 
-from cmr_deploy.core.contract import GaitPhase, PolicyContract, Term
+from cmr_deploy.core.contract import GaitPhase, HeightMap, PolicyContract, Term
 
 
 class GaitClock:
@@ -70,6 +70,13 @@ class GaitClock:
         """One policy step for the walking instances (among `active`, a mask, when given)."""
         self.k += ~self.standing if active is None else active & ~self.standing
         self._k_bound += 1
+
+
+def height_map_values(relative: np.ndarray, hm: HeightMap, out: np.ndarray | None = None) -> np.ndarray:
+    """The height_map term from (n, cells) relative heights, relative = pelvis z - ground z (m), as the
+    simulator's scanner and the robot's map topic give them: value = relative - offset, clipped."""
+    v = np.subtract(relative, hm.offset, out=out)
+    return np.maximum(np.minimum(v, hm.clip[1], out=v), hm.clip[0], out=v)
 
 
 def _clip_into(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:

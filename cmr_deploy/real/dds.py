@@ -67,6 +67,10 @@ def _kind(bus: Bus, topic: str):
         return bus.LowState, wire.STATE_LAYOUT
     if topic == wire.CMD_TOPIC:
         return bus.LowCmd, wire.CMD_LAYOUT
+    if topic == wire.HEIGHT_MAP_TOPIC:
+        from cmr_deploy.real.idl import HeightMap_
+
+        return HeightMap_, wire.HEIGHT_MAP_LAYOUT
     raise CmrError(f"unknown topic {topic}")
 
 
@@ -110,16 +114,25 @@ class Reader:
         self._r = DataReader(bus.participant, Topic(bus.participant, topic, idl_type),
                              qos=Qos(Policy.History.KeepLast(1)))  # fmt: skip
         self._take, self._ref = ddspy_take, self._r._ref
+        self.data = b""
+        self.malformed = 0
 
     def take(self) -> tuple[np.ndarray, float] | None:
-        """(record, monotonic receipt time s) of the newest sample not yet taken, or None."""
+        """(record, monotonic receipt time s) of the newest sample not yet taken, or None; its CDR bytes
+        as received stay in `data` (for the log: no second serialization)."""
         ret = self._take(self._ref, 0, 1)
         if isinstance(ret, int) or not ret:
             return None
         data, info = ret[-1]
         if not info.valid_data:
             return None
-        return self.layout.from_cdr(data), time.monotonic()
+        try:
+            rec = self.layout.from_cdr(data)
+        except CmrError:  # a frame of the wrong size: untrusted input, counted and dropped
+            self.malformed += 1
+            return None
+        self.data = data
+        return rec, time.monotonic()
 
     def writers(self) -> int:
         """Writers of this topic seen on the bus (another controller on rt/lowcmd, for instance)."""

@@ -21,8 +21,8 @@ gantry through damping, the ramp and the hold and is lowered as the policy takes
 
 Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from start): drop (a fraction VALUE of
 LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
-crc (LowState sent with a wrong CRC), freeze_imu (the IMU stops changing), stop (no LowState from then
-on), die (the process exits).
+crc (LowState sent with a wrong CRC), short (LowState frames cut to half their length), freeze_imu (the
+IMU stops changing), stop (no LowState from then on), die (the process exits).
 """
 
 from __future__ import annotations
@@ -46,10 +46,11 @@ from cmr_deploy.real import wire
 from cmr_deploy.real.script import load_timed
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation, episode_biases
+from cmr_deploy.sim.sensors import HeightScanner
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
-FAULTS = ("drop", "delay", "duplicate", "crc", "freeze_imu", "stop", "die")
+FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "stop", "die")
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
 STAND = {"hip_pitch": -0.1, "knee": 0.3, "ankle_pitch": -0.2}  # rad: the pose it spawns in on the gantry
 BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
@@ -102,6 +103,7 @@ class EmulatorConfig:
     robot: Path | None = None
     truth: Path | None = None  # write the true base motion here at the end (JSON), for rehearsal metrics
     perturb: Perturbation = Perturbation()  # cmr-sim2sim's reality-gap axes (the model's, latency, IMU bias)
+    height_map: tuple[int, int, float] | None = (15, 15, 0.1)  # rt/heightmap's grid: rows, cols, spacing m
 
 
 def motor_contract() -> PolicyContract:
@@ -156,6 +158,8 @@ class Emulator:
         self.pelvis = env.robot.base_body
         self.home = self.data.qpos[env.qadr : env.qadr + 7].copy()
         self.cmd = wire.new_cmd()  # the newest accepted command (all motors disabled at first)
+        self.scanner = HeightScanner(*cfg.height_map) if cfg.height_map else None
+        self.scanner_spacing = cfg.height_map[2] if cfg.height_map else 0.0
         self.state = wire.new_state()
         self.state["mode_machine"] = cfg.mode_machine
         self.state["version"] = (1, 0)
@@ -260,6 +264,14 @@ class Emulator:
             s["wireless_remote"] = _remote_at(self.remote, self.t)
         return wire.sign(s)
 
+    def height_map(self) -> wire.HeightMapMsg:
+        """The ground around the pelvis now, on the scanner's grid (what cmr-sim2sim's height map samples,
+        without its noise): pelvis z - terrain z at each point (m)."""
+        self.env._gather(0)
+        b = self.env.base
+        rel = b.pos[0, 2] - self.scanner.scan(self.env.terrain, b)[0]
+        return wire.HeightMapMsg(int(self.state["tick"]), self.scanner_spacing, rel)
+
     def pelvis_height(self) -> float:
         """m above the terrain below the pelvis (for the flat-ground height map's error)."""
         p = self.data.qpos[self.env.qadr : self.env.qadr + 3]
@@ -273,6 +285,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
     emu = Emulator(cfg)
     bus = Bus(cfg.interface, cfg.domain)
     out, inp = bus.writer(wire.STATE_TOPIC), bus.reader(wire.CMD_TOPIC)
+    maps = bus.writer(wire.HEIGHT_MAP_TOPIC) if cfg.height_map else None
     rng = np.random.default_rng(cfg.seed)
     delayed: deque = deque()
     period = 1.0 / RATE
@@ -300,9 +313,13 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                     bad = rec.copy()
                     bad["crc"] ^= 0x1
                     data = wire.STATE_LAYOUT.to_cdr(bad)
+                if "short" in active:
+                    data = data[: len(data) // 2]
                 copies = 2 if "duplicate" in active else 1
                 due = now + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
                 delayed.extend([(due, data)] * copies)
+            if maps is not None and k % 10 == 0 and "stop" not in active:  # 50 Hz
+                maps.write_bytes(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))
             while delayed and delayed[0][0] <= now:
                 out.write_bytes(delayed.popleft()[1])
                 sent += 1

@@ -1,13 +1,20 @@
-"""The always-on log of a robot run: every LowState received and every LowCmd sent, as their CDR bytes,
-and every state-machine change, in one MCAP file (Foxglove and Rerun open MCAP). Timestamps are the
-monotonic clock's nanoseconds (log_time: receipt or send; publish_time the same). The two message
-channels carry their OMG IDL schema (unitree_hg's LowState_ / LowCmd_), so a viewer decodes them;
-events are JSON. Written to a temporary name and renamed at the end: no half file under the name."""
+"""The always-on log of a robot run: every LowState received, every LowCmd sent and every height map
+taken from rt/heightmap, as their CDR bytes, and every state-machine change, in one MCAP file (Foxglove
+and Rerun open MCAP). Timestamps are the monotonic clock's nanoseconds (log_time: receipt or send;
+publish_time the same). The message channels carry their OMG IDL schema (unitree_hg's LowState_ /
+LowCmd_, cmr_deploy's HeightMap_), so a viewer decodes them; events are JSON. Written to a temporary
+name and renamed at the end: no half file under the name.
+
+The 500 Hz loop only queues each message (a few microseconds); a writer thread encodes them and
+compresses MCAP's chunks (about 1 MB, every half second at 500 Hz: some milliseconds of zstd that
+stalled the control loop when it ran there, measured in tools/bench_deploy.py)."""
 
 from __future__ import annotations
 
 import json
 import os
+import queue
+import threading
 import time
 from pathlib import Path
 
@@ -21,6 +28,9 @@ struct MotorCmd_ { uint8 mode; float q; float dq; float tau; float kp; float kd;
 struct LowState_ { uint32 version[2]; uint8 mode_pr; uint8 mode_machine; uint32 tick; IMUState_ imu_state;
   MotorState_ motor_state[35]; uint8 wireless_remote[40]; uint32 reserve[4]; uint32 crc; };
 struct LowCmd_ { uint8 mode_pr; uint8 mode_machine; MotorCmd_ motor_cmd[35]; uint32 reserve[4]; uint32 crc; };
+}; }; };
+module cmr_deploy { module msg { module dds_ {
+struct HeightMap_ { uint32 tick; float spacing; uint16 rows; uint16 cols; sequence<float> heights; };
 }; }; };
 """
 
@@ -37,11 +47,25 @@ class RunLog:
         s_ev = self._w.register_schema("event", "jsonschema", json.dumps({"type": "object"}).encode())
         self.state = self._w.register_channel("rt/lowstate", "cdr", s_state)
         self.cmd = self._w.register_channel("rt/lowcmd", "cdr", s_cmd)
+        s_map = self._w.register_schema("cmr_deploy::msg::dds_::HeightMap_", "omgidl", IDL.encode())
         self.events = self._w.register_channel("events", "json", s_ev)
-        self.count = {"rt/lowstate": 0, "rt/lowcmd": 0, "events": 0}
+        self.map = self._w.register_channel("rt/heightmap", "cdr", s_map)
+        self.count = {"rt/lowstate": 0, "rt/lowcmd": 0, "rt/heightmap": 0, "events": 0}
+        self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    def _drain(self) -> None:
+        while (item := self._q.get()) is not None:
+            if self._error is None:
+                try:
+                    self._w.add_message(item[0], log_time=item[2], data=item[1], publish_time=item[2])
+                except BaseException as e:  # a full disk: keep draining, report at close
+                    self._error = e
 
     def message(self, channel: int, data: bytes, t_ns: int) -> None:
-        self._w.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns)
+        self._q.put((channel, data, t_ns))
 
     def lowstate(self, data: bytes, t_ns: int) -> None:
         self.message(self.state, data, t_ns)
@@ -51,12 +75,23 @@ class RunLog:
         self.message(self.cmd, data, t_ns)
         self.count["rt/lowcmd"] += 1
 
+    def heightmap(self, data: bytes, t_ns: int) -> None:
+        self.message(self.map, data, t_ns)
+        self.count["rt/heightmap"] += 1
+
     def event(self, **fields) -> None:
         t = time.monotonic_ns()
         self.message(self.events, json.dumps({"t_ns": t, **fields}).encode(), t)
         self.count["events"] += 1
 
     def close(self) -> None:
+        """Write what is queued, finish the file and give it its name (an error while writing: raised here)."""
+        self._q.put(None)
+        self._thread.join()
+        if self._error is not None:
+            self._f.close()
+            os.unlink(self.tmp)
+            raise self._error
         self._w.finish()
         self._f.close()
         os.replace(self.tmp, self.path)

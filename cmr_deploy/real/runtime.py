@@ -4,7 +4,11 @@ wire).
 One thread, a deadline loop at 500 Hz (the writer's rate): each tick takes the newest LowState, runs the
 watchdog and the state machine, and sends one LowCmd; every `control_dt / 0.002` ticks in the policy
 state it builds the observation (the one `ObservationBuilder`, fed by `state.StateSource`) and calls the
-policy. Every frame passes `safety.limit` before it is signed and sent.
+policy, on a LowState that arrived since the last command: when none has, it waits for the next one
+(at most FRESH_WAIT), so the policy acts on a state well under a millisecond old rather than on one up
+to a tick old. Every frame passes `safety.limit` before it is signed and sent. The log is written by
+its own thread (`log.RunLog`); Python's collector is frozen after start-up (gc.freeze) so that its
+full collections do not walk the start-up's objects inside the loop.
 
 States, each change printed and logged: waiting (for the first LowState; a one-line error after
 `wait_s`) -> damping -> ramp (from the measured pose to the default pose over ramp_s) -> hold -> policy
@@ -18,6 +22,7 @@ exit_damping_s, then exit; so does any error.
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -30,9 +35,11 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
 from cmr_deploy.real import safety, wire
 from cmr_deploy.real.commands import CommandInput, load_script
-from cmr_deploy.real.state import FLAT, StateSource, gravity_of, motor_indices
+from cmr_deploy.real.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
 
 TICK = 0.002  # s: the writer's period (500 Hz)
+FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newer than the last command
+POLL = 0.0001  # s: how often to look for it
 KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)"}  # as users report them
 # motors a contract does not drive (a 12-DOF policy's waist and arms) are held at their locked angle
 # with unitree_rl_gym deploy_real's gains (kps / kds for the legs, arm_waist_kps / kds), per motor
@@ -53,7 +60,8 @@ class DeployConfig:
     hold_s: float = 1.0
     duration: float = 0.0  # s of policy with --arm (0: until stopped)
     commands: Path | None = None
-    height_map: str | None = None  # "flat" or "flat:PELVIS_HEIGHT_M"
+    height_map: str | None = None  # "topic" (rt/heightmap), "flat" or "flat:PELVIS_HEIGHT_M"
+    map_timeout_ms: float = 250.0  # "topic": a map older than this by receipt time in the policy state: damping
     watchdog_ms: float = 50.0
     margin: float = 0.05  # rad inside each joint's range
     slew: float = 50.0  # rad/s: largest target change rate
@@ -115,8 +123,15 @@ class Runtime:
         from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
 
         self.cfg, self.echo = cfg, echo
-        if cfg.height_map is not None and cfg.height_map.split(":")[0] != FLAT:
-            raise CmrError(f"--height-map {cfg.height_map}: expected flat or flat:PELVIS_HEIGHT (m)")
+        kind, _, pelvis = (cfg.height_map or "").partition(":")
+        try:
+            pelvis = float(pelvis) if pelvis and kind == FLAT else 0.78
+        except ValueError:
+            pelvis = -1.0
+        if cfg.height_map is not None and (kind not in (FLAT, TOPIC) or not 0.1 <= pelvis <= 2.0
+                                           or (kind == TOPIC and cfg.height_map != TOPIC)):  # fmt: skip
+            raise CmrError(f"--height-map {cfg.height_map}: expected topic, flat or flat:PELVIS_HEIGHT (m, 0.1-2)")
+        self.map_kind = kind or None
         table = read_contract_file(cfg.contract) if cfg.contract else None
         self.policy = OnnxPolicy(cfg.policy, table, contract_source=cfg.contract and str(cfg.contract))
         c = self.contract = self.policy.contract
@@ -132,8 +147,8 @@ class Runtime:
         idle = [G1_MOTORS[i] for i in range(len(G1_MOTORS)) if i not in driven]
         if idle:
             raise CmrError(f"contract: motor '{idle[0]}' is neither driven nor locked: the robot would leave it limp")
-        pelvis = float(cfg.height_map.split(":")[1]) if cfg.height_map and ":" in cfg.height_map else 0.78
-        self.source = StateSource(c, cfg.height_map, pelvis)
+        self.source = StateSource(c, self.map_kind, pelvis)
+        self.maps_used = 0
         self.builder = ObservationBuilder(c, 1)
         self.clock = GaitClock(c.phase, c.control_dt, 1) if c.phase else None
         script = load_script(cfg.commands) if cfg.commands else None
@@ -160,7 +175,7 @@ class Runtime:
         self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
         self.completed = False  # --arm: the policy ran its whole --duration
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
-                      "frames_sent": 0, "damped_frames": 0}  # fmt: skip
+                      "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
         self.periods: list[float] = []
         self.latency: list[float] = []
 
@@ -201,7 +216,28 @@ class Runtime:
             q = self.target_q if self.state == "policy" else self.default_q
         return {"q": q, "dq": self._zeros, "kp": self.kp, "kd": self.kd, "tau": self._zeros}
 
+    def _take_map(self, now: float) -> None:
+        """The newest rt/heightmap into the observation; damping when it does not fit or is stale."""
+        got = self.maps.take()
+        if got is not None:
+            msg, t = got
+            if self.log is not None:
+                self.log.heightmap(self.maps.data, time.monotonic_ns())
+            why = self.source.take_map(msg)
+            if why:
+                self.latch(why)
+                return
+            self.map_seen = t
+        if self.map_seen is None or (now - self.map_seen) * 1000.0 > self.cfg.map_timeout_ms:
+            age = "none received" if self.map_seen is None else f"{(now - self.map_seen) * 1000:.0f} ms old"
+            self.latch(f"stale height map on rt/heightmap: {age} (> {self.cfg.map_timeout_ms:g} ms)")
+
     def _policy_step(self, rec: np.ndarray, now: float) -> None:
+        if self.maps is not None:
+            self._take_map(now)
+            if self.latched:
+                return
+            self.maps_used += 1
         cmd = self.commands.update(now - self.t_policy, wire.read_remote(rec["wireless_remote"]))
         phase = self.clock.sin_cos(cmd[None]) if self.clock else None
         values = self.source.values(rec, cmd, self.last_action, phase)
@@ -250,6 +286,8 @@ class Runtime:
         bus = Bus(cfg.interface, cfg.domain)
         states = bus.reader(wire.STATE_TOPIC)
         others = bus.reader(wire.CMD_TOPIC)  # before our writer exists: who else writes commands
+        self.maps = bus.reader(wire.HEIGHT_MAP_TOPIC) if self.map_kind == TOPIC and self.source.hm else None
+        self.map_seen: float | None = None
         self.log = RunLog(cfg.log) if cfg.log else None
         self.cmd = wire.new_cmd()
         self.frame_q = np.zeros(len(G1_MOTORS))
@@ -275,12 +313,17 @@ class Runtime:
             self.frame_q = np.asarray(rec["motor_state"]["q"][: len(G1_MOTORS)], float)
             self.enter("damping", "first LowState received")
             try:
+                gc.collect()
+                gc.freeze()  # the start-up's objects (model, session, modules) out of the collector's walks
                 self._loop(states, rec, t_rec, stop)
             except BaseException as e:  # any way out of the loop ends in damping frames
                 self.latch(f"error: {type(e).__name__}")
                 self._damp_out()
                 raise
         finally:
+            self.stats["malformed"] = states.malformed
+            if self.maps is not None:
+                self.stats["maps_malformed"] = self.maps.malformed
             self.keys.close()
             for s, h in old.items():
                 signal.signal(s, h)
@@ -323,46 +366,63 @@ class Runtime:
             raise CmrError(f"first LowState: projected gravity {np.round(g, 3).tolist()} points up or is not unit "
                            "(IMU quaternion order or sign wrong): refusing to arm")  # fmt: skip
 
+    def _intake(self, states) -> bool:
+        """Take the newest LowState if one came: log it, check its CRC and tick; True for a new tick."""
+        got = states.take()
+        if got is None:
+            return False
+        new, t_new = got
+        if self.log is not None:
+            self.log.lowstate(states.data, time.monotonic_ns())
+        if not wire.crc_ok(new):
+            self.stats["crc_bad"] += 1
+            return False
+        self.stats["states_received"] += 1
+        tick = int(new["tick"])
+        if tick == self.last_tick:
+            self.stats["tick_repeats"] += 1
+            return False
+        if tick - self.last_tick > 3:  # the robot's tick counts ms; LowState comes every 2
+            self.stats["tick_gaps"] += 1
+        imu, old = new["imu_state"], self.rec["imu_state"]
+        if not (np.array_equal(imu["gyroscope"], old["gyroscope"])
+                and np.array_equal(imu["quaternion"], old["quaternion"])):  # fmt: skip
+            self.imu_seen = t_new  # a live IMU never repeats its gyro and quaternion bit for bit
+        self.last_tick, self.tick_seen = tick, t_new
+        self.rec, self.t_rec = new, t_new
+        return True
+
     def _loop(self, states, rec: np.ndarray, t_rec: float, stop: dict) -> None:
         cfg = self.cfg
         t0 = time.monotonic()
-        k, last_tick, tick_seen, imu_seen = 0, int(rec["tick"]), t_rec, t_rec
-        last_policy = None
+        self.rec, self.t_rec = rec, t_rec
+        self.last_tick, self.tick_seen, self.imu_seen = int(rec["tick"]), t_rec, t_rec
+        k, last_policy, fresh = 0, None, False
         while True:
+            fresh |= self._intake(states)
+            policy_tick = self.state == "policy" and not self.latched and k % self.decim == 0
+            if policy_tick and not fresh:
+                # act on a state as it arrives, not on one up to a tick old: wait for the next LowState
+                # (they come every 2 ms) for at most FRESH_WAIT, polling every POLL
+                t_wait = time.monotonic() + FRESH_WAIT
+                while not fresh and time.monotonic() < t_wait:
+                    time.sleep(POLL)
+                    fresh = self._intake(states)
             now = time.monotonic()
-            got = states.take()
-            if got is not None:
-                new, t_new = got
-                if self.log is not None:
-                    self.log.lowstate(wire.STATE_LAYOUT.to_cdr(new), time.monotonic_ns())
-                if not wire.crc_ok(new):
-                    self.stats["crc_bad"] += 1
-                else:
-                    self.stats["states_received"] += 1
-                    tick = int(new["tick"])
-                    if tick == last_tick:
-                        self.stats["tick_repeats"] += 1
-                    else:
-                        if tick - last_tick > 3:  # the robot's tick counts ms; LowState comes every 2
-                            self.stats["tick_gaps"] += 1
-                        imu = new["imu_state"]
-                        if not (np.array_equal(imu["gyroscope"], rec["imu_state"]["gyroscope"])
-                                and np.array_equal(imu["quaternion"], rec["imu_state"]["quaternion"])):  # fmt: skip
-                            imu_seen = t_new  # a live IMU never repeats its gyro and quaternion bit for bit
-                        last_tick, tick_seen = tick, t_new
-                        rec, t_rec = new, t_new
+            rec, t_rec = self.rec, self.t_rec
             stale_ms = (now - t_rec) * 1000.0
-            if stale_ms > cfg.watchdog_ms or (now - tick_seen) * 1000.0 > cfg.watchdog_ms:
-                self.latch(f"stale state: no new LowState tick for {max(stale_ms, (now - tick_seen) * 1000):.0f} ms")
-            elif (now - imu_seen) * 1000.0 > cfg.watchdog_ms:
-                self.latch(f"stale IMU: gyroscope and quaternion unchanged for {(now - imu_seen) * 1000:.0f} ms")
+            if stale_ms > cfg.watchdog_ms or (now - self.tick_seen) * 1000.0 > cfg.watchdog_ms:
+                self.latch(f"stale state: no new LowState tick for "
+                           f"{max(stale_ms, (now - self.tick_seen) * 1000):.0f} ms")  # fmt: skip
+            elif (now - self.imu_seen) * 1000.0 > cfg.watchdog_ms:
+                self.latch(f"stale IMU: gyroscope and quaternion unchanged for {(now - self.imu_seen) * 1000:.0f} ms")
             if stop["why"] and self.ending is None:
                 self.latch(stop["why"])
                 self.ending = (now + cfg.exit_damping_s, stop["why"])
             why = self._transitions(rec, now)
             if why and not stop["why"]:
                 stop["why"] = why
-            if self.state == "policy" and not self.latched and k % self.decim == 0:
+            if policy_tick and self.state == "policy" and not self.latched:
                 if last_policy is not None:
                     self.periods.append(now - last_policy)
                     if now - last_policy > self.contract.control_dt * 1.5:
@@ -379,6 +439,7 @@ class Runtime:
             else:
                 sent_policy = False
             self.frame_q = self._send(self._frame(now))["q"]
+            fresh = False
             if sent_policy:
                 self.latency.append(time.monotonic() - t_rec)
             if self.ending is not None and now >= self.ending[0]:
@@ -425,6 +486,7 @@ class Runtime:
             "state_to_command_ms": _percentiles(self.latency),
             **self.stats,
             "policy_steps": len(self.latency),
+            **({"maps_used": self.maps_used} if self.map_kind == TOPIC else {}),
             "latched": self.latched,
             "completed": self.completed,
         }
@@ -436,8 +498,9 @@ def run(cfg: DeployConfig, echo=print) -> dict:
     lp, lat = out["loop_period_ms"], out["state_to_command_ms"]
     echo(f"loop period ms p50 {lp['p50']:.2f} p99 {lp['p99']:.2f} max {lp['max']:.2f}, overruns {out['overruns']}; "
          f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "
-         f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}; "
-         f"LowCmd sent {out['frames_sent']}")  # fmt: skip
+         f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}, "
+         f"malformed {out['malformed']}; LowCmd sent {out['frames_sent']}"
+         + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))  # fmt: skip
     pe = out["period_error_ms"]
     echo(f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}")
     sys.stdout.flush()

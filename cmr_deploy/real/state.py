@@ -14,10 +14,12 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import MOTOR_INDEX
+from cmr_deploy.policy.observation import height_map_values
 
 MEASURED = {"command", "command_lin_vel", "command_ang_vel", "base_ang_vel", "projected_gravity", "dof_pos",
             "dof_vel", "last_action", "sin_phase", "cos_phase", "history"}  # fmt: skip
 FLAT = "flat"  # the height-map source that assumes flat ground under a pelvis at a fixed height
+TOPIC = "topic"  # the height map from rt/heightmap (wire.HeightMapMsg), as a mapping stack publishes it
 
 
 def motor_indices(names: list[str], where: str) -> np.ndarray:
@@ -35,8 +37,8 @@ def check_terms(contract: PolicyContract, height_map: str | None) -> None:
         raise CmrError("contract term 'base_lin_vel': the robot does not measure the base's linear velocity "
                        "(no estimator here); this policy cannot run on the robot")  # fmt: skip
     if "height_map" in names and height_map is None:
-        raise CmrError("contract term 'height_map': give its source, --height-map flat[:PELVIS_HEIGHT] "
-                       "(flat ground; a mapping stack's topic is not wired yet)")  # fmt: skip
+        raise CmrError("contract term 'height_map': give its source, --height-map topic (rt/heightmap, "
+                       "from a mapping stack or the emulator) or flat[:PELVIS_HEIGHT] (flat ground)")  # fmt: skip
     unknown = sorted(names - MEASURED - {"height_map"})
     if unknown:
         raise CmrError(f"contract term '{unknown[0]}': no source on the robot")
@@ -59,11 +61,20 @@ class StateSource:
         self.obs_motors = motor_indices(contract.obs_joints, "contract obs_joints")
         index = {n: i for i, n in enumerate(contract.joint_names)}
         self.default_obs = np.asarray(contract.default_pos)[[index[n] for n in contract.obs_joints]]
-        hm = contract.height_map
-        # flat ground: value = pelvis height - terrain height - offset, the same in every cell
-        self.map = None if hm is None else np.full((1, hm.rows * hm.cols), pelvis_height - hm.offset)
-        if hm is not None:
-            np.clip(self.map, hm.clip[0], hm.clip[1], out=self.map)
+        self.hm = hm = contract.height_map
+        self.map = None
+        if hm is not None and height_map == FLAT:  # flat ground: the pelvis height above it in every cell
+            self.map = height_map_values(np.full((1, hm.rows * hm.cols), pelvis_height), hm)
+
+    def take_map(self, msg) -> str | None:
+        """Use a height map from the topic (`wire.HeightMapMsg`); the reason it does not fit the contract's
+        grid, or None."""
+        hm = self.hm
+        if msg.heights.shape != (hm.rows, hm.cols) or abs(msg.spacing - hm.spacing) > 1e-6:
+            return (f"rt/heightmap: a {msg.heights.shape[0]} x {msg.heights.shape[1]} grid {msg.spacing:g} m apart, "
+                    f"the contract's is {hm.rows} x {hm.cols}, {hm.spacing:g} m")  # fmt: skip
+        self.map = height_map_values(msg.heights.reshape(1, -1), hm)
+        return None
 
     def values(self, rec: np.ndarray, command: np.ndarray, last_action: np.ndarray, phase) -> dict:
         imu, ms = rec["imu_state"], rec["motor_state"]
@@ -79,6 +90,6 @@ class StateSource:
         }
         if phase is not None:
             v["sin_phase"], v["cos_phase"] = phase
-        if self.map is not None:
+        if self.hm is not None:
             v["height_map"] = self.map
         return v

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from cmr_deploy.core.errors import CmrError
 NUM_MOTORS = 35  # the message's slots; the G1 uses 29 (core.g1)
 CDR_HEADER = b"\x00\x01\x00\x00"  # CDR, little endian (what the vendor's serializer writes)
 STATE_TOPIC, CMD_TOPIC = "rt/lowstate", "rt/lowcmd"
+HEIGHT_MAP_TOPIC = "rt/heightmap"  # cmr-deploy's own topic (no Unitree topic carries a height map)
 
 # the C structs' layouts (the vendor's CRC packs '<2I2B2xI' + '13fh2x' + 'B3x4f2hf7I' x 35 + '40B5I')
 IMU = np.dtype([("quaternion", "<f4", 4), ("gyroscope", "<f4", 3), ("accelerometer", "<f4", 3), ("rpy", "<f4", 3),
@@ -157,3 +159,46 @@ def read_remote(raw: np.ndarray) -> dict[str, float | int]:
 # unitree_rl_gym's KeyMap (deploy_real/common/remote_controller.py): bit index in the 16-bit field
 BUTTONS = {"R1": 0, "L1": 1, "start": 2, "select": 3, "R2": 4, "L2": 5, "F1": 6, "F3": 7,
            "A": 8, "B": 9, "X": 10, "Y": 11, "up": 12, "right": 13, "down": 14, "left": 15}  # fmt: skip
+
+
+class HeightMapMsg(NamedTuple):
+    """cmr_deploy::msg::dds_::HeightMap_ on rt/heightmap: the ground around the pelvis, as the policy's
+    height map samples it (`sim.sensors.HeightScanner`'s grid: rows along +x of the pelvis's heading
+    frame, back to front; columns along +y, right to left; `spacing` m apart, centred on the pelvis).
+    heights (rows, cols) = pelvis z - ground z (m, world vertical) at each grid point; `tick` the
+    LowState tick (ms) of the pose it was sampled at."""
+
+    tick: int
+    spacing: float
+    heights: np.ndarray
+
+
+class _HeightMapLayout:
+    """HeightMap_ {uint32 tick; float spacing; uint16 rows; uint16 cols; sequence<float> heights;} in
+    little-endian CDR: tick at 0, spacing at 4, rows 8, cols 10, the sequence's length at 12, floats from 16."""
+
+    name = "HeightMap_"
+    head = np.dtype([("tick", "<u4"), ("spacing", "<f4"), ("rows", "<u2"), ("cols", "<u2"), ("n", "<u4")])
+
+    def to_cdr(self, msg: HeightMapMsg) -> bytes:
+        rows, cols = msg.heights.shape
+        h = np.array((msg.tick, msg.spacing, rows, cols, rows * cols), self.head)
+        return CDR_HEADER + h.tobytes() + np.ascontiguousarray(msg.heights, "<f4").tobytes()
+
+    def from_cdr(self, data: bytes) -> HeightMapMsg:
+        """One line for a malformed map: a wrong length, a grid whose size is not rows x cols, a value
+        that is not finite (a mapping stack's unknown cell: the runtime refuses the map, never guesses)."""
+        n0 = 4 + self.head.itemsize
+        if len(data) < n0 or data[:2] != CDR_HEADER[:2]:
+            raise CmrError(f"{self.name}: {len(data)} bytes, expected at least {n0} in little-endian CDR")
+        h = np.frombuffer(data, self.head, 1, 4)[0]
+        rows, cols, n = int(h["rows"]), int(h["cols"]), int(h["n"])
+        if n != rows * cols or len(data) < n0 + 4 * n:
+            raise CmrError(f"{self.name}: {n} heights in {len(data)} bytes for a {rows} x {cols} grid")
+        heights = np.frombuffer(data, "<f4", n, n0).astype(float).reshape(rows, cols)
+        if not np.isfinite(heights).all() or not np.isfinite(h["spacing"]):
+            raise CmrError(f"{self.name}: a height or the spacing is not finite")
+        return HeightMapMsg(int(h["tick"]), float(h["spacing"]), heights)
+
+
+HEIGHT_MAP_LAYOUT = _HeightMapLayout()

@@ -24,7 +24,7 @@ import numpy as np
 
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError, one_line
-from cmr_deploy.policy.observation import GaitClock, ObservationBuilder
+from cmr_deploy.policy.observation import GaitClock, ObservationBuilder, height_map_values
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, Robot, load_spec, prepare_spec
 from cmr_deploy.sim.noise import NoiseConfig, ObservationNoise
 from cmr_deploy.sim.perturb import Perturbation, apply_to_model, episode_biases, latency_split
@@ -275,11 +275,8 @@ class G1Env:
         if self.scanner is not None:
             self.scan_clean = values["height_scan"]
             self.scan_noisy = self.noise.heights(self.scan_clean, u[:, used:]) if noisy else self.scan_clean
-            hm = self.contract.height_map
-            # height map value = pelvis height - terrain height - offset, clipped (m)
-            rel = self.base.pos[:, 2:3] - self.scan_noisy.reshape(self.n, -1)
-            rel -= hm.offset
-            out["height_map"] = np.maximum(np.minimum(rel, hm.clip[1], out=rel), hm.clip[0], out=rel)
+            rel = self.base.pos[:, 2:3] - self.scan_noisy.reshape(self.n, -1)  # pelvis z - terrain z (m)
+            out["height_map"] = height_map_values(rel, self.contract.height_map, out=rel)
         return out
 
     def observe(

@@ -56,14 +56,14 @@ def read_log(path: Path) -> dict[str, list]:
 
     from mcap.reader import make_reader
 
-    out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "events": []}
+    out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "rt/heightmap": [], "events": []}
+    layouts = {"rt/lowstate": wire.STATE_LAYOUT, "rt/lowcmd": wire.CMD_LAYOUT, "rt/heightmap": wire.HEIGHT_MAP_LAYOUT}
     with open(path, "rb") as f:
         for _, ch, msg in make_reader(f).iter_messages():
             if ch.topic == "events":
                 out["events"].append((msg.log_time, json.loads(msg.data)))
             else:
-                layout = wire.STATE_LAYOUT if ch.topic == "rt/lowstate" else wire.CMD_LAYOUT
-                out[ch.topic].append((msg.log_time, layout.from_cdr(msg.data)))
+                out[ch.topic].append((msg.log_time, layouts[ch.topic].from_cdr(msg.data)))
     return out
 
 

@@ -90,6 +90,50 @@ def test_runtime_speaks_the_wire(tmp_path):
     assert damping and all(np.all(c["motor_cmd"]["kp"][: len(G1_MOTORS)] == 0) for c in damping)
 
 
+def test_runtime_reads_the_height_map_topic(tmp_path):
+    """--height-map topic: the emulator's rt/heightmap (50 Hz, our bytes = cyclonedds's for the registered
+    type) reaches the policy at every step and the log; a grid the contract does not have: damping."""
+    from cmr_deploy.real.idl import HeightMap_
+
+    d = domain()
+    p = emulator(d, "--terrain", "uneven", duration=20)
+    log = tmp_path / "run.mcap"
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
+                   "topic", "--log", log)  # fmt: skip
+    finally:
+        stop(p)
+    assert r.returncode == 0, r.stderr
+    used = int(re.search(r"height maps used (\d+)", r.stderr).group(1))
+    assert used >= 48, r.stderr  # 1 s of policy at 50 Hz
+    maps = read_log(log)["rt/heightmap"]
+    assert len(maps) >= 40 and all(m.heights.shape == (15, 15) for _, m in maps)  # a new map at most steps
+    raw = wire.HEIGHT_MAP_LAYOUT.to_cdr(maps[-1][1])
+    back = HeightMap_.deserialize(raw)
+    assert (back.rows, back.cols, back.tick) == (15, 15, maps[-1][1].tick)
+    np.testing.assert_array_equal(np.asarray(back.heights, np.float32), maps[-1][1].heights.ravel().astype(np.float32))
+    d = domain()
+    p = emulator(d, "--height-map", "11x11@0.1", duration=20)
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
+                   "topic", "--log", tmp_path / "b.mcap")  # fmt: skip
+    finally:
+        stop(p)
+    assert r.returncode == 3 and "rt/heightmap: a 11 x 11 grid" in r.stderr, r.stderr
+
+
+@pytest.mark.slow
+def test_no_height_map_on_the_topic_is_damping(tmp_path):
+    d = domain()
+    p = emulator(d, "--height-map", "none", duration=20)
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
+                   "topic", "--log", tmp_path / "a.mcap")  # fmt: skip
+    finally:
+        stop(p)
+    assert r.returncode == 3 and "stale height map on rt/heightmap: none received" in r.stderr, r.stderr
+
+
 def test_no_robot_on_the_domain():
     r = deploy(domain(), "--policy", CMR, "--height-map", "flat", "--wait", 0.5, "--log", "/dev/null/x.mcap")
     one_line(r, "--log")  # the log's folder is checked before anything else
@@ -114,7 +158,25 @@ def test_a_contract_that_does_not_fit(tmp_path):
     raw["obs_input"] = "obs"
     pol = linear_policy(tmp_path / "lin.onnx", C.from_dict(raw))
     one_line(deploy(domain(), "--policy", pol), "base_lin_vel")
-    one_line(deploy(domain(), "--policy", CMR), "height_map", "--height-map flat")
+    one_line(deploy(domain(), "--policy", CMR), "height_map", "--height-map topic")
+    for bad in ("flat:abc", "flat:5", "mesh", "topic:rt/x"):
+        one_line(deploy(domain(), "--policy", CMR, "--height-map", bad), f"--height-map {bad}")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (("--height-map", "15x15"), "--height-map: expected ROWSxCOLS@SPACING"),
+    (("--height-map", "0x15@0.1"), "--height-map: expected ROWSxCOLS@SPACING"),
+    (("--fault", "melt@1"), "--fault melt@1"),
+    (("--terrain", "lava"), "unknown terrain 'lava'"),
+])  # fmt: skip
+def test_emulator_bad_options_are_one_line(args, needle):
+    p = emulator(domain(), *args, duration=5)
+    try:
+        _, err = p.communicate(timeout=60)
+    finally:
+        stop(p)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert p.returncode == 2 and "Traceback" not in err and lines[-1].startswith("error: ") and needle in lines[-1], err
 
 
 def test_another_controller_on_lowcmd_is_refused(tmp_path):
@@ -137,6 +199,7 @@ FAULTS = {  # fault -> (latches damping?, what the runtime says)
     "stop@4.5": (True, "stale state"),
     "die@4.5": (True, "stale state"),
     "crc@4.5": (True, "stale state"),  # every frame dropped for its CRC: no state
+    "short@4.5": (True, "stale state"),  # every frame cut short: Cyclone drops them on receipt, no state
     "freeze_imu@4.5": (True, "stale IMU"),
     "delay@4.5:80": (True, "stale state"),  # at its onset no frame for 80 ms: beyond the 50 ms watchdog
     "delay@4.5:20": (False, None),  # a 20 ms onset gap, then frames as regular as before, 20 ms late: goes on
@@ -164,7 +227,8 @@ def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
     assert r.returncode == 3 and says in r.stderr, r.stderr
     latch = next(t for t, e in rec["events"] if e.get("state") == "damping" and says.split()[0] in e["why"])
     good = [t for t, s in rec["rt/lowstate"] if wire.crc_ok(s)]
-    last_good = max(t for t in good if t < latch) if fault.startswith(("stop", "die", "crc", "delay")) else None
+    gone = fault.startswith(("stop", "die", "crc", "short", "delay"))  # faults after which no good state comes
+    last_good = max(t for t in good if t < latch) if gone else None
     first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch and np.all(c["motor_cmd"]["kp"][:29] == 0))
     if last_good is not None:
         assert (first_damp - last_good) / 1e6 <= 50 + 20  # watchdog 50 ms + one 2 ms tick + scheduling slack
@@ -209,3 +273,22 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
     sim = evaluate(OnnxPolicy(CMR), RunConfig(episodes=8, duration=20.0, seed=1, commands=straight, perturb=late))
     s = sim["summary"]["tracking_error_lin"]
     assert err <= s["mean"] + 3 * s["std"] + 0.05, (err, s)
+
+
+def test_a_frame_of_the_wrong_size_is_dropped_and_counted():
+    """Behind Cyclone's own check (it drops truncated samples of this fixed-size type on receipt): a
+    frame that still reaches the reader with the wrong length is counted, never decoded or raised."""
+    from types import SimpleNamespace
+
+    from cmr_deploy.real.dds import Reader
+
+    r = object.__new__(Reader)
+    r.layout, r._ref, r.data, r.malformed = wire.STATE_LAYOUT, None, b"", 0
+    good = wire.STATE_LAYOUT.to_cdr(wire.sign(wire.new_state()))
+    for data in (good[: len(good) // 2], b"", b"\x00\x01\x00\x00" + b"\x00" * 8):
+        r._take = lambda *_a, d=data: [(d, SimpleNamespace(valid_data=True))]
+        assert r.take() is None
+    assert r.malformed == 3 and r.data == b""
+    r._take = lambda *_a: [(good, SimpleNamespace(valid_data=True))]
+    rec, _ = r.take()
+    assert r.data == good and wire.STATE_LAYOUT.to_cdr(rec) == good

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real import safety
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
@@ -83,6 +84,39 @@ def test_lowstate_values_are_the_simulators():
     assert C.from_dict(contract.to_dict()).obs_dim == contract.obs_dim
 
 
+def test_the_height_map_topic_gives_the_simulators_height_map():
+    """The emulator's rt/heightmap, through its wire bytes and StateSource, is the height_map term G1Env
+    computes (noise-free) for the same pose on the same terrain."""
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.real import wire
+    from cmr_deploy.real.emulator import Emulator, EmulatorConfig
+    from cmr_deploy.real.state import StateSource
+    from cmr_deploy.sim.env import G1Env
+    from cmr_deploy.sim.terrain import make_terrain
+
+    emu = Emulator(EmulatorConfig(terrain="uneven", difficulty=0.8, seed=3, band_s=0.0))
+    emu.data.qpos[emu.env.qadr : emu.env.qadr + 7] = [1.3, -0.7, 0.9, np.cos(0.4), 0.0, 0.0, np.sin(0.4)]  # yaw 0.8
+    emu.step()
+    msg = wire.HEIGHT_MAP_LAYOUT.from_cdr(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))
+    contract = OnnxPolicy(ROOT / "export" / "cmr_g1_29dof.onnx").contract
+    src = StateSource(contract, "topic", 0.78)
+    assert src.take_map(msg) is None
+    env = G1Env(contract, make_terrain("uneven", 0.8, 3))
+    env.data.qpos[env.qadr : env.qadr + 7] = emu.data.qpos[emu.env.qadr : emu.env.qadr + 7]
+    env._gather(0)
+    sim = env.perceive(env.sense(np.zeros((1, 3))), None)["height_map"]
+    assert np.ptp(sim) > 0.05  # uneven ground under the grid
+    np.testing.assert_allclose(src.map, sim, atol=2e-6)  # float32 on the wire
+    wrong = wire.HeightMapMsg(msg.tick, 0.05, msg.heights)
+    assert "the contract's is 15 x 15, 0.1 m" in src.take_map(wrong)
+    bad = bytearray(wire.HEIGHT_MAP_LAYOUT.to_cdr(msg))
+    bad[-4:] = np.float32(np.nan).tobytes()
+    with pytest.raises(CmrError, match="not finite"):
+        wire.HEIGHT_MAP_LAYOUT.from_cdr(bytes(bad))
+    with pytest.raises(CmrError, match="for a 15 x 15 grid"):
+        wire.HEIGHT_MAP_LAYOUT.from_cdr(bytes(bad[:-8]))
+
+
 BAD_SCRIPTS = [
     ('[{"t": 0, "vx": "a"}]', "vx must be a finite number"),
     ('[{"vx": 0.3}]', "needs a number t"),
@@ -94,7 +128,6 @@ BAD_SCRIPTS = [
 
 @pytest.mark.parametrize("text, needle", BAD_SCRIPTS)
 def test_bad_command_scripts_are_one_line(tmp_path, text, needle):
-    from cmr_deploy.core.errors import CmrError
     from cmr_deploy.real.commands import load_script
 
     p = tmp_path / "c.json"

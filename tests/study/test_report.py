@@ -125,7 +125,8 @@ def test_envelope_margin_is_the_last_level_within_both_bounds(tmp_path):
     from cmr_deploy.study.report.envelope import envelope_outputs, levels, margin
 
     def run(level, falls, track):
-        eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track, "success": 0.0} for i in range(16)]
+        eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track, "success": 0.0, "joint_power": 50.0}
+               for i in range(16)]  # fmt: skip
         r = {"policy": "cmr_g1_29dof", "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
              "episodes": eps, "summary": {}}  # fmt: skip
         if level:
@@ -133,14 +134,38 @@ def test_envelope_margin_is_the_last_level_within_both_bounds(tmp_path):
         return r
 
     runs = [run(0, 0, 0.30), run(40, 1, 0.33), run(80, 8, 0.60), run(120, 16, 0.9)]
-    env = levels(runs)
-    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == (
-        None, 40)  # fmt: skip
+    key = ("cmr_g1_29dof", ("flat", 0.5, "I", "random", "project"))
+    assert margin(levels(runs)["action_latency_ms"][key], "action_latency_ms") == (None, 40)
     runs[1] = run(40, 0, 0.40)  # 1.33x the unperturbed tracking: fails
-    env = levels(runs)
-    assert margin(env["action_latency_ms"][("cmr_g1_29dof", ("flat", 0.5, "I", "random"))], "action_latency_ms") == (
-        None, 0)  # fmt: skip
+    assert margin(levels(runs)["action_latency_ms"][key], "action_latency_ms") == (None, 0)
     envelope_outputs(runs, tmp_path)
     assert (tmp_path / "envelope_action_latency_ms.png").is_file() and "| none |" in (
         tmp_path / "envelope.md"
     ).read_text()
+
+
+def test_robot_models_side_by_side_with_two_se_differences(tmp_path):
+    from cmr_deploy.study.report.build import robot_label
+    from cmr_deploy.study.report.envelope import envelope_outputs, robot_models_table
+
+    rng = np.random.default_rng(0)
+
+    def run(model, power, track, falls=0, perturb=None):
+        eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track + 0.01 * rng.standard_normal(),
+                "success": 1.0, "joint_power": power + rng.standard_normal()} for i in range(16)]  # fmt: skip
+        r = {"policy": "cmr_g1_29dof", "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
+             "episodes": eps, "summary": {}, "robot": model}  # fmt: skip
+        return dict(r, perturb=perturb) if perturb else r
+
+    other = robot_label({"file": "/somewhere/reference/g1/g1.xml", "sha256": "0123456789abcdef"})
+    assert other == "g1.xml (01234567)" and robot_label({"file": "cmr_deploy default (g1.xml)", "sha256": "x"}) == (
+        "project")  # fmt: skip
+    assert robot_models_table([run("project", 50, 0.3)]) is None  # one model: no table
+    runs = [run("project", 50, 0.3), run(other, 60, 0.3), run("project", 80, 0.9, 9, {"kp_scale": 0.5})]
+    md = robot_models_table(runs)
+    rows = [ln for ln in md.splitlines() if ln.startswith("| CMR")]
+    assert len(rows) == 2 and "| project |" in rows[0] and other in rows[1]  # the perturbed run is no model's
+    cells = [c.strip() for c in rows[1].split("|")]
+    assert cells[6].endswith("*") is False and cells[8].startswith("+") and cells[8].endswith("*")  # power: 10 W
+    written = envelope_outputs(runs, tmp_path)
+    assert tmp_path / "robot_models.md" in written and tmp_path / "envelope.md" in written

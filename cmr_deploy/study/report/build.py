@@ -21,6 +21,14 @@ from cmr_deploy.study.report.figures import (
 from cmr_deploy.study.report.tables import SEVEN, SIM2SIM, _terrains, forward_tables, significance_table, table
 
 
+def robot_label(robot: dict | None) -> str:
+    """The robot model a file's runs used, as the report names it: `project` for the package's G1,
+    another by its file name and the first 8 digits of its sha256."""
+    if not robot or robot["file"].startswith("cmr_deploy default"):
+        return "project"
+    return f"{Path(robot['file']).name} ({robot['sha256'][:8]})"
+
+
 def load(paths) -> dict:
     """Validate every results file against the schema, then merge them into one campaign shape."""
     from cmr_deploy.evaluate.schema import validate
@@ -36,7 +44,8 @@ def load(paths) -> dict:
             raise CmrError(f"results file {path}: not valid JSON ({one_line(e, 120)})") from None
         validate(res, f"results file {path}")
         c = as_campaign(res)
-        merged["runs"] += c["runs"]
+        model = robot_label(c["provenance"].get("robot"))
+        merged["runs"] += [dict(r, robot=model) for r in c["runs"]]
         merged["probe"] += c.get("probe") or []
     return merged
 

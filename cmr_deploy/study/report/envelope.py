@@ -4,7 +4,12 @@ policy keeps falls <= 1 in 16 and tracking within 1.25x of its own unperturbed f
 
 Runs come from `cmr-sim2sim --sweep AXIS=...` campaigns: a run's `perturb` names the one axis away from
 neutral (none: the unperturbed level). Error bars: 95 % Wilson intervals for rates, two standard errors
-of the mean for tracking. Levels are compared on the same terrain, noise case and command mode.
+of the mean for tracking. Levels are compared on the same robot model, terrain, noise case and command
+mode.
+
+The robot model is an axis of its own (`robot_models.md`): a policy's unperturbed runs on two models
+(cmr-sim2sim --robot), side by side, each difference from the project's model marked where it holds at
+two standard errors.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ EFFECTIVE_NEUTRAL = {"foot_friction": 1.0}
 
 
 def _setting(r: dict) -> tuple:
-    return (r["terrain"], r["difficulty"], r["noise"], r["commands"])
+    return (r["terrain"], r["difficulty"], r["noise"], r["commands"], r.get("robot", "project"))
 
 
 def levels(runs: list[dict]) -> dict[str, dict[tuple, list[tuple[float, dict]]]]:
@@ -57,8 +62,10 @@ def _stats(run: dict) -> dict:
     tr = np.array([e["tracking_error_lin"] for e in eps], float)
     succ = sum(1 for e in eps if e.get("success", 0) >= 0.5)
     se = float(np.nanstd(tr, ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+    pw = np.array([e["joint_power"] for e in eps], float)
     return {"n": n, "falls": k, "fall_ci": wilson(k, n), "success": succ / n, "success_ci": wilson(succ, n),
-            "track": float(np.nanmean(tr)), "track_se": se}  # fmt: skip
+            "track": float(np.nanmean(tr)), "track_se": se, "power": float(np.nanmean(pw)),
+            "power_se": float(np.nanstd(pw, ddof=1) / math.sqrt(n)) if n > 1 else 0.0}  # fmt: skip
 
 
 def margin(points: list[tuple[float, dict]], axis: str) -> tuple[float | None, float | None] | None:
@@ -112,7 +119,9 @@ def margins_table(env: dict) -> str:
             pts = env[axis].get((policy, setting))
             cells.append("-" if pts is None else _cell(margin(pts, axis), axis))
         name = f"{method_of(policy)} ({policy})"
-        lines.append(f"| {name} | {setting[0]} d{setting[1]:g}, noise {setting[2]} | " + " | ".join(cells) + " |")
+        model = "" if setting[4] == "project" else f", {setting[4]}"
+        where = f"{setting[0]} d{setting[1]:g}, noise {setting[2]}{model}"
+        lines.append(f"| {name} | {where} | " + " | ".join(cells) + " |")
     head = (f"The farthest level of each axis (each side of neutral, low / high, where swept both ways) at which "
             f"falls <= 1 in 16 and tracking_error_lin <= {TRACK_OK}x the policy's unperturbed run, every level "
             "between it and neutral passing too; none: not even the first level swept passes. foot_friction "
@@ -120,14 +129,55 @@ def margins_table(env: dict) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def _differs(a: float, a_se: float, b: float, b_se: float) -> str:
+    """b - a, with * where |b - a| > 2 sqrt(se_a^2 + se_b^2) (two standard errors of the difference)."""
+    d = b - a
+    return f"{d:+.3f}" + (" *" if abs(d) > 2 * math.hypot(a_se, b_se) else "")
+
+
+def robot_models_table(runs: list[dict]) -> str | None:
+    """Each policy's unperturbed runs on each robot model, side by side (None: no policy ran on two)."""
+    groups: dict[tuple, dict[str, dict]] = {}
+    for r in runs:
+        if not r.get("perturb"):
+            groups.setdefault((r["policy"], _setting(r)[:4]), {})[r.get("robot", "project")] = r
+    rows = []
+    for (policy, setting), by_model in sorted(groups.items()):
+        if len(by_model) < 2:
+            continue
+        ref = _stats(by_model["project"]) if "project" in by_model else None
+        for model in sorted(by_model, key=lambda m: (m != "project", m)):
+            s = _stats(by_model[model])
+            diff = ("", "") if ref is None or model == "project" else (
+                _differs(ref["track"], ref["track_se"], s["track"], s["track_se"]),
+                _differs(ref["power"], ref["power_se"], s["power"], s["power_se"]))  # fmt: skip
+            rows.append(f"| {method_of(policy)} ({policy}) | {setting[0]} d{setting[1]:g}, noise {setting[2]} | "
+                        f"{model} | {s['falls']}/{s['n']} | {s['track']:.3f} +- {2 * s['track_se']:.3f} | {diff[0]} | "
+                        f"{s['power']:.1f} +- {2 * s['power_se']:.1f} | {diff[1]} |")  # fmt: skip
+    if not rows:
+        return None
+    head = ("# The robot model as an axis\n\nEach policy's unperturbed runs on each model (the same seed, so the "
+            "same terrains and commands), +- two standard errors of the mean; the difference from the project's "
+            "model, * where it exceeds two standard errors of the difference. `python tools/compare_models.py "
+            "--robot FILE` lists what differs between the models (masses, armature, friction, collision "
+            "geometry).\n\n| policy | setting | model | falls | tracking_error_lin (m/s) | vs project | joint_power "
+            "(W) | vs project |\n|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+    return head + "\n".join(rows) + "\n"
+
+
 def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
+    written = []
+    models = robot_models_table(runs)
+    if models is not None:
+        p = out / "robot_models.md"
+        atomic_write_bytes(p, models.encode())
+        written.append(p)
     env = levels(runs)
     if not env:
-        return []
+        return written
     from cmr_deploy.study.report.figures import _plt, _save
 
     plt = _plt()
-    written = []
     for axis, groups in sorted(env.items()):
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
         for (policy, setting), pts in sorted(groups.items()):
@@ -136,7 +186,7 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
             fr = np.array([s["falls"] / s["n"] for s in st])
             lo = np.array([s["fall_ci"][0] for s in st])
             hi = np.array([s["fall_ci"][1] for s in st])
-            label = f"{method_of(policy)} {setting[0]}"
+            label = f"{method_of(policy)} {setting[0]}" + ("" if setting[4] == "project" else f" {setting[4]}")
             a1.errorbar(x, fr, yerr=[fr - lo, hi - fr], marker="o", capsize=3, label=label)
             tr = np.array([s["track"] for s in st])
             a2.errorbar(x, tr, yerr=2 * np.array([s["track_se"] for s in st]), marker="o", capsize=3, label=label)
