@@ -7,6 +7,7 @@ import itertools
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,6 +35,8 @@ def deploy(dom: int, *args, timeout: float = 90.0) -> subprocess.CompletedProces
     """cmr-deploy on domain `dom`; it waits up to 30 s for the emulator's first LowState (a loaded CI
     machine starts the emulator's process slowly) unless the test gives --wait itself."""
     wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
+    if "--log" not in map(str, args):  # never the default ./cmr-deploy.mcap inside the checkout
+        wait += ["--log", str(Path(tempfile.mkdtemp(prefix="cmr-deploy-test-")) / "run.mcap")]
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
            *wait, *map(str, args)]  # fmt: skip
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
