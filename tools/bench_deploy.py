@@ -7,8 +7,8 @@
    `--floor-s` seconds.
 2. cmr-deploy --arm on that emulator (flat ground, a command script walking forward), `--minutes` of
    policy: its own summary (the policy loop's period p50 / p99 / max and overruns; state-to-command
-   latency p50 / p99, LowState receipt to LowCmd write, policy call included; tick gaps), read from
-   its stderr.
+   latency p50 / p99, LowState receipt to LowCmd write, policy call included; the policy step's own
+   time, state in hand to LowCmd written; tick gaps), read from its stderr.
 
 The targets it reports against (issue 27): period jitter p99 <= 1 ms, latency p99 <= 2 ms. The floor
 says what the machine alone allows: the runtime's own cost is the part beyond it.
@@ -86,6 +86,8 @@ def main() -> None:
     pe = {
         k: float(m.group(1)) for k, rx in labels.items() if k in ("p50", "p99", "max") and (m := re.search(rx, pe_line))
     }
+    m = re.search(r"policy step .* ms p50 (\S+) p99 (\S+) max ([\d.]+)", pe_line)
+    own = dict(zip(("p50", "p99", "max"), map(float, m.groups()))) if m else {}
     # the flat-ground height map's error: it assumes the pelvis at 0.78 m above flat ground
     tr = json.loads(truth.read_text()) if truth.is_file() else {"t": [], "height": []}
     t_emu, h = np.asarray(tr["t"]), np.asarray(tr["height"])
@@ -101,6 +103,7 @@ def main() -> None:
         "floor_ms": fl,
         "deploy": nums,
         "deploy_period_error_ms": pe,
+        "deploy_policy_step_ms": own,
         "deploy_stderr_tail": r.stderr.splitlines()[-6:],
         "returncode": r.returncode,
         "emulator": emu_err.strip().splitlines()[-1:],

@@ -178,6 +178,7 @@ class Runtime:
                       "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
         self.periods: list[float] = []
         self.latency: list[float] = []
+        self.compute: list[float] = []  # s from the policy tick's start (state in hand) to its LowCmd written
 
     # ------------------------------------------------------------------ state machine
     def enter(self, state: str, why: str) -> None:
@@ -441,7 +442,9 @@ class Runtime:
             self.frame_q = self._send(self._frame(now))["q"]
             fresh = False
             if sent_policy:
-                self.latency.append(time.monotonic() - t_rec)
+                t_sent = time.monotonic()
+                self.latency.append(t_sent - t_rec)
+                self.compute.append(t_sent - now)
             if self.ending is not None and now >= self.ending[0]:
                 self.echo(f"exit after {cfg.exit_damping_s:g} s of damping ({self.ending[1]})")
                 return
@@ -484,6 +487,7 @@ class Runtime:
             "loop_period_ms": _percentiles(self.periods),
             "period_error_ms": _percentiles([abs(x - self.contract.control_dt) for x in self.periods]),
             "state_to_command_ms": _percentiles(self.latency),
+            "policy_compute_ms": _percentiles(self.compute),
             **self.stats,
             "policy_steps": len(self.latency),
             **({"maps_used": self.maps_used} if self.map_kind == TOPIC else {}),
@@ -501,7 +505,10 @@ def run(cfg: DeployConfig, echo=print) -> dict:
          f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}, "
          f"malformed {out['malformed']}; LowCmd sent {out['frames_sent']}"
          + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))  # fmt: skip
-    pe = out["period_error_ms"]
-    echo(f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}")
+    pe, pc = out["period_error_ms"], out["policy_compute_ms"]
+    echo(
+        f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}; policy step (observation, "
+        f"ONNX call, safety, signed frame written) ms p50 {pc['p50']:.3f} p99 {pc['p99']:.3f} max {pc['max']:.2f}"
+    )
     sys.stdout.flush()
     return out

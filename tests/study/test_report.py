@@ -169,3 +169,24 @@ def test_robot_models_side_by_side_with_two_se_differences(tmp_path):
     assert cells[6].endswith("*") is False and cells[8].startswith("+") and cells[8].endswith("*")  # power: 10 W
     written = envelope_outputs(runs, tmp_path)
     assert tmp_path / "robot_models.md" in written and tmp_path / "envelope.md" in written
+
+
+def test_envelope_compares_cmr_with_each_baseline_level_by_level():
+    from cmr_deploy.study.report.envelope import levels, method_differences
+
+    rng = np.random.default_rng(1)
+
+    def run(policy, level, track):
+        eps = [{"fall_rate": 0.0, "tracking_error_lin": track + 0.01 * rng.standard_normal(), "success": 1.0,
+                "joint_power": 50.0} for _ in range(16)]  # fmt: skip
+        r = {"policy": policy, "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
+             "episodes": eps, "summary": {}}  # fmt: skip
+        return dict(r, perturb={"kp_scale": level}) if level != 1.0 else r
+
+    runs = [run(p, lv, 0.3 + (0.1 if p.startswith("cmr") and lv == 0.7 else 0.0))
+            for p in ("cmr_g1_29dof", "him_g1_29dof", "ppo_g1_29dof", "him_g1_12dof") for lv in (1.0, 0.7)]  # fmt: skip
+    md = method_differences(levels(runs))
+    rows = [ln for ln in md.splitlines() if ln.startswith("| cmr_")]
+    assert len(rows) == 2 and all("him_g1_29dof" in r for r in rows)  # not the teacher, not another family
+    track = next(r for r in rows if "tracking_error_lin" in r).split("|")
+    assert track[3].strip() == "2" and track[5].strip() == "kp_scale 0.7" and track[4].strip() == "-"

@@ -21,7 +21,7 @@ import numpy as np
 
 from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.sim.perturb import Perturbation
-from cmr_deploy.study.report.stats import wilson
+from cmr_deploy.study.report.stats import difference, wilson
 from cmr_deploy.study.report.tables import method_of
 
 FALLS_OK = 1 / 16  # at most 1 fall in 16 episodes
@@ -30,6 +30,7 @@ NEUTRAL = {f: getattr(Perturbation(), f) for f in Perturbation.__dataclass_field
 # where an axis's neutral value is a sentinel, the physical value it stands for (to order levels by how far
 # they go): foot_friction 0 = the model's own sliding friction, 1.0 for both G1 models here
 EFFECTIVE_NEUTRAL = {"foot_friction": 1.0}
+BASELINES = ("HIM", "LCP", "Naive PPO")  # the students CMR is compared with
 
 
 def _setting(r: dict) -> tuple:
@@ -129,6 +130,52 @@ def margins_table(env: dict) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def method_differences(env: dict) -> str:
+    """Markdown: CMR against each other student of its family (the same name after the method, e.g.
+    g1_29dof) at every level both ran (the unperturbed level once), fall rate and tracking_error_lin
+    from per-episode values: per pair and metric, the levels where CMR is better or worse by more than
+    two standard errors, and how many comparisons were made."""
+    cells: dict[tuple, dict] = {}  # (cmr, other, metric) -> {"n": comparisons, "better": [...], "worse": [...]}
+    for axis, groups in sorted(env.items()):
+        for (policy, setting), pts in sorted(groups.items()):
+            if method_of(policy) != "CMR" or "_" not in policy:
+                continue
+            family = policy.split("_", 1)[1]
+            for (other, s2), pts2 in sorted(groups.items()):
+                if s2 != setting or other.split("_", 1)[-1] != family or method_of(other) not in BASELINES:
+                    continue
+                theirs = dict(pts2)
+                for level, run in pts:
+                    if level not in theirs:
+                        continue
+                    name = "unperturbed" if level == NEUTRAL[axis] else f"{axis} {level:g}"
+                    for metric in ("fall_rate", "tracking_error_lin"):
+                        c = cells.setdefault(
+                            (policy, other, metric), {"n": 0, "better": [], "worse": [], "seen": set()}
+                        )
+                        if name in c["seen"]:
+                            continue
+                        c["seen"].add(name)
+                        d, se = difference([e[metric] for e in run["episodes"]],
+                                           [e[metric] for e in theirs[level]["episodes"]])  # fmt: skip
+                        if not np.isfinite(se):
+                            continue
+                        c["n"] += 1
+                        if abs(d) > 2 * se:
+                            c["better" if d < 0 else "worse"].append(name)
+    total = sum(c["n"] for c in cells.values())
+    held = sum(len(c["better"]) + len(c["worse"]) for c in cells.values())
+    lines = [f"## CMR against the other students, level by level\n\n{total} comparisons (fall rate and "
+             f"tracking_error_lin at every level both policies ran); {held} differ by more than two standard "
+             "errors. Equal policies would differ so in about 1 comparison in 20 by chance.\n",
+             "| CMR - other | metric | comparisons | CMR better at | CMR worse at |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for (policy, other, metric), c in sorted(cells.items()):
+        lines.append(f"| {policy} - {other} | {metric} | {c['n']} | {', '.join(c['better']) or '-'} | "
+                     f"{', '.join(c['worse']) or '-'} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def _differs(a: float, a_se: float, b: float, b_se: float) -> str:
     """b - a, with * where |b - a| > 2 sqrt(se_a^2 + se_b^2) (two standard errors of the difference)."""
     d = b - a
@@ -196,6 +243,7 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
         a1.legend(fontsize=7)
         written.append(_save(fig, out / f"envelope_{axis}.png"))
     p = out / "envelope.md"
-    atomic_write_bytes(p, ("# The reality-gap envelope\n\n" + margins_table(env)).encode())
+    text = "# The reality-gap envelope\n\n" + margins_table(env) + "\n" + method_differences(env)
+    atomic_write_bytes(p, text.encode())
     written.append(p)
     return written
