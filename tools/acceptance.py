@@ -9,8 +9,8 @@ case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json and 
 With --policy (repeatable) it checks those exports instead (a student trained elsewhere, METHOD one
 of cmr, him, lcp, naive) and writes its JSON only where --out says.
 
-Verdicts: every student on flat and uneven under case I (<= 1 fall, tracking_error_lin <= 1.25x the
-teacher's), and CMR under case IV on flat (no more falls than the teacher).
+Verdicts: every student on flat and uneven under case I (<= 1 fall; --dof 12: 0 falls; tracking_error_lin
+<= 1.25x the teacher's), and CMR under case IV on flat (no more falls than the teacher).
 """
 
 from __future__ import annotations
@@ -113,6 +113,7 @@ def main() -> None:
             )
     verdict = []
     t = results["teacher"]
+    max_falls = 1 if args.dof == 29 else 0  # issue 29 asks the 12-DOF students for 0 falls in 16
     for m in METHODS:
         if m not in results:
             continue
@@ -120,8 +121,8 @@ def main() -> None:
         for key in ("flat/I", "uneven/I"):
             ratio = c[key]["tracking_error_lin"]["mean"] / t[key]["tracking_error_lin"]["mean"]
             verdict.append(
-                f"{key}: {m} falls {c[key]['falls']}/{n} (<= 1), tracking_error_lin {ratio:.2f}x teacher (<= 1.25)"
-                f" -> {'PASS' if c[key]['falls'] <= 1 and ratio <= 1.25 else 'FAIL'}"
+                f"{key}: {m} falls {c[key]['falls']}/{n} (<= {max_falls}), tracking_error_lin {ratio:.2f}x teacher "
+                f"(<= 1.25) -> {'PASS' if c[key]['falls'] <= max_falls and ratio <= 1.25 else 'FAIL'}"
             )
     if "cmr" in results:
         c, key = results["cmr"], "flat/IV"

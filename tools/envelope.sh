@@ -8,8 +8,8 @@
 #   EPISODES=8 bash tools/envelope.sh      # a quicker look
 #
 # Policies: the teacher in ../shared (Holosoma's, with its contract), the four shipped 29-DOF students,
-# and, where present, unitree_rl_gym's 12-DOF LSTM teacher (exported by tools/train_recipe_12dof.sh)
-# and the 12-DOF students. Seed 11 (not a seed any training or acceptance was tuned on).
+# and, where present, unitree_rl_gym's 12-DOF LSTM teacher (exported by tools/train_recipe_12dof.sh),
+# the 12-DOF students and unitree_rl_lab's Isaac Lab policy (RL_LAB=its deploy folder, below). Seed 11 (not a seed any training or acceptance was tuned on).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 EPISODES=${EPISODES:-16}
@@ -46,6 +46,14 @@ fi
 run students_29 --policy export/cmr_g1_29dof.onnx --policy export/him_g1_29dof.onnx \
   --policy export/lcp_g1_29dof.onnx --policy export/naive_g1_29dof.onnx
 [ -f checkpoints/stages/urg_teacher_g1_12dof.onnx ] && run teacher_12 --policy checkpoints/stages/urg_teacher_g1_12dof.onnx
+# a foreign-format example, where given: unitree_rl_lab's G1 velocity policy (Isaac Lab), RL_LAB = its
+# deploy/robots/g1/config/policy/velocity/v0 folder (exported/policy.onnx, params/deploy.yaml: not shipped
+# here), linked under a name that says what it is (the folder is git-ignored)
+if [ -n "${RL_LAB:-}" ] && [ -f "$RL_LAB/exported/policy.onnx" ]; then
+  mkdir -p "$OUT/foreign"
+  ln -sf "$(cd "$RL_LAB" && pwd)/exported/policy.onnx" "$OUT/foreign/unitree_rl_lab_g1_29dof.onnx"
+  run rl_lab_29 --policy "$OUT/foreign/unitree_rl_lab_g1_29dof.onnx" --contract "$RL_LAB/params/deploy.yaml"
+fi
 twelve=()
 for m in cmr him lcp naive; do [ -f "export/${m}_g1_12dof.onnx" ] && twelve+=(--policy "export/${m}_g1_12dof.onnx"); done
 [ ${#twelve[@]} -gt 0 ] && run students_12 "${twelve[@]}"

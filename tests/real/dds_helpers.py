@@ -42,6 +42,17 @@ def deploy(dom: int, *args, timeout: float = 90.0) -> subprocess.CompletedProces
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
 
 
+def rehearse(emulator_args: tuple, *deploy_args, duration: float = 20.0) -> subprocess.CompletedProcess:
+    """An emulator with `emulator_args` on a fresh domain and, against it, cmr-deploy --arm for 1 s of policy
+    after a short ramp and hold, with `deploy_args`."""
+    d = domain()
+    p = emulator(d, *emulator_args, duration=duration)
+    try:
+        return deploy(d, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, *deploy_args)
+    finally:
+        stop(p)
+
+
 def stop(p: subprocess.Popen) -> str:
     if p.poll() is None:
         p.terminate()

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT
-from dds_helpers import deploy, domain, emulator, read_log, stop, wait_for_states
+from dds_helpers import deploy, domain, emulator, read_log, rehearse, stop, wait_for_states
 from onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
@@ -95,14 +95,8 @@ def test_runtime_reads_the_height_map_topic(tmp_path):
     type) reaches the policy at every step and the log; a grid the contract does not have: damping."""
     from cmr_deploy.real.idl import HeightMap_
 
-    d = domain()
-    p = emulator(d, "--terrain", "uneven", duration=20)
     log = tmp_path / "run.mcap"
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "topic", "--log", log)  # fmt: skip
-    finally:
-        stop(p)
+    r = rehearse(("--terrain", "uneven"), "--policy", CMR, "--height-map", "topic", "--log", log)
     assert r.returncode == 0, r.stderr
     used = int(re.search(r"height maps used (\d+)", r.stderr).group(1))
     assert used >= 48, r.stderr  # 1 s of policy at 50 Hz
@@ -112,25 +106,13 @@ def test_runtime_reads_the_height_map_topic(tmp_path):
     back = HeightMap_.deserialize(raw)
     assert (back.rows, back.cols, back.tick) == (15, 15, maps[-1][1].tick)
     np.testing.assert_array_equal(np.asarray(back.heights, np.float32), maps[-1][1].heights.ravel().astype(np.float32))
-    d = domain()
-    p = emulator(d, "--height-map", "11x11@0.1", duration=20)
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "topic", "--log", tmp_path / "b.mcap")  # fmt: skip
-    finally:
-        stop(p)
+    r = rehearse(("--height-map", "11x11@0.1"), "--policy", CMR, "--height-map", "topic")
     assert r.returncode == 3 and "rt/heightmap: a 11 x 11 grid" in r.stderr, r.stderr
 
 
 @pytest.mark.slow
-def test_no_height_map_on_the_topic_is_damping(tmp_path):
-    d = domain()
-    p = emulator(d, "--height-map", "none", duration=20)
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "topic", "--log", tmp_path / "a.mcap")  # fmt: skip
-    finally:
-        stop(p)
+def test_no_height_map_on_the_topic_is_damping():
+    r = rehearse(("--height-map", "none"), "--policy", CMR, "--height-map", "topic")
     assert r.returncode == 3 and "stale height map on rt/heightmap: none received" in r.stderr, r.stderr
 
 
@@ -235,23 +217,36 @@ def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
     assert all(np.all(c["motor_cmd"]["kp"][:29] == 0) for t, c in rec["rt/lowcmd"] if t >= first_damp)
 
 
+WALKS = {  # test id -> (export, emulator terrain, --height-map)
+    "cmr29-flat": ("cmr_g1_29dof", "flat", "flat"),
+    "cmr29-uneven-topic": ("cmr_g1_29dof", "uneven", "topic"),  # the map from rt/heightmap
+    "cmr12-flat": ("cmr_g1_12dof", "flat", "flat"),  # upper body held by PD, as on the robot (welded in sim)
+}
+
+
 @pytest.mark.slow
-def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
-    """The shipped CMR export walks 20 s through DDS on flat ground: 0 falls, and its tracking error is
-    within the spread of cmr-sim2sim's episodes on the same command (vx 0.5 m/s)."""
+@pytest.mark.parametrize("case", list(WALKS))
+def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path, case):
+    """A shipped export walks 20 s through DDS: 0 falls, and its tracking error is within the spread of
+    cmr-sim2sim's episodes on the same command (vx 0.5 m/s) and terrain, with the runtime's measured
+    state-to-command latency as the simulator's action latency."""
     from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
     from cmr_deploy.policy.commands import CommandRanges
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.perturb import Perturbation
 
+    name, terrain, height_map = WALKS[case]
+    policy = ROOT / "export" / f"{name}.onnx"
+    if not policy.is_file():
+        pytest.skip(f"{policy.name} not shipped")
     d = domain()
     truth = tmp_path / "truth.json"
     script = tmp_path / "cmd.json"
     script.write_text(json.dumps([{"t": 0, "vx": 0.5}]))
-    p = emulator(d, "--truth", truth, duration=32)
+    p = emulator(d, "--truth", truth, "--terrain", terrain, duration=32)
     try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 20, "--commands", script, "--height-map", "flat",
-                   "--log", tmp_path / "run.mcap", timeout=90)  # fmt: skip
+        r = deploy(d, "--policy", policy, "--arm", "--duration", 20, "--commands", script, "--height-map",
+                   height_map, "--log", tmp_path / "run.mcap", timeout=90)  # fmt: skip
     finally:
         stop(p)
         time.sleep(0.5)
@@ -270,8 +265,8 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path):
     # policy call) as the action latency, in physics substeps
     lat = float(re.search(r"state-to-command ms p50 ([\d.]+)", r.stderr).group(1))
     late = Perturbation(action_latency_ms=min(lat, 150.0))
-    sim = evaluate(OnnxPolicy(CMR), RunConfig(episodes=8, duration=20.0, seed=1, commands=straight, perturb=late))
-    s = sim["summary"]["tracking_error_lin"]
+    cfg = RunConfig(episodes=8, duration=20.0, seed=1, commands=straight, perturb=late, terrain=terrain)
+    s = evaluate(OnnxPolicy(policy), cfg)["summary"]["tracking_error_lin"]
     assert err <= s["mean"] + 3 * s["std"] + 0.05, (err, s)
 
 
