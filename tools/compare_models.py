@@ -3,7 +3,7 @@ MJCF and another G1 MJCF (default: the reference one in ../shared), joint by joi
 as each is built for a policy contract (actuators, armature and effort limits added where a file lacks
 them, as cmr-sim2sim builds it).
 
-    python tools/compare_models.py [--robot ../shared/reference/g1/g1.xml] [--contract C.toml]
+    python tools/compare_models.py [--robot ../shared/reference/g1/g1.xml] [--policy P.onnx [--contract C]]
 """
 
 from __future__ import annotations
@@ -39,22 +39,27 @@ def describe(path: Path, contract) -> dict:
         "collision_types": sorted({int(m.geom_type[g]) for g in col}),
         "friction": sorted({tuple(float(x) for x in np.round(m.geom_friction[g], 3)) for g in col}),
         "timestep": float(m.opt.timestep),
+        "integrator": mujoco.mjtIntegrator(m.opt.integrator).name.removeprefix("mjINT_"),
         "notes": notes,
     }
 
 
 def main() -> None:
-    from cmr_deploy.core import contract as C
+    from cmr_deploy.core.frameworks.source import read_contract_file
+    from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--robot", type=Path, default=ROOT.parent / "shared" / "reference" / "g1" / "g1.xml")
-    ap.add_argument("--contract", type=Path, default=ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml")
+    ap.add_argument("--policy", type=Path, default=ROOT / "export" / "cmr_g1_29dof.onnx", help="whose contract")
+    ap.add_argument("--contract", type=Path, help="a contract for it (TOML, deploy.yaml, ...)")
     a = ap.parse_args()
-    c = C.load_toml(a.contract)
+    c = OnnxPolicy(a.policy, read_contract_file(a.contract) if a.contract else None).contract
     ours, theirs = describe(DEFAULT_ROBOT, c), describe(a.robot, c)
     print(f"| | project ({DEFAULT_ROBOT.name}) | {a.robot.name} |\n|---|---|---|")
     print(f"| total mass (kg) | {ours['mass']:.2f} | {theirs['mass']:.2f} |")
+    print(f"| integrator, timestep (s) | {ours['integrator']}, {ours['timestep']:g} | {theirs['integrator']}, "
+          f"{theirs['timestep']:g} |")  # fmt: skip
     print(f"| collision geoms (types) | {ours['collision_geoms']} {ours['collision_types']} | "
           f"{theirs['collision_geoms']} {theirs['collision_types']} |")  # fmt: skip
     print(f"| geom friction | {ours['friction']} | {theirs['friction']} |")

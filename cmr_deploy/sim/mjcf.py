@@ -123,6 +123,10 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
         )
     joints = {j.name: j for j in spec.joints}
     spec.option.timestep = contract.sim_dt
+    if spec.option.integrator == mujoco.mjtIntegrator.mjINT_EULER:
+        notes.append(f"{source}: integrator Euler (MuJoCo's default where a file sets none): the servos' damping "
+                     "is explicit and can go unstable at high kd (the project's G1 and mjlab's runs use "
+                     "implicitfast; <option integrator=\"implicitfast\"/> in the file sets it)")  # fmt: skip
     # World geoms (floors) give way to the terrain.
     for g in list(spec.worldbody.geoms):
         spec.delete(g)
