@@ -19,6 +19,7 @@ import numpy as np
 from cmr_deploy.core import checks
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.core.portable import portable_path
 from cmr_deploy.evaluate.metrics import RecordBatch, episode_metrics, summarize
 from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, versions
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
@@ -266,7 +267,7 @@ def episode_label(policy: str, cfg: RunConfig, index: int) -> str:
 
 def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
     return {
-        "policy": str(policy.path),
+        "policy": portable_path(policy.path),  # repository-relative, or the bare name: no machine's paths
         "policy_sha256": sha256_file(policy.path),
         "robot": robot_provenance(robot),
         "contract": policy.contract.to_dict(),

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.fileio import atomic_write_bytes, sha256_file
+from cmr_deploy.core.portable import portable_path
 from cmr_deploy.core.progress import bar
 from cmr_deploy.evaluate.metrics import summarize
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
@@ -321,7 +322,7 @@ def run_campaign(
     for (pol, terrain, difficulty, noise, mode, perturb), eps in groups.items():
         run = {
             "policy": Path(pol).stem,
-            "policy_path": pol,
+            "policy_path": portable_path(pol),  # repository-relative, or the bare name: no machine's paths
             "terrain": terrain,
             "difficulty": difficulty,
             "noise": noise,
@@ -388,8 +389,8 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
     pols = sorted({j.policy for j in jobs})
     j0 = jobs[0]
     return {
-        "policies": {Path(p).stem: {"path": p, "sha256": sha256_file(p)} for p in pols},
-        "contract": j0.contract,
+        "policies": {Path(p).stem: {"path": portable_path(p), "sha256": sha256_file(p)} for p in pols},
+        "contract": portable_path(j0.contract) if j0.contract else None,
         "robot": robot_provenance(j0.robot),
         "terrains": sorted({j.terrain for j in jobs}),
         "difficulties": sorted({j.difficulty for j in jobs}),

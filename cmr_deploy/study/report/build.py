@@ -45,7 +45,9 @@ def load(paths) -> dict:
         validate(res, f"results file {path}")
         c = as_campaign(res)
         model = robot_label(c["provenance"].get("robot"))
-        merged["runs"] += [dict(r, robot=model) for r in c["runs"]]
+        # policy files as results record them (repository-relative or bare names) are looked up from the
+        # current folder, then beside the results file (the t-SNE reruns latent policies)
+        merged["runs"] += [dict(r, robot=model, results_dir=str(path.parent)) for r in c["runs"]]
         merged["probe"] += c.get("probe") or []
     return merged
 

@@ -95,6 +95,8 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
     paths = {}
     for r in runs:
         p = r.get("policy_path")
+        if p and not Path(p).is_file() and r.get("results_dir"):
+            p = str(Path(r["results_dir"]) / Path(p).name)
         if p and Path(p).is_file() and OnnxPolicy(p).contract.latent_output:
             paths[method_of(r["policy"])] = p
     if not paths:
