@@ -87,6 +87,13 @@ from cmr_deploy.core.errors import CmrError
     multiple=True,
     help="Training terrains, each on an equal share of the environment groups (repeatable; default flat, uneven).",
 )
+@click.option(
+    "--history",
+    default=6,
+    show_default=True,
+    type=int,
+    help="Frames of proprioceptive history the student sees (the shipped students: 6, 0.12 s at 50 Hz).",
+)
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
 @click.option(
@@ -134,6 +141,7 @@ def main(
     beta_zero,
     max_difficulty,
     terrains,
+    history,
     lr,
     gp_weight,
     recipe,
@@ -180,6 +188,7 @@ def main(
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
         checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
+        checks.integer("--history", history, 1, 100)
         checks.number("--gp-weight", gp_weight, 0.0, 100.0)
         cfg = TrainConfig(
             method=method,
@@ -199,6 +208,7 @@ def main(
             beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
+            history=history,
             lr=lr,
             gp_weight=gp_weight,
             precision=precision,

@@ -336,6 +336,7 @@ def test_precision_auto_follows_the_cpu(monkeypatch):
         (["--alpha-proprio", "-1"], "--alpha-proprio must be in [0, 10], found -1"),
         (["--lr", "0"], "--lr must be in (0, 1], found 0"),
         (["--lr", "nan"], "--lr must be finite, found nan"),
+        (["--history", "0"], "--history must be >= 1 and <= 100, found 0"),
         (["--envs", "0"], "--envs must be >= 1"),
         (["--learner-envs", "65"], "--learner-envs must be in [0, 64] (--envs), found 65"),
         (["--learner-envs", "64"], "--envs - --learner-envs must be >= --workers, found 0 < 1"),
