@@ -159,7 +159,6 @@ class Emulator:
         self.home = self.data.qpos[env.qadr : env.qadr + 7].copy()
         self.cmd = wire.new_cmd()  # the newest accepted command (all motors disabled at first)
         self.scanner = HeightScanner(*cfg.height_map) if cfg.height_map else None
-        self.scanner_spacing = cfg.height_map[2] if cfg.height_map else 0.0
         self.state = wire.new_state()
         self.state["mode_machine"] = cfg.mode_machine
         self.state["version"] = (1, 0)
@@ -270,7 +269,7 @@ class Emulator:
         self.env._gather(0)
         b = self.env.base
         rel = b.pos[0, 2] - self.scanner.scan(self.env.terrain, b)[0]
-        return wire.HeightMapMsg(int(self.state["tick"]), self.scanner_spacing, rel)
+        return wire.HeightMapMsg(int(self.state["tick"]), self.cfg.height_map[2], rel)
 
     def pelvis_height(self) -> float:
         """m above the terrain below the pelvis (for the flat-ground height map's error)."""

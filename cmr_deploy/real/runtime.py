@@ -80,6 +80,20 @@ def _percentiles(x: list[float]) -> dict[str, float]:
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
+def height_map_source(text: str | None) -> tuple[str | None, float]:
+    """--height-map's (kind, pelvis height m): None, "topic" or "flat[:PELVIS_HEIGHT]" (default 0.78 m)."""
+    if text is None or text == TOPIC:
+        return text, 0.78
+    kind, _, height = text.partition(":")
+    try:
+        pelvis = float(height) if height else 0.78
+    except ValueError:
+        pelvis = float("nan")
+    if kind != FLAT or not 0.1 <= pelvis <= 2.0:
+        raise CmrError(f"--height-map {text}: expected topic, flat or flat:PELVIS_HEIGHT (m, 0.1-2)")
+    return FLAT, pelvis
+
+
 class Keys:
     """Keys on a terminal as the remote's buttons (s = start, a = A, b = B, q = select); nothing when stdin
     is not a terminal (the policy never starts because input happened to be piped)."""
@@ -123,15 +137,7 @@ class Runtime:
         from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
 
         self.cfg, self.echo = cfg, echo
-        kind, _, pelvis = (cfg.height_map or "").partition(":")
-        try:
-            pelvis = float(pelvis) if pelvis and kind == FLAT else 0.78
-        except ValueError:
-            pelvis = -1.0
-        if cfg.height_map is not None and (kind not in (FLAT, TOPIC) or not 0.1 <= pelvis <= 2.0
-                                           or (kind == TOPIC and cfg.height_map != TOPIC)):  # fmt: skip
-            raise CmrError(f"--height-map {cfg.height_map}: expected topic, flat or flat:PELVIS_HEIGHT (m, 0.1-2)")
-        self.map_kind = kind or None
+        self.map_kind, pelvis = height_map_source(cfg.height_map)
         table = read_contract_file(cfg.contract) if cfg.contract else None
         self.policy = OnnxPolicy(cfg.policy, table, contract_source=cfg.contract and str(cfg.contract))
         c = self.contract = self.policy.contract

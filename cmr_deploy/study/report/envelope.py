@@ -135,51 +135,43 @@ def method_differences(env: dict) -> str:
     g1_29dof) at every level both ran (the unperturbed level once), fall rate and tracking_error_lin
     from per-episode values: per pair and metric, the levels where CMR is better or worse by more than
     two standard errors, and how many comparisons were made."""
-    cells: dict[tuple, dict] = {}  # (cmr, other, metric) -> {"n": comparisons, "better": [...], "worse": [...]}
+    runs: dict[tuple, dict[str, dict]] = {}  # (policy, setting) -> level name -> run, the unperturbed one once
     for axis, groups in sorted(env.items()):
-        for (policy, setting), pts in sorted(groups.items()):
-            if method_of(policy) != "CMR" or "_" not in policy:
-                continue
-            family = policy.split("_", 1)[1]
-            for (other, s2), pts2 in sorted(groups.items()):
-                if s2 != setting or other.split("_", 1)[-1] != family or method_of(other) not in BASELINES:
+        for key, pts in sorted(groups.items()):
+            for level, run in pts:
+                name = "unperturbed" if level == NEUTRAL[axis] else f"{axis} {level:g}"
+                runs.setdefault(key, {}).setdefault(name, run)
+    pairs = [(p, o, mine, theirs) for (p, setting), mine in sorted(runs.items())
+             if method_of(p) == "CMR" and "_" in p
+             for (o, s2), theirs in sorted(runs.items())
+             if s2 == setting and o.split("_", 1)[-1] == p.split("_", 1)[1] and method_of(o) in BASELINES]  # fmt: skip
+    rows, total, held = [], 0, 0
+    for policy, other, mine, theirs in pairs:
+        for metric in ("fall_rate", "tracking_error_lin"):
+            n, verdicts = 0, {"better": [], "worse": []}
+            for name in (lv for lv in mine if lv in theirs):
+                d, se = difference([e[metric] for e in mine[name]["episodes"]],
+                                   [e[metric] for e in theirs[name]["episodes"]])  # fmt: skip
+                if not np.isfinite(se):
                     continue
-                theirs = dict(pts2)
-                for level, run in pts:
-                    if level not in theirs:
-                        continue
-                    name = "unperturbed" if level == NEUTRAL[axis] else f"{axis} {level:g}"
-                    for metric in ("fall_rate", "tracking_error_lin"):
-                        c = cells.setdefault(
-                            (policy, other, metric), {"n": 0, "better": [], "worse": [], "seen": set()}
-                        )
-                        if name in c["seen"]:
-                            continue
-                        c["seen"].add(name)
-                        d, se = difference([e[metric] for e in run["episodes"]],
-                                           [e[metric] for e in theirs[level]["episodes"]])  # fmt: skip
-                        if not np.isfinite(se):
-                            continue
-                        c["n"] += 1
-                        if abs(d) > 2 * se:
-                            c["better" if d < 0 else "worse"].append(name)
-    total = sum(c["n"] for c in cells.values())
-    held = sum(len(c["better"]) + len(c["worse"]) for c in cells.values())
+                n += 1
+                if abs(d) > 2 * se:
+                    verdicts["better" if d < 0 else "worse"].append(name)
+            total, held = total + n, held + len(verdicts["better"]) + len(verdicts["worse"])
+            rows.append(f"| {policy} - {other} | {metric} | {n} | {', '.join(verdicts['better']) or '-'} | "
+                        f"{', '.join(verdicts['worse']) or '-'} |")  # fmt: skip
     lines = [f"## CMR against the other students, level by level\n\n{total} comparisons (fall rate and "
              f"tracking_error_lin at every level both policies ran); {held} differ by more than two standard "
              "errors. Equal policies would differ so in about 1 comparison in 20 by chance.\n",
              "| CMR - other | metric | comparisons | CMR better at | CMR worse at |",
              "|---|---|---|---|---|"]  # fmt: skip
-    for (policy, other, metric), c in sorted(cells.items()):
-        lines.append(f"| {policy} - {other} | {metric} | {c['n']} | {', '.join(c['better']) or '-'} | "
-                     f"{', '.join(c['worse']) or '-'} |")  # fmt: skip
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + rows) + "\n"
 
 
-def _differs(a: float, a_se: float, b: float, b_se: float) -> str:
-    """b - a, with * where |b - a| > 2 sqrt(se_a^2 + se_b^2) (two standard errors of the difference)."""
-    d = b - a
-    return f"{d:+.3f}" + (" *" if abs(d) > 2 * math.hypot(a_se, b_se) else "")
+def _differs(a: dict, b: dict, metric: str) -> str:
+    """mean(b) - mean(a) over two runs' episodes, with * where it exceeds two standard errors of the difference."""
+    d, se = difference([e[metric] for e in b["episodes"]], [e[metric] for e in a["episodes"]])
+    return f"{d:+.3f}" + (" *" if abs(d) > 2 * se else "")
 
 
 def robot_models_table(runs: list[dict]) -> str | None:
@@ -192,12 +184,17 @@ def robot_models_table(runs: list[dict]) -> str | None:
     for (policy, setting), by_model in sorted(groups.items()):
         if len(by_model) < 2:
             continue
-        ref = _stats(by_model["project"]) if "project" in by_model else None
+        ref = by_model.get("project")
         for model in sorted(by_model, key=lambda m: (m != "project", m)):
             s = _stats(by_model[model])
-            diff = ("", "") if ref is None or model == "project" else (
-                _differs(ref["track"], ref["track_se"], s["track"], s["track_se"]),
-                _differs(ref["power"], ref["power_se"], s["power"], s["power_se"]))  # fmt: skip
+            diff = (
+                ("", "")
+                if ref is None or model == "project"
+                else (
+                    _differs(ref, by_model[model], "tracking_error_lin"),
+                    _differs(ref, by_model[model], "joint_power"),
+                )
+            )
             rows.append(f"| {method_of(policy)} ({policy}) | {setting[0]} d{setting[1]:g}, noise {setting[2]} | "
                         f"{model} | {s['falls']}/{s['n']} | {s['track']:.3f} +- {2 * s['track_se']:.3f} | {diff[0]} | "
                         f"{s['power']:.1f} +- {2 * s['power_se']:.1f} | {diff[1]} |")  # fmt: skip
