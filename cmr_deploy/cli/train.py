@@ -94,6 +94,28 @@ from cmr_deploy.core.errors import CmrError
     type=int,
     help="Frames of proprioceptive history the student sees (the shipped students: 6, 0.12 s at 50 Hz).",
 )
+@click.option(
+    "--renew-terrain",
+    default=0,
+    show_default=True,
+    type=int,
+    help="DAgger: every N iterations each environment group gets a new terrain patch (seed and difficulty drawn "
+    "again), its episodes restarting; 0: one patch per group for the whole run.",
+)
+@click.option(
+    "--perturb",
+    "perturb",
+    multiple=True,
+    help="DAgger: a reality-gap axis of the training environments NAME=VALUE, repeatable, as cmr-sim2sim's "
+    "(e.g. push_mps=0.5 --perturb push_interval_s=3: the student meets states the teacher recovers from).",
+)
+@click.option(
+    "--memory",
+    default=0,
+    show_default=True,
+    type=int,
+    help="DAgger: the student's GRU hidden size (0: none). A student with memory exports with its state.",
+)
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
 @click.option(
@@ -142,6 +164,9 @@ def main(
     max_difficulty,
     terrains,
     history,
+    renew_terrain,
+    perturb,
+    memory,
     lr,
     gp_weight,
     recipe,
@@ -156,6 +181,7 @@ def main(
     except ImportError as e:
         raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
     from cmr_deploy.core import checks
+    from cmr_deploy.sim.perturb import Perturbation
 
     if algo == "ppo":
         workers = 2 if workers is None else workers
@@ -189,6 +215,8 @@ def main(
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
         checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
         checks.integer("--history", history, 1, 100)
+        checks.integer("--memory", memory, 0, 1024)
+        checks.integer("--renew-terrain", renew_terrain, 0, 1_000_000)
         checks.number("--gp-weight", gp_weight, 0.0, 100.0)
         cfg = TrainConfig(
             method=method,
@@ -209,6 +237,9 @@ def main(
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
             history=history,
+            memory=memory,
+            renew_terrain=renew_terrain,
+            perturb=Perturbation.parse(perturb).changed(),
             lr=lr,
             gp_weight=gp_weight,
             precision=precision,

@@ -14,6 +14,10 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
        him   MSE(v_hat, v_true) + InfoNCE(z_t, target(s_t+1))
        lcp   gp_weight * E[|| d log pi(a_teacher | s) / ds ||^2] (action std fixed)
        naive nothing
+  With a memory (`memory` > 0: a GRU in the student, any method), the imitation is over windows of two
+  consecutive rollout chunks of one environment (2 x steps control steps) from the GRU state stored
+  at the window's start: the first chunk re-warms that state (it was computed by older weights), the
+  loss is taken over the second; the pair terms as above (`sequence_terms`).
 """
 
 from __future__ import annotations
@@ -70,6 +74,13 @@ class TrainConfig:
     beta_zero: float = 0.4  # fraction of iterations where beta reaches 0
     terrains: list[str] = field(default_factory=lambda: ["flat", "uneven"])
     max_difficulty: float = 0.6
+    # every this many rollouts each environment group gets a new terrain patch (seed and difficulty
+    # drawn again), its episodes restarting; 0: one patch per group for the whole run (the recipes
+    # before fair12-v3)
+    renew_terrain: int = 0
+    # reality-gap axes of the training environments (sim.perturb's names and units; pushes make the
+    # student meet the states the teacher recovers from); {} = none
+    perturb: dict[str, float] = field(default_factory=dict)
     train_alpha_percept: float = 1.0
     # Proprioceptive training noise: each episode draws alpha_proprio ~ U(0, this). 0 (the default) is
     # the paper's setting (perception only); the shipped CMR was fine-tuned with 2 (see checkpoints/README.md).
@@ -78,6 +89,7 @@ class TrainConfig:
     recipe: str = ""  # the training recipe this run is a stage of (recorded in the checkpoint's infos)
     episode_s: float = 20.0
     history: int = 6
+    memory: int = 0  # the student's GRU hidden size (0: none, a feed-forward student)
     tau: float = 0.04
     kappa: float = 0.1
     lam: float = 0.05
@@ -120,30 +132,62 @@ def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfi
     return terms
 
 
+def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """The loss terms for a student with memory. b["win"] is a window minibatch: s (T, B, D), a (T, B, A),
+    done (T, B), h0 (B, 1, H), T = 2 x steps; the first `steps` steps warm the GRU state, the imitation
+    (and LCP's penalty) are over the rest. The pair terms of CMR and HIM involve only their encoders
+    (no memory), so they are taken, as without memory, over b's uniformly drawn (s_t, s_t+1) pairs:
+    pairs from windows would set near-identical states of one trajectory as each other's negatives."""
+    w, win = cfg.steps, b["win"]
+    s = win["s"]
+    if cfg.method == "lcp":
+        s = s.clone().requires_grad_(True)
+    starts = torch.zeros_like(win["done"])
+    starts[1:] = win["done"][:-1]  # a step after an episode's last starts from zero state
+    mean, _ = model.act_sequence(s, win["h0"], starts)
+    terms = {"imitation": (mean[w:] - win["a"][w:]).pow(2).mean()}
+    if cfg.method == "cmr":
+        z, z2 = model.encode(b["s"]), model.encode(b["s2"])
+        zn, z2n = model.encode(b["s_next"]), model.encode(b["s2_next"])
+        terms["infonce"] = info_nce(z, z2, cfg.tau)
+        terms["contraction"] = cfg.lam * contraction(z, z2, zn, z2n, cfg.kappa)
+    elif cfg.method == "him":
+        e = model.encode(b["s"])
+        target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
+        terms["velocity"], terms["infonce"] = him_loss(e[:, :3], b["v"], e[:, 3:], target, cfg.tau)
+    elif cfg.method == "lcp":  # the gradient with respect to every observation of the window
+        std = model.log_std.detach().exp()
+        terms["gradient_penalty"] = cfg.gp_weight * policy_gradient_penalty(mean[w:], s, std)
+    return terms
+
+
 def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> tuple[torch.Tensor, dict]:
     """Total loss and its terms (floats) for one minibatch."""
     terms = method_terms(model, b, cfg)
     return sum(terms.values()), {k: float(v.detach()) for k, v in terms.items()}
 
 
-def learner_compiled(choice: str, method: str) -> bool:
+def learner_compiled(choice: str, method: str, memory: int = 0) -> bool:
     """Whether the learner's loss graph goes through torch.compile (TrainConfig.compile): "auto"
     where inductor finds a C++ compiler, and not for LCP (its penalty differentiates the graph
-    twice: "torch.compile with aot_autograd does not currently support double backward")."""
+    twice: "torch.compile with aot_autograd does not currently support double backward") nor a
+    student with memory (its pair terms select rows by mask: shapes change every minibatch)."""
     if choice not in ("auto", "on", "off"):
         raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
     compiler = shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++")
     if choice == "on" and not compiler:
         raise CmrError("--compile on needs a C++ compiler (g++, clang++ or $CXX), found none")
-    return choice != "off" and method != "lcp" and bool(compiler)
+    return choice != "off" and method != "lcp" and bool(compiler) and not memory
 
 
 def learner_terms(model: ActorCritic, cfg: TrainConfig, bf16: bool, compiled: bool):
     """minibatch -> its loss terms (tensors), under the learner's precision, compiled or eager."""
 
+    of = sequence_terms if cfg.memory else method_terms
+
     def terms(b: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            return method_terms(model, b, cfg)
+            return of(model, b, cfg)
 
     return torch.compile(terms) if compiled else terms
 

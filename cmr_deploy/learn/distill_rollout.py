@@ -15,8 +15,9 @@ from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
 from cmr_deploy.learn.teacher import Teacher, teacher_contract
 from cmr_deploy.policy.commands import CommandRanges, sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
-from cmr_deploy.sim.env import G1Env
+from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.perturb import Perturbation
 from cmr_deploy.sim.terrain import make_terrain
 
 
@@ -31,12 +32,14 @@ class DistillGroup:
         self.rng = np.random.default_rng(g)
         self.rng_a = [np.random.default_rng(s) for s in streams[:n]]
         self.rng_b = [np.random.default_rng(s) for s in streams[n:]]
-        diff = float(self.rng.uniform(0.0, cfg.max_difficulty))
+        self.perturb = Perturbation(**cfg.perturb)  # the reality-gap axes training sees (pushes: recoveries)
+        self.rng_p = [np.random.default_rng(s) for s in ss.spawn(n)] if not self.perturb.neutral else []
+        self.student_c, self.terrain, self.n, self.max_difficulty = student_c, terrain, n, cfg.max_difficulty
         self.proprio_max = cfg.train_alpha_proprio_max
-        noise = NoiseConfig(alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept)
-        self.env = G1Env(student_c, make_terrain(terrain, diff, cfg.seed + index), noise=noise, n=n)
-        if self.proprio_max > 0:
-            self.env.noise.proprio_gain = np.zeros(n)
+        self.noise = NoiseConfig(
+            alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept
+        )
+        self._build(float(self.rng.uniform(0.0, cfg.max_difficulty)), cfg.seed + index)
         self.teacher_obs = ObservationBuilder(teacher_c, n)
         self.twin = ObservationBuilder(student_c, n)
         self.n_steps = int(round(cfg.episode_s / self.env.dt))
@@ -47,10 +50,27 @@ class DistillGroup:
         for i in range(n):
             self.reset(i)
 
+    def _build(self, difficulty: float, terrain_seed: int) -> None:
+        self.difficulty = difficulty
+        terrain = make_terrain(self.terrain, difficulty, terrain_seed)
+        self.env = G1Env(self.student_c, terrain, EnvConfig(perturb=self.perturb), noise=self.noise, n=self.n)
+        if self.proprio_max > 0:
+            self.env.noise.proprio_gain = np.zeros(self.n)
+
+    def renew(self) -> None:
+        """A new patch of this group's terrain (its seed and difficulty ~ U(0, max) drawn from the
+        group's stream), every episode restarting on it: without it a group keeps one patch and one
+        difficulty for the whole run."""
+        self._build(float(self.rng.uniform(0.0, self.max_difficulty)), int(self.rng.integers(1 << 31)))
+        for i in range(self.n):
+            self.reset(i)
+
     def reset(self, i: int) -> None:
         if self.proprio_max > 0.0:  # a new proprioceptive noise level per episode: alpha ~ U(0, max)
             self.env.noise.proprio_gain[i] = self.rng.uniform(0.0, self.proprio_max)
         self.env.reset(i)
+        if self.rng_p:
+            self.env.perturb_episode(i, self.rng_p[i])
         self.teacher_obs.reset(i)
         self.twin.reset(i)
         self.cmds[i] = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
@@ -94,12 +114,16 @@ class Collector:
         # the teacher on all of this process's environments at once (its recurrent state per environment)
         self.teacher = Teacher(cfg.teacher, teacher_c, sum(n for _, n in plan))
         # a worker's own copy of the student (weights sent with each request), or the learner's model
-        self.model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c)).eval() if model is None else model
+        arch = ArchConfig.from_contract(cfg.method, student_c, memory=cfg.memory)
+        self.model = ActorCritic(arch).eval() if model is None else model
         terrain = group_terrains(cfg)
         self.groups = [DistillGroup(cfg, student_c, teacher_c, k, n, terrain[k]) for k, n in plan]
         self.cuts = np.cumsum([0] + [n for _, n in plan]).tolist()
         self.E, self.D, self.A = self.cuts[-1], student_c.obs_dim, len(student_c.action_joints)
         self.t_obs = np.zeros((self.E, teacher_c.obs_dim), np.float32)
+        # the student's GRU state per environment (batch-first), zeroed when its episode restarts
+        self.h = np.zeros((self.E, 1, cfg.memory), np.float32)
+        self.rollouts = 0  # for renew_terrain
 
     def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
         """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
@@ -107,7 +131,8 @@ class Collector:
         student's parameters as one vector (parameters_to_vector order), for a worker's copy."""
         w0 = time.perf_counter()
         T, E, groups, cuts, t_obs = self.cfg.steps, self.E, self.groups, self.cuts, self.t_obs
-        student_acts = beta < 1.0
+        memory = self.cfg.memory > 0
+        student_acts = beta < 1.0 or memory  # a memory follows the student's observations whoever acts
         if student_acts and weights is not None:
             torch.nn.utils.vector_to_parameters(torch.from_numpy(weights), self.model.parameters())
         s_a = np.zeros((T, E, self.D), np.float32)
@@ -116,6 +141,7 @@ class Collector:
         v = np.zeros((T, E, 3), np.float32)
         done = np.zeros((T, E), bool)
         falls, err, p0 = 0, 0.0, sum(g.physics_s for g in groups)
+        h0 = self.h.copy()
         for t in range(T):
             cmds = [g.command() for g in groups]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -123,7 +149,12 @@ class Collector:
             a_t[t] = self.teacher(t_obs)
             with torch.inference_mode():
                 if student_acts:
-                    act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(torch.from_numpy(s_a[t]))[0].numpy()
+                    obs = torch.from_numpy(s_a[t])
+                    mem = None
+                    if memory:
+                        h1 = self.model.memory_step(obs, torch.from_numpy(self.h))
+                        self.h, mem = h1.numpy().copy(), h1[:, 0]
+                    act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(obs, mem)[0].numpy()
                 else:
                     act = a_t[t]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -131,14 +162,26 @@ class Collector:
                 done[t, a:b] = d
                 if self.teacher.recurrent and d.any():  # restarted episodes: the teacher's state from zero
                     self.teacher.reset(a + np.flatnonzero(d))
+                if memory and d.any():  # and the student's
+                    self.h[a + np.flatnonzero(d)] = 0.0
                 falls += int(f.sum())
                 err += float(e.sum())
+        self.rollouts += 1
+        every = self.cfg.renew_terrain
+        for k, (g, a, b) in enumerate(zip(groups, cuts[:-1], cuts[1:])):
+            # staggered over the groups, so that their episodes do not all restart at once
+            if every and (self.rollouts + k * every // len(groups)) % every == 0:
+                g.renew()
+                done[T - 1, a:b] = True  # the chunk's last step ends these episodes
+                self.teacher.reset(np.arange(a, b))
+                self.h[a:b] = 0.0
         return {
             "s_a": s_a,
             "s_b": s_b,
             "a_t": a_t,
             "v": v,
             "done": done,
+            "h0": h0,
             "falls": falls,
             "episodes": int(done.sum()),
             "err": err / (T * E),

@@ -30,7 +30,7 @@ from cmr_deploy.learn.distill_rollout import Collector, worker_collector
 from cmr_deploy.learn.layout import check_layout, layout, proportional
 from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.models import METHODS, ActorCritic, ArchConfig
-from cmr_deploy.learn.storage import ChunkBuffer, Minibatch
+from cmr_deploy.learn.storage import ChunkBuffer, Minibatch, Windows
 from cmr_deploy.learn.teacher import teacher_contract
 
 
@@ -57,11 +57,13 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     if cfg.method not in METHODS:
         raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
     check_layout(cfg)
-    compiled = learner_compiled(cfg.compile, cfg.method)  # a bad choice fails before anything starts
+    compiled = learner_compiled(cfg.compile, cfg.method, cfg.memory)  # a bad choice fails before anything starts
+    if cfg.memory and cfg.method == "lcp" and cfg.gp_kind != "policy":
+        raise CmrError("a student with memory takes LCP's penalty at its own actions only (gp_kind 'policy')")
     teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
     student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
-    model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c))
+    model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c, memory=cfg.memory))
     prior: dict = {}  # the init checkpoint's infos: earlier stages of the recipe
     if cfg.init:
         prior = _load_init(model, cfg.init, student_c)
@@ -84,8 +86,10 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     sizes = [sum(n for _, n in p) for p in plans + ([mine] if mine else [])]  # environments per buffer, as `results`
     T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
     cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
-    buffers = [ChunkBuffer(cap, T, n, D, A) for n in sizes]
+    buffers = [ChunkBuffer(cap, T, n, D, A, cfg.memory) for n in sizes]
     minibatch = Minibatch(proportional(cfg.batch, sizes), D, A)  # rows per buffer, by its environments
+    # with a memory, the imitation's windows of 2 x T steps, T of them with losses: cfg.batch rows
+    windows = Windows(proportional(max(1, cfg.batch // T), sizes), T, D, A, cfg.memory) if cfg.memory else None
     rng = np.random.default_rng(cfg.seed)
     # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
@@ -130,12 +134,15 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             samples += new
             model.train()
             logs = []
-            for u in range(cfg.updates):
+            ready = not cfg.memory or min(b.n for b in buffers) >= 2  # a window needs two chunks
+            for u in range(cfg.updates if ready else 0):
                 elapsed = time.perf_counter() - t_sent
                 if keep_up and u and not another_update(elapsed, est["update"], est["worker"], est["local"]):
                     break
                 t_u = time.perf_counter()
                 batch = minibatch.fill(buffers, rng)  # written over the last one's arrays: its backward is done
+                if windows is not None:
+                    batch = {**batch, "win": windows.fill(buffers, rng)}
                 terms = loss_terms(batch)
                 opt.zero_grad()
                 sum(terms.values()).backward()
@@ -147,7 +154,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 pending = request(it + 1)
             window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
             falls, eps = (sum(x) for x in zip(*window[-50:]))  # over the last 50 iterations
-            last_log = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in logs[0]}
+            last_log = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in (logs[0] if logs else ())}
             last_log.update(
                 beta=beta,
                 fall_rate=falls / eps if eps else float("nan"),
@@ -219,12 +226,32 @@ def _load_init(model: ActorCritic, path: str, student_c) -> dict:
         raise CmrError(f"--init {path}: method '{found}', expected '{model.cfg.method}'")
     if cmr.get("contract") != student_c.to_dict():
         raise CmrError(f"--init {path}: trained on another observation contract than this student's")
+    state = st["model_state_dict"]
+    arch = cmr.get("arch") or {}
+    if model.cfg.memory and not arch.get("memory"):
+        state = _widened(model, state)  # a feed-forward student gains a memory: the actor starts as it was
     try:
-        model.load_state_dict(st["model_state_dict"])
+        model.load_state_dict(state)
     except (KeyError, RuntimeError) as e:
         raise CmrError(f"--init {path}: weights do not fit this student ({str(e).splitlines()[0]})") from None
     infos = st.get("infos")
     return infos if isinstance(infos, dict) else {}
+
+
+def _widened(model: ActorCritic, state: dict) -> dict:
+    """A feed-forward student's weights for `model` (the same with a memory): the actor's first layer
+    gains zero columns for the GRU's state (so the student acts as before until it learns to use it),
+    the GRU keeps its fresh initialisation."""
+    own = model.state_dict()
+    out = dict(state)
+    w = state.get("actor.0.weight")
+    if w is None or w.shape[1] + model.cfg.memory != own["actor.0.weight"].shape[1]:
+        raise CmrError("--init: the feed-forward student's actor does not fit this student with memory")
+    out["actor.0.weight"] = torch.cat([w, torch.zeros(w.shape[0], model.cfg.memory)], dim=1)
+    for k, v in own.items():
+        if k.startswith(("memory.", "memory_sel.")):
+            out[k] = v
+    return out
 
 
 def _save_state(path, model, opt, contract, it, samples, wall, history, cfg) -> None:

@@ -12,8 +12,9 @@ from cmr_deploy.core.errors import CmrError
 class ChunkBuffer:
     """Ring of rollout chunks [T, E, ...]; samples (t, t+1) pairs that stay inside one episode."""
 
-    def __init__(self, capacity_chunks: int, T: int, E: int, D: int, A: int):
+    def __init__(self, capacity_chunks: int, T: int, E: int, D: int, A: int, H: int = 0):
         self.s_a = np.zeros((capacity_chunks, T, E, D), np.float32)
+        self.h0 = np.zeros((capacity_chunks, E, 1, H), np.float32)  # the student's GRU state at each chunk's start
         self.s_b = np.zeros_like(self.s_a)
         self.a_t = np.zeros((capacity_chunks, T, E, A), np.float32)
         self.v = np.zeros((capacity_chunks, T, E, 3), np.float32)
@@ -21,7 +22,7 @@ class ChunkBuffer:
         self.n, self.i, self.cap = 0, 0, capacity_chunks
 
     def add(self, chunk: dict) -> None:
-        for k in ("s_a", "s_b", "a_t", "v", "done"):
+        for k in ("s_a", "s_b", "a_t", "v", "done") + (("h0",) if self.h0.shape[-1] else ()):
             getattr(self, k)[self.i] = chunk[k]
         self.i = (self.i + 1) % self.cap
         self.n = min(self.n + 1, self.cap)
@@ -55,6 +56,42 @@ class ChunkBuffer:
         np.take(s_b, j, axis=0, out=out["s2_next"])
         np.take(self.a_t.reshape(-1, self.a_t.shape[-1]), i, axis=0, out=out["a"])
         np.take(self.v.reshape(-1, 3), i, axis=0, out=out["v"])
+
+    def sample_windows_into(self, rng: np.random.Generator, out: dict[str, np.ndarray]) -> None:
+        """Fill `out`'s arrays (axis 1 = its share of a window minibatch) with windows of two consecutive
+        chunks of one environment: s, a, done (2T, b, .) and h0 (b, 1, H), the GRU state at the first
+        chunk's start."""
+        if self.n < 2:
+            raise CmrError("training: a student with memory needs two rollout chunks before its first update")
+        b = out["s"].shape[1]
+        T = self.s_a.shape[1]
+        first = (self.i - self.n + rng.integers(0, self.n - 1, b)) % self.cap  # a chunk with a successor
+        second = (first + 1) % self.cap
+        e = rng.integers(0, self.s_a.shape[2], b)
+        for key, src in (("s", self.s_a), ("a", self.a_t), ("done", self.done)):
+            out[key][:T] = src[first, :, e].swapaxes(0, 1)
+            out[key][T:] = src[second, :, e].swapaxes(0, 1)
+        out["h0"][:] = self.h0[first, e]
+
+
+class Windows:
+    """One window minibatch's arrays (time, batch, .), filled in place from the buffers (each its share
+    of the batch axis) and seen by torch without a copy."""
+
+    def __init__(self, shares: list[int], T: int, D: int, A: int, H: int):
+        n = sum(shares)
+        shapes = {"s": (2 * T, n, D), "a": (2 * T, n, A), "h0": (n, 1, H)}
+        self.arrays = {k: np.zeros(v, np.float32) for k, v in shapes.items()}
+        self.arrays["done"] = np.zeros((2 * T, n), bool)
+        self.tensors = {k: torch.from_numpy(v) for k, v in self.arrays.items()}
+        cuts = np.cumsum([0, *shares]).tolist()
+        spans = list(zip(cuts[:-1], cuts[1:]))
+        self.parts = [{k: (v[a:b] if k == "h0" else v[:, a:b]) for k, v in self.arrays.items()} for a, b in spans]
+
+    def fill(self, buffers: list[ChunkBuffer], rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        for buf, part in zip(buffers, self.parts):
+            buf.sample_windows_into(rng, part)
+        return self.tensors
 
 
 class Minibatch:

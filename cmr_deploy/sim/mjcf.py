@@ -16,6 +16,7 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.paths import PACKAGE, REPO
+from cmr_deploy.core.portable import portable_path
 
 
 def _robots_dir() -> Path:
@@ -111,7 +112,9 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
             raise CmrError(f"robot file {source}: locked joint '{name}' is not a hinge joint")
         weld_joint(spec, j, angle)
     if contract.locked_joints:
-        notes.append(f"{source}: {len(contract.locked_joints)} joints locked (welded at the contract's angles)")
+        notes.append(
+            f"{portable_path(source)}: {len(contract.locked_joints)} joints locked (welded at the contract's angles)"
+        )
     loose = [
         j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE and j.name not in contract.joint_names
     ]
@@ -124,9 +127,9 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
     joints = {j.name: j for j in spec.joints}
     spec.option.timestep = contract.sim_dt
     if spec.option.integrator == mujoco.mjtIntegrator.mjINT_EULER:
-        notes.append(f"{source}: integrator Euler (MuJoCo's default where a file sets none): the servos' damping "
-                     "is explicit and can go unstable at high kd (the project's G1 and mjlab's runs use "
-                     "implicitfast; <option integrator=\"implicitfast\"/> in the file sets it)")  # fmt: skip
+        notes.append(f"{portable_path(source)}: integrator Euler (MuJoCo's default where a file sets none): the "
+                     "servos' damping is explicit and can go unstable at high kd (the project's G1 and mjlab's runs "
+                     "use implicitfast; <option integrator=\"implicitfast\"/> in the file sets it)")  # fmt: skip
     # World geoms (floors) give way to the terrain.
     for g in list(spec.worldbody.geoms):
         spec.delete(g)
@@ -153,9 +156,13 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
                 a.forcerange = frc
             added.append(name)
     if missing_arm:
-        notes.append(f"{source}: no armature on {len(missing_arm)} joints; using the project's G1 motor values")
+        notes.append(
+            f"{portable_path(source)}: no armature on {len(missing_arm)} joints; using the project's G1 motor values"
+        )
     if added:
-        notes.append(f"{source}: added position actuators for {len(added)} joints (gains from the contract)")
+        notes.append(
+            f"{portable_path(source)}: added position actuators for {len(added)} joints (gains from the contract)"
+        )
     return notes
 
 

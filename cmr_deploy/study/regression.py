@@ -26,7 +26,8 @@ from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 
 BASELINE_FILE = REPO / "tests" / "study" / "regression" / "baselines.json"
-POLICIES = ("cmr_g1_29dof", "naive_g1_29dof", "cmr_g1_12dof")  # CMR, one baseline, the 12-DOF path (locked joints)
+# at 29 DOF CMR and one baseline; at 12 DOF (the locked-joint path) all four shipped students
+POLICIES = ("cmr_g1_29dof", "naive_g1_29dof", "cmr_g1_12dof", "him_g1_12dof", "lcp_g1_12dof", "naive_g1_12dof")
 TERRAINS = ("flat", "uneven")
 EPISODES, DURATION = 8, 10.0
 Z = 4.0  # standard errors of the difference of two means

@@ -43,6 +43,7 @@ def test_locked_joints_are_welded_at_their_angles(robot, reference_g1):
     m29, _ = build_model(full, path, make_terrain("flat"))
     assert m29.nv - m12.nv == 17 and m12.nu == 12
     assert any("17 joints locked" in n for n in notes)
+    assert not any(str(path.parent) in n for n in notes)  # results keep the notes: no folder of this machine
     # the same configuration in both: legs and base equal, the 17 joints of the full model at the angles
     d12, d29 = mujoco.MjData(m12), mujoco.MjData(m29)
     rng = np.random.default_rng(1)

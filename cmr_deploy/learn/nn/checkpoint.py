@@ -29,7 +29,7 @@ from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.filekind import KINDS, sniff
 from cmr_deploy.learn.nn.foreign import Normalizer, RecurrentActor, load_torchscript, rnn_from_state
-from cmr_deploy.learn.nn.models import ACTIVATIONS, ActorCritic, ArchConfig
+from cmr_deploy.learn.nn.models import ACTIVATIONS, ActorCritic, ArchConfig, RecurrentStudent
 from cmr_deploy.learn.nn.perceptive import load_perceptive
 
 FORMAT = 1
@@ -229,6 +229,8 @@ def load_for_export(path: str | Path, contract: PolicyContract | None = None, ac
     where = str(path)
     if sniff(path) != "torchscript":
         net, contract, kind = load_any(path, contract, activation)
+        if isinstance(net, ActorCritic) and net.cfg.memory:  # a student with memory exports with its state
+            net = RecurrentStudent(net).eval()
         return net, contract, kind, net
     if contract is None:
         raise CmrError(f"{where}: a TorchScript archive holds no contract; give it with --contract FILE.toml")

@@ -11,6 +11,11 @@ history block (current and past proprioception, newest first) plus the height ma
          (actor_in, v_hat, z).
 - lcp:   plain actor-critic on actor_in, trained with a gradient penalty (see losses).
 - naive: plain actor-critic on actor_in.
+
+With `memory` H > 0 (any method) the actor also sees a GRU's state: the GRU (hidden H, one layer)
+steps on `memory_in` (the proprioceptive frame: every term but the history and the height map) once
+per policy step, its state zeroed at each episode's start, and the actor's input gains that state
+(H values). unitree_rl_gym's LSTM teacher carries such a memory; a 6-frame history holds 0.12 s.
 """
 
 from __future__ import annotations
@@ -54,9 +59,11 @@ class ArchConfig:
     him_latent: int = 16
     activation: str = "elu"
     init_std: float = 0.5
+    memory: int = 0  # GRU hidden size (0: no memory, a feed-forward student)
+    memory_in: list[list[int]] = field(default_factory=list)  # ranges the GRU steps on
 
     @classmethod
-    def from_contract(cls, method: str, contract: PolicyContract, **kw) -> ArchConfig:
+    def from_contract(cls, method: str, contract: PolicyContract, memory: int = 0, **kw) -> ArchConfig:
         if method not in METHODS:
             raise CmrError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
         sl = contract.term_slices()
@@ -74,6 +81,10 @@ class ArchConfig:
             act_dim=len(contract.action_joints),
             actor_in=merge_ranges(actor_in),
             encoder_in=enc,
+            memory=memory,
+            memory_in=merge_ranges([list(v) for k, v in sl.items() if k not in ("history", "height_map")])
+            if memory
+            else [],
             **kw,
         )
 
@@ -129,6 +140,10 @@ class ActorCritic(nn.Module):
             self.estimator = mlp([_width(cfg.encoder_in), *cfg.him_hidden, 3 + cfg.him_latent], act)
             self.target = mlp([n_in, cfg.him_hidden[-1], cfg.him_latent], act)
             extra = 3 + cfg.him_latent
+        if cfg.memory:
+            self.memory_sel = Select(cfg.memory_in)
+            self.memory = nn.GRU(_width(cfg.memory_in), cfg.memory)
+            extra += cfg.memory
         self.actor = mlp([n_in + extra, *cfg.actor_hidden, cfg.act_dim], act)
         self.critic = mlp([n_in, *cfg.critic_hidden, 1], act)
         self.log_std = nn.Parameter(torch.full((cfg.act_dim,), float(torch.tensor(cfg.init_std).log())))
@@ -152,13 +167,40 @@ class ActorCritic(nn.Module):
         e = self.encode(obs)
         return e if self.cfg.method == "cmr" else e[..., 3:]
 
-    def act_mean(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Deterministic action (the exported one) and the encoder output."""
+    def act_mean(
+        self, obs: torch.Tensor, memory: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Deterministic action (the exported one) and the encoder output; with a memory, `memory`
+        is the GRU's output for this step (`memory_step`), (batch, H)."""
         x = self.actor_sel(obs)
+        parts, e = [x], None
         if self.has_latent:
             e = self.encode(obs)
-            return self.actor(torch.cat([x, e], dim=-1)), e
-        return self.actor(x), None
+            parts.append(e)
+        if self.cfg.memory:
+            parts.append(memory)
+        return self.actor(torch.cat(parts, dim=-1) if len(parts) > 1 else x), e
+
+    def memory_step(self, obs: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        """The GRU's next state h' from this step's observation (batch, D) and its state h (batch, 1, H),
+        batch-first as the runtime feeds it back; h' is also this step's memory input to the actor."""
+        _, h1 = self.memory(self.memory_sel(obs).unsqueeze(0), h.transpose(0, 1).contiguous())
+        return h1.transpose(0, 1)
+
+    def act_sequence(
+        self, obs: torch.Tensor, h0: torch.Tensor, starts: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Means over a sequence obs (T, batch, D) from state h0 (batch, 1, H), the state zeroed before
+        every step where `starts` (T, batch) is true (an episode's first step); (T, batch, A) and the
+        encoder outputs (T, batch, .) or None."""
+        h, hs = h0, []
+        keep = (~starts).to(obs.dtype)[..., None, None]  # (T, batch, 1, 1)
+        for t in range(obs.shape[0]):
+            h = self.memory_step(obs[t], h * keep[t])
+            hs.append(h[:, 0])
+        T, B = obs.shape[:2]
+        mean, e = self.act_mean(obs.reshape(T * B, -1), torch.stack(hs).reshape(T * B, -1))
+        return mean.reshape(T, B, -1), None if e is None else e.reshape(T, B, -1)
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
         mean, _ = self.act_mean(obs)
@@ -168,7 +210,30 @@ class ActorCritic(nn.Module):
         return self.critic(self.actor_sel(obs)).squeeze(-1)
 
     def forward(self, obs: torch.Tensor):
+        if self.cfg.memory:
+            raise CmrError("a student with memory steps with its state: RecurrentStudent(model)(obs, h)")
         action, e = self.act_mean(obs)
         if not self.has_latent:
             return action
         return action, (e if self.cfg.method == "cmr" else e[..., 3:])
+
+
+class RecurrentStudent(nn.Module):
+    """A student with memory as its export steps it: obs (batch, D), h (batch, 1, H) -> action, h'
+    (the interface of `foreign.RecurrentActor`, so cmr-export's stateful path takes it)."""
+
+    def __init__(self, model: ActorCritic):
+        super().__init__()
+        self.model = model
+
+    @property
+    def state_names(self) -> list[str]:
+        return ["h"]
+
+    @property
+    def state_shape(self) -> list[int]:
+        return [1, 1, self.model.cfg.memory]
+
+    def forward(self, obs: torch.Tensor, h: torch.Tensor):
+        h1 = self.model.memory_step(obs, h)
+        return self.model.act_mean(obs, h1[:, 0])[0], h1
