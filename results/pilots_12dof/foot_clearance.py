@@ -12,6 +12,7 @@ import sys
 import mujoco
 import numpy as np
 import torch
+from takeover import student_step  # beside this script
 
 from cmr_deploy.learn.nn.checkpoint import load_any
 from cmr_deploy.learn.teacher import Teacher, teacher_contract
@@ -43,13 +44,7 @@ def main() -> None:
             vals = env.sense(cmd)
             a_t = teacher(teacher_obs.build(vals))
             x = torch.from_numpy(env.obs_builder.build(env.perceive(vals, None)).astype(np.float32))
-            with torch.no_grad():
-                if model.cfg.memory:
-                    h = model.memory_step(x, h)
-                    a_s = model.act_mean(x, h[:, 0])[0].numpy()
-                else:
-                    out = model(x)
-                    a_s = (out[0] if isinstance(out, tuple) else out).numpy()
+            a_s, h = student_step(model, x, h)
             env.step(a_t if who == "teacher" else a_s)
             z.append([[d.xpos[b][2] for b in feet] for d in env.datas])
         z = np.array(z)[100:]  # (step, robot, foot), m

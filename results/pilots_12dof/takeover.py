@@ -29,6 +29,17 @@ TEACHER = "checkpoints/stages/urg_teacher_g1_12dof.onnx"  # tools/train_recipe_1
 N, STEPS = 16, 1000
 
 
+def student_step(model, x: torch.Tensor, h: torch.Tensor) -> tuple[np.ndarray, torch.Tensor]:
+    """A student checkpoint's action for observations x (n, D), stepping its GRU state h (n, 1, H) when
+    it has one."""
+    with torch.no_grad():
+        if model.cfg.memory:
+            h = model.memory_step(x, h)
+            return model.act_mean(x, h[:, 0])[0].numpy(), h
+        out = model(x)
+        return (out[0] if isinstance(out, tuple) else out).numpy(), h
+
+
 def main() -> None:
     ckpt, seed = sys.argv[1], int(sys.argv[2])
     drive = sys.argv[3] if len(sys.argv) > 3 else "student"
@@ -52,13 +63,7 @@ def main() -> None:
         vals = env.sense(cmds[t])
         a_t = teacher(teacher_obs.build(vals))
         x = torch.from_numpy(env.obs_builder.build(env.perceive(vals, rngs)).astype(np.float32))
-        with torch.no_grad():
-            if model.cfg.memory:
-                h = model.memory_step(x, h)
-                a_s = model.act_mean(x, h[:, 0])[0].numpy()
-            else:
-                out = model(x)
-                a_s = (out[0] if isinstance(out, tuple) else out).numpy()
+        a_s, h = student_step(model, x, h)
         errs[t] = np.where(alive, ((a_s - a_t) ** 2).mean(1), np.nan)
         if drive == "takeover":
             took |= alive & (errs[t] > threshold)
