@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v3": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v2": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -16,16 +16,9 @@
 #           for each flat one, learning rate 1e-4; S3 iterations;
 #   stage 4 (from stage 3): stage 3 continued on new terrain and command streams (seed + 3); S4;
 #   stage 5 (from stage 4): stage 4 at learning rate 3e-5 (the step annealed) on new streams (seed + 4); S5.
-#   stage 6 (from stage 5, added in fair12-v3): every group a new terrain patch every 125 iterations
-#           (--renew-terrain: before, a group kept one patch and one difficulty for a whole stage, so a
-#           stage saw three uneven patches), difficulty U(0, 0.7) (the teacher itself falls in 30 of 64
-#           episodes at 0.9, 5 of 64 at 0.7: labels from a teacher that falls are not a teacher's),
-#           pushes of 0.5 m/s every 3 s (states the teacher recovers from; it falls in 2 of 32 episodes
-#           under them at 0.5), no proprioceptive noise (case I's), learning rate 1e-4, seed + 5; S6;
-#   stage 7 (from stage 6): stage 6 continued on new streams (seed + 6); S7.
-# fair12-v1 was stages 1-2, fair12-v2 stages 1-5. Every iteration collects 64 x 8 = 512 samples, so each
-# method gets (S1 + ... + S7) x 512 samples. Stages run stage by stage across the methods (all four
-# finish stage k before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
+# fair12-v1 was stages 1-2. Every iteration collects 64 x 8 = 512 samples, so each method gets
+# (S1 + ... + S5) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
+# before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
 # learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
 # is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
 # in the checkpoint's history).
@@ -37,14 +30,12 @@
 # to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v3}
+RECIPE=${RECIPE:-fair12-v2}
 S1=${S1:-2000}
 S2=${S2:-1000}
 S3=${S3:-1000}
 S4=${S4:-1000}
 S5=${S5:-1000}
-S6=${S6:-2000}
-S7=${S7:-1000}
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -63,8 +54,6 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
     touch "checkpoints/stages/${m}_12dof_stage${k}.done"
   fi
 }
-pushed=(--alpha-proprio 0 --beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5
-  --perturb push_interval_s=3 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
 late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven
   --terrain uneven)
 for m in $METHODS; do stage "$m" 1 "checkpoints/stages/${m}_12dof_stage1.pt" "$S1"; done
@@ -82,14 +71,7 @@ for m in $METHODS; do
 done
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 4)) stage "$m" 5 "${s}_stage5.pt" "$S5" --init "${s}_stage4.pt" "${late[@]}" --lr 3e-5
-done
-for m in $METHODS; do
-  s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 5)) stage "$m" 6 "${s}_stage6.pt" "$S6" --init "${s}_stage5.pt" "${pushed[@]}"
-done
-for m in $METHODS; do
-  s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "checkpoints/${m}_g1_12dof.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}"
+  STAGE_SEED=$((SEED + 4)) stage "$m" 5 "checkpoints/${m}_g1_12dof.pt" "$S5" --init "${s}_stage4.pt" "${late[@]}" \
+    --lr 3e-5
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done
