@@ -112,16 +112,8 @@ def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfi
         s = s.clone().requires_grad_(True)
     mean, enc = model.act_mean(s)
     terms["imitation"] = (mean - b["a"]).pow(2).mean()
-    if cfg.method == "cmr":
-        z = enc
-        z2 = model.encode(b["s2"])
-        zn, z2n = model.encode(b["s_next"]), model.encode(b["s2_next"])
-        terms["infonce"] = info_nce(z, z2, cfg.tau)
-        terms["contraction"] = cfg.lam * contraction(z, z2, zn, z2n, cfg.kappa)
-    elif cfg.method == "him":
-        v_hat, z = enc[:, :3], enc[:, 3:]
-        target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
-        terms["velocity"], terms["infonce"] = him_loss(v_hat, b["v"], z, target, cfg.tau)
+    if cfg.method in ("cmr", "him"):
+        terms.update(encoder_terms(model, b, cfg, enc))
     elif cfg.method == "lcp" and cfg.gp_kind == "policy":
         std = model.log_std.detach().exp()
         terms["gradient_penalty"] = cfg.gp_weight * policy_gradient_penalty(mean, s, std)
@@ -130,6 +122,22 @@ def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfi
         logp = torch.distributions.Normal(mean, std).log_prob(b["a"]).sum(-1)
         terms["gradient_penalty"] = cfg.gp_weight * gradient_penalty(logp, s)
     return terms
+
+
+def encoder_terms(
+    model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig, enc: torch.Tensor
+) -> dict[str, torch.Tensor]:
+    """CMR's and HIM's pair terms over b's (s_t, s_t+1) pairs, `enc` the encoder's output at b["s"]."""
+    if cfg.method == "cmr":
+        z2 = model.encode(b["s2"])
+        zn, z2n = model.encode(b["s_next"]), model.encode(b["s2_next"])
+        return {
+            "infonce": info_nce(enc, z2, cfg.tau),
+            "contraction": cfg.lam * contraction(enc, z2, zn, z2n, cfg.kappa),
+        }
+    target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
+    velocity, infonce = him_loss(enc[:, :3], b["v"], enc[:, 3:], target, cfg.tau)
+    return {"velocity": velocity, "infonce": infonce}
 
 
 def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> dict[str, torch.Tensor]:
@@ -146,15 +154,8 @@ def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainCon
     starts[1:] = win["done"][:-1]  # a step after an episode's last starts from zero state
     mean, _ = model.act_sequence(s, win["h0"], starts)
     terms = {"imitation": (mean[w:] - win["a"][w:]).pow(2).mean()}
-    if cfg.method == "cmr":
-        z, z2 = model.encode(b["s"]), model.encode(b["s2"])
-        zn, z2n = model.encode(b["s_next"]), model.encode(b["s2_next"])
-        terms["infonce"] = info_nce(z, z2, cfg.tau)
-        terms["contraction"] = cfg.lam * contraction(z, z2, zn, z2n, cfg.kappa)
-    elif cfg.method == "him":
-        e = model.encode(b["s"])
-        target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
-        terms["velocity"], terms["infonce"] = him_loss(e[:, :3], b["v"], e[:, 3:], target, cfg.tau)
+    if cfg.method in ("cmr", "him"):
+        terms.update(encoder_terms(model, b, cfg, model.encode(b["s"])))
     elif cfg.method == "lcp":  # the gradient with respect to every observation of the window
         std = model.log_std.detach().exp()
         terms["gradient_penalty"] = cfg.gp_weight * policy_gradient_penalty(mean[w:], s, std)
@@ -171,7 +172,7 @@ def learner_compiled(choice: str, method: str, memory: int = 0) -> bool:
     """Whether the learner's loss graph goes through torch.compile (TrainConfig.compile): "auto"
     where inductor finds a C++ compiler, and not for LCP (its penalty differentiates the graph
     twice: "torch.compile with aot_autograd does not currently support double backward") nor a
-    student with memory (its pair terms select rows by mask: shapes change every minibatch)."""
+    student with memory (its window's step-by-step unroll was not tried compiled)."""
     if choice not in ("auto", "on", "off"):
         raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
     compiler = shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++")
