@@ -10,7 +10,9 @@ With --policy (repeatable) it checks those exports instead (a student trained el
 of cmr, him, lcp, naive) and writes its JSON only where --out says.
 
 Verdicts: every student on flat and uneven under case I (<= 1 fall; --dof 12: 0 falls; tracking_error_lin
-<= 1.25x the teacher's), and CMR under case IV on flat (no more falls than the teacher).
+<= 1.25x the teacher's), and CMR under case IV on flat (no more falls than the teacher). With --dof 12
+also flat/I/held: the upper body held by PD as the robot holds it (locked_hold_scale 1; the teacher,
+trained welded, falls there), 0 falls and tracking within 1.25x the teacher's welded flat/I.
 """
 
 from __future__ import annotations
@@ -26,19 +28,23 @@ TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
 METHODS = ("cmr", "him", "lcp", "naive")
 SETTINGS = [("flat", "I"), ("uneven", "I"), ("flat", "III"), ("flat", "IV"), ("flat", "V"), ("uneven", "IV")]
+# --dof 12 also: flat, case I with the upper body held by PD as the robot holds it (locked_hold_scale 1)
+HELD = ("flat", "I", "held")
 
 
-def run_policy(job: tuple[str, str, str | None, int, int]) -> tuple[str, dict]:
-    name, path, contract, episodes, seed = job
+def run_policy(job: tuple[str, str, str | None, int, int, list]) -> tuple[str, dict]:
+    name, path, contract, episodes, seed, settings = job
     from cmr_deploy.core import contract as C
     from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
+    from cmr_deploy.sim.perturb import Perturbation
 
     pol = OnnxPolicy(path, C.load_toml(contract) if contract else None)
     out = {}
-    for terrain, case in SETTINGS:
+    for terrain, case, *held in settings:
         cfg = RunConfig(
+            perturb=Perturbation(locked_hold_scale=1.0 if held else 0.0),
             episodes=episodes,
             duration=20.0,
             seed=seed,
@@ -47,7 +53,7 @@ def run_policy(job: tuple[str, str, str | None, int, int]) -> tuple[str, dict]:
             noise=NoiseConfig.from_case(case),
         )
         res = evaluate(pol, cfg)
-        out[f"{terrain}/{case}"] = {
+        out["/".join([terrain, case, *held])] = {
             "falls": int(sum(e["fall_rate"] for e in res["episodes"])),
             **{
                 k: res["summary"][k]
@@ -86,17 +92,18 @@ def main() -> None:
         raise SystemExit(f"error: --policy: file not found: {missing[0]}")
     default_out = "acceptance.json" if args.dof == 29 else "acceptance_12dof.json"
     out = args.out or (None if given else ROOT / "checkpoints" / default_out)
+    settings = SETTINGS if args.dof == 29 else [*SETTINGS, HELD]
     if args.dof == 29:
-        jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed)]
+        jobs = [("teacher", str(TEACHER), str(TEACHER_TOML), args.episodes, args.seed, settings)]
     else:
         teacher12 = ROOT / "checkpoints" / "stages" / "urg_teacher_g1_12dof.onnx"
         if not teacher12.is_file():
             raise SystemExit(f"error: {teacher12} not found: bash tools/train_recipe_12dof.sh exports it")
-        jobs = [("teacher", str(teacher12), None, args.episodes, args.seed)]
+        jobs = [("teacher", str(teacher12), None, args.episodes, args.seed, settings)]
     for m in METHODS:
         p = Path(given[m]) if m in given else ROOT / "export" / f"{m}_g1_{args.dof}dof.onnx"
         if m in given or (not given and p.is_file()):
-            jobs.append((m, str(p), None, args.episodes, args.seed))
+            jobs.append((m, str(p), None, args.episodes, args.seed, settings))
     with ProcessPoolExecutor(args.workers) as ex:
         results = dict(ex.map(run_policy, jobs))
     n = args.episodes
@@ -123,6 +130,13 @@ def main() -> None:
             verdict.append(
                 f"{key}: {m} falls {c[key]['falls']}/{n} (<= {max_falls}), tracking_error_lin {ratio:.2f}x teacher "
                 f"(<= 1.25) -> {'PASS' if c[key]['falls'] <= max_falls and ratio <= 1.25 else 'FAIL'}"
+            )
+        if args.dof == 12:  # on the robot's hold, against the teacher in its own (welded) setting
+            key = "/".join(HELD)
+            ratio = c[key]["tracking_error_lin"]["mean"] / t["flat/I"]["tracking_error_lin"]["mean"]
+            verdict.append(
+                f"{key}: {m} falls {c[key]['falls']}/{n} (<= 0), tracking_error_lin {ratio:.2f}x the teacher's "
+                f"welded flat/I (<= 1.25) -> {'PASS' if c[key]['falls'] == 0 and ratio <= 1.25 else 'FAIL'}"
             )
     if "cmr" in results:
         c, key = results["cmr"], "flat/IV"

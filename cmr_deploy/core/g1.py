@@ -22,3 +22,10 @@ G1_MOTORS: tuple[str, ...] = (
 )
 G1_LEGS = G1_MOTORS[:12]  # the 12-DOF policies' joints (unitree_rl_gym), in motor order
 MOTOR_INDEX = {name: i for i, name in enumerate(G1_MOTORS)}
+
+# How the robot holds motors a policy does not drive (a 12-DOF policy's waist and arms): PD at the
+# locked angle with unitree_rl_gym deploy_real's gains (kps / kds for the legs, arm_waist_kps / kds),
+# per motor in motor order; N m/rad and N m s/rad. cmr-deploy sends them; the simulator uses them when
+# `--perturb locked_hold_scale` holds locked joints by PD instead of welding them.
+HOLD_KP: tuple[float, ...] = (100.0, 100, 100, 150, 40, 40) * 2 + (300.0,) * 3 + (100.0, 100, 50, 50, 20, 20, 20) * 2
+HOLD_KD: tuple[float, ...] = (2.0, 2, 2, 4, 2, 2) * 2 + (3.0,) * 3 + (2.0, 2, 2, 2, 1, 1, 1) * 2

@@ -141,6 +141,11 @@ class Emulator:
 
     def __init__(self, cfg: EmulatorConfig):
         self.cfg = cfg
+        if cfg.perturb.locked_hold_scale > 0:  # every motor here takes its PD from LowCmd, none is locked
+            raise CmrError(
+                "--perturb locked_hold_scale: the emulator locks no joints (cmr-deploy holds a policy's "
+                "locked joints by PD over the wire; kp_scale / kd_scale scale what the motors apply)"
+            )
         contract = motor_contract()
         env_cfg = EnvConfig(robot=cfg.robot, perturb=cfg.perturb) if cfg.robot else EnvConfig(perturb=cfg.perturb)
         self.env = env = G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg)

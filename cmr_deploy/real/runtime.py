@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
+from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX
 from cmr_deploy.real import safety, wire
 from cmr_deploy.real.commands import CommandInput, load_script
 from cmr_deploy.real.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
@@ -41,10 +41,6 @@ TICK = 0.002  # s: the writer's period (500 Hz)
 FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newer than the last command
 POLL = 0.0001  # s: how often to look for it
 KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)"}  # as users report them
-# motors a contract does not drive (a 12-DOF policy's waist and arms) are held at their locked angle
-# with unitree_rl_gym deploy_real's gains (kps / kds for the legs, arm_waist_kps / kds), per motor
-HOLD_KP = np.array([100.0, 100, 100, 150, 40, 40] * 2 + [300.0] * 3 + [100, 100, 50, 50, 20, 20, 20] * 2)
-HOLD_KD = np.array([2.0, 2, 2, 4, 2, 2] * 2 + [3.0] * 3 + [2, 2, 2, 2, 1, 1, 1] * 2)
 
 
 @dataclass
@@ -161,7 +157,7 @@ class Runtime:
         self.commands = CommandInput(ranges_for({}, [c]), c.control_dt, script)
         # targets and gains per motor when holding the default pose (the contract's joints; locked ones)
         n = len(G1_MOTORS)
-        self.default_q, self.kp, self.kd = np.zeros(n), HOLD_KP.copy(), HOLD_KD.copy()
+        self.default_q, self.kp, self.kd = np.zeros(n), np.array(HOLD_KP), np.array(HOLD_KD)  # core.g1's hold gains
         self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
         self.default_q[self.joint_motors] = c.default_pos
         self.kp[self.joint_motors], self.kd[self.joint_motors] = c.kp, c.kd

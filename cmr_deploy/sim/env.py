@@ -43,10 +43,13 @@ class EnvConfig:
     perturb: Perturbation = Perturbation()  # the reality-gap axes (neutral: none)
 
 
-def build_model(contract: PolicyContract, robot_path: Path, terrain: Terrain) -> tuple[mujoco.MjModel, list[str]]:
-    """Compile robot file + contract actuators + terrain into one MjModel."""
+def build_model(
+    contract: PolicyContract, robot_path: Path, terrain: Terrain, hold_scale: float = 0.0
+) -> tuple[mujoco.MjModel, list[str]]:
+    """Compile robot file + contract actuators + terrain into one MjModel (locked joints welded, or held
+    by PD at the robot's gains x `hold_scale` when > 0)."""
     spec = load_spec(robot_path)
-    notes = prepare_spec(spec, contract, str(robot_path))
+    notes = prepare_spec(spec, contract, str(robot_path), hold_scale)
     terrain.add_to(spec)
     try:
         model = spec.compile()
@@ -89,12 +92,12 @@ class G1Env:
         hm = contract.height_map
         self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
         self.scan_clean = self.scan_noisy = None
-        model, notes = build_model(contract, Path(self.cfg.robot), terrain)
-        self.robot = Robot.bind(model, contract, notes)
-        self.model = self.robot.model
         p = self.perturb = self.cfg.perturb
-        if not p.neutral:
-            apply_to_model(p, model, self.robot.act_idx, self.robot.dof_idx)
+        model, notes = build_model(contract, Path(self.cfg.robot), terrain, p.locked_hold_scale)
+        r = self.robot = Robot.bind(model, contract, notes)
+        self.model = r.model
+        if not p.neutral:  # the motors' axes act on held joints as on driven ones
+            apply_to_model(p, model, np.r_[r.act_idx, r.hold_act], np.r_[r.dof_idx, r.hold_dof])
         self._lat_q, self._lat_r = latency_split(p, contract.sim_dt, contract.decimation)
         self._latent = bool(self._lat_q or self._lat_r)
         self._ahist = np.zeros((n, self._lat_q + 2, len(contract.action_joints)))  # newest first
@@ -174,6 +177,7 @@ class G1Env:
         mujoco.mj_resetData(m, d)
         q = self.default if joint_offsets is None else np.clip(self.default + joint_offsets, self._q_lo, self._q_hi)
         d.qpos[self._qpos] = q
+        d.qpos[self.robot.hold_qpos] = self.robot.hold_angle  # locked joints held by PD start at their angle
         d.qpos[self.qadr : self.qadr + 3] = 0.0
         d.qpos[self.qadr + 3 : self.qadr + 7] = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))  # w x y z
         mujoco.mj_kinematics(m, d)

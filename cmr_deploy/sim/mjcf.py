@@ -7,7 +7,7 @@ armature and effort limits). World-body geoms of the file (a floor) are replaced
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -15,6 +15,7 @@ import numpy as np
 
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.g1 import HOLD_KD, HOLD_KP, MOTOR_INDEX
 from cmr_deploy.core.paths import PACKAGE, REPO
 from cmr_deploy.core.portable import portable_path
 
@@ -88,9 +89,62 @@ def weld_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float) -> Non
     spec.delete(joint)
 
 
-def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> list[str]:
-    """Edit `spec` in place: weld the contract's locked joints, give every driven joint armature
-    and a joint actuator. Every hinge of the robot must be driven or locked.
+def hold_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float, kp: float, kd: float) -> None:
+    """Keep hinge `joint` and hold it at `angle` (rad) by a PD actuator that needs no ctrl, as the robot
+    holds a motor no policy drives: tau = kp (angle - q) - kd qdot (bias terms kp angle, -kp, -kd)."""
+    a = spec.add_actuator()
+    a.name = f"cmr_hold_{joint.name}"
+    a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    a.target = joint.name
+    a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    a.gainprm[0] = 0.0
+    a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    a.biasprm[:3] = (kp * angle, -kp, -kd)
+    a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale: float) -> list[str]:
+    """Weld the contract's locked joints (hold_scale 0), or hold them by PD at core.g1's hold gains x
+    hold_scale, with the G1's effort limits and armature where the file has none."""
+    joints = {j.name: j for j in spec.joints}
+    for name in contract.locked_joints:
+        j = joints.get(name)
+        if j is None:
+            raise CmrError(f"robot file {source}: no joint '{name}' (a locked_joints entry of the policy contract)")
+        if j.type != mujoco.mjtJoint.mjJNT_HINGE:
+            raise CmrError(f"robot file {source}: locked joint '{name}' is not a hinge joint")
+        if hold_scale > 0 and name not in MOTOR_INDEX:
+            raise CmrError(f"--perturb locked_hold_scale: locked joint '{name}' is no G1 motor (no hold gains)")
+    if not contract.locked_joints:
+        return []
+    if hold_scale == 0:
+        for name, angle in contract.locked_joints.items():
+            weld_joint(spec, joints[name], angle)
+        n = len(contract.locked_joints)
+        return [f"{portable_path(source)}: {n} joints locked (welded at the contract's angles)"]
+    constants = _motor_constants()
+    for a in list(spec.actuators):  # the file's own actuators on them would act beside the hold
+        if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target in contract.locked_joints:
+            spec.delete(a)
+    for name, angle in contract.locked_joints.items():
+        j, m = joints[name], MOTOR_INDEX[name]
+        if j.armature == 0.0 and name in constants:
+            j.armature = constants[name][0]
+        hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m])
+        a = spec.actuators[-1]
+        own = j.actfrclimited == mujoco.mjtLimited.mjLIMITED_TRUE
+        frc = j.actfrcrange if own else constants.get(name, (0, None))[1]
+        if frc is not None:
+            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.forcerange = frc
+    return [f"{portable_path(source)}: {len(contract.locked_joints)} locked joints held by PD at the robot's hold "
+            f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
+
+
+def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale: float = 0.0) -> list[str]:
+    """Edit `spec` in place: weld the contract's locked joints (or hold them by PD: `hold_scale` > 0,
+    the perturbation axis locked_hold_scale), give every driven joint armature and a joint actuator.
+    Every hinge of the robot must be driven or locked.
 
     Returns notes for the user (what was added). Raises CmrError if a contract joint is missing.
     """
@@ -104,20 +158,9 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str) -> 
             raise CmrError(f"robot file {source}: joint '{name}' is not a hinge joint")
     if BASE_BODY not in {b.name for b in spec.bodies}:
         raise CmrError(f"robot file {source}: no body '{BASE_BODY}' (the floating base)")
-    for name, angle in contract.locked_joints.items():
-        j = joints.get(name)
-        if j is None:
-            raise CmrError(f"robot file {source}: no joint '{name}' (a locked_joints entry of the policy contract)")
-        if j.type != mujoco.mjtJoint.mjJNT_HINGE:
-            raise CmrError(f"robot file {source}: locked joint '{name}' is not a hinge joint")
-        weld_joint(spec, j, angle)
-    if contract.locked_joints:
-        notes.append(
-            f"{portable_path(source)}: {len(contract.locked_joints)} joints locked (welded at the contract's angles)"
-        )
-    loose = [
-        j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE and j.name not in contract.joint_names
-    ]
+    notes += _lock(spec, contract, source, hold_scale)
+    driven = set(contract.joint_names) | set(contract.locked_joints)
+    loose = [j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE and j.name not in driven]
     if loose:
         more = f" and {len(loose) - 3} more" if len(loose) > 3 else ""
         raise CmrError(
@@ -183,6 +226,12 @@ class Robot:
     action_offset: np.ndarray  # rad, per action joint: target = offset + scale * clip(action)
     action_scale: np.ndarray  # per action joint
     action_clip: float  # inf when the contract has none
+    # locked joints held by PD (locked_hold_scale > 0; empty when welded): their actuators, qpos and
+    # dof addresses and angles (rad), contract.locked_joints order
+    hold_act: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    hold_qpos: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    hold_dof: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    hold_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def rest_ctrl(self) -> np.ndarray:
         """ctrl (per joint_names) that holds the default pose: for action joints the action whose
@@ -256,6 +305,9 @@ class Robot:
             or model.jnt_type[model.body_jntadr[base]] != mujoco.mjtJoint.mjJNT_FREE
         ):
             raise CmrError(f"robot model: body '{BASE_BODY}' must have a free joint")
+        held = [(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n), a) for n, a in contract.locked_joints.items()]
+        held = [(j, a) for j, a in held if j >= 0]  # welded joints are gone from the model
+        hj = np.asarray([j for j, _ in held], int)
         return cls(
             model=model,
             data=mujoco.MjData(model),
@@ -270,6 +322,10 @@ class Robot:
             action_offset=np.array(offset),
             action_scale=np.array(scale),
             action_clip=np.inf if contract.action_clip is None else float(contract.action_clip),
+            hold_act=np.asarray([act_by_joint[j] for j in hj], int),
+            hold_qpos=model.jnt_qposadr[hj],
+            hold_dof=model.jnt_dofadr[hj],
+            hold_angle=np.asarray([a for _, a in held], float),
         )
 
     @property

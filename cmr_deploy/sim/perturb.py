@@ -15,6 +15,9 @@ Axes (`--perturb NAME=VALUE` in cmr-sim2sim and cmr-robot-sim):
   orientation_bias_rad >= 0   the IMU's attitude tilted by this about a horizontal axis drawn per episode
   push_mps, push_interval_s   every push_interval_s the base's planar velocity gets an impulse of
                               push_mps in a direction drawn per push (first push at a drawn phase)
+  locked_hold_scale   0-10    0: the contract's locked joints welded (the teacher's model); > 0: held by
+                              PD at their angle as the robot holds them (cmr-deploy's gains, core.g1's
+                              HOLD_KP / HOLD_KD, x this): they swing under the walk's accelerations
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ class Perturbation:
     orientation_bias_rad: float = 0.0
     push_mps: float = 0.0
     push_interval_s: float = 0.0
+    locked_hold_scale: float = 0.0  # 0: welded
 
     def check(self) -> None:
         """Each axis in range, named as its option; one line each."""
@@ -69,6 +73,7 @@ class Perturbation:
         checks.number(n + "orientation_bias_rad", self.orientation_bias_rad, 0.0, math.pi / 4)
         checks.number(n + "push_mps", self.push_mps, 0.0, 5.0)
         checks.number(n + "push_interval_s", self.push_interval_s, 0.0, 3600.0)
+        checks.number(n + "locked_hold_scale", self.locked_hold_scale, 0.0, 10.0)
         if self.push_mps > 0 and self.push_interval_s <= 0:
             raise CmrError(f"{n}push_interval_s must be > 0 with push_mps, found {self.push_interval_s:g}")
 

@@ -150,6 +150,7 @@ def test_a_contract_that_does_not_fit(tmp_path):
     (("--height-map", "0x15@0.1"), "--height-map: expected ROWSxCOLS@SPACING"),
     (("--fault", "melt@1"), "--fault melt@1"),
     (("--terrain", "lava"), "unknown terrain 'lava'"),
+    (("--perturb", "locked_hold_scale=1"), "--perturb locked_hold_scale: the emulator locks no joints"),
 ])  # fmt: skip
 def test_emulator_bad_options_are_one_line(args, needle):
     p = emulator(domain(), *args, duration=5)
@@ -220,7 +221,7 @@ def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
 WALKS = {  # test id -> (export, emulator terrain, --height-map)
     "cmr29-flat": ("cmr_g1_29dof", "flat", "flat"),
     "cmr29-uneven-topic": ("cmr_g1_29dof", "uneven", "topic"),  # the map from rt/heightmap
-    "cmr12-flat": ("cmr_g1_12dof", "flat", "flat"),  # upper body held by PD, as on the robot (welded in sim)
+    "cmr12-flat": ("cmr_g1_12dof", "flat", "flat"),  # upper body held by PD, as on the robot (and in sim here)
 }
 
 
@@ -264,9 +265,12 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path, case):
     # the same measured latency in the simulator: the runtime's state-to-command p50 (a DDS hop and the
     # policy call) as the action latency, in physics substeps
     lat = float(re.search(r"state-to-command ms p50 ([\d.]+)", r.stderr).group(1))
-    late = Perturbation(action_latency_ms=min(lat, 150.0))
+    # and a 12-DOF policy's upper body held by PD at cmr-deploy's gains, as the emulator holds it
+    pol = OnnxPolicy(policy)
+    held = 1.0 if pol.contract.locked_joints else 0.0
+    late = Perturbation(action_latency_ms=min(lat, 150.0), locked_hold_scale=held)
     cfg = RunConfig(episodes=8, duration=20.0, seed=1, commands=straight, perturb=late, terrain=terrain)
-    s = evaluate(OnnxPolicy(policy), cfg)["summary"]["tracking_error_lin"]
+    s = evaluate(pol, cfg)["summary"]["tracking_error_lin"]
     assert err <= s["mean"] + 3 * s["std"] + 0.05, (err, s)
 
 

@@ -98,3 +98,47 @@ def test_bad_locked_joints_are_one_line_errors():
     raw["locked_joints"][raw["joint_names"][0]] = 0.0
     with pytest.raises(CmrError, match="both in joint_names and in locked_joints"):
         C.from_dict(raw)
+
+
+def test_locked_joints_held_by_pd_as_the_robot_holds_them():
+    """locked_hold_scale > 0: the locked joints stay hinges, each held at its angle by a PD at the robot's
+    hold gains (core.g1, by joint name) x the scale, clamped to the G1's effort limits; kp_scale and
+    kd_scale act on them as on driven joints; they start at their angles and hold them standing."""
+    from cmr_deploy.core.g1 import HOLD_KD, HOLD_KP, MOTOR_INDEX
+    from cmr_deploy.sim.env import EnvConfig
+    from cmr_deploy.sim.perturb import Perturbation
+
+    angles = {"left_shoulder_pitch_joint": 0.4, "right_elbow_joint": -0.3, "waist_yaw_joint": 0.2}
+    c = twelve_dof(angles)
+    p = Perturbation(locked_hold_scale=2.0, kp_scale=0.5, kd_scale=1.5)
+    env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=p))
+    m, d, r = env.model, env.data, env.robot
+    assert m.nv == 6 + 29 and len(r.hold_act) == 17
+    assert any("17 locked joints held by PD" in n for n in r.notes)
+    names = list(c.locked_joints)
+    kp = np.array([2.0 * 0.5 * HOLD_KP[MOTOR_INDEX[j]] for j in names])
+    kd = np.array([2.0 * 1.5 * HOLD_KD[MOTOR_INDEX[j]] for j in names])
+    ang = np.array([c.locked_joints[j] for j in names])
+    np.testing.assert_allclose(d.qpos[r.hold_qpos], ang)
+    # tau = kp (angle - q) - kd qdot, clamped to the effort range, on a displaced, moving configuration
+    rng = np.random.default_rng(3)
+    d.qpos[r.hold_qpos] = ang + rng.uniform(-0.05, 0.05, 17)
+    d.qvel[r.hold_dof] = rng.uniform(-1, 1, 17)
+    mujoco.mj_forward(m, d)
+    want = np.clip(kp * (ang - d.qpos[r.hold_qpos]) - kd * d.qvel[r.hold_dof], *m.actuator_forcerange[r.hold_act].T)
+    np.testing.assert_allclose(d.actuator_force[r.hold_act], want, rtol=1e-9, atol=1e-9)
+    assert m.actuator_forcerange[r.hold_act[names.index("waist_yaw_joint")], 1] == pytest.approx(88.0)
+    # standing 1 s on the legs' default targets: the held joints stay near their angles
+    env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=Perturbation(locked_hold_scale=1.0)))
+    for _ in range(50):
+        env.step(np.zeros((1, 12)) if env.n_actions else np.zeros((1, 0)))
+    dev = np.abs(env.qpos[0, env.robot.hold_qpos] - ang)
+    assert dev.max() < 0.05 and not env.fallen()[0], dev
+
+
+def test_locked_hold_scale_is_checked():
+    from cmr_deploy.sim.perturb import Perturbation
+
+    for bad in ("-1", "11"):
+        with pytest.raises(CmrError, match=f"--perturb locked_hold_scale must be in \\[0, 10\\], found {bad}"):
+            Perturbation.parse([f"locked_hold_scale={bad}"])
