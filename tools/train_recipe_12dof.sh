@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v2": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v4": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -15,27 +15,35 @@
 #   stage 3 (from stage 2, added in fair12-v2, as fair-v3's stage 3 for 29 DOF): three uneven groups
 #           for each flat one, learning rate 1e-4; S3 iterations;
 #   stage 4 (from stage 3): stage 3 continued on new terrain and command streams (seed + 3); S4;
-#   stage 5 (from stage 4): stage 4 at learning rate 3e-5 (the step annealed) on new streams (seed + 4); S5.
-# fair12-v1 was stages 1-2. Every iteration collects 64 x 8 = 512 samples, so each method gets
-# (S1 + ... + S5) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
+#   stage 5 (from stage 4): stage 4 at learning rate 3e-5 (the step annealed) on new streams (seed + 4); S5;
+#   stage 6 (from stage 5, added in fair12-v4): every group a new terrain patch every 125 iterations,
+#           difficulty U(0, 0.7), pushes of 0.5 m/s every 3 s, the proprioceptive noise kept, learning
+#           rate 1e-4, seed + 5; S6 iterations;
+#   stage 7 (from stage 6): stage 6 continued on new streams (seed + 6); S7.
+# fair12-v1 was stages 1-2, fair12-v2 stages 1-5 (fair12-v3, stages 6-7 without the noise, is
+# results/pilots_12dof/fair12_v3.sh). Every iteration collects 64 x 8 = 512 samples, so each method gets
+# (S1 + ... + S7) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
 # before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
 # learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
 # is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
 # in the checkpoint's history).
 #
-#   bash tools/train_recipe_12dof.sh        # METHODS="cmr him" for some
+#   bash tools/train_recipe_12dof.sh        # METHODS="cmr him" for some; LAST=5 to stop after stage 5
 #
 # Resumable: a finished stage (its .done marker) is skipped, an interrupted one resumes from its state
 # file. Logs: checkpoints/train12_<method>_stage<k>.log; stages in checkpoints/stages/; the last stage
 # to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v2}
+RECIPE=${RECIPE:-fair12-v4}
 S1=${S1:-2000}
 S2=${S2:-1000}
 S3=${S3:-1000}
 S4=${S4:-1000}
 S5=${S5:-1000}
+S6=${S6:-2000}
+S7=${S7:-1000}
+LAST=${LAST:-7}  # the last stage to run
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -56,6 +64,10 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
 }
 late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven
   --terrain uneven)
+# stages 6-7: every group a new terrain patch every 125 iterations, difficulty U(0, 0.7) (at 0.9 the teacher
+# itself falls 30 of 64 times), pushes of 0.5 m/s every 3 s, proprioceptive noise kept, lr 1e-4
+pushed=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5
+  --perturb push_interval_s=3 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
 for m in $METHODS; do stage "$m" 1 "checkpoints/stages/${m}_12dof_stage1.pt" "$S1"; done
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
@@ -71,7 +83,16 @@ for m in $METHODS; do
 done
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 4)) stage "$m" 5 "checkpoints/${m}_g1_12dof.pt" "$S5" --init "${s}_stage4.pt" "${late[@]}" \
-    --lr 3e-5
+  STAGE_SEED=$((SEED + 4)) stage "$m" 5 "${s}_stage5.pt" "$S5" --init "${s}_stage4.pt" "${late[@]}" --lr 3e-5
+done
+[ "$LAST" -ge 6 ] || exit 0
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 5)) stage "$m" 6 "${s}_stage6.pt" "$S6" --init "${s}_stage5.pt" "${pushed[@]}"
+done
+[ "$LAST" -ge 7 ] || exit 0
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "checkpoints/${m}_g1_12dof.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}"
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done

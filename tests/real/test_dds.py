@@ -222,6 +222,9 @@ WALKS = {  # test id -> (export, emulator terrain, --height-map)
     "cmr29-flat": ("cmr_g1_29dof", "flat", "flat"),
     "cmr29-uneven-topic": ("cmr_g1_29dof", "uneven", "topic"),  # the map from rt/heightmap
     "cmr12-flat": ("cmr_g1_12dof", "flat", "flat"),  # upper body held by PD, as on the robot (and in sim here)
+    "him12-flat": ("him_g1_12dof", "flat", "flat"),
+    "lcp12-flat": ("lcp_g1_12dof", "flat", "flat"),
+    "naive12-flat": ("naive_g1_12dof", "flat", "flat"),
 }
 
 
