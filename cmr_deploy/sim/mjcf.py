@@ -103,16 +103,31 @@ def hold_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float, kp: fl
     a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
+def _hinge(joints: dict[str, mujoco.MjsJoint], name: str, source: str, kind: str, why: str) -> mujoco.MjsJoint:
+    """The hinge joint `name` of the file; a one-line CmrError if it is missing or not a hinge."""
+    j = joints.get(name)
+    if j is None:
+        raise CmrError(f"robot file {source}: no joint '{name}' ({why})")
+    if j.type != mujoco.mjtJoint.mjJNT_HINGE:
+        raise CmrError(f"robot file {source}: {kind} '{name}' is not a hinge joint")
+    return j
+
+
+def _limit_effort(a: mujoco.MjsActuator, j: mujoco.MjsJoint, constants: dict) -> None:
+    """Clamp actuator `a` to joint `j`'s own effort range, else to the project's G1 motor's (by name)."""
+    own = j.actfrclimited == mujoco.mjtLimited.mjLIMITED_TRUE
+    frc = j.actfrcrange if own else constants.get(j.name, (0.0, None))[1]
+    if frc is not None:
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.forcerange = frc
+
+
 def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale: float) -> list[str]:
     """Weld the contract's locked joints (hold_scale 0), or hold them by PD at core.g1's hold gains x
     hold_scale, with the G1's effort limits and armature where the file has none."""
     joints = {j.name: j for j in spec.joints}
     for name in contract.locked_joints:
-        j = joints.get(name)
-        if j is None:
-            raise CmrError(f"robot file {source}: no joint '{name}' (a locked_joints entry of the policy contract)")
-        if j.type != mujoco.mjtJoint.mjJNT_HINGE:
-            raise CmrError(f"robot file {source}: locked joint '{name}' is not a hinge joint")
+        _hinge(joints, name, source, "locked joint", "a locked_joints entry of the policy contract")
         if hold_scale > 0 and name not in MOTOR_INDEX:
             raise CmrError(f"--perturb locked_hold_scale: locked joint '{name}' is no G1 motor (no hold gains)")
     if not contract.locked_joints:
@@ -131,12 +146,7 @@ def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale
         if j.armature == 0.0 and name in constants:
             j.armature = constants[name][0]
         hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m])
-        a = spec.actuators[-1]
-        own = j.actfrclimited == mujoco.mjtLimited.mjLIMITED_TRUE
-        frc = j.actfrcrange if own else constants.get(name, (0, None))[1]
-        if frc is not None:
-            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            a.forcerange = frc
+        _limit_effort(spec.actuators[-1], j, constants)
     return [f"{portable_path(source)}: {len(contract.locked_joints)} locked joints held by PD at the robot's hold "
             f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
 
@@ -151,11 +161,7 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hol
     notes: list[str] = []
     joints = {j.name: j for j in spec.joints}
     for name in contract.joint_names:
-        j = joints.get(name)
-        if j is None:
-            raise CmrError(f"robot file {source}: no joint '{name}' (named by the policy contract)")
-        if j.type != mujoco.mjtJoint.mjJNT_HINGE:
-            raise CmrError(f"robot file {source}: joint '{name}' is not a hinge joint")
+        _hinge(joints, name, source, "joint", "named by the policy contract")
     if BASE_BODY not in {b.name for b in spec.bodies}:
         raise CmrError(f"robot file {source}: no body '{BASE_BODY}' (the floating base)")
     notes += _lock(spec, contract, source, hold_scale)
@@ -191,12 +197,7 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hol
             a.name = f"cmr_{name}"
             a.trntype = mujoco.mjtTrn.mjTRN_JOINT
             a.target = name
-            frc = j.actfrcrange if j.actfrclimited == mujoco.mjtLimited.mjLIMITED_TRUE else None
-            if frc is None and name in constants:
-                frc = constants[name][1]
-            if frc is not None:
-                a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-                a.forcerange = frc
+            _limit_effort(a, j, constants)
             added.append(name)
     if missing_arm:
         notes.append(
