@@ -150,11 +150,12 @@ class Collector:
             with torch.inference_mode():
                 if student_acts:
                     obs = torch.from_numpy(s_a[t])
-                    mem = None
                     if memory:
-                        h1 = self.model.memory_step(obs, torch.from_numpy(self.h))
-                        self.h, mem = h1.numpy().copy(), h1[:, 0]
-                    act = beta * a_t[t] + (1.0 - beta) * self.model.act_mean(obs, mem)[0].numpy()
+                        mean, h1 = self.model.act_step(obs, torch.from_numpy(self.h))
+                        self.h = h1.numpy().copy()
+                    else:
+                        mean = self.model.act_mean(obs)[0]
+                    act = beta * a_t[t] + (1.0 - beta) * mean.numpy()
                 else:
                     act = a_t[t]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):

@@ -7,6 +7,7 @@ armature and effort limits). World-body geoms of the file (a floor) are replaced
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,8 +47,10 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
         raise CmrError(f"robot file {path}: {one_line(e)}") from None
 
 
+@functools.cache
 def _motor_constants() -> dict[str, tuple[float, np.ndarray]]:
-    """Armature and effort range per joint name, from the project's own G1 model."""
+    """Armature and effort range per joint name, from the project's own G1 model (compiled once per
+    process: every environment built, and every renewed training patch, reads it; read-only)."""
     m = mujoco.MjModel.from_xml_path(str(DEFAULT_ROBOT))
     out = {}
     for j in range(m.njnt):
@@ -89,7 +92,7 @@ def weld_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float) -> Non
     spec.delete(joint)
 
 
-def hold_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float, kp: float, kd: float) -> None:
+def hold_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float, kp: float, kd: float) -> mujoco.MjsActuator:
     """Keep hinge `joint` and hold it at `angle` (rad) by a PD actuator that needs no ctrl, as the robot
     holds a motor no policy drives: tau = kp (angle - q) - kd qdot (bias terms kp angle, -kp, -kd)."""
     a = spec.add_actuator()
@@ -101,6 +104,7 @@ def hold_joint(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, angle: float, kp: fl
     a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
     a.biasprm[:3] = (kp * angle, -kp, -kd)
     a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    return a
 
 
 def _hinge(joints: dict[str, mujoco.MjsJoint], name: str, source: str, kind: str, why: str) -> mujoco.MjsJoint:
@@ -145,8 +149,7 @@ def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale
         j, m = joints[name], MOTOR_INDEX[name]
         if j.armature == 0.0 and name in constants:
             j.armature = constants[name][0]
-        hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m])
-        _limit_effort(spec.actuators[-1], j, constants)
+        _limit_effort(hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m]), j, constants)
     return [f"{portable_path(source)}: {len(contract.locked_joints)} locked joints held by PD at the robot's hold "
             f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
 

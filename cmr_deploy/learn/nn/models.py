@@ -187,6 +187,12 @@ class ActorCritic(nn.Module):
         _, h1 = self.memory(self.memory_sel(obs).unsqueeze(0), h.transpose(0, 1).contiguous())
         return h1.transpose(0, 1)
 
+    def act_step(self, obs: torch.Tensor, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One policy step of a student with memory: the action mean and the GRU's next state h'
+        (batch, 1, H) from obs (batch, D) and state h (batch, 1, H)."""
+        h1 = self.memory_step(obs, h)
+        return self.act_mean(obs, h1[:, 0])[0], h1
+
     def act_sequence(
         self, obs: torch.Tensor, h0: torch.Tensor, starts: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -235,5 +241,4 @@ class RecurrentStudent(nn.Module):
         return [1, 1, self.model.cfg.memory]
 
     def forward(self, obs: torch.Tensor, h: torch.Tensor):
-        h1 = self.model.memory_step(obs, h)
-        return self.model.act_mean(obs, h1[:, 0])[0], h1
+        return self.model.act_step(obs, h)
