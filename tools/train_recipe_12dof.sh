@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v4": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v5": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -16,12 +16,15 @@
 #           for each flat one, learning rate 1e-4; S3 iterations;
 #   stage 4 (from stage 3): stage 3 continued on new terrain and command streams (seed + 3); S4;
 #   stage 5 (from stage 4): stage 4 at learning rate 3e-5 (the step annealed) on new streams (seed + 4); S5;
-#   stage 6 (from stage 5, added in fair12-v4): every group a new terrain patch every 125 iterations,
-#           difficulty U(0, 0.7), pushes of 0.5 m/s every 3 s, the proprioceptive noise kept, learning
+#   stage 6 (from stage 5, fair12-v3's): every group a new terrain patch every 125 iterations,
+#           difficulty U(0, 0.7), pushes of 0.5 m/s every 3 s, no proprioceptive noise, learning
 #           rate 1e-4, seed + 5; S6 iterations;
-#   stage 7 (from stage 6): stage 6 continued on new streams (seed + 6); S7.
-# fair12-v1 was stages 1-2, fair12-v2 stages 1-5 (fair12-v3, stages 6-7 without the noise, is
-# results/pilots_12dof/fair12_v3.sh). Every iteration collects 64 x 8 = 512 samples, so each method gets
+#   stage 7 (from stage 6, added in fair12-v5): stage 6 on new streams (seed + 6) with noise
+#           alpha ~ U(0, 2) on the angular velocity only (--noise-terms base_ang_vel: what lets a
+#           student walk with its upper body held by PD, as on the robot); S7.
+# fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
+# (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
+# (results/pilots_12dof/README.md). Every iteration collects 64 x 8 = 512 samples, so each method gets
 # (S1 + ... + S7) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
 # before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
 # learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
@@ -35,7 +38,7 @@
 # to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v4}
+RECIPE=${RECIPE:-fair12-v5}
 S1=${S1:-2000}
 S2=${S2:-1000}
 S3=${S3:-1000}
@@ -65,8 +68,8 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
 late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terrain uneven --terrain uneven
   --terrain uneven)
 # stages 6-7: every group a new terrain patch every 125 iterations, difficulty U(0, 0.7) (at 0.9 the teacher
-# itself falls 30 of 64 times), pushes of 0.5 m/s every 3 s, proprioceptive noise kept, lr 1e-4
-pushed=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5
+# itself falls 30 of 64 times), pushes of 0.5 m/s every 3 s, lr 1e-4
+pushed=(--beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5
   --perturb push_interval_s=3 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
 for m in $METHODS; do stage "$m" 1 "checkpoints/stages/${m}_12dof_stage1.pt" "$S1"; done
 for m in $METHODS; do
@@ -88,11 +91,12 @@ done
 [ "$LAST" -ge 6 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 5)) stage "$m" 6 "${s}_stage6.pt" "$S6" --init "${s}_stage5.pt" "${pushed[@]}"
+  STAGE_SEED=$((SEED + 5)) stage "$m" 6 "${s}_stage6.pt" "$S6" --init "${s}_stage5.pt" "${pushed[@]}" --alpha-proprio 0
 done
 [ "$LAST" -ge 7 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "checkpoints/${m}_g1_12dof.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}"
+  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "checkpoints/${m}_g1_12dof.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}" \
+    --alpha-proprio 2 --noise-terms base_ang_vel
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done

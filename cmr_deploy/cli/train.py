@@ -68,6 +68,12 @@ from cmr_deploy.core.errors import CmrError
     help="Proprioceptive training noise: each episode draws alpha ~ U(0, this). 0 is the paper's setting.",
 )
 @click.option(
+    "--noise-terms",
+    default="",
+    help="DAgger: the proprioceptive terms --alpha-proprio noises, comma-separated (dof_pos, dof_vel, "
+    "base_lin_vel, base_ang_vel, projected_gravity); empty: all of them.",
+)
+@click.option(
     "--beta-zero",
     default=0.4,
     show_default=True,
@@ -160,6 +166,7 @@ def main(
     resume,
     init,
     alpha_proprio,
+    noise_terms,
     beta_zero,
     max_difficulty,
     terrains,
@@ -213,6 +220,7 @@ def main(
         checks.number("--max-difficulty", max_difficulty, 0.0, 1.0)
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
+        noise_terms = _noise_terms(noise_terms)
         checks.number("--lr", lr, 0.0, 1.0, lo_open=True)
         checks.integer("--history", history, 1, 100)
         checks.integer("--memory", memory, 0, 1024)
@@ -233,6 +241,7 @@ def main(
             batch=batch,
             seed=seed,
             train_alpha_proprio_max=alpha_proprio,
+            train_noise_terms=noise_terms,
             beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
@@ -257,6 +266,17 @@ def main(
         cfg.init = str(init)
     cfg.recipe = recipe
     _run_training(run_training, cfg, teacher, teacher_contract, resume)
+
+
+def _noise_terms(value: str) -> tuple[str, ...]:
+    """--noise-terms as a tuple of PROPRIO_SCALES' names; a one-line error naming an unknown one."""
+    from cmr_deploy.sim.noise import PROPRIO_SCALES
+
+    terms = tuple(t.strip() for t in value.split(",") if t.strip())
+    bad = [t for t in terms if t not in PROPRIO_SCALES]
+    if bad:
+        raise CmrError(f"--noise-terms: unknown term '{bad[0]}' (known: {', '.join(PROPRIO_SCALES)})")
+    return terms
 
 
 def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:

@@ -85,6 +85,7 @@ class TrainConfig:
     # Proprioceptive training noise: each episode draws alpha_proprio ~ U(0, this). 0 (the default) is
     # the paper's setting (perception only); the shipped CMR was fine-tuned with 2 (see checkpoints/README.md).
     train_alpha_proprio_max: float = 0.0
+    train_noise_terms: tuple[str, ...] = ()  # the proprioceptive terms that noise acts on; () = all
     init: str = ""  # start from this checkpoint's weights (fine-tuning); "" = random init
     recipe: str = ""  # the training recipe this run is a stage of (recorded in the checkpoint's infos)
     episode_s: float = 20.0

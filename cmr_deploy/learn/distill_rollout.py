@@ -37,7 +37,9 @@ class DistillGroup:
         self.student_c, self.terrain, self.n, self.max_difficulty = student_c, terrain, n, cfg.max_difficulty
         self.proprio_max = cfg.train_alpha_proprio_max
         self.noise = NoiseConfig(
-            alpha_proprio=1.0 if self.proprio_max > 0 else 0.0, alpha_percept=cfg.train_alpha_percept
+            alpha_proprio=1.0 if self.proprio_max > 0 else 0.0,
+            alpha_percept=cfg.train_alpha_percept,
+            proprio_terms=tuple(cfg.train_noise_terms),
         )
         self._build(float(self.rng.uniform(0.0, cfg.max_difficulty)), cfg.seed + index)
         self.teacher_obs = ObservationBuilder(teacher_c, n)

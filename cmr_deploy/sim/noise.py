@@ -42,11 +42,18 @@ MAX_ALPHA = 10.0  # the paper's cases go to 3
 
 @dataclass(frozen=True)
 class NoiseConfig:
-    """Noise levels: alpha on proprioception and on perception (the height map); 0 means exact."""
+    """Noise levels: alpha on proprioception and on perception (the height map); 0 means exact.
+    proprio_terms names the proprioceptive terms noised (PROPRIO_SCALES' names); () = all of them."""
 
     alpha_proprio: float = 0.0
     alpha_percept: float = 0.0
     case: str | None = None
+    proprio_terms: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        bad = [t for t in self.proprio_terms if t not in PROPRIO_SCALES]
+        if bad:
+            raise CmrError(f"unknown proprioceptive noise term '{bad[0]}' (known: {', '.join(PROPRIO_SCALES)})")
 
     @classmethod
     def from_case(cls, case: str) -> NoiseConfig:
@@ -102,7 +109,8 @@ class ObservationNoise:
         """(name, dim) of the noised proprioceptive terms among `dims`, in the order draws are used."""
         if self.cfg.alpha_proprio == 0.0:
             return []
-        return [(k, dims[k]) for k in PROPRIO_SCALES if k in dims]
+        only = self.cfg.proprio_terms or PROPRIO_SCALES
+        return [(k, dims[k]) for k in PROPRIO_SCALES if k in dims and k in only]
 
     def draw_size(self, dims: dict[str, int], cells: int) -> int:
         """Uniform numbers per instance and step: one per noised proprioceptive value, then the

@@ -4,7 +4,7 @@
 # new terrain patch every 125 iterations, difficulty U(0, 0.7), pushes of 0.5 m/s every 3 s, no
 # proprioceptive noise, lr 1e-4. Reads checkpoints/stages/<method>_12dof_stage5.pt (a copy of fair12-v2's
 # checkpoints/<method>_g1_12dof.pt), writes checkpoints/stages/<method>_12dof_stage{6,7}.{pt,onnx}
-# (git-ignored; renamed <method>_12dof_v3_stage{6,7}.* when fair12-v4 took the names); logs
+# (git-ignored; its stage 6 is fair12-v5's, copied as <method>_12dof_v3_stage6.* too); logs
 # train12_<method>_stage{6,7}.log here. Run from the repository root.
 set -euo pipefail
 T=checkpoints/stages/urg_teacher_g1_12dof.onnx

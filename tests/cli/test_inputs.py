@@ -230,6 +230,7 @@ def test_bad_train_options(tmp_path, monkeypatch):
         (["--workers", "3", "--envs", "2"], "--envs must be >= --workers"),
         (["--seed", "-3"], "--seed must be >= 0"),
         (["--beta-zero", "2"], "--beta-zero must be in [0, 1]"),
+        (["--noise-terms", "dof_vel,imu"], "--noise-terms: unknown term 'imu'"),
         (["--method", "sac"], "--method"),
         (["--out", str(tmp_path)], "--out", "is a folder"),
     ]:

@@ -125,6 +125,11 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
         levels.extend(group.env.noise.proprio_gain * group.env.noise.cfg.alpha_proprio)
         assert group.env.noise.cfg.alpha_percept == 1.0
     assert 0.0 <= min(levels) and max(levels) <= 2.0 and len(set(levels)) == 20
+    imu = _Group(
+        TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0, train_noise_terms=("base_ang_vel",)),
+        student, teacher, 0, 2, "flat",
+    )  # fmt: skip
+    assert imu.env.noise.cfg.proprio_terms == ("base_ang_vel",)
 
 
 @pytest.mark.parametrize("method", ["cmr", "him", "lcp", "naive"])

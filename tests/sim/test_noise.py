@@ -109,3 +109,17 @@ def test_extension_is_a_3x3_max_filter():
     naive = np.max([p[i : i + 15, j : j + 15] for i in range(3) for j in range(3)], axis=0)
     np.testing.assert_array_equal(_extend(h), naive)
     np.testing.assert_array_equal(_extend(np.stack([h, -h]))[1], _extend(-h))  # per instance over a batch
+
+
+def test_proprio_terms_limit_the_noise_to_the_named_terms():
+    """cmr-train --noise-terms: only the named terms move; the others stay exact; a wrong name is refused."""
+    noise = ObservationNoise(NoiseConfig(alpha_proprio=2.0, proprio_terms=("base_ang_vel", "projected_gravity")))
+    v = noisy_proprio(noise, clean(), np.random.default_rng(0))
+    for k in ("dof_pos", "dof_vel", "command", "last_action"):
+        np.testing.assert_array_equal(v[k], clean()[k])
+    for k in ("base_ang_vel", "projected_gravity"):
+        assert np.abs(v[k] - clean()[k]).max() > 0
+        assert np.abs(v[k] - clean()[k]).max() <= 2.0 * PROPRIO_SCALES[k]
+    assert noise.draw_size({k: x.size for k, x in clean().items()}, 0) == 6
+    with pytest.raises(CmrError, match="unknown proprioceptive noise term 'imu'"):
+        NoiseConfig(alpha_proprio=1.0, proprio_terms=("imu",))
