@@ -7,17 +7,7 @@
 # and its CMR (the s8 pilot's start) is in git:
 #   git show 8608ebf:checkpoints/cmr_g1_12dof.pt > checkpoints/stages/cmr_g1_12dof_v4.pt
 set -euo pipefail
-T=checkpoints/stages/urg_teacher_g1_12dof.onnx
-common=(--beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5 --perturb push_interval_s=3
-  --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
-run() {  # run NAME INIT ALPHA [options...]
-  local name=$1 init=$2 alpha=$3
-  shift 3
-  cmr-train --method cmr --teacher $T --recipe fair12-pilot --seed 6 --gp-weight 3e-8 --envs 64 --steps 8 \
-    --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" --alpha-proprio "$alpha" "${common[@]}" "$@" \
-    --out "checkpoints/stages/pilot_${name}_cmr.pt" --resume 2> "results/pilots_12dof/train12_pilot_${name}_cmr.log"
-  cmr-export "checkpoints/stages/pilot_${name}_cmr.pt" -o "checkpoints/stages/pilot_${name}_cmr.onnx"
-}
+. results/pilots_12dof/pilot_run.sh
 run s7w checkpoints/stages/cmr_12dof_v4_stage6.pt 2
 run s7a1 checkpoints/stages/cmr_12dof_v4_stage6.pt 1
 run s7h checkpoints/stages/cmr_12dof_v4_stage6.pt 2 --perturb locked_hold_scale=1

@@ -11,27 +11,20 @@
 # Writes checkpoints/stages/pilot_<name>_cmr.* and train12_pilot_<name>_cmr.log here. Run from the repository root:
 #   bash results/pilots_12dof/pilots_v5.sh NAME...
 set -euo pipefail
-T=checkpoints/stages/urg_teacher_g1_12dof.onnx
-common=(--beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5 --perturb push_interval_s=3
-  --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
-run() {  # run NAME INIT ALPHA [options...]
-  local name=$1 init=$2 alpha=$3
-  shift 3
-  cmr-train --method cmr --teacher $T --recipe fair12-pilot --seed 6 --gp-weight 3e-8 --envs 64 --steps 8 \
-    --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" --alpha-proprio "$alpha" "${common[@]}" "$@" \
-    --out "checkpoints/stages/pilot_${name}_cmr.pt" --resume 2> "results/pilots_12dof/train12_pilot_${name}_cmr.log"
-  cmr-export "checkpoints/stages/pilot_${name}_cmr.pt" -o "checkpoints/stages/pilot_${name}_cmr.onnx"
-  bash results/pilots_12dof/check.sh "$name" "checkpoints/stages/pilot_${name}_cmr.onnx"
+. results/pilots_12dof/pilot_run.sh
+check() {  # check NAME INIT ALPHA [options...]: run, then the tuning checks
+  run "$@"
+  bash results/pilots_12dof/check.sh "$1" "checkpoints/stages/pilot_${1}_cmr.onnx"
 }
 V3=checkpoints/stages/cmr_12dof_v3_stage6.pt
 for n in "$@"; do
   case $n in
-    v3a2) run v3a2 $V3 2 ;;
-    v3a05) run v3a05 $V3 0.5 ;;
-    v3imu) run v3imu $V3 2 --noise-terms base_ang_vel,projected_gravity ;;
-    v3joint) run v3joint $V3 2 --noise-terms dof_pos,dof_vel ;;
-    v3av) run v3av $V3 2 --noise-terms base_ang_vel ;;
-    v3h3) run v3h3 $V3 0 --perturb locked_hold_scale=3 ;;
+    v3a2) check v3a2 $V3 2 ;;
+    v3a05) check v3a05 $V3 0.5 ;;
+    v3imu) check v3imu $V3 2 --noise-terms base_ang_vel,projected_gravity ;;
+    v3joint) check v3joint $V3 2 --noise-terms dof_pos,dof_vel ;;
+    v3av) check v3av $V3 2 --noise-terms base_ang_vel ;;
+    v3h3) check v3h3 $V3 0 --perturb locked_hold_scale=3 ;;
     *) echo "unknown pilot $n" >&2; exit 2 ;;
   esac
 done
