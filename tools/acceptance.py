@@ -121,22 +121,19 @@ def main() -> None:
     verdict = []
     t = results["teacher"]
     max_falls = 1 if args.dof == 29 else 0  # issue 29 asks the 12-DOF students for 0 falls in 16
+    # (setting, the teacher's setting it is held to, how the line names that)
+    checked = [("flat/I", "flat/I", "teacher"), ("uneven/I", "uneven/I", "teacher")]
+    if args.dof == 12:  # on the robot's hold, against the teacher in its own (welded) setting
+        checked.append(("/".join(HELD), "flat/I", "the teacher's welded flat/I"))
     for m in METHODS:
         if m not in results:
             continue
         c = results[m]
-        for key in ("flat/I", "uneven/I"):
-            ratio = c[key]["tracking_error_lin"]["mean"] / t[key]["tracking_error_lin"]["mean"]
+        for key, ref, against in checked:
+            ratio = c[key]["tracking_error_lin"]["mean"] / t[ref]["tracking_error_lin"]["mean"]
             verdict.append(
-                f"{key}: {m} falls {c[key]['falls']}/{n} (<= {max_falls}), tracking_error_lin {ratio:.2f}x teacher "
+                f"{key}: {m} falls {c[key]['falls']}/{n} (<= {max_falls}), tracking_error_lin {ratio:.2f}x {against} "
                 f"(<= 1.25) -> {'PASS' if c[key]['falls'] <= max_falls and ratio <= 1.25 else 'FAIL'}"
-            )
-        if args.dof == 12:  # on the robot's hold, against the teacher in its own (welded) setting
-            key = "/".join(HELD)
-            ratio = c[key]["tracking_error_lin"]["mean"] / t["flat/I"]["tracking_error_lin"]["mean"]
-            verdict.append(
-                f"{key}: {m} falls {c[key]['falls']}/{n} (<= 0), tracking_error_lin {ratio:.2f}x the teacher's "
-                f"welded flat/I (<= 1.25) -> {'PASS' if c[key]['falls'] == 0 and ratio <= 1.25 else 'FAIL'}"
             )
     if "cmr" in results:
         c, key = results["cmr"], "flat/IV"

@@ -269,13 +269,11 @@ def main(
 
 
 def _noise_terms(value: str) -> tuple[str, ...]:
-    """--noise-terms as a tuple of PROPRIO_SCALES' names; a one-line error naming an unknown one."""
-    from cmr_deploy.sim.noise import PROPRIO_SCALES
+    """--noise-terms as a tuple of proprioceptive term names; a one-line error naming an unknown one."""
+    from cmr_deploy.sim.noise import check_terms
 
     terms = tuple(t.strip() for t in value.split(",") if t.strip())
-    bad = [t for t in terms if t not in PROPRIO_SCALES]
-    if bad:
-        raise CmrError(f"--noise-terms: unknown term '{bad[0]}' (known: {', '.join(PROPRIO_SCALES)})")
+    check_terms(terms, "--noise-terms: unknown term")
     return terms
 
 

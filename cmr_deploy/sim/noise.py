@@ -40,6 +40,14 @@ CHANNELS = ("proprio", "percept")
 MAX_ALPHA = 10.0  # the paper's cases go to 3
 
 
+def check_terms(terms: tuple[str, ...], what: str) -> None:
+    """A one-line CmrError "<what> 'name' (known: ...)" for the first of `terms` that is not a
+    proprioceptive noise term (PROPRIO_SCALES' names)."""
+    bad = [t for t in terms if t not in PROPRIO_SCALES]
+    if bad:
+        raise CmrError(f"{what} '{bad[0]}' (known: {', '.join(PROPRIO_SCALES)})")
+
+
 @dataclass(frozen=True)
 class NoiseConfig:
     """Noise levels: alpha on proprioception and on perception (the height map); 0 means exact.
@@ -51,9 +59,7 @@ class NoiseConfig:
     proprio_terms: tuple[str, ...] = ()
 
     def __post_init__(self):
-        bad = [t for t in self.proprio_terms if t not in PROPRIO_SCALES]
-        if bad:
-            raise CmrError(f"unknown proprioceptive noise term '{bad[0]}' (known: {', '.join(PROPRIO_SCALES)})")
+        check_terms(self.proprio_terms, "unknown proprioceptive noise term")
 
     @classmethod
     def from_case(cls, case: str) -> NoiseConfig:
