@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v5": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v6": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -21,11 +21,14 @@
 #           rate 1e-4, seed + 5; S6 iterations;
 #   stage 7 (from stage 6, added in fair12-v5): stage 6 on new streams (seed + 6) with noise
 #           alpha ~ U(0, 2) on the angular velocity only (--noise-terms base_ang_vel: what lets a
-#           student walk with its upper body held by PD, as on the robot); S7.
+#           student walk with its upper body held by PD, as on the robot); S7;
+#   stages 8-9 (from stage 7, added in fair12-v6): stage 7 with pushes of 0.8 m/s every 2 s (seed + 7, seed + 8;
+#           pilots on tuning seeds: 6 uneven falls of 256 after stage 8 against 20 with stage 7's pushes);
+#           S8, S9.
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
-# (results/pilots_12dof/README.md). Every iteration collects 64 x 8 = 512 samples, so each method gets
-# (S1 + ... + S7) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
+# (results/pilots_12dof/README.md), fair12-v5 stages 1-7. Every iteration collects 64 x 8 = 512 samples, so each method gets
+# (S1 + ... + S9) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
 # before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
 # learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
 # is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
@@ -38,7 +41,7 @@
 # to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v5}
+RECIPE=${RECIPE:-fair12-v6}
 S1=${S1:-2000}
 S2=${S2:-1000}
 S3=${S3:-1000}
@@ -46,7 +49,9 @@ S4=${S4:-1000}
 S5=${S5:-1000}
 S6=${S6:-2000}
 S7=${S7:-1000}
-LAST=${LAST:-7}  # the last stage to run
+S8=${S8:-1000}
+S9=${S9:-1000}
+LAST=${LAST:-9}  # the last stage to run
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -69,8 +74,9 @@ late=(--alpha-proprio 2 --beta-zero 0 --max-difficulty 0.9 --terrain flat --terr
   --terrain uneven)
 # stages 6-7: every group a new terrain patch every 125 iterations, difficulty U(0, 0.7) (at 0.9 the teacher
 # itself falls 30 of 64 times), pushes of 0.5 m/s every 3 s, lr 1e-4
-pushed=(--beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --perturb push_mps=0.5
-  --perturb push_interval_s=3 --terrain flat --terrain uneven --terrain uneven --terrain uneven --lr 1e-4)
+renewed=(--beta-zero 0 --max-difficulty 0.7 --renew-terrain 125 --terrain flat --terrain uneven --terrain uneven
+  --terrain uneven --lr 1e-4)
+pushed=("${renewed[@]}" --perturb push_mps=0.5 --perturb push_interval_s=3)
 for m in $METHODS; do stage "$m" 1 "checkpoints/stages/${m}_12dof_stage1.pt" "$S1"; done
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
@@ -96,7 +102,20 @@ done
 [ "$LAST" -ge 7 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "checkpoints/${m}_g1_12dof.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}" \
+  STAGE_SEED=$((SEED + 6)) stage "$m" 7 "${s}_stage7.pt" "$S7" --init "${s}_stage6.pt" "${pushed[@]}" \
     --alpha-proprio 2 --noise-terms base_ang_vel
+done
+# stages 8-9: stage 7 with pushes of 0.8 m/s every 2 s (the teacher: 0 falls of 16 on uneven ground under them,
+# 5 of 16 at 1.0 m/s)
+harder=("${renewed[@]}" --perturb push_mps=0.8 --perturb push_interval_s=2 --alpha-proprio 2 --noise-terms base_ang_vel)
+[ "$LAST" -ge 8 ] || exit 0
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 7)) stage "$m" 8 "${s}_stage8.pt" "$S8" --init "${s}_stage7.pt" "${harder[@]}"
+done
+[ "$LAST" -ge 9 ] || exit 0
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 8)) stage "$m" 9 "checkpoints/${m}_g1_12dof.pt" "$S9" --init "${s}_stage8.pt" "${harder[@]}"
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done

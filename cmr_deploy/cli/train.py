@@ -85,7 +85,14 @@ from cmr_deploy.core.errors import CmrError
     default=0.6,
     show_default=True,
     type=float,
-    help="Each environment's terrain difficulty is drawn once from U(0, this).",
+    help="Each terrain patch's difficulty is drawn from U(--min-difficulty, this).",
+)
+@click.option(
+    "--min-difficulty",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="DAgger: the least terrain difficulty drawn (at most --max-difficulty).",
 )
 @click.option(
     "--terrain",
@@ -121,6 +128,14 @@ from cmr_deploy.core.errors import CmrError
     show_default=True,
     type=int,
     help="DAgger: the student's GRU hidden size (0: none). A student with memory exports with its state.",
+)
+@click.option(
+    "--hard-weight",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="DAgger: imitation weighted toward the samples copied worst, each weight 1 + K x its squared error over "
+    "the minibatch's mean (0: the plain mean square).",
 )
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
@@ -169,11 +184,13 @@ def main(
     noise_terms,
     beta_zero,
     max_difficulty,
+    min_difficulty,
     terrains,
     history,
     renew_terrain,
     perturb,
     memory,
+    hard_weight,
     lr,
     gp_weight,
     recipe,
@@ -218,6 +235,7 @@ def main(
         checks.integer("--updates", updates, 1, 10_000)
         checks.integer("--batch", batch, 2, 1_000_000)
         checks.number("--max-difficulty", max_difficulty, 0.0, 1.0)
+        checks.number("--min-difficulty", min_difficulty, 0.0, max_difficulty)
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         checks.number("--beta-zero", beta_zero, 0.0, 1.0)
         noise_terms = _noise_terms(noise_terms)
@@ -226,6 +244,7 @@ def main(
         checks.integer("--memory", memory, 0, 1024)
         checks.integer("--renew-terrain", renew_terrain, 0, 1_000_000)
         checks.number("--gp-weight", gp_weight, 0.0, 100.0)
+        checks.number("--hard-weight", hard_weight, 0.0, 1000.0)
         cfg = TrainConfig(
             method=method,
             out=out,
@@ -245,12 +264,14 @@ def main(
             beta_hold=min(TrainConfig.beta_hold, beta_zero / 8),
             beta_zero=beta_zero,
             max_difficulty=max_difficulty,
+            min_difficulty=min_difficulty,
             history=history,
             memory=memory,
             renew_terrain=renew_terrain,
             perturb=Perturbation.parse(perturb).changed(),
             lr=lr,
             gp_weight=gp_weight,
+            hard_weight=hard_weight,
             precision=precision,
             compile=compile_,
         )

@@ -9,7 +9,8 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
      action is beta * a_teacher + (1 - beta) * a_student, beta decaying from 1 to 0; every visited
      state is labelled with the teacher's action.
   2. update: minibatches from the aggregated dataset (a ring buffer of rollout chunks), loss =
-     imitation MSE(mu_student(s_t), a_teacher) + the method's terms:
+     imitation MSE(mu_student(s_t), a_teacher) (with `hard_weight` k > 0 a weighted mean, each
+     sample's weight 1 + k e_i / mean(e), e_i its own squared error: `imitation`) + the method's terms:
        cmr   InfoNCE(phi(s_t), phi(s'_t)) + lambda * contraction over (s_t, s'_t, s_t+1, s'_t+1)
        him   MSE(v_hat, v_true) + InfoNCE(z_t, target(s_t+1))
        lcp   gp_weight * E[|| d log pi(a_teacher | s) / ds ||^2] (action std fixed)
@@ -74,6 +75,7 @@ class TrainConfig:
     beta_zero: float = 0.4  # fraction of iterations where beta reaches 0
     terrains: list[str] = field(default_factory=lambda: ["flat", "uneven"])
     max_difficulty: float = 0.6
+    min_difficulty: float = 0.0  # each terrain patch's difficulty ~ U(min_difficulty, max_difficulty)
     # every this many rollouts each environment group gets a new terrain patch (seed and difficulty
     # drawn again), its episodes restarting; 0: one patch per group for the whole run (the recipes
     # before fair12-v3)
@@ -98,12 +100,26 @@ class TrainConfig:
     # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);
     # "teacher" = at the teacher's label (how the shipped LCP was trained; it never balanced)
     gp_kind: str = "policy"
+    # imitation weighted toward the samples the student copies worst (`imitation`): the rare states
+    # before a fall, where the teacher's labels part from the student's actions by ~10x the usual
+    # (results/pilots_12dof/README.md; a pilot at 2 fell no less); 0 = the plain mean square
+    hard_weight: float = 0.0
     seed: int = 0
     save_every: int = 200
     log_every: int = 10
 
 
 # ------------------------------------------------------------------------------------------ losses
+def imitation(mean: torch.Tensor, a: torch.Tensor, k: float) -> torch.Tensor:
+    """The imitation loss over samples (all but the last axis): the mean square for k = 0, else the
+    mean of e_i weighted by w_i = 1 + k e_i / mean(e), the weights held constant (detached)."""
+    e = (mean - a).pow(2).mean(-1)  # e_i = |mu(s_i) - a_i|^2 / A
+    if not k:
+        return e.mean()
+    w = 1.0 + k * e.detach() / e.detach().mean().clamp_min(1e-12)  # w_i = 1 + k e_i / mean(e)
+    return (w * e).sum() / w.sum()  # sum_i w_i e_i / sum_i w_i
+
+
 def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> dict[str, torch.Tensor]:
     """The loss terms of one minibatch (their sum is the loss), as tensors: the graph `torch.compile`
     takes (no host synchronisation inside)."""
@@ -112,7 +128,7 @@ def method_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfi
     if cfg.method == "lcp":
         s = s.clone().requires_grad_(True)
     mean, enc = model.act_mean(s)
-    terms["imitation"] = (mean - b["a"]).pow(2).mean()
+    terms["imitation"] = imitation(mean, b["a"], cfg.hard_weight)
     if cfg.method in ("cmr", "him"):
         terms.update(encoder_terms(model, b, cfg, enc))
     elif cfg.method == "lcp" and cfg.gp_kind == "policy":
@@ -154,7 +170,7 @@ def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainCon
     starts = torch.zeros_like(win["done"])
     starts[1:] = win["done"][:-1]  # a step after an episode's last starts from zero state
     mean, _ = model.act_sequence(s, win["h0"], starts)
-    terms = {"imitation": (mean[w:] - win["a"][w:]).pow(2).mean()}
+    terms = {"imitation": imitation(mean[w:], win["a"][w:], cfg.hard_weight)}
     if cfg.method in ("cmr", "him"):
         terms.update(encoder_terms(model, b, cfg, model.encode(b["s"])))
     elif cfg.method == "lcp":  # the gradient with respect to every observation of the window

@@ -34,14 +34,15 @@ class DistillGroup:
         self.rng_b = [np.random.default_rng(s) for s in streams[n:]]
         self.perturb = Perturbation(**cfg.perturb)  # the reality-gap axes training sees (pushes: recoveries)
         self.rng_p = [np.random.default_rng(s) for s in ss.spawn(n)] if not self.perturb.neutral else []
-        self.student_c, self.terrain, self.n, self.max_difficulty = student_c, terrain, n, cfg.max_difficulty
+        self.student_c, self.terrain, self.n = student_c, terrain, n
+        self.difficulties = (cfg.min_difficulty, cfg.max_difficulty)  # each patch's difficulty ~ U(min, max)
         self.proprio_max = cfg.train_alpha_proprio_max
         self.noise = NoiseConfig(
             alpha_proprio=1.0 if self.proprio_max > 0 else 0.0,
             alpha_percept=cfg.train_alpha_percept,
             proprio_terms=tuple(cfg.train_noise_terms),
         )
-        self._build(float(self.rng.uniform(0.0, cfg.max_difficulty)), cfg.seed + index)
+        self._build(float(self.rng.uniform(*self.difficulties)), cfg.seed + index)
         self.teacher_obs = ObservationBuilder(teacher_c, n)
         self.twin = ObservationBuilder(student_c, n)
         self.n_steps = int(round(cfg.episode_s / self.env.dt))
@@ -60,10 +61,10 @@ class DistillGroup:
             self.env.noise.proprio_gain = np.zeros(self.n)
 
     def renew(self) -> None:
-        """A new patch of this group's terrain (its seed and difficulty ~ U(0, max) drawn from the
+        """A new patch of this group's terrain (its seed and difficulty ~ U(min, max) drawn from the
         group's stream), every episode restarting on it: without it a group keeps one patch and one
         difficulty for the whole run."""
-        self._build(float(self.rng.uniform(0.0, self.max_difficulty)), int(self.rng.integers(1 << 31)))
+        self._build(float(self.rng.uniform(*self.difficulties)), int(self.rng.integers(1 << 31)))
         for i in range(self.n):
             self.reset(i)
 

@@ -91,3 +91,17 @@ def test_lcp_with_weight_zero_trains_exactly_like_naive(tmp_path, teacher_onnx):
     assert states["naive"].keys() == states["lcp"].keys()
     for k, v in states["naive"].items():
         assert torch.equal(v, states["lcp"][k]), k
+
+
+def test_hard_weighted_imitation_by_hand():
+    """--hard-weight k: the mean of e_i weighted by 1 + k e_i / mean(e), the weights constant in the gradient;
+    k = 0 is the mean square."""
+    from cmr_deploy.learn.distill import imitation
+
+    a = torch.zeros(3, 1)
+    mean = torch.tensor([[1.0], [-1.0], [2.0]], requires_grad=True)  # e = 1, 1, 4; mean(e) = 2
+    assert float(imitation(mean, a, 0.0)) == pytest.approx(2.0)
+    loss = imitation(mean, a, 2.0)  # w = 2, 2, 5
+    assert float(loss) == pytest.approx((2 * 1 + 2 * 1 + 5 * 4) / 9)
+    loss.backward()  # d/d mu_i of sum w_i e_i / sum w = w_i * 2 mu_i / 9
+    assert mean.grad.flatten().tolist() == pytest.approx([4 / 9, -4 / 9, 20 / 9])

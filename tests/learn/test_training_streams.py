@@ -17,12 +17,13 @@ from cmr_deploy.learn.distill import TrainConfig  # noqa: E402
 
 def test_renewed_terrain_restarts_the_group_on_a_new_patch(lstm_teacher):  # noqa: F811
     """--renew-terrain N: every N rollouts (staggered over the groups) a group gets a new patch, drawn
-    from its own stream; the chunk's last step ends its episodes, its teacher and memory states zeroed."""
+    from its own stream (difficulty in [--min-difficulty, --max-difficulty]); the chunk's last step
+    ends its episodes, its teacher and memory states zeroed."""
     from cmr_deploy.learn.distill_rollout import Collector
 
     cfg = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=4,
                               episode_s=5.0, envs=4, learner_envs=4, workers=0, group=2, memory=4,
-                              terrains=["uneven"], max_difficulty=0.9, renew_terrain=2)  # fmt: skip
+                              terrains=["uneven"], min_difficulty=0.4, max_difficulty=0.9, renew_terrain=2)  # fmt: skip
     collector = Collector(cfg, [(0, 2), (1, 2)])
     before = [(g.difficulty, g.env) for g in collector.groups]
     first = collector.rollout(beta=0.0)  # rollout 1: group 1 renews ((1 + 1 * 2 // 2) % 2 == 0)
@@ -32,7 +33,7 @@ def test_renewed_terrain_restarts_the_group_on_a_new_patch(lstm_teacher):  # noq
     second = collector.rollout(beta=0.0)  # rollout 2: group 0 renews
     assert collector.groups[0].env is not before[0][1] and second["done"][-1, :2].all()
     diffs = {round(g.difficulty, 6) for g in collector.groups} | {round(d, 6) for d, _ in before}
-    assert len(diffs) == 4 and all(0.0 <= d <= 0.9 for d in diffs)
+    assert len(diffs) == 4 and all(0.4 <= d <= 0.9 for d in diffs)
 
 
 def test_training_pushes_reach_the_environments(lstm_teacher):  # noqa: F811
