@@ -22,15 +22,15 @@
 #   stage 7 (from stage 6, added in fair12-v5): stage 6 on new streams (seed + 6) with noise
 #           alpha ~ U(0, 2) on the angular velocity only (--noise-terms base_ang_vel: what lets a
 #           student walk with its upper body held by PD, as on the robot); S7;
-#   stages 8-9 (from stage 7, added in fair12-v6): stage 7 with pushes of 0.8 m/s every 2 s (seed + 7, seed + 8;
-#           pilots on tuning seeds: 6 uneven falls of 256 after stage 8 against 20 with stage 7's pushes);
-#           S8, S9.
+#   stages 8-9 (from stage 7, added in fair12-v6): stage 7 with pushes of 0.8 m/s every 2 s (seed + 7,
+#           seed + 8; pilots on tuning seeds: 6 uneven falls of 256 after stage 8 against 20 with stage 7's
+#           pushes); S8, S9.
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
-# (results/pilots_12dof/README.md), fair12-v5 stages 1-7. Every iteration collects 64 x 8 = 512 samples, so each method gets
-# (S1 + ... + S9) x 512 samples. Stages run stage by stage across the methods (all four finish stage k
-# before any starts k + 1), so a session that runs out of time leaves the four at the same budget. The
-# learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
+# (results/pilots_12dof/README.md), fair12-v5 stages 1-7. Every iteration collects 64 x 8 = 512 samples,
+# so each method gets (S1 + ... + S9) x 512 samples. Stages run stage by stage across the methods (all
+# four finish stage k before any starts k + 1), so a session that runs out of time leaves the four at the
+# same budget. The learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
 # is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
 # in the checkpoint's history).
 #

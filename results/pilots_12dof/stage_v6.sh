@@ -18,8 +18,8 @@ for m in ${METHODS:-cmr him lcp naive}; do
   s=checkpoints/stages/${m}_12dof_${name}
   init=checkpoints/stages/${m}_12dof_stage7.pt
   [ -z "${FROM:-}" ] || init=checkpoints/stages/${m}_12dof_${FROM}.pt
-  cmr-train --method "$m" --teacher $T --recipe "${RECIPE:-fair12-pilot}" --seed "${SEED:-7}" --gp-weight 3e-8 --envs 64 --steps 8 \
-    --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" "${pushed[@]}" "$@" \
+  cmr-train --method "$m" --teacher $T --recipe "${RECIPE:-fair12-pilot}" --seed "${SEED:-7}" --gp-weight 3e-8 \
+    --envs 64 --steps 8 --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" "${pushed[@]}" "$@" \
     --out "$s.pt" --resume 2> "results/pilots_12dof/train12_${m}_${name}.log"
   cmr-export "$s.pt" -o "$s.onnx"
 done
