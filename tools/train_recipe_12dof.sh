@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v6": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v7": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -24,15 +24,20 @@
 #           student walk with its upper body held by PD, as on the robot); S7;
 #   stages 8-9 (from stage 7, added in fair12-v6): stage 7 with pushes of 0.8 m/s every 2 s (seed + 7,
 #           seed + 8; pilots on tuning seeds: 6 uneven falls of 256 after stage 8 against 20 with stage 7's
-#           pushes); S8, S9.
+#           pushes); S8, S9;
+#   stage 10 (from stage 9, added in fair12-v7): stage 9 on new streams (seed + 10, the pilot's) with all 4
+#           minibatches of every iteration (--no-keep-up, after the stage's --keep-up: the last flag
+#           wins; 4 gradient steps per 512 samples collected, where --keep-up's learner had managed 1 in
+#           nearly every iteration of stages 1-9; pilots on tuning seeds 41-48: 12 uneven falls of 512
+#           against stage 9's 23); S10.
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
-# (results/pilots_12dof/README.md), fair12-v5 stages 1-7. Every iteration collects 64 x 8 = 512 samples,
-# so each method gets (S1 + ... + S9) x 512 samples. Stages run stage by stage across the methods (all
+# (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9. Every iteration collects
+# 64 x 8 = 512 samples, so each method gets (S1 + ... + S10) x 512 samples. Stages run stage by stage across the methods (all
 # four finish stage k before any starts k + 1), so a session that runs out of time leaves the four at the
-# same budget. The learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2 machines the fp32 learner
-# is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each iteration's updates are
-# in the checkpoint's history).
+# same budget. In stages 1-9 the learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2
+# machines the fp32 learner is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each
+# iteration's updates are in the checkpoint's history); stage 10 takes its 4 updates every iteration.
 #
 #   bash tools/train_recipe_12dof.sh        # METHODS="cmr him" for some; LAST=5 to stop after stage 5
 #
@@ -51,7 +56,8 @@ S6=${S6:-2000}
 S7=${S7:-1000}
 S8=${S8:-1000}
 S9=${S9:-1000}
-LAST=${LAST:-9}  # the last stage to run
+S10=${S10:-1000}
+LAST=${LAST:-10}  # the last stage to run
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -116,6 +122,12 @@ done
 [ "$LAST" -ge 9 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 8)) stage "$m" 9 "checkpoints/${m}_g1_12dof.pt" "$S9" --init "${s}_stage8.pt" "${harder[@]}"
+  STAGE_SEED=$((SEED + 8)) stage "$m" 9 "${s}_stage9.pt" "$S9" --init "${s}_stage8.pt" "${harder[@]}"
+done
+[ "$LAST" -ge 10 ] || exit 0
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  STAGE_SEED=$((SEED + 10)) stage "$m" 10 "checkpoints/${m}_g1_12dof.pt" "$S10" --init "${s}_stage9.pt" \
+    "${harder[@]}" --no-keep-up
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done
