@@ -26,10 +26,9 @@
 #           seed + 8; pilots on tuning seeds: 6 uneven falls of 256 after stage 8 against 20 with stage 7's
 #           pushes); S8, S9;
 #   stage 10 (from stage 9, added in fair12-v7): stage 9 on new streams (seed + 10, the pilot's) with all 4
-#           minibatches of every iteration (--no-keep-up, after the stage's --keep-up: the last flag
-#           wins; 4 gradient steps per 512 samples collected, where --keep-up's learner had managed 1 in
-#           nearly every iteration of stages 1-9; pilots on tuning seeds 41-48: 12 uneven falls of 512
-#           against stage 9's 23); S10.
+#           minibatches of every iteration (KEEP_UP=--no-keep-up; 4 gradient steps per 512 samples
+#           collected, where --keep-up's learner had managed 1 in nearly every iteration of stages 1-9;
+#           pilots on tuning seeds 41-48: 12 uneven falls of 512 against stage 9's 23); S10.
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
 # (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9. Every iteration collects
@@ -70,7 +69,7 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
   shift 4
   if [ ! -f "checkpoints/stages/${m}_12dof_stage${k}.done" ]; then
     cmr-train --method "$m" --teacher "$TEACHER" --recipe "$RECIPE" --seed "${STAGE_SEED:-$SEED}" --gp-weight "$GP_WEIGHT" \
-      --envs 64 --steps 8 --updates 4 --batch 512 --keep-up --iterations "$its" --out "$out" --resume "$@" \
+      --envs 64 --steps 8 --updates 4 --batch 512 "${KEEP_UP:---keep-up}" --iterations "$its" --out "$out" --resume "$@" \
       2> "checkpoints/train12_${m}_stage${k}.log"
     rm -f "${out%.pt}.state.pt"
     touch "checkpoints/stages/${m}_12dof_stage${k}.done"
@@ -127,7 +126,7 @@ done
 [ "$LAST" -ge 10 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  STAGE_SEED=$((SEED + 10)) stage "$m" 10 "checkpoints/${m}_g1_12dof.pt" "$S10" --init "${s}_stage9.pt" \
-    "${harder[@]}" --no-keep-up
+  KEEP_UP=--no-keep-up STAGE_SEED=$((SEED + 10)) stage "$m" 10 "checkpoints/${m}_g1_12dof.pt" "$S10" \
+    --init "${s}_stage9.pt" "${harder[@]}"
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done
