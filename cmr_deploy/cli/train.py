@@ -137,6 +137,25 @@ from cmr_deploy.core.errors import CmrError
     help="DAgger: imitation weighted toward the samples copied worst, each weight 1 + K x its squared error over "
     "the minibatch's mean (0: the plain mean square).",
 )
+@click.option(
+    "--action-noise",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="DAgger: Gaussian noise of this std (action units) added to every executed action in the rollouts (DART), "
+    "so the teacher labels the states the student's own errors lead to (0: none).",
+)
+@click.option(
+    "--takeover",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="DAgger: where the student's action parts from the teacher's by a mean square over joints above this, the "
+    "teacher acts for the next --takeover-steps steps (HG-DAgger), so the data holds its recoveries (0: never).",
+)
+@click.option(
+    "--takeover-steps", default=50, show_default=True, type=int, help="DAgger: policy steps of each takeover."
+)
 @click.option("--lr", default=3e-4, show_default=True, type=float, help="Adam learning rate.")
 @click.option("--gp-weight", default=1e-6, show_default=True, type=float, help="LCP: gradient-penalty weight.")
 @click.option(
@@ -191,6 +210,9 @@ def main(
     perturb,
     memory,
     hard_weight,
+    action_noise,
+    takeover,
+    takeover_steps,
     lr,
     gp_weight,
     recipe,
@@ -245,6 +267,9 @@ def main(
         checks.integer("--renew-terrain", renew_terrain, 0, 1_000_000)
         checks.number("--gp-weight", gp_weight, 0.0, 100.0)
         checks.number("--hard-weight", hard_weight, 0.0, 1000.0)
+        checks.number("--action-noise", action_noise, 0.0, 10.0)
+        checks.number("--takeover", takeover, 0.0, 100.0)
+        checks.integer("--takeover-steps", takeover_steps, 1, 100_000)
         cfg = TrainConfig(
             method=method,
             out=out,
@@ -272,6 +297,9 @@ def main(
             lr=lr,
             gp_weight=gp_weight,
             hard_weight=hard_weight,
+            action_noise=action_noise,
+            takeover=takeover,
+            takeover_steps=takeover_steps,
             precision=precision,
             compile=compile_,
         )

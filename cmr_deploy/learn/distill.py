@@ -6,8 +6,9 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
      terrains, command sampling, noise). In every state the teacher acts on its own clean
      observation; the student sees the CMR observation with training noise (alpha 1 on perception
      only, as the paper trains), twice, with independent noise draws (s_t and s'_t). The executed
-     action is beta * a_teacher + (1 - beta) * a_student, beta decaying from 1 to 0; every visited
-     state is labelled with the teacher's action.
+     action is beta * a_teacher + (1 - beta) * a_student (+ Gaussian noise with `action_noise`; the
+     teacher's alone for a while after the student parts from it, with `takeover`), beta decaying
+     from 1 to 0; every visited state is labelled with the teacher's action.
   2. update: minibatches from the aggregated dataset (a ring buffer of rollout chunks), loss =
      imitation MSE(mu_student(s_t), a_teacher) (with `hard_weight` k > 0 a weighted mean, each
      sample's weight 1 + k e_i / mean(e), e_i its own squared error: `imitation`) + the method's terms:
@@ -104,6 +105,17 @@ class TrainConfig:
     # before a fall, where the teacher's labels part from the student's actions by ~10x the usual
     # (results/pilots_12dof/README.md; a pilot at 2 fell no less); 0 = the plain mean square
     hard_weight: float = 0.0
+    # DART (Laskey et al. 2017): each executed action + N(0, action_noise^2) per joint and step (action
+    # units), so that the rollouts visit the states around the student's path that its own errors lead
+    # to, each labelled by the teacher; the buffer keeps the states, not the noise. 0 = none
+    action_noise: float = 0.0
+    # the teacher takes over (HG-DAgger's intervention): where the student's action parts from the
+    # teacher's label by a mean square over joints above `takeover` (action units^2), the teacher's
+    # action is executed for the next `takeover_steps` steps, so the data holds the teacher's
+    # recoveries from the states the student gets into (results/pilots_12dof/'s takeover check: the
+    # teacher recovers from them, the student alone falls); 0 = never
+    takeover: float = 0.0
+    takeover_steps: int = 50
     seed: int = 0
     save_every: int = 200
     log_every: int = 10

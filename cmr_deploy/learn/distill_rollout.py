@@ -127,10 +127,15 @@ class Collector:
         # the student's GRU state per environment (batch-first), zeroed when its episode restarts
         self.h = np.zeros((self.E, 1, cfg.memory), np.float32)
         self.rollouts = 0  # for renew_terrain
+        # DART's action noise: its own stream per collector (a plan's first group names it)
+        self.noise_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xDA, plan[0][0] if plan else 0]))
+        self.taken = np.zeros(self.E, dtype=np.int64)  # steps left of the teacher's takeover, per environment
+        self.taken_steps = 0  # steps executed by a takeover, cumulative (for the progress lines)
 
     def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
         """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
-        student (DAgger's mixture; at beta 1 the student's forward pass is skipped); `weights`: the
+        student (DAgger's mixture; at beta 1 the student's forward pass is skipped), plus
+        N(0, action_noise^2) per joint with cfg.action_noise (DART); `weights`: the
         student's parameters as one vector (parameters_to_vector order), for a worker's copy."""
         w0 = time.perf_counter()
         T, E, groups, cuts, t_obs = self.cfg.steps, self.E, self.groups, self.cuts, self.t_obs
@@ -144,7 +149,7 @@ class Collector:
         v = np.zeros((T, E, 3), np.float32)
         done = np.zeros((T, E), bool)
         falls, err, p0 = 0, 0.0, sum(g.physics_s for g in groups)
-        h0 = self.h.copy()
+        h0, taken0 = self.h.copy(), self.taken_steps
         for t in range(T):
             cmds = [g.command() for g in groups]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -159,8 +164,17 @@ class Collector:
                     else:
                         mean = self.model.act_mean(obs)[0]
                     act = beta * a_t[t] + (1.0 - beta) * mean.numpy()
+                    if self.cfg.takeover > 0:  # e = |a_student - a_teacher|^2 / A > threshold: the teacher acts
+                        e = ((mean.numpy() - a_t[t]) ** 2).mean(1)
+                        self.taken[e > self.cfg.takeover] = self.cfg.takeover_steps
+                        on = self.taken > 0
+                        act[on] = a_t[t][on]
+                        self.taken[on] -= 1
+                        self.taken_steps += int(on.sum())
                 else:
                     act = a_t[t]
+            if self.cfg.action_noise > 0:  # a_executed = a + N(0, sigma^2 I): DART's disturbance
+                act = act + self.cfg.action_noise * self.noise_rng.standard_normal(act.shape).astype(np.float32)
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
                 d, f, e = g.step(act[a:b], c)
                 done[t, a:b] = d
@@ -168,6 +182,7 @@ class Collector:
                     self.teacher.reset(a + np.flatnonzero(d))
                 if memory and d.any():  # and the student's
                     self.h[a + np.flatnonzero(d)] = 0.0
+                self.taken[a + np.flatnonzero(d)] = 0  # a takeover ends with its episode
                 falls += int(f.sum())
                 err += float(e.sum())
         self.rollouts += 1
@@ -179,6 +194,7 @@ class Collector:
                 done[T - 1, a:b] = True  # the chunk's last step ends these episodes
                 self.teacher.reset(np.arange(a, b))
                 self.h[a:b] = 0.0
+                self.taken[a:b] = 0
         return {
             "s_a": s_a,
             "s_b": s_b,
@@ -188,6 +204,7 @@ class Collector:
             "h0": h0,
             "falls": falls,
             "episodes": int(done.sum()),
+            "taken": self.taken_steps - taken0,  # steps the teacher's takeover executed
             "err": err / (T * E),
             "worker_s": time.perf_counter() - w0,
             "physics_s": sum(g.physics_s for g in groups) - p0,

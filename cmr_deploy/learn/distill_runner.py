@@ -165,6 +165,8 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
                 update_s=time.perf_counter() - t1,
                 updates=len(logs),
             )
+            if cfg.takeover > 0:  # the share of this iteration's steps the teacher's takeover executed
+                last_log["takeover"] = sum(r["taken"] for r in results) / (cfg.steps * cfg.envs)
             # throughput of each phase alone: environment samples collected per second of rollout
             # (each collector's samples over its own rollout time, summed: the learner's own
             # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
