@@ -134,8 +134,9 @@ class Collector:
 
     def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
         """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
-        student (DAgger's mixture; at beta 1 the student's forward pass is skipped), plus
-        N(0, action_noise^2) per joint with cfg.action_noise (DART); `weights`: the
+        student (DAgger's mixture; at beta 1 the student's forward pass is skipped), the teacher's
+        alone during a takeover (cfg.takeover), plus N(0, action_noise^2) per joint with
+        cfg.action_noise (DART); `weights`: the
         student's parameters as one vector (parameters_to_vector order), for a worker's copy."""
         w0 = time.perf_counter()
         T, E, groups, cuts, t_obs = self.cfg.steps, self.E, self.groups, self.cuts, self.t_obs
