@@ -130,7 +130,6 @@ class Collector:
         # DART's action noise: its own stream per collector (a plan's first group names it)
         self.noise_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xDA, plan[0][0] if plan else 0]))
         self.taken = np.zeros(self.E, dtype=np.int64)  # steps left of the teacher's takeover, per environment
-        self.taken_steps = 0  # steps executed by a takeover, cumulative (for the progress lines)
 
     def rollout(self, beta: float, weights: np.ndarray | None = None) -> dict:
         """cfg.steps steps of every environment, the executed action beta * teacher + (1 - beta) *
@@ -150,7 +149,7 @@ class Collector:
         v = np.zeros((T, E, 3), np.float32)
         done = np.zeros((T, E), bool)
         falls, err, p0 = 0, 0.0, sum(g.physics_s for g in groups)
-        h0, taken0 = self.h.copy(), self.taken_steps
+        h0, taken = self.h.copy(), 0  # taken: steps this rollout's takeovers executed
         for t in range(T):
             cmds = [g.command() for g in groups]
             for g, c, a, b in zip(groups, cmds, cuts[:-1], cuts[1:]):
@@ -164,14 +163,15 @@ class Collector:
                         self.h = h1.numpy().copy()
                     else:
                         mean = self.model.act_mean(obs)[0]
-                    act = beta * a_t[t] + (1.0 - beta) * mean.numpy()
+                    mean = mean.numpy()
+                    act = beta * a_t[t] + (1.0 - beta) * mean
                     if self.cfg.takeover > 0:  # e = |a_student - a_teacher|^2 / A > threshold: the teacher acts
-                        e = ((mean.numpy() - a_t[t]) ** 2).mean(1)
+                        e = ((mean - a_t[t]) ** 2).mean(1)
                         self.taken[e > self.cfg.takeover] = self.cfg.takeover_steps
                         on = self.taken > 0
                         act[on] = a_t[t][on]
                         self.taken[on] -= 1
-                        self.taken_steps += int(on.sum())
+                        taken += int(on.sum())
                 else:
                     act = a_t[t]
             if self.cfg.action_noise > 0:  # a_executed = a + N(0, sigma^2 I): DART's disturbance
@@ -205,7 +205,7 @@ class Collector:
             "h0": h0,
             "falls": falls,
             "episodes": int(done.sum()),
-            "taken": self.taken_steps - taken0,  # steps the teacher's takeover executed
+            "taken": taken,  # steps the teacher's takeover executed
             "err": err / (T * E),
             "worker_s": time.perf_counter() - w0,
             "physics_s": sum(g.physics_s for g in groups) - p0,

@@ -69,6 +69,14 @@ def test_teacher_driven_rollout_is_the_teacher_alone(lstm_teacher):
             alone[i].reset()
 
 
+def executed_minus_label(chunk: dict, cfg: TrainConfig) -> np.ndarray:
+    """Executed action - the teacher's label, per continuing step: the executed action read back from
+    the next observation's last_action (no proprioceptive noise here; a restart zeroes it)."""
+    a, b = C.cmr_observation(teacher_contract(cfg.teacher, ""), history=cfg.history).term_slices()["last_action"]
+    keep = ~chunk["done"][:-1]  # the next step continues the episode
+    return chunk["s_a"][1:, :, a:b][keep] - chunk["a_t"][:-1][keep]
+
+
 def test_dart_noise_is_added_to_the_executed_action_only(lstm_teacher):
     """--action-noise sigma (DART): the action the robot executes is the label + N(0, sigma^2) per joint
     (read back from the next observation's last_action), the labels stay the teacher's at the states
@@ -80,13 +88,10 @@ def test_dart_noise_is_added_to_the_executed_action_only(lstm_teacher):
     sigma = 0.2
     chunk = Collector(dataclasses.replace(base, action_noise=sigma), [(0, 2)]).rollout(beta=1.0)
     np.testing.assert_array_equal(chunk["a_t"][0], plain["a_t"][0])  # the same first state, the same label
-    a, b = C.cmr_observation(teacher_contract(base.teacher, ""), history=base.history).term_slices()["last_action"]
-    keep = ~chunk["done"][:-1]  # the next step continues the episode (a restart zeroes last_action)
-    executed = chunk["s_a"][1:, :, a:b][keep]  # last_action (no proprioceptive noise here)
-    noise = executed - chunk["a_t"][:-1][keep]
+    noise = executed_minus_label(chunk, base)
     assert noise.size >= 600
     assert abs(noise.mean()) < 0.03 and abs(noise.std() - sigma) < 0.03
-    assert np.abs(plain["s_a"][1:, :, a:b][~plain["done"][:-1]] - plain["a_t"][:-1][~plain["done"][:-1]]).max() < 1e-5
+    assert np.abs(executed_minus_label(plain, base)).max() < 1e-5
 
 
 @pytest.mark.parametrize("threshold, teacher_acts", [(1e-9, True), (1e9, False)])
@@ -98,8 +103,6 @@ def test_takeover_executes_the_teachers_action_where_the_student_parts_from_it(l
                               envs=2, learner_envs=2, workers=0, terrains=["flat"], takeover=threshold,
                               takeover_steps=5)  # fmt: skip
     chunk = Collector(cfg, [(0, 2)]).rollout(beta=0.0)
-    a, b = C.cmr_observation(teacher_contract(cfg.teacher, ""), history=cfg.history).term_slices()["last_action"]
-    keep = ~chunk["done"][:-1]
-    gap = np.abs(chunk["s_a"][1:, :, a:b][keep] - chunk["a_t"][:-1][keep]).max()
+    gap = np.abs(executed_minus_label(chunk, cfg)).max()
     assert bool(gap < 1e-5) == teacher_acts
     assert chunk["taken"] == (cfg.steps * cfg.envs if teacher_acts else 0)
