@@ -1,0 +1,33 @@
+"""cmr-soup: average the weights of several fine-tunes of one student checkpoint (`learn.soup`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.core.errors import CmrError
+
+
+@command(name="cmr-soup")
+@click.argument("checkpoints", nargs=-1, type=click.Path(path_type=Path))
+@click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="The averaged checkpoint (.pt).")
+@one_line_errors
+def main(checkpoints, out):
+    """Average CHECKPOINTS (two or more cmr-train runs continued from one checkpoint) into --out."""
+    try:
+        from cmr_deploy.learn.soup import soup
+    except ImportError as e:
+        raise CmrError(f"cmr-soup needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+    from cmr_deploy.core import checks
+    from cmr_deploy.core.portable import portable_command
+
+    checks.output_file("-o", out)
+    if out.suffix != ".pt":
+        raise CmrError(f"-o {out}: expected a .pt file name")
+    if out.resolve() in {p.resolve() for p in checkpoints}:
+        raise CmrError(f"-o {out}: is one of the checkpoints averaged")
+    infos = soup(list(checkpoints), out, portable_command(["cmr-soup", *map(str, checkpoints), "-o", str(out)]))
+    n, method = len(checkpoints), infos["method"]
+    click.echo(f"{out}: the mean of {n} {method} checkpoints ({infos['samples_total']} samples in all)")

@@ -1,0 +1,89 @@
+"""Uniform weight averaging ("model soup", Wortsman et al. 2022) of students fine-tuned from one checkpoint.
+
+Two runs of one DAgger stage that differ only in their seed differ in falls as much as any option tried
+(results/pilots_12dof/README.md). Averaging the weights of several fine-tunes of one checkpoint reduces
+that run-to-run spread without training. It works only where the networks stay in one basin of the
+loss, which fine-tunes of a common checkpoint do; weights of unrelated runs do not average into a
+network that walks. So the members must share method, architecture, observation contract and their
+recipe's stages up to a common checkpoint (the `stages` record every cmr-train run keeps in its infos).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.core.portable import portable_infos
+from cmr_deploy.learn.nn import checkpoint
+
+
+def _member(path: Path) -> dict:
+    obj = checkpoint.read(path)
+    meta = obj.get("cmr")
+    if not isinstance(meta, dict) or not isinstance(meta.get("arch"), dict):
+        raise CmrError(f"{path}: not a cmr-deploy student checkpoint (no 'cmr.arch' entry)")
+    if meta["arch"].get("method") not in ("cmr", "him", "lcp", "naive"):
+        raise CmrError(f"{path}: method '{meta['arch'].get('method')}', expected a student (cmr, him, lcp or naive)")
+    state = obj.get("model_state_dict")
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CmrError(f"{path}: 'model_state_dict' is not a dict of tensors")
+    for k, v in state.items():
+        if not v.is_floating_point() or not bool(torch.isfinite(v).all()):
+            raise CmrError(f"{path}: weight '{k}' is not finite floating point")
+    stages = (obj.get("infos") or {}).get("stages")
+    if not isinstance(stages, list) or not stages or not all(isinstance(s, dict) for s in stages):
+        raise CmrError(f"{path}: infos carry no 'stages' record (not written by cmr-train), so its lineage is unknown")
+    return obj
+
+
+def _common_prefix(lists: list[list]) -> list:
+    n = 0
+    while all(len(x) > n for x in lists) and all(x[n] == lists[0][n] for x in lists):
+        n += 1
+    return lists[0][:n]
+
+
+def soup(paths: list[Path], out: Path, command: str) -> dict:
+    """Average the weights of `paths` (>= 2 fine-tunes of one checkpoint) into the checkpoint `out`;
+    returns its infos. `command` is recorded as the soup's stage."""
+    if len(paths) < 2:
+        raise CmrError(f"soup: {len(paths)} checkpoint given, expected 2 or more")
+    if len({p.resolve() for p in paths}) < len(paths):
+        raise CmrError("soup: a checkpoint is given twice (it would weigh double)")
+    objs = [_member(p) for p in paths]
+    first, where = objs[0], paths[0]
+    for p, o in zip(paths[1:], objs[1:]):
+        for key in ("arch", "contract"):
+            if o["cmr"].get(key) != first["cmr"].get(key):
+                raise CmrError(f"soup: {p} has another {key} than {where}")
+        if o["model_state_dict"].keys() != first["model_state_dict"].keys():
+            raise CmrError(f"soup: {p} holds other weights than {where}")
+    stage_lists = [o["infos"]["stages"] for o in objs]
+    prefix = _common_prefix(stage_lists)
+    if not prefix:
+        raise CmrError("soup: the checkpoints share no training stage (weights of unrelated runs do not average)")
+    # the soup: w = (1/K) sum_k w_k over the K members, tensor by tensor
+    state = {k: sum(o["model_state_dict"][k] for o in objs) / len(objs) for k in first["model_state_dict"]}
+    model, contract = checkpoint.load_project({**first, "model_state_dict": state}, str(out))
+    own = [s[len(prefix) :] for s in stage_lists]  # each member's stages after the common checkpoint
+    samples = int(sum(st.get("samples", 0) for s in own for st in s))
+    stage = {
+        "command": command,
+        "samples": samples,
+        "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
+        "members": [{"file": str(p), "sha256": sha256_file(p), "stages": s} for p, s in zip(paths, own)],
+    }
+    infos = {
+        "method": model.cfg.method,
+        "recipe": first["infos"].get("recipe", ""),
+        "command": command,
+        "soup_of": [str(p) for p in paths],
+        "stages": [*prefix, stage],
+        "samples_total": int(sum(st.get("samples", 0) for st in prefix)) + samples,
+    }
+    infos = portable_infos(infos)
+    checkpoint.save(out, model, contract, None, max(int(o.get("iter", 0)) for o in objs), infos)
+    return infos
