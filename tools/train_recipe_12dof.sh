@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The 12-DOF students (the paper's main setting: the 12 leg joints driven, the upper body locked), one
-# recipe and one budget for cmr, him, lcp and naive, "fair12-v7": DAgger from unitree_rl_gym's G1 LSTM
+# recipe and one budget for cmr, him, lcp and naive, "fair12-v8": DAgger from unitree_rl_gym's G1 LSTM
 # policy (../shared/teachers/urg_g1_12dof_lstm.pt, exported here with its own deploy config as the
 # contract; its LSTM state carried per environment and zeroed with each episode), the student on the
 # paper's observation (cmr_observation of the teacher's contract: command, angular velocity, gravity,
@@ -28,11 +28,20 @@
 #   stage 10 (from stage 9, added in fair12-v7): stage 9 on new streams (seed + 10, the pilot's) with all 4
 #           minibatches of every iteration (KEEP_UP=--no-keep-up; 4 gradient steps per 512 samples
 #           collected, where --keep-up's learner had managed 1 in nearly every iteration of stages 1-9;
-#           pilots on tuning seeds 41-48: 12 uneven falls of 512 against stage 9's 23); S10.
+#           pilots on tuning seeds 41-48: 12 uneven falls of 512 against stage 9's 23); S10;
+#   stage 11 (from stage 10, added in fair12-v8): three runs of stage 10's options, each on its own
+#           streams: two with the teacher taking over for 1 s where the student parts from it (--takeover
+#           0.6; seed + 14, seed + 15) and one with 8 minibatches per iteration (seed + 12; not for naive,
+#           whose run had not finished when the shipped soup was made); S11 each. The student is the
+#           soup of stage 10 and its stage-11 runs (cmr-soup: every weight the mean of theirs), because
+#           two runs of one stage differ by seed as much as any option did (pilots on tuning seeds 41-48:
+#           8 uneven falls of 512 against stage 10's 12; fresh seeds 131-134 and 141-144: 6 of 512
+#           against 15).
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
-# (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9. Every iteration collects
-# 64 x 8 = 512 samples, so each method gets (S1 + ... + S10) x 512 samples. Stages run stage by stage across the methods (all
+# (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9, fair12-v7 stages 1-10
+# (LAST=10). Every iteration collects 64 x 8 = 512 samples, so each method gets (S1 + ... + S10 + 3 x S11)
+# x 512 samples (naive 2 x S11). Stages run stage by stage across the methods (all
 # four finish stage k before any starts k + 1), so a session that runs out of time leaves the four at the
 # same budget. In stages 1-9 the learner keeps pace with the rollout worker (--keep-up: on these 2-core AVX2
 # machines the fp32 learner is otherwise the bottleneck, 0.135 of raw physics; it is timing-dependent, each
@@ -41,11 +50,11 @@
 #   bash tools/train_recipe_12dof.sh        # METHODS="cmr him" for some; LAST=5 to stop after stage 5
 #
 # Resumable: a finished stage (its .done marker) is skipped, an interrupted one resumes from its state
-# file. Logs: checkpoints/train12_<method>_stage<k>.log; stages in checkpoints/stages/; the last stage
-# to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
+# file. Logs: checkpoints/train12_<method>_stage<k>.log; stages in checkpoints/stages/; the soup (LAST=10:
+# stage 10) to checkpoints/<method>_g1_12dof.pt, exported to export/<method>_g1_12dof.onnx.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RECIPE=${RECIPE:-fair12-v6}
+RECIPE=${RECIPE:-fair12-v8}
 S1=${S1:-2000}
 S2=${S2:-1000}
 S3=${S3:-1000}
@@ -56,7 +65,8 @@ S7=${S7:-1000}
 S8=${S8:-1000}
 S9=${S9:-1000}
 S10=${S10:-1000}
-LAST=${LAST:-10}  # the last stage to run
+S11=${S11:-1000}  # each of stage 11's runs
+LAST=${LAST:-11}  # the last stage to run
 SEED=${SEED:-0}
 GP_WEIGHT=${GP_WEIGHT:-3e-8}  # as fair-v3
 METHODS=${METHODS:-"cmr him lcp naive"}
@@ -69,7 +79,7 @@ stage() {  # stage <method> <k> <out> <iterations> [options...]
   shift 4
   if [ ! -f "checkpoints/stages/${m}_12dof_stage${k}.done" ]; then
     cmr-train --method "$m" --teacher "$TEACHER" --recipe "$RECIPE" --seed "${STAGE_SEED:-$SEED}" --gp-weight "$GP_WEIGHT" \
-      --envs 64 --steps 8 --updates 4 --batch 512 "${KEEP_UP:---keep-up}" --iterations "$its" --out "$out" --resume "$@" \
+      --envs 64 --steps 8 --updates "${UPDATES:-4}" --batch 512 "${KEEP_UP:---keep-up}" --iterations "$its" --out "$out" --resume "$@" \
       2> "checkpoints/train12_${m}_stage${k}.log"
     rm -f "${out%.pt}.state.pt"
     touch "checkpoints/stages/${m}_12dof_stage${k}.done"
@@ -126,7 +136,32 @@ done
 [ "$LAST" -ge 10 ] || exit 0
 for m in $METHODS; do
   s=checkpoints/stages/${m}_12dof
-  KEEP_UP=--no-keep-up STAGE_SEED=$((SEED + 10)) stage "$m" 10 "checkpoints/${m}_g1_12dof.pt" "$S10" \
-    --init "${s}_stage9.pt" "${harder[@]}"
+  KEEP_UP=--no-keep-up STAGE_SEED=$((SEED + 10)) stage "$m" 10 "${s}_stage10.pt" "$S10" --init "${s}_stage9.pt" \
+    "${harder[@]}"
+done
+if [ "$LAST" -lt 11 ]; then  # fair12-v7: stage 10 is the student
+  for m in $METHODS; do
+    cp "checkpoints/stages/${m}_12dof_stage10.pt" "checkpoints/${m}_g1_12dof.pt"
+    cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
+  done
+  exit 0
+fi
+# stage 11: three runs from stage 10, each on its own streams: two with the teacher's takeover (seed + 14,
+# seed + 15) and, but for naive, one with 8 minibatches per iteration (seed + 12); then the student is the
+# soup of stage 10 and those runs (cmr-soup: the mean of their weights)
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  KEEP_UP=--no-keep-up STAGE_SEED=$((SEED + 14)) stage "$m" 11a "${s}_stage11a.pt" "$S11" --init "${s}_stage10.pt" \
+    "${harder[@]}" --takeover 0.6
+  KEEP_UP=--no-keep-up STAGE_SEED=$((SEED + 15)) stage "$m" 11b "${s}_stage11b.pt" "$S11" --init "${s}_stage10.pt" \
+    "${harder[@]}" --takeover 0.6
+  [ "$m" = naive ] || KEEP_UP=--no-keep-up UPDATES=8 STAGE_SEED=$((SEED + 12)) stage "$m" 11c "${s}_stage11c.pt" \
+    "$S11" --init "${s}_stage10.pt" "${harder[@]}"
+done
+for m in $METHODS; do
+  s=checkpoints/stages/${m}_12dof
+  members=("${s}_stage10.pt" "${s}_stage11a.pt" "${s}_stage11b.pt")
+  [ "$m" = naive ] || members+=("${s}_stage11c.pt")
+  cmr-soup "${members[@]}" -o "checkpoints/${m}_g1_12dof.pt" --recipe "$RECIPE"
   cmr-export "checkpoints/${m}_g1_12dof.pt" -o "export/${m}_g1_12dof.onnx"
 done

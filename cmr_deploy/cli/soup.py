@@ -13,8 +13,11 @@ from cmr_deploy.core.errors import CmrError
 @command(name="cmr-soup")
 @click.argument("checkpoints", nargs=-1, type=click.Path(path_type=Path))
 @click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="The averaged checkpoint (.pt).")
+@click.option(
+    "--recipe", default=None, help="Name of the recipe the soup ends (kept in it; default: the first member's)."
+)
 @one_line_errors
-def main(checkpoints, out):
+def main(checkpoints, out, recipe):
     """Average CHECKPOINTS (two or more cmr-train runs continued from one checkpoint) into --out."""
     try:
         from cmr_deploy.learn.soup import soup
@@ -28,6 +31,7 @@ def main(checkpoints, out):
         raise CmrError(f"-o {out}: expected a .pt file name")
     if out.resolve() in {p.resolve() for p in checkpoints}:
         raise CmrError(f"-o {out}: is one of the checkpoints averaged")
-    infos = soup(list(checkpoints), out, portable_command(["cmr-soup", *map(str, checkpoints), "-o", str(out)]))
+    words = ["cmr-soup", *map(str, checkpoints), "-o", str(out), *(["--recipe", recipe] if recipe else [])]
+    infos = soup(list(checkpoints), out, portable_command(words), recipe)
     n, method = len(checkpoints), infos["method"]
     click.echo(f"{out}: the mean of {n} {method} checkpoints ({infos['samples_total']} samples in all)")

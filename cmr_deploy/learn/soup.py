@@ -36,7 +36,17 @@ def _member(path: Path) -> dict:
     stages = (obj.get("infos") or {}).get("stages")
     if not isinstance(stages, list) or not stages or not all(isinstance(s, dict) for s in stages):
         raise CmrError(f"{path}: infos carry no 'stages' record (not written by cmr-train), so its lineage is unknown")
+    for i, st in enumerate(stages):
+        if not _count(st.get("samples", 0)) or not isinstance(st.get("wall_s", 0.0), (int, float)):
+            raise CmrError(f"{path}: infos.stages[{i}] has samples {st.get('samples')!r} and wall_s "
+                           f"{st.get('wall_s')!r}, expected a count and seconds")  # fmt: skip
+    if not _count(obj.get("iter", 0)):
+        raise CmrError(f"{path}: 'iter' is {obj.get('iter')!r}, expected an iteration count")
     return obj
+
+
+def _count(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x >= 0
 
 
 def _common_prefix(lists: list[list]) -> list:
@@ -46,9 +56,10 @@ def _common_prefix(lists: list[list]) -> list:
     return lists[0][:n]
 
 
-def soup(paths: list[Path], out: Path, command: str) -> dict:
+def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) -> dict:
     """Average the weights of `paths` (>= 2 fine-tunes of one checkpoint) into the checkpoint `out`;
-    returns its infos. `command` is recorded as the soup's stage."""
+    returns its infos. `command` is recorded as the soup's stage, `recipe` (default: the first
+    member's) as its recipe."""
     if len(paths) < 2:
         raise CmrError(f"soup: {len(paths)} checkpoint given, expected 2 or more")
     if len({p.resolve() for p in paths}) < len(paths):
@@ -69,7 +80,7 @@ def soup(paths: list[Path], out: Path, command: str) -> dict:
     state = {k: sum(o["model_state_dict"][k] for o in objs) / len(objs) for k in first["model_state_dict"]}
     model, contract = checkpoint.load_project({**first, "model_state_dict": state}, str(out))
     own = [s[len(prefix) :] for s in stage_lists]  # each member's stages after the common checkpoint
-    samples = int(sum(st.get("samples", 0) for s in own for st in s))
+    samples = sum(st.get("samples", 0) for s in own for st in s)
     stage = {
         "command": command,
         "samples": samples,
@@ -78,12 +89,12 @@ def soup(paths: list[Path], out: Path, command: str) -> dict:
     }
     infos = {
         "method": model.cfg.method,
-        "recipe": first["infos"].get("recipe", ""),
+        "recipe": first["infos"].get("recipe", "") if recipe is None else recipe,
         "command": command,
         "soup_of": [str(p) for p in paths],
         "stages": [*prefix, stage],
-        "samples_total": int(sum(st.get("samples", 0) for st in prefix)) + samples,
+        "samples_total": sum(st.get("samples", 0) for st in prefix) + samples,
     }
     infos = portable_infos(infos)
-    checkpoint.save(out, model, contract, None, max(int(o.get("iter", 0)) for o in objs), infos)
+    checkpoint.save(out, model, contract, None, max(o.get("iter", 0) for o in objs), infos)
     return infos

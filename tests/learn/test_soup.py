@@ -39,7 +39,7 @@ def two(tmp_path, contract):
 def test_soup_is_the_mean_and_keeps_the_lineage(two, tmp_path):
     a, b = two
     out = tmp_path / "soup.pt"
-    r = invoke(soup_cli, [a, b, "-o", out])
+    r = invoke(soup_cli, [a, b, "-o", out, "--recipe", "v8"])
     assert r.exit_code == 0, r.output
     got, wa, wb = (torch.load(p, weights_only=True)["model_state_dict"] for p in (out, a, b))
     assert got.keys() == wa.keys()
@@ -48,6 +48,7 @@ def test_soup_is_the_mean_and_keeps_the_lineage(two, tmp_path):
     assert not torch.allclose(got["actor.0.weight"], wa["actor.0.weight"])  # the members differ
     infos = torch.load(out, weights_only=True)["infos"]
     assert infos["stages"][0] == BASE and len(infos["stages"]) == 2
+    assert infos["recipe"] == "v8" and infos["command"].endswith("--recipe v8")
     soup_stage = infos["stages"][1]
     assert [m["stages"][0]["samples"] for m in soup_stage["members"]] == [200, 300]
     assert soup_stage["samples"] == 500 and infos["samples_total"] == 1500
@@ -63,6 +64,7 @@ def test_the_common_checkpoint_may_be_a_member(tmp_path, contract):
     out = tmp_path / "soup.pt"
     assert invoke(soup_cli, [base, a, "-o", out]).exit_code == 0
     infos = torch.load(out, weights_only=True)["infos"]
+    assert infos["recipe"] == "r"  # the first member's
     assert infos["samples_total"] == 1200 and [m["stages"] for m in infos["stages"][1]["members"]][0] == []
 
 
@@ -81,6 +83,7 @@ def test_refusals_write_nothing(two, tmp_path, contract):
     obj = torch.load(renamed, weights_only=True)
     obj["cmr"]["contract"]["name"] = "another"
     torch.save(obj, renamed)
+    junk = member(tmp_path / "junk.pt", contract, 8, [{**BASE, "samples": "many"}])
     nan = tmp_path / "nan.pt"
     member(nan, contract, 6, [BASE])
     obj = torch.load(nan, weights_only=True)
@@ -94,6 +97,7 @@ def test_refusals_write_nothing(two, tmp_path, contract):
         ([a, renamed], "another contract"),
         ([a, bare], "no 'stages' record"),
         ([a, nan], "'actor.0.bias' is not finite"),
+        ([a, junk], "infos.stages[0] has samples 'many'"),
         ([a, tmp_path / "missing.pt"], "not found"),
     ]
     for args, needle in cases:
