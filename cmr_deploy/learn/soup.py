@@ -3,9 +3,10 @@
 Two runs of one DAgger stage that differ only in their seed differ in falls as much as any option tried
 (results/pilots_12dof/README.md). Averaging the weights of several fine-tunes of one checkpoint reduces
 that run-to-run spread without training. It works only where the networks stay in one basin of the
-loss, which fine-tunes of a common checkpoint do; weights of unrelated runs do not average into a
-network that walks. So the members must share method, architecture, observation contract and their
-recipe's stages up to a common checkpoint (the `stages` record every cmr-train run keeps in its infos).
+loss, which fine-tunes of a common checkpoint do; unrelated runs' hidden units are not aligned, so
+their mean has no reason to walk. So the members must share method, architecture, observation
+contract and their recipe's stages up to a common checkpoint (the `stages` record every cmr-train run
+keeps in its infos).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def _member(path: Path) -> dict:
     for k, v in state.items():
         if not v.is_floating_point() or not bool(torch.isfinite(v).all()):
             raise CmrError(f"{path}: weight '{k}' is not finite floating point")
-    stages = (obj.get("infos") or {}).get("stages")
+    infos = obj.get("infos")
+    stages = infos.get("stages") if isinstance(infos, dict) else None
     if not isinstance(stages, list) or not stages or not all(isinstance(s, dict) for s in stages):
         raise CmrError(f"{path}: infos carry no 'stages' record (not written by cmr-train), so its lineage is unknown")
     for i, st in enumerate(stages):
@@ -62,9 +64,10 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) 
     member's) as its recipe."""
     if len(paths) < 2:
         raise CmrError(f"soup: {len(paths)} checkpoint given, expected 2 or more")
-    if len({p.resolve() for p in paths}) < len(paths):
-        raise CmrError("soup: a checkpoint is given twice (it would weigh double)")
     objs = [_member(p) for p in paths]
+    sha = [sha256_file(p) for p in paths]
+    if len(set(sha)) < len(paths):  # the same file twice, or a copy of it
+        raise CmrError("soup: a checkpoint is given twice (it would weigh double)")
     first, where = objs[0], paths[0]
     for p, o in zip(paths[1:], objs[1:]):
         for key in ("arch", "contract"):
@@ -85,7 +88,7 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) 
         "command": command,
         "samples": samples,
         "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
-        "members": [{"file": str(p), "sha256": sha256_file(p), "stages": s} for p, s in zip(paths, own)],
+        "members": [{"file": str(p), "sha256": h, "stages": s} for p, h, s in zip(paths, sha, own)],
     }
     infos = {
         "method": model.cfg.method,

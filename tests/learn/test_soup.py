@@ -73,11 +73,16 @@ def test_refusals_write_nothing(two, tmp_path, contract):
     out = tmp_path / "soup.pt"
     other = member(tmp_path / "other.pt", contract, 3, [{"command": "cmr-train --seed 9", "samples": 5, "wall_s": 1.0}])
     him = member(tmp_path / "him.pt", contract, 4, [BASE], method="him")
+    copy = tmp_path / "copy.pt"
+    copy.write_bytes(a.read_bytes())
     bare = tmp_path / "bare.pt"
     member(bare, contract, 5, [BASE])
     obj = torch.load(bare, weights_only=True)
     obj["infos"] = {}
     torch.save(obj, bare)
+    listed = tmp_path / "listed.pt"
+    obj["infos"] = ["not", "a", "dict"]
+    torch.save(obj, listed)
     renamed = tmp_path / "renamed.pt"
     member(renamed, contract, 7, [BASE])
     obj = torch.load(renamed, weights_only=True)
@@ -92,10 +97,12 @@ def test_refusals_write_nothing(two, tmp_path, contract):
     cases = [
         ([a], "1 checkpoint given, expected 2"),
         ([a, a], "given twice"),
+        ([a, copy], "given twice"),
         ([a, other], "share no training stage"),
         ([a, him], "another arch"),
         ([a, renamed], "another contract"),
         ([a, bare], "no 'stages' record"),
+        ([a, listed], "no 'stages' record"),
         ([a, nan], "'actor.0.bias' is not finite"),
         ([a, junk], "infos.stages[0] has samples 'many'"),
         ([a, tmp_path / "missing.pt"], "not found"),
