@@ -35,8 +35,8 @@
 #           whose run had not finished when the shipped soup was made); S11 each. The student is the
 #           soup of stage 10 and its stage-11 runs (cmr-soup: every weight the mean of theirs), because
 #           two runs of one stage differ by seed as much as any option did (pilots on tuning seeds 41-48:
-#           8 uneven falls of 512 against stage 10's 12; fresh seeds 131-134 and 141-144: 6 of 512
-#           against 15).
+#           8 uneven falls of 512 against stage 10's 12; twelve fresh seeds, 131-154: 7 of 768
+#           against 22).
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
 # (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
 # (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9, fair12-v7 stages 1-10
