@@ -83,10 +83,9 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) 
     state = {k: sum(o["model_state_dict"][k] for o in objs) / len(objs) for k in first["model_state_dict"]}
     model, contract = checkpoint.load_project({**first, "model_state_dict": state}, str(out))
     own = [s[len(prefix) :] for s in stage_lists]  # each member's stages after the common checkpoint
-    samples = sum(st.get("samples", 0) for s in own for st in s)
     stage = {
         "command": command,
-        "samples": samples,
+        "samples": sum(st.get("samples", 0) for s in own for st in s),
         "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
         "members": [{"file": str(p), "sha256": h, "stages": s} for p, h, s in zip(paths, sha, own)],
     }
@@ -96,7 +95,7 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) 
         "command": command,
         "soup_of": [str(p) for p in paths],
         "stages": [*prefix, stage],
-        "samples_total": sum(st.get("samples", 0) for st in prefix) + samples,
+        "samples_total": sum(st.get("samples", 0) for st in [*prefix, stage]),
     }
     infos = portable_infos(infos)
     checkpoint.save(out, model, contract, None, max(o.get("iter", 0) for o in objs), infos)
