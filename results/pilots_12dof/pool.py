@@ -59,8 +59,9 @@ def paired(label: str, base: str, seeds: list[int]) -> None:
             b = [ratio(load(base, s), m, k) for s in seeds]
             d = [x - y for x, y in zip(a, b, strict=True)]
             mean = sum(d) / len(d)
-            se = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1) / len(d)) if len(d) > 1 else float("nan")
-            cells.append(f"{k} {sum(a) / len(a):.3f} vs {sum(b) / len(b):.3f} ({mean / se:+.1f} se)")
+            se = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1) / len(d)) if len(d) > 1 else 0.0
+            z = f"{mean / se:+.1f} se" if se > 0 else "se n/a"  # one seed, or identical differences
+            cells.append(f"{k} {sum(a) / len(a):.3f} vs {sum(b) / len(b):.3f} ({z})")
         print(f"  {m:6s} " + "; ".join(cells))
 
 
