@@ -22,8 +22,9 @@ SETTINGS = ("flat/I", "uneven/I", "flat/I/held", "flat/IV")
 RULE = ("flat/I", "uneven/I")
 
 
-def load(label: str, seed: int) -> dict:
-    return json.loads((HERE / f"acceptance_{label}_seed{seed}.json").read_text())["results"]
+def load(label: str, seeds: list[int]) -> dict[int, dict]:
+    """Each seed's results of acceptance_LABEL_seed<S>.json, read once."""
+    return {s: json.loads((HERE / f"acceptance_{label}_seed{s}.json").read_text())["results"] for s in seeds}
 
 
 def ratio(res: dict, method: str, setting: str) -> float:
@@ -36,27 +37,26 @@ def passes(res: dict, method: str) -> bool:
     return all(res[method][k]["falls"] == 0 and ratio(res, method, k) <= 1.25 for k in RULE)
 
 
-def summary(label: str, seeds: list[int]) -> None:
-    runs = {s: load(label, s) for s in seeds}
-    print(f"{label}: {len(seeds)} seeds")
+def summary(label: str, runs: dict[int, dict]) -> None:
+    print(f"{label}: {len(runs)} seeds")
     for p in ("teacher", *STUDENTS):
         falls = {k: sum(r[p][k]["falls"] for r in runs.values()) for k in SETTINGS}
-        n = 16 * len(seeds)
+        n = 16 * len(runs)
         line = ", ".join(f"{k} {v}/{n}" for k, v in falls.items())
         ok = "" if p == "teacher" else f"; passes on {sum(passes(r, p) for r in runs.values())}"
         print(f"  {p:8s} falls {line}{ok}")
     both = [s for s, r in runs.items() if all(passes(r, m) for m in STUDENTS)]
     unev = sum(r[m]["uneven/I"]["falls"] for r in runs.values() for m in STUDENTS)
-    print(f"  all four pass on {len(both)} {both}; students' uneven falls {unev}/{64 * len(seeds)}")
+    print(f"  all four pass on {len(both)} {both}; students' uneven falls {unev}/{64 * len(runs)}")
 
 
-def paired(label: str, base: str, seeds: list[int]) -> None:
+def paired(label: str, runs: dict[int, dict], base: str, base_runs: dict[int, dict]) -> None:
     print(f"tracking ratio to the teacher, {label} - {base}, mean over seeds (se of the paired mean):")
     for m in STUDENTS:
         cells = []
         for k in ("flat/I", "uneven/I", "flat/I/held"):
-            a = [ratio(load(label, s), m, k) for s in seeds]
-            b = [ratio(load(base, s), m, k) for s in seeds]
+            a = [ratio(r, m, k) for r in runs.values()]
+            b = [ratio(base_runs[s], m, k) for s in runs]
             d = [x - y for x, y in zip(a, b, strict=True)]
             mean = sum(d) / len(d)
             se = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1) / len(d)) if len(d) > 1 else 0.0
@@ -71,10 +71,12 @@ def main() -> None:
     ap.add_argument("base", nargs="?")
     ap.add_argument("--seeds", type=int, nargs="+", required=True)
     a = ap.parse_args()
-    summary(a.label, a.seeds)
+    runs = load(a.label, a.seeds)
+    summary(a.label, runs)
     if a.base:
-        summary(a.base, a.seeds)
-        paired(a.label, a.base, a.seeds)
+        base_runs = load(a.base, a.seeds)
+        summary(a.base, base_runs)
+        paired(a.label, runs, a.base, base_runs)
 
 
 if __name__ == "__main__":
