@@ -1,12 +1,15 @@
 """Pool tools/acceptance.py's 12-DOF results over seeds: the figures checkpoints/README.md quotes.
 
-    python results/pilots_12dof/pool.py LABEL [BASE] --seeds 161 162 ...
+    python results/pilots_12dof/pool.py LABEL [BASE] --seeds 161 162 ... [--alias OTHER ...]
 
-Reads acceptance_LABEL_seed<S>.json here (and BASE's on the same seeds). Prints, per policy, falls
-pooled over the seeds for each setting, the seeds on which each student and all four together pass the
-issue's rule (0 falls on flat/I and uneven/I, tracking_error_lin <= 1.25x the teacher's), and with BASE
-the paired difference of each student's tracking ratio to the teacher, LABEL - BASE, in standard errors
-of the mean over seeds.
+Reads acceptance_LABEL_seed<S>.json here (and BASE's on the same seeds); where LABEL has no file for a
+seed, acceptance_OTHER_seed<S>.json of the first --alias that has one (the same weights under an earlier
+name: soup4 is fair12-v8 before it shipped). Prints, per policy, falls pooled over the seeds for each
+setting, the seeds on which each student (and the teacher itself) and all four together pass the issue's
+rule (0 falls on flat/I and uneven/I, tracking_error_lin <= 1.25x the teacher's), the students' uneven
+fall rate against the teacher's, and the chance that four students falling at the teacher's rate keep a
+seed's 64 uneven episodes fall-free; with BASE the paired difference of each student's tracking ratio to
+the teacher, LABEL - BASE, in standard errors of the mean over seeds.
 """
 
 from __future__ import annotations
@@ -22,9 +25,22 @@ SETTINGS = ("flat/I", "uneven/I", "flat/I/held", "flat/IV")
 RULE = ("flat/I", "uneven/I")
 
 
-def load(label: str, seeds: list[int]) -> dict[int, dict]:
-    """Each seed's results of acceptance_LABEL_seed<S>.json, read once."""
-    return {s: json.loads((HERE / f"acceptance_{label}_seed{s}.json").read_text())["results"] for s in seeds}
+def load(label: str, seeds: list[int], aliases: tuple[str, ...] = ()) -> dict[int, dict]:
+    """Each seed's results of acceptance_LABEL_seed<S>.json (or the first alias's), read once."""
+    runs = {}
+    for s in seeds:
+        files = [HERE / f"acceptance_{x}_seed{s}.json" for x in (label, *aliases)]
+        found = next((f for f in files if f.is_file()), files[0])  # none: the error names LABEL's file
+        runs[s] = json.loads(found.read_text())["results"]
+    return runs
+
+
+def rate_gap(k1: int, n1: int, k2: int, n2: int) -> float:
+    """(p1 - p2) in standard errors of the pooled two-proportion test: se = sqrt(p (1 - p) (1/n1 + 1/n2)),
+    p = (k1 + k2) / (n1 + n2)."""
+    p = (k1 + k2) / (n1 + n2)
+    se = math.sqrt(p * (1.0 - p) * (1.0 / n1 + 1.0 / n2))
+    return (k1 / n1 - k2 / n2) / se if se > 0 else 0.0
 
 
 def ratio(res: dict, method: str, setting: str) -> float:
@@ -39,15 +55,23 @@ def passes(res: dict, method: str) -> bool:
 
 def summary(label: str, runs: dict[int, dict]) -> None:
     print(f"{label}: {len(runs)} seeds")
+    n = 16 * len(runs)
+    t = sum(r["teacher"]["uneven/I"]["falls"] for r in runs.values())
     for p in ("teacher", *STUDENTS):
         falls = {k: sum(r[p][k]["falls"] for r in runs.values()) for k in SETTINGS}
-        n = 16 * len(runs)
         line = ", ".join(f"{k} {v}/{n}" for k, v in falls.items())
-        ok = "" if p == "teacher" else f"; passes on {sum(passes(r, p) for r in runs.values())}"
-        print(f"  {p:8s} falls {line}{ok}")
+        gap = "" if p == "teacher" else f" (uneven {rate_gap(falls['uneven/I'], n, t, n):+.1f} se from the teacher)"
+        print(f"  {p:8s} falls {line}{gap}; passes on {sum(passes(r, p) for r in runs.values())}")
     both = [s for s, r in runs.items() if all(passes(r, m) for m in STUDENTS)]
     unev = sum(r[m]["uneven/I"]["falls"] for r in runs.values() for m in STUDENTS)
-    print(f"  all four pass on {len(both)} {both}; students' uneven falls {unev}/{64 * len(runs)}")
+    n *= 4
+    print(f"  all four pass on {len(both)} {both}")
+    print(
+        f"  uneven/I falls: students {unev}/{n} ({100 * unev / n:.2f} %), teacher {t}/{n // 4}"
+        f" ({400 * t / n:.2f} %): {rate_gap(unev, n, t, n // 4):+.1f} se (pooled two-proportion)"
+    )
+    # P(a seed's 64 uneven episodes fall-free) = (1 - p)^64, p the teacher's rate per episode
+    print(f"  four students at the teacher's rate: a seed's 64 uneven episodes fall-free {(1 - 4 * t / n) ** 64:.2f}")
 
 
 def paired(label: str, runs: dict[int, dict], base: str, base_runs: dict[int, dict]) -> None:
@@ -70,8 +94,9 @@ def main() -> None:
     ap.add_argument("label")
     ap.add_argument("base", nargs="?")
     ap.add_argument("--seeds", type=int, nargs="+", required=True)
+    ap.add_argument("--alias", action="append", default=[], help="LABEL's policies under another name")
     a = ap.parse_args()
-    runs = load(a.label, a.seeds)
+    runs = load(a.label, a.seeds, tuple(a.alias))
     summary(a.label, runs)
     if a.base:
         base_runs = load(a.base, a.seeds)
