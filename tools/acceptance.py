@@ -2,7 +2,8 @@
 
 Runs cmr-sim2sim's evaluation, 16 episodes x 20 s of random commands (one run of `--seed`, default 0),
 for the teacher and every export/<method>_g1_29dof.onnx present: flat and uneven terrain under noise
-case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json and prints markdown.
+case I, and flat under cases III, IV, V. Writes checkpoints/acceptance.json (with the versions of the
+libraries that decide the numbers, and the git commit) and prints markdown.
 
     python tools/acceptance.py [--episodes 16] [--workers 2] [--seed 0] [--policy METHOD=FILE.onnx ... --out FILE.json]
 
@@ -143,7 +144,11 @@ def main() -> None:
         )
     print("\n".join(lines + [""] + verdict))
     if out is not None:
-        atomic_write_json(out, {"episodes": n, "seed": args.seed, "results": results, "verdict": verdict})
+        from cmr_deploy.evaluate.provenance import git_commit, versions
+
+        # the versions decide the episodes (MuJoCo 4.1 and 4.2 step one policy differently)
+        record = {"episodes": n, "seed": args.seed, "results": results, "verdict": verdict}
+        atomic_write_json(out, {**record, "versions": versions(), "git_commit": git_commit()})
 
 
 if __name__ == "__main__":
