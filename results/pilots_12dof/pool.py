@@ -64,14 +64,13 @@ def summary(label: str, runs: dict[int, dict]) -> None:
         print(f"  {p:8s} falls {line}{gap}; passes on {sum(passes(r, p) for r in runs.values())}")
     both = [s for s, r in runs.items() if all(passes(r, m) for m in STUDENTS)]
     unev = sum(r[m]["uneven/I"]["falls"] for r in runs.values() for m in STUDENTS)
-    n *= 4
     print(f"  all four pass on {len(both)} {both}")
     print(
-        f"  uneven/I falls: students {unev}/{n} ({100 * unev / n:.2f} %), teacher {t}/{n // 4}"
-        f" ({400 * t / n:.2f} %): {rate_gap(unev, n, t, n // 4):+.1f} se (pooled two-proportion)"
+        f"  uneven/I falls: students {unev}/{4 * n} ({100 * unev / (4 * n):.2f} %), teacher {t}/{n}"
+        f" ({100 * t / n:.2f} %): {rate_gap(unev, 4 * n, t, n):+.1f} se (pooled two-proportion)"
     )
-    # P(a seed's 64 uneven episodes fall-free) = (1 - p)^64, p the teacher's rate per episode
-    print(f"  four students at the teacher's rate: a seed's 64 uneven episodes fall-free {(1 - 4 * t / n) ** 64:.2f}")
+    # P(a seed's 64 uneven episodes fall-free) = (1 - p)^64, p = t / n the teacher's rate per episode
+    print(f"  four students at the teacher's rate: a seed's 64 uneven episodes fall-free {(1 - t / n) ** 64:.2f}")
 
 
 def paired(label: str, runs: dict[int, dict], base: str, base_runs: dict[int, dict]) -> None:

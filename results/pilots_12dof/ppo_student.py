@@ -211,7 +211,8 @@ def main() -> None:
     out["model_state_dict"] = policy.model.state_dict()
     out["optimizer_state_dict"] = {}
     infos = dict(obj.get("infos", {}))
-    infos["ppo_pilot"] = json.dumps({"from": Path(a.ckpt).name, "iterations": it, "samples": samples, **vars(a)})
+    options = {k: v for k, v in vars(a).items() if k not in ("ckpt", "out")}  # no path of this machine
+    infos["ppo_pilot"] = json.dumps({"from": Path(a.ckpt).name, "iterations": it, "samples": samples, **options})
     out["infos"] = infos
     buf = io.BytesIO()
     torch.save(out, buf)
