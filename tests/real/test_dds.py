@@ -101,7 +101,12 @@ def test_runtime_reads_the_height_map_topic(tmp_path):
     used = int(re.search(r"height maps used (\d+)", r.stderr).group(1))
     assert used >= 48, r.stderr  # 1 s of policy at 50 Hz
     maps = read_log(log)["rt/heightmap"]
-    assert len(maps) >= 40 and all(m.heights.shape == (15, 15) for _, m in maps)  # a new map at most steps
+    assert all(m.heights.shape == (15, 15) for _, m in maps)
+    # the maps keep coming: a new one at more than half the ~50 policy steps (two free-running 50 Hz
+    # clocks and a keep-last-1 reader: a step between two maps reuses one, the next skips one, more so
+    # on a loaded machine) and never 100 ms of emulator time without one (the runtime damps at 250 ms)
+    gaps = np.diff([m.tick for _, m in maps])
+    assert len(maps) > 25 and gaps.max() <= 100, (len(maps), np.unique(gaps, return_counts=True))
     raw = wire.HEIGHT_MAP_LAYOUT.to_cdr(maps[-1][1])
     back = HeightMap_.deserialize(raw)
     assert (back.rows, back.cols, back.tick) == (15, 15, maps[-1][1].tick)
