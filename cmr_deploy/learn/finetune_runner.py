@@ -27,6 +27,19 @@ from cmr_deploy.learn.nn.perceptive import layer_spec
 from cmr_deploy.learn.ppo_rollout import worker_collector
 
 
+def exchange(pipes: list, policy: nn.Module) -> list[dict]:
+    """Send the policy's weights to every rollout worker; their rollouts, in worker order."""
+    state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+    for pipe in pipes:
+        pipe.send((state,))
+    return [pipe.recv() for pipe in pipes]
+
+
+def merge(res: list[dict]) -> dict:
+    """The workers' rollouts as one batch, environments side by side ([T, E] and [T + 1, E] for priv)."""
+    return {k: np.concatenate([r[k] for r in res], axis=1) for k in ("obs", "priv", "act", "mu", "logp", "rew", "done")}
+
+
 def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     """Run PPO fine-tuning; write the checkpoint (and its resumable state every save_every iterations)."""
     for p in (cfg.teacher, cfg.teacher_contract):
@@ -94,16 +107,10 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     torch.set_num_threads(2)
     try:
         for it in range(it0, cfg.iterations):
-            state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
             t0 = time.perf_counter()
-            for pipe in pipes:
-                pipe.send((state,))
-            res = [pipe.recv() for pipe in pipes]
+            res = exchange(pipes, policy)
             t1 = time.perf_counter()
-            batch = {
-                k: np.concatenate([r[k] for r in res], axis=1) for k in ("obs", "act", "mu", "logp", "rew", "done")
-            }
-            batch["priv"] = np.concatenate([r["priv"] for r in res], axis=1)
+            batch = merge(res)
             samples += batch["rew"].size
             levels = [r["levels"] for r in res]
             policy.train()

@@ -31,7 +31,8 @@ from torch import nn
 
 from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.learn import workers
-from cmr_deploy.learn.finetune import FinetuneConfig, set_step_sizes, update
+from cmr_deploy.learn.finetune import FinetuneConfig, update
+from cmr_deploy.learn.finetune_runner import exchange, merge
 from cmr_deploy.learn.layout import group_sizes, split_even
 from cmr_deploy.learn.nn.checkpoint import load_project, read
 from cmr_deploy.learn.nn.models import ActorCritic, mlp
@@ -87,13 +88,12 @@ class ScheduleGroup(PPOGroup):
 
     def reset(self, i: int) -> None:
         super().reset(i)
-        sched = getattr(self, "sched", None)
-        if sched is None or sched.shape[1] != self.n_steps:
-            self.sched = np.zeros((self.n, self.n_steps, 3))
+        if getattr(self, "sched", None) is None:  # PPOGroup.build resets before a subclass could allocate
+            self.sched, self.rows = np.zeros((self.n, self.n_steps, 3)), np.arange(self.n)
         self.sched[i] = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
 
     def command(self) -> np.ndarray:
-        return self.sched[np.arange(self.n), np.minimum(self.t, self.n_steps - 1)]
+        return self.sched[self.rows, self.t]  # t < n_steps: step restarts an episode at its last step
 
     def curriculum(self) -> None:  # fixed difficulty
         self.outcomes = []
@@ -151,7 +151,7 @@ def main() -> None:
         ppo=PPOConfig(lr_min=1e-7, entropy_coef=0.0),
     )
     torch.manual_seed(cfg.seed)
-    policy, contract, obj = build(a.ckpt, cfg.init_std)
+    policy, _, obj = build(a.ckpt, cfg.init_std)
     teacher = Mean(policy.model)
     opt = torch.optim.Adam(
         [
@@ -172,18 +172,11 @@ def main() -> None:
     torch.set_num_threads(2)
     try:
         while time.time() - t0 < a.minutes * 60:
-            state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
-            for pipe in pipes:
-                pipe.send((state,))
-            res = [pipe.recv() for pipe in pipes]
-            batch = {
-                k: np.concatenate([r[k] for r in res], axis=1) for k in ("obs", "act", "mu", "logp", "rew", "done")
-            }
-            batch["priv"] = np.concatenate([r["priv"] for r in res], axis=1)
+            res = exchange(pipes, policy)
+            batch = merge(res)
             samples += batch["rew"].size
             for r in res:
                 ended += r["episodes"]
-            set_step_sizes(opt, lr, cfg)
             policy.train()
             lr, terms = update(policy, opt, batch, cfg, lr, actor=it >= cfg.critic_warmup, teacher=teacher)
             it += 1
@@ -207,6 +200,7 @@ def main() -> None:
                 print(json.dumps(line), flush=True)
     finally:
         workers.stop(pipes, procs)
+        log.close()
     out = dict(obj)
     out["model_state_dict"] = policy.model.state_dict()
     out["optimizer_state_dict"] = {}
