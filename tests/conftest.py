@@ -1,7 +1,12 @@
-"""Shared fixtures: paths to ../shared data (skipped when absent) and tiny generated ONNX policies."""
+"""Shared fixtures: paths to ../shared data (skipped when absent, a failure in CI) and tiny generated ONNX
+policies; in CI (CI=true) what the suite must have is checked up front; and at the session's end no
+process the tests started may outlive them."""
 
 from __future__ import annotations
 
+import os
+import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -12,19 +17,98 @@ FIXTURES = ROOT / "tests" / "fixtures"
 TEACHER_ONNX = SHARED / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = FIXTURES / "teacher_g1_29dof.toml"
 REFERENCE_G1 = SHARED / "reference" / "g1" / "g1.xml"
+IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+# every process this run starts inherits this mark (grandchildren reparented to init included), so the
+# session's end can find the ones left running by reading /proc/*/environ
+RUN_MARK = "CMR_TEST_RUN"
+os.environ.setdefault(RUN_MARK, uuid.uuid4().hex)
+
+
+def need(ok: bool, why: str) -> None:
+    """Skip a test whose prerequisite is missing; in CI, fail it instead (CI must have everything)."""
+    if not ok:
+        (pytest.fail if IN_CI else pytest.skip)(why)
+
+
+def _required() -> list[str]:
+    """What CI must have for the suite to mean anything: the missing ones, each in a line."""
+    import importlib.util
+    import shutil
+
+    missing = [f"../shared/{p.relative_to(SHARED)}" for p in (TEACHER_ONNX, REFERENCE_G1) if not p.is_file()]
+    for mod in ("torch", "onnxscript", "cyclonedds", "unitree_sdk2py", "mcap", "playwright", "ray", "sklearn"):
+        if importlib.util.find_spec(mod) is None:
+            missing.append(f"python module {mod}")
+    try:  # the DDS stack must import, not only be installed (a broken install skipped 29 tests once)
+        import unitree_sdk2py.idl.unitree_hg.msg.dds_  # noqa: F401
+    except Exception as e:  # noqa: BLE001 - any failure to import is the finding
+        missing.append(f"unitree_sdk2py's types do not import ({type(e).__name__}: {e})")
+    if not any(shutil.which(c) for c in ("chromium", "chromium-browser", "google-chrome")):
+        missing.append("Chromium (tools/install_chromium.sh)")
+    return missing
+
+
+def pytest_sessionstart(session):
+    if IN_CI and not hasattr(session.config, "workerinput"):
+        missing = _required()
+        if missing:
+            raise pytest.UsageError("CI=true but the suite's prerequisites are missing: " + "; ".join(missing))
+
+
+def _left_running(mark: str) -> list[tuple[int, str]]:
+    """(pid, command line) of the processes other than this one whose environment carries `mark`."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            env = (d / "environ").read_bytes()
+            if f"{RUN_MARK}={mark}".encode() not in env.split(b"\0"):
+                continue
+            if (d / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                continue  # a zombie: exited, only not yet reaped
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:
+            continue
+        out.append((int(d.name), cmd))
+    return out
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the run when a process the tests started is still running at its end (after a grace of a
+    few seconds for ones that are exiting), naming each; then end them, so nothing outlives the run."""
+    if hasattr(session.config, "workerinput") or not Path("/proc/self/environ").is_file():
+        return  # an xdist worker (its own children are checked by the controller, after it ends)
+    mark = os.environ[RUN_MARK]
+    deadline = time.monotonic() + 5.0
+    left = _left_running(mark)
+    while left and time.monotonic() < deadline:  # xdist's workers and killed children take a moment to go
+        time.sleep(0.2)
+        left = _left_running(mark)
+    if not left:
+        return
+    import signal
+
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    for pid, cmd in left:
+        line = f"process left running by the tests: pid {pid}: {cmd[:300]}"
+        reporter.write_line(line, red=True) if reporter else print(line)
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture
 def teacher_onnx() -> Path:
-    if not TEACHER_ONNX.is_file():
-        pytest.skip("../shared/teachers/ppo_g1_29dof.onnx is absent")
+    need(TEACHER_ONNX.is_file(), "../shared/teachers/ppo_g1_29dof.onnx is absent")
     return TEACHER_ONNX
 
 
 @pytest.fixture
 def reference_g1() -> Path:
-    if not REFERENCE_G1.is_file():
-        pytest.skip("../shared/reference/g1/g1.xml is absent")
+    need(REFERENCE_G1.is_file(), "../shared/reference/g1/g1.xml is absent")
     return REFERENCE_G1
 
 

@@ -63,3 +63,36 @@ def linear_policy(
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
+
+
+def nan_on_command_policy(path: Path, contract: PolicyContract, vx_above: float) -> Path:
+    """action = 0 until the commanded vx in the observation exceeds `vx_above`, NaN from then on
+    (0 * log(vx_above - vx)): a policy that goes non-finite mid-run, on the cue of a command script."""
+    a, _ = contract.term_slices()["command_lin_vel"]
+    scale = float(np.atleast_1d(next(t.scale for t in contract.terms if t.name == "command_lin_vel"))[0])
+    obs_dim, act_dim = contract.obs_dim, len(contract.action_joints)
+    inits = [
+        numpy_helper.from_array(np.zeros((obs_dim, act_dim), np.float32), "W"),
+        numpy_helper.from_array(np.array([a], np.int64), "start"),
+        numpy_helper.from_array(np.array([a + 1], np.int64), "end"),
+        numpy_helper.from_array(np.array([1], np.int64), "axis"),
+        numpy_helper.from_array(np.array(vx_above * scale, np.float32), "edge"),
+        numpy_helper.from_array(np.array(0.0, np.float32), "zero"),
+    ]
+    nodes = [
+        helper.make_node("MatMul", ["obs", "W"], ["a0"]),
+        helper.make_node("Slice", ["obs", "start", "end", "axis"], ["vx"]),
+        helper.make_node("Sub", ["edge", "vx"], ["room"]),
+        helper.make_node("Log", ["room"], ["lg"]),  # NaN once room < 0 (-inf at 0: 0 * -inf is NaN)
+        helper.make_node("Mul", ["lg", "zero"], ["poison"]),
+        helper.make_node("Add", ["a0", "poison"], ["action"]),
+    ]
+    graph = helper.make_graph(nodes, "nan_on_command", [helper.make_tensor_value_info("obs", TensorProto.FLOAT,
+                              ["batch", obs_dim])], [helper.make_tensor_value_info("action", TensorProto.FLOAT,
+                              ["batch", act_dim])], inits)  # fmt: skip
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    helper.set_model_props(model, {METADATA_KEY: contract.to_json()})
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path

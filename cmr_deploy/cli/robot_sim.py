@@ -26,12 +26,15 @@ from cmr_deploy.cli.common import command, one_line_errors
     help="s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
 )
 @click.option("--duration", default=0.0, show_default=True, type=float, help="s to run (0: until Ctrl-C).")
-@click.option("--remote", type=click.Path(path_type=Path), help="Wireless remote script (JSON: t, buttons, sticks).")
+@click.option(
+    "--remote", type=click.Path(path_type=Path), help="Remote script (JSON: t from the first LowCmd, buttons, sticks)."
+)
 @click.option(
     "--fault",
     "faults",
     multiple=True,
-    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, short, freeze_imu, stop, die (repeatable).",
+    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, short, freeze_imu, freeze_tick, map_stop, "
+    "stop, die; START s from the first LowCmd (repeatable).",
 )
 @click.option(
     "--height-map",

@@ -8,7 +8,9 @@ LowCmd, checks its CRC and `mode_machine` (frames that fail are dropped, as the 
 applies each enabled motor's PD with the latest command at every physics step (500 Hz):
 tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the joint's effort limit; a disabled
 motor (mode 0) or no command yet: no torque. A wireless remote is fed from a script of stick and
-button values.
+button values. The remote script's and the faults' times count from the first LowCmd the emulator
+accepts (the controller's start), so a rehearsal's presses and faults land in the same state of
+cmr-deploy however long either process took to start.
 
 What it does not: the robot's own controllers, motor dynamics beyond MuJoCo's armature and damping,
 sensor noise, the real network. It runs in real time (a deadline loop; overruns are counted); there is
@@ -19,10 +21,11 @@ after the first command that holds a pose (kp > 0: cmr-deploy's ramp), as a real
 gantry through damping, the ramp and the hold and is lowered as the policy takes over; the default
 3.5 s is cmr-deploy's ramp (2 s) and hold (1 s) and half a second of the policy.
 
-Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from start): drop (a fraction VALUE of
+Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from the first accepted LowCmd): drop (a fraction VALUE of
 LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
 crc (LowState sent with a wrong CRC), short (LowState frames cut to half their length), freeze_imu (the
-IMU stops changing), stop (no LowState from then on), die (the process exits).
+IMU stops changing), freeze_tick (LowState keeps coming with its tick stuck), map_stop (no rt/heightmap
+from then on), stop (no LowState from then on), die (the process exits).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from cmr_deploy.sim.sensors import HeightScanner
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
-FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "stop", "die")
+FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die")
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
 STAND = {"hip_pitch": -0.1, "knee": 0.3, "ankle_pitch": -0.2}  # rad: the pose it spawns in on the gantry
 BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
@@ -170,6 +173,7 @@ class Emulator:
         self.remote = load_remote(cfg.remote)
         self.t = 0.0
         self.enabled_at: float | None = None  # when a command first enabled the motors
+        self.started_at: float | None = None  # when the first LowCmd was accepted: the script's and faults' zero
         self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0}
         self.k = 0
         # the perturbation's wire-level axes: commands take effect action_latency_ms late; the IMU's biases
@@ -191,6 +195,8 @@ class Emulator:
         else:
             self.cmd = rec
         self.counts["cmd"] += 1
+        if self.started_at is None:
+            self.started_at = self.t
         mc = rec["motor_cmd"]
         if self.enabled_at is None and np.any((mc["mode"][: len(G1_MOTORS)] == 1) & (mc["kp"][: len(G1_MOTORS)] > 0)):
             self.enabled_at = self.t  # the first command that holds a pose (damping frames have kp 0)
@@ -240,9 +246,11 @@ class Emulator:
 
     def _state(self, tau: np.ndarray) -> np.ndarray:
         d, s, n = self.data, self.state, len(G1_MOTORS)
-        s["tick"] = int(round(self.t * 1000.0)) & 0xFFFFFFFF  # ms
+        faults = self.active_faults()
+        if "freeze_tick" not in faults:
+            s["tick"] = int(round(self.t * 1000.0)) & 0xFFFFFFFF  # ms
         imu = s["imu_state"]
-        frozen = any(f.kind == "freeze_imu" and f.active(self.t) for f in self.cfg.faults)
+        frozen = "freeze_imu" in faults
         if not frozen:
             qa = self.env.qadr
             quat = d.qpos[qa + 3 : qa + 7].copy()  # w, x, y, z: pelvis to world
@@ -264,9 +272,16 @@ class Emulator:
         ms["dq"][:n] = d.qvel[self.dadr]
         ms["tau_est"][:n] = tau
         ms["mode"][:n] = self.cmd["motor_cmd"]["mode"][:n]
-        if self.remote:
-            s["wireless_remote"] = _remote_at(self.remote, self.t)
+        if self.remote and self.started_at is not None:
+            s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at)
         return wire.sign(s)
+
+    def active_faults(self) -> dict[str, Fault]:
+        """The faults active now, by kind (none before the first accepted LowCmd: their times count from it)."""
+        if self.started_at is None:
+            return {}
+        t = self.t - self.started_at
+        return {f.kind: f for f in self.cfg.faults if f.active(t)}
 
     def height_map(self) -> wire.HeightMapMsg:
         """The ground around the pelvis now, on the scanner's grid (what cmr-sim2sim's height map samples,
@@ -306,7 +321,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 emu.accept(got[0])
             rec = emu.step()
             t = emu.t
-            active = {f.kind: f for f in cfg.faults if f.active(t)}
+            active = emu.active_faults()
             if "die" in active:
                 echo(f"fault: die at {t:.3f} s")
                 os._exit(3)
@@ -322,7 +337,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 copies = 2 if "duplicate" in active else 1
                 due = now + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
                 delayed.extend([(due, data)] * copies)
-            if maps is not None and k % 10 == 0 and "stop" not in active:  # 50 Hz
+            if maps is not None and k % 10 == 0 and not {"stop", "map_stop"} & active.keys():  # 50 Hz
                 maps.write_bytes(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))
             while delayed and delayed[0][0] <= now:
                 out.write_bytes(delayed.popleft()[1])

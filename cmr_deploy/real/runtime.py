@@ -190,8 +190,9 @@ class Runtime:
         if self.log is not None:
             self.log.event(kind="state", previous=self.state, state=state, why=why)
         self.state, self.t_state = state, time.monotonic()
-        if state == "ramp":
-            self.ramp_from = self.frame_q.copy()
+        if state == "ramp":  # from the pose measured now, per motor (not the last frame's q: damping's is 0)
+            self.ramp_from = np.clip(self.measured_q(), self.limits.q_lo, self.limits.q_hi)
+            self.last_q = self.ramp_from.copy()  # the slew limit counts from there, not from damping's q
         if state == "policy":
             self.builder.reset()
             if self.clock:
@@ -199,6 +200,10 @@ class Runtime:
             self.policy.reset()
             self.last_action[:] = 0.0
             self.t_policy = time.monotonic()
+
+    def measured_q(self) -> np.ndarray:
+        """rad per motor (motor order) in the newest accepted LowState."""
+        return np.asarray(self.rec["motor_state"]["q"][: len(G1_MOTORS)], float)
 
     def latch(self, why: str) -> None:
         if self.latched is None:
@@ -293,7 +298,6 @@ class Runtime:
         self.map_seen: float | None = None
         self.log = RunLog(cfg.log) if cfg.log else None
         self.cmd = wire.new_cmd()
-        self.frame_q = np.zeros(len(G1_MOTORS))
         self.last_q = None
         self.target_q = self.default_q.copy()
         stop = {"why": None}
@@ -313,7 +317,7 @@ class Runtime:
                 raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
                                "release the robot's own controller (or stop the other program) first")  # fmt: skip
             self.writer = bus.writer(wire.CMD_TOPIC)
-            self.frame_q = np.asarray(rec["motor_state"]["q"][: len(G1_MOTORS)], float)
+            self.rec = rec
             self.enter("damping", "first LowState received")
             try:
                 gc.collect()
@@ -441,7 +445,7 @@ class Runtime:
                 sent_policy = True
             else:
                 sent_policy = False
-            self.frame_q = self._send(self._frame(now))["q"]
+            self._send(self._frame(now))
             fresh = False
             if sent_policy:
                 t_sent = time.monotonic()

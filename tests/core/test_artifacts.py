@@ -6,15 +6,14 @@ import re
 import subprocess
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, need
 
 MACHINE_PATH = re.compile(r"(?<![\w.])/(?:tmp|work|root|home|Users)/")
 
 
 def tracked(*patterns: str) -> list:
     out = subprocess.run(["git", "ls-files", *patterns], cwd=ROOT, capture_output=True, text=True)
-    if out.returncode != 0:
-        pytest.skip("not a git checkout")
+    need(out.returncode == 0, "not a git checkout")
     return [ROOT / p for p in out.stdout.split()]
 
 

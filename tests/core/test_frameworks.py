@@ -10,7 +10,7 @@ import tomllib
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, SHARED
+from conftest import ROOT, SHARED, need
 from helpers import assert_refused, invoke
 from onnx_models import linear_policy
 
@@ -154,8 +154,7 @@ def test_unitree_rl_gym_round_trip(tmp_path, real):
 
 def test_the_real_unitree_rl_gym_config_gives_the_hand_written_contract():
     path = SHARED / "teachers" / "unitree_rl_gym_g1.yaml"
-    if not path.is_file():
-        pytest.skip("../shared/teachers/unitree_rl_gym_g1.yaml is absent")
+    need(path.is_file(), "../shared/teachers/unitree_rl_gym_g1.yaml is absent")
     same(load_contract_file(path), C.load_toml(EXAMPLES / "unitree_rl_gym_g1_12dof_lstm.toml"))
 
 

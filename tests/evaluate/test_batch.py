@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, TEACHER_ONNX, TEACHER_TOML
+from conftest import ROOT, TEACHER_ONNX, TEACHER_TOML, need
 
 from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
@@ -89,9 +89,9 @@ def test_a_fixed_batch_of_one_is_made_dynamic_only_where_rows_are_unchanged(tmp_
 TEACHER = TEACHER_ONNX
 
 
-@pytest.mark.skipif(not TEACHER.is_file(), reason="needs ../shared/teachers")
 def test_the_batch_one_teacher_batches_with_its_single_episodes_results():
     """The shared teacher declares batch 1; evaluation batches it, each episode bit-identical to alone."""
+    need(TEACHER.is_file(), "needs ../shared/teachers")
     from cmr_deploy.core import contract as C
 
     pol = OnnxPolicy(TEACHER, C.load_toml(TEACHER_TOML))

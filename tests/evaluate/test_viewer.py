@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import need
 from helpers import perceptive_contract
 from onnx_models import linear_policy
 from test_record import read
@@ -53,8 +54,7 @@ def rerun_cli() -> list[str]:
 
 def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        pytest.skip("no system Chromium (apt-get install chromium); .ci/run installs it")
+    need(chromium is not None, "no system Chromium (apt-get install chromium); .ci/run installs it")
     sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
     rrd = tmp_path / "run.rrd"
     r = sim2sim("--policy", latent_policy, "--terrain", "stairs_up", "--episodes", 2, "--duration", 1.0, "--rrd", rrd)

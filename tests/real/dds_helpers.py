@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real import wire
 
 _next = itertools.count()
@@ -98,3 +99,123 @@ def wait_for_states(bus, seconds: float, start_within: float = 60.0) -> list[np.
             got.append(x[0])
         time.sleep(0.0005)
     return got
+
+
+def damping(c: np.ndarray) -> bool:
+    """A damping frame on the wire: every motor enabled, kp 0 and kd > 0 (a limp frame, kd 0, is not)."""
+    mc, n = c["motor_cmd"], len(G1_MOTORS)
+    return bool(np.all(mc["mode"][:n] == 1) and np.all(mc["kp"][:n] == 0) and np.all(mc["kd"][:n] > 0))
+
+
+def stiff(c: np.ndarray) -> bool:
+    """A frame that holds a pose: some motor with kp > 0."""
+    return bool(np.any(c["motor_cmd"]["kp"][: len(G1_MOTORS)] > 0))
+
+
+class Live:
+    """cmr-deploy as a background process (stdin given, e.g. a pseudo-terminal), its stderr read line by
+    line, so a test can act when a state is entered."""
+
+    def __init__(self, dom: int, *args, stdin=subprocess.DEVNULL):
+        import threading
+
+        wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
+        cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
+               *wait, *map(str, args)]  # fmt: skip
+        self.p = subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self._t = threading.Thread(target=lambda: self.lines.extend(iter(self.p.stderr.readline, "")), daemon=True)
+        self._t.start()
+
+    def wait_for(self, needle: str, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(needle in ln for ln in self.lines):
+                return
+            if self.p.poll() is not None:
+                time.sleep(0.2)
+                break
+            time.sleep(0.02)
+        raise AssertionError(f"cmr-deploy never printed {needle!r}:\n" + "".join(self.lines))
+
+    def finish(self, timeout: float = 30.0) -> tuple[int, str]:
+        try:
+            self.p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            self.p.wait()
+        self._t.join(timeout=5)
+        return self.p.returncode, "".join(self.lines)
+
+
+_PARTICIPANTS: dict[int, tuple] = {}
+
+
+class WireListener:
+    """A listener of the test's own on a topic: Cyclone DDS with the vendor's IDL type, every sample kept
+    (KEEP_ALL), taken as the bytes on the wire with the time they were taken, decoded afterwards by the
+    vendor's own deserializer (`frames()`), whose CRC the vendor's CRC class checks. It shares nothing
+    with the runtime's reader, decoder or log."""
+
+    def __init__(self, dom: int, topic: str = wire.CMD_TOPIC):
+        import threading
+
+        from cyclonedds._clayer import ddspy_take
+        from cyclonedds.domain import Domain, DomainParticipant
+        from cyclonedds.qos import Policy, Qos
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
+
+        from cmr_deploy.real.dds import CONFIG
+
+        self.type = LowCmd_ if topic == wire.CMD_TOPIC else LowState_
+        if dom not in _PARTICIPANTS:  # one Cyclone domain per id and process
+            _PARTICIPANTS[dom] = (Domain(dom, CONFIG.format(iface="lo")), DomainParticipant(dom))
+        self._dp = _PARTICIPANTS[dom][1]
+        self._r = DataReader(self._dp, Topic(self._dp, topic, self.type), qos=Qos(Policy.History.KeepAll))
+        self._take, self._ref = ddspy_take, self._r._ref
+        self.raw: list[tuple[int, bytes]] = []
+        self._run = True
+        self._t = threading.Thread(target=self._loop, daemon=True)
+        self._t.start()
+
+    def _loop(self) -> None:
+        while self._run:
+            ret = self._take(self._ref, 0, 256)
+            if not isinstance(ret, int) and ret:
+                t = time.monotonic_ns()
+                self.raw.extend((t, data) for data, info in ret if info.valid_data)
+            time.sleep(0.0005)
+
+    def stop(self) -> None:
+        self._run = False
+        self._t.join(timeout=5)
+
+    def frames(self) -> list[tuple[int, object]]:
+        """(monotonic ns taken, the vendor's message) for every sample, its CRC checked by the vendor's CRC."""
+        from unitree_sdk2py.utils.crc import CRC
+
+        crc, out = CRC(), []
+        for t, data in self.raw:
+            m = self.type.deserialize(data)
+            assert m.crc == crc.Crc(m), "a frame on the wire with a bad CRC"
+            out.append((t, m))
+        return out
+
+
+def arrays(m, n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
+    """A vendor LowCmd_'s (or LowState_'s) per-motor fields as arrays over the G1's motors."""
+    ms = getattr(m, "motor_cmd", None) or m.motor_state
+    keys = ("mode", "q", "dq", "kp", "kd", "tau") if hasattr(m, "motor_cmd") else ("mode", "q", "dq", "tau_est")
+    return {k: np.array([getattr(x, k) for x in ms[:n]], float) for k in keys}
+
+
+def is_damping(m) -> bool:
+    """The vendor's LowCmd_ is a damping frame: every motor enabled, kp 0, kd > 0."""
+    a = arrays(m)
+    return bool(np.all(a["mode"] == 1) and np.all(a["kp"] == 0) and np.all(a["kd"] > 0))
+
+
+def is_stiff(m) -> bool:
+    return bool(np.any(arrays(m)["kp"] > 0))

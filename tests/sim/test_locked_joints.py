@@ -34,8 +34,8 @@ def twelve_dof(angles: dict[str, float] | None = None) -> C.PolicyContract:
 
 
 @pytest.mark.parametrize("robot", ["project", "reference"])
-def test_locked_joints_are_welded_at_their_angles(robot, reference_g1):
-    path = DEFAULT_ROBOT if robot == "project" else reference_g1
+def test_locked_joints_are_welded_at_their_angles(robot, request):
+    path = DEFAULT_ROBOT if robot == "project" else request.getfixturevalue("reference_g1")
     angles = {"left_shoulder_pitch_joint": 0.4, "right_elbow_joint": -0.3, "waist_yaw_joint": 0.2}
     c12 = twelve_dof(angles)
     full = C.load_toml(TEACHER_TOML)
