@@ -12,6 +12,11 @@ button values. The remote script's and the faults' times count from the first Lo
 accepts (the controller's start), so a rehearsal's presses and faults land in the same state of
 cmr-deploy however long either process took to start.
 
+cmr-sim2sim's reality-gap axes (`--perturb`) act as they do there: the model's (gains, effort, damping,
+friction, armature, mass, foot friction) through the one environment; action_latency_ms delays each
+accepted LowCmd; obs_delay_ms sends each LowState this late; the IMU biases are in the LowState's
+quaternion and gyroscope; pushes (push_mps every push_interval_s) once the gantry has let go.
+
 What it does not: the robot's own controllers, motor dynamics beyond MuJoCo's armature and damping,
 sensor noise, the real network. It runs in real time (a deadline loop; overruns are counted); there is
 no lockstep mode, so tests see real scheduling jitter, as a robot would.
@@ -180,6 +185,9 @@ class Emulator:
         self.latency = cfg.perturb.action_latency_ms / 1000.0
         self.pending: deque = deque()  # (time it takes effect, command)
         self.gyro_bias, self.att_bias = episode_biases(cfg.perturb, np.random.default_rng([cfg.seed, 0xB1A5]))
+        self.obs_delay = cfg.perturb.obs_delay_ms / 1000.0  # s each LowState is sent late
+        if cfg.perturb.push_mps > 0:  # the pushes' phase and directions, drawn as cmr-sim2sim draws them
+            env.perturb_episode(0, np.random.default_rng([cfg.seed, 0x9054]))
         self.truth: dict[str, list] = {"t": [], "heading_velocity": [], "height": [], "tilt": []}
 
     def accept(self, rec: np.ndarray) -> bool:
@@ -202,19 +210,21 @@ class Emulator:
             self.enabled_at = self.t  # the first command that holds a pose (damping frames have kp 0)
         return True
 
-    def _band(self) -> None:
+    def _band(self) -> bool:
+        """The gantry's force on the pelvis; True while it holds."""
         d = self.data
         xfrc = d.xfrc_applied[self.pelvis]
         release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
         if self.cfg.band_s <= 0 or release:
             xfrc[:] = 0.0
-            return
+            return False
         q, v = self.env.qadr, self.env.vadr
         xfrc[:3] = BAND_K * (self.home[:3] - d.qpos[q : q + 3]) - BAND_D * d.qvel[v : v + 3]
         err = np.zeros(3)
         mujoco.mju_subQuat(err, self.home[3:7], d.qpos[q + 3 : q + 7])  # body-frame rotation to home
         rot = d.xmat[self.pelvis].reshape(3, 3)
         xfrc[3:] = rot @ (BAND_KR * err - BAND_DR * d.qvel[v + 3 : v + 6])
+        return True
 
     def step(self) -> np.ndarray:
         """One physics step (1/RATE s) under the newest command; the LowState that follows it."""
@@ -231,7 +241,8 @@ class Emulator:
             + pt.kd_scale * mc["kd"][:n] * (mc["dq"][:n] - dq)
         )
         d.ctrl[self.act] = np.where(on, np.clip(tau, -self.effort, self.effort), 0.0)
-        self._band()
+        if not self._band() and self.cfg.perturb.push_mps > 0:
+            self.env._push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)
         self.t += 1.0 / RATE
         self.k += 1
@@ -335,7 +346,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 if "short" in active:
                     data = data[: len(data) // 2]
                 copies = 2 if "duplicate" in active else 1
-                due = now + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
+                due = now + emu.obs_delay + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
                 delayed.extend([(due, data)] * copies)
             if maps is not None and k % 10 == 0 and not {"stop", "map_stop"} & active.keys():  # 50 Hz
                 maps.write_bytes(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -219,4 +218,4 @@ def test_parity_failure_writes_nothing(cmr_ckpt, tmp_path):
     with pytest.raises(CmrError, match="parity check failed"):
         export_checkpoint(cmr_ckpt, out, tolerance=0.0, rollout_steps=5)
     assert not out.exists()
-    assert json.loads(json.dumps({"ok": 1}))  # keep json import honest
+    assert not list(tmp_path.iterdir()), "a failed export left a file behind"

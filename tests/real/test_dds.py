@@ -10,14 +10,25 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT
-from dds_helpers import deploy, domain, emulator, read_log, rehearse, stop, wait_for_states
+from dds_helpers import (
+    WireListener,
+    damping,
+    deploy,
+    domain,
+    emulator,
+    read_log,
+    rehearse,
+    stiff,
+    stop,
+    wait_for_states,
+)
 from onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
 from cmr_deploy.real import wire
 
-pytest.importorskip("unitree_sdk2py")
+pytest.importorskip("unitree_sdk2py")  # in CI, conftest fails the run up front without it
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 
 
@@ -86,8 +97,8 @@ def test_runtime_speaks_the_wire(tmp_path):
     kp = np.zeros(len(G1_MOTORS))
     kp[[MOTOR_INDEX[j] for j in contract.joint_names]] = contract.kp
     np.testing.assert_allclose(hold[-1]["motor_cmd"]["kp"][: len(G1_MOTORS)], kp, rtol=1e-6)
-    damping = [c for t, c in rec["rt/lowcmd"] if t > rec["events"][-1][0]]
-    assert damping and all(np.all(c["motor_cmd"]["kp"][: len(G1_MOTORS)] == 0) for c in damping)
+    damped = [c for t, c in rec["rt/lowcmd"] if t > rec["events"][-1][0]]
+    assert damped and all(damping(c) for c in damped)  # kp 0 and kd > 0 on every motor
 
 
 def test_runtime_reads_the_height_map_topic(tmp_path):
@@ -175,15 +186,19 @@ def test_another_controller_on_lowcmd_is_refused(tmp_path):
     bus = Bus("lo", d)
     other = bus.writer(wire.CMD_TOPIC)  # the robot's own controller, say
     try:
-        time.sleep(0.5)
+        deadline = time.monotonic() + 30
+        while other.matched() < 1 and time.monotonic() < deadline:  # the emulator's reader sees it: it is live
+            time.sleep(0.1)
+        assert other.matched() >= 1, "the other writer was never matched on the bus"
         r = deploy(d, "--policy", CMR, "--height-map", "flat", "--arm", "--log", tmp_path / "x.mcap")
     finally:
         stop(p)
-    assert other.matched() >= 0
     one_line(r, "another writer publishes rt/lowcmd")
+    log = read_log(tmp_path / "x.mcap")
+    assert log["rt/lowcmd"] == [], "frames were sent beside another controller"
 
 
-FAULTS = {  # fault -> (latches damping?, what the runtime says)
+FAULTS = {  # fault (START s from the first LowCmd: 0.5 s into the policy) -> (latches damping?, what it says)
     "stop@4.5": (True, "stale state"),
     "die@4.5": (True, "stale state"),
     "crc@4.5": (True, "stale state"),  # every frame dropped for its CRC: no state
@@ -199,28 +214,47 @@ FAULTS = {  # fault -> (latches damping?, what the runtime says)
 @pytest.mark.slow
 @pytest.mark.parametrize("fault", list(FAULTS))
 def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
+    """Each fault lands in the policy state (its time counts from the first LowCmd); one that latches
+    ends in damping frames (kp 0, kd > 0) within the watchdog of the last good state; one that does not
+    is seen in the run (gaps, repeats, a late onset) while the policy runs on to its --duration."""
     damps, says = FAULTS[fault]
     d = domain()
+    wire_states = None if damps else WireListener(d, wire.STATE_TOPIC)  # every LowState sent, as sent
     p = emulator(d, "--fault", fault, duration=20)
     log = tmp_path / "run.mcap"
     try:
         r = deploy(d, "--policy", CMR, "--arm", "--duration", 3, "--height-map", "flat", "--log", log, timeout=60)
     finally:
         stop(p)
+        if wire_states is not None:
+            wire_states.stop()
     rec = read_log(log)
+    states = [(t, e) for t, e in rec["events"] if e.get("kind") == "state"]
+    t_policy = next(t for t, e in states if e["state"] == "policy")
     if not damps:
-        assert r.returncode == 0, r.stderr
-        assert "tick gaps" in r.stderr
+        assert r.returncode == 0 and "--duration 3 s of policy done" in r.stderr, r.stderr
+        t_end = states[-1][0]  # the policy's end (one clock: CLOCK_MONOTONIC is the machine's)
+        got = [(t, m.tick) for t, m in wire_states.frames() if t_policy < t < t_end]
+        ticks = np.array([k for _, k in got])
+        if fault.startswith("drop"):  # about half of 1 s of 500 Hz ticks missing while the policy ran
+            assert 150 < (ticks.max() - ticks.min()) / 2 + 1 - len(np.unique(ticks)) < 350
+        elif fault.startswith("duplicate"):  # each tick of 1 s sent twice
+            assert 400 < len(ticks) - len(np.unique(ticks)) < 600
+        else:  # delay: the onset gap of ~20 ms while the policy ran
+            gap = np.diff([t for t, _ in got]).max() / 1e6
+            assert 15 <= gap <= 50, gap
         return
     assert r.returncode == 3 and says in r.stderr, r.stderr
-    latch = next(t for t, e in rec["events"] if e.get("state") == "damping" and says.split()[0] in e["why"])
+    latch_t, latch = next((t, e) for t, e in states if e["state"] == "damping" and says.split()[0] in e["why"])
+    assert latch["previous"] == "policy", f"the fault landed in {latch['previous']}: {states}"
     good = [t for t, s in rec["rt/lowstate"] if wire.crc_ok(s)]
     gone = fault.startswith(("stop", "die", "crc", "short", "delay"))  # faults after which no good state comes
-    last_good = max(t for t in good if t < latch) if gone else None
-    first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch and np.all(c["motor_cmd"]["kp"][:29] == 0))
+    last_good = max(t for t in good if t < latch_t) if gone else None
+    first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch_t and not stiff(c))
     if last_good is not None:
         assert (first_damp - last_good) / 1e6 <= 50 + 20  # watchdog 50 ms + one 2 ms tick + scheduling slack
-    assert all(np.all(c["motor_cmd"]["kp"][:29] == 0) for t, c in rec["rt/lowcmd"] if t >= first_damp)
+    after = [c for t, c in rec["rt/lowcmd"] if t >= first_damp]
+    assert len(after) > 400 and all(damping(c) for c in after)  # the exit's second of damping, kd > 0
 
 
 WALKS = {  # test id -> (export, emulator terrain, --height-map)
@@ -277,8 +311,7 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path, case):
 
     name, terrain, height_map = WALKS[case]
     policy = ROOT / "export" / f"{name}.onnx"
-    if not policy.is_file():
-        pytest.skip(f"{policy.name} not shipped")
+    assert policy.is_file(), f"{policy.name} is not shipped"
     pol = OnnxPolicy(policy)
     straight = CommandRanges(vx=(0.5, 0.5), vy=(0, 0), yaw=(0, 0))
     held = 1.0 if pol.contract.locked_joints else 0.0  # a 12-DOF policy's upper body held by PD, as the emulator does

@@ -271,9 +271,9 @@ class FakeRobot:
     refusals that need a robot to answer."""
 
     def __init__(self, dom: int, quat_wxyz):
-        from cmr_deploy.real.dds import Bus
-
         from dds_helpers import _PARTICIPANTS
+
+        from cmr_deploy.real.dds import Bus
 
         bus = Bus("lo", dom)
         _PARTICIPANTS[dom] = (bus._domain, bus.participant)  # the test's listener shares this domain

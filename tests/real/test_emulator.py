@@ -1,0 +1,184 @@
+"""The emulator's own conformance, against computations in the test: commands it must drop change nothing,
+the torque it applies is the PD law clamped to each actuator's effort (read from the model by joint name),
+and the perturbation axes act as set; on the wire, the command-to-state delay and the IMU's attitude bias."""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+import pytest
+from dds_helpers import WireListener, arrays, domain, emulator, stop
+
+from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.real import wire
+from cmr_deploy.real.emulator import Emulator, EmulatorConfig
+from cmr_deploy.sim.perturb import Perturbation
+
+N = len(G1_MOTORS)
+
+
+def command(rng: np.random.Generator, mode_machine: int = 5, strong: bool = False) -> np.ndarray:
+    """A signed LowCmd with every motor enabled, random targets and gains (`strong`: torques beyond the limits)."""
+    c = wire.new_cmd()
+    c["mode_machine"] = mode_machine
+    mc = c["motor_cmd"]
+    mc["mode"][:N] = 1
+    mc["q"][:N] = rng.uniform(-0.5, 0.5, N)
+    mc["dq"][:N] = rng.uniform(-1, 1, N)
+    mc["kp"][:N] = rng.uniform(20, 400 if strong else 100, N)
+    mc["kd"][:N] = rng.uniform(0.5, 5, N)
+    mc["tau"][:N] = rng.uniform(-50 if strong else -2, 50 if strong else 2, N)
+    return wire.sign(c)
+
+
+def effort_limits(model: mujoco.MjModel) -> np.ndarray:
+    """N m per motor: the force range of the actuator whose joint has the motor's name."""
+    out = np.full(N, np.inf)
+    for i, name in enumerate(G1_MOTORS):
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        a = int(np.flatnonzero((model.actuator_trnid[:, 0] == j) & (model.actuator_trntype == 0))[0])
+        if model.actuator_forcelimited[a]:
+            out[i] = np.abs(model.actuator_forcerange[a]).min()
+    return out
+
+
+def joint_state(emu: Emulator) -> tuple[np.ndarray, np.ndarray]:
+    """(q, dq) per motor, read from MuJoCo by joint name."""
+    m, d = emu.env.model, emu.data
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in G1_MOTORS]
+    return d.qpos[m.jnt_qposadr[ids]].copy(), d.qvel[m.jnt_dofadr[ids]].copy()
+
+
+def test_a_bad_crc_or_another_mode_machine_changes_nothing():
+    rng = np.random.default_rng(0)
+    a, b = Emulator(EmulatorConfig()), Emulator(EmulatorConfig())
+    bad = command(rng)
+    bad["crc"] ^= 1
+    foreign = command(rng, mode_machine=6)
+    assert not a.accept(bad) and not a.accept(foreign)
+    assert a.counts == {"cmd": 0, "crc_bad": 1, "foreign_mode_machine": 1}
+    for _ in range(50):
+        sa, sb = a.step(), b.step()
+    assert wire.STATE_LAYOUT.to_cdr(sa) == wire.STATE_LAYOUT.to_cdr(sb)  # bit for bit as if nothing came
+    assert np.all(sa["motor_state"]["mode"][:N] == 0) and np.all(sa["motor_state"]["tau_est"][:N] == 0)
+    assert a.accept(command(rng))  # and a good one is taken
+    for _ in range(10):
+        sa, sb = a.step(), b.step()
+    assert not np.array_equal(sa["motor_state"]["q"], sb["motor_state"]["q"])
+
+
+@pytest.mark.parametrize("kp_scale, kd_scale", [(1.0, 1.0), (0.6, 1.3)])
+def test_the_applied_torque_is_the_pd_law_clamped(kp_scale, kd_scale):
+    """tau = tau_ff + kp_s kp (q_cmd - q) + kd_s kd (dq_cmd - dq), clamped to the effort limit, as LowState's
+    tau_est reports it; a disabled motor (mode 0) gets none."""
+    rng = np.random.default_rng(1)
+    emu = Emulator(EmulatorConfig(perturb=Perturbation(kp_scale=kp_scale, kd_scale=kd_scale)))
+    limit = effort_limits(emu.env.model)
+    for k in range(3):
+        c = command(rng, strong=k == 2)
+        c["motor_cmd"]["mode"][3] = 0
+        wire.sign(c)
+        assert emu.accept(c)
+        q, dq = joint_state(emu)
+        mc = c["motor_cmd"]
+        want = mc["tau"][:N] + kp_scale * mc["kp"][:N] * (mc["q"][:N] - q)
+        want = np.clip(want + kd_scale * mc["kd"][:N] * (mc["dq"][:N] - dq), -limit, limit)
+        want[3] = 0.0
+        got = emu.step()["motor_state"]["tau_est"][:N]
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-4)
+        if k == 2:
+            assert np.any(np.abs(want) == limit), "the strong command reaches no limit: the clamp is untested"
+
+
+def test_action_latency_and_the_imu_biases_as_set():
+    rng = np.random.default_rng(2)
+    p = Perturbation(action_latency_ms=20.0, gyro_bias_rad_s=0.2, orientation_bias_rad=0.1)
+    emu = Emulator(EmulatorConfig(perturb=p))
+    assert emu.accept(command(rng))
+    modes = [int(emu.step()["motor_state"]["mode"][0]) for _ in range(15)]
+    assert modes == [0] * 10 + [1] * 5  # the command in effect from the step that starts 20 ms after its receipt
+    s = emu.step()
+    qa, va = emu.env.qadr, emu.env.vadr
+    true_q, rep_q = emu.data.qpos[qa + 3 : qa + 7], np.asarray(s["imu_state"]["quaternion"], float)
+    err = np.zeros(3)
+    mujoco.mju_subQuat(err, rep_q, true_q)
+    assert np.linalg.norm(err) == pytest.approx(0.1, abs=1e-5)  # rad: the attitude error
+    gyro = np.asarray(s["imu_state"]["gyroscope"], float) - emu.data.qvel[va + 3 : va + 6]
+    assert np.linalg.norm(gyro) == pytest.approx(0.2, abs=1e-5)  # rad/s
+
+
+def test_pushes_once_the_gantry_lets_go():
+    """push_mps every push_interval_s (the first at a drawn phase), none while the gantry holds."""
+    emu = Emulator(EmulatorConfig(band_s=0.1, perturb=Perturbation(push_mps=3.0, push_interval_s=0.2)))
+    assert emu.accept(command(np.random.default_rng(3)))
+    va = emu.env.vadr
+    jumps = []
+    for _ in range(600):  # 1.2 s: the gantry lets go at 0.1 s (step 50), then a push every 0.2 s (100 steps)
+        v0 = emu.data.qvel[va : va + 2].copy()
+        emu.step()
+        jumps.append(np.linalg.norm(emu.data.qvel[va : va + 2] - v0))  # m/s, planar, in one 2 ms step
+    pushes = np.flatnonzero(np.abs(np.array(jumps) - 3.0) < 0.3)
+    assert 4 <= len(pushes) <= 6 and pushes[0] >= 50, pushes
+    assert np.all(np.diff(pushes) == 100), pushes
+
+
+def vendor_damping_frame(mode_machine: int = 5) -> bytes:
+    """A damping LowCmd made with the vendor's type, CRC and serializer."""
+    from unitree_sdk2py.idl.default import unitree_hg_msg_dds__LowCmd_
+    from unitree_sdk2py.utils.crc import CRC
+
+    m = unitree_hg_msg_dds__LowCmd_()
+    m.mode_machine = mode_machine
+    for mc in m.motor_cmd[:N]:
+        mc.mode, mc.kp, mc.kd = 1, 0.0, 8.0
+    m.crc = CRC().Crc(m)
+    return m.serialize()
+
+
+def first_response(perturb: tuple[str, ...]) -> tuple[float, dict[int, np.ndarray]]:
+    """An emulator with `--perturb` args; one vendor-made damping frame written to it: (ms from writing it
+    to the first LowState reporting the motors enabled, {tick: reported attitude quaternion} before it:
+    the G1 hanging limp, the same physics whatever the perturbation's wire-level axes)."""
+    from cmr_deploy.real.dds import Bus
+
+    d = domain()
+    bus = Bus("lo", d)
+    from dds_helpers import _PARTICIPANTS
+
+    _PARTICIPANTS[d] = (bus._domain, bus.participant)
+    states = WireListener(d, wire.STATE_TOPIC)
+    w = bus.writer(wire.CMD_TOPIC)
+    p = emulator(d, *[a for x in perturb for a in ("--perturb", x)], duration=30)
+    try:
+        deadline = time.monotonic() + 60
+        while not states.raw and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.5)
+        t_write = time.monotonic_ns()
+        w.write_bytes(vendor_damping_frame())
+        time.sleep(0.5)
+    finally:
+        stop(p)
+        states.stop()
+    frames = states.frames()
+    t_on = next(t for t, m in frames if t > t_write and arrays(m)["mode"][0] == 1)
+    before = {int(m.tick): np.array(m.imu_state.quaternion, float) for t, m in frames if t < t_write}
+    return (t_on - t_write) / 1e6, before
+
+
+@pytest.mark.slow
+def test_latency_delay_and_attitude_bias_on_the_wire():
+    """As a controller sees them: a command takes effect action_latency_ms after it is written and its
+    effect is reported obs_delay_ms later again; the attitude at rest on the gantry is off by the bias."""
+    base_ms, base = first_response(())
+    late_ms, late = first_response(("action_latency_ms=40", "obs_delay_ms=20", "orientation_bias_rad=0.1"))
+    assert 0 <= base_ms <= 10, base_ms
+    assert 60 <= late_ms <= 72, late_ms  # 40 + 20 ms, a 2 ms step and the loopback hop
+    common = sorted(set(base) & set(late))[-100:]
+    assert len(common) > 50
+    for k in common:  # the reported attitude is the true one (the unbiased run's) rotated by the bias
+        err = np.zeros(3)
+        mujoco.mju_subQuat(err, late[k], base[k])
+        assert np.linalg.norm(err) == pytest.approx(0.1, abs=1e-4), k
