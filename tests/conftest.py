@@ -21,7 +21,8 @@ IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 # every process this run starts inherits this mark (grandchildren reparented to init included), so the
 # session's end can find the ones left running by reading /proc/*/environ
 RUN_MARK = "CMR_TEST_RUN"
-os.environ.setdefault(RUN_MARK, uuid.uuid4().hex)
+if "PYTEST_XDIST_WORKER" not in os.environ:  # the controller (or a run without workers): a fresh mark
+    os.environ[RUN_MARK] = uuid.uuid4().hex
 
 
 def need(ok: bool, why: str) -> None:
@@ -48,11 +49,19 @@ def _required() -> list[str]:
     return missing
 
 
-def pytest_sessionstart(session):
-    if IN_CI and not hasattr(session.config, "workerinput"):
+def pytest_configure(config):
+    if IN_CI and not hasattr(config, "workerinput"):
         missing = _required()
         if missing:
             raise pytest.UsageError("CI=true but the suite's prerequisites are missing: " + "; ".join(missing))
+
+
+_SKIPPED: list[str] = []
+
+
+def pytest_runtest_logreport(report):
+    if report.skipped and not hasattr(report, "wasxfail"):
+        _SKIPPED.append(f"{report.nodeid}: {report.longrepr[2] if isinstance(report.longrepr, tuple) else ''}")
 
 
 def _left_running(mark: str) -> list[tuple[int, str]]:
@@ -79,6 +88,12 @@ def pytest_sessionfinish(session, exitstatus):
     few seconds for ones that are exiting), naming each; then end them, so nothing outlives the run."""
     if hasattr(session.config, "workerinput") or not Path("/proc/self/environ").is_file():
         return  # an xdist worker (its own children are checked by the controller, after it ends)
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    say = (lambda line: reporter.write_line(line, red=True)) if reporter else print
+    if IN_CI and _SKIPPED:  # CI must run everything it collects
+        for line in _SKIPPED:
+            say(f"skipped in CI: {line}")
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
     mark = os.environ[RUN_MARK]
     deadline = time.monotonic() + 5.0
     left = _left_running(mark)
@@ -89,10 +104,8 @@ def pytest_sessionfinish(session, exitstatus):
         return
     import signal
 
-    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     for pid, cmd in left:
-        line = f"process left running by the tests: pid {pid}: {cmd[:300]}"
-        reporter.write_line(line, red=True) if reporter else print(line)
+        say(f"process left running by the tests: pid {pid}: {cmd[:300]}")
         try:
             os.kill(pid, signal.SIGKILL)
         except OSError:

@@ -174,6 +174,29 @@ def free_port() -> int:
 LOOPBACK = "127.0.0.1"
 
 
+def _die_with_parent() -> None:
+    """In a child before exec: on Linux, SIGTERM when the parent dies (killed too, with no chance to stop
+    it), so Rerun's server never outlives the run that started it."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform == "linux":
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+
+
+def _rerun_binary() -> str | None:
+    """The viewer binary rerun-sdk ships (rerun_cli/rerun), run directly: the `rerun` launcher script
+    starts it as a child of its own, which would outlive the launcher when that is stopped."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is None or not spec.origin:
+        return None
+    exe = Path(spec.origin).parent / "rerun"
+    return str(exe) if exe.is_file() else None
+
+
 def _serve_web(web: int, grpc: int, bind: str):
     """Rerun's gRPC server and web viewer (the `rerun` CLI of this environment), listening on `bind`
     (loopback unless asked otherwise: Rerun's Python servers listen on every interface); (process, URI
@@ -184,11 +207,12 @@ def _serve_web(web: int, grpc: int, bind: str):
     import sys
     import time
 
-    exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    exe = _rerun_binary() or shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if exe is None:
         raise CmrError("--web needs Rerun's CLI (rerun-sdk installs it as `rerun`), found none")
     cmd = [exe, "--serve-web", "--bind", bind, "--port", str(grpc), "--web-viewer-port", str(web)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                            preexec_fn=_die_with_parent)  # fmt: skip
     host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline:

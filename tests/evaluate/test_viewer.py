@@ -52,6 +52,30 @@ def rerun_cli() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "rerun"]
 
 
+def wait_for_port(port: int, seconds: float) -> None:
+    import socket
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), 0.2):
+                return
+        except OSError:
+            time.sleep(0.1)
+    raise AssertionError(f"nothing listened on port {port} within {seconds:g} s")
+
+
+def drawn_fraction(png: bytes) -> float:
+    """Share of the robot view's region (1600 x 1000 viewport: x 50-650, y 350-750) that is not the
+    viewer's white background: the terrain and robot drawn there."""
+    import io
+
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("L"), float)
+    return float((a[350:750, 50:650] < 235).mean())
+
+
 def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     need(chromium is not None, "no system Chromium (apt-get install chromium); .ci/run installs it")
@@ -78,7 +102,7 @@ def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_p
     )
     logs: list[tuple[str, str]] = []
     try:
-        time.sleep(3)
+        wait_for_port(web, 60)
         url = f"http://127.0.0.1:{web}/?url=rerun%2Bhttp://127.0.0.1:{grpc}/proxy&renderer=webgl"
         with sync_playwright() as p:
             b = p.chromium.launch(
@@ -93,13 +117,18 @@ def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_p
             page = b.new_page(viewport={"width": 1600, "height": 1000})
             page.on("console", lambda m: logs.append((m.type, m.text)))
             page.goto(url)
-            time.sleep(15)
-            page.screenshot(path=str(tmp_path / "shot.png"))
+            # the condition, not a time: the robot's 3D view (top left) drawn with the recording's terrain;
+            # before the data arrives that region is the viewer's white background (software rendering
+            # here takes 30-60 s)
+            shown, deadline = 0.0, time.monotonic() + 180
+            while shown < 0.9 and time.monotonic() < deadline:
+                time.sleep(2)
+                shown = drawn_fraction(page.screenshot(path=str(tmp_path / "shot.png")))
             b.close()
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
-    assert (tmp_path / "shot.png").stat().st_size > 10_000
+    assert shown >= 0.9, f"the 3D view never showed the recording ({shown:.0%} of it drawn): {tmp_path / 'shot.png'}"
     assert logs, "the viewer printed nothing: did it load?"
     bad = [
         t.strip().splitlines()[0][:300]
