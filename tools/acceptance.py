@@ -22,6 +22,7 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from cmr_deploy.core import smoke
 from cmr_deploy.core.fileio import atomic_write_json
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,7 +48,7 @@ def run_policy(job: tuple[str, str, str | None, int, int, list]) -> tuple[str, d
         cfg = RunConfig(
             perturb=Perturbation(locked_hold_scale=1.0 if held else 0.0),
             episodes=episodes,
-            duration=20.0,
+            duration=smoke.cap(20.0, smoke.SMOKE_SECONDS, "duration"),
             seed=seed,
             terrain=terrain,
             difficulty=0.5,
@@ -84,6 +85,7 @@ def main() -> None:
                     help="12: unitree_rl_gym's LSTM teacher (exported by tools/train_recipe_12dof.sh) and the "
                     "export/<method>_g1_12dof.onnx students; checkpoints/acceptance_12dof.json")  # fmt: skip
     args = ap.parse_args()
+    args.episodes = smoke.cap(args.episodes, smoke.SMOKE_EPISODES, "--episodes", print)
     given = dict(p.split("=", 1) if "=" in p else ("", p) for p in args.policy)
     bad = [m for m in given if m not in METHODS]
     if bad:

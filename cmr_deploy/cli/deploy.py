@@ -78,10 +78,11 @@ def main(
     log,
 ):
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
-    from cmr_deploy.core import checks
+    from cmr_deploy.core import checks, smoke
     from cmr_deploy.real.runtime import DeployConfig, run
 
     checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
+    duration = smoke.cap(duration, smoke.SMOKE_SECONDS, "--duration", lambda m: click.echo(m, err=True))
     checks.number("--wait", wait_s, 0.0, 3600.0, lo_open=True)
     checks.number("--ramp", ramp_s, 0.1, 60.0)
     checks.number("--hold", hold_s, 0.0, 3600.0)

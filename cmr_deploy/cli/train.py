@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.core import smoke as smoke_run
 from cmr_deploy.core.errors import CmrError
 
 
@@ -273,7 +274,7 @@ def main(
         cfg = TrainConfig(
             method=method,
             out=out,
-            iterations=iterations,
+            iterations=smoke_run.cap(iterations, smoke_run.SMOKE_ITERATIONS, "--iterations", _note),
             minutes=minutes,
             envs=envs,
             workers=workers,
@@ -336,6 +337,10 @@ def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
     click.echo(f"{cfg.out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 
+def _note(message: str) -> None:
+    click.echo(message, err=True)
+
+
 def _check_budget(iterations, minutes, envs, workers, seed) -> None:
     """cmr-train's options common to both algorithms, each in range (one-line errors)."""
     from cmr_deploy.core import checks
@@ -366,7 +371,8 @@ def _train_ppo(
         _check_budget(iterations, minutes, envs, workers, seed)
         checks.number("--alpha-proprio", alpha_proprio, 0.0, 10.0)
         cfg = FinetuneConfig(
-            out=out, iterations=iterations, minutes=minutes, envs=envs, workers=workers, seed=seed,
+            out=out, iterations=smoke_run.cap(iterations, smoke_run.SMOKE_ITERATIONS, "--iterations", _note),
+            minutes=minutes, envs=envs, workers=workers, seed=seed,
             alpha_proprio_max=alpha_proprio,
         )  # fmt: skip
     _run_training(finetune, cfg, teacher, teacher_contract, resume)

@@ -44,6 +44,28 @@ def versions() -> dict[str, str]:
     }
 
 
+PINNED = ("mujoco", "onnxruntime")  # the libraries pyproject.toml pins (they decide the numbers)
+
+
+def unpinned() -> list[str]:
+    """'NAME installed X, pinned Y' for each pinned library whose installed version is not cmr-deploy's pin
+    (read from the installed package's own requirements; none when it is not installed as a package)."""
+    import re
+    from importlib import metadata
+
+    try:
+        reqs = metadata.requires("cmr-deploy") or []
+    except metadata.PackageNotFoundError:
+        return []
+    have = versions()
+    out = []
+    for r in reqs:
+        m = re.fullmatch(r"\s*([A-Za-z0-9_.-]+)\s*==\s*([^\s;]+)\s*", r)
+        if m and m[1] in PINNED and have.get(m[1]) != m[2]:
+            out.append(f"{m[1]} installed {have.get(m[1])}, pinned {m[2]}")
+    return out
+
+
 def robot_provenance(robot: str | Path | None) -> dict:
     """The robot file as results record it: the default robot by its name in the package, another by
     its repository-relative path or bare name (no path of this machine); with its sha256."""

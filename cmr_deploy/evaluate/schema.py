@@ -12,6 +12,7 @@ from dataclasses import fields
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate.metrics import METRICS
 from cmr_deploy.policy.commands import COMMAND_MODES
+from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 SCHEMA_VERSION = 1
@@ -44,6 +45,16 @@ _RUN = {
         },
     },
 }
+# the noise as the writer records it (dataclasses.asdict of sim.noise.NoiseConfig): built from its fields,
+# so a field added there is a field here (a hand-written list once rejected every single-run file)
+_NOISE_TYPES = {float: {"type": "number"}, "float": {"type": "number"}, "str | None": {"type": ["string", "null"]},
+                "tuple[str, ...]": {"type": "array", "items": {"type": "string"}}}  # fmt: skip
+_NOISE = {
+    "type": "object",
+    "required": ["alpha_proprio", "alpha_percept", "case"],  # proprio_terms came later: older files lack it
+    "properties": {f.name: _NOISE_TYPES[f.type] for f in fields(NoiseConfig)},
+    "additionalProperties": False,
+}
 _VERSION = {"const": SCHEMA_VERSION}
 CAMPAIGN = {
     "type": "object",
@@ -73,16 +84,7 @@ SINGLE = {
                     "required": ["name", "difficulty"],
                     "properties": {"name": {"type": "string"}, "difficulty": {"type": "number"}},
                 },
-                "noise": {
-                    "type": "object",
-                    "required": ["alpha_proprio", "alpha_percept", "case"],
-                    "properties": {
-                        "alpha_proprio": {"type": "number"},
-                        "alpha_percept": {"type": "number"},
-                        "case": {"type": ["string", "null"]},
-                    },
-                    "additionalProperties": False,
-                },
+                "noise": _NOISE,
                 "commands": {"enum": list(COMMAND_MODES)},
             },
         },

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.core import checks
+from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import sha256_file
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.evaluate.metrics import RecordBatch, episode_metrics, summarize
-from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, versions
+from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, unpinned, versions
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
 from cmr_deploy.policy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading_hold, sample_schedule
 from cmr_deploy.policy.onnx import OnnxPolicy
@@ -277,6 +277,8 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
         "commands": cfg.mode,
         "noise": asdict(cfg.noise),
         "versions": versions(),
+        "unpinned": unpinned(),  # pinned libraries installed at another version than pyproject.toml's pin
+        "smoke": smoke.active(),  # CMR_SMOKE: a smoke run's numbers, no measurement
         "git_commit": git_commit(),
     }
 

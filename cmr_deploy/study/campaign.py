@@ -384,7 +384,8 @@ def record_campaign(jobs: list[Job], rrd: Path, workers: int = 1, progress: bool
 
 
 def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
-    from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, versions
+    from cmr_deploy.core import smoke
+    from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, unpinned, versions
 
     pols = sorted({j.policy for j in jobs})
     j0 = jobs[0]
@@ -405,5 +406,7 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
         "workers": workers,
         "executor": executor,
         "versions": versions(),
+        "unpinned": unpinned(),  # pinned libraries installed at another version than pyproject.toml's pin
+        "smoke": smoke.active(),  # CMR_SMOKE: a smoke run's numbers, no measurement
         "git_commit": git_commit(),
     }

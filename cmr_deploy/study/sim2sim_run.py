@@ -8,7 +8,7 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from cmr_deploy.core import checks
+from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import read_contract_file
 from cmr_deploy.evaluate.metrics import METRICS, UNITS
@@ -65,6 +65,16 @@ class Sim2simOptions:
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     """Check every option before any file is read or any physics runs, then run, print and write;
     returns the result. `echo(message, err=False)` prints (click.echo's signature)."""
+    from cmr_deploy.evaluate.provenance import unpinned
+
+    for line in unpinned():  # the verdict depends on these: say so before it is given
+        echo(f"warning: {line}: episodes differ from those the shipped baselines were measured on", err=True)
+    if smoke.active():
+        import dataclasses
+
+        note = lambda m: echo(m, err=True)  # noqa: E731
+        o = dataclasses.replace(o, episodes=smoke.cap(o.episodes, smoke.SMOKE_EPISODES, "--episodes", note),
+                                duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))  # fmt: skip
     if o.noise_cases and o.noise_alpha is not None:
         raise CmrError("give either --noise-case or --noise-alpha, not both")
     if o.noise_cases:

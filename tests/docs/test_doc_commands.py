@@ -1,0 +1,110 @@
+"""Every command block (```bash) in README.md and docs/*.md runs as written, or says in its first line why
+it cannot run here (`# not run by CI: REASON`: a real robot, a display, an outside file, hours).
+
+The blocks run in a sandbox that looks like a checkout (its export/, checkpoints/, results/ and tools/
+are its own, so nothing is written into the repository; ../shared is the real one), with CMR_SMOKE=1:
+episodes, durations and training iterations capped (`cmr_deploy/core/smoke.py`), the text untouched.
+Each block is one bash script (set -e: every command must exit 0); its background jobs (`&`, the
+emulator) are ended when it ends; `pip install` lines are the install .ci/run has done; every output a command names (-o, --out, --metrics-out, --rrd) must
+exist afterwards. README's first block is `.ci/run`'s: it runs there, as written, before the tests.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, SHARED
+
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+NOT_RUN = "# not run by CI:"
+OUTPUT_OPTIONS = ("-o", "--out", "--metrics-out", "--rrd")
+
+
+def blocks() -> list[tuple[str, list[str]]]:
+    """(id, lines) of every ```bash block, in file order."""
+    out = []
+    for doc in DOCS:
+        text = doc.read_text()
+        for k, m in enumerate(re.finditer(r"^```bash\n(.*?)^```$", text, re.S | re.M)):
+            out.append((f"{doc.relative_to(ROOT).as_posix()}#{k}", m.group(1).splitlines()))
+    return out
+
+
+BLOCKS = blocks()
+RUN_BY_CI = "README.md#0"  # the two install-and-run commands: .ci/run runs them as written
+
+
+def commands(lines: list[str]) -> list[str]:
+    """The block's commands, continuation lines joined, comments dropped."""
+    joined = "\n".join(lines).replace("\\\n", " ")
+    cmds = [c for c in (ln.split(" #")[0].strip() for ln in joined.splitlines()) if c and not c.startswith("#")]
+    return [c for c in cmds if not c.startswith("pip install")]  # the install .ci/run has done
+
+
+def outputs(cmd: str) -> list[str]:
+    words = shlex.split(cmd.rstrip("&").strip())
+    return [words[i + 1] for i, w in enumerate(words[:-1]) if w in OUTPUT_OPTIONS]
+
+
+def test_every_block_runs_or_says_why_not():
+    assert len(BLOCKS) >= 10
+    for name, lines in BLOCKS:
+        if name == RUN_BY_CI or not lines[0].startswith(NOT_RUN):
+            continue
+        reason = lines[0][len(NOT_RUN) :].strip()
+        assert len(reason) > 10, f"{name}: say why it does not run here"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "readme_cmd 1" in ci and "readme_cmd 2" in ci, ".ci/run must run README's two commands"
+
+
+@pytest.fixture(scope="module")
+def sandbox(tmp_path_factory):
+    """A folder laid out like a checkout: read-only inputs linked file by file (so a command that writes
+    export/x.onnx or results/ writes here), tools/ copied (scripts find their root from their path)."""
+    top = tmp_path_factory.mktemp("docs")
+    work = top / "work"
+    work.mkdir()
+    for name in ("cmr_deploy", "robots", "examples", "tests", "docs", "README.md", "pyproject.toml"):
+        (work / name).symlink_to(ROOT / name)
+    for name in ("export", "checkpoints"):
+        (work / name).mkdir()
+        for f in (ROOT / name).iterdir():
+            if f.is_file():
+                (work / name / f.name).symlink_to(f)
+    (work / "results").mkdir()
+    shutil.copytree(ROOT / "tools", work / "tools")
+    if SHARED.is_dir():
+        (top / "shared").symlink_to(SHARED)
+    return work
+
+
+RUNNABLE = [(n, ls) for n, ls in BLOCKS if n != RUN_BY_CI and not ls[0].startswith(NOT_RUN)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, lines", RUNNABLE, ids=[n for n, _ in RUNNABLE])
+def test_doc_block_runs(sandbox, name, lines):
+    cmds = commands(lines)
+    script = "set -euo pipefail\ntrap 'kill $(jobs -p) 2>/dev/null; wait' EXIT\n" + "\n".join(cmds) + "\n"
+    env = {**os.environ, "CMR_SMOKE": "1", "PYTHONUNBUFFERED": "1"}
+    r = subprocess.run(["bash", "-c", script], cwd=sandbox, env=env, capture_output=True, text=True, timeout=900,
+                       stdin=subprocess.DEVNULL)  # fmt: skip
+    assert r.returncode == 0, f"{name} failed ({r.returncode}):\n{script}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    for c in cmds:
+        for out in outputs(c):
+            assert (sandbox / out).exists(), f"{name}: `{c}` did not write {out}"
+
+
+def test_every_example_file_is_used_by_a_test_or_a_runnable_block():
+    used = "\n".join(p.read_text() for p in (ROOT / "tests").rglob("*.py") if p.name != Path(__file__).name)
+    used += "\n".join("\n".join(commands(ls)) for _, ls in RUNNABLE)
+    files = [p for p in (ROOT / "examples").rglob("*") if p.is_file()]
+    assert files
+    unused = [p.relative_to(ROOT).as_posix() for p in files if p.name not in used]
+    assert not unused, f"examples no test or runnable doc block uses: {unused}"
