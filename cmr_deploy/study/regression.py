@@ -14,7 +14,7 @@ gives each episode another trajectory and an episode mean moves by about its sta
   such standard errors is caught 84 % of the time (6 of them: 98 %);
 - falls regress when the current count is higher than the baseline's by Fisher's exact test, one-sided,
   p < ALPHA_FALLS: with 32 + 32 episodes and none falling in the baseline, 7 falls flag (a policy that
-  truly falls in 35 % of episodes is caught 93 % of the time).
+  truly falls in 30 % of episodes is caught 89 % of the time, in 25 %: 72 %).
 
 `power()` prints, per check, the shift that is caught with 84 % probability.
 """

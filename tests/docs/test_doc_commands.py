@@ -5,8 +5,9 @@ The blocks run in a sandbox that looks like a checkout (its export/, checkpoints
 are its own, so nothing is written into the repository; ../shared is the real one), with CMR_SMOKE=1:
 episodes, durations and training iterations capped (`cmr_deploy/core/smoke.py`), the text untouched.
 Each block is one bash script (set -e: every command must exit 0); its background jobs (`&`, the
-emulator) are ended when it ends; `pip install` lines are the install .ci/run has done; every output a command names (-o, --out, --metrics-out, --rrd) must
-exist afterwards. README's first block is `.ci/run`'s: it runs there, as written, before the tests.
+emulator) are ended when it ends; `pip install` lines are the install .ci/run has done; every output a
+command names (-o, --out, --metrics-out, --rrd) must exist afterwards. README's first block is
+`.ci/run`'s: it runs there, as written, before the tests.
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ RUNNABLE = [(n, ls) for n, ls in BLOCKS if n != RUN_BY_CI and not ls[0].startswi
 @pytest.mark.parametrize("name, lines", RUNNABLE, ids=[n for n, _ in RUNNABLE])
 def test_doc_block_runs(sandbox, name, lines):
     cmds = commands(lines)
-    script = "set -euo pipefail\ntrap 'kill $(jobs -p) 2>/dev/null; wait' EXIT\n" + "\n".join(cmds) + "\n"
+    stop_jobs = "trap 'status=$?; jobs -p | xargs -r kill 2>/dev/null || true; wait; exit $status' EXIT"
+    script = f"set -euo pipefail\n{stop_jobs}\n" + "\n".join(cmds) + "\n"
     env = {**os.environ, "CMR_SMOKE": "1", "PYTHONUNBUFFERED": "1"}
     r = subprocess.run(["bash", "-c", script], cwd=sandbox, env=env, capture_output=True, text=True, timeout=900,
                        stdin=subprocess.DEVNULL)  # fmt: skip

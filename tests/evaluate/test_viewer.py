@@ -76,6 +76,7 @@ def drawn_fraction(png: bytes) -> float:
     return float((a[350:750, 50:650] < 235).mean())
 
 
+@pytest.mark.slow  # software rendering here takes 30-120 s to show the recording
 def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     need(chromium is not None, "no system Chromium (apt-get install chromium); .ci/run installs it")

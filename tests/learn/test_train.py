@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import need
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -279,8 +280,9 @@ def test_a_workers_student_copy_acts_as_the_learners():
         assert torch.equal(learner.act_mean(obs)[0], copy.act_mean(obs)[0])
 
 
-@pytest.mark.skipif(not shutil.which("g++"), reason="torch.compile's CPU backend needs a C++ compiler")
+@pytest.mark.slow  # torch.compile's first build: 40 s here
 def test_compiled_learner_gives_the_eager_losses():
+    need(shutil.which("g++") is not None, "torch.compile's CPU backend needs a C++ compiler")
     """--compile on (inductor) computes the eager loss terms and gradient (naive: the smallest graph to compile)."""
     import torch
 

@@ -45,7 +45,11 @@ def test_the_baseline_is_of_the_installed_simulator_and_the_shipped_exports(base
         )
 
 
-@pytest.mark.parametrize("name", POLICIES)
+# the default suite checks the 29-DOF CMR export (20 s); the slow run, after it, the other seven
+MATCH = [pytest.param(n, marks=() if n == "cmr_g1_29dof" else pytest.mark.slow) for n in POLICIES]
+
+
+@pytest.mark.parametrize("name", MATCH)
 def test_shipped_policy_matches_baseline(baseline, name):
     current = {name: fixed_evaluation(OnnxPolicy(ROOT / "export" / f"{name}.onnx"))}
     checks = compare(current, {name: baseline["metrics"][name]})
@@ -59,9 +63,9 @@ def test_the_fall_test_against_a_hand_computation():
     assert fisher_worse(0, 32, 0, 32) == 1.0
     assert falls_that_flag(32, 0, 32) == 7  # as the module docstring states
     assert fisher_worse(7, 32, 0, 32) < 0.01 <= fisher_worse(6, 32, 0, 32)
-    # a policy that truly falls in 35 % of 32 episodes: caught (>= 7 falls) 93 % of the time
-    caught = sum(math.comb(32, k) * 0.35**k * 0.65 ** (32 - k) for k in range(7, 33))
-    assert caught == pytest.approx(0.93, abs=0.01)
+    # a policy that truly falls in 30 % of 32 episodes: caught (>= 7 falls) 89 % of the time
+    caught = sum(math.comb(32, k) * 0.3**k * 0.7 ** (32 - k) for k in range(7, 33))
+    assert caught == pytest.approx(0.89, abs=0.01)
 
 
 def test_a_shift_beyond_z_standard_errors_is_flagged(baseline):
