@@ -72,7 +72,16 @@ def episodes_csv(result: dict) -> bytes:
 
 
 def write_results(path: Path, result: dict) -> Path:
-    """JSON at `path` and the per-episode CSV beside it (same stem); both atomic."""
+    """JSON at `path` and the per-episode CSV beside it (same stem); both atomic. The JSON is first
+    checked against the schema the readers validate with (`evaluate.schema`, when jsonschema is
+    installed: the report extra, the tests), so a writer and its readers cannot drift apart."""
+    import importlib.util
+    import json
+
+    if importlib.util.find_spec("jsonschema") is not None:
+        from cmr_deploy.evaluate.schema import validate
+
+        validate(json.loads(json.dumps(result)), f"results for {path} (a cmr-deploy bug: please report it)")
     atomic_write_json(path, result)
     csv_path = path.with_suffix(".csv")
     atomic_write_bytes(csv_path, episodes_csv(result))
