@@ -113,10 +113,10 @@ from cmr_deploy.cli.common import command, one_line_errors
     "--perturb",
     "perturb",
     multiple=True,
-    help="A reality-gap axis NAME=VALUE, repeatable: action_latency_ms, kp_scale, kd_scale, effort_scale, "
-    "damping_scale, frictionloss_scale, armature_scale, foot_friction, added_mass_kg, com_offset_{x,y,z}_m, "
-    "gyro_bias_rad_s, orientation_bias_rad, push_mps, push_interval_s, locked_hold_scale "
-    "(docs/noise_and_metrics.md).",
+    help="A reality-gap axis NAME=VALUE, repeatable: action_latency_ms, obs_delay_ms, kp_scale, kd_scale, "
+    "effort_scale, damping_scale, frictionloss_scale, armature_scale, joint_damping, joint_frictionloss, "
+    "foot_friction, added_mass_kg, com_offset_{x,y,z}_m, gyro_bias_rad_s, orientation_bias_rad, push_mps, "
+    "push_interval_s, locked_hold_scale (docs/noise_and_metrics.md).",
 )
 @click.option(
     "--sweep",

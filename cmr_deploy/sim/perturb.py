@@ -8,6 +8,9 @@ Axes (`--perturb NAME=VALUE` in cmr-sim2sim and cmr-robot-sim):
   kp_scale, kd_scale  > 0     the servos' gains / the contract's
   effort_scale        > 0     every actuator's effort limit x this
   damping_scale, frictionloss_scale, armature_scale  >= 0   the joints' damping, friction loss, armature x this
+  joint_damping       0-100   N m s/rad added to every driven joint's damping (after damping_scale)
+  joint_frictionloss  0-100   N m added to every driven joint's friction loss (after frictionloss_scale);
+                              the project's G1 has neither, so there these are the joints' own values
   foot_friction       > 0     sliding friction coefficient of every geom (ground and feet; MuJoCo takes the max)
   added_mass_kg       >= 0    mass added to the torso (torso_link)
   com_offset_x_m, com_offset_y_m, com_offset_z_m    the torso's centre of mass moved by this (torso frame)
@@ -45,6 +48,8 @@ class Perturbation:
     damping_scale: float = 1.0
     frictionloss_scale: float = 1.0
     armature_scale: float = 1.0
+    joint_damping: float = 0.0  # N m s/rad, added
+    joint_frictionloss: float = 0.0  # N m, added
     foot_friction: float = 0.0  # 0: the model's own
     added_mass_kg: float = 0.0
     com_offset_x_m: float = 0.0
@@ -65,6 +70,8 @@ class Perturbation:
             checks.number(n + k, getattr(self, k), 0.0, 10.0, lo_open=True)
         for k in ("damping_scale", "frictionloss_scale", "armature_scale"):
             checks.number(n + k, getattr(self, k), 0.0, 100.0)
+        checks.number(n + "joint_damping", self.joint_damping, 0.0, 100.0)
+        checks.number(n + "joint_frictionloss", self.joint_frictionloss, 0.0, 100.0)
         checks.number(n + "foot_friction", self.foot_friction, 0.0, 10.0)
         checks.number(n + "added_mass_kg", self.added_mass_kg, 0.0, 100.0)
         for k in ("com_offset_x_m", "com_offset_y_m", "com_offset_z_m"):
@@ -112,8 +119,8 @@ def apply_to_model(p: Perturbation, model: mujoco.MjModel, act: np.ndarray, dofs
         model.actuator_biasprm[act, 2] *= p.kd_scale
     if p.effort_scale != 1.0:
         model.actuator_forcerange[act] *= p.effort_scale
-    model.dof_damping[dofs] *= p.damping_scale
-    model.dof_frictionloss[dofs] *= p.frictionloss_scale
+    model.dof_damping[dofs] = model.dof_damping[dofs] * p.damping_scale + p.joint_damping  # d' = s d + d_add
+    model.dof_frictionloss[dofs] = model.dof_frictionloss[dofs] * p.frictionloss_scale + p.joint_frictionloss
     model.dof_armature[dofs] *= p.armature_scale
     if p.foot_friction > 0:
         model.geom_friction[:, 0] = p.foot_friction

@@ -182,3 +182,11 @@ def test_latency_delay_and_attitude_bias_on_the_wire():
         err = np.zeros(3)
         mujoco.mju_subQuat(err, late[k], base[k])
         assert np.linalg.norm(err) == pytest.approx(0.1, abs=1e-4), k
+
+
+def test_the_absolute_joint_axes_reach_the_emulated_motors():
+    emu = Emulator(EmulatorConfig(perturb=Perturbation(joint_damping=0.7, joint_frictionloss=0.3)))
+    m = emu.env.model
+    for name in G1_MOTORS:
+        d = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
+        assert (m.dof_damping[d], m.dof_frictionloss[d]) == pytest.approx((0.7, 0.3))

@@ -63,6 +63,45 @@ def test_model_axes_reach_the_model():
     assert np.all(env.model.geom_friction[:, 0] == 0.4)
 
 
+def test_absolute_joint_damping_and_friction_reach_the_driven_joints():
+    """The project's G1 has no joint damping or friction loss (so their scales perturb nothing there);
+    joint_damping / joint_frictionloss add to every driven joint's, by name, after the scales."""
+    import mujoco
+
+    c = contract_for_tests()
+    base = G1Env(c, make_terrain("flat"))
+    env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=Perturbation(joint_damping=0.7, joint_frictionloss=0.3,
+                                                                        damping_scale=5.0)))  # fmt: skip
+    for name in c.joint_names:
+        m0, m1 = base.model, env.model
+        j = mujoco.mj_name2id(m1, mujoco.mjtObj.mjOBJ_JOINT, name)
+        d = m1.jnt_dofadr[j]
+        assert m0.dof_damping[d] == 0.0 and m0.dof_frictionloss[d] == 0.0  # the model's own: none
+        assert m1.dof_damping[d] == pytest.approx(0.7) and m1.dof_frictionloss[d] == pytest.approx(0.3)
+    free = env.model.jnt_dofadr[0]
+    assert np.all(env.model.dof_damping[free : free + 6] == 0.0)  # the floating base is not a driven joint
+
+
+def test_joint_damping_slows_a_swinging_joint():
+    """Behaviour, not only the model's numbers: with no actuation the damped knee falls more slowly."""
+    import mujoco
+
+    c = contract_for_tests()
+    speeds = []
+    for p in (Perturbation(), Perturbation(joint_damping=20.0)):
+        env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=p))
+        m, d = env.model, env.data
+        m.actuator_gainprm[env.robot.act_idx, 0] = 0.0  # every motor off
+        m.actuator_biasprm[env.robot.act_idx, :3] = 0.0
+        d.ctrl[:] = 0.0
+        m.opt.gravity[:] = (0.0, 0.0, -9.81)
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "left_knee_joint")
+        for _ in range(50):
+            mujoco.mj_step(m, d)
+        speeds.append(abs(d.qvel[m.jnt_dofadr[j]]))
+    assert speeds[1] < 0.5 * speeds[0], speeds
+
+
 def test_drawn_axes_are_seeded_and_recorded():
     p = Perturbation(push_mps=0.8, push_interval_s=2.0, gyro_bias_rad_s=0.2, orientation_bias_rad=0.05)
     cfg = RunConfig(episodes=2, duration=3.0, seed=3, perturb=p)
