@@ -9,7 +9,7 @@ axis. A single episode is the n = 1 case. One policy step is `observe(commands)`
 
 An instance's numbers depend on its own inputs and random streams only, not on n or its slot: the
 per-instance work is elementwise numpy (no BLAS reductions over the batch), so a batched run
-reproduces the same episodes one at a time (tests/test_batch.py).
+reproduces the same episodes one at a time (tests/evaluate/test_batch.py).
 """
 
 from __future__ import annotations
