@@ -38,8 +38,8 @@
 #           8 uneven falls of 512 against stage 10's 12; twelve fresh seeds, 131-154: 7 of 768
 #           against 22).
 # fair12-v1 was stages 1-2, fair12-v2 stages 1-5, fair12-v3 stages 1-7 without any noise in stage 7
-# (results/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
-# (results/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9, fair12-v7 stages 1-10
+# (experiments/pilots_12dof/fair12_v3.sh), fair12-v4 stages 6-7 with the noise on all proprioceptive terms
+# (experiments/pilots_12dof/README.md), fair12-v5 stages 1-7, fair12-v6 stages 1-9, fair12-v7 stages 1-10
 # (LAST=10). Every iteration collects 64 x 8 = 512 samples, so each method gets (S1 + ... + S10 + 3 x S11)
 # x 512 samples (naive 2 x S11). Stages run stage by stage across the methods (all
 # four finish stage k before any starts k + 1), so a session that runs out of time leaves the four at the

@@ -103,7 +103,7 @@ class TrainConfig:
     gp_kind: str = "policy"
     # imitation weighted toward the samples the student copies worst (`imitation`): the rare states
     # before a fall, where the teacher's labels part from the student's actions by ~10x the usual
-    # (results/pilots_12dof/README.md; a pilot at 2 fell no less); 0 = the plain mean square
+    # (experiments/pilots_12dof/README.md; a pilot at 2 fell no less); 0 = the plain mean square
     hard_weight: float = 0.0
     # DART (Laskey et al. 2017): each executed action + N(0, action_noise^2) per joint and step (action
     # units), so that the rollouts visit the states around the student's path that its own errors lead
@@ -112,7 +112,7 @@ class TrainConfig:
     # the teacher takes over (HG-DAgger's intervention): where the student's action parts from the
     # teacher's label by a mean square over joints above `takeover` (action units^2), the teacher's
     # action is executed for the next `takeover_steps` steps, so the data holds the teacher's
-    # recoveries from the states the student gets into (results/pilots_12dof/'s takeover check: the
+    # recoveries from the states the student gets into (experiments/pilots_12dof/'s takeover check: the
     # teacher recovers from them, the student alone falls); 0 = never
     takeover: float = 0.0
     takeover_steps: int = 50

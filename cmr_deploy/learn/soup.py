@@ -1,7 +1,7 @@
 """Uniform weight averaging ("model soup", Wortsman et al. 2022) of students fine-tuned from one checkpoint.
 
 Two runs of one DAgger stage that differ only in their seed differ in falls as much as any option tried
-(results/pilots_12dof/README.md). Averaging the weights of several fine-tunes of one checkpoint reduces
+(experiments/pilots_12dof/README.md). Averaging the weights of several fine-tunes of one checkpoint reduces
 that run-to-run spread without training. It works only where the networks stay in one basin of the
 loss, which fine-tunes of a common checkpoint do; unrelated runs' hidden units are not aligned, so
 their mean has no reason to walk. So the members must share method, architecture, observation

@@ -18,7 +18,7 @@ def tracked(*patterns: str) -> list:
 
 
 def test_results_and_logs_hold_no_machine_paths():
-    files = tracked("results", "checkpoints/*.json", "checkpoints/*.log", "checkpoints/*.md", "docs")
+    files = tracked("results", "experiments", "checkpoints/*.json", "checkpoints/*.log", "checkpoints/*.md", "docs")
     bad = []
     for f in files:
         if f.suffix in (".png", ".onnx", ".pt"):

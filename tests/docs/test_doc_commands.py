@@ -113,10 +113,13 @@ def test_every_example_file_is_used_by_a_test_or_a_runnable_block():
 
 
 def test_every_repository_path_the_docs_name_exists():
-    """tests/..., tools/..., docs/..., examples/... paths named in the docs and the package's docstrings
-    exist (seven pointed at tests/test_*.py files after the tests moved into wings)."""
-    pattern = re.compile(r"(?<![\w./-])((?:tests|tools|docs|examples|cmr_deploy)/[\w./-]+\.(?:py|sh|md|toml|json))\b")
+    """tests/..., tools/..., docs/..., examples/..., experiments/... paths named in the docs, the
+    experiments' READMEs and the package's docstrings exist (five pointed at tests/test_*.py files after
+    the tests moved into wings)."""
+    folders = "tests|tools|docs|examples|experiments|cmr_deploy"
+    pattern = re.compile(rf"(?<![\w./-])((?:{folders})/[\w./-]+\.(?:py|sh|md|toml|json))\b")
     texts = [*DOCS, ROOT / "checkpoints" / "README.md", *(ROOT / "cmr_deploy").rglob("*.py")]
+    texts += list((ROOT / "experiments").rglob("*.md"))
     missing = sorted({f"{t.relative_to(ROOT)}: {m}" for t in texts for m in pattern.findall(t.read_text())
                       if not (ROOT / m).exists()})  # fmt: skip
     assert not missing, missing

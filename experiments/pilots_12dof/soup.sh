@@ -3,7 +3,7 @@
 # all four methods (or METHODS): NAME and the tags of checkpoints/stages/<method>_12dof_TAG.pt averaged;
 # writes checkpoints/stages/<method>_12dof_NAME.{pt,onnx}. From the repository root, e.g. fair12-v7 and
 # its stage-11 runs:
-#   bash results/pilots_12dof/soup.sh soup5 u4_stage10 u8_stage11 to6_stage11 to6b_stage11 c16_stage11
+#   bash experiments/pilots_12dof/soup.sh soup5 u4_stage10 u8_stage11 to6_stage11 to6b_stage11 c16_stage11
 set -euo pipefail
 name=$1
 shift

@@ -9,12 +9,12 @@
 #   v3h3: from fair12-v3's stage 6, no noise, the upper body held in training at 3x the hold gains (the teacher
 #         walks there: 0 falls in 16 uneven episodes on seed 41, against 16 of 16 at 1x)
 # Writes checkpoints/stages/pilot_<name>_cmr.* and train12_pilot_<name>_cmr.log here. Run from the repository root:
-#   bash results/pilots_12dof/pilots_v5.sh NAME...
+#   bash experiments/pilots_12dof/pilots_v5.sh NAME...
 set -euo pipefail
-. results/pilots_12dof/pilot_run.sh
+. experiments/pilots_12dof/pilot_run.sh
 check() {  # check NAME INIT ALPHA [options...]: run, then the tuning checks
   run "$@"
-  bash results/pilots_12dof/check.sh "$1" "checkpoints/stages/pilot_${1}_cmr.onnx"
+  bash experiments/pilots_12dof/check.sh "$1" "checkpoints/stages/pilot_${1}_cmr.onnx"
 }
 V3=checkpoints/stages/cmr_12dof_v3_stage6.pt
 for n in "$@"; do

@@ -9,6 +9,6 @@ run() {
   shift 3
   cmr-train --method cmr --teacher $T --recipe fair12-pilot --seed 6 --gp-weight 3e-8 --envs 64 --steps 8 \
     --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" --alpha-proprio "$alpha" "${common[@]}" "$@" \
-    --out "checkpoints/stages/pilot_${name}_cmr.pt" --resume 2> "results/pilots_12dof/train12_pilot_${name}_cmr.log"
+    --out "checkpoints/stages/pilot_${name}_cmr.pt" --resume 2> "experiments/pilots_12dof/train12_pilot_${name}_cmr.log"
   cmr-export "checkpoints/stages/pilot_${name}_cmr.pt" -o "checkpoints/stages/pilot_${name}_cmr.onnx"
 }

@@ -16,7 +16,7 @@ for k in 6 7; do
     its=$([ "$k" = 6 ] && echo 2000 || echo 1000)
     cmr-train --method "$m" --teacher "$T" --recipe fair12-v3 --seed $((k - 1)) --gp-weight 3e-8 --envs 64 \
       --steps 8 --updates 4 --batch 512 --keep-up --iterations "$its" --init "${s}_stage$((k - 1)).pt" \
-      "${pushed[@]}" --out "${s}_stage$k.pt" 2> "results/pilots_12dof/train12_${m}_stage$k.log"
+      "${pushed[@]}" --out "${s}_stage$k.pt" 2> "experiments/pilots_12dof/train12_${m}_stage$k.log"
     cmr-export "${s}_stage$k.pt" -o "${s}_stage$k.onnx"
   done
 done

@@ -3,10 +3,10 @@
 # MuJoCo model (unitree_mujoco's g1_29dof.xml: damping 0.05 N m s/rad, frictionloss 0.2 N m on every joint;
 # the project's model has none), upper body welded and held by PD: uneven, seed 41, 16 x 20 s, case I; and
 # forward on flat ground held, seed 3, 8 x 20 s. The variant model lives in a temporary folder.
-#   bash results/pilots_12dof/vendor_friction.sh      (from the repository root)
+#   bash experiments/pilots_12dof/vendor_friction.sh      (from the repository root)
 set -euo pipefail
 T=checkpoints/stages/urg_teacher_g1_12dof.onnx
-o=results/pilots_12dof
+o=experiments/pilots_12dof
 d=$(mktemp -d)
 trap 'rm -rf "$d"' EXIT
 sed 's|<joint damping="0.0" frictionloss="0.0"/>|<joint damping="0.05" frictionloss="0.2"/>|' robots/g1_mjcf/g1_29dof.xml \

@@ -1,6 +1,6 @@
 """Pilot: PPO fine-tuning of a shipped 12-DOF student against falls (a signal beyond the teacher's labels).
 
-    python results/pilots_12dof/ppo_student.py CKPT OUT.pt [--minutes 30] [--seed 20] [--anchor 0.2]
+    python experiments/pilots_12dof/ppo_student.py CKPT OUT.pt [--minutes 30] [--seed 20] [--anchor 0.2]
 
 The imitation levers brought the students to about their teacher's fall rate on bumps, not below it
 (README.md here). This asks whether a reward does better on this 2-core machine: the student's own

@@ -7,7 +7,7 @@
 # and its CMR (the s8 pilot's start) is in git:
 #   git show 8608ebf:checkpoints/cmr_g1_12dof.pt > checkpoints/stages/cmr_g1_12dof_v4.pt
 set -euo pipefail
-. results/pilots_12dof/pilot_run.sh
+. experiments/pilots_12dof/pilot_run.sh
 run s7w checkpoints/stages/cmr_12dof_v4_stage6.pt 2
 run s7a1 checkpoints/stages/cmr_12dof_v4_stage6.pt 1
 run s7h checkpoints/stages/cmr_12dof_v4_stage6.pt 2 --perturb locked_hold_scale=1
@@ -15,5 +15,5 @@ run v3h checkpoints/stages/cmr_12dof_v3_stage6.pt 0 --perturb locked_hold_scale=
 # s8: from fair12-v4's CMR (stage 7), 1000 more at lr 3e-5 on seed 7 (run with --recipe fair12-v4)
 cmr-train --method cmr --teacher $T --recipe fair12-v4 --seed 7 --gp-weight 3e-8 --envs 64 --steps 8 --updates 4 \
   --batch 512 --keep-up --iterations 1000 --init checkpoints/stages/cmr_g1_12dof_v4.pt --alpha-proprio 2 \
-  "${common[@]/1e-4/3e-5}" --out checkpoints/stages/pilot_s8_cmr.pt --resume 2> results/pilots_12dof/train12_pilot_s8_cmr.log
+  "${common[@]/1e-4/3e-5}" --out checkpoints/stages/pilot_s8_cmr.pt --resume 2> experiments/pilots_12dof/train12_pilot_s8_cmr.log
 cmr-export checkpoints/stages/pilot_s8_cmr.pt -o checkpoints/stages/pilot_s8_cmr.onnx

@@ -2,7 +2,7 @@
 4 G1s walking forward at 0.5 m/s for 10 s, no noise; the ankle-roll links' highest point in each 0.8 s
 gait cycle (after the first 2 s), against their lowest.
 
-    python results/pilots_12dof/foot_clearance.py CKPT
+    python experiments/pilots_12dof/foot_clearance.py CKPT
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@
 # fair12-v5 (the recipe's stage 7, checkpoints/stages/<method>_12dof_stage7.pt; these pilots ran from its copy then
 # shipped, checkpoints/<method>_g1_12dof.pt), or with FROM=TAG from checkpoints/stages/<method>_12dof_TAG.pt; writes
 # checkpoints/stages/<method>_12dof_NAME.{pt,onnx} and train12_<method>_NAME.log here. From the repository root:
-#   PUSH=0.8 INTERVAL=2 bash results/pilots_12dof/stage_v6.sh p8_stage8
-#   PUSH=0.8 INTERVAL=2 SEED=8 FROM=p8_stage8 bash results/pilots_12dof/stage_v6.sh p8_stage9
+#   PUSH=0.8 INTERVAL=2 bash experiments/pilots_12dof/stage_v6.sh p8_stage8
+#   PUSH=0.8 INTERVAL=2 SEED=8 FROM=p8_stage8 bash experiments/pilots_12dof/stage_v6.sh p8_stage9
 set -euo pipefail
 name=$1
 shift
@@ -20,6 +20,6 @@ for m in ${METHODS:-cmr him lcp naive}; do
   [ -z "${FROM:-}" ] || init=checkpoints/stages/${m}_12dof_${FROM}.pt
   cmr-train --method "$m" --teacher $T --recipe "${RECIPE:-fair12-pilot}" --seed "${SEED:-7}" --gp-weight 3e-8 \
     --envs 64 --steps 8 --updates 4 --batch 512 --keep-up --iterations 1000 --init "$init" "${pushed[@]}" "$@" \
-    --out "$s.pt" --resume 2> "results/pilots_12dof/train12_${m}_${name}.log"
+    --out "$s.pt" --resume 2> "experiments/pilots_12dof/train12_${m}_${name}.log"
   cmr-export "$s.pt" -o "$s.onnx"
 done

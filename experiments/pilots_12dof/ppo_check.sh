@@ -3,12 +3,12 @@
 # uneven ground, case I, seeds 41-48 as 41-44 and 45-48 (4 x 16 x 20 s each), at difficulty 0.5 (the
 # acceptance's) and 0.7 (where falls are frequent enough to tell rates apart), and flat ground, case I,
 # seed 41 (16 x 20 s) for tracking. Run from anywhere:
-#   bash results/pilots_12dof/ppo_check.sh NAME FILE.onnx
+#   bash experiments/pilots_12dof/ppo_check.sh NAME FILE.onnx
 set -euo pipefail
 n=$1
 f=$(realpath "$2")
 cd "$(dirname "$0")/../.."
-o=results/pilots_12dof
+o=experiments/pilots_12dof
 for d in 0.5 0.7; do
   for s in 41 45; do
     cmr-sim2sim --policy "$f" --terrain uneven --difficulty $d --noise-case I --episodes 16 --duration 20 --seed $s \

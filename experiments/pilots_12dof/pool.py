@@ -1,6 +1,6 @@
 """Pool tools/acceptance.py's 12-DOF results over seeds: the figures checkpoints/README.md quotes.
 
-    python results/pilots_12dof/pool.py LABEL [BASE] --seeds 161 162 ... [--alias OTHER ...]
+    python experiments/pilots_12dof/pool.py LABEL [BASE] --seeds 161 162 ... [--alias OTHER ...]
 
 Reads acceptance_LABEL_seed<S>.json here (and BASE's on the same seeds); where LABEL has no file for a
 seed, acceptance_OTHER_seed<S>.json of the first --alias that has one (the same weights under an earlier

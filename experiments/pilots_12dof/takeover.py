@@ -7,7 +7,7 @@ over the survivors, in the last 1 s before each fall and before that. With `take
 acts instead from the first step where that MSE exceeds THRESHOLD on: whether it recovers from the
 states the student meets.
 
-    python results/pilots_12dof/takeover.py CKPT SEED [student|takeover] [THRESHOLD]
+    python experiments/pilots_12dof/takeover.py CKPT SEED [student|takeover] [THRESHOLD]
 """
 
 from __future__ import annotations
