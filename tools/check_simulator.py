@@ -15,16 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.evaluate.provenance import versions
-from cmr_deploy.study.regression import POLICIES, compare, evaluate_shipped, power
-
-
-def one(name: str) -> dict:
-    return evaluate_shipped((name,))
+from cmr_deploy.study.regression import compare, evaluate_shipped, power
 
 
 def main() -> None:
@@ -34,8 +29,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--power", action="store_true", help="print each check's detectable shift, paired")
     args = ap.parse_args()
-    with ProcessPoolExecutor(args.workers) as pool:
-        metrics = {k: v for part in pool.map(one, POLICIES) for k, v in part.items()}
+    metrics = evaluate_shipped(workers=args.workers)
     here = {"versions": versions(), "metrics": metrics}
     atomic_write_json(args.out, here)
     print(f"wrote {args.out} (mujoco {here['versions']['mujoco']}, onnxruntime {here['versions']['onnxruntime']})")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 from cmr_deploy import __version__
 from cmr_deploy.core.fileio import atomic_write_json, sha256_file
@@ -31,17 +30,12 @@ from cmr_deploy.study.regression import (
 )
 
 
-def one(name: str) -> dict:
-    return evaluate_shipped((name,))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    with ProcessPoolExecutor(args.workers) as pool:
-        current = {k: v for part in pool.map(one, POLICIES) for k, v in part.items()}
+    current = evaluate_shipped(workers=args.workers)
     old = json.loads(BASELINE_FILE.read_text()) if BASELINE_FILE.is_file() else {}
     old = old["metrics"] if "tests" in old else {}  # a baseline of the older format is not compared
     checks = compare(current, old) if old else []

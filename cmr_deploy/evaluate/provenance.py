@@ -3,6 +3,7 @@ commit, the robot file (by name and sha256, never a folder of this machine)."""
 
 from __future__ import annotations
 
+import functools
 import platform
 import subprocess
 import sys
@@ -50,20 +51,25 @@ PINNED = ("mujoco", "onnxruntime")  # the libraries pyproject.toml pins (they de
 def unpinned() -> list[str]:
     """'NAME installed X, pinned Y' for each pinned library whose installed version is not cmr-deploy's pin
     (read from the installed package's own requirements; none when it is not installed as a package)."""
+    return list(_unpinned())
+
+
+@functools.cache
+def _unpinned() -> tuple[str, ...]:  # once per process: every results file records it
     import re
     from importlib import metadata
 
     try:
         reqs = metadata.requires("cmr-deploy") or []
     except metadata.PackageNotFoundError:
-        return []
+        return ()
     have = versions()
     out = []
     for r in reqs:
         m = re.fullmatch(r"\s*([A-Za-z0-9_.-]+)\s*==\s*([^\s;]+)\s*", r)
         if m and m[1] in PINNED and have.get(m[1]) != m[2]:
             out.append(f"{m[1]} installed {have.get(m[1])}, pinned {m[2]}")
-    return out
+    return tuple(out)
 
 
 def robot_provenance(robot: str | Path | None) -> dict:

@@ -10,7 +10,7 @@ import csv
 import io
 from pathlib import Path
 
-from cmr_deploy.core.fileio import atomic_write_bytes, atomic_write_json
+from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.evaluate.metrics import METRICS
 from cmr_deploy.sim.noise import NoiseConfig
 
@@ -78,11 +78,12 @@ def write_results(path: Path, result: dict) -> Path:
     import importlib.util
     import json
 
+    text = json.dumps(result, indent=2) + "\n"
     if importlib.util.find_spec("jsonschema") is not None:
         from cmr_deploy.evaluate.schema import validate
 
-        validate(json.loads(json.dumps(result)), f"results for {path} (a cmr-deploy bug: please report it)")
-    atomic_write_json(path, result)
+        validate(json.loads(text), f"results for {path} (a cmr-deploy bug: please report it)")
+    atomic_write_bytes(path, text.encode())
     csv_path = path.with_suffix(".csv")
     atomic_write_bytes(csv_path, episodes_csv(result))
     return csv_path

@@ -47,8 +47,8 @@ _RUN = {
 }
 # the noise as the writer records it (dataclasses.asdict of sim.noise.NoiseConfig): built from its fields,
 # so a field added there is a field here (a hand-written list once rejected every single-run file)
-_NOISE_TYPES = {float: {"type": "number"}, "float": {"type": "number"}, "str | None": {"type": ["string", "null"]},
-                "tuple[str, ...]": {"type": "array", "items": {"type": "string"}}}  # fmt: skip
+_NOISE_TYPES = {"float": {"type": "number"}, "str | None": {"type": ["string", "null"]},
+                "tuple[str, ...]": {"type": "array", "items": {"type": "string"}}}  # its annotations, as strings
 _NOISE = {
     "type": "object",
     "required": ["alpha_proprio", "alpha_percept", "case"],  # proprio_terms came later: older files lack it

@@ -242,7 +242,7 @@ class Emulator:
         )
         d.ctrl[self.act] = np.where(on, np.clip(tau, -self.effort, self.effort), 0.0)
         if not self._band() and self.cfg.perturb.push_mps > 0:
-            self.env._push(0, d)  # every push_interval_s once free (the one environment's push)
+            self.env.push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)
         self.t += 1.0 / RATE
         self.k += 1

@@ -317,7 +317,6 @@ class Runtime:
                 raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
                                "release the robot's own controller (or stop the other program) first")  # fmt: skip
             self.writer = bus.writer(wire.CMD_TOPIC)
-            self.rec = rec
             self.enter("damping", "first LowState received")
             try:
                 gc.collect()

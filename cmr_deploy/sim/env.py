@@ -312,7 +312,7 @@ class G1Env:
                 ctrl[sel] = self._ahist[i, q]
                 mujoco.mj_step(m, d, nstep=nstep - r)
             if self._push_every:
-                self._push(i, d)
+                self.push(i, d)
             gather(i)
         if every:
             self.last_action[:] = action
@@ -321,7 +321,7 @@ class G1Env:
         if self.clock:
             self.clock.advance(None if every else active)
 
-    def _push(self, i: int, d: mujoco.MjData) -> None:
+    def push(self, i: int, d: mujoco.MjData) -> None:
         """Every push_interval_s: the base's planar velocity + push_mps in a drawn direction (world frame)."""
         self._push_k[i] += 1
         if self._push_k[i] > 0 and self._push_k[i] % self._push_every == 0:

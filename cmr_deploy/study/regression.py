@@ -79,15 +79,23 @@ def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES) -> dict[str, 
     return out
 
 
-def evaluate_shipped(names=POLICIES, export_dir: Path = REPO / "export") -> dict[str, dict]:
-    """{policy: fixed_evaluation} for the shipped exported policies."""
-    out = {}
-    for name in names:
-        path = export_dir / f"{name}.onnx"
-        if not path.is_file():
-            raise CmrError(f"shipped policy missing: {path}")
-        out[name] = fixed_evaluation(OnnxPolicy(path))
-    return out
+def _evaluate_export(path: Path) -> dict[str, dict]:
+    return fixed_evaluation(OnnxPolicy(path))
+
+
+def evaluate_shipped(names=POLICIES, export_dir: Path = REPO / "export", workers: int = 1) -> dict[str, dict]:
+    """{policy: fixed_evaluation} for the shipped exported policies, one process per policy when
+    `workers` > 1 (the numbers are the same either way: each policy's episodes are its own)."""
+    paths = [export_dir / f"{name}.onnx" for name in names]
+    missing = [p for p in paths if not p.is_file()]
+    if missing:
+        raise CmrError(f"shipped policy missing: {missing[0]}")
+    if workers <= 1:
+        return {name: _evaluate_export(p) for name, p in zip(names, paths)}
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers) as pool:
+        return dict(zip(names, pool.map(_evaluate_export, paths)))
 
 
 def fisher_worse(k: int, n: int, k0: int, n0: int) -> float:
@@ -152,8 +160,8 @@ def power(baseline: dict, other: dict | None = None) -> list[str]:
     for pol, terrains in baseline.items():
         for terrain, b in terrains.items():
             n = b["n"]
+            o = (other or {}).get(pol, {}).get(terrain)
             for metric, floor in FLOORS.items():
-                o = (other or {}).get(pol, {}).get(terrain)
                 se = shift_se(o, b, metric) if o else se_diff(b[metric], b[metric], n, n)
                 shift = max(floor, (Z + 1) * se)
                 rel = shift / abs(b[metric]["mean"]) if b[metric]["mean"] else math.inf

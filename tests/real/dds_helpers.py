@@ -101,17 +101,6 @@ def wait_for_states(bus, seconds: float, start_within: float = 60.0) -> list[np.
     return got
 
 
-def damping(c: np.ndarray) -> bool:
-    """A damping frame on the wire: every motor enabled, kp 0 and kd > 0 (a limp frame, kd 0, is not)."""
-    mc, n = c["motor_cmd"], len(G1_MOTORS)
-    return bool(np.all(mc["mode"][:n] == 1) and np.all(mc["kp"][:n] == 0) and np.all(mc["kd"][:n] > 0))
-
-
-def stiff(c: np.ndarray) -> bool:
-    """A frame that holds a pose: some motor with kp > 0."""
-    return bool(np.any(c["motor_cmd"]["kp"][: len(G1_MOTORS)] > 0))
-
-
 class Live:
     """cmr-deploy as a background process (stdin given, e.g. a pseudo-terminal), its stderr read line by
     line, so a test can act when a state is entered."""
@@ -148,7 +137,17 @@ class Live:
         return self.p.returncode, "".join(self.lines)
 
 
-_PARTICIPANTS: dict[int, tuple] = {}
+_BUSES: dict = {}
+
+
+def shared_bus(dom: int):
+    """One `Bus` (Cyclone domain and participant on lo) per domain and process: a second Domain of one
+    id in a process is refused, and the test's listeners and writers share it."""
+    from cmr_deploy.real.dds import Bus
+
+    if dom not in _BUSES:
+        _BUSES[dom] = Bus("lo", dom)
+    return _BUSES[dom]
 
 
 class WireListener:
@@ -161,18 +160,13 @@ class WireListener:
         import threading
 
         from cyclonedds._clayer import ddspy_take
-        from cyclonedds.domain import Domain, DomainParticipant
         from cyclonedds.qos import Policy, Qos
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
         from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
 
-        from cmr_deploy.real.dds import CONFIG
-
         self.type = LowCmd_ if topic == wire.CMD_TOPIC else LowState_
-        if dom not in _PARTICIPANTS:  # one Cyclone domain per id and process
-            _PARTICIPANTS[dom] = (Domain(dom, CONFIG.format(iface="lo")), DomainParticipant(dom))
-        self._dp = _PARTICIPANTS[dom][1]
+        self._dp = shared_bus(dom).participant
         self._r = DataReader(self._dp, Topic(self._dp, topic, self.type), qos=Qos(Policy.History.KeepAll))
         self._take, self._ref = ddspy_take, self._r._ref
         self.raw: list[tuple[int, bytes]] = []
@@ -211,11 +205,19 @@ def arrays(m, n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
     return {k: np.array([getattr(x, k) for x in ms[:n]], float) for k in keys}
 
 
-def is_damping(m) -> bool:
-    """The vendor's LowCmd_ is a damping frame: every motor enabled, kp 0, kd > 0."""
-    a = arrays(m)
+def _gains(c) -> dict[str, np.ndarray]:
+    """mode, kp, kd per motor of a LowCmd: the vendor's message, or a wire record (the runtime's log)."""
+    if hasattr(c, "motor_cmd"):
+        return arrays(c)
+    return {k: np.asarray(c["motor_cmd"][k][: len(G1_MOTORS)], float) for k in ("mode", "kp", "kd")}
+
+
+def is_damping(c) -> bool:
+    """A damping frame: every motor enabled, kp 0 and kd > 0 (a limp frame, kd 0, is not)."""
+    a = _gains(c)
     return bool(np.all(a["mode"] == 1) and np.all(a["kp"] == 0) and np.all(a["kd"] > 0))
 
 
-def is_stiff(m) -> bool:
-    return bool(np.any(arrays(m)["kp"] > 0))
+def is_stiff(c) -> bool:
+    """A frame that holds a pose: some motor with kp > 0."""
+    return bool(np.any(_gains(c)["kp"] > 0))

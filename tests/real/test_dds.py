@@ -12,13 +12,13 @@ import pytest
 from conftest import ROOT
 from dds_helpers import (
     WireListener,
-    damping,
     deploy,
     domain,
     emulator,
+    is_damping,
+    is_stiff,
     read_log,
     rehearse,
-    stiff,
     stop,
     wait_for_states,
 )
@@ -98,7 +98,7 @@ def test_runtime_speaks_the_wire(tmp_path):
     kp[[MOTOR_INDEX[j] for j in contract.joint_names]] = contract.kp
     np.testing.assert_allclose(hold[-1]["motor_cmd"]["kp"][: len(G1_MOTORS)], kp, rtol=1e-6)
     damped = [c for t, c in rec["rt/lowcmd"] if t > rec["events"][-1][0]]
-    assert damped and all(damping(c) for c in damped)  # kp 0 and kd > 0 on every motor
+    assert damped and all(is_damping(c) for c in damped)  # kp 0 and kd > 0 on every motor
 
 
 def test_runtime_reads_the_height_map_topic(tmp_path):
@@ -250,11 +250,11 @@ def test_each_fault_ends_in_damping_within_the_watchdog(tmp_path, fault):
     good = [t for t, s in rec["rt/lowstate"] if wire.crc_ok(s)]
     gone = fault.startswith(("stop", "die", "crc", "short", "delay"))  # faults after which no good state comes
     last_good = max(t for t in good if t < latch_t) if gone else None
-    first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch_t and not stiff(c))
+    first_damp = next(t for t, c in rec["rt/lowcmd"] if t >= latch_t and not is_stiff(c))
     if last_good is not None:
         assert (first_damp - last_good) / 1e6 <= 50 + 20  # watchdog 50 ms + one 2 ms tick + scheduling slack
     after = [c for t, c in rec["rt/lowcmd"] if t >= first_damp]
-    assert len(after) > 400 and all(damping(c) for c in after)  # the exit's second of damping, kd > 0
+    assert len(after) > 400 and all(is_damping(c) for c in after)  # the exit's second of damping, kd > 0
 
 
 WALKS = {  # test id -> (export, emulator terrain, --height-map)

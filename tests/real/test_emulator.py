@@ -9,7 +9,7 @@ import time
 import mujoco
 import numpy as np
 import pytest
-from dds_helpers import WireListener, arrays, domain, emulator, stop
+from dds_helpers import WireListener, arrays, domain, emulator, shared_bus, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real import wire
@@ -141,13 +141,8 @@ def first_response(perturb: tuple[str, ...]) -> tuple[float, dict[int, np.ndarra
     """An emulator with `--perturb` args; one vendor-made damping frame written to it: (ms from writing it
     to the first LowState reporting the motors enabled, {tick: reported attitude quaternion} before it:
     the G1 hanging limp, the same physics whatever the perturbation's wire-level axes)."""
-    from cmr_deploy.real.dds import Bus
-
     d = domain()
-    bus = Bus("lo", d)
-    from dds_helpers import _PARTICIPANTS
-
-    _PARTICIPANTS[d] = (bus._domain, bus.participant)
+    bus = shared_bus(d)
     states = WireListener(d, wire.STATE_TOPIC)
     w = bus.writer(wire.CMD_TOPIC)
     p = emulator(d, *[a for x in perturb for a in ("--perturb", x)], duration=30)

@@ -15,7 +15,19 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT
-from dds_helpers import Live, WireListener, arrays, deploy, domain, emulator, is_damping, is_stiff, read_log, stop
+from dds_helpers import (
+    Live,
+    WireListener,
+    arrays,
+    deploy,
+    domain,
+    emulator,
+    is_damping,
+    is_stiff,
+    read_log,
+    shared_bus,
+    stop,
+)
 from helpers import contract_for_tests
 from onnx_models import linear_policy, nan_on_command_policy
 
@@ -163,23 +175,37 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
     assert len(after) > 0.8 * (0.3 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
 
     # the same keys piped: never read, the robot stays in damping; SIGINT ends the run in damping
-    cmds = WireListener(d)
+    def pipe_keys(proc):
+        proc.stdin.write("sa\n")
+        proc.stdin.flush()
+
     log = tmp_path / "pipe.mcap"
-    try:
-        live = Live(d, "--policy", zero_policy, "--log", log, stdin=subprocess.PIPE)
-        live.wait_for("state waiting -> damping")
-        live.p.stdin.write("sa\n")
-        live.p.stdin.flush()
-        time.sleep(1.5)
-        live.p.send_signal(signal.SIGINT)
-        rc, err = live.finish()
-    finally:
-        stop(p)
-        cmds.stop()
+    rc, err, cmds = signalled(d, p, ("--policy", zero_policy), log, "state waiting -> damping", signal.SIGINT, 1.5,
+                              stdin=subprocess.PIPE, act=pipe_keys)  # fmt: skip
     assert "damping latched: SIGINT received" in err, err
     assert [e["state"] for e in events(log)] == ["damping"]
     frames = [m for _, m in cmds.frames()]
     assert len(frames) > 0.8 * (1.5 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in frames)
+
+
+def signalled(dom: int, emu, args: tuple, log, wait: str, sig: int, then_s: float, stdin=subprocess.DEVNULL,
+              act=None):  # fmt: skip
+    """cmr-deploy live on `dom` until it prints `wait`, then `act(process)` (if given), `then_s` more in
+    the state it is in, then the signal; (exit code, stderr, the listener's LowCmds). Ends the
+    emulator `emu` and the listener whatever happens."""
+    cmds = WireListener(dom)
+    try:
+        live = Live(dom, *args, "--log", log, stdin=stdin)
+        live.wait_for(wait)
+        if act is not None:
+            act(live.p)
+        time.sleep(then_s)
+        live.p.send_signal(sig)
+        rc, err = live.finish()
+    finally:
+        stop(emu)
+        cmds.stop()
+    return rc, err, cmds
 
 
 def assert_latched_in_policy(cmds: WireListener, log, why: str, bound_ms: float) -> None:
@@ -249,18 +275,10 @@ def test_a_policy_that_goes_non_finite_is_damped(tmp_path):
 
 def test_sigterm_in_the_policy_ends_in_damping(zero_policy, tmp_path):
     d = domain()
-    cmds = WireListener(d)
     p = emulator(d, duration=40)
     log = tmp_path / "run.mcap"
-    try:
-        live = Live(d, "--policy", zero_policy, "--arm", "--ramp", 0.5, "--hold", 0.3, "--log", log)
-        live.wait_for("hold -> policy")
-        time.sleep(0.5)
-        live.p.send_signal(signal.SIGTERM)
-        rc, err = live.finish()
-    finally:
-        stop(p)
-        cmds.stop()
+    args = ("--policy", zero_policy, "--arm", "--ramp", 0.5, "--hold", 0.3)
+    rc, err, cmds = signalled(d, p, args, log, "hold -> policy", signal.SIGTERM, 0.5)
     assert "damping latched: SIGTERM received" in err and "Traceback" not in err, err
     assert rc == 0, err
     assert_latched_in_policy(cmds, log, "SIGTERM", 10.0)
@@ -271,13 +289,7 @@ class FakeRobot:
     refusals that need a robot to answer."""
 
     def __init__(self, dom: int, quat_wxyz):
-        from dds_helpers import _PARTICIPANTS
-
-        from cmr_deploy.real.dds import Bus
-
-        bus = Bus("lo", dom)
-        _PARTICIPANTS[dom] = (bus._domain, bus.participant)  # the test's listener shares this domain
-        self.w = bus.writer(wire.STATE_TOPIC)
+        self.w = shared_bus(dom).writer(wire.STATE_TOPIC)
         self.rec = wire.new_state()
         self.rec["mode_machine"] = 5
         self.rec["imu_state"]["quaternion"] = quat_wxyz
