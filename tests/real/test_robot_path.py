@@ -273,15 +273,17 @@ def test_a_policy_that_goes_non_finite_is_damped(tmp_path):
         assert all(np.isfinite(v).all() for v in a.values())
 
 
-def test_sigterm_in_the_policy_ends_in_damping(zero_policy, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_in_the_policy_ends_in_damping(zero_policy, tmp_path, sig):
     d = domain()
     p = emulator(d, duration=40)
     log = tmp_path / "run.mcap"
     args = ("--policy", zero_policy, "--arm", "--ramp", 0.5, "--hold", 0.3)
-    rc, err, cmds = signalled(d, p, args, log, "hold -> policy", signal.SIGTERM, 0.5)
-    assert "damping latched: SIGTERM received" in err and "Traceback" not in err, err
+    rc, err, cmds = signalled(d, p, args, log, "hold -> policy", sig, 0.5)
+    name = signal.Signals(sig).name
+    assert f"damping latched: {name} received" in err and "Traceback" not in err, err
     assert rc == 0, err
-    assert_latched_in_policy(cmds, log, "SIGTERM", 10.0)
+    assert_latched_in_policy(cmds, log, name, 10.0)
 
 
 class FakeRobot:
