@@ -50,19 +50,16 @@ def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
 def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits) -> tuple[dict[str, np.ndarray], bool]:
     """The frame made safe: (frame, damped). Any non-finite value -> a damping frame (damped True);
     else targets clipped to the ranges, then to last_q +- max_step (the previous frame sent), gains to
-    [0, max], no feed-forward torque and no velocity target."""
+    [0, max] (a motor with kp 0 only damps: its kd up to DAMPING_KD whatever the bound, so that a
+    damping frame leaves with the damping it states), no feed-forward torque and no velocity target."""
     if not all(np.isfinite(v).all() for v in frame.values()):
         return damping(len(lim.q_lo)), True
     q = np.clip(frame["q"], lim.q_lo, lim.q_hi)
     if last_q is not None:
         q = np.clip(q, last_q - lim.max_step, last_q + lim.max_step)
-    out = {
-        "q": q,
-        "dq": np.zeros_like(q),
-        "kp": np.clip(frame["kp"], 0.0, lim.kp_max),
-        "kd": np.clip(frame["kd"], 0.0, lim.kd_max),
-        "tau": np.zeros_like(q),
-    }
+    kp = np.clip(frame["kp"], 0.0, lim.kp_max)
+    kd_max = np.where(kp == 0.0, np.maximum(lim.kd_max, DAMPING_KD), lim.kd_max)
+    out = {"q": q, "dq": np.zeros_like(q), "kp": kp, "kd": np.clip(frame["kd"], 0.0, kd_max), "tau": np.zeros_like(q)}
     return out, False
 
 

@@ -213,9 +213,12 @@ def _gains(c) -> dict[str, np.ndarray]:
 
 
 def is_damping(c) -> bool:
-    """A damping frame: every motor enabled, kp 0 and kd > 0 (a limp frame, kd 0, is not)."""
+    """A damping frame: every motor enabled, kp 0 and kd the damping the runtime states (safety.DAMPING_KD;
+    a limp frame, kd 0, is not one, nor one whose damping was cut)."""
+    from cmr_deploy.real.safety import DAMPING_KD
+
     a = _gains(c)
-    return bool(np.all(a["mode"] == 1) and np.all(a["kp"] == 0) and np.all(a["kd"] > 0))
+    return bool(np.all(a["mode"] == 1) and np.all(a["kp"] == 0) and np.all(np.abs(a["kd"] - DAMPING_KD) < 1e-6))
 
 
 def is_stiff(c) -> bool:

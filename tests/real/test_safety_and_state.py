@@ -36,8 +36,19 @@ def test_every_frame_let_out_is_within_bounds(q, kp, kd, last):
         return
     assert np.all(out["q"] >= LIM.q_lo - 1e-12) and np.all(out["q"] <= LIM.q_hi + 1e-12)
     assert np.all(np.abs(out["q"] - last) <= LIM.max_step + 1e-12)
-    assert np.all((0 <= out["kp"]) & (out["kp"] <= LIM.kp_max)) and np.all((0 <= out["kd"]) & (out["kd"] <= LIM.kd_max))
+    kd_max = np.where(out["kp"] == 0, np.maximum(LIM.kd_max, safety.DAMPING_KD), LIM.kd_max)  # damping: up to 8
+    assert np.all((0 <= out["kp"]) & (out["kp"] <= LIM.kp_max)) and np.all((0 <= out["kd"]) & (out["kd"] <= kd_max))
     assert np.all(out["tau"] == 0) and np.all(out["dq"] == 0)
+
+
+def test_a_damping_frame_leaves_with_its_damping():
+    """kd DAMPING_KD on every motor, though the gains' bound (1.5 x the contract's kd) is lower: before, the
+    bound cut a damping frame's kd to 1.5 x kd (3 N m s/rad on the legs at the hold gains, not 8)."""
+    small = safety.Limits.from_model(MODEL, 0.05, 50.0, 0.002, 1.5 * KP, np.full(N, 3.0))
+    out, damped = safety.limit(safety.damping(), None, small)
+    assert not damped and np.all(out["kp"] == 0) and np.all(out["kd"] == safety.DAMPING_KD)
+    stiff = dict(safety.damping(), kp=np.full(N, 50.0))  # holding a pose: the bound applies
+    assert np.all(safety.limit(stiff, None, small)[0]["kd"] == 3.0)
 
 
 def test_the_left_knee_target_that_reached_a_real_g1():
