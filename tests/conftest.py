@@ -40,6 +40,10 @@ def _required() -> list[str]:
     for mod in ("torch", "onnxscript", "cyclonedds", "unitree_sdk2py", "mcap", "playwright", "ray", "sklearn"):
         if importlib.util.find_spec(mod) is None:
             missing.append(f"python module {mod}")
+    try:  # cmr-identify's optimizer: MuJoCo's sysid extra (mujoco[sysid]) must import
+        from mujoco.sysid import optimize  # noqa: F401
+    except Exception as e:  # noqa: BLE001 - any failure to import is the finding
+        missing.append(f"mujoco.sysid does not import (mujoco[sysid]: {type(e).__name__}: {e})")
     try:  # the DDS stack must import, not only be installed (a broken install skipped 29 tests once)
         import unitree_sdk2py.idl.unitree_hg.msg.dds_  # noqa: F401
     except Exception as e:  # noqa: BLE001 - any failure to import is the finding

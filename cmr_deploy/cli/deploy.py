@@ -11,7 +11,13 @@ from cmr_deploy.cli.common import command, one_line_errors
 
 
 @command(name="cmr-deploy")
-@click.option("--policy", required=True, type=click.Path(path_type=Path), help="ONNX policy (its contract inside).")
+@click.option("--policy", type=click.Path(path_type=Path), help="ONNX policy (its contract inside).")
+@click.option(
+    "--excite",
+    "excite",
+    help="Instead of a policy: the excitation run for cmr-identify, robot hanging on a rigid stand, feet free "
+    "(about a minute; GROUPS: all or a comma list of left_leg, right_leg, waist, arms).",
+)
 @click.option("--contract", type=click.Path(path_type=Path), help="Contract: TOML or a deploy config (as cmr-sim2sim).")
 @click.option("--interface", default="lo", show_default=True, help="Network interface to the robot (e.g. eth0).")
 @click.option(
@@ -60,6 +66,7 @@ from cmr_deploy.cli.common import command, one_line_errors
 @one_line_errors
 def main(
     policy,
+    excite,
     contract,
     interface,
     domain,
@@ -79,7 +86,23 @@ def main(
 ):
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.real.excite import GROUPS
     from cmr_deploy.real.runtime import DeployConfig, run
+
+    if (policy is None) == (excite is None):
+        raise CmrError("give --policy FILE.onnx (a policy run) or --excite GROUPS (the excitation run), not both")
+    groups = None
+    if excite is not None:
+        groups = tuple(GROUPS) if excite == "all" else tuple(g.strip() for g in excite.split(","))
+        bad = [g for g in groups if g not in GROUPS]
+        if bad or not groups:
+            raise CmrError(
+                f"--excite {excite}: unknown group '{bad[0] if bad else ''}' (all, or of {', '.join(GROUPS)})"
+            )
+        for opt, v in (("--contract", contract), ("--commands", commands), ("--height-map", height_map)):
+            if v is not None:
+                raise CmrError(f"{opt}: a policy's option, the excitation run (--excite) takes none")
 
     checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
     duration = smoke.cap(duration, smoke.SMOKE_SECONDS, "--duration", lambda m: click.echo(m, err=True))
@@ -93,6 +116,7 @@ def main(
     checks.output_file("--log", log)
     cfg = DeployConfig(
         policy=policy,
+        excite=groups,
         contract=contract,
         interface=interface,
         domain=domain,
@@ -111,6 +135,9 @@ def main(
         log=log,
     )
     out = run(cfg, echo=lambda s: click.echo(s, err=True))
+    if excite is not None and not out["completed"]:
+        click.echo(f"excitation ended in damping before its end: {out['latched']}", err=True)
+        sys.exit(3)
     if arm and duration and not out["completed"]:  # an unattended run that ended in damping early
         click.echo(f"run ended in damping before --duration: {out['latched']}", err=True)
         sys.exit(3)

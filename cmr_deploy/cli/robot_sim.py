@@ -25,6 +25,15 @@ from cmr_deploy.cli.common import command, one_line_errors
     type=float,
     help="s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
 )
+@click.option(
+    "--hang",
+    "hang_m",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="> 0: the robot on a rigid stand for good, pelvis this many m above its position in the robot file, feet free "
+    "(for cmr-deploy --excite).",
+)
 @click.option("--duration", default=0.0, show_default=True, type=float, help="s to run (0: until Ctrl-C).")
 @click.option(
     "--remote", type=click.Path(path_type=Path), help="Remote script (JSON: t from the first LowCmd, buttons, sticks)."
@@ -44,6 +53,7 @@ from cmr_deploy.cli.common import command, one_line_errors
     help="rt/heightmap's grid, ROWSxCOLS@SPACING_M (the policy's contract states its own), or none.",
 )
 @click.option("--perturb", "perturb", multiple=True, help="cmr-sim2sim's reality-gap axes, NAME=VALUE (repeatable).")
+@click.option("--robot", type=click.Path(path_type=Path), help="G1 MJCF to emulate (default: the project's G1).")
 @click.option("--truth", type=click.Path(path_type=Path), help="Write the true base motion here at the end (JSON).")
 @one_line_errors
 def main(
@@ -54,11 +64,13 @@ def main(
     seed,
     mode_machine,
     band_s,
+    hang_m,
     duration,
     remote,
     faults,
     height_map,
     truth,
+    robot,
     perturb,
 ):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
@@ -74,6 +86,7 @@ def main(
     checks.number("--difficulty", difficulty, 0.0, 1.0)
     checks.integer("--mode-machine", mode_machine, 0, 255)
     checks.number("--gantry", band_s, 0.0, 3600.0)
+    checks.number("--hang", hang_m, 0.0, 2.0)
     checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
     grid = None
     if height_map != "none":
@@ -90,6 +103,8 @@ def main(
         seed=seed,
         mode_machine=mode_machine,
         band_s=band_s,
+        hang_m=hang_m,
+        robot=robot,
         duration=duration,
         remote=str(remote) if remote else None,
         truth=truth,

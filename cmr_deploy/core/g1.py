@@ -29,3 +29,12 @@ MOTOR_INDEX = {name: i for i, name in enumerate(G1_MOTORS)}
 # `--perturb locked_hold_scale` holds locked joints by PD instead of welding them.
 HOLD_KP: tuple[float, ...] = (100.0, 100, 100, 150, 40, 40) * 2 + (300.0,) * 3 + (100.0, 100, 50, 50, 20, 20, 20) * 2
 HOLD_KD: tuple[float, ...] = (2.0, 2, 2, 4, 2, 2) * 2 + (3.0,) * 3 + (2.0, 2, 2, 2, 1, 1, 1) * 2
+
+# The pose a G1 hangs in on its gantry and the emulator spawns in (rad; every other joint 0): what
+# `cmr-deploy --excite` holds and excites around.
+STAND: dict[str, float] = {"hip_pitch": -0.1, "knee": 0.3, "ankle_pitch": -0.2}
+
+
+def stand_pose() -> list[float]:
+    """STAND per motor, motor order (rad)."""
+    return [next((v for k, v in STAND.items() if f"_{k}_" in j), 0.0) for j in G1_MOTORS]

@@ -49,7 +49,7 @@ import numpy as np
 from cmr_deploy.core import checks
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.core.g1 import G1_MOTORS, stand_pose
 from cmr_deploy.real import wire
 from cmr_deploy.real.script import load_timed
 from cmr_deploy.sim.env import EnvConfig, G1Env
@@ -60,7 +60,6 @@ from cmr_deploy.sim.terrain import make_terrain
 RATE = 500.0  # Hz: LowState and physics
 FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die")
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
-STAND = {"hip_pitch": -0.1, "knee": 0.3, "ankle_pitch": -0.2}  # rad: the pose it spawns in on the gantry
 BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
 
 
@@ -105,6 +104,7 @@ class EmulatorConfig:
     seed: int = 0
     mode_machine: int = MODE_MACHINE
     band_s: float = 3.5  # s the gantry holds after the first command with kp > 0 (0: no gantry)
+    hang_m: float = 0.0  # > 0: the gantry holds the pelvis this far above its standing height, feet free, for good
     duration: float = 0.0  # s; 0: until interrupted
     remote: str | None = None  # a JSON script: [{"t": s, "buttons": ["start"], "lx": .., "ly": .., "rx": ..}]
     faults: list[Fault] = field(default_factory=list)
@@ -117,10 +117,25 @@ class EmulatorConfig:
 def motor_contract() -> PolicyContract:
     """Every G1 motor a joint, no gains (the emulator's actuators are torque motors), 500 Hz."""
     n = len(G1_MOTORS)
-    stand = [next((v for k, v in STAND.items() if f"_{k}_" in j), 0.0) for j in G1_MOTORS]
-    return PolicyContract(joint_names=list(G1_MOTORS), default_pos=stand, kp=[0.0] * n, kd=[0.0] * n,
+    return PolicyContract(joint_names=list(G1_MOTORS), default_pos=stand_pose(), kp=[0.0] * n, kd=[0.0] * n,
                           terms=[Term("command")], action_joints=[], sim_dt=1.0 / RATE, decimation=1,
                           name="emulator")  # fmt: skip
+
+
+def pd_torque(
+    mc: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    kp_scale: float | np.ndarray,
+    kd_scale: float | np.ndarray,
+    effort: np.ndarray,
+) -> np.ndarray:
+    """The motors' law for the first len(q) motor commands `mc` (LowCmd's motor_cmd records):
+    tau = tau_ff + s_p kp (q_cmd - q) + s_d kd (dq_cmd - dq), clamped to the effort limit; a disabled
+    motor (mode 0) gives none. s_p, s_d: the delivered gains / the commanded (1: as commanded)."""
+    n = len(q)
+    tau = mc["tau"][:n] + kp_scale * mc["kp"][:n] * (mc["q"][:n] - q) + kd_scale * mc["kd"][:n] * (mc["dq"][:n] - dq)
+    return np.where(mc["mode"][:n] == 1, np.clip(tau, -effort, effort), 0.0)
 
 
 def load_remote(path: str | None) -> list[dict]:
@@ -155,7 +170,7 @@ class Emulator:
                 "locked joints by PD over the wire; kp_scale / kd_scale scale what the motors apply)"
             )
         contract = motor_contract()
-        env_cfg = EnvConfig(robot=cfg.robot, perturb=cfg.perturb) if cfg.robot else EnvConfig(perturb=cfg.perturb)
+        env_cfg = EnvConfig(perturb=cfg.perturb, hang_m=cfg.hang_m, **({"robot": cfg.robot} if cfg.robot else {}))
         self.env = env = G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg)
         m, self.data = env.model, env.data
         act = env.robot.act_idx
@@ -214,6 +229,8 @@ class Emulator:
         """The gantry's force on the pelvis; True while it holds."""
         d = self.data
         xfrc = d.xfrc_applied[self.pelvis]
+        if self.cfg.hang_m > 0:  # welded to the world (the one environment's hang_m): a rigid stand
+            return True
         release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
         if self.cfg.band_s <= 0 or release:
             xfrc[:] = 0.0
@@ -230,17 +247,9 @@ class Emulator:
         """One physics step (1/RATE s) under the newest command; the LowState that follows it."""
         while self.pending and self.pending[0][0] <= self.t + 1e-9:
             self.cmd = self.pending.popleft()[1]
-        d, mc, n = self.data, self.cmd["motor_cmd"], len(G1_MOTORS)
-        q, dq = d.qpos[self.qadr], d.qvel[self.dadr]
-        on = mc["mode"][:n] == 1
-        # tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the effort limit; disabled: none
-        pt = self.cfg.perturb  # kp_scale / kd_scale: the motors' real gains / the commanded
-        tau = (
-            mc["tau"][:n]
-            + pt.kp_scale * mc["kp"][:n] * (mc["q"][:n] - q)
-            + pt.kd_scale * mc["kd"][:n] * (mc["dq"][:n] - dq)
-        )
-        d.ctrl[self.act] = np.where(on, np.clip(tau, -self.effort, self.effort), 0.0)
+        d, pt = self.data, self.cfg.perturb  # kp_scale / kd_scale: the motors' real gains / the commanded
+        d.ctrl[self.act] = pd_torque(self.cmd["motor_cmd"], d.qpos[self.qadr], d.qvel[self.dadr], pt.kp_scale,
+                                     pt.kd_scale, self.effort)  # fmt: skip
         if not self._band() and self.cfg.perturb.push_mps > 0:
             self.env.push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)

@@ -79,8 +79,8 @@ class RunLog:
         self.message(self.map, data, t_ns)
         self.count["rt/heightmap"] += 1
 
-    def event(self, **fields) -> None:
-        t = time.monotonic_ns()
+    def event(self, t_ns: int | None = None, **fields) -> None:
+        t = time.monotonic_ns() if t_ns is None else t_ns
         self.message(self.events, json.dumps({"t_ns": t, **fields}).encode(), t)
         self.count["events"] += 1
 

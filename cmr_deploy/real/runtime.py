@@ -29,10 +29,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX
+from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX, stand_pose
 from cmr_deploy.real import safety, wire
 from cmr_deploy.real.commands import CommandInput, load_script
 from cmr_deploy.real.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
@@ -45,7 +46,7 @@ KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)
 
 @dataclass
 class DeployConfig:
-    policy: Path
+    policy: Path | None
     contract: Path | None = None
     interface: str = "lo"
     domain: int = 1  # 1: a simulator on lo; a real G1: 0 on its network interface
@@ -67,6 +68,7 @@ class DeployConfig:
     mode_machine: int | None = None  # accept this mode_machine besides the known ones
     log: Path | None = None
     robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
+    excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.excite) instead of a policy
 
 
 def _percentiles(x: list[float]) -> dict[str, float]:
@@ -126,13 +128,47 @@ class Keys:
 
 class Runtime:
     def __init__(self, cfg: DeployConfig, echo=print):
+        from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
+
+        self.cfg, self.echo = cfg, echo
+        n = len(G1_MOTORS)
+        self.default_q, self.kp, self.kd = np.zeros(n), np.array(HOLD_KP), np.array(HOLD_KD)  # core.g1's hold gains
+        self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
+        self.contract = self.excitation = None
+        model = load_spec(Path(cfg.robot) if cfg.robot else DEFAULT_ROBOT).compile()
+        if cfg.excite is None:
+            self._init_policy(cfg)
+        else:
+            self.default_q[:] = stand_pose()
+        self.limits = safety.Limits.from_model(model, cfg.margin, cfg.slew, TICK,
+                                               cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
+        if cfg.excite is not None:
+            from cmr_deploy.real import excite
+
+            jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
+            effort = np.abs(model.jnt_actfrcrange[jid]).max(axis=1)
+            effort[effort == 0] = np.inf
+            self.excitation = excite.build(self.default_q, self.kp, self.kd, effort, self.limits.q_lo,
+                                           self.limits.q_hi, tuple(cfg.excite))  # fmt: skip
+            self.segment = -1
+        self.active = "excite" if cfg.excite is not None else "policy"  # the state that hold leads to
+        self.state = "waiting"
+        self.latched: str | None = None
+        self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
+        self.completed = False  # --arm: the policy ran its whole --duration; --excite: the whole excitation
+        self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
+                      "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
+        self.periods: list[float] = []
+        self.latency: list[float] = []
+        self.compute: list[float] = []  # s from the policy tick's start (state in hand) to its LowCmd written
+
+    def _init_policy(self, cfg: DeployConfig) -> None:
+        """The policy, its contract and what they fix: the default pose, the gains, the action map."""
         from cmr_deploy.core.frameworks.source import read_contract_file
         from cmr_deploy.policy.commands import ranges_for
         from cmr_deploy.policy.observation import GaitClock, ObservationBuilder
         from cmr_deploy.policy.onnx import OnnxPolicy
-        from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
 
-        self.cfg, self.echo = cfg, echo
         self.map_kind, pelvis = height_map_source(cfg.height_map)
         table = read_contract_file(cfg.contract) if cfg.contract else None
         self.policy = OnnxPolicy(cfg.policy, table, contract_source=cfg.contract and str(cfg.contract))
@@ -156,9 +192,6 @@ class Runtime:
         script = load_script(cfg.commands) if cfg.commands else None
         self.commands = CommandInput(ranges_for({}, [c]), c.control_dt, script)
         # targets and gains per motor when holding the default pose (the contract's joints; locked ones)
-        n = len(G1_MOTORS)
-        self.default_q, self.kp, self.kd = np.zeros(n), np.array(HOLD_KP), np.array(HOLD_KD)  # core.g1's hold gains
-        self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
         self.default_q[self.joint_motors] = c.default_pos
         self.kp[self.joint_motors], self.kd[self.joint_motors] = c.kp, c.kd
         for j, a in c.locked_joints.items():
@@ -168,19 +201,7 @@ class Runtime:
         self.offset = np.asarray(c.default_pos)[sel] if c.action_offset is None else np.asarray(c.action_offset)
         self.scale = np.broadcast_to(np.asarray(c.action_scale, float), (len(sel),))
         self.clip = np.inf if c.action_clip is None else float(c.action_clip)
-        spec = load_spec(Path(cfg.robot) if cfg.robot else DEFAULT_ROBOT)
-        self.limits = safety.Limits.from_model(spec.compile(), cfg.margin, cfg.slew, TICK,
-                                               cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
         self.last_action = np.zeros(len(sel))
-        self.state = "waiting"
-        self.latched: str | None = None
-        self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
-        self.completed = False  # --arm: the policy ran its whole --duration
-        self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
-                      "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
-        self.periods: list[float] = []
-        self.latency: list[float] = []
-        self.compute: list[float] = []  # s from the policy tick's start (state in hand) to its LowCmd written
 
     # ------------------------------------------------------------------ state machine
     def enter(self, state: str, why: str) -> None:
@@ -193,6 +214,8 @@ class Runtime:
         if state == "ramp":  # from the pose measured now, per motor (not the last frame's q: damping's is 0)
             self.ramp_from = np.clip(self.measured_q(), self.limits.q_lo, self.limits.q_hi)
             self.last_q = self.ramp_from.copy()  # the slew limit counts from there, not from damping's q
+        if state == "excite":
+            self.t_excite = time.monotonic()
         if state == "policy":
             self.builder.reset()
             if self.clock:
@@ -220,9 +243,27 @@ class Runtime:
         if self.state == "ramp":
             x = min(1.0, (now - self.t_state) / max(self.cfg.ramp_s, 1e-9))
             q = self.ramp_from + x * (self.default_q - self.ramp_from)
+        elif self.state == "excite":
+            return self._excite_frame(now)
         else:
             q = self.target_q if self.state == "policy" else self.default_q
         return {"q": q, "dq": self._zeros, "kp": self.kp, "kd": self.kd, "tau": self._zeros}
+
+    def _excite_frame(self, now: float) -> dict[str, np.ndarray]:
+        """The excitation's frame for now; each segment's start logged; at its end damping (completed)."""
+        ex = self.excitation
+        k = int((now - self.t_excite) / TICK)
+        if k >= ex.q.shape[0]:
+            self.completed = True
+            self.latch("excitation done")
+            return safety.damping()
+        i = ex.segment_at(k)
+        if i != self.segment:
+            self.segment, seg = i, ex.segments[i]
+            self.echo(f"excitation: {seg.group or 'all'} {seg.name} ({seg.stop - seg.start:g} s)")
+            if self.log is not None:
+                self.log.event(kind="excite", group=seg.group, segment=seg.name, index=i)
+        return {"q": ex.q[k], "dq": self._zeros, "kp": ex.kp[k], "kd": ex.kd[k], "tau": self._zeros}
 
     def _take_map(self, now: float) -> None:
         """The newest rt/heightmap into the observation; damping when it does not fit or is stale."""
@@ -294,7 +335,9 @@ class Runtime:
         bus = Bus(cfg.interface, cfg.domain)
         states = bus.reader(wire.STATE_TOPIC)
         others = bus.reader(wire.CMD_TOPIC)  # before our writer exists: who else writes commands
-        self.maps = bus.reader(wire.HEIGHT_MAP_TOPIC) if self.map_kind == TOPIC and self.source.hm else None
+        self.maps = None
+        if self.contract is not None and self.map_kind == TOPIC and self.source.hm:
+            self.maps = bus.reader(wire.HEIGHT_MAP_TOPIC)
         self.map_seen: float | None = None
         self.log = RunLog(cfg.log) if cfg.log else None
         self.cmd = wire.new_cmd()
@@ -428,6 +471,10 @@ class Runtime:
             why = self._transitions(rec, now)
             if why and not stop["why"]:
                 stop["why"] = why
+            if self.state == "excite" and not self.latched:  # hanging: a tilt this large is off the stand
+                tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
+                if tilt > cfg.fall_tilt:
+                    self.latch(f"fall: tilt {tilt:.2f} rad > {cfg.fall_tilt:g}")
             if policy_tick and self.state == "policy" and not self.latched:
                 if last_policy is not None:
                     self.periods.append(now - last_policy)
@@ -469,7 +516,7 @@ class Runtime:
             elif s == "ramp" and dt >= cfg.ramp_s:
                 self.enter("hold", "--arm: at the default pose")
             elif s == "hold" and dt >= cfg.hold_s:
-                self.enter("policy", "--arm: hold done")
+                self.enter(self.active, "--arm: hold done")
             return None
         buttons = wire.read_remote(rec["wireless_remote"])["buttons"]
         pressed = {b for b, bit in wire.BUTTONS.items() if buttons >> bit & 1} | self.keys.pressed()
@@ -484,18 +531,19 @@ class Runtime:
         elif s == "ramp" and dt >= cfg.ramp_s:
             self.enter("hold", "at the default pose")
         elif s == "hold" and "A" in pressed:
-            self.enter("policy", "A pressed")
+            self.enter(self.active, "A pressed")
         return None
 
     def summary(self) -> dict:
+        dt = self.contract.control_dt if self.contract else TICK
         return {
             "loop_period_ms": _percentiles(self.periods),
-            "period_error_ms": _percentiles([abs(x - self.contract.control_dt) for x in self.periods]),
+            "period_error_ms": _percentiles([abs(x - dt) for x in self.periods]),
             "state_to_command_ms": _percentiles(self.latency),
             "policy_compute_ms": _percentiles(self.compute),
             **self.stats,
             "policy_steps": len(self.latency),
-            **({"maps_used": self.maps_used} if self.map_kind == TOPIC else {}),
+            **({"maps_used": self.maps_used} if self.contract and self.map_kind == TOPIC else {}),
             "latched": self.latched,
             "completed": self.completed,
         }
@@ -504,6 +552,12 @@ class Runtime:
 def run(cfg: DeployConfig, echo=print) -> dict:
     rt = Runtime(cfg, echo)
     out = rt.run()
+    if cfg.excite is not None:  # no policy steps to time
+        echo(f"LowState received {out['states_received']}, tick gaps {out['tick_gaps']}, repeats "
+             f"{out['tick_repeats']}, bad CRC {out['crc_bad']}, malformed {out['malformed']}; LowCmd sent "
+             f"{out['frames_sent']}")  # fmt: skip
+        sys.stdout.flush()
+        return out
     lp, lat = out["loop_period_ms"], out["state_to_command_ms"]
     echo(f"loop period ms p50 {lp['p50']:.2f} p99 {lp['p99']:.2f} max {lp['max']:.2f}, overruns {out['overruns']}; "
          f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "

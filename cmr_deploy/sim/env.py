@@ -41,15 +41,22 @@ class EnvConfig:
     fall_tilt: float = 1.0  # rad: |roll| or |pitch| beyond this is a fall
     spawn_clearance: float = 0.002  # m between the lowest geom and the ground at reset
     perturb: Perturbation = Perturbation()  # the reality-gap axes (neutral: none)
+    hang_m: float = 0.0  # > 0: the base welded to the world this far above its position in the robot file
 
 
 def build_model(
-    contract: PolicyContract, robot_path: Path, terrain: Terrain, hold_scale: float = 0.0
+    contract: PolicyContract, robot_path: Path, terrain: Terrain, hold_scale: float = 0.0, hang_m: float = 0.0
 ) -> tuple[mujoco.MjModel, list[str]]:
     """Compile robot file + contract actuators + terrain into one MjModel (locked joints welded, or held
-    by PD at the robot's gains x `hold_scale` when > 0)."""
+    by PD at the robot's gains x `hold_scale` when > 0; with hang_m > 0 the floating base welded to the
+    world hang_m above its position in the file: a robot on a rigid stand, feet free)."""
     spec = load_spec(robot_path)
     notes = prepare_spec(spec, contract, str(robot_path), hold_scale)
+    if hang_m > 0:
+        base = next(j.parent for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE)
+        base.pos[2] += hang_m  # the weld holds the base at its pose in qpos0
+        spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=base.name,
+                          solref=[0.004, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0])  # fmt: skip
     terrain.add_to(spec)
     try:
         model = spec.compile()
@@ -93,7 +100,7 @@ class G1Env:
         self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
         self.scan_clean = self.scan_noisy = None
         p = self.perturb = self.cfg.perturb
-        model, notes = build_model(contract, Path(self.cfg.robot), terrain, p.locked_hold_scale)
+        model, notes = build_model(contract, Path(self.cfg.robot), terrain, p.locked_hold_scale, self.cfg.hang_m)
         r = self.robot = Robot.bind(model, contract, notes)
         self.model = r.model
         if not p.neutral:  # the motors' axes act on held joints as on driven ones
@@ -183,6 +190,8 @@ class G1Env:
         mujoco.mj_kinematics(m, d)
         ground = self.terrain.height_at_point(0.0, 0.0)
         d.qpos[self.qadr + 2] = ground - self.robot.lowest_point(d) + self.cfg.spawn_clearance
+        if self.cfg.hang_m > 0:  # where the weld holds it
+            d.qpos[self.qadr : self.qadr + 7] = m.qpos0[self.qadr : self.qadr + 7]
         d.ctrl[self._act] = self.ctrl_rest
         mujoco.mj_forward(m, d)
         self.last_action[i] = 0.0
