@@ -147,3 +147,38 @@ def log_as_recording(tmp_path, d):
     assert rows["/events"] >= 6  # the state changes and each segment's start
     assert any(p.startswith("/robot/bodies/left_knee_link/") for p in static)  # its geoms
     assert not list(tmp_path.glob(".*partial"))
+
+
+def test_verdict_beside_the_margins_and_the_policy(tmp_path):
+    """--envelope: each identified value placed on each shipped student's margin (results/envelope's sweep);
+    --policy: the policy's metrics on the identified model beside the nominal one, paired episodes."""
+    from conftest import ROOT
+
+    p = Perturbation(action_latency_ms=50.0, kp_scale=0.9)  # past the students' 40 ms latency margin
+    excitation_log(tmp_path / "run.mcap", EmulatorConfig(hang_m=0.2, height_map=None, perturb=p), groups=("left_leg",))
+    r = invoke(identify_cli, [tmp_path / "run.mcap", "-o", tmp_path / "out", "--no-report", "--envelope",
+                              ROOT / "results" / "envelope" / "students_29.json", "--policy",
+                              ROOT / "export" / "cmr_g1_29dof.onnx", "--episodes", 2])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    out = json.loads((tmp_path / "out" / "identified.json").read_text())
+    rows = {(m["policy"], m["axis"]): m for m in out["margins"]}
+    cmr = rows[("cmr_g1_29dof", "action_latency_ms")]
+    assert cmr["margin"][1] == 40 and cmr["verdict"] == "beyond", cmr  # 50 ms +- 3 against a 40 ms margin
+    assert rows[("cmr_g1_29dof", "kp_scale")]["verdict"] in ("edge", "beyond", "inside")
+    assert "| cmr_g1_29dof |" in (tmp_path / "out" / "margins.md").read_text()
+    pol = out["policy"]
+    assert pol["episodes"] == 2 and set(pol["metrics"]) == {"fall_rate", "tracking_error_lin", "joint_power",
+                                                            "action_rate"}  # fmt: skip
+    assert "identified" in (tmp_path / "out" / "policy.md").read_text()
+
+
+def test_place_on_a_margin():
+    from cmr_deploy.study.gap import place
+
+    m = (0.85, 1.2)  # kp_scale margins: low, high
+    assert place({"value": 1.0, "low": 0.9, "high": 1.1}, m, "kp_scale") == "inside"
+    assert place({"value": 1.2, "low": 1.15, "high": 1.25}, m, "kp_scale") == "edge"
+    assert place({"value": 1.3, "low": 1.25, "high": 1.35}, m, "kp_scale") == "beyond"
+    assert place({"value": 0.8, "low": 0.75, "high": 0.84}, m, "kp_scale") == "beyond"
+    assert place({"value": 1.0, "low": 0.9, "high": 1.1}, None, "kp_scale").startswith("not decided")
+    assert place({"value": 20, "low": 17, "high": 23}, (None, 40), "action_latency_ms") == "inside"

@@ -148,3 +148,25 @@ def test_the_remote_runs_and_stops_the_excitation(tmp_path):
     assert np.ptp(moving[-500:, :6], axis=0).max() > 0.02  # it was exciting the leg when B came
     after = frames[k + 1 :]
     assert len(after) > 0.8 * (6.8 - 6.0) / 0.002 and all(is_damping(m) for m in after)
+
+
+def test_a_gap_the_values_cannot_explain_is_reported(tmp_path):
+    """The emulated robot's left shin and foot 2.5 x heavier, their centres of mass 5 cm lower (a mass the
+    six values do not model), fitted with the project's model: the joints it cannot explain are named in
+    one line and in identified.json (residual > identify.UNEXPLAINED), not passed off as a kp or armature."""
+    import mujoco
+
+    from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
+
+    spec = mujoco.MjSpec.from_file(str(DEFAULT_ROBOT))
+    for b in spec.bodies:
+        if b.name in ("left_knee_link", "left_ankle_roll_link"):
+            b.mass, b.ipos = b.mass * 2.5, b.ipos + np.array([0.0, 0.0, -0.05])
+    (tmp_path / "heavy.xml").write_text(spec.to_xml())
+    cfg = EmulatorConfig(hang_m=0.2, height_map=None, robot=tmp_path / "heavy.xml")
+    excitation_log(tmp_path / "run.mcap", cfg, groups=("left_leg",))
+    r = identify_cli(tmp_path / "run.mcap", "-o", tmp_path / "out", "--no-report")
+    assert r.returncode == 0, r.stderr
+    out = json.loads((tmp_path / "out" / "identified.json").read_text())
+    assert len(out["fit"]["unexplained"]) >= 3, out["fit"]["residual_after"]
+    assert "the model does not explain them" in r.stderr and "left_hip_pitch_joint" in r.stderr
