@@ -190,3 +190,41 @@ def test_envelope_compares_cmr_with_each_baseline_level_by_level():
     assert len(rows) == 2 and all("him_g1_29dof" in r for r in rows)  # not the teacher, not another family
     track = next(r for r in rows if "tracking_error_lin" in r).split("|")
     assert track[3].strip() == "2" and track[5].strip() == "kp_scale 0.7" and track[4].strip() == "-"
+
+
+def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
+    """A policy with no cmr_contract metadata, run with --contract: cmr-report reads the contract from the
+    results' provenance (it stopped at the t-SNE before), leaves out the CMR-against-students section,
+    words the falls rule for the episodes run, labels the figure's policy unambiguously; a report that fails
+    leaves no folder behind."""
+    from conftest import ROOT
+
+    from cmr_deploy.core import contract as C
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.study.report import build
+
+    toml = ROOT / "examples" / "contracts" / "isaaclab_g1_29dof_history.toml"
+    c = C.load_toml(toml)
+    pol = linear_policy(tmp_path / "policy.onnx", None, obs_dim=c.obs_dim, act_dim=len(c.action_joints))
+    res = tmp_path / "sweep.json"
+    r = run_cli("--policy", pol, "--contract", toml, "--sweep", "action_latency_ms=0,40", "--episodes", 2,
+                "--duration", 0.5, "--metrics-out", res)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rep = tmp_path / "rep"
+    written = report([res], rep)
+    env = (rep / "envelope.md").read_text()
+    assert "CMR against the other students" not in env
+    assert "at most 0 of 2" in env and "cannot show a fall rate <= 1 in 16" in env
+    assert (rep / "envelope_action_latency_ms.png").is_file() and all(p.parent == rep for p in written)
+    from cmr_deploy.study.report.envelope import policy_label
+
+    assert policy_label("cmr_g1_12dof", ("flat", 0.5, "I", "random", "project")) != policy_label(
+        "cmr_g1_29dof", ("flat", 0.5, "I", "random", "project"))  # fmt: skip
+
+    def boom(*_a, **_k):
+        raise CmrError("a figure failed")
+
+    monkeypatch.setattr(build, "envelope_outputs", boom)
+    with pytest.raises(CmrError, match="a figure failed"):
+        report([res], tmp_path / "rep2")
+    assert not (tmp_path / "rep2").exists() and not list(tmp_path.glob(".rep2.*"))

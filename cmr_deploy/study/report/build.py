@@ -47,7 +47,9 @@ def load(paths) -> dict:
         model = robot_label(c["provenance"].get("robot"))
         # policy files as results record them (repository-relative or bare names) are looked up from the
         # current folder, then beside the results file (the t-SNE reruns latent policies)
-        merged["runs"] += [dict(r, robot=model, results_dir=str(path.parent)) for r in c["runs"]]
+        contract = c["provenance"].get("contract")  # the contract file the runs were made with, if one was given
+        merged["runs"] += [dict(r, robot=model, results_dir=str(path.parent), contract_path=contract)
+                           for r in c["runs"]]  # fmt: skip
         merged["probe"] += c.get("probe") or []
     return merged
 
@@ -55,12 +57,33 @@ def load(paths) -> dict:
 def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
     """Write every table and figure the results support into `out`; return their paths. Every input
     file is validated first: nothing is created when one is bad."""
+    import os
+    import shutil
+    import tempfile
+
     res = load(results_paths)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise CmrError(f"-o {out}: exists and is not a folder")
     _plt()
-    out.mkdir(parents=True, exist_ok=True)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:  # everything written beside, then moved in: a failure leaves no half-written report
+        written = _write(res, tmp, tsne_trajectories)
+        out.mkdir(exist_ok=True)
+        final = []
+        for p in written:
+            dest = out / Path(p).relative_to(tmp)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(p, dest)
+            final.append(dest)
+        return final
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
     runs = [r for r in res["runs"] if r["commands"] == "random"]
     written = []
     case_i = [r for r in runs if r["noise"] == "I"]

@@ -33,6 +33,12 @@ EFFECTIVE_NEUTRAL = {"foot_friction": 1.0}
 BASELINES = ("HIM", "LCP", "Naive PPO")  # the students CMR is compared with
 
 
+def policy_label(policy: str, setting: tuple) -> str:
+    """A policy in a figure, unambiguously: method, its name (which carries its DOF), terrain, noise, model."""
+    model = "" if setting[4] == "project" else f", {setting[4]}"
+    return f"{method_of(policy)} ({policy}), {setting[0]}, noise {setting[2]}{model}"
+
+
 def _setting(r: dict) -> tuple:
     return (r["terrain"], r["difficulty"], r["noise"], r["commands"], r.get("robot", "project"))
 
@@ -123,10 +129,16 @@ def margins_table(env: dict) -> str:
         model = "" if setting[4] == "project" else f", {setting[4]}"
         where = f"{setting[0]} d{setting[1]:g}, noise {setting[2]}{model}"
         lines.append(f"| {name} | {where} | " + " | ".join(cells) + " |")
+    ns = sorted({len(r["episodes"]) for axis in env.values() for pts in axis.values() for _, r in pts})
+    runs = " or ".join(f"{math.floor(n * FALLS_OK)} of {n}" for n in ns)
+    few = [n for n in ns if n < round(1 / FALLS_OK)]
+    caveat = (f" With {' or '.join(map(str, few))} episodes a level cannot show a fall rate <= 1 in 16 (a 95 % "
+              "interval at 0 falls reaches well above it): these margins are where no fall was seen, not a "
+              "rate.") if few else ""  # fmt: skip
     head = (f"The farthest level of each axis (each side of neutral, low / high, where swept both ways) at which "
-            f"falls <= 1 in 16 and tracking_error_lin <= {TRACK_OK}x the policy's unperturbed run, every level "
-            "between it and neutral passing too; none: not even the first level swept passes. foot_friction "
-            "0 is the model's own coefficient (1.0).\n\n")  # fmt: skip
+            f"falls <= 1 in 16 of the episodes run (here: at most {runs}) and tracking_error_lin <= {TRACK_OK}x "
+            "the policy's unperturbed run, every level between it and neutral passing too; none: not even the "
+            f"first level swept passes. foot_friction 0 is the model's own coefficient (1.0).{caveat}\n\n")  # fmt: skip
     return head + "\n".join(lines) + "\n"
 
 
@@ -160,6 +172,8 @@ def method_differences(env: dict) -> str:
             total, held = total + n, held + len(verdicts["better"]) + len(verdicts["worse"])
             rows.append(f"| {policy} - {other} | {metric} | {n} | {', '.join(verdicts['better']) or '-'} | "
                         f"{', '.join(verdicts['worse']) or '-'} |")  # fmt: skip
+    if total == 0:  # no CMR beside another student of its family (a user's own policy): no section
+        return ""
     lines = [f"## CMR against the other students, level by level\n\n{total} comparisons (fall rate and "
              f"tracking_error_lin at every level both policies ran); {held} differ by more than two standard "
              "errors. Equal policies would differ so in about 1 comparison in 20 by chance.\n",
@@ -224,16 +238,19 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
     plt = _plt()
     for axis, groups in sorted(env.items()):
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
-        for (policy, setting), pts in sorted(groups.items()):
+        colours = plt.get_cmap("tab20" if len(groups) > 10 else "tab10")
+        for k, ((policy, setting), pts) in enumerate(sorted(groups.items())):
             x = [v for v, _ in pts]
             st = [_stats(r) for _, r in pts]
             fr = np.array([s["falls"] / s["n"] for s in st])
             lo = np.array([s["fall_ci"][0] for s in st])
             hi = np.array([s["fall_ci"][1] for s in st])
-            label = f"{method_of(policy)} {setting[0]}" + ("" if setting[4] == "project" else f" {setting[4]}")
-            a1.errorbar(x, fr, yerr=[fr - lo, hi - fr], marker="o", capsize=3, label=label)
+            label = policy_label(policy, setting)
+            c = colours(k % colours.N)
+            a1.errorbar(x, fr, yerr=[fr - lo, hi - fr], marker="o", capsize=3, label=label, color=c)
             tr = np.array([s["track"] for s in st])
-            a2.errorbar(x, tr, yerr=2 * np.array([s["track_se"] for s in st]), marker="o", capsize=3, label=label)
+            a2.errorbar(x, tr, yerr=2 * np.array([s["track_se"] for s in st]), marker="o", capsize=3, label=label,
+                        color=c)  # fmt: skip
         a1.axhline(FALLS_OK, color="grey", lw=0.8, ls="--")
         a1.set(xlabel=axis, ylabel="fall rate (95 % Wilson)", ylim=(-0.02, 1.02))
         a2.set(xlabel=axis, ylabel="tracking_error_lin m/s (2 se)")

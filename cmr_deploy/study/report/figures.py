@@ -67,13 +67,21 @@ def radar(runs: list[dict], case: str, out: Path) -> Path | None:
     return _save(fig, out / f"radar_noise_{case}.png")
 
 
-def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0) -> list[np.ndarray]:
+def _policy(path: str, contract: str | None):
+    """The policy a results file ran, with the contract it ran with (its provenance's, e.g. a deploy config)."""
+    from cmr_deploy.core.frameworks.source import read_contract_file
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    return OnnxPolicy(path, read_contract_file(contract) if contract else None, contract_source=contract)
+
+
+def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0,
+                        contract: str | None = None) -> list[np.ndarray]:  # fmt: skip
     """Latents along `n` trajectories under noise case I on uneven terrain."""
     from cmr_deploy.evaluate.sim2sim import RunConfig, make_env, run_episode
-    from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 
-    pol = OnnxPolicy(policy_path)
+    pol = _policy(policy_path, contract)
     cfg = RunConfig(episodes=n, duration=duration, seed=seed, terrain="uneven", noise=NoiseConfig.from_case("I"))
     env = make_env(pol.contract, cfg)
     out = []
@@ -90,20 +98,22 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
         from sklearn.manifold import TSNE
     except ImportError:
         raise CmrError("cmr-report needs scikit-learn for the t-SNE: pip install 'cmr-deploy[report]'") from None
-    from cmr_deploy.policy.onnx import OnnxPolicy
-
     paths = {}
     for r in runs:
-        p = r.get("policy_path")
+        p, c = r.get("policy_path"), r.get("contract_path")
         if p and not Path(p).is_file() and r.get("results_dir"):
             p = str(Path(r["results_dir"]) / Path(p).name)
-        if p and Path(p).is_file() and OnnxPolicy(p).contract.latent_output:
-            paths[method_of(r["policy"])] = p
+        if c and not Path(c).is_file() and r.get("results_dir"):
+            c = str(Path(r["results_dir"]) / Path(c).name)
+        if c and not Path(c).is_file():
+            continue  # its contract is not where the results say: no latents to draw for it
+        if p and Path(p).is_file() and _policy(p, c).contract.latent_output:
+            paths[method_of(r["policy"])] = (p, c)
     if not paths:
         return None
     fig, axes = plt.subplots(1, len(paths), figsize=(4.5 * len(paths), 4), squeeze=False)
-    for ax, (me, p) in zip(axes[0], sorted(paths.items())):
-        trajs = latent_trajectories(p, n)
+    for ax, (me, (p, c)) in zip(axes[0], sorted(paths.items())):
+        trajs = latent_trajectories(p, n, contract=c)
         z = np.concatenate(trajs)
         perplexity = float(min(30, max(2, len(z) - 1)))
         emb = TSNE(n_components=2, perplexity=perplexity, random_state=0, init="pca").fit_transform(z)
