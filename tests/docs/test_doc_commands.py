@@ -123,3 +123,32 @@ def test_every_repository_path_the_docs_name_exists():
     missing = sorted({f"{t.relative_to(ROOT)}: {m}" for t in texts for m in pattern.findall(t.read_text())
                       if not (ROOT / m).exists()})  # fmt: skip
     assert not missing, missing
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor for a markdown heading: lower case, punctuation dropped, spaces to hyphens."""
+    s = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return s.replace(" ", "-")
+
+
+def test_every_docs_link_resolves():
+    """Every relative link of README.md, docs/*.md, checkpoints/README.md and the experiments' READMEs
+    points at a file of the repository, and its #anchor (if any) at a heading of that file."""
+    texts = [*DOCS, ROOT / "checkpoints" / "README.md", *(ROOT / "experiments").rglob("*.md")]
+    link = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+    bad = []
+    for doc in texts:
+        text = re.sub(r"^```.*?^```", "", doc.read_text(), flags=re.S | re.M)  # links inside code are not links
+        for target in link.findall(text):
+            if re.match(r"[a-z]+:", target):  # http:, https:, mailto:
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (doc.parent / path).resolve() if path else doc
+            if not dest.exists():
+                bad.append(f"{doc.relative_to(ROOT)}: {target} (no such file)")
+                continue
+            if anchor and dest.suffix == ".md":
+                heads = {_slug(h) for h in re.findall(r"^#+\s+(.*)$", dest.read_text(), re.M)}
+                if anchor not in heads:
+                    bad.append(f"{doc.relative_to(ROOT)}: {target} (no heading #{anchor})")
+    assert not bad, bad
