@@ -35,12 +35,11 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     From a policy run's log: latency and gains only, from the motors' torque estimate. --rrd: any
     cmr-deploy log as a Rerun recording."""
     import json
-    import shutil
-    import tempfile
     import time
 
     import numpy as np
 
+    from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
     from cmr_deploy.core.portable import portable_path
     from cmr_deploy.evaluate.provenance import robot_provenance, versions
@@ -53,17 +52,14 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
         raise CmrError("give -o DIR (the fit) or --rrd FILE (the log as a recording), or both")
     if out is not None and out.exists():
         raise CmrError(f"-o {out}: exists; give a new folder (nothing is overwritten)")
-    if rrd is not None:
-        from cmr_deploy.core import checks
-
-        checks.output_file("--rrd", rrd)
+    checks.output_file("--rrd", rrd)
     robot_path = Path(robot) if robot else DEFAULT_ROBOT
     if policy is not None:
-        from cmr_deploy.core import checks
+        from cmr_deploy.core.frameworks.source import read_contract_file
         from cmr_deploy.policy.onnx import OnnxPolicy
 
         checks.integer("--episodes", episodes, 2, 1000)
-        table = None if contract is None else _contract(contract)
+        table = None if contract is None else read_contract_file(contract)
         OnnxPolicy(policy, table, contract_source=contract and str(contract))  # refused here, before the fit
     runs = load(envelopes)["runs"] if envelopes else []  # each file checked before anything is fitted
     t0 = time.monotonic()
@@ -76,16 +72,16 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     if out is None:
         return
     if not data.segments("excite") and any(e.get("state") == "policy" for e in data.events):
-        _walking(data, out, runs, robot, versions(), robot_provenance)
+        _walking(data, out, runs, robot)
         return
     rest, wins = identify.windows(data)
     replay = identify.Replay(data, robot_path)
     bias = identify.imu_bias(data, rest)
-    groups = []
+    groups, fitted = [], {}  # fitted: each group's values, in AXES order (the later groups replay them)
     for w in wins:
-        done = {g["group"]: np.array([g["values"][a]["value"] for a in identify.AXES]) for g in groups}
-        groups.append(identify.fit_group(replay, w, f"log {data.path.name}", done))
+        groups.append(identify.fit_group(replay, w, f"log {data.path.name}", fitted))
         v = groups[-1]["values"]
+        fitted[w.group] = np.array([v[a]["value"] for a in identify.AXES])
         click.echo(f"{w.group}: " + ", ".join(f"{a} {v[a]['value']:.3g}" for a in identify.AXES), err=True)
     axes = identify.combine(groups) | bias
     before = {j: r for g in groups for j, r in g["residual_before"].items()}
@@ -102,7 +98,6 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
                      f"fit ({', '.join(unexplained[:4])}{'...' if len(unexplained) > 4 else ''}): the model does "
                      "not explain them (another robot geometry or mass, a stand that moves, a motor beyond "
                      "the PD law); their values are not to be trusted")  # fmt: skip
-    fitted = {g["group"]: np.array([g["values"][a]["value"] for a in identify.AXES]) for g in groups}
     summary = {
         "log": data.path.name,
         "robot": robot_provenance(robot),
@@ -120,12 +115,10 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
         "notes": notes,
         "versions": versions(),
     }
-    rows = gap.placements({a: v for a, v in axes.items()}, runs) if runs else []
     if runs:
-        summary["margins"] = rows
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else "."))
-    try:
-        (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+        summary["margins"] = gap.placements(axes, runs)
+
+    def write(tmp: Path) -> None:
         identify_out.write_mjcf(robot_path, fitted, tmp / "identified.xml")
         (tmp / "perturb.txt").write_text(
             "# with --robot identified.xml:\n"
@@ -135,11 +128,11 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
             + "\n"
         )
         if runs:
-            (tmp / "margins.md").write_text(gap.markdown(rows))
+            (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))
         if not no_report:
             figs = identify_out.report(replay, wins, fitted, tmp)
             (tmp / "report.html").write_text(identify_out.html_page(summary, figs))
-        if policy is not None:
+        if policy is not None:  # on the MJCF just written
             from cmr_deploy.core import smoke
             from cmr_deploy.sim.perturb import Perturbation
 
@@ -148,31 +141,42 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
             b = gap.policy_beside(policy, contract, tmp / "identified.xml", wire_axes, n,
                                   smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)  # fmt: skip
             summary["policy"] = {"file": portable_path(str(policy)), **b}
-            (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
             (tmp / "policy.md").write_text(gap.beside_markdown(b))
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+
+    _publish(out, write)
     click.echo(f"fitted {len(wins)} groups from {portable_path(str(log))} in {time.monotonic() - t0:.0f} s", err=True)
-    for a, v in axes.items():
-        click.echo(f"{a:22s} {v['value']:.4g}  [{v['low']:.4g}, {v['high']:.4g}]")
+    _print_axes(axes)
     if unexplained:
         click.echo(notes[-1], err=True)
     click.echo(str(out))
 
 
-def _contract(path: Path):
-    from cmr_deploy.core.frameworks.source import read_contract_file
-
-    return read_contract_file(path)
-
-
-def _walking(data, out: Path, runs: list[dict], robot, versions: dict, robot_provenance) -> None:
-    """A policy run's log: what it can give (latency, delivered gains from tau_est), the rest refused."""
-    import json
+def _publish(out: Path, write) -> None:
+    """`write(tmp)` fills a temporary folder beside `out`, which then becomes `out`; on any failure nothing
+    is left."""
+    import shutil
     import tempfile
 
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else "."))
+    try:
+        write(tmp)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _print_axes(axes: dict[str, dict]) -> None:
+    for a, v in axes.items():
+        click.echo(f"{a:22s} {v['value']:.4g}  [{v['low']:.4g}, {v['high']:.4g}]")
+
+
+def _walking(data, out: Path, runs: list[dict], robot) -> None:
+    """A policy run's log: what it can give (latency, delivered gains from tau_est), the rest refused."""
+    import json
+
+    from cmr_deploy.evaluate.provenance import robot_provenance, versions
     from cmr_deploy.real import identify, identify_out
     from cmr_deploy.study import gap
 
@@ -187,16 +191,17 @@ def _walking(data, out: Path, runs: list[dict], robot, versions: dict, robot_pro
                "not_fitted": list(identify.NOT_FROM_WALKING), "notes": [refused,
                "latency and gains from the motors' torque estimate (tau_est) against the motors' law on the measured "
                "q, dq: valid where tau_est is the delivered torque"],
-               "perturb": identify_out.perturb_options(axes, model_too=False), "versions": versions}  # fmt: skip
+               "perturb": identify_out.perturb_options(axes, model_too=False), "versions": versions()}  # fmt: skip
     if runs:
         summary["margins"] = gap.placements(axes, runs)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else "."))
-    (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
-    (tmp / "perturb.txt").write_text(" ".join(f"--perturb {p}" for p in summary["perturb"]) + "\n")
-    if runs:
-        (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))
-    tmp.rename(out)
-    for a, v in axes.items():
-        click.echo(f"{a:22s} {v['value']:.4g}  [{v['low']:.4g}, {v['high']:.4g}]")
+
+    def write(tmp: Path) -> None:
+        (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+        (tmp / "perturb.txt").write_text(" ".join(f"--perturb {p}" for p in summary["perturb"]) + "\n")
+        if runs:
+            (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))
+
+    _publish(out, write)
+    _print_axes(axes)
     click.echo(refused, err=True)
     click.echo(str(out))

@@ -104,7 +104,7 @@ class EmulatorConfig:
     seed: int = 0
     mode_machine: int = MODE_MACHINE
     band_s: float = 3.5  # s the gantry holds after the first command with kp > 0 (0: no gantry)
-    hang_m: float = 0.0  # > 0: the gantry holds the pelvis this far above its standing height, feet free, for good
+    hang_m: float = 0.0  # > 0: the pelvis welded this far above its position in the robot file, feet free, for good
     duration: float = 0.0  # s; 0: until interrupted
     remote: str | None = None  # a JSON script: [{"t": s, "buttons": ["start"], "lx": .., "ly": .., "rx": ..}]
     faults: list[Fault] = field(default_factory=list)
@@ -227,10 +227,10 @@ class Emulator:
 
     def _band(self) -> bool:
         """The gantry's force on the pelvis; True while it holds."""
-        d = self.data
-        xfrc = d.xfrc_applied[self.pelvis]
         if self.cfg.hang_m > 0:  # welded to the world (the one environment's hang_m): a rigid stand
             return True
+        d = self.data
+        xfrc = d.xfrc_applied[self.pelvis]
         release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
         if self.cfg.band_s <= 0 or release:
             xfrc[:] = 0.0

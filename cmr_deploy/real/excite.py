@@ -25,10 +25,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
 
 TICK = 0.002  # s: one frame (the runtime's writer period)
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -63,15 +64,11 @@ class Excitation:
     kp: np.ndarray  # (frames, 29)
     kd: np.ndarray  # (frames, 29)
     segments: list[Segment]
+    segment: np.ndarray  # (frames,) the index of the segment each frame is in
 
     @property
     def duration(self) -> float:
         return self.q.shape[0] * TICK
-
-    def segment_at(self, k: int) -> int:
-        """The index of the segment frame k is in."""
-        t = k * TICK
-        return next((i for i, s in enumerate(self.segments) if s.start <= t < s.stop), len(self.segments) - 1)
 
 
 def _smooth_step(x: np.ndarray) -> np.ndarray:
@@ -85,7 +82,7 @@ def build(stand: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort: np.ndarray,
     [q_lo, q_hi] bound the amplitudes. One line for an unknown group or a stand pose outside the range."""
     unknown = [g for g in groups if g not in GROUPS]
     if unknown or not groups:
-        raise CmrError(f"--excite-groups: unknown group '{unknown[0] if unknown else ''}' (known: {', '.join(GROUPS)})")
+        raise CmrError(f"--excite: unknown group '{unknown[0] if unknown else ''}' (known: {', '.join(GROUPS)})")
     if np.any(stand < q_lo) or np.any(stand > q_hi):
         j = int(np.argmax((stand < q_lo) | (stand > q_hi)))
         raise CmrError(f"excitation: the stand pose of {G1_MOTORS[j]} is outside its safe range")
@@ -126,4 +123,15 @@ def build(stand: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort: np.ndarray,
             kds.append(gd)
             segments.append(Segment(g, name, t, t + dur))
             t += dur
-    return Excitation(np.concatenate(qs), np.concatenate(kps), np.concatenate(kds), segments)
+    index_of = np.concatenate([np.full(len(x), i) for i, x in enumerate(qs)])  # one block per segment, in order
+    return Excitation(np.concatenate(qs), np.concatenate(kps), np.concatenate(kds), segments, index_of)
+
+
+def for_model(model: mujoco.MjModel, q_lo: np.ndarray, q_hi: np.ndarray,
+              groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:  # fmt: skip
+    """The schedule for a robot model: around the stand pose (`core.g1`) at the hold gains, each joint's
+    effort limit from the model by name, targets inside [q_lo, q_hi] (the safety layer's ranges)."""
+    jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
+    effort = np.abs(model.jnt_actfrcrange[jid]).max(axis=1)
+    effort[effort == 0] = np.inf  # no limit in the file: the amplitude bounds still hold
+    return build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), effort, q_lo, q_hi, groups)

@@ -46,7 +46,6 @@ AXES = ("action_latency_ms", "kp_scale", "kd_scale", "joint_damping", "joint_fri
 NEUTRAL = np.array([0.0, 1.0, 1.0, 0.0, 0.0, 1.0])
 LOWER = np.array([0.0, 0.2, 0.05, 0.0, 0.0, 0.05])
 UPPER = np.array([150.0, 5.0, 10.0, 20.0, 10.0, 20.0])
-REPLAY_HANG = 0.5  # m: the replay's pelvis above its position in the file (no contact with the ground)
 SUB = 5  # residual every SUB physics steps (10 ms)
 SKIP_S = 0.2  # s at a window's start left out of the residual (the replay starting from a measured state)
 LATENCY_GRID = np.arange(0.0, 124.0, 8.0)  # ms (the fit refines it)
@@ -103,6 +102,15 @@ def windows(log: RunLogData) -> tuple[tuple[float, float], list[Window]]:
     return rest, [Window(g, blocks[g]) for g in FIT_ORDER if g in blocks]
 
 
+def check_position_targets(log: RunLogData) -> None:
+    """The motors' law fitted here takes position targets with kp and kd (what cmr-deploy sends): a log whose
+    commands carry velocity targets or feed-forward torque is refused in one line."""
+    c = log.cmds
+    if np.any(c["dq"] != 0) or np.any(c["tau"] != 0):
+        raise CmrError(f"log {log.path.name}: LowCmd frames carry velocity targets or feed-forward torque; the "
+                       "fit models position targets with kp and kd (what cmr-deploy sends)")  # fmt: skip
+
+
 class Replay:
     """The logged commands replayed on a fixed-base G1: the robot file prepared as every environment
     prepares it (`sim.mjcf.prepare_spec`: armature and effort limits where the file has none, a joint
@@ -137,14 +145,12 @@ class Replay:
         self.base = (m.dof_damping[self.dadr].copy(), m.dof_frictionloss[self.dadr].copy(),
                      m.dof_armature[self.dadr].copy())  # fmt: skip
         self.datas = [mujoco.MjData(m) for _ in range(max(1, threads))]
+        check_position_targets(log)
         s, c = log.states, log.cmds
-        if np.any(c["dq"] != 0) or np.any(c["tau"] != 0):
-            raise CmrError(f"log {log.path.name}: LowCmd frames carry velocity targets or feed-forward torque; the "
-                           "replay models position targets with kp and kd (what cmr-deploy sends)")  # fmt: skip
         self.ts, self.q_meas, self.dq_meas, self.tau_meas = s.t, s["q"], s["dq"], s["tau"]
         self.tc, self.cq, self.ckp, self.ckd = c.t, c["q"], c["kp"], c["kd"]
         self.log = log
-        self.spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
     def measured(self, t: np.ndarray, key: str = "q") -> np.ndarray:
         """The logged q (or tau_est: key "tau") at times t, linear between frames, per motor."""
@@ -167,9 +173,17 @@ class Replay:
         m = self.model
         models, states, ctrls, n_max = [], [], [], max(int(round((b - a) / TICK)) for a, b, _, _ in segs)
         d = self.datas[0]
+        first = []  # each segment's initial state: the measured q, dq at its start (the same for every value set)
+        for t0, _, _, _ in segs:
+            mujoco.mj_resetData(m, d)
+            d.qpos[self.qadr] = [np.interp(t0, self.ts, self.q_meas[:, j]) for j in range(len(G1_MOTORS))]
+            d.qvel[self.dadr] = [np.interp(t0, self.ts, self.dq_meas[:, j]) for j in range(len(G1_MOTORS))]
+            st = np.empty(mujoco.mj_stateSize(m, self._state_spec))
+            mujoco.mj_getState(m, d, st, self._state_spec)
+            first.append(st)
         b_damp, b_fric, b_arm = self.base
         for v in values:
-            for t0, _, kp, kd in segs:
+            for (t0, _, kp, kd), st in zip(segs, first, strict=True):
                 mm = copy.copy(m)
                 mm.dof_damping[self.dadr] = b_damp + v[:, 3]  # d' = d + d_add
                 mm.dof_frictionloss[self.dadr] = b_fric + v[:, 4]
@@ -183,11 +197,6 @@ class Replay:
                 for j in range(len(G1_MOTORS)):
                     ctrl[:, self.act[j]] = np.interp(t - v[j, 0] / 1000.0, self.tc, self.cq[:, j])
                 ctrls.append(ctrl)
-                mujoco.mj_resetData(m, d)
-                d.qpos[self.qadr] = [np.interp(t0, self.ts, self.q_meas[:, j]) for j in range(len(G1_MOTORS))]
-                d.qvel[self.dadr] = [np.interp(t0, self.ts, self.dq_meas[:, j]) for j in range(len(G1_MOTORS))]
-                st = np.empty(mujoco.mj_stateSize(m, self.spec))
-                mujoco.mj_getState(m, d, st, self.spec)
                 states.append(st)
         out, _ = rollout.rollout(models, self.datas, np.array(states), np.array(ctrls))
         q = out[:, :, 1 + self.qadr]  # FULLPHYSICS: time, then qpos
@@ -416,12 +425,11 @@ def fit_walking(log: RunLogData) -> dict:
     ends = [e["t_ns"] / 1e9 for e in log.events if e.get("kind") == "state" and e["t_ns"] / 1e9 > starts[0]
             and e.get("previous") == "policy"]  # fmt: skip
     t0, t1 = starts[0] + 0.5, (min(ends) if ends else float(log.states.t[-1]))
-    s, c = log.states, log.cmds
+    s = log.states
     sel = (s.t >= t0) & (s.t <= t1)
     if sel.sum() < 250:
         raise CmrError(f"{where}: {int(sel.sum())} LowState frames in the policy state (< 250: 0.5 s)")
-    if np.any(c["dq"] != 0) or np.any(c["tau"] != 0):
-        raise CmrError(f"{where}: LowCmd frames carry velocity targets or feed-forward torque (not modelled)")
+    check_position_targets(log)
     index = {n: i for i, n in enumerate(G1_MOTORS)}
     out = {}
     for g, joints in GROUPS.items():

@@ -17,10 +17,10 @@ from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
 from cmr_deploy.real import excite, safety, wire
 from cmr_deploy.real.emulator import Emulator, EmulatorConfig
 from cmr_deploy.real.log import RunLog
+from cmr_deploy.real.runtime import DeployConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 WIRE_S = 0.0005  # s from the physics step to the LowState's receipt (loopback DDS, measured: well under 1 ms)
-MARGIN, SLEW, KP_MAX = 0.05, 50.0, 1.5  # cmr-deploy's defaults (--margin, --slew, the gains' bound)
 
 
 def draw_gap(rng: np.random.Generator) -> Perturbation:
@@ -41,14 +41,13 @@ def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...
     m = emu.env.model
     n = len(G1_MOTORS)
     kp, kd = np.array(HOLD_KP), np.array(HOLD_KD)
-    lim = safety.Limits.from_model(m, MARGIN, SLEW, excite.TICK, KP_MAX * kp, KP_MAX * kd)
-    ex = excite.build(np.array(stand_pose()), kp, kd, emu.effort, lim.q_lo, lim.q_hi, groups)
+    d = DeployConfig(policy=None)  # cmr-deploy's defaults: --margin, --slew, the gains' bound
+    lim = safety.Limits.from_model(m, d.margin, d.slew, excite.TICK, d.kp_max_scale * kp, d.kp_max_scale * kd)
+    ex = excite.for_model(m, lim.q_lo, lim.q_hi, groups)
     settle = int(round(settle_s / excite.TICK))  # the hold before the excitation: the stand pose at its gains
     log = RunLog(path)
     cmd = wire.new_cmd()
     cmd["mode_machine"] = cfg.mode_machine
-    mc = cmd["motor_cmd"]
-    mc["mode"][:n] = 1
     last_q, segment = np.array(stand_pose()), -1
     emu.data.qpos[emu.qadr] = last_q  # hanging at the stand pose (the ramp's end)
     mujoco.mj_forward(m, emu.data)
@@ -61,16 +60,14 @@ def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...
             if j >= ex.q.shape[0]:
                 log.event(t_ns=t_ns, kind="state", previous="excite", state="damping", why="excitation done")
                 break
-            if j >= 0 and (i := ex.segment_at(j)) != segment:
+            if j >= 0 and (i := int(ex.segment[j])) != segment:
                 segment, seg = i, ex.segments[i]
                 log.event(t_ns=t_ns, kind="excite", group=seg.group, segment=seg.name, index=i)
             frame = ({"q": ex.q[j], "kp": ex.kp[j], "kd": ex.kd[j]} if j >= 0
                      else {"q": last_q, "kp": kp, "kd": kd})  # fmt: skip
             safe, _ = safety.limit({**frame, "dq": np.zeros(n), "tau": np.zeros(n)}, last_q, lim)
             last_q = safe["q"]
-            for f in ("q", "dq", "kp", "kd", "tau"):
-                mc[f][:n] = safe[f]
-            data = wire.CMD_LAYOUT.to_cdr(wire.sign(cmd))
+            data = wire.CMD_LAYOUT.to_cdr(wire.set_motors(cmd, safe))
             log.lowcmd(data, t_ns)
             emu.accept(wire.CMD_LAYOUT.from_cdr(data))
             state = emu.step()

@@ -29,7 +29,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
@@ -145,11 +144,7 @@ class Runtime:
         if cfg.excite is not None:
             from cmr_deploy.real import excite
 
-            jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
-            effort = np.abs(model.jnt_actfrcrange[jid]).max(axis=1)
-            effort[effort == 0] = np.inf
-            self.excitation = excite.build(self.default_q, self.kp, self.kd, effort, self.limits.q_lo,
-                                           self.limits.q_hi, tuple(cfg.excite))  # fmt: skip
+            self.excitation = excite.for_model(model, self.limits.q_lo, self.limits.q_hi, tuple(cfg.excite))
             self.segment = -1
         self.active = "excite" if cfg.excite is not None else "policy"  # the state that hold leads to
         self.state = "waiting"
@@ -257,7 +252,7 @@ class Runtime:
             self.completed = True
             self.latch("excitation done")
             return safety.damping()
-        i = ex.segment_at(k)
+        i = int(ex.segment[k])
         if i != self.segment:
             self.segment, seg = i, ex.segments[i]
             self.echo(f"excitation: {seg.group or 'all'} {seg.name} ({seg.stop - seg.start:g} s)")
@@ -310,14 +305,7 @@ class Runtime:
         if damped and not self.latched:
             self.latch("a frame had a non-finite value")
         self.stats["damped_frames"] += int(self.state == "damping" or damped)
-        cmd = self.cmd
-        mc = cmd["motor_cmd"]
-        n = len(G1_MOTORS)
-        mc["mode"][:n] = 1
-        for k in ("q", "dq", "kp", "kd", "tau"):
-            mc[k][:n] = safe[k]
-        wire.sign(cmd)
-        data = wire.CMD_LAYOUT.to_cdr(cmd)
+        data = wire.CMD_LAYOUT.to_cdr(wire.set_motors(self.cmd, safe))
         self.writer.write_bytes(data)
         t = time.monotonic_ns()
         if self.log is not None:

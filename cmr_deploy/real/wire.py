@@ -131,6 +131,15 @@ def crc_ok(rec: np.ndarray) -> bool:
     return int(rec["crc"]) == crc(rec)
 
 
+def set_motors(cmd: np.ndarray, frame: dict[str, np.ndarray]) -> np.ndarray:
+    """`cmd` with the frame's q, dq, kp, kd, tau on the first len(frame["q"]) motors, each enabled, signed."""
+    mc, n = cmd["motor_cmd"], len(frame["q"])
+    mc["mode"][:n] = 1
+    for k in ("q", "dq", "kp", "kd", "tau"):
+        mc[k][:n] = frame[k]
+    return sign(cmd)
+
+
 def new_state() -> np.ndarray:
     return np.zeros((), LOW_STATE)
 

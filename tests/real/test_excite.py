@@ -20,7 +20,7 @@ def schedule():
     lim = safety.Limits.from_model(m, 0.05, 50.0, excite.TICK, 1.5 * np.array(HOLD_KP), 1.5 * np.array(HOLD_KD))
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
     effort = np.abs(m.jnt_actfrcrange[jid]).max(axis=1)
-    ex = excite.build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), effort, lim.q_lo, lim.q_hi)
+    ex = excite.for_model(m, lim.q_lo, lim.q_hi)
     return ex, lim, effort
 
 

@@ -98,13 +98,15 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
         from sklearn.manifold import TSNE
     except ImportError:
         raise CmrError("cmr-report needs scikit-learn for the t-SNE: pip install 'cmr-deploy[report]'") from None
+    def found(f: str | None, r: dict) -> str | None:
+        """A file a results file names: as given (from the current folder), else beside the results file."""
+        if f and not Path(f).is_file() and r.get("results_dir"):
+            return str(Path(r["results_dir"]) / Path(f).name)
+        return f
+
     paths = {}
     for r in runs:
-        p, c = r.get("policy_path"), r.get("contract_path")
-        if p and not Path(p).is_file() and r.get("results_dir"):
-            p = str(Path(r["results_dir"]) / Path(p).name)
-        if c and not Path(c).is_file() and r.get("results_dir"):
-            c = str(Path(r["results_dir"]) / Path(c).name)
+        p, c = found(r.get("policy_path"), r), found(r.get("contract_path"), r)
         if c and not Path(c).is_file():
             continue  # its contract is not where the results say: no latents to draw for it
         if p and Path(p).is_file() and _policy(p, c).contract.latent_output:
