@@ -282,7 +282,8 @@ def walk_through_dds(run_dir, policy, terrain: str, height_map: str) -> tuple[fl
     finally:
         stop(p)
         time.sleep(0.5)
-    assert r.returncode == 0, r.stderr
+    fell = r.returncode == 3 and "run ended in damping before --duration: fall:" in r.stderr
+    assert r.returncode == 0 or fell, r.stderr  # a fall is one off walk (the caller runs a second); else broken
     deadline = time.monotonic() + 20
     while not truth.exists() and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -292,6 +293,8 @@ def walk_through_dds(run_dir, policy, terrain: str, height_map: str) -> tuple[fl
     walk = (t > start + 2.0) & (t < start + 18.0)
     err = float(np.linalg.norm(v[walk, :2] - [0.5, 0.0], axis=1).mean())
     lat = float(re.search(r"state-to-command ms p50 ([\d.]+)", r.stderr).group(1))
+    if fell:  # the runtime damped on the fall: the walk's tilt and tracking after it are not a walk's
+        return max(float(tilt.max()), 1.0), float("inf"), lat
     return float(tilt[walk].max()), err, lat
 
 
