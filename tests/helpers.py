@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -74,3 +75,9 @@ def write_contract(path, raw: dict):
 
     path.write_text("\n".join(f"{k} = {val(v)}" for k, v in raw.items() if v is not None) + "\n")
     return path
+
+
+def run_verdict(*args, env=None, timeout=900):
+    """cmr-verdict in a process of its own (its worker pool ends with it)."""
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.verdict import main; main()", *map(str, args)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})})

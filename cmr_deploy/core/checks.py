@@ -94,3 +94,13 @@ def output_file(name: str, path: Path | None) -> None:
         parent = parent.parent
     if not parent.is_dir():
         raise CmrError(f"{name} {path}: {parent} is not a folder")
+
+
+def input_file(name: str, path: Path) -> Path:
+    """A file to read: it exists and is not a folder."""
+    path = Path(path)
+    if not path.exists():
+        raise CmrError(f"{name} {path}: no such file")
+    if not path.is_file():
+        raise CmrError(f"{name} {path}: is not a file")
+    return path

@@ -171,7 +171,9 @@ def batches(jobs: list[Job], size: int = BATCH) -> list[list[Job]]:
     return out
 
 
-def _map(jobs: list[Job], workers: int, executor: str, ray_address: str | None, progress: bool) -> list[dict]:
+def map_jobs(
+    jobs: list[Job], workers: int = 1, executor: str = "process", ray_address: str | None = None, progress: bool = False
+) -> list[dict]:
     """Run the jobs, batched (`batches`); rows come back in job order whatever the executor."""
     # with several workers, batches small enough that every worker gets a few: even load
     size = max(1, min(BATCH, -(-len(jobs) // (4 * workers)))) if workers > 1 else BATCH
@@ -314,7 +316,7 @@ def run_campaign(
         raise CmrError(f"unknown executor '{executor}' (known: {', '.join(EXECUTORS)})")
     if workers < 1:
         raise CmrError(f"--workers must be >= 1, found {workers}")
-    rows = _map(jobs, workers, executor, ray_address, progress)
+    rows = map_jobs(jobs, workers, executor, ray_address, progress)
     groups: dict[tuple, list[dict]] = {}
     for job, row in zip(jobs, rows):
         groups.setdefault(job.group, []).append(row)

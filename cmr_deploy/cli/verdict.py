@@ -1,0 +1,57 @@
+"""cmr-verdict: one verdict for a policy: the standard battery within a budget (`study.verdict`)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from cmr_deploy.cli.common import command, one_line_errors
+
+
+@command(name="cmr-verdict")
+@click.option("--policy", required=True, type=click.Path(path_type=Path), help="ONNX policy file.")
+@click.option(
+    "--contract",
+    type=click.Path(path_type=Path),
+    help="Its contract (TOML, unitree_rl_lab deploy.yaml, unitree_rl_gym config), else the ONNX metadata.",
+)
+@click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="Report folder (must not exist).")
+@click.option("--quick", is_flag=True, help="A smaller battery (noise I, III, V; two traverses; six axes), <= 2 min.")
+@click.option("--budget-min", type=float, help="Wall-clock budget in minutes (default 10, --quick 2).")
+@click.option("--second-robot", type=click.Path(path_type=Path), help="A second robot model (MJCF) to check on.")
+@click.option("--axes", help="Only these reality-gap axes (comma-separated).")
+@click.option("--identified", type=click.Path(path_type=Path), help="cmr-identify's identified.json, on the margins.")
+@click.option(
+    "--baseline",
+    type=click.Path(path_type=Path),
+    help="Another policy (ONNX) or an earlier verdict.json: what got worse (exit 1: a verdict or margin).",
+)
+@click.option("--baseline-contract", type=click.Path(path_type=Path), help="The baseline policy's contract.")
+@click.option("--workers", default=2, show_default=True, type=int, help="Processes.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Terrains and episode draws.")
+@click.option("--no-recording", is_flag=True, help="Do not record the failed checks' worst episodes (worst.rrd).")
+@one_line_errors
+def main(policy, contract, out, quick, budget_min, second_robot, axes, identified, baseline, baseline_contract,
+         workers, seed, no_recording):  # fmt: skip
+    """Run the standard battery on POLICY and write OUT/verdict.html, verdict.json, margins.png, worst.rrd.
+    Exit 0 when written (1 with --baseline when a check's verdict or margin got worse; 2 for bad input)."""
+    from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
+
+    o = VerdictOptions(policy=policy, out=out, contract=contract, second_robot=second_robot, quick=quick,
+                       budget_min=budget_min, workers=workers, seed=seed,
+                       axes=None if axes is None else tuple(a.strip() for a in axes.split(",") if a.strip()),
+                       identified=identified, baseline=baseline, baseline_contract=baseline_contract,
+                       record=not no_recording)  # fmt: skip
+    v, code = run_verdict(o, echo=lambda m, err=False: click.echo(m, err=err))
+    s = v["summary"]
+    click.echo(f"{s['pass']} pass, {s['fail']} fail, {s['not decided']} not decided of {s['checks']} checks "
+               f"({v['episodes']} episodes, {v['wall_s']:.0f} s): {out / 'verdict.html'}")  # fmt: skip
+    if "baseline" in v:
+        b = v["baseline"]
+        click.echo(
+            f"against {b['name']}: {b['worse_decided']} verdicts or margins worse; level by level "
+            f"{b['worse']} worse, {b['better']} better beyond 2 se of {b['level_comparisons']} comparisons"
+        )
+    sys.exit(code)
