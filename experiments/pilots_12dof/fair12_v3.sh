@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# fair12-v3 (tried, not shipped): fair12-v2's five stages (bash tools/train_recipe_12dof.sh) + stage 6
+# fair12-v3 (tried, not shipped): fair12-v2's five stages (bash tools/reproduce/train_recipe_12dof.sh) + stage 6
 # (2000 iterations) and stage 7 (1000, new streams) for all four methods, stage by stage: every group a
 # new terrain patch every 125 iterations, difficulty U(0, 0.7), pushes of 0.5 m/s every 3 s, no
 # proprioceptive noise, lr 1e-4. Reads checkpoints/stages/<method>_12dof_stage5.pt (a copy of fair12-v2's

@@ -1,4 +1,4 @@
-"""Pool tools/acceptance.py's 12-DOF results over seeds: the figures checkpoints/README.md quotes.
+"""Pool tools/reproduce/acceptance.py's 12-DOF results over seeds: the figures checkpoints/README.md quotes.
 
     python experiments/pilots_12dof/pool.py LABEL [BASE] --seeds 161 162 ... [--alias OTHER ...]
 

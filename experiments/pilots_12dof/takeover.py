@@ -25,7 +25,7 @@ from cmr_deploy.sim.env import G1Env
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.terrain import make_terrain
 
-TEACHER = "checkpoints/stages/urg_teacher_g1_12dof.onnx"  # tools/train_recipe_12dof.sh exports it
+TEACHER = "checkpoints/stages/urg_teacher_g1_12dof.onnx"  # tools/reproduce/train_recipe_12dof.sh exports it
 N, STEPS = 16, 1000
 
 
