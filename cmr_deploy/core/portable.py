@@ -64,3 +64,14 @@ def portable_infos(obj, hashes: dict[str, str] | None = None):
     if isinstance(obj, str) and (_looks_absolute(obj) or obj.startswith("../")):
         return portable_path(obj, hashes)
     return obj
+
+
+def absolute_paths(obj) -> list[str]:
+    """Every string (or word of one) in `obj` that is an absolute path."""
+    if isinstance(obj, dict):
+        return [p for v in obj.values() for p in absolute_paths(v)]
+    if isinstance(obj, list):
+        return [p for v in obj for p in absolute_paths(v)]
+    if isinstance(obj, str):
+        return [w for w in obj.split() if w.startswith("/") or w.startswith("~")]
+    return []

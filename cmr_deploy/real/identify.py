@@ -50,7 +50,7 @@ SUB = 5  # residual every SUB physics steps (10 ms)
 SKIP_S = 0.2  # s at a window's start left out of the residual (the replay starting from a measured state)
 LATENCY_GRID = np.arange(0.0, 124.0, 8.0)  # ms (the fit refines it)
 UNEXPLAINED = 0.005  # rad: a joint whose residual after the fit is larger is not explained by the fitted values
-# The model error of the fit, per axis: the largest recovery error over tools/bench_identify.py's draws on
+# The model error of the fit, per axis: the largest recovery error over tools/bench/bench_identify.py's draws on
 # the emulator (known perturbations, the same G1 model), rounded up. The intervals add it to the fit's own.
 # Measured (seeds 0-9, results/bench_identify.json): latency 2.5 ms (the emulator applies a command at the
 # first 2 ms physics step past its latency, one tick of the log's resolution, and the state reaches the

@@ -7,7 +7,7 @@ name and renamed at the end: no half file under the name.
 
 The 500 Hz loop only queues each message (a few microseconds); a writer thread encodes them and
 compresses MCAP's chunks (about 1 MB, every half second at 500 Hz: some milliseconds of zstd that
-stalled the control loop when it ran there, measured in tools/bench_deploy.py)."""
+stalled the control loop when it ran there, measured in tools/bench/bench_deploy.py)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 into the emulator stepped in-process, logged as cmr-deploy logs a run (the same MCAP channels and
 events; times on a simulated clock, one LowCmd and one LowState per 2 ms tick, each LowState logged
 WIRE_S after the step it follows). Some ten times faster than the robot's minute: how `cmr-identify` is
-checked against a known perturbation many times over (tests, tools/bench_identify.py); the loopback
+checked against a known perturbation many times over (tests, tools/bench/bench_identify.py); the loopback
 rehearsal over DDS (cmr-robot-sim --hang) is the same run with the real wire and scheduling.
 """
 
@@ -24,7 +24,7 @@ WIRE_S = 0.0005  # s from the physics step to the LowState's receipt (loopback D
 
 
 def draw_gap(rng: np.random.Generator) -> Perturbation:
-    """A reality gap to identify, in the ranges cmr-identify is checked over (tests, tools/bench_identify.py):
+    """A reality gap to identify, in the ranges cmr-identify is checked over (tests, tools/bench/bench_identify.py):
     latency 0-60 ms, kp and kd x 0.7-1.2, armature x 0.5-3, joint damping 0-1 N m s/rad, friction loss
     0-0.5 N m, attitude bias 0-0.05 rad."""
     return Perturbation(action_latency_ms=float(rng.uniform(0, 60)), kp_scale=float(rng.uniform(0.7, 1.2)),

@@ -174,5 +174,5 @@ def power(baseline: dict, other: dict | None = None) -> list[str]:
 def load_baseline(path: Path = BASELINE_FILE) -> dict:
     """The baseline file: its metrics and what produced them (versions, the exports' sha256)."""
     if not path.is_file():
-        raise CmrError(f"no regression baseline at {path}; run tools/update_baselines.py")
+        raise CmrError(f"no regression baseline at {path}; run tools/maintain/update_baselines.py")
     return json.loads(path.read_text())

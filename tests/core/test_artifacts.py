@@ -31,10 +31,7 @@ def test_results_and_logs_hold_no_machine_paths():
 
 def test_checkpoint_infos_hold_no_machine_paths():
     torch = pytest.importorskip("torch")
-    import sys
-
-    sys.path.insert(0, str(ROOT / "tools"))
-    from scrub_checkpoints import absolute_paths
+    from cmr_deploy.core.portable import absolute_paths
 
     ckpts = [p for p in tracked("checkpoints/*.pt")]
     assert ckpts

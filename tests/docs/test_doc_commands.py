@@ -23,6 +23,7 @@ import pytest
 from conftest import ROOT, SHARED
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+NOTES = [ROOT / "CONTRIBUTING.md", ROOT / "checkpoints" / "README.md"]  # read for paths and links, no commands
 NOT_RUN = "# not run by CI:"
 OUTPUT_OPTIONS = ("-o", "--out", "--metrics-out", "--rrd")
 
@@ -118,7 +119,7 @@ def test_every_repository_path_the_docs_name_exists():
     the tests moved into wings)."""
     folders = "tests|tools|docs|examples|experiments|cmr_deploy"
     pattern = re.compile(rf"(?<![\w./-])((?:{folders})/[\w./-]+\.(?:py|sh|md|toml|json))\b")
-    texts = [*DOCS, ROOT / "checkpoints" / "README.md", *(ROOT / "cmr_deploy").rglob("*.py")]
+    texts = [*DOCS, *NOTES, *(ROOT / "cmr_deploy").rglob("*.py")]
     texts += list((ROOT / "experiments").rglob("*.md"))
     missing = sorted({f"{t.relative_to(ROOT)}: {m}" for t in texts for m in pattern.findall(t.read_text())
                       if not (ROOT / m).exists()})  # fmt: skip
@@ -132,9 +133,9 @@ def _slug(heading: str) -> str:
 
 
 def test_every_docs_link_resolves():
-    """Every relative link of README.md, docs/*.md, checkpoints/README.md and the experiments' READMEs
+    """Every relative link of README.md, docs/*.md, CONTRIBUTING.md, checkpoints/README.md and the experiments' READMEs
     points at a file of the repository, and its #anchor (if any) at a heading of that file."""
-    texts = [*DOCS, ROOT / "checkpoints" / "README.md", *(ROOT / "experiments").rglob("*.md")]
+    texts = [*DOCS, *NOTES, *(ROOT / "experiments").rglob("*.md")]
     link = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
     bad = []
     for doc in texts:

@@ -1,7 +1,7 @@
 """cmr-identify against known perturbations, on excitation logs the emulator makes in-process
 (`real.rehearse`, the left leg only: the default suite's budget; the whole robot over DDS is in
 test_identify_dds.py, slow): each drawn value recovered within identify.TOLERANCE (the model error the
-benchmark measured, tools/bench_identify.py), the unperturbed emulator neutral within the same; the
+benchmark measured, tools/bench/bench_identify.py), the unperturbed emulator neutral within the same; the
 outputs usable as they say; bad input one line, exit 2, nothing written."""
 
 from __future__ import annotations

@@ -216,10 +216,10 @@ def robot_models_table(runs: list[dict]) -> str | None:
         return None
     head = ("# The robot model as an axis\n\nEach policy's unperturbed runs on each model (the same seed, so the "
             "same terrains and commands), +- two standard errors of the mean; the difference from the project's "
-            "model, * where it exceeds two standard errors of the difference. `python tools/compare_models.py "
-            "--robot FILE` lists what differs between the models (masses, armature, friction, collision "
-            "geometry).\n\n| policy | setting | model | falls | tracking_error_lin (m/s) | vs project | joint_power "
-            "(W) | vs project |\n|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+            "model, * where it exceeds two standard errors of the difference. `python "
+            "tools/reproduce/compare_models.py --robot FILE` lists what differs between the models (masses, "
+            "armature, friction, collision geometry).\n\n| policy | setting | model | falls | tracking_error_lin (m/s) "
+            "| vs project | joint_power (W) | vs project |\n|---|---|---|---|---|---|---|---|\n")  # fmt: skip
     return head + "\n".join(rows) + "\n"
 
 

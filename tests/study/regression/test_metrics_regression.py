@@ -36,12 +36,12 @@ def test_the_baseline_is_of_the_installed_simulator_and_the_shipped_exports(base
     for lib in PINNED:
         assert baseline["versions"][lib] == have[lib], (
             f"the baseline was measured with {lib} {baseline['versions'][lib]}, {have[lib]} is installed: check the "
-            "new version as docs/simulator.md says, then regenerate (tools/update_baselines.py)"
+            "new version as docs/simulator.md says, then regenerate (tools/maintain/update_baselines.py)"
         )
     assert set(baseline["metrics"]) == set(POLICIES)
     for name in POLICIES:
         assert sha256_file(ROOT / "export" / f"{name}.onnx") == baseline["policies_sha256"][name], (
-            f"export/{name}.onnx changed since the baseline: regenerate it (tools/update_baselines.py)"
+            f"export/{name}.onnx changed since the baseline: regenerate it (tools/maintain/update_baselines.py)"
         )
 
 
