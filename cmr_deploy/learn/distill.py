@@ -31,12 +31,9 @@ from dataclasses import dataclass, field
 import torch
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.paths import REPO, SHARED
 from cmr_deploy.learn.nn.losses import contraction, gradient_penalty, him_loss, info_nce, policy_gradient_penalty
 from cmr_deploy.learn.nn.models import ActorCritic
-
-DEFAULT_TEACHER = SHARED / "teachers" / "ppo_g1_29dof.onnx"
-DEFAULT_TEACHER_CONTRACT = REPO / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+from cmr_deploy.learn.teacher import DEFAULT_TEACHER, DEFAULT_TEACHER_CONTRACT
 
 
 @dataclass
@@ -97,7 +94,8 @@ class TrainConfig:
     tau: float = 0.04
     kappa: float = 0.1
     lam: float = 0.05
-    gp_weight: float = 1e-6  # fewest falls in tools/lcp_sweep.sh (checkpoints/README.md); shipped LCP: 0.002
+    # fewest falls in experiments/lcp_penalty/lcp_sweep.sh (checkpoints/README.md); shipped LCP: 3e-8
+    gp_weight: float = 1e-6
     # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);
     # "teacher" = at the teacher's label (how the shipped LCP was trained; it never balanced)
     gp_kind: str = "policy"

@@ -18,7 +18,7 @@ import torch
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
-from cmr_deploy.learn import workers
+from cmr_deploy.learn import runner, workers
 from cmr_deploy.learn.distill import (
     TrainConfig,
     beta_at,
@@ -71,15 +71,14 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     # fused: one kernel over all parameters (0.9 ms per CMR step here against 2.0 for the per-tensor loop)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
     out = Path(cfg.out)
-    state_path = out.with_suffix(".state.pt")
+    state_path = runner.state_path(out)
     it0, samples, wall0, history = 0, 0, 0.0, []
     if resume and state_path.is_file():
-        st = checkpoint.read(state_path)
-        model.load_state_dict(st["model_state_dict"])
-        opt.load_state_dict(st["optimizer_state_dict"])
-        it0, samples, wall0 = st["iter"], st["infos"]["samples"], st["infos"]["wall_s"]
-        history = json.loads(st["infos"]["history"])
+        st = runner.read_state(state_path, model, opt)
+        it0, samples, wall0, history = st["iter"], st["samples"], st["wall_s"], st["history"]
         echo(f"resumed from {state_path} at iteration {it0}")
+    progress = runner.Progress(cfg.method, cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo, wall0,
+                               history)  # fmt: skip
     plans, mine = layout(cfg)
     pipes, procs = start_workers(cfg)
     local = Collector(cfg, mine, model) if mine else None
@@ -95,7 +94,6 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
     bf16 = learner_bf16(cfg.precision)
     loss_terms = learner_terms(model, cfg, bf16, compiled)
-    t_start = time.time() - wall0
     last_log, window = {}, []
     it = it0
 
@@ -173,21 +171,16 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
             # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
             last_log["collect_per_s"] = per_second(results, "worker_s")
             last_log["update_per_s"] = len(logs) * cfg.batch / max(last_log["update_s"], 1e-9)
-            # the physics of the states training visits, as (a) of tools/bench_train.py measures a replay's
+            # the physics of the states training visits, as (a) of tools/bench/bench_train.py measures a replay's
             last_log["physics_per_s"] = per_second(results, "physics_s")
-            wall = time.time() - t_start
-            if it % cfg.log_every == 0 or it == cfg.iterations - 1:
-                history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last_log})
-                line = " ".join(f"{k} {v:.4g}" for k, v in last_log.items())
-                echo(f"[{cfg.method}] it {it + 1}/{cfg.iterations} samples {samples} {samples / wall:.0f}/s {line}")
-            if cfg.save_every and (it + 1) % cfg.save_every == 0:
-                _save_state(state_path, model, opt, student_c, it + 1, samples, wall, history, cfg)
-            if cfg.minutes and wall > cfg.minutes * 60:
-                echo(f"[{cfg.method}] time budget of {cfg.minutes} min reached at iteration {it + 1}")
+            progress.log(it, samples, last_log)
+            if progress.state_due(it):
+                _save_state(state_path, model, opt, student_c, it + 1, samples, progress.wall, progress.history, cfg)
+            if progress.budget_spent(it):
                 break
     finally:
         workers.stop(pipes, procs, pending)
-    wall = time.time() - t_start
+    wall, history = progress.wall, progress.history
     infos = {
         "method": cfg.method,
         "iterations": it + 1,

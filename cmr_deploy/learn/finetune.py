@@ -37,12 +37,10 @@ from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import load_contract_file
-from cmr_deploy.core.paths import REPO, SHARED
 from cmr_deploy.learn.nn.perceptive import PerceptivePolicy, mlp_from_onnx
 from cmr_deploy.learn.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
+from cmr_deploy.learn.teacher import DEFAULT_TEACHER, DEFAULT_TEACHER_CONTRACT
 
-DEFAULT_TEACHER = SHARED / "teachers" / "ppo_g1_29dof.onnx"
-DEFAULT_TEACHER_CONTRACT = REPO / "tests" / "fixtures" / "teacher_g1_29dof.toml"
 # group k's terrain is PPO_TERRAINS[k % 8]: with 8 groups, stairs up 3, stairs down 2, the others 1
 PPO_TERRAINS = (
     "stairs_up",

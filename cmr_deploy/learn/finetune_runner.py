@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import io
 import json
 import sys
 import time
@@ -17,12 +16,11 @@ import torch
 from torch import nn
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.core.portable import portable_infos
-from cmr_deploy.learn import workers
+from cmr_deploy.learn import runner, workers
 from cmr_deploy.learn.finetune import FinetuneConfig, build_policy, make_optimizer, update
 from cmr_deploy.learn.layout import group_sizes, split_even
-from cmr_deploy.learn.nn.checkpoint import read
+from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.perceptive import layer_spec
 from cmr_deploy.learn.ppo_rollout import worker_collector
 
@@ -51,24 +49,21 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     teacher = copy.deepcopy(nn.Sequential(policy.actor.first, *policy.actor.rest)).eval().requires_grad_(False)
     opt = make_optimizer(policy, cfg)
     out = Path(cfg.out)
-    state_path = out.with_suffix(".state.pt")
+    state_path = runner.state_path(out)
     per = split_even(cfg.envs, cfg.workers)
     n_groups = [len(group_sizes(n, cfg.group)) for n in per]
     it0, samples, wall0, lr, history = 0, 0, 0.0, cfg.lr, []
     levels = [[0] * k for k in n_groups]
     src = state_path if state_path.is_file() else out  # the checkpoint holds the same (committed; the state is not)
     if resume and src.is_file():
-        st = read(src)
-        policy.load_state_dict(st["model_state_dict"])
-        opt.load_state_dict(st["optimizer_state_dict"])
-        inf = st["infos"]
-        it0, samples, wall0, lr = st["iter"], inf["samples"], inf["wall_s"], inf["lr"]
-        levels, history = inf["levels"], json.loads(inf["history"])
+        st = runner.read_state(src, policy, opt)
+        it0, samples, wall0, lr = st["iter"], st["samples"], st["wall_s"], st["lr"]
+        levels, history = st["levels"], st["history"]
         echo(f"resumed from {src} at iteration {it0}")
+    progress = runner.Progress("ppo", cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo, wall0, history)
     firsts = np.cumsum([0, *n_groups]).tolist()  # each worker's first group index
     cfg_dict = dataclasses.asdict(cfg)
     pipes, procs = workers.start(worker_collector, [(cfg_dict, firsts[w], n, levels[w]) for w, n in enumerate(per)])
-    t_start = time.time() - wall0
     it, last = it0, {}
     ended: list = []  # episodes ended since the last log line
 
@@ -76,27 +71,16 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
         infos = portable_infos(
             {
                 "samples": samples,
-                "wall_s": round(time.time() - t_start, 1),
+                "wall_s": round(progress.wall, 1),
                 "lr": lr,
                 "levels": levels,
-                "history": json.dumps(history),
+                "history": json.dumps(progress.history),
                 "config": dataclasses.asdict(cfg),
                 "command": " ".join(sys.argv),
                 "final": last,
             }
         )
-        buf = io.BytesIO()
-        torch.save(
-            {
-                "model_state_dict": policy.state_dict(),
-                "optimizer_state_dict": opt.state_dict(),
-                "iter": it,
-                "infos": infos,
-                "cmr": {"format": 1, "arch": arch, "contract": contract.to_dict()},
-            },
-            buf,
-        )
-        atomic_write_bytes(path, buf.getvalue())
+        checkpoint.save(path, policy, contract, opt, it, infos, arch=arch)
 
     arch = {
         "method": "perceptive-teacher",
@@ -131,7 +115,6 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
                 "update_s": time.perf_counter() - t1,
                 "rollout_s": t1 - t0,
             }
-            wall = time.time() - t_start
             if it % cfg.log_every == 0 or it == cfg.iterations - 1:
                 for name in by_terrain:  # success and falls of the episodes ended since the last line
                     mine = [(s, f) for t, _, s, f in ended if t == name]
@@ -139,18 +122,13 @@ def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
                         last[f"success_{name}"] = float(np.mean([s for s, _ in mine]))
                         last[f"falls_{name}"] = float(np.mean([f for _, f in mine]))
                 ended = []
-                history.append({"iter": it, "samples": samples, "wall_s": round(wall, 1), **last})
-                echo(
-                    f"[ppo] it {it + 1}/{cfg.iterations} samples {samples} "
-                    + " ".join(f"{k} {v:.4g}" for k, v in last.items())
-                )
-            if cfg.save_every and (it + 1) % cfg.save_every == 0:
+            progress.log(it, samples, last)
+            if progress.state_due(it):
                 save(state_path, it + 1)
-            if cfg.minutes and wall > cfg.minutes * 60:
-                echo(f"[ppo] time budget of {cfg.minutes} min reached at iteration {it + 1}")
+            if progress.budget_spent(it):
                 break
     finally:
         workers.stop(pipes, procs)
     save(out, it + 1)
     save(state_path, it + 1)
-    return {"iterations": it + 1, "samples": samples, "wall_s": round(time.time() - t_start, 1), "final": last}
+    return {"iterations": it + 1, "samples": samples, "wall_s": round(progress.wall, 1), "final": last}

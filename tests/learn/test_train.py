@@ -60,8 +60,8 @@ def test_bad_teacher_path(tmp_path):
 
 def _student(method: str):
     from cmr_deploy.core import contract as C
-    from cmr_deploy.learn.distill import DEFAULT_TEACHER_CONTRACT
     from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
+    from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
     student = C.cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
     return ActorCritic(ArchConfig.from_contract(method, student)), student
@@ -111,8 +111,9 @@ def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
 
 def test_proprioceptive_training_noise_is_drawn_per_episode():
     from cmr_deploy.core import contract as C
-    from cmr_deploy.learn.distill import DEFAULT_TEACHER_CONTRACT, TrainConfig
+    from cmr_deploy.learn.distill import TrainConfig
     from cmr_deploy.learn.distill_rollout import DistillGroup as _Group
+    from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
     teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
     student = C.cmr_observation(teacher, history=6)

@@ -69,8 +69,17 @@ def read(path: str | Path) -> dict:
     return obj
 
 
-def save(path: str | Path, model: ActorCritic, contract: PolicyContract, optimizer=None, it: int = 0, infos=None):
-    """Write a project checkpoint atomically."""
+def save(
+    path: str | Path,
+    model: nn.Module,
+    contract: PolicyContract,
+    optimizer=None,
+    it: int = 0,
+    infos=None,
+    arch: dict | None = None,
+):
+    """Write a project checkpoint atomically (every trainer's one writer). `arch`: the architecture's
+    description when the model is not an ActorCritic (the perceptive teacher's layers)."""
     import io
 
     from cmr_deploy.core.fileio import atomic_write_bytes
@@ -82,7 +91,7 @@ def save(path: str | Path, model: ActorCritic, contract: PolicyContract, optimiz
             "optimizer_state_dict": optimizer.state_dict() if optimizer is not None else {},
             "iter": it,
             "infos": infos or {},
-            "cmr": {"format": FORMAT, "arch": model.cfg.to_dict(), "contract": contract.to_dict()},
+            "cmr": {"format": FORMAT, "arch": arch or model.cfg.to_dict(), "contract": contract.to_dict()},
         },
         buf,
     )
