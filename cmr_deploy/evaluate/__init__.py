@@ -1,4 +1,4 @@
-"""Evaluating one policy in the simulator: sim2sim episodes (batched, seeded) and their metrics, the
+"""Evaluating one policy in the simulator: its episodes (batched, seeded) and their metrics, the
 results files (schema, rows, CSV, provenance) and the Rerun recorder."""
 
 from cmr_deploy.core.lazy import lazy_api
@@ -7,9 +7,9 @@ __all__ = ["RunConfig", "evaluate", "run_episodes", "RerunRecorder", "validate",
 __getattr__ = lazy_api(
     __name__,
     {
-        "RunConfig": "sim2sim",
-        "evaluate": "sim2sim",
-        "run_episodes": "sim2sim",
+        "RunConfig": "episodes",
+        "evaluate": "episodes",
+        "run_episodes": "episodes",
         "RerunRecorder": "record",
         "validate": "schema",
         "write_results": "results",

@@ -20,7 +20,7 @@ and terrain following the pelvis, velocity and metric plots (one unit each), the
 
 Per-step data are buffered and sent column-wise (`send_columns`) at the end of each episode; an
 interrupted run flushes what it has. `.rrd` files are written to a temporary name and renamed when
-the recording closes, so a file at the final path is always complete.
+the recording closes, so a file at the final path is always complete. The servers behind `--web`: `web`.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ import rerun.blueprint as rrb
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.evaluate.metrics import step_metrics
 from cmr_deploy.evaluate.results import run_row
+from cmr_deploy.evaluate.web import LOOPBACK, free_port, serve_web
 from cmr_deploy.sim.mjcf import BASE_BODY
 
 PCA_WARMUP = 50  # steps of an episode used to fit its latent PCA
@@ -162,73 +163,6 @@ def blueprint(tabs: list[EpisodeTab] | None = None) -> rrb.Blueprint:
     return rrb.Blueprint(body, collapse_panels=True)
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on now (the OS's choice)."""
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-LOOPBACK = "127.0.0.1"
-
-
-def _die_with_parent() -> None:
-    """In a child before exec: on Linux, SIGTERM when the parent dies (killed too, with no chance to stop
-    it), so Rerun's server never outlives the run that started it."""
-    import ctypes
-    import signal
-    import sys
-
-    if sys.platform == "linux":
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
-
-
-def _rerun_binary() -> str | None:
-    """The viewer binary rerun-sdk ships (rerun_cli/rerun), run directly: the `rerun` launcher script
-    starts it as a child of its own, which would outlive the launcher when that is stopped."""
-    import importlib.util
-
-    spec = importlib.util.find_spec("rerun_cli")
-    if spec is None or not spec.origin:
-        return None
-    exe = Path(spec.origin).parent / "rerun"
-    return str(exe) if exe.is_file() else None
-
-
-def _serve_web(web: int, grpc: int, bind: str):
-    """Rerun's gRPC server and web viewer (the `rerun` CLI of this environment), listening on `bind`
-    (loopback unless asked otherwise: Rerun's Python servers listen on every interface); (process, URI
-    the recording connects to). Waits until the gRPC port accepts connections."""
-    import shutil
-    import socket
-    import subprocess
-    import sys
-    import time
-
-    exe = _rerun_binary() or shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
-    if exe is None:
-        raise CmrError("--web needs Rerun's CLI (rerun-sdk installs it as `rerun`), found none")
-    cmd = [exe, "--serve-web", "--bind", bind, "--port", str(grpc), "--web-viewer-port", str(web)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                            preexec_fn=_die_with_parent)  # fmt: skip
-    host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
-    deadline = time.monotonic() + 20.0
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise CmrError(f"--web {web}: Rerun's server exited at once (port {web} or {grpc} taken?)")
-        try:
-            with socket.create_connection((host, grpc), 0.2):
-                break
-        except OSError:
-            time.sleep(0.1)
-    else:
-        proc.terminate()
-        raise CmrError(f"--web {web}: Rerun's server did not listen within 20 s")
-    return proc, f"rerun+http://{host}:{grpc}/proxy"
-
-
 class RerunRecorder:
     """Buffers one episode at a time and sends it column-wise; sinks: .rrd file, spawned viewer, gRPC."""
 
@@ -259,7 +193,7 @@ class RerunRecorder:
             if connect is not None:
                 self.rec.connect_grpc(connect) if connect else self.rec.connect_grpc()
             if web is not None:  # Rerun's own servers (its CLI), bound where asked: loopback by default
-                self._server, uri = _serve_web(web, grpc_port or free_port(), bind)
+                self._server, uri = serve_web(web, grpc_port or free_port(), bind)
                 self.rec.connect_grpc(uri)
                 host = "127.0.0.1" if bind == LOOPBACK else bind
                 self.web_url = f"http://{host}:{web}/?url={quote(uri, safe='')}"

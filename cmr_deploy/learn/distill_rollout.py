@@ -8,10 +8,10 @@ import time
 import numpy as np
 import torch
 
-from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.learn.distill import TrainConfig
 from cmr_deploy.learn.layout import Plan, group_terrains
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
+from cmr_deploy.learn.student_contract import cmr_observation
 from cmr_deploy.learn.teacher import Teacher, teacher_contract
 from cmr_deploy.policy.commands import CommandRanges, sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
@@ -113,7 +113,7 @@ class Collector:
     def __init__(self, cfg: TrainConfig, plan: Plan, model: ActorCritic | None = None):
         self.cfg = cfg
         teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
-        student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
+        student_c = cmr_observation(teacher_c, history=cfg.history)
         # the teacher on all of this process's environments at once (its recurrent state per environment)
         self.teacher = Teacher(cfg.teacher, teacher_c, sum(n for _, n in plan))
         # a worker's own copy of the student (weights sent with each request), or the learner's model

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import runner, workers
@@ -31,6 +30,7 @@ from cmr_deploy.learn.layout import check_layout, layout, proportional
 from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.models import METHODS, ActorCritic, ArchConfig
 from cmr_deploy.learn.storage import ChunkBuffer, Minibatch, Windows
+from cmr_deploy.learn.student_contract import cmr_observation
 from cmr_deploy.learn.teacher import teacher_contract
 
 
@@ -61,7 +61,7 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     if cfg.memory and cfg.method == "lcp" and cfg.gp_kind != "policy":
         raise CmrError("a student with memory takes LCP's penalty at its own actions only (gp_kind 'policy')")
     teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
-    student_c = contract_mod.cmr_observation(teacher_c, history=cfg.history)
+    student_c = cmr_observation(teacher_c, history=cfg.history)
     torch.manual_seed(cfg.seed)
     model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c, memory=cfg.memory))
     prior: dict = {}  # the init checkpoint's infos: earlier stages of the recipe

@@ -33,12 +33,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import load_contract_file
 from cmr_deploy.learn.nn.perceptive import PerceptivePolicy, mlp_from_onnx
 from cmr_deploy.learn.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
+from cmr_deploy.learn.student_contract import perceptive_observation
 from cmr_deploy.learn.teacher import DEFAULT_TEACHER, DEFAULT_TEACHER_CONTRACT
 
 # group k's terrain is PPO_TERRAINS[k % 8]: with 8 groups, stairs up 3, stairs down 2, the others 1
@@ -92,7 +92,7 @@ class FinetuneConfig:
 
 def build_policy(cfg: FinetuneConfig) -> tuple[PerceptivePolicy, PolicyContract]:
     teacher_c = load_contract_file(cfg.teacher_contract)
-    pc = contract_mod.perceptive_observation(teacher_c)
+    pc = perceptive_observation(teacher_c)
     net = mlp_from_onnx(cfg.teacher)
     if net[0].in_features != teacher_c.obs_dim:
         raise CmrError(f"{cfg.teacher}: input {net[0].in_features}, contract {teacher_c.obs_dim}")

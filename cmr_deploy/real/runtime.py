@@ -127,14 +127,14 @@ class Keys:
 
 class Runtime:
     def __init__(self, cfg: DeployConfig, echo=print):
-        from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
+        from cmr_deploy.core.robot_file import compile_robot
 
         self.cfg, self.echo = cfg, echo
         n = len(G1_MOTORS)
         self.default_q, self.kp, self.kd = np.zeros(n), np.array(HOLD_KP), np.array(HOLD_KD)  # core.g1's hold gains
         self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
         self.contract = self.excitation = None
-        model = load_spec(Path(cfg.robot) if cfg.robot else DEFAULT_ROBOT).compile()
+        model = compile_robot(cfg.robot)  # joint ranges and effort limits, by name
         if cfg.excite is None:
             self._init_policy(cfg)
         else:

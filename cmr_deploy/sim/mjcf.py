@@ -9,42 +9,17 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from cmr_deploy.core.contract import PolicyContract
-from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import HOLD_KD, HOLD_KP, MOTOR_INDEX
-from cmr_deploy.core.paths import PACKAGE, REPO
 from cmr_deploy.core.portable import portable_path
+from cmr_deploy.core.robot_file import DEFAULT_ROBOT, ROBOTS_DIR, load_spec  # noqa: F401 (re-exported)
 
-
-def _robots_dir() -> Path:
-    """The project's G1 model: package data in an installed wheel, robots/g1_mjcf/ in a checkout."""
-    installed = PACKAGE / "robots"
-    if (installed / "g1_29dof.xml").is_file():
-        return installed
-    return REPO / "robots" / "g1_mjcf"
-
-
-ROBOTS_DIR = _robots_dir()
-DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
 BASE_BODY = "pelvis"
-
-
-def load_spec(path: str | Path) -> mujoco.MjSpec:
-    """Parse an MJCF file into an MjSpec; a one-line CmrError if it is missing or malformed."""
-    path = Path(path)
-    if path.is_dir():
-        raise CmrError(f"robot file {path}: is a folder, expected an MJCF (.xml) file")
-    if not path.is_file():
-        raise CmrError(f"robot file not found: {path}")
-    try:
-        return mujoco.MjSpec.from_file(str(path))
-    except Exception as e:  # mujoco raises ValueError with a multi-line message
-        raise CmrError(f"robot file {path}: {one_line(e)}") from None
 
 
 @functools.cache

@@ -3,7 +3,7 @@
 Each job is one episode, fully determined by its fields (terrain from the seed, commands and noise
 from SeedSequence([seed, episode])), so its numbers do not depend on which process runs it, on the
 worker count or on the episodes batched with it. Consecutive jobs that share an environment (policy,
-terrain, seed, noise, commands) run together, up to `sim2sim.BATCH` at once on one batched
+terrain, seed, noise, commands) run together, up to `episodes.BATCH` at once on one batched
 environment (recorded jobs one at a time). Jobs run in this process, in a process pool (`workers`),
 or on Ray (`executor="ray"`, the optional `ray` extra), and come back in job order.
 """
@@ -19,9 +19,9 @@ from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.fileio import atomic_write_bytes, sha256_file
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.core.progress import bar
+from cmr_deploy.evaluate.episodes import BATCH, RunConfig, episode_label
 from cmr_deploy.evaluate.metrics import summarize
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
-from cmr_deploy.evaluate.sim2sim import BATCH, RunConfig, episode_label
 from cmr_deploy.policy.commands import CommandRanges
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.perturb import Perturbation
@@ -102,7 +102,7 @@ def _policy(job: Job):
 
 
 def _env(job: Job, policy, n: int):
-    from cmr_deploy.evaluate.sim2sim import make_env
+    from cmr_deploy.evaluate.episodes import make_env
     from cmr_deploy.sim.env import EnvConfig
 
     ekey = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, job.perturb, n)
@@ -128,7 +128,7 @@ def _row(job: Job, r) -> dict:
 
 def run_job(job: Job) -> dict:
     """One episode; environments and sessions are cached per process."""
-    from cmr_deploy.evaluate.sim2sim import run_episode
+    from cmr_deploy.evaluate.episodes import run_episode
 
     policy = _policy(job)
     rec, tag = None, None
@@ -147,7 +147,7 @@ def run_job(job: Job) -> dict:
 
 def run_jobs(jobs: list[Job]) -> list[dict]:
     """Jobs of one batch key, on one batched environment (one at a time when the policy cannot batch)."""
-    from cmr_deploy.evaluate.sim2sim import run_episodes
+    from cmr_deploy.evaluate.episodes import run_episodes
 
     if len(jobs) == 1 or jobs[0].batch_key is None:
         return [run_job(j) for j in jobs]

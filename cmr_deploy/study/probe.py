@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.sim2sim import RunConfig, make_env
+from cmr_deploy.evaluate.episodes import RunConfig, make_env
 from cmr_deploy.policy.commands import sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
 from cmr_deploy.policy.onnx import OnnxPolicy

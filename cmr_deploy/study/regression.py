@@ -30,7 +30,7 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.paths import REPO
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 

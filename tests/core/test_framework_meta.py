@@ -10,7 +10,7 @@ from onnx_models import linear_policy
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.contract import read_toml
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
 
 

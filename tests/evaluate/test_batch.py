@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, TEACHER_ONNX, TEACHER_TOML, need
 
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 

@@ -9,8 +9,8 @@ import pytest
 from helpers import contract_for_tests
 from onnx_models import linear_policy
 
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.evaluate.metrics import EpisodeRecord, episode_metrics
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
 from cmr_deploy.policy.commands import heading_hold, wrap_angle
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
@@ -79,7 +79,7 @@ def test_spawn_varies_between_episodes_and_a_seed_repeats(zero_policy):
 
 
 def test_spawn_faces_a_traverse_direction(zero_policy):
-    from cmr_deploy.evaluate.sim2sim import make_env, run_episode
+    from cmr_deploy.evaluate.episodes import make_env, run_episode
 
     cfg = RunConfig(episodes=1, duration=0.02, seed=0, terrain="balance_beam", mode="forward")
     env = make_env(zero_policy.contract, cfg)

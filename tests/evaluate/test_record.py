@@ -16,8 +16,8 @@ from helpers import perceptive_contract  # noqa: E402
 from onnx_models import linear_policy  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402
 
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate, run_episode  # noqa: E402
 from cmr_deploy.evaluate.record import RerunRecorder  # noqa: E402
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate, run_episode  # noqa: E402
 from cmr_deploy.policy.onnx import OnnxPolicy  # noqa: E402
 from cmr_deploy.sim.noise import NoiseConfig  # noqa: E402
 

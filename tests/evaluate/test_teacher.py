@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
 

@@ -19,7 +19,7 @@ from helpers import perceptive_contract
 from onnx_models import linear_policy
 from test_record import read
 
-from cmr_deploy.evaluate.record import free_port
+from cmr_deploy.evaluate.web import free_port
 
 # console lines of a headless machine that say nothing about the recording (as ../shared/tools/rrd_view.py)
 NOISE = (

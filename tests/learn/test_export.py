@@ -17,11 +17,12 @@ from conftest import TEACHER_TOML  # noqa: E402
 from cmr_deploy.core import contract as C  # noqa: E402
 from cmr_deploy.learn.nn import checkpoint  # noqa: E402
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig  # noqa: E402
+from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def cmr_contract():
-    return C.cmr_observation(C.load_toml(TEACHER_TOML))
+    return cmr_observation(C.load_toml(TEACHER_TOML))
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def one_line_error(r, *needles):
 def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
     import onnx
 
-    from cmr_deploy.evaluate.sim2sim import run_episode
+    from cmr_deploy.evaluate.episodes import run_episode
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     out = tmp_path / "cmr.onnx"
@@ -73,7 +74,7 @@ def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
     assert not [p.key for n in model.graph.node for p in n.metadata_props if "stack_trace" in p.key]
     pol = OnnxPolicy(out)  # no sidecar: the contract travels in the file
     assert pol.latent_dim == 32
-    from cmr_deploy.evaluate.sim2sim import RunConfig
+    from cmr_deploy.evaluate.episodes import RunConfig
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 

@@ -17,9 +17,10 @@ from cmr_deploy.core import contract as C  # noqa: E402
 from cmr_deploy.learn.distill import TrainConfig  # noqa: E402
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig, RecurrentStudent  # noqa: E402
 from cmr_deploy.learn.storage import ChunkBuffer, Windows  # noqa: E402
+from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
 from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT  # noqa: E402
 
-STUDENT = C.cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
+STUDENT = cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
 
 
 def _model(method: str, memory: int, seed: int = 0) -> ActorCritic:

@@ -13,10 +13,10 @@ torch = pytest.importorskip("torch")
 
 from test_foreign import PolicyExporterLSTM, export_ok, mlp  # noqa: E402
 
-from cmr_deploy.core import contract as C  # noqa: E402
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate  # noqa: E402
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate  # noqa: E402
 from cmr_deploy.learn.distill import TrainConfig  # noqa: E402
 from cmr_deploy.learn.distill_rollout import Collector, DistillGroup  # noqa: E402
+from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
 from cmr_deploy.learn.teacher import teacher_contract  # noqa: E402
 from cmr_deploy.policy.onnx import OnnxPolicy  # noqa: E402
 
@@ -55,7 +55,7 @@ def test_teacher_driven_rollout_is_the_teacher_alone(lstm_teacher):
     chunk = collector.rollout(beta=1.0)
     assert chunk["done"].sum() >= 4  # episodes ended (25 steps each, or falls) and restarted
     teacher_c = teacher_contract(cfg.teacher, "")
-    student_c = C.cmr_observation(teacher_c, history=cfg.history)
+    student_c = cmr_observation(teacher_c, history=cfg.history)
     group = DistillGroup(cfg, student_c, teacher_c, 0, 2, "flat")  # the same seeds: the same episodes
     alone = [OnnxPolicy(lstm_teacher) for _ in range(2)]
     for t in range(cfg.steps):
@@ -72,7 +72,7 @@ def test_teacher_driven_rollout_is_the_teacher_alone(lstm_teacher):
 def executed_minus_label(chunk: dict, cfg: TrainConfig) -> np.ndarray:
     """Executed action - the teacher's label, per continuing step: the executed action read back from
     the next observation's last_action (no proprioceptive noise here; a restart zeroes it)."""
-    a, b = C.cmr_observation(teacher_contract(cfg.teacher, ""), history=cfg.history).term_slices()["last_action"]
+    a, b = cmr_observation(teacher_contract(cfg.teacher, ""), history=cfg.history).term_slices()["last_action"]
     keep = ~chunk["done"][:-1]  # the next step continues the episode
     return chunk["s_a"][1:, :, a:b][keep] - chunk["a_t"][:-1][keep]
 

@@ -13,13 +13,14 @@ from cmr_deploy.cli.soup import main as soup_cli  # noqa: E402
 from cmr_deploy.core import contract as C  # noqa: E402
 from cmr_deploy.learn.nn import checkpoint  # noqa: E402
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig  # noqa: E402
+from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
 
 BASE = {"command": "cmr-train --seed 0", "samples": 1000, "wall_s": 10.0}
 
 
 @pytest.fixture(scope="module")
 def contract():
-    return C.cmr_observation(C.load_toml(TEACHER_TOML))
+    return cmr_observation(C.load_toml(TEACHER_TOML))
 
 
 def member(path, contract, seed, stages, method="cmr"):

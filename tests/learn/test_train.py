@@ -13,6 +13,8 @@ from conftest import need
 from hypothesis import given
 from hypothesis import strategies as st
 
+from cmr_deploy.learn.student_contract import cmr_observation
+
 pytest.importorskip("torch")
 
 
@@ -63,7 +65,7 @@ def _student(method: str):
     from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
     from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
-    student = C.cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
+    student = cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
     return ActorCritic(ArchConfig.from_contract(method, student)), student
 
 
@@ -116,7 +118,7 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
     from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
     teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
-    student = C.cmr_observation(teacher, history=6)
+    student = cmr_observation(teacher, history=6)
     paper = _Group(TrainConfig(episode_s=1.0), student, teacher, 0, 2, "flat")
     assert paper.env.noise.cfg.alpha_proprio == 0.0 and paper.env.noise.cfg.alpha_percept == 1.0
     group = _Group(TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0), student, teacher, 0, 2, "flat")

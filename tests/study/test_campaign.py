@@ -10,7 +10,7 @@ import pytest
 from helpers import perceptive_contract, run_cli
 from onnx_models import linear_policy
 
-from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 from cmr_deploy.sim.noise import NoiseConfig

@@ -8,7 +8,7 @@ from helpers import perceptive_contract
 from onnx_models import linear_policy
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.sim2sim import RunConfig
+from cmr_deploy.evaluate.episodes import RunConfig
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study.probe import probe
 

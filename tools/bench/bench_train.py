@@ -43,6 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.learn.student_contract import cmr_observation
+
 ROOT = Path(__file__).resolve().parents[2]
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
@@ -58,7 +60,7 @@ def raw_physics(job: tuple[str, float, float]) -> float:
     from bench_sim2sim import initial_state, recorded_controls  # tools/, beside this script
 
     from cmr_deploy.core import contract
-    from cmr_deploy.evaluate.sim2sim import RunConfig, make_env
+    from cmr_deploy.evaluate.episodes import RunConfig, make_env
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     terrain, difficulty, seconds = job
@@ -114,7 +116,7 @@ def collection_alone(iterations: int) -> float:
     from cmr_deploy.learn.workers import stop as stop_workers
 
     cfg = TrainConfig(workers=2, learner_envs=0)
-    student_c = C.cmr_observation(C.load_toml(cfg.teacher_contract), history=cfg.history)
+    student_c = cmr_observation(C.load_toml(cfg.teacher_contract), history=cfg.history)
     model = ActorCritic(ArchConfig.from_contract("cmr", student_c))
     weights = torch.nn.utils.parameters_to_vector(model.parameters()).detach().numpy()
     pipes, procs = start_workers(cfg)
@@ -133,7 +135,7 @@ def collection_alone(iterations: int) -> float:
 def check(policy_path: str, contract: str | None, seed: int) -> dict:
     """Falls and tracking_error_lin on flat and uneven, noise case I, 16 x 20 s."""
     from cmr_deploy.core import contract as C
-    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

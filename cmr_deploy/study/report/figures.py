@@ -78,7 +78,7 @@ def _policy(path: str, contract: str | None):
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0,
                         contract: str | None = None) -> list[np.ndarray]:  # fmt: skip
     """Latents along `n` trajectories under noise case I on uneven terrain."""
-    from cmr_deploy.evaluate.sim2sim import RunConfig, make_env, run_episode
+    from cmr_deploy.evaluate.episodes import RunConfig, make_env, run_episode
     from cmr_deploy.sim.noise import NoiseConfig
 
     pol = _policy(policy_path, contract)
