@@ -93,10 +93,9 @@ def _main():
     return main
 
 
-def test_a_smoke_run_writes_the_whole_report_and_an_identical_baseline_finds_nothing(tmp_path):
+def test_a_smoke_run_writes_the_whole_report(tmp_path):
     """At a smoke run's size (2 episodes of 2 s per level): verdict.json, verdict.html (the verdict
-    first), margins.png, worst.rrd of the failed checks; then --baseline of that verdict.json: exit 0,
-    nothing worse."""
+    first), margins.png, worst.rrd of the failed checks. --baseline end to end: test_verdict_battery.py."""
     out = tmp_path / "v"
     r = run_verdict("--policy", SHIPPED, "-o", out, "--quick", "--axes", "action_latency_ms,kp_scale", env=SMOKE)
     assert r.returncode == 0, r.stderr
@@ -109,10 +108,6 @@ def test_a_smoke_run_writes_the_whole_report_and_an_identical_baseline_finds_not
     if v["summary"]["fail"]:
         assert (out / "worst.rrd").stat().st_size > 0 and len(v["recordings"]) == v["summary"]["fail"]
     assert str(tmp_path) not in (out / "verdict.json").read_text()  # no path of this machine
-    again = run_verdict("--policy", SHIPPED, "-o", tmp_path / "w", "--quick", "--axes",
-                             "action_latency_ms,kp_scale", "--baseline", out / "verdict.json", env=SMOKE)  # fmt: skip
-    assert again.returncode == 0, again.stderr
-    assert "0 verdicts or margins worse; level by level 0 worse, 0 better" in again.stdout
 
 
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
