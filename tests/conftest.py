@@ -13,9 +13,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = (ROOT / ".." / "shared").resolve()
-FIXTURES = ROOT / "tests" / "fixtures"
 TEACHER_ONNX = SHARED / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = FIXTURES / "teacher_g1_29dof.toml"
+TEACHER_TOML = ROOT / "examples" / "contracts" / "holosoma_ppo_g1_29dof.toml"
 REFERENCE_G1 = SHARED / "reference" / "g1" / "g1.xml"
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 # every process this run starts inherits this mark (grandchildren reparented to init included), so the

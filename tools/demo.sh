@@ -10,7 +10,7 @@ if [ -f "$cmr" ]; then
 fi
 if [ -f "$teacher" ]; then
   echo "demo: no shipped CMR policy in export/; running the teacher from ../shared" >&2
-  exec cmr-sim2sim --policy "$teacher" --contract "$root/tests/fixtures/teacher_g1_29dof.toml" "$@"
+  exec cmr-sim2sim --policy "$teacher" --contract "$root/examples/contracts/holosoma_ppo_g1_29dof.toml" "$@"
 fi
 echo "demo: export/cmr_g1_29dof.onnx and ../shared/teachers/ppo_g1_29dof.onnx are both absent;" \
   "run your own: cmr-sim2sim --policy MODEL.onnx [--contract CONTRACT.toml]" >&2

@@ -40,3 +40,15 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
 def compile_robot(path: str | Path | None = None) -> mujoco.MjModel:
     """The robot file (the project's G1 when None) compiled: joint ranges and effort limits by name."""
     return load_spec(Path(path) if path else DEFAULT_ROBOT).compile()
+
+
+def _contracts_dir() -> Path:
+    """The example contracts (the teacher's among them): package data in a wheel, examples/contracts/ in a checkout."""
+    installed = PACKAGE / "contracts"
+    if (installed / "holosoma_ppo_g1_29dof.toml").is_file():
+        return installed
+    return REPO / "examples" / "contracts"
+
+
+CONTRACTS_DIR = _contracts_dir()
+TEACHER_CONTRACT = CONTRACTS_DIR / "holosoma_ppo_g1_29dof.toml"  # ../shared's blind Holosoma teacher, complete

@@ -160,21 +160,14 @@ class PPOGroup:
 
 class PPOCollector:
     """A worker's environment groups (`first_group`.. on their curriculum `levels`) and its copy of the
-    policy; `rollout(state)` loads the learner's weights and samples cfg.steps steps of every group.
-    A variant (another policy, other groups) overrides `group` and `build`."""
-
-    group = PPOGroup  # the environment groups' class
-
-    def build(self, cfg: FinetuneConfig) -> tuple[torch.nn.Module, PolicyContract]:
-        """The policy the rollouts sample from, and its contract."""
-        return build_policy(cfg)
+    policy; `rollout(state)` loads the learner's weights and samples cfg.steps steps of every group."""
 
     def __init__(self, cfg: FinetuneConfig, first_group: int, n_envs: int, levels: list[int]):
         self.cfg = cfg
-        self.policy, self.contract = self.build(cfg)
+        self.policy, self.contract = build_policy(cfg)
         self.policy.eval()
         sizes = group_sizes(n_envs, cfg.group)
-        self.groups = [self.group(cfg, self.contract, first_group + k, n, levels[k]) for k, n in enumerate(sizes)]
+        self.groups = [PPOGroup(cfg, self.contract, first_group + k, n, levels[k]) for k, n in enumerate(sizes)]
         self.cuts = np.cumsum([0] + sizes).tolist()
         self.E = n_envs
         self.rng = torch.Generator().manual_seed(cfg.seed * 1000 + first_group)

@@ -23,10 +23,11 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from cmr_deploy.core.fileio import atomic_write_json
+from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 
 ROOT = Path(__file__).resolve().parents[2]
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+TEACHER_TOML = TEACHER_CONTRACT
 # gate -> [(terrain, difficulty, commands, least success or None)]; random-command settings check falls
 GATES = {
     "A": [
@@ -48,7 +49,7 @@ GATES = {
 def run(job: tuple) -> tuple[str, str, dict]:
     name, path, contract, terrain, difficulty, mode, episodes, seed = job
     from cmr_deploy.core import contract as C
-    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

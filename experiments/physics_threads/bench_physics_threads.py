@@ -18,10 +18,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _model():
     from cmr_deploy.core import contract
+    from cmr_deploy.core.robot_file import TEACHER_CONTRACT
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 
-    env = G1Env(contract.load_toml(ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"), make_terrain("flat"))
+    env = G1Env(contract.load_toml(TEACHER_CONTRACT), make_terrain("flat"))
     return env.model, env.data, env.decimation
 
 

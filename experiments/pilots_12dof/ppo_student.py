@@ -100,17 +100,18 @@ class ScheduleGroup(PPOGroup):
 
 
 class StudentCollector(PPOCollector):
-    """PPOCollector over the student (from `ckpt`) on ScheduleGroups."""
-
-    group = ScheduleGroup
+    """PPOCollector over the student (from `ckpt`) on ScheduleGroups (the package's collector has no
+    hooks for a variant: this pilot builds its own, as PPOCollector.__init__ does)."""
 
     def __init__(self, cfg: FinetuneConfig, first_group: int, n_envs: int, levels: list[int], ckpt: str):
-        self.ckpt = ckpt
-        super().__init__(cfg, first_group, n_envs, levels)
-
-    def build(self, cfg: FinetuneConfig) -> tuple[StudentPPO, object]:
-        policy, contract, _ = build(self.ckpt, cfg.init_std)
-        return policy, contract
+        self.cfg = cfg
+        self.policy, self.contract, _ = build(ckpt, cfg.init_std)
+        self.policy.eval()
+        sizes = group_sizes(n_envs, cfg.group)
+        self.groups = [ScheduleGroup(cfg, self.contract, first_group + k, n, levels[k]) for k, n in enumerate(sizes)]
+        self.cuts = np.cumsum([0] + sizes).tolist()
+        self.E = n_envs
+        self.rng = torch.Generator().manual_seed(cfg.seed * 1000 + first_group)
 
 
 def worker(cfg_dict: dict, first_group: int, n_envs: int, levels: list[int], ckpt: str) -> StudentCollector:

@@ -38,7 +38,7 @@ class Forgetful:
 
 def one(job):
     every, seed, episodes, terrain = job
-    from cmr_deploy.evaluate.sim2sim import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, TEACHER_TOML
 from dds_helpers import (
     WireListener,
     deploy,
@@ -151,7 +151,7 @@ def test_wrong_interface_and_foreign_mode_machine(tmp_path):
 
 
 def test_a_contract_that_does_not_fit(tmp_path):
-    raw = json.loads(C.load_toml(ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml").to_json())
+    raw = json.loads(C.load_toml(TEACHER_TOML).to_json())
     raw["terms"] = [{"name": "base_lin_vel"}, *raw["terms"]]
     raw["obs_input"] = "obs"
     pol = linear_policy(tmp_path / "lin.onnx", C.from_dict(raw))

@@ -17,6 +17,7 @@ import numpy as np
 import onnxruntime as ort
 import torch
 
+from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.learn.student_contract import cmr_observation
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -46,7 +47,7 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp())
     if args.model is None:
-        c = cmr_observation(C.load_toml(ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"))
+        c = cmr_observation(C.load_toml(TEACHER_CONTRACT))
         torch.manual_seed(0)
         args.checkpoint = tmp / "cmr.pt"
         checkpoint.save(args.checkpoint, ActorCritic(ArchConfig.from_contract("cmr", c)), c)

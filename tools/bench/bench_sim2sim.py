@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.core import contract as contract_mod
+from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.evaluate.episodes import RunConfig, _Slots, run_episode, run_episodes
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import G1Env
@@ -32,7 +33,7 @@ from cmr_deploy.sim.terrain import make_terrain
 
 ROOT = Path(__file__).resolve().parents[2]
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+TEACHER_TOML = TEACHER_CONTRACT
 
 
 def recorded_controls(env: G1Env, policy: OnnxPolicy, cfg: RunConfig) -> np.ndarray:

@@ -43,11 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.learn.student_contract import cmr_observation
 
 ROOT = Path(__file__).resolve().parents[2]
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+TEACHER_TOML = TEACHER_CONTRACT
 TERRAINS = (("flat", 0.5), ("uneven", 0.3))
 CHUNK_MIN = 3.0
 

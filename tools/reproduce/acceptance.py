@@ -25,10 +25,11 @@ from pathlib import Path
 
 from cmr_deploy.core import smoke
 from cmr_deploy.core.fileio import atomic_write_json
+from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 
 ROOT = Path(__file__).resolve().parents[2]
 TEACHER = ROOT.parent / "shared" / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = ROOT / "tests" / "fixtures" / "teacher_g1_29dof.toml"
+TEACHER_TOML = TEACHER_CONTRACT
 METHODS = ("cmr", "him", "lcp", "naive")
 SETTINGS = [("flat", "I"), ("uneven", "I"), ("flat", "III"), ("flat", "IV"), ("flat", "V"), ("uneven", "IV")]
 # --dof 12 also: flat, case I with the upper body held by PD as the robot holds it (locked_hold_scale 1)

@@ -41,7 +41,7 @@ run() {  # run <name> <cmr-sim2sim policy args...>: the sweeps on the project's 
   return 0
 }
 if [ -f ../shared/teachers/ppo_g1_29dof.onnx ]; then
-  run teacher_29 --policy ../shared/teachers/ppo_g1_29dof.onnx --contract tests/fixtures/teacher_g1_29dof.toml
+  run teacher_29 --policy ../shared/teachers/ppo_g1_29dof.onnx --contract examples/contracts/holosoma_ppo_g1_29dof.toml
 fi
 run students_29 --policy export/cmr_g1_29dof.onnx --policy export/him_g1_29dof.onnx \
   --policy export/lcp_g1_29dof.onnx --policy export/naive_g1_29dof.onnx

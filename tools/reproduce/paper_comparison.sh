@@ -34,7 +34,7 @@ cmr-sim2sim "${pols[@]}" "${sweep[@]}" --commands forward --noise-case I --noise
 echo "forward sweep (4 exports x 4 terrains x 5 difficulties x 2 noise cases x 8 episodes): $(( $(date +%s) - start )) s" >&2
 files=("$out/random.json" "$out/forward.json")
 teacher=../shared/teachers/ppo_g1_29dof.onnx
-teacher_contract=(--contract tests/fixtures/teacher_g1_29dof.toml)
+teacher_contract=(--contract examples/contracts/holosoma_ppo_g1_29dof.toml)
 if [ "$DOF" = 12 ]; then teacher=checkpoints/stages/urg_teacher_g1_12dof.onnx; teacher_contract=(); fi
 if [ -f "$teacher" ]; then
   cmr-sim2sim --policy "$teacher" "${teacher_contract[@]}" "${sweep[@]}" \
