@@ -12,15 +12,13 @@ from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.paths import PACKAGE, REPO
 
 
-def _robots_dir() -> Path:
-    """The project's G1 model: package data in an installed wheel, robots/g1_mjcf/ in a checkout."""
-    installed = PACKAGE / "robots"
-    if (installed / "g1_29dof.xml").is_file():
-        return installed
-    return REPO / "robots" / "g1_mjcf"
+def _shipped(installed: str, checkout: str, probe: str) -> Path:
+    """A data folder: package data in an installed wheel (cmr_deploy/<installed>), else the checkout's."""
+    found = PACKAGE / installed
+    return found if (found / probe).is_file() else REPO / checkout
 
 
-ROBOTS_DIR = _robots_dir()
+ROBOTS_DIR = _shipped("robots", "robots/g1_mjcf", "g1_29dof.xml")  # the project's G1 model
 DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
 
 
@@ -42,13 +40,5 @@ def compile_robot(path: str | Path | None = None) -> mujoco.MjModel:
     return load_spec(Path(path) if path else DEFAULT_ROBOT).compile()
 
 
-def _contracts_dir() -> Path:
-    """The example contracts (the teacher's among them): package data in a wheel, examples/contracts/ in a checkout."""
-    installed = PACKAGE / "contracts"
-    if (installed / "holosoma_ppo_g1_29dof.toml").is_file():
-        return installed
-    return REPO / "examples" / "contracts"
-
-
-CONTRACTS_DIR = _contracts_dir()
+CONTRACTS_DIR = _shipped("contracts", "examples/contracts", "holosoma_ppo_g1_29dof.toml")  # example contracts
 TEACHER_CONTRACT = CONTRACTS_DIR / "holosoma_ppo_g1_29dof.toml"  # ../shared's blind Holosoma teacher, complete
