@@ -81,20 +81,35 @@ def test_the_battery_runs_on_a_users_policy_with_the_isaac_lab_example_contract(
     assert (out / "worst.rrd").is_file() and (out / "verdict.html").is_file()
 
 
-def test_the_search_finds_the_dense_grids_edge_in_fewer_episodes():
-    """action_latency_ms on cmr_g1_29dof, the battery's grid (10 to 100 ms by 10): every level with 32
-    episodes judged by the envelope's fixed rule, against the search: the same edge within one grid
-    step, in fewer episodes."""
-    from cmr_deploy.policy.commands import ranges_for
-    from cmr_deploy.policy.onnx import OnnxPolicy
-    from cmr_deploy.study.verdict.battery import Plan, battery
-    from cmr_deploy.study.verdict.run import Runner, grid_edge, run_battery
-
+SEARCH_AGAINST_GRID = """
+import json, sys
+from cmr_deploy.policy.commands import ranges_for
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.study.verdict.battery import Plan, battery
+from cmr_deploy.study.verdict.run import Runner, grid_edge, run_battery
+if __name__ == "__main__":
+    path = sys.argv[1]
     check = next(c for c in battery() if c.name == "action_latency_ms (high)")
-    commands = ranges_for({}, [OnnxPolicy(SHIPPED).contract])
-    dense = grid_edge(Runner(SHIPPED, None, None, commands, Plan()), check, 32)
-    found = run_battery(Runner(SHIPPED, None, None, commands, Plan()), [check])["checks"][0]
+    commands = ranges_for({}, [OnnxPolicy(path).contract])
+    dense = grid_edge(Runner(path, None, None, commands, Plan()), check, 32)
+    found = run_battery(Runner(path, None, None, commands, Plan()), [check])["checks"][0]
     m = found["margin"]
     searched = check.levels.index(m["fails_from"]) if m["fails_from"] is not None else len(check.levels)
-    assert abs(dense - searched) <= 1, (dense, m)
-    assert found["episodes"] < 32 * len(check.levels), found["episodes"]
+    print(json.dumps({"dense": dense, "searched": searched, "episodes": found["episodes"], "grid": len(check.levels)}))
+"""
+
+
+def test_the_search_finds_the_dense_grids_edge_in_fewer_episodes(tmp_path):
+    """action_latency_ms on cmr_g1_29dof, the battery's grid (10 to 100 ms by 10): every level with 32
+    episodes judged by the envelope's fixed rule, against the search: the same edge within one grid
+    step, in fewer episodes (in a process of its own: its worker pool ends with it)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "search_against_grid.py"
+    script.write_text(SEARCH_AGAINST_GRID)
+    r = subprocess.run([sys.executable, str(script), str(SHIPPED)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert abs(got["dense"] - got["searched"]) <= 1, got
+    assert got["episodes"] < 32 * got["grid"], got
