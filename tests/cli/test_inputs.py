@@ -371,14 +371,16 @@ def test_campaign_shows_progress(policy, tmp_path):
 
 
 def test_wheel_runs_outside_the_checkout(tmp_path):
-    """pip wheel, install into a bare folder, run one short episode from another folder."""
+    """pip wheel, install into a bare folder, run one short episode from another folder; the wheel holds
+    the robot model, the example contracts (the trainers' default teacher contract among them) and
+    cmr-verdict's package."""
     import shutil
 
     src = tmp_path / "src"  # a copy of what the wheel is built from: the build leaves nothing in the checkout
     src.mkdir()
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
-    for name in ("cmr_deploy", "robots"):
+    for name in ("cmr_deploy", "robots", "examples/contracts"):
         shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
     whl = tmp_path / "whl"
     b = subprocess.run(
@@ -416,3 +418,9 @@ def test_wheel_runs_outside_the_checkout(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert "tracking_error_lin" in r.stdout and "cmr_deploy default (g1_29dof.xml)" not in r.stderr
+    found = subprocess.run(
+        [sys.executable, "-c", "from cmr_deploy.core.robot_file import TEACHER_CONTRACT as t; import "
+         "cmr_deploy.study.verdict.run; print(t.is_file(), t.parent.name, t.parent.parent.name)"],
+        cwd=run_dir, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert found.stdout.split() == ["True", "contracts", "cmr_deploy"], found.stdout + found.stderr
