@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from cmr_deploy.study.regression import se_paired
 from cmr_deploy.study.verdict.rule import FAIL, PASS
 
 Z = 2.0
@@ -50,7 +51,7 @@ def _track_diff(a: dict, b: dict) -> tuple[float, float]:
     d = d[np.isfinite(d)]
     if d.size < 2:
         return float("nan"), float("nan")
-    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(d.size))
+    return float(d.mean()), se_paired(d, np.zeros_like(d))
 
 
 def _flag(diff: float, se: float) -> str | None:
@@ -96,8 +97,12 @@ def level_comparisons(current: dict, baseline: dict) -> int:
     return 2 * sum(len({x["level"] for x in c["levels"]} & base.get(c["name"], set())) for c in current["checks"])
 
 
-def _fmt_margin(c: dict) -> str:
-    m = c["margin"]
+def bounds(m: dict) -> tuple[str, str]:
+    """A margin's edge interval in words: (last level passing or "nominal", first failing or "past the grid")."""
     lo = "nominal" if m["passes_to"] is None else f"{m['passes_to']:g}"
     hi = "past the grid" if m["fails_from"] is None else f"{m['fails_from']:g}"
-    return f"{lo} .. {hi}"
+    return lo, hi
+
+
+def _fmt_margin(c: dict) -> str:
+    return " .. ".join(bounds(c["margin"]))

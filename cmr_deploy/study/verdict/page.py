@@ -7,6 +7,7 @@ import html
 import json
 from pathlib import Path
 
+from cmr_deploy.study.verdict.compare import bounds
 from cmr_deploy.study.verdict.rule import FAIL, OPEN, PASS, clean_episodes_to_pass
 
 COLOURS = {PASS: "#2e8b57", FAIL: "#c0392b", OPEN: "#999999"}
@@ -88,8 +89,7 @@ def _margin(c: dict) -> str:
     m = c.get("margin")
     if not m:
         return "-"
-    lo = "nominal" if m["passes_to"] is None else f"{m['passes_to']:g}"
-    hi = "past the grid" if m["fails_from"] is None else f"{m['fails_from']:g}"
+    lo, hi = bounds(m)
     note = f" (not decided at {', '.join(f'{v:g}' for v in m['open_levels'])})" if m["open_levels"] else ""
     return f"passes to {lo}, fails from {hi}{note}"
 

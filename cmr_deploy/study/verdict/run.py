@@ -9,7 +9,6 @@ noise, initial state) for every policy and every run, so two policies' verdicts 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from cmr_deploy.sim.noise import NoiseConfig
@@ -64,9 +63,9 @@ class Runner:
             self.rows.setdefault(s, []).append(r)
 
 
-def level_of(check: Check, rows: list[dict]) -> rule.Level:
+def level_of(rows: list[dict], forward: bool = False) -> rule.Level:
     """A forward traverse fails an episode that falls or does not reach the goal; other checks, a fall."""
-    if check.kind == "forward":
+    if forward:
         return rule.Level(sum(1 for r in rows if r["fall_rate"] or not r["success"]),
                           tuple(float(r["tracking_error_lin"]) for r in rows))  # fmt: skip
     return rule.of_rows(rows)
@@ -79,17 +78,18 @@ def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dic
     refs = {c.reference for c in checks if c.reference is not None}
     runner.run({s: plan.reference_episodes for s in sorted(refs, key=Setting.label)})
     searches = {c.name: Search(len(c.levels), c.required_index) for c in checks}
-    reason = {}  # check name -> why it stopped undecided
     spent = False
     while True:
         want: dict[Setting, int] = {}
         for c in checks:
             se = searches[c.name]
+            # tracking is judged against the reference's episodes (a forward traverse: falls and the goal only)
+            ref_rows = runner.rows.get(c.reference) if c.reference and c.kind != "forward" else None
+            ref = rule.of_rows(ref_rows) if ref_rows else None
             while (k := se.next()) is not None:
                 s = c.settings[k]
                 rows = runner.rows.get(s, [])
-                ref = runner.rows.get(c.reference) if c.reference else None
-                d = _decide(c, rows, ref, plan) if rows else None
+                d = rule.decide(level_of(rows, c.kind == "forward"), ref, plan.alpha) if rows else None
                 if d is None:
                     want[s] = max(want.get(s, 0), plan.batch)
                     break
@@ -110,21 +110,13 @@ def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dic
             break
         echo(f"round: {sum(n - len(runner.rows.get(s, [])) for s, n in fits.items())} episodes at {len(fits)} levels")
         runner.run(fits)
-    for c in checks:
-        if searches[c.name].next() is not None:
-            reason[c.name] = "the budget was spent first"
-    return {"checks": [_result(c, searches[c.name], runner, plan, reason.get(c.name)) for c in checks],
+    return {"checks": [_result(c, searches[c.name], runner) for c in checks],
             "episodes": sum(len(r) for r in runner.rows.values()), "wall_s": time.monotonic() - t0,
             "budget_spent": spent}  # fmt: skip
 
 
-def _decide(c: Check, rows: list[dict], ref_rows: list[dict] | None, plan: Plan) -> str:
-    ref = rule.of_rows(ref_rows) if ref_rows else None
-    return rule.decide(level_of(c, rows), ref if c.kind != "forward" else None, plan.alpha)
-
-
-def _stats(c: Check, rows: list[dict]) -> dict:
-    lv = level_of(c, rows)
+def _stats(rows: list[dict], forward: bool = False) -> dict:
+    lv = level_of(rows, forward)
     return {"episodes": lv.n, "failures": lv.falls, "falls": sum(1 for r in rows if r["fall_rate"]),
             "tracking_error_lin": lv.track_mean, "tracking_se": lv.track_se if lv.n > 1 else None,
             "joint_power": _mean(rows, "joint_power"), "success": _mean(rows, "success")}  # fmt: skip
@@ -134,12 +126,12 @@ def _mean(rows: list[dict], k: str) -> float | None:
     return sum(float(r[k]) for r in rows) / len(rows) if rows else None
 
 
-def _result(c: Check, se: Search, runner: Runner, plan: Plan, why: str | None) -> dict:
+def _result(c: Check, se: Search, runner: Runner) -> dict:
     levels = []
     for k, v in enumerate(c.levels):
         rows = runner.rows.get(c.settings[k])
         if rows:
-            levels.append({"level": v, "decision": se.decided.get(k, rule.OPEN), **_stats(c, rows),
+            levels.append({"level": v, "decision": se.decided.get(k, rule.OPEN), **_stats(rows, c.kind == "forward"),
                            "episode_rows": [{"episode": r["episode"], "fell": bool(r["fall_rate"]),
                                              "tracking_error_lin": r["tracking_error_lin"],
                                              "episode_length": r["episode_length"], "success": r["success"]}
@@ -155,9 +147,9 @@ def _result(c: Check, se: Search, runner: Runner, plan: Plan, why: str | None) -
                          "fails_from": c.levels[hi] if hi < len(c.levels) else None,
                          "open_levels": [c.levels[k] for k, d in se.decided.items() if d == rule.OPEN]}  # fmt: skip
     if c.reference is not None and runner.rows.get(c.reference):
-        out["reference_stats"] = _stats(replace(c, kind="axis"), runner.rows[c.reference])
-    if why:
-        out["why_open"] = why
+        out["reference_stats"] = _stats(runner.rows[c.reference])
+    if se.next() is not None:  # the rounds stopped with this check's search unfinished
+        out["why_open"] = "the budget was spent first"
     return out
 
 

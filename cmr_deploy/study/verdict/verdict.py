@@ -146,7 +146,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
                          "better": sum(1 for f in found if f["change"] == "better"), "worse_decided": decided,
                          "level_comparisons": compare.level_comparisons(v, base_verdict)}  # fmt: skip
         code = EXIT_WORSE if decided else 0
-    _write(o, v, runner, base_verdict if base_policy is not None else None)
+    _write(o, v, runner, chosen, base_verdict if base_policy is not None else None)
     return v, code
 
 
@@ -197,15 +197,14 @@ def _worst(c: dict) -> tuple[object, dict] | None:
     return lv["level"], max(lv["episode_rows"], key=lambda r: r["tracking_error_lin"])
 
 
-def _write(o: VerdictOptions, v: dict, runner: Runner, baseline: dict | None) -> None:
+def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: dict | None) -> None:
     from cmr_deploy.study.campaign import record_campaign
-    from cmr_deploy.study.verdict.battery import battery as make
 
     tmp = o.out.with_name(f".{o.out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     try:
-        by_name = {c.name: c for c in make(o.quick, o.second_robot is not None, o.axes)}
+        by_name = {c.name: c for c in chosen}
         jobs, recs = [], []
         for c in v["checks"]:
             w = _worst(c) if o.record and c["verdict"] == FAIL else None
