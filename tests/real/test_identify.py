@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -182,3 +183,35 @@ def test_place_on_a_margin():
     assert place({"value": 0.8, "low": 0.75, "high": 0.84}, m, "kp_scale") == "beyond"
     assert place({"value": 1.0, "low": 0.9, "high": 1.1}, None, "kp_scale").startswith("not decided")
     assert place({"value": 20, "low": 17, "high": 23}, (None, 40), "action_latency_ms") == "inside"
+
+
+def test_walking_fit_with_a_busy_runtime():
+    """A walking log as a loaded machine writes it: the runtime keeps the newest LowState, so 40 % of the
+    ticks are missing, and each receipt comes 0.2-8 ms late. The motors' law (tau_est = s_p kp (q_cmd(t - L)
+    - q) - s_d kd dq, each torque from the tick before it) is still recovered: against the tick just
+    before, timed by the ticks, not against whatever frame the runtime kept before."""
+    from cmr_deploy.real.logread import Frames, RunLogData
+
+    rng = np.random.default_rng(3)
+    n, m, L, sp, sd = 3000, len(G1_MOTORS), 0.016, 0.9, 1.1
+    tick = np.arange(n) * 2 + 7000  # ms
+    ts = (tick - tick[0]) / 1000.0
+    phase = rng.uniform(0, 6.3, m)
+    q = 0.3 * np.sin(2 * np.pi * 1.3 * ts[:, None] + phase) + 0.05 * np.sin(2 * np.pi * 4.1 * ts[:, None])
+    dq = np.gradient(q, ts, axis=0)
+    tc = np.arange(0.0, ts[-1], 0.002) + 0.0007  # commands at 500 Hz on the same clock, a policy's target held 20 ms
+    qc = q[np.clip(np.searchsorted(ts, np.floor(tc / 0.02) * 0.02 + 0.03), 0, n - 1)] + 0.05 * np.sin(7.0 * tc)[:, None]
+    kp, kd = np.full((tc.size, m), 60.0), np.full((tc.size, m), 2.0)
+    tau = np.zeros_like(q)
+    held = np.stack([np.interp(ts[1:] - L, tc, qc[:, j]) for j in range(m)], axis=1)
+    tau[1:] = sp * 60.0 * (held - q[:-1]) - sd * 2.0 * dq[:-1]
+    keep = np.sort(np.concatenate([[0], 1 + rng.choice(n - 1, int(0.6 * n), replace=False)]))
+    receipt = 100.0 + ts + rng.uniform(0.0002, 0.008, n)
+    states = Frames(receipt[keep], {"tick": tick[keep], "q": q[keep], "dq": dq[keep], "tau": tau[keep]})
+    cmds = Frames(tc + 100.0, {"q": qc, "kp": kp, "kd": kd})
+    log = RunLogData(Path("walk.mcap"), states, cmds, [])
+    sel = np.ones(keep.size, bool)
+    _, lat, (p_, d_), *_ = identify.torque_fit(log, sel, list(range(6)))
+    tol = identify.WALK_TOLERANCE
+    assert abs(lat - 16.0) <= 2.0, lat
+    assert abs(p_ - sp) <= tol["kp_scale"] and abs(d_ - sd) <= tol["kd_scale"], (p_, d_)

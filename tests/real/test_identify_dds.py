@@ -122,22 +122,28 @@ def test_walking_log_gives_latency_and_gains(tmp_path):
 
 def test_the_remote_runs_and_stops_the_excitation(tmp_path):
     """Without --arm the remote moves it on: start (ramp to the stand pose), A (the excitation), and B damps
-    in the middle of it, latched (A does nothing after it), judged on the wire."""
+    in the middle of it, latched (A does nothing after it), judged on the wire. A run that a loaded machine
+    ended in damping for stale state (the watchdog doing its job: no LowState for 50 ms) says nothing of
+    the remote, so it runs once more; two such runs fail."""
     from dds_helpers import is_stiff, read_log
 
     script = tmp_path / "remote.json"
     presses = [(1.0, "start"), (3.6, "A"), (6.0, "B"), (6.4, "A"), (6.8, "select")]
     script.write_text(json.dumps([e for t, b in presses for e in ({"t": t, "buttons": [b]}, {"t": t + 0.15})]))
-    d = domain()
-    cmds = WireListener(d)
-    p = emulator(d, "--hang", 0.2, "--height-map", "none", "--remote", script, duration=40)
-    log = tmp_path / "run.mcap"
-    try:
-        r = deploy(d, "--excite", "left_leg", "--log", log)
-    finally:
-        stop(p)
-        cmds.stop()
-    assert r.returncode == 3 and "excitation ended in damping before its end: B pressed" in r.stderr, r.stderr
+    log, runs = tmp_path / "run.mcap", []
+    for _ in range(2):
+        d = domain()
+        cmds = WireListener(d)
+        p = emulator(d, "--hang", 0.2, "--height-map", "none", "--remote", script, duration=40)
+        try:
+            r = deploy(d, "--excite", "left_leg", "--log", log)
+        finally:
+            stop(p)
+            cmds.stop()
+        runs.append(r.stderr)
+        if "excitation ended in damping before its end: stale state" not in r.stderr:
+            break
+    assert r.returncode == 3 and "excitation ended in damping before its end: B pressed" in r.stderr, runs
     states = [e for _, e in read_log(log)["events"] if e.get("kind") == "state"]
     assert [(e["state"], e["why"]) for e in states] == [
         ("damping", "first LowState received"), ("ramp", "start pressed"), ("hold", "at the default pose"),
