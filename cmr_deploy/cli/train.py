@@ -223,7 +223,8 @@ def main(
 ):
     """Distill a student (CMR or a baseline) from a teacher ONNX policy by DAgger in the project's MuJoCo env."""
     try:
-        from cmr_deploy.learn.distill import TrainConfig, smoke_config
+        from cmr_deploy.learn.config import TrainConfig
+        from cmr_deploy.learn.distill import smoke_config
         from cmr_deploy.learn.distill_runner import train as run_training
     except ImportError as e:
         raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
@@ -359,7 +360,7 @@ def _train_ppo(
 ) -> None:
     """cmr-train --algo ppo: the perceptive teacher (cmr_deploy/learn/finetune.py)."""
     from cmr_deploy.core import checks
-    from cmr_deploy.learn.finetune import FinetuneConfig
+    from cmr_deploy.learn.config import FinetuneConfig
     from cmr_deploy.learn.finetune_runner import finetune
 
     out = str(out or Path("checkpoints") / "teacher_perceptive_g1_29dof.pt")

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import torch
 
-from cmr_deploy.learn.distill import TrainConfig
+from cmr_deploy.learn.config import TrainConfig
 from cmr_deploy.learn.layout import Plan, group_terrains
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
 from cmr_deploy.learn.student_contract import cmr_observation

@@ -18,6 +18,7 @@ import torch
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import runner, workers
+from cmr_deploy.learn.config import METHODS
 from cmr_deploy.learn.distill import (
     TrainConfig,
     beta_at,
@@ -28,7 +29,7 @@ from cmr_deploy.learn.distill import (
 from cmr_deploy.learn.distill_rollout import Collector, worker_collector
 from cmr_deploy.learn.layout import check_layout, layout, proportional
 from cmr_deploy.learn.nn import checkpoint
-from cmr_deploy.learn.nn.models import METHODS, ActorCritic, ArchConfig
+from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
 from cmr_deploy.learn.storage import ChunkBuffer, Minibatch, Windows
 from cmr_deploy.learn.student_contract import cmr_observation
 from cmr_deploy.learn.teacher import teacher_contract

@@ -27,8 +27,6 @@ steps of 1000, stated here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import torch
 from torch import nn
@@ -36,58 +34,10 @@ from torch import nn
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import load_contract_file
+from cmr_deploy.learn.config import FinetuneConfig
 from cmr_deploy.learn.nn.perceptive import PerceptivePolicy, mlp_from_onnx
-from cmr_deploy.learn.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
+from cmr_deploy.learn.nn.ppo import adapt_lr, gae, gaussian_kl, normalize, ppo_loss, value_loss
 from cmr_deploy.learn.student_contract import perceptive_observation
-from cmr_deploy.learn.teacher import DEFAULT_TEACHER, DEFAULT_TEACHER_CONTRACT
-
-# group k's terrain is PPO_TERRAINS[k % 8]: with 8 groups, stairs up 3, stairs down 2, the others 1
-PPO_TERRAINS = (
-    "stairs_up",
-    "stairs_down",
-    "stepping_stones",
-    "uneven",
-    "stairs_up",
-    "stairs_down",
-    "slope",
-    "stairs_up",
-)
-
-
-@dataclass
-class FinetuneConfig:
-    out: str = "checkpoints/teacher_perceptive_g1_29dof.pt"
-    teacher: str = str(DEFAULT_TEACHER)
-    teacher_contract: str = str(DEFAULT_TEACHER_CONTRACT)
-    iterations: int = 100_000
-    minutes: float = 0.0
-    envs: int = 64
-    workers: int = 2
-    group: int = 8
-    steps: int = 48  # per environment per iteration: 3072 samples with 64 environments
-    epochs: int = 5
-    minibatches: int = 4
-    lr: float = 1e-4  # the actor's initial step size (then KL-adaptive)
-    critic_lr: float = 3e-4
-    trunk_lr_scale: float = 0.0  # the teacher's layers' step size / the actor's (0: frozen)
-    init_std: float = 0.1
-    critic_warmup: int = 100
-    terrains: list[str] = field(default_factory=lambda: list(PPO_TERRAINS))
-    levels: int = 11  # difficulty = level / (levels - 1)
-    promote_after: int = 8  # episodes of a group between curriculum decisions
-    episode_s: float = 20.0
-    forward_speed: tuple[float, float] = (0.3, 0.8)
-    push_interval_s: float = 8.0
-    push_velocity: float = 0.5  # m/s, U(-this, this) added to the base's planar velocity
-    friction: tuple[float, float] = (0.5, 1.25)  # factor on every geom's sliding friction, per group
-    alpha_proprio_max: float = 0.0  # U(0, this) per episode: 0 as the students' stage 1, 2 as their stage 2
-    alpha_percept: float = 1.0
-    seed: int = 0
-    save_every: int = 50
-    log_every: int = 5
-    anchor_kl: float = 0.2  # weight of the KL to the blind teacher's action distribution
-    # no entropy bonus: it only widened the std (0.100 -> 0.107 in 270 actor iterations), i.e. more falls
-    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(lr_min=1e-6, entropy_coef=0.0))
 
 
 def build_policy(cfg: FinetuneConfig) -> tuple[PerceptivePolicy, PolicyContract]:

@@ -18,7 +18,8 @@ from torch import nn
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import runner, workers
-from cmr_deploy.learn.finetune import FinetuneConfig, build_policy, make_optimizer, update
+from cmr_deploy.learn.config import FinetuneConfig
+from cmr_deploy.learn.finetune import build_policy, make_optimizer, update
 from cmr_deploy.learn.layout import group_sizes, split_even
 from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.perceptive import layer_spec

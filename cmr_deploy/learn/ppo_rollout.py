@@ -9,10 +9,10 @@ import numpy as np
 import torch
 
 from cmr_deploy.core.contract import PolicyContract
-from cmr_deploy.learn.finetune import FinetuneConfig, build_policy
+from cmr_deploy.learn.config import FinetuneConfig, PPOConfig
+from cmr_deploy.learn.finetune import build_policy
 from cmr_deploy.learn.layout import group_sizes
 from cmr_deploy.learn.nn.perceptive import PRIVILEGED
-from cmr_deploy.learn.nn.ppo import PPOConfig
 from cmr_deploy.policy.commands import CommandRanges, heading_hold
 from cmr_deploy.policy.observation import ObservationBuilder
 from cmr_deploy.sim.env import G1Env

@@ -20,14 +20,8 @@ import torch
 from cmr_deploy.core.contract import METADATA_KEY, PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import load_contract_file
-from cmr_deploy.core.paths import SHARED
-from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.learn.nn.perceptive import mlp_from_onnx
 from cmr_deploy.policy.onnx import OnnxPolicy
-
-# the defaults of both trainers: the workplace's blind Holosoma teacher and its complete contract
-DEFAULT_TEACHER = SHARED / "teachers" / "ppo_g1_29dof.onnx"
-DEFAULT_TEACHER_CONTRACT = TEACHER_CONTRACT  # package data: a wheel finds it
 
 
 def teacher_contract(teacher: str, contract_path: str) -> PolicyContract:

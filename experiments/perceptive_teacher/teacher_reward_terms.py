@@ -16,7 +16,8 @@ import argparse
 import numpy as np
 import torch
 
-from cmr_deploy.learn.finetune import FinetuneConfig, build_policy
+from cmr_deploy.learn.config import FinetuneConfig
+from cmr_deploy.learn.finetune import build_policy
 from cmr_deploy.learn.ppo_rollout import PPOGroup as _Group
 
 

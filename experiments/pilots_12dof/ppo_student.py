@@ -31,13 +31,13 @@ from torch import nn
 
 from cmr_deploy.core.fileio import atomic_write_bytes
 from cmr_deploy.learn import workers
-from cmr_deploy.learn.finetune import FinetuneConfig, update
+from cmr_deploy.learn.config import FinetuneConfig, PPOConfig
+from cmr_deploy.learn.finetune import update
 from cmr_deploy.learn.finetune_runner import exchange, merge
 from cmr_deploy.learn.layout import group_sizes, split_even
 from cmr_deploy.learn.nn.checkpoint import load_project, read
 from cmr_deploy.learn.nn.models import ActorCritic, mlp
 from cmr_deploy.learn.nn.perceptive import PRIVILEGED
-from cmr_deploy.learn.nn.ppo import PPOConfig
 from cmr_deploy.learn.ppo_rollout import PPOCollector, PPOGroup
 from cmr_deploy.policy.commands import CommandRanges, sample_schedule
 

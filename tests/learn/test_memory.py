@@ -14,11 +14,10 @@ torch = pytest.importorskip("torch")
 from test_recurrent_teacher import lstm_teacher  # noqa: E402,F401  (the fixture)
 
 from cmr_deploy.core import contract as C  # noqa: E402
-from cmr_deploy.learn.distill import TrainConfig  # noqa: E402
+from cmr_deploy.learn.config import DEFAULT_TEACHER_CONTRACT, TrainConfig  # noqa: E402
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig, RecurrentStudent  # noqa: E402
 from cmr_deploy.learn.storage import ChunkBuffer, Windows  # noqa: E402
 from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
-from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT  # noqa: E402
 
 STUDENT = cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
 

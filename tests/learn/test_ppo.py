@@ -6,7 +6,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from cmr_deploy.learn.nn.ppo import PPOConfig, adapt_lr, gae, gaussian_kl, ppo_loss, surrogate_loss, value_loss  # noqa: E402
+from cmr_deploy.learn.config import PPOConfig  # noqa: E402
+from cmr_deploy.learn.nn.ppo import adapt_lr, gae, gaussian_kl, ppo_loss, surrogate_loss, value_loss  # noqa: E402
 
 
 def test_gae_matches_the_discounted_sum_of_td_errors():

@@ -62,8 +62,8 @@ def test_bad_teacher_path(tmp_path):
 
 def _student(method: str):
     from cmr_deploy.core import contract as C
+    from cmr_deploy.learn.config import DEFAULT_TEACHER_CONTRACT
     from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
-    from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
     student = cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
     return ActorCritic(ArchConfig.from_contract(method, student)), student
@@ -113,9 +113,8 @@ def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
 
 def test_proprioceptive_training_noise_is_drawn_per_episode():
     from cmr_deploy.core import contract as C
-    from cmr_deploy.learn.distill import TrainConfig
+    from cmr_deploy.learn.config import DEFAULT_TEACHER_CONTRACT, TrainConfig
     from cmr_deploy.learn.distill_rollout import DistillGroup as _Group
-    from cmr_deploy.learn.teacher import DEFAULT_TEACHER_CONTRACT
 
     teacher = C.load_toml(DEFAULT_TEACHER_CONTRACT)
     student = cmr_observation(teacher, history=6)
@@ -142,7 +141,8 @@ def test_bf16_learner_gives_the_fp32_losses_and_gradient(method):
     fp32's and the gradient pointing the same way (cosine > 0.99), LCP's double backward included."""
     import torch
 
-    from cmr_deploy.learn.distill import TrainConfig, method_loss
+    from cmr_deploy.learn.config import TrainConfig
+    from cmr_deploy.learn.distill import method_loss
 
     torch.manual_seed(0)
     model, student = _student(method)
@@ -172,7 +172,7 @@ def test_layouts_keep_the_groups_and_the_terrain_shares():
     keeps each terrain on half the environments; minibatch rows follow each buffer's share."""
     from collections import Counter
 
-    from cmr_deploy.learn.distill import TrainConfig
+    from cmr_deploy.learn.config import TrainConfig
     from cmr_deploy.learn.layout import group_terrains, layout, proportional
 
     def groups(cfg):
@@ -289,7 +289,8 @@ def test_compiled_learner_gives_the_eager_losses():
     """--compile on (inductor) computes the eager loss terms and gradient (naive: the smallest graph to compile)."""
     import torch
 
-    from cmr_deploy.learn.distill import TrainConfig, learner_compiled, learner_terms
+    from cmr_deploy.learn.config import TrainConfig
+    from cmr_deploy.learn.distill import learner_compiled, learner_terms
 
     assert not learner_compiled("on", "lcp") and not learner_compiled("off", "cmr") and learner_compiled("on", "cmr")
     assert learner_compiled("auto", "cmr") and not learner_compiled("auto", "lcp")
@@ -409,7 +410,8 @@ def test_ppo_update_moves_only_the_map_branch_and_reports_the_anchor(teacher_onn
     import numpy as np
     import torch
 
-    from cmr_deploy.learn.finetune import FinetuneConfig, build_policy, make_optimizer, update
+    from cmr_deploy.learn.config import FinetuneConfig
+    from cmr_deploy.learn.finetune import build_policy, make_optimizer, update
     from cmr_deploy.learn.nn.perceptive import PRIVILEGED, mlp_from_onnx
 
     cfg = FinetuneConfig(teacher=str(teacher_onnx), epochs=2, minibatches=2)

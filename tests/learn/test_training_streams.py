@@ -12,7 +12,7 @@ torch = pytest.importorskip("torch")
 
 from test_recurrent_teacher import lstm_teacher  # noqa: E402,F401  (the fixture)
 
-from cmr_deploy.learn.distill import TrainConfig  # noqa: E402
+from cmr_deploy.learn.config import TrainConfig  # noqa: E402
 
 
 def test_renewed_terrain_restarts_the_group_on_a_new_patch(lstm_teacher):  # noqa: F811

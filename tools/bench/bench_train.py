@@ -111,7 +111,7 @@ def collection_alone(iterations: int) -> float:
     import torch
 
     from cmr_deploy.core import contract as C
-    from cmr_deploy.learn.distill import TrainConfig
+    from cmr_deploy.learn.config import TrainConfig
     from cmr_deploy.learn.distill_runner import start_workers
     from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
     from cmr_deploy.learn.workers import stop as stop_workers

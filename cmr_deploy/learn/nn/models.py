@@ -27,8 +27,8 @@ from torch import nn
 
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.learn.config import METHODS
 
-METHODS = ("cmr", "him", "lcp", "naive")
 ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh, "leaky_relu": nn.LeakyReLU, "selu": nn.SELU}
 
 

@@ -15,21 +15,9 @@ episode ends after it; truncation bootstraps through `last_value`'s role only at
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-
-@dataclass
-class PPOConfig:
-    gamma: float = 0.99
-    lam: float = 0.95
-    clip: float = 0.2
-    value_coef: float = 1.0
-    entropy_coef: float = 0.005
-    kl_target: float = 0.01
-    lr_min: float = 1e-5
-    lr_max: float = 1e-2
+from cmr_deploy.learn.config import PPOConfig
 
 
 def gae(
