@@ -48,3 +48,29 @@ def one_line_errors(fn):
             sys.exit(130)
 
     return wrapper
+
+
+def config_options(cls, *others: tuple[str, type]):
+    """click options made from configuration dataclass `cls`'s option fields (`core.options`), each named
+    after its field and defaulting to None, so that what was not given keeps the configuration's own
+    default, which its help names (with `others`' where one of them, (label, class), shares the flag
+    with another default). The ranges are the configuration's to check."""
+    from cmr_deploy.core.options import flag, options
+
+    def shown(name: str, default) -> str:
+        alt = [f"{label}: {g.default}" for label, other in others for g, p in options(other)
+               if flag(g, p) == name and g.default != default]  # fmt: skip
+        return f"[default: {'; '.join([str(default), *alt])}]"
+
+    def deco(fn):
+        for f, o in reversed(options(cls)):
+            name = flag(f, o)
+            help_ = f"{o.help} {shown(name, f.default)}".strip()
+            if isinstance(f.default, bool):
+                fn = click.option(f"{name}/--no-{name[2:]}", f.name, default=None, help=help_)(fn)
+            else:
+                kind = click.Choice(o.choices) if o.choices else type(f.default)
+                fn = click.option(name, f.name, type=kind, default=None, help=help_)(fn)
+        return fn
+
+    return deco

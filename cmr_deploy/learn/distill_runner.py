@@ -18,7 +18,6 @@ import torch
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import runner, workers
-from cmr_deploy.learn.config import METHODS
 from cmr_deploy.learn.distill import (
     TrainConfig,
     beta_at,
@@ -55,8 +54,7 @@ def another_update(elapsed_s: float, update_s: float, worker_s: float, local_s: 
 
 def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     """Run DAgger; write the checkpoint (and a resumable state every save_every iterations)."""
-    if cfg.method not in METHODS:
-        raise CmrError(f"unknown method '{cfg.method}' (known: {', '.join(METHODS)})")
+    cfg.check()
     check_layout(cfg)
     compiled = learner_compiled(cfg.compile, cfg.method, cfg.memory)  # a bad choice fails before anything starts
     if cfg.memory and cfg.method == "lcp" and cfg.gp_kind != "policy":

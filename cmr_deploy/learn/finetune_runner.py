@@ -41,6 +41,7 @@ def merge(res: list[dict]) -> dict:
 
 def finetune(cfg: FinetuneConfig, resume: bool = False, echo=print) -> dict:
     """Run PPO fine-tuning; write the checkpoint (and its resumable state every save_every iterations)."""
+    cfg.check()
     for p in (cfg.teacher, cfg.teacher_contract):
         if not Path(p).is_file():
             raise CmrError(f"file not found: {p}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -364,6 +365,10 @@ def test_precision_auto_follows_the_cpu(monkeypatch):
         (["--workers", "4", "--envs", "8", "--learner-envs", "6"], "found 2 < 4"),
         (["--compile", "maybe"], "Invalid value for '--compile'"),
         (["--init", "missing.pt"], "--init: file not found: missing.pt"),
+        (["--workers", "0"], "--workers 0 needs --learner-envs = --envs (64), found 32"),
+        (["--algo", "ppo", "--workers", "0"], "--workers must be >= 1 and <= 256, found 0"),
+        (["--algo", "ppo", "--memory", "4"], "--memory: an option of --algo dagger, not of --algo ppo"),
+        (["--algo", "ppo", "--terrain", "flat"], "--terrain: an option of --algo dagger, not of --algo ppo"),
     ],
 )
 def test_bad_training_options_are_one_line_errors(args, message, tmp_path, monkeypatch):
@@ -441,3 +446,34 @@ def test_ppo_update_moves_only_the_map_branch_and_reports_the_anchor(teacher_onn
         moved = not torch.equal(before[k], after[k])
         assert moved == (k.startswith(("actor.branch", "critic", "log_std"))), k
     assert 0.0 < terms["anchor"] < 1.0 and "surrogate" in terms
+
+
+def test_the_options_are_the_configurations():
+    """cmr-train's options are made from the configurations' fields: each option field is an option whose
+    help names the field's default (and PPO's where it differs), and a configuration built in code
+    refuses a value out of range with the line cmr-train prints for it."""
+    import dataclasses
+
+    from cmr_deploy.cli.train import main as train
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.core.options import flag, options
+    from cmr_deploy.learn.config import FinetuneConfig, TrainConfig
+
+    params = {p.name: p for p in train.params}
+    for f, o in options(TrainConfig):
+        assert params[f.name].default is None and flag(f, o) in params[f.name].opts
+        assert f"[default: {f.default}" in params[f.name].help
+    assert "[default: 1; --algo ppo: 2]" in params["workers"].help
+    assert {flag(f, o) for f, o in options(FinetuneConfig)} <= {flag(f, o) for f, o in options(TrainConfig)}
+    for cfg, message in [
+        (TrainConfig(lr=0.0), "--lr must be in (0, 1], found 0"),
+        (TrainConfig(method="sac"), "--method must be one of cmr, him, lcp, naive, found 'sac'"),
+        (TrainConfig(min_difficulty=0.8, max_difficulty=0.7), "--min-difficulty must be in [0, 0.7], found 0.8"),
+        (TrainConfig(train_alpha_proprio_max=-1.0), "--alpha-proprio must be in [0, 10], found -1"),
+        (TrainConfig(perturb={"wind": 3.0}), "--perturb wind=3.0: expected NAME=VALUE"),
+        (dataclasses.replace(FinetuneConfig(), envs=1, workers=2), "--envs must be >= --workers, found 1 < 2"),
+    ]:
+        with pytest.raises(CmrError, match=re.escape(message)):
+            cfg.check()
+    TrainConfig().check()
+    FinetuneConfig().check()
