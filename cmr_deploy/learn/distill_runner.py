@@ -52,160 +52,197 @@ def another_update(elapsed_s: float, update_s: float, worker_s: float, local_s: 
     return elapsed_s + update_s + local_s <= worker_s
 
 
-def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
-    """Run DAgger; write the checkpoint (and a resumable state every save_every iterations)."""
-    cfg.check()
-    check_layout(cfg)
-    compiled = learner_compiled(cfg.compile, cfg.method, cfg.memory)  # a bad choice fails before anything starts
-    if cfg.memory and cfg.method == "lcp" and cfg.gp_kind != "policy":
-        raise CmrError("a student with memory takes LCP's penalty at its own actions only (gp_kind 'policy')")
-    teacher_c = teacher_contract(cfg.teacher, cfg.teacher_contract)
-    student_c = cmr_observation(teacher_c, history=cfg.history)
-    torch.manual_seed(cfg.seed)
-    model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c, memory=cfg.memory))
-    prior: dict = {}  # the init checkpoint's infos: earlier stages of the recipe
-    if cfg.init:
-        prior = _load_init(model, cfg.init, student_c)
-    model.log_std.requires_grad_(False)  # distillation regresses the mean; std stays at its initial value
-    # fused: one kernel over all parameters (0.9 ms per CMR step here against 2.0 for the per-tensor loop)
-    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
-    out = Path(cfg.out)
-    state_path = runner.state_path(out)
-    it0, samples, wall0, history = 0, 0, 0.0, []
-    if resume and state_path.is_file():
-        st = runner.read_state(state_path, model, opt)
-        it0, samples, wall0, history = st["iter"], st["samples"], st["wall_s"], st["history"]
-        echo(f"resumed from {state_path} at iteration {it0}")
-    progress = runner.Progress(cfg.method, cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo, wall0,
-                               history)  # fmt: skip
-    plans, mine = layout(cfg)
-    pipes, procs = start_workers(cfg)
-    local = Collector(cfg, mine, model) if mine else None
-    sizes = [sum(n for _, n in p) for p in plans + ([mine] if mine else [])]  # environments per buffer, as `results`
-    T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
-    cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
-    buffers = [ChunkBuffer(cap, T, n, D, A, cfg.memory) for n in sizes]
-    minibatch = Minibatch(proportional(cfg.batch, sizes), D, A)  # rows per buffer, by its environments
-    # with a memory, the imitation's windows of 2 x T steps, T of them with losses: cfg.batch rows
-    windows = Windows(proportional(max(1, cfg.batch // T), sizes), T, D, A, cfg.memory) if cfg.memory else None
-    rng = np.random.default_rng(cfg.seed)
-    # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
-    torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
-    bf16 = learner_bf16(cfg.precision)
-    loss_terms = learner_terms(model, cfg, bf16, compiled)
-    last_log, window = {}, []
-    it = it0
+class DaggerRun:
+    """One DAgger run (rsl_rl's runner): the student, its optimizer and the aggregated dataset; each
+    iteration `collect` (the workers' rollouts and the learner's own), `update` (the method's minibatch
+    steps), `log`; the checkpoint at the end (`finish`)."""
 
-    def request(k: int) -> bool:
+    def __init__(self, cfg: TrainConfig, resume: bool, echo):
+        cfg.check()
+        check_layout(cfg)
+        self.compiled = learner_compiled(cfg.compile, cfg.method, cfg.memory)  # a bad choice fails before anything
+        if cfg.memory and cfg.method == "lcp" and cfg.gp_kind != "policy":
+            raise CmrError("a student with memory takes LCP's penalty at its own actions only (gp_kind 'policy')")
+        self.cfg = cfg
+        self.student_c = student_c = cmr_observation(teacher_contract(cfg.teacher, cfg.teacher_contract), cfg.history)
+        torch.manual_seed(cfg.seed)
+        self.model = model = ActorCritic(ArchConfig.from_contract(cfg.method, student_c, memory=cfg.memory))
+        self.prior: dict = {}  # the init checkpoint's infos: earlier stages of the recipe
+        if cfg.init:
+            self.prior = _load_init(model, cfg.init, student_c)
+        model.log_std.requires_grad_(False)  # distillation regresses the mean; std stays at its initial value
+        # fused: one kernel over all parameters (0.9 ms per CMR step here against 2.0 for the per-tensor loop)
+        self.opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
+        self.out = Path(cfg.out)
+        self.state_path = runner.state_path(self.out)
+        self.it0, self.samples, wall0, history = 0, 0, 0.0, []
+        if resume and self.state_path.is_file():
+            st = runner.read_state(self.state_path, model, self.opt)
+            self.it0, self.samples, wall0, history = st["iter"], st["samples"], st["wall_s"], st["history"]
+            echo(f"resumed from {self.state_path} at iteration {self.it0}")
+        self.progress = runner.Progress(cfg.method, cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo,
+                                        wall0, history)  # fmt: skip
+        plans, mine = layout(cfg)
+        self.pipes, self.procs = start_workers(cfg)
+        self.local = Collector(cfg, mine, model) if mine else None
+        sizes = [sum(n for _, n in p) for p in plans + ([mine] if mine else [])]  # environments per buffer
+        T, D, A = cfg.steps, student_c.obs_dim, len(student_c.action_joints)
+        cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
+        self.buffers = [ChunkBuffer(cap, T, n, D, A, cfg.memory) for n in sizes]
+        self.minibatch = Minibatch(proportional(cfg.batch, sizes), D, A)  # rows per buffer, by its environments
+        # with a memory, the imitation's windows of 2 x T steps, T of them with losses: cfg.batch rows
+        self.windows = Windows(proportional(max(1, cfg.batch // T), sizes), T, D, A, cfg.memory) if cfg.memory else None
+        self.rng = np.random.default_rng(cfg.seed)
+        # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
+        torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
+        self.bf16 = learner_bf16(cfg.precision)
+        self.loss_terms = learner_terms(model, cfg, self.bf16, self.compiled)
+        self.pending = False  # a rollout requested from the workers and not yet received
+        self.recent = {k: deque(maxlen=20) for k in ("worker", "local", "update")}  # keep_up's estimates: medians
+        self.window: list[tuple[int, int]] = []  # (falls, episodes) per iteration
+        self.last_log: dict = {}
+
+    def request(self, k: int) -> None:
+        """The workers' rollout of iteration k, with the student's weights as they are now."""
         # the weights as one flat float32 array (parameters_to_vector order): it pickles as a plain
         # buffer (the CMR student's, there and loaded: 2.2 ms here, against 7.3 for a state dict)
-        weights = torch.nn.utils.parameters_to_vector(model.parameters()).detach().numpy()
-        for pipe in pipes:
-            pipe.send((beta_at(k, cfg), weights))
-        return bool(pipes)
+        weights = torch.nn.utils.parameters_to_vector(self.model.parameters()).detach().numpy()
+        for pipe in self.pipes:
+            pipe.send((beta_at(k, self.cfg), weights))
+        self.pending = bool(self.pipes)
 
-    pending = False
-    recent = {k: deque(maxlen=20) for k in ("worker", "local", "update")}  # keep_up's estimates: their medians
+    def collect(self, it: int) -> tuple[list[dict], dict]:
+        """Iteration it's rollouts (the learner's own environments beside the workers') into the buffers,
+        the next one requested when pipelined; (results, the phases' times)."""
+        cfg, pipes = self.cfg, self.pipes
+        t0 = time.perf_counter()
+        own = [self.local.rollout(beta_at(it, cfg))] if self.local else []
+        t_local = time.perf_counter()
+        results = [pipe.recv() for pipe in pipes] + own
+        self.pending = False
+        t1 = time.perf_counter()
+        if cfg.pipeline and it + 1 < cfg.iterations:
+            self.request(it + 1)  # the next rollout runs during this update, with the weights before it
+        times = {"t0": t0, "t_local": t_local, "t1": t1, "t_sent": time.perf_counter(),
+                 "worker_s": max(r["worker_s"] for r in results[: len(pipes)] or results)}  # fmt: skip
+        if pipes:
+            self.recent["worker"].append(times["worker_s"])
+            self.recent["local"].append(t_local - t0)
+        for buf, r in zip(self.buffers, results):
+            buf.add(r)
+        self.samples += sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
+        return results, times
+
+    def update(self, t_sent: float) -> list[dict]:
+        """Up to cfg.updates minibatch steps of the method's loss (fewer under keep_up when another would
+        make the workers wait); each step's loss terms."""
+        cfg, recent = self.cfg, self.recent
+        keep_up = cfg.keep_up and self.pending and bool(recent["update"])
+        est = {k: float(np.median(v)) for k, v in recent.items()} if keep_up else {}
+        self.model.train()
+        logs = []
+        ready = not cfg.memory or min(b.n for b in self.buffers) >= 2  # a window needs two chunks
+        for u in range(cfg.updates if ready else 0):
+            elapsed = time.perf_counter() - t_sent
+            if keep_up and u and not another_update(elapsed, est["update"], est["worker"], est["local"]):
+                break
+            t_u = time.perf_counter()
+            batch = self.minibatch.fill(self.buffers, self.rng)  # over the last one's arrays: its backward is done
+            if self.windows is not None:
+                batch = {**batch, "win": self.windows.fill(self.buffers, self.rng)}
+            terms = self.loss_terms(batch)
+            self.opt.zero_grad()
+            sum(terms.values()).backward()
+            torch.nn.utils.clip_grad_norm_(self.model.parameters(), 1.0)
+            self.opt.step()
+            logs.append(terms)
+            recent["update"].append(time.perf_counter() - t_u)
+        return logs
+
+    def log(self, it: int, results: list[dict], logs: list[dict], times: dict) -> None:
+        """The iteration's losses, falls, tracking and throughput: the progress line and its history."""
+        cfg = self.cfg
+        self.window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
+        falls, eps = (sum(x) for x in zip(*self.window[-50:]))  # over the last 50 iterations
+        last = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in (logs[0] if logs else ())}
+        last.update(
+            beta=beta_at(it, cfg),
+            fall_rate=falls / eps if eps else float("nan"),
+            track_err=float(np.mean([r["err"] for r in results])),
+            local_s=times["t_local"] - times["t0"],
+            rollout_s=times["t1"] - times["t_local"],
+            worker_s=times["worker_s"],
+            update_s=time.perf_counter() - times["t1"],
+            updates=len(logs),
+        )
+        if cfg.takeover > 0:  # the share of this iteration's steps the teacher's takeover executed
+            last["takeover"] = sum(r["taken"] for r in results) / (cfg.steps * cfg.envs)
+        # throughput of each phase alone: environment samples collected per second of rollout
+        # (each collector's samples over its own rollout time, summed: the learner's own
+        # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
+        # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
+        last["collect_per_s"] = per_second(results, "worker_s")
+        last["update_per_s"] = len(logs) * cfg.batch / max(last["update_s"], 1e-9)
+        # the physics of the states training visits, as (a) of tools/bench/bench_train.py measures a replay's
+        last["physics_per_s"] = per_second(results, "physics_s")
+        self.last_log = last
+        self.progress.log(it, self.samples, last)
+
+    def save_state(self, iterations: int) -> None:
+        _save_state(self.state_path, self.model, self.opt, self.student_c, iterations, self.samples,
+                    self.progress.wall, self.progress.history, self.cfg)  # fmt: skip
+
+    def finish(self, iterations: int) -> dict:
+        """The checkpoint (with its infos: this stage and the ones before it) and the last resumable state."""
+        cfg = self.cfg
+        infos = {
+            "method": cfg.method,
+            "iterations": iterations,
+            "samples": self.samples,
+            "wall_s": round(self.progress.wall, 1),
+            "final": self.last_log,
+            "config": dataclasses.asdict(cfg),
+            "learner_precision": "bf16" if self.bf16 else "fp32",
+            "learner_compiled": self.compiled,
+            "command": " ".join(sys.argv),
+            "history": json.dumps(self.progress.history),
+        }
+        # all stages together: this run's samples plus those of the checkpoint it started from
+        prior = self.prior
+        stages = list(
+            prior.get("stages")
+            or ([] if not prior else [{"command": prior.get("command", "?"), "samples": prior.get("samples", 0)}])
+        )
+        stages.append({"command": infos["command"], "samples": self.samples, "wall_s": infos["wall_s"]})
+        infos["stages"] = stages
+        infos["samples_total"] = int(sum(st["samples"] for st in stages))
+        infos["recipe"] = cfg.recipe
+        infos = portable_infos(infos)  # no folder of this machine in the artifact
+        self.model.eval()
+        checkpoint.save(self.out, self.model, self.student_c, None, iterations, infos)
+        self.save_state(iterations)
+        return infos
+
+
+def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
+    """Run DAgger; write the checkpoint (and a resumable state every save_every iterations)."""
+    run = DaggerRun(cfg, resume, echo)
+    it = run.it0
     try:
-        pending = request(it0)
-        for it in range(it0, cfg.iterations):
-            beta = beta_at(it, cfg)
-            t0 = time.perf_counter()
-            own = [local.rollout(beta)] if local else []  # the learner's environments, beside the workers'
-            t_local = time.perf_counter()
-            results = [pipe.recv() for pipe in pipes] + own
-            pending = False
-            t1 = time.perf_counter()
-            if cfg.pipeline and it + 1 < cfg.iterations:
-                pending = request(it + 1)  # the next rollout runs during this update, with the weights before it
-            t_sent = time.perf_counter()
-            worker_s = max(r["worker_s"] for r in results[: len(pipes)] or results)
-            if pipes:
-                recent["worker"].append(worker_s)
-                recent["local"].append(t_local - t0)
-            keep_up = cfg.keep_up and pending and bool(recent["update"])
-            est = {k: float(np.median(v)) for k, v in recent.items()} if keep_up else {}
-            for buf, r in zip(buffers, results):
-                buf.add(r)
-            new = sum(r["s_a"].shape[0] * r["s_a"].shape[1] for r in results)
-            samples += new
-            model.train()
-            logs = []
-            ready = not cfg.memory or min(b.n for b in buffers) >= 2  # a window needs two chunks
-            for u in range(cfg.updates if ready else 0):
-                elapsed = time.perf_counter() - t_sent
-                if keep_up and u and not another_update(elapsed, est["update"], est["worker"], est["local"]):
-                    break
-                t_u = time.perf_counter()
-                batch = minibatch.fill(buffers, rng)  # written over the last one's arrays: its backward is done
-                if windows is not None:
-                    batch = {**batch, "win": windows.fill(buffers, rng)}
-                terms = loss_terms(batch)
-                opt.zero_grad()
-                sum(terms.values()).backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-                opt.step()
-                logs.append(terms)
-                recent["update"].append(time.perf_counter() - t_u)
+        run.request(run.it0)
+        for it in range(run.it0, cfg.iterations):
+            results, times = run.collect(it)
+            logs = run.update(times["t_sent"])
             if not cfg.pipeline and it + 1 < cfg.iterations:
-                pending = request(it + 1)
-            window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
-            falls, eps = (sum(x) for x in zip(*window[-50:]))  # over the last 50 iterations
-            last_log = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in (logs[0] if logs else ())}
-            last_log.update(
-                beta=beta,
-                fall_rate=falls / eps if eps else float("nan"),
-                track_err=float(np.mean([r["err"] for r in results])),
-                local_s=t_local - t0,
-                rollout_s=t1 - t_local,
-                worker_s=worker_s,
-                update_s=time.perf_counter() - t1,
-                updates=len(logs),
-            )
-            if cfg.takeover > 0:  # the share of this iteration's steps the teacher's takeover executed
-                last_log["takeover"] = sum(r["taken"] for r in results) / (cfg.steps * cfg.envs)
-            # throughput of each phase alone: environment samples collected per second of rollout
-            # (each collector's samples over its own rollout time, summed: the learner's own
-            # environments (local_s) and the workers' (worker_s: the slowest's time)), training samples
-            # (minibatch rows) consumed per second of update; rollout_s: the learner's wait for the workers
-            last_log["collect_per_s"] = per_second(results, "worker_s")
-            last_log["update_per_s"] = len(logs) * cfg.batch / max(last_log["update_s"], 1e-9)
-            # the physics of the states training visits, as (a) of tools/bench/bench_train.py measures a replay's
-            last_log["physics_per_s"] = per_second(results, "physics_s")
-            progress.log(it, samples, last_log)
-            if progress.state_due(it):
-                _save_state(state_path, model, opt, student_c, it + 1, samples, progress.wall, progress.history, cfg)
-            if progress.budget_spent(it):
+                run.request(it + 1)
+            run.log(it, results, logs, times)
+            if run.progress.state_due(it):
+                run.save_state(it + 1)
+            if run.progress.budget_spent(it):
                 break
     finally:
-        workers.stop(pipes, procs, pending)
-    wall, history = progress.wall, progress.history
-    infos = {
-        "method": cfg.method,
-        "iterations": it + 1,
-        "samples": samples,
-        "wall_s": round(wall, 1),
-        "final": last_log,
-        "config": dataclasses.asdict(cfg),
-        "learner_precision": "bf16" if bf16 else "fp32",
-        "learner_compiled": compiled,
-        "command": " ".join(sys.argv),
-        "history": json.dumps(history),
-    }
-    # all stages together: this run's samples plus those of the checkpoint it started from
-    stages = list(
-        prior.get("stages")
-        or ([] if not prior else [{"command": prior.get("command", "?"), "samples": prior.get("samples", 0)}])
-    )
-    stages.append({"command": infos["command"], "samples": samples, "wall_s": infos["wall_s"]})
-    infos["stages"] = stages
-    infos["samples_total"] = int(sum(st["samples"] for st in stages))
-    infos["recipe"] = cfg.recipe
-    infos = portable_infos(infos)  # no folder of this machine in the artifact
-    model.eval()
-    checkpoint.save(out, model, student_c, None, it + 1, infos)
-    _save_state(state_path, model, opt, student_c, it + 1, samples, wall, history, cfg)
-    return infos
+        workers.stop(run.pipes, run.procs, run.pending)
+    return run.finish(it + 1)
 
 
 def _load_init(model: ActorCritic, path: str, student_c) -> dict:
