@@ -99,25 +99,9 @@ class G1Env:
         hm = contract.height_map
         self.scanner = HeightScanner(hm.rows, hm.cols, hm.spacing) if hm is not None else None
         self.scan_clean = self.scan_noisy = None
-        p = self.perturb = self.cfg.perturb
-        model, notes = build_model(contract, Path(self.cfg.robot), terrain, p.locked_hold_scale, self.cfg.hang_m)
-        r = self.robot = Robot.bind(model, contract, notes)
-        self.model = r.model
-        if not p.neutral:  # the motors' axes act on held joints as on driven ones
-            apply_to_model(p, model, np.r_[r.act_idx, r.hold_act], np.r_[r.dof_idx, r.hold_dof])
-        self._lat_q, self._lat_r = latency_split(p, contract.sim_dt, contract.decimation)
-        self._latent = bool(self._lat_q or self._lat_r)
-        self._ahist = np.zeros((n, self._lat_q + 2, len(contract.action_joints)))  # newest first
-        self._gyro_bias = np.zeros((n, 3))
-        self._att_bias = np.tile(np.eye(3), (n, 1, 1))  # the IMU's attitude error (pelvis frame)
-        self._biased = p.gyro_bias_rad_s > 0 or p.orientation_bias_rad > 0
-        self._push_every = max(1, int(round(p.push_interval_s / contract.control_dt))) if p.push_mps > 0 else 0
-        self._push_k = np.zeros(n, dtype=np.int64)
-        self._obs_delay = int(round(p.obs_delay_ms / 1000.0 / contract.control_dt))  # policy steps
-        self._obs_hist: deque = deque()
-        self._obs_fresh = np.ones(n, dtype=bool)
-        self._push_rng: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
-        self.datas = [self.robot.data] + [mujoco.MjData(model) for _ in range(n - 1)]
+        self._build_model()
+        self._reality_gap()
+        self.datas = [self.robot.data] + [mujoco.MjData(self.model) for _ in range(n - 1)]
         self._views = [(d, d.ctrl) for d in self.datas]  # fetched once: an attribute access builds a new view
         self.default = self.robot.default
         self.ctrl_rest = self.robot.rest_ctrl()
@@ -129,21 +113,60 @@ class G1Env:
         self.n_actions = len(contract.action_joints)
         self.dt = contract.control_dt
         self.decimation = contract.decimation
-        r = self.robot
+        self._indices()
+        self._state_arrays()
+        for i in range(n):
+            self.reset(i)
+
+    def _build_model(self) -> None:
+        """The scene compiled (robot, terrain, gantry), the robot bound by name, the model-level axes of
+        the perturbation applied."""
+        p = self.perturb = self.cfg.perturb
+        model, notes = build_model(self.contract, Path(self.cfg.robot), self.terrain, p.locked_hold_scale,
+                                   self.cfg.hang_m)  # fmt: skip
+        r = self.robot = Robot.bind(model, self.contract, notes)
+        self.model = r.model
+        if not p.neutral:  # the motors' axes act on held joints as on driven ones
+            apply_to_model(p, model, np.r_[r.act_idx, r.hold_act], np.r_[r.dof_idx, r.hold_dof])
+
+    def _reality_gap(self) -> None:
+        """The perturbation's state between steps: delayed actions and observations, IMU biases, pushes."""
+        p, c, n = self.perturb, self.contract, self.n
+        self._lat_q, self._lat_r = latency_split(p, c.sim_dt, c.decimation)
+        self._latent = bool(self._lat_q or self._lat_r)
+        self._ahist = np.zeros((n, self._lat_q + 2, len(c.action_joints)))  # newest first
+        self._gyro_bias = np.zeros((n, 3))
+        self._att_bias = np.tile(np.eye(3), (n, 1, 1))  # the IMU's attitude error (pelvis frame)
+        self._biased = p.gyro_bias_rad_s > 0 or p.orientation_bias_rad > 0
+        self._push_every = max(1, int(round(p.push_interval_s / c.control_dt))) if p.push_mps > 0 else 0
+        self._push_k = np.zeros(n, dtype=np.int64)
+        self._obs_delay = int(round(p.obs_delay_ms / 1000.0 / c.control_dt))  # policy steps
+        self._obs_hist: deque = deque()
+        self._obs_fresh = np.ones(n, dtype=bool)
+        self._push_rng: list[np.random.Generator] = [np.random.default_rng(i) for i in range(n)]
+
+    def _indices(self) -> None:
+        """The robot's joints, dofs and actuators as slices where consecutive; the joints' ranges; the
+        observation terms the contract needs."""
+        r, c, model = self.robot, self.contract, self.model
         self._qpos = fast_index(r.qpos_idx)
         self._dof = fast_index(r.dof_idx)
         self._act = fast_index(r.act_idx)
         self._act_action = fast_index(r.act_idx[r.action_sel])
         self._obs_sel = fast_index(r.obs_sel)
-        jn = len(contract.joint_names)
+        jn = len(c.joint_names)
         self._obs_all = isinstance(self._obs_sel, slice) and self._obs_sel == slice(0, jn)  # every joint, in order
-        jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in contract.joint_names]
+        jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in c.joint_names]
         limited = model.jnt_limited[jids].astype(bool)
         rng = model.jnt_range[jids]
         self._q_lo = np.where(limited, rng[:, 0], -np.inf)  # rad, per joint_names
         self._q_hi = np.where(limited, rng[:, 1], np.inf)
-        hist_terms = contract.history.terms if contract.history else []
-        self._needed = {t.name for t in contract.terms} | {t.name for t in hist_terms}
+        hist_terms = c.history.terms if c.history else []
+        self._needed = {t.name for t in c.terms} | {t.name for t in hist_terms}
+
+    def _state_arrays(self) -> None:
+        """The state's (n, ...) copies and, per instance, the views that refresh them from its MjData."""
+        n, jn, model = self.n, self.n_joints, self.model
         self.qpos = np.zeros((n, model.nq))
         self.qvel = np.zeros((n, model.nv))
         self.tau = np.zeros((n, jn))  # actuator force (N m) per joint_names
@@ -167,8 +190,6 @@ class G1Env:
             )
             for i, d in enumerate(self.datas)
         ]
-        for i in range(n):
-            self.reset(i)
 
     @property
     def data(self) -> mujoco.MjData:

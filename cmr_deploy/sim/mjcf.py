@@ -230,68 +230,24 @@ class Robot:
     @classmethod
     def bind(cls, model: mujoco.MjModel, contract: PolicyContract, notes: list[str] | None = None) -> Robot:
         """Resolve every contract joint by name and set actuator gains to the contract's kp/kd."""
-        qpos_idx, dof_idx, act_idx = [], [], []
         act_by_joint = {
             int(model.actuator_trnid[a, 0]): a
             for a in range(model.nu)
             if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
         }
-        for name in contract.joint_names:
-            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if jid < 0:
-                raise CmrError(f"robot model: no joint '{name}' (named by the policy contract)")
-            if jid not in act_by_joint:
-                raise CmrError(f"robot model: joint '{name}' has no actuator")
-            qpos_idx.append(model.jnt_qposadr[jid])
-            dof_idx.append(model.jnt_dofadr[jid])
-            act_idx.append(act_by_joint[jid])
-        act = np.asarray(act_idx)
-        kp, kd = np.asarray(contract.kp), np.asarray(contract.kd)
+        qpos_idx, dof_idx, act = _joint_addresses(model, contract, act_by_joint)
         index = {n: i for i, n in enumerate(contract.joint_names)}
         action_sel = np.asarray([index[n] for n in contract.action_joints])
-        # Position servo on every contract joint: tau = kp * (target - q) - kd * qdot, clamped to the
-        # actuator's force range. Held joints take the target itself as ctrl. Action joints take the
-        # policy's action as ctrl and the actuator forms the target: with gain kp * scale and bias
-        # kp * offset, tau = kp * (offset + scale * clip(a) - q) - kd * qdot, the clip being the
-        # actuator's ctrlrange (offset: the contract's action_offset, else the default pose). So a
-        # policy step is one copy of the action into ctrl.
-        scale = np.broadcast_to(np.asarray(contract.action_scale, float), (len(action_sel),))
-        default = np.asarray(contract.default_pos, float)
-        offset = default[action_sel] if contract.action_offset is None else np.asarray(contract.action_offset, float)
-        gain, bias0 = kp.astype(float), np.zeros(len(act))
-        gain[action_sel] = kp[action_sel] * scale
-        bias0[action_sel] = kp[action_sel] * offset
-        model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
-        model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
-        model.actuator_dyntype[act] = mujoco.mjtDyn.mjDYN_NONE
-        model.actuator_gear[act] = 0.0
-        model.actuator_gear[act, 0] = 1.0
-        model.actuator_gainprm[act] = 0.0
-        model.actuator_gainprm[act, 0] = gain
-        model.actuator_biasprm[act] = 0.0
-        model.actuator_biasprm[act, 0] = bias0
-        model.actuator_biasprm[act, 1] = -kp
-        model.actuator_biasprm[act, 2] = -kd
-        model.actuator_ctrllimited[act] = 0
-        if contract.action_clip is not None:
-            a_act = act[action_sel]
-            model.actuator_ctrllimited[a_act] = 1
-            model.actuator_ctrlrange[a_act] = (-float(contract.action_clip), float(contract.action_clip))
-        base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
-        if (
-            base < 0
-            or model.body_jntnum[base] < 1
-            or model.jnt_type[model.body_jntadr[base]] != mujoco.mjtJoint.mjJNT_FREE
-        ):
-            raise CmrError(f"robot model: body '{BASE_BODY}' must have a free joint")
+        default, offset, scale = _position_servos(model, contract, act, action_sel)
+        base = _free_base(model)
         held = [(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n), a) for n, a in contract.locked_joints.items()]
         held = [(j, a) for j, a in held if j >= 0]  # welded joints are gone from the model
         hj = np.asarray([j for j, _ in held], int)
         return cls(
             model=model,
             data=mujoco.MjData(model),
-            qpos_idx=np.asarray(qpos_idx),
-            dof_idx=np.asarray(dof_idx),
+            qpos_idx=qpos_idx,
+            dof_idx=dof_idx,
             act_idx=act,
             action_sel=action_sel,
             obs_sel=np.asarray([index[n] for n in contract.obs_joints]),
@@ -337,3 +293,64 @@ class Robot:
                 z = pos[2] - m.geom_rbound[g]
             low = min(low, z)
         return float(low)
+
+
+def _joint_addresses(model: mujoco.MjModel, contract: PolicyContract, act_by_joint: dict[int, int]) -> tuple:
+    """(qpos addresses, dof addresses, actuators) of the contract's joints, by name, in its order."""
+    qpos_idx, dof_idx, act_idx = [], [], []
+    for name in contract.joint_names:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0:
+            raise CmrError(f"robot model: no joint '{name}' (named by the policy contract)")
+        if jid not in act_by_joint:
+            raise CmrError(f"robot model: joint '{name}' has no actuator")
+        qpos_idx.append(model.jnt_qposadr[jid])
+        dof_idx.append(model.jnt_dofadr[jid])
+        act_idx.append(act_by_joint[jid])
+    return np.asarray(qpos_idx), np.asarray(dof_idx), np.asarray(act_idx)
+
+
+def _position_servos(model: mujoco.MjModel, contract: PolicyContract, act: np.ndarray, action_sel: np.ndarray) -> tuple:
+    """The contract's joints' actuators made its position servos; (default pose, action offset, scale)."""
+    # Position servo on every contract joint: tau = kp * (target - q) - kd * qdot, clamped to the
+    # actuator's force range. Held joints take the target itself as ctrl. Action joints take the
+    # policy's action as ctrl and the actuator forms the target: with gain kp * scale and bias
+    # kp * offset, tau = kp * (offset + scale * clip(a) - q) - kd * qdot, the clip being the
+    # actuator's ctrlrange (offset: the contract's action_offset, else the default pose). So a
+    # policy step is one copy of the action into ctrl.
+    kp, kd = np.asarray(contract.kp), np.asarray(contract.kd)
+    scale = np.broadcast_to(np.asarray(contract.action_scale, float), (len(action_sel),))
+    default = np.asarray(contract.default_pos, float)
+    offset = default[action_sel] if contract.action_offset is None else np.asarray(contract.action_offset, float)
+    gain, bias0 = kp.astype(float), np.zeros(len(act))
+    gain[action_sel] = kp[action_sel] * scale
+    bias0[action_sel] = kp[action_sel] * offset
+    model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
+    model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
+    model.actuator_dyntype[act] = mujoco.mjtDyn.mjDYN_NONE
+    model.actuator_gear[act] = 0.0
+    model.actuator_gear[act, 0] = 1.0
+    model.actuator_gainprm[act] = 0.0
+    model.actuator_gainprm[act, 0] = gain
+    model.actuator_biasprm[act] = 0.0
+    model.actuator_biasprm[act, 0] = bias0
+    model.actuator_biasprm[act, 1] = -kp
+    model.actuator_biasprm[act, 2] = -kd
+    model.actuator_ctrllimited[act] = 0
+    if contract.action_clip is not None:
+        a_act = act[action_sel]
+        model.actuator_ctrllimited[a_act] = 1
+        model.actuator_ctrlrange[a_act] = (-float(contract.action_clip), float(contract.action_clip))
+    return default, offset, scale
+
+
+def _free_base(model: mujoco.MjModel) -> int:
+    """The base body's id; one line unless it has a free joint."""
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
+    if (
+        base < 0
+        or model.body_jntnum[base] < 1
+        or model.jnt_type[model.body_jntadr[base]] != mujoco.mjtJoint.mjJNT_FREE
+    ):
+        raise CmrError(f"robot model: body '{BASE_BODY}' must have a free joint")
+    return base
