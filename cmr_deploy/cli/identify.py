@@ -34,18 +34,13 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     `cmr-deploy --excite` log; write identified.json, identified.xml, perturb.txt and report.html to OUT.
     From a policy run's log: latency and gains only, from the motors' torque estimate. --rrd: any
     cmr-deploy log as a Rerun recording."""
-    import json
     import time
-
-    import numpy as np
 
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
     from cmr_deploy.core.portable import portable_path
-    from cmr_deploy.evaluate.provenance import robot_provenance, versions
-    from cmr_deploy.real import identify, identify_out, logread
+    from cmr_deploy.real import identify_out, logread
     from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
-    from cmr_deploy.study import gap
     from cmr_deploy.study.report.build import load
 
     if out is None and rrd is None:
@@ -74,6 +69,26 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     if not data.segments("excite") and any(e.get("state") == "policy" for e in data.events):
         _walking(data, out, runs, robot)
         return
+    wins, replay, fitted, summary = _fit(data, robot_path, robot, runs)
+    unexplained = summary["fit"]["unexplained"]
+    _publish(out, lambda tmp: _write(tmp, summary, robot_path, replay, wins, fitted, runs, policy, contract, episodes,
+                                     no_report))  # fmt: skip
+    click.echo(f"fitted {len(wins)} groups from {portable_path(str(log))} in {time.monotonic() - t0:.0f} s", err=True)
+    _print_axes(summary["axes"])
+    if unexplained:
+        click.echo(summary["notes"][-1], err=True)
+    click.echo(str(out))
+
+
+def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
+    """An excitation log fitted group by group (each replayed with the groups before it): (windows, the
+    replay, each group's values in AXES order, identified.json's content)."""
+    import numpy as np
+
+    from cmr_deploy.evaluate.provenance import robot_provenance, versions
+    from cmr_deploy.real import identify, identify_out
+    from cmr_deploy.study import gap
+
     rest, wins = identify.windows(data)
     replay = identify.Replay(data, robot_path)
     bias = identify.imu_bias(data, rest)
@@ -117,39 +132,43 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     }
     if runs:
         summary["margins"] = gap.placements(axes, runs)
+    return wins, replay, fitted, summary
 
-    def write(tmp: Path) -> None:
-        identify_out.write_mjcf(robot_path, fitted, tmp / "identified.xml")
-        (tmp / "perturb.txt").write_text(
-            "# with --robot identified.xml:\n"
-            + " ".join(f"--perturb {p}" for p in summary["perturb_with_mjcf"])
-            + "\n# with the project's model (one value per axis for every joint):\n"
-            + " ".join(f"--perturb {p}" for p in summary["perturb"])
-            + "\n"
-        )
-        if runs:
-            (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))
-        if not no_report:
-            figs = identify_out.report(replay, wins, fitted, tmp)
-            (tmp / "report.html").write_text(identify_out.html_page(summary, figs))
-        if policy is not None:  # on the MJCF just written
-            from cmr_deploy.core import smoke
-            from cmr_deploy.sim.perturb import Perturbation
 
-            wire_axes = Perturbation.parse(summary["perturb_with_mjcf"])
-            n = smoke.cap(episodes, smoke.SMOKE_EPISODES, "--episodes", lambda m: click.echo(m, err=True))
-            b = gap.policy_beside(policy, contract, tmp / "identified.xml", wire_axes, n,
-                                  smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)  # fmt: skip
-            summary["policy"] = {"file": portable_path(str(policy)), **b}
-            (tmp / "policy.md").write_text(gap.beside_markdown(b))
-        (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, runs, policy, contract, episodes,
+           no_report: bool) -> None:  # fmt: skip
+    """The fit's folder: the fitted MJCF, the --perturb options, the margins, the report, the policy
+    on the fitted model, identified.json last."""
+    import json
 
-    _publish(out, write)
-    click.echo(f"fitted {len(wins)} groups from {portable_path(str(log))} in {time.monotonic() - t0:.0f} s", err=True)
-    _print_axes(axes)
-    if unexplained:
-        click.echo(notes[-1], err=True)
-    click.echo(str(out))
+    from cmr_deploy.core.portable import portable_path
+    from cmr_deploy.real import identify_out
+    from cmr_deploy.study import gap
+
+    identify_out.write_mjcf(robot_path, fitted, tmp / "identified.xml")
+    (tmp / "perturb.txt").write_text(
+        "# with --robot identified.xml:\n"
+        + " ".join(f"--perturb {p}" for p in summary["perturb_with_mjcf"])
+        + "\n# with the project's model (one value per axis for every joint):\n"
+        + " ".join(f"--perturb {p}" for p in summary["perturb"])
+        + "\n"
+    )
+    if runs:
+        (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))
+    if not no_report:
+        figs = identify_out.report(replay, wins, fitted, tmp)
+        (tmp / "report.html").write_text(identify_out.html_page(summary, figs))
+    if policy is not None:  # on the MJCF just written
+        from cmr_deploy.core import smoke
+        from cmr_deploy.sim.perturb import Perturbation
+
+        wire_axes = Perturbation.parse(summary["perturb_with_mjcf"])
+        n = smoke.cap(episodes, smoke.SMOKE_EPISODES, "--episodes", lambda m: click.echo(m, err=True))
+        b = gap.policy_beside(policy, contract, tmp / "identified.xml", wire_axes, n,
+                              smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)  # fmt: skip
+        summary["policy"] = {"file": portable_path(str(policy)), **b}
+        (tmp / "policy.md").write_text(gap.beside_markdown(b))
+    (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
 
 
 def _publish(out: Path, write) -> None:
