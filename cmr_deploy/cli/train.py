@@ -72,7 +72,7 @@ def main(algo, out, teacher, teacher_contract, resume, init, terrains, noise_ter
         from cmr_deploy.learn.distill import smoke_config
         from cmr_deploy.learn.distill_runner import train as run_training
     except ImportError as e:
-        raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+        raise _needs_torch(e) from None
     from cmr_deploy.core import checks
     from cmr_deploy.learn.teacher import carries_contract
     from cmr_deploy.learn.teacher import teacher_contract as contract_of
@@ -116,6 +116,10 @@ def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
     click.echo(f"{cfg.out}: {infos['iterations']} iterations, {infos['samples']} samples, {infos['wall_s']} s")
 
 
+def _needs_torch(e: ImportError) -> CmrError:
+    return CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'")
+
+
 def _note(message: str) -> None:
     click.echo(message, err=True)
 
@@ -134,7 +138,7 @@ def _train_ppo(out, teacher, teacher_contract, resume, smoke, given: dict, dagge
     try:
         from cmr_deploy.learn.finetune_runner import finetune
     except ImportError as e:
-        raise CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'") from None
+        raise _needs_torch(e) from None
 
     out = str(out or Path("checkpoints") / "teacher_perceptive_g1_29dof.pt")
     checks.output_file("--out", Path(out))
