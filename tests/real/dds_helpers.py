@@ -20,10 +20,13 @@ _next = itertools.count()
 
 
 def domain() -> int:
-    """A domain id no other test of this run uses: each xdist worker its own range of 40 (100..219), a
-    fresh id per call within it, offset by the process id so that a parallel run is unlikely to meet."""
+    """A domain id no other test of this run uses: each xdist worker its own range of 32 (2..97), a
+    fresh id per call within it, offset by the process id so that a parallel run is unlikely to meet.
+    Below 102 on purpose: Cyclone's fixed port for domain D is 7400 + 250 D, which from D = 102 on lies
+    in the kernel's ephemeral range (32768-60999), where another socket may hold it and the Domain
+    fails to start ("Non specific error", seen once for domain 163)."""
     worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or 0) % 3
-    return 100 + 40 * worker + (os.getpid() + next(_next)) % 40
+    return 2 + 32 * worker + (os.getpid() + next(_next)) % 32
 
 
 def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
