@@ -31,8 +31,8 @@ class TrainConfig:
     minutes: float = option(0.0, "Wall-clock budget (0: none).", lo=0.0, hi=7 * 24 * 60.0)
     envs: int = option(64, "", lo=1, hi=4096)  # learner_envs in the learner's process, the rest split over the workers
     # rollout processes; the learner's own process steps learner_envs between its updates, so each
-    # core runs one process (two processes on two cores, no time-slicing of three)
-    # (0: none, the learner's process steps every environment)
+    # core runs one process (two processes on two cores, no time-slicing of three); 0: none, the
+    # learner's process steps every environment
     workers: int = option(1, "Rollout processes, beside the learner's own environments.", lo=0, hi=256)
     learner_envs: int = option(
         32, "DAgger: environments the learner's process steps itself between its updates (of --envs).", lo=0, hi=4096
