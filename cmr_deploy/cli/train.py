@@ -93,13 +93,11 @@ def main(algo, out, teacher, teacher_contract, resume, init, terrains, noise_ter
         cfg = smoke_config(out, method)
     else:
         cfg = TrainConfig(out=out, **given)
-        cfg.iterations = smoke_run.cap(cfg.iterations, smoke_run.SMOKE_ITERATIONS, "--iterations", _note)
         cfg.beta_hold = min(cfg.beta_hold, cfg.beta_zero / 8)  # beta held at 1 for at most 1/8 of its way to 0
         cfg.train_noise_terms = tuple(t.strip() for t in (noise_terms or "").split(",") if t.strip())
         cfg.perturb = Perturbation.parse(perturb).changed()
         if terrains:
             cfg.terrains = [PAPER_NAMES.get(t, t) for t in terrains]
-        cfg.check()
     if init:
         cfg.init = str(init)
     cfg.recipe = recipe or ""
@@ -107,7 +105,9 @@ def main(algo, out, teacher, teacher_contract, resume, init, terrains, noise_ter
 
 
 def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
-    """Either algorithm: the teacher overrides, the run, its one-line summary."""
+    """Either algorithm: the teacher overrides, the smoke cap, the run (which checks the configuration
+    before anything starts), its one-line summary."""
+    cfg.iterations = smoke_run.cap(cfg.iterations, smoke_run.SMOKE_ITERATIONS, "--iterations", _note)
     if teacher:
         cfg.teacher = str(teacher)
     if teacher_contract is not None:  # "" (with --teacher alone): the teacher ONNX's own metadata
@@ -147,6 +147,4 @@ def _train_ppo(out, teacher, teacher_contract, resume, smoke, given: dict, dagge
                              critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
     else:
         cfg = FinetuneConfig(out=out, **{ppo[names[k]]: v for k, v in given.items()})
-        cfg.iterations = smoke_run.cap(cfg.iterations, smoke_run.SMOKE_ITERATIONS, "--iterations", _note)
-        cfg.check()
     _run_training(finetune, cfg, teacher, teacher_contract, resume)

@@ -73,5 +73,5 @@ def absolute_paths(obj) -> list[str]:
     if isinstance(obj, list):
         return [p for v in obj for p in absolute_paths(v)]
     if isinstance(obj, str):
-        return [w for w in obj.split() if w.startswith("/") or w.startswith("~")]
+        return [w for w in obj.split() if _looks_absolute(w)]
     return []

@@ -146,8 +146,8 @@ class Replay:
                      m.dof_armature[self.dadr].copy())  # fmt: skip
         self.datas = [mujoco.MjData(m) for _ in range(max(1, threads))]
         check_position_targets(log)
-        s, c = log.states, log.cmds  # states timed by their ticks (the robot's clock)
-        self.ts, self.q_meas, self.dq_meas, self.tau_meas = tick_times(s), s["q"], s["dq"], s["tau"]
+        s, c = log.states, log.cmds  # the states timed by their ticks
+        self.ts, self.q_meas, self.dq_meas, self.tau_meas = s.tick_t, s["q"], s["dq"], s["tau"]
         self.tc, self.cq, self.ckp, self.ckd = c.t, c["q"], c["kp"], c["kd"]
         self.log = log
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -386,19 +386,6 @@ WALK_AXES = ("action_latency_ms", "kp_scale", "kd_scale")
 NOT_FROM_WALKING = ("joint_damping", "joint_frictionloss", "armature_scale", "orientation_bias_rad", "gyro_bias_rad_s")
 
 
-def tick_times(s) -> np.ndarray:
-    """Each LowState's time (s, the log's clock) from its tick (the robot's ms counter) rather than its
-    receipt, which jitters with the transport and the runtime's polling: t = tick / 1000 + offset, the
-    offset a line through each second's earliest receipt (the fastest transport; the line takes the two
-    clocks' drift)."""
-    tick = s["tick"].astype(np.int64)
-    tk = tick[0] + np.concatenate([[0], np.cumsum(np.diff(tick) % 2**32)]) / 1000.0  # s, unwrapped at 2^32 ms
-    gap, second = s.t - tk, np.floor(tk - tk[0]).astype(int)
-    low = np.array([[tk[second == b].mean(), gap[second == b].min()] for b in np.unique(second)])
-    line = np.polyfit(low[:, 0], low[:, 1], 1) if len(low) > 1 else np.array([0.0, low[0, 1]])
-    return tk + np.polyval(line, tk)
-
-
 def torque_fit(log: RunLogData, sel: np.ndarray, mot: list[int]) -> tuple:
     """(sse, L ms, (s_p, s_d), design, residual): the motors' law fitted to the torque estimate over the
     LowState frames `sel` of motors `mot`, tau_est = s_p kp (q_cmd(t - L) - q) - s_d kd dq, linear least
@@ -411,7 +398,7 @@ def torque_fit(log: RunLogData, sel: np.ndarray, mot: list[int]) -> tuple:
     i = np.flatnonzero(sel)
     i = i[i > 0]
     i = i[steps[i - 1] == np.median(steps)]
-    t, q, dq, tau = tick_times(s)[i], s["q"][i - 1], s["dq"][i - 1], s["tau"][i]
+    t, q, dq, tau = s.tick_t[i], s["q"][i - 1], s["dq"][i - 1], s["tau"][i]
     best = None
     for L in WALK_LATENCY_GRID:
         ts = t - L / 1000.0

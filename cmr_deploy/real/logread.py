@@ -2,14 +2,16 @@
 wire's layouts, the events as dicts. Logs are untrusted input: not an MCAP, a truncated file, channels
 that are not unitree_hg's LowState_ / LowCmd_, frames of another size: one line naming the problem.
 
-Times are s on the monotonic clock the run logged with (LowState: receipt; LowCmd: send; events: when
-they happened). Arrays are per frame x motor, motor order (`core.g1`), the G1's 29 motors.
+Times are s on the monotonic clock the run logged with (LowState: receipt, and `Frames.tick_t` from
+its tick; LowCmd: send; events: when they happened). Arrays are per frame x motor, motor order
+(`core.g1`), the G1's 29 motors.
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +37,19 @@ class Frames:
 
     def __len__(self) -> int:
         return self.t.size
+
+    @cached_property
+    def tick_t(self) -> np.ndarray:
+        """LowState: each frame's time (s, the log's clock) from its tick (the robot's ms counter) rather
+        than its receipt, which jitters with the transport and the runtime's polling: t = tick / 1000 +
+        offset, the offset a line through each second's earliest receipt (the fastest transport; the line
+        takes the two clocks' drift)."""
+        tick = self["tick"].astype(np.int64)
+        tk = (tick[0] + np.concatenate([[0], np.cumsum(np.diff(tick) % 2**32)])) / 1000.0  # s, unwrapped at 2^32 ms
+        gap, second = self.t - tk, np.floor(tk - tk[0]).astype(int)
+        low = np.array([[tk[second == b].mean(), gap[second == b].min()] for b in np.unique(second)])
+        line = np.polyfit(low[:, 0], low[:, 1], 1) if len(low) > 1 else np.array([0.0, low[0, 1]])
+        return tk + np.polyval(line, tk)
 
 
 @dataclass
