@@ -9,10 +9,13 @@ import os
 import subprocess
 import sys
 
+import numpy as np
+import yaml
 from click.testing import CliRunner
 from conftest import TEACHER_TOML
 
 from cmr_deploy.core import contract as C
+from cmr_deploy.core.g1 import G1_MOTORS
 
 
 def contract_for_tests():
@@ -81,3 +84,54 @@ def run_verdict(*args, env=None, timeout=900):
     """cmr-verdict in a process of its own (its worker pool ends with it)."""
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.verdict import main; main()", *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})})
+
+
+# unitree_rl_lab's deploy.yaml, as its export_deploy_cfg writes one
+ISAAC = {"base_ang_vel": "base_ang_vel", "projected_gravity": "projected_gravity", "command": "velocity_commands",
+         "dof_pos": "joint_pos_rel", "dof_vel": "joint_vel_rel", "last_action": "last_action"}  # fmt: skip
+RANGES = {"lin_vel_x": [-0.5, 1.0], "lin_vel_y": [-0.3, 0.3], "ang_vel_z": [-0.2, 0.2], "heading": None}
+
+
+def deploy_yaml(c: C.PolicyContract) -> dict:
+    """What unitree_rl_lab's export_deploy_cfg writes for a policy with this contract."""
+    ids = [G1_MOTORS.index(j) for j in c.joint_names]
+    stiffness, damping = np.zeros(len(G1_MOTORS)), np.zeros(len(G1_MOTORS))
+    stiffness[ids], damping[ids] = c.kp, c.kd
+    n = len(c.joint_names)
+    hist = c.history
+    terms = hist.terms if hist else c.terms
+    obs = {}
+    for t in terms:
+        dim = c.term_dim(t.name)
+        scale = t.scale if isinstance(t.scale, list) else [float(t.scale)] * dim
+        params = {"command_name": "base_velocity"} if t.name == "command" else {}
+        obs[ISAAC[t.name]] = {
+            "params": params,
+            "clip": None,
+            "scale": scale,
+            "history_length": hist.length if hist else 1,
+        }
+    return {
+        "joint_ids_map": ids,
+        "step_dt": c.control_dt,
+        "stiffness": stiffness.tolist(),
+        "damping": damping.tolist(),
+        "default_joint_pos": list(c.default_pos),
+        "commands": {"base_velocity": {"ranges": dict(RANGES)}},
+        "actions": {
+            "JointPositionAction": {
+                "clip": None,
+                "joint_names": [".*"],
+                "scale": [float(c.action_scale)] * n,
+                "offset": list(c.default_pos),
+                "joint_ids": slice(None, None, None),
+            }
+        },
+        "observations": obs,
+    }
+
+
+def write_yaml(path, cfg: dict):
+    # as the frameworks dump: yaml.dump(cfg, default_flow_style=None, sort_keys=False) (python tags included)
+    path.write_text(yaml.dump(cfg, default_flow_style=None, sort_keys=False))
+    return path
