@@ -63,9 +63,18 @@ from cmr_deploy.cli.common import command, one_line_errors
     default="random",
     show_default=True,
     help="random: uniform draws from --vx/--vy/--yaw every --resample s; forward: --forward-speed straight "
-    "ahead along the traverse direction with a heading hold.",
+    "ahead along the traverse direction with a heading hold; stand: zero throughout; stop: the fastest --vx "
+    "for the first half, then zero; turn: yaw only, the highest --yaw rate, then the lowest; steps: zero and a "
+    "uniform draw in turn every --resample s.",
 )
 @click.option("--forward-speed", default=0.5, show_default=True, type=float, help="vx of --commands forward, m/s.")
+@click.option(
+    "--stand-share",
+    default=0.0,
+    show_default=True,
+    type=float,
+    help="--commands random: the share of draws that are the zero command (standing still), in [0, 1].",
+)
 @click.option(
     "--noise-case",
     "noise_cases",

@@ -187,6 +187,13 @@ class PolicyContract:
         checks.numbers(f + "default_pos", self.default_pos, n)
         checks.numbers(f + "kp", self.kp, n, lo=0.0)
         checks.numbers(f + "kd", self.kd, n, lo=0.0)
+        self._check_actions(f)
+        self._check_timing(f)
+        self._check_observation(f)
+        self._check_names(f)
+
+    def _check_actions(self, f: str) -> None:
+        """Action joints, scale, clip and offset; the command ranges."""
         checks.strings(f + "action_joints", self.action_joints)
         checks.strings(f + "obs_joints", self.obs_joints)
         if isinstance(self.action_scale, list | tuple):
@@ -206,6 +213,9 @@ class PolicyContract:
                 lo, hi = checks.numbers(f"{f}commands.{k}", v, 2)
                 if lo > hi:
                     raise CmrError(f"contract: commands.{k} must be [low, high] with low <= high, found {v}")
+
+    def _check_timing(self, f: str) -> None:
+        """A 20-1000 Hz policy: sim_dt and decimation."""
         checks.number(f + "sim_dt", self.sim_dt, MIN_SIM_DT, MAX_CONTROL_DT)
         checks.integer(f + "decimation", self.decimation, 1, 1000)
         dt = self.sim_dt * self.decimation
@@ -214,6 +224,9 @@ class PolicyContract:
                 f"contract: sim_dt x decimation = {dt:g} s, expected a 20-1000 Hz policy "
                 f"({MIN_CONTROL_DT:g} .. {MAX_CONTROL_DT:g} s)"
             )
+
+    def _check_observation(self, f: str) -> None:
+        """Term scales and clips, the gait clock, the history and the height map."""
         for where, terms in (("terms", self.terms), ("history.terms", self.history.terms if self.history else [])):
             for i, t in enumerate(terms):
                 w = f"{f}{where}[{i}] ('{t.name}')"
@@ -251,6 +264,9 @@ class PolicyContract:
             lo, hi = checks.numbers(f + "height_map.clip", h.clip, 2)
             if lo >= hi:
                 raise CmrError(f"contract: height_map.clip must be [low, high] with low < high, found {h.clip}")
+
+    def _check_names(self, f: str) -> None:
+        """Input and output names, locked joints, recurrent states."""
         for key in ("obs_input", "action_output"):
             if not isinstance(getattr(self, key), str) or not getattr(self, key):
                 raise CmrError(f"contract: {key} must be a non-empty string, found {getattr(self, key)!r}")

@@ -21,9 +21,9 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import sha256_file
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.evaluate.metrics import RecordBatch, episode_metrics, summarize
-from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, unpinned, versions
+from cmr_deploy.evaluate.provenance import contract_source, git_commit, robot_provenance, unpinned, versions
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
-from cmr_deploy.policy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading_hold, sample_schedule
+from cmr_deploy.policy.commands import COMMAND_MODES, MAX_SPEED, CommandRanges, heading_hold, mode_schedule
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.noise import NoiseConfig
@@ -46,7 +46,8 @@ class RunConfig:
     terrain: str = "flat"
     difficulty: float = 0.5
     noise: NoiseConfig = field(default_factory=NoiseConfig)
-    mode: str = "random"  # commands: "random" (uniform draws) or "forward" (straight, heading hold)
+    mode: str = "random"  # commands: one of COMMAND_MODES (policy.commands says what each commands)
+    stand_share: float = 0.0  # random mode: the share of command draws that are the zero command
     forward_speed: float = 0.5  # m/s, vx of forward mode
     spawn_yaw_jitter: float = 0.1  # rad: initial yaw = traverse direction + U(-this, this)
     spawn_joint_jitter: float = 0.05  # rad: initial joint positions = default + U(-this, this) each
@@ -62,6 +63,7 @@ class RunConfig:
         if self.mode not in COMMAND_MODES:
             raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{self.mode}'")
         checks.number("--forward-speed", self.forward_speed, 0.0, MAX_SPEED, lo_open=True)
+        checks.number("--stand-share", self.stand_share, 0.0, 1.0)
         checks.number("spawn_yaw_jitter", self.spawn_yaw_jitter, 0.0, math.pi / 4)
         checks.number("spawn_joint_jitter", self.spawn_joint_jitter, 0.0, 0.5)
         self.commands.check()
@@ -144,9 +146,10 @@ class _Slots:
         if cfg.mode == "forward":
             self.cmds[i] = (cfg.forward_speed, 0.0, 0.0)
         else:
-            self.cmds[i, :-1] = sample_schedule(
-                rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands
-            )
+            self.cmds[i, :-1] = mode_schedule(
+                cfg.mode, rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands,
+                cfg.stand_share,
+            )  # fmt: skip
             self.cmds[i, -1] = self.cmds[i, -2]
         self.policy.reset(i)
         env.perturb_episode(i, rngs["perturb"])
@@ -221,29 +224,40 @@ def run_episodes(
             moving = None if every else sl.active & finite  # None: all
             env.step(action, moving)
             rec.add(moving, cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
-            first = every or moving[0]
-            if recorder is not None and first:
-                recorder.step(env, None if latent is None else latent[0])
-            if on_step is not None and first:
-                on_step(env, obs[0], action[0], None if latent is None else latent[0])
+            if every or moving[0]:
+                _observe_first(env, obs, action, latent, recorder, on_step)
             fallen, over = env.fallen(), rec.t >= n_steps
             if every:
                 if not (fallen | over).any():
                     continue
                 finite = moving = np.ones(env.n, dtype=bool)
             fell = fallen & moving
-            over &= moving & ~fell
-            for i in np.flatnonzero(sl.active & ~finite).tolist():
-                finish(i, False, f"non-finite action at t={rec.t[i] * dt:.2f} s")
-            for i in np.flatnonzero(fell).tolist():
-                finish(i, True, f"fall at t={rec.t[i] * dt:.2f} s")
-            for i in np.flatnonzero(over).tolist():
-                finish(i, False, None)
+            _end(sl, finite, fell, over & moving & ~fell, dt, finish)
             running, all_active = bool(sl.active.any()), bool(sl.active.all())
     finally:
         if recorder is not None and sl.active[0]:  # interrupted: flush what the recorder has
             recorder.end_episode(record_as[0] if record_as else int(sl.index[0]), env, None, sl.rec.episode(0))
     return [results[i] for i in indices]
+
+
+def _observe_first(env: G1Env, obs, action, latent, recorder, on_step) -> None:
+    """Instance 0's step to the recorder and the per-step callback (both run with n = 1)."""
+    z = None if latent is None else latent[0]
+    if recorder is not None:
+        recorder.step(env, z)
+    if on_step is not None:
+        on_step(env, obs[0], action[0], z)
+
+
+def _end(sl: _Slots, finite: np.ndarray, fell: np.ndarray, over: np.ndarray, dt: float, finish) -> None:
+    """End each instance whose action was non-finite, that fell, or whose episode ran its course."""
+    t = sl.rec.t
+    for i in np.flatnonzero(sl.active & ~finite).tolist():
+        finish(i, False, f"non-finite action at t={t[i] * dt:.2f} s")
+    for i in np.flatnonzero(fell).tolist():
+        finish(i, True, f"fall at t={t[i] * dt:.2f} s")
+    for i in np.flatnonzero(over).tolist():
+        finish(i, False, None)
 
 
 def run_episode(
@@ -270,7 +284,8 @@ def provenance(policy: OnnxPolicy, cfg: RunConfig, robot: Path) -> dict:
         "policy": portable_path(policy.path),  # repository-relative, or the bare name: no machine's paths
         "policy_sha256": sha256_file(policy.path),
         "robot": robot_provenance(robot),
-        "contract": policy.contract.to_dict(),
+        "contract": policy.contract.to_dict(),  # the content; where it came from is contract_source
+        "contract_source": contract_source(policy.contract_source),
         "config": asdict(cfg),
         "seed": cfg.seed,
         "terrain": {"name": cfg.terrain, "difficulty": cfg.difficulty, "goal": GOAL},

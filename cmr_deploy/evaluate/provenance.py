@@ -72,6 +72,26 @@ def _unpinned() -> tuple[str, ...]:  # once per process: every results file reco
     return tuple(out)
 
 
+def contract_source(path: str | Path | None) -> dict:
+    """Where a run's contract came from, apart from its content: the --contract file (repository-relative
+    or bare name) and what it is (a TOML contract or a framework's deploy config), else the ONNX metadata."""
+    if not path:
+        return {"file": None, "kind": "ONNX metadata"}
+    from cmr_deploy.core.frameworks.source import build_contract_table
+
+    return {"file": portable_path(path), "kind": build_contract_table(path).framework}
+
+
+def contract_file(prov: dict) -> str | None:
+    """The --contract file a results file's runs were made with (None: the policies' ONNX metadata).
+    Files written before `contract_source` existed: a campaign recorded the file as `contract`, a single
+    run the contract's content there (then no file is known)."""
+    if "contract_source" in prov:
+        return prov["contract_source"]["file"]
+    old = prov.get("contract")
+    return old if isinstance(old, str) else None
+
+
 def robot_provenance(robot: str | Path | None) -> dict:
     """The robot file as results record it: the default robot by its name in the package, another by
     its repository-relative path or bare name (no path of this machine); with its sha256."""

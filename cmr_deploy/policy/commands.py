@@ -1,8 +1,12 @@
 """Velocity commands: (vx, vy, yaw rate), in the pelvis heading frame.
 
-Two modes: `random` draws each command uniformly from its range and redraws it on a fixed period;
-`forward` walks straight at a fixed speed along the episode's traverse direction, the yaw rate
-coming from a proportional heading hold.
+Modes: `random` draws each command uniformly from its range and redraws it on a fixed period (a share
+of the draws may be the zero command); `forward` walks straight at a fixed speed along the episode's
+traverse direction, the yaw rate coming from a proportional heading hold. The first and last seconds of
+a robot run: `stand` is the zero command throughout (standing from the spawn pose, as the gantry lets
+go); `stop` the fastest forward command of the range for the first half, then zero; `turn` yaw only, the
+range's highest rate for the first half, its lowest (the other sign) for the second; `steps` alternates
+the zero command and a uniform draw every resample period.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import numpy as np
 from cmr_deploy.core import checks
 from cmr_deploy.core.errors import CmrError
 
-COMMAND_MODES = ("random", "forward")
+COMMAND_MODES = ("random", "forward", "stand", "stop", "turn", "steps")
 MAX_SPEED = 5.0  # m/s: no G1 command range goes beyond this
 MAX_YAW_RATE = 5.0  # rad/s
 HEADING_GAIN = 1.0  # 1/s: yaw-rate command per rad of heading error in forward mode
@@ -40,13 +44,39 @@ class CommandRanges:
 
 
 def sample_schedule(
-    rng: np.random.Generator, n_steps: int, steps_per_resample: int, ranges: CommandRanges
+    rng: np.random.Generator, n_steps: int, steps_per_resample: int, ranges: CommandRanges, stand_share: float = 0.0
 ) -> np.ndarray:
-    """A (n_steps, 3) command per policy step: a fresh uniform draw every `steps_per_resample` steps."""
+    """A (n_steps, 3) command per policy step: a fresh uniform draw every `steps_per_resample` steps, each
+    draw the zero command with probability `stand_share` (legged_gym's and Isaac Lab's standing
+    environments; 0 draws nothing more from `rng`, so schedules without it are unchanged)."""
     n_draws = -(-n_steps // max(steps_per_resample, 1))
     lo, hi = ranges.as_array().T
     draws = rng.uniform(lo, hi, size=(n_draws, 3))
+    if stand_share > 0.0:
+        draws[rng.random(n_draws) < stand_share] = 0.0
     return np.repeat(draws, steps_per_resample, axis=0)[:n_steps]
+
+
+def mode_schedule(
+    mode: str, rng: np.random.Generator, n_steps: int, steps_per_resample: int, ranges: CommandRanges,
+    stand_share: float = 0.0,
+) -> np.ndarray:
+    """A (n_steps, 3) command per policy step for every mode but `forward` (whose yaw rate follows the
+    heading; the module's docstring says what each mode commands)."""
+    if mode == "random":
+        return sample_schedule(rng, n_steps, steps_per_resample, ranges, stand_share)
+    out = np.zeros((n_steps, 3))
+    half = n_steps // 2
+    if mode == "stop":
+        out[:half, 0] = ranges.vx[1]
+    elif mode == "turn":
+        out[:half, 2], out[half:, 2] = ranges.yaw[1], ranges.yaw[0]
+    elif mode == "steps":
+        out = sample_schedule(rng, n_steps, steps_per_resample, ranges)
+        out[(np.arange(n_steps) // max(steps_per_resample, 1)) % 2 == 0] = 0.0  # even periods: zero
+    elif mode != "stand":
+        raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{mode}'")
+    return out
 
 
 def wrap_angle(a):

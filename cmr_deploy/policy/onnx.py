@@ -86,6 +86,7 @@ class OnnxPolicy:
             what = "an ONNX model that onnxruntime cannot load" if kind == "onnx" else KINDS[kind]
             raise CmrError(f"policy file {path}: is {what}, expected an ONNX model ({one_line(e, 160)})") from None
         self.path = path
+        self.contract_source = contract_source  # the --contract file, None: the ONNX metadata alone
         meta = self.session.get_modelmeta().custom_metadata_map
         self.framework = None
         if contract is None and contract_mod.METADATA_KEY in meta:

@@ -312,8 +312,14 @@ def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, n
     before = residuals([NEUTRAL.copy()], everything)[:, 0]
     _, half = sysid.calculate_intervals([after], np.asarray(res.jac))
     half = np.asarray(half, float) * STEP * _n_eff_factor(after)
+    return _group_result(w.group, x, half, rms(before), rms(after), start_name, x0)
+
+
+def _group_result(group: str, x, half, before, after, start_name: str, x0) -> dict:
+    """A group's fit as identified.json writes it: each value with its 95 % interval (clipped to the axis'
+    bounds) and standard error; the residual per joint (rad) before and after; the start it came from."""
     return {
-        "group": w.group,
+        "group": group,
         "values": {
             a: {
                 "value": float(x[i]),
@@ -323,8 +329,8 @@ def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, n
             }
             for i, a in enumerate(AXES)
         },  # fmt: skip
-        "residual_before": dict(zip(GROUPS[w.group], rms(before).tolist(), strict=True)),
-        "residual_after": dict(zip(GROUPS[w.group], rms(after).tolist(), strict=True)),
+        "residual_before": dict(zip(GROUPS[group], before.tolist(), strict=True)),
+        "residual_after": dict(zip(GROUPS[group], after.tolist(), strict=True)),
         "start": {"from": start_name, "values": x0.tolist()},
     }
 

@@ -45,6 +45,7 @@ class Job:
     commands: CommandRanges = field(default_factory=CommandRanges)
     mode: str = "random"
     forward_speed: float = 0.5
+    stand_share: float = 0.0  # random mode: the share of zero-command draws
     rrd_part: str | None = None  # record this episode into this .rrd part (see record_campaign)
     recording_id: str | None = None
     record_index: int = 0  # its entity root in the recording: episodes/<record_index>
@@ -83,6 +84,7 @@ class Job:
             noise=self.noise,
             mode=self.mode,
             forward_speed=self.forward_speed,
+            stand_share=self.stand_share,
             perturb=self.perturb,
         )
 
@@ -274,6 +276,7 @@ def make_jobs(
     mode: str = "random",
     forward_speed: float = 0.5,
     perturbs: tuple[Perturbation, ...] = (NEUTRAL,),
+    stand_share: float = 0.0,
 ) -> list[Job]:
     """One job per episode of every policy x terrain x difficulty x noise x perturbation x seed (robot
     None: the default)."""
@@ -292,6 +295,7 @@ def make_jobs(
             commands=commands or CommandRanges(),
             mode=mode,
             forward_speed=forward_speed,
+            stand_share=stand_share,
             perturb=pt,
         )
         for p in policies
@@ -387,13 +391,13 @@ def record_campaign(jobs: list[Job], rrd: Path, workers: int = 1, progress: bool
 
 def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
     from cmr_deploy.core import smoke
-    from cmr_deploy.evaluate.provenance import git_commit, robot_provenance, unpinned, versions
+    from cmr_deploy.evaluate.provenance import contract_source, git_commit, robot_provenance, unpinned, versions
 
     pols = sorted({j.policy for j in jobs})
     j0 = jobs[0]
     return {
         "policies": {Path(p).stem: {"path": portable_path(p), "sha256": sha256_file(p)} for p in pols},
-        "contract": portable_path(j0.contract) if j0.contract else None,
+        "contract_source": contract_source(j0.contract),  # every job's: make_jobs gives them one --contract
         "robot": robot_provenance(j0.robot),
         "terrains": sorted({j.terrain for j in jobs}),
         "difficulties": sorted({j.difficulty for j in jobs}),
@@ -404,6 +408,7 @@ def campaign_provenance(jobs: list[Job], workers: int, executor: str) -> dict:
         "resample": j0.resample,
         "commands": sorted({j.mode for j in jobs}),
         "forward_speed": j0.forward_speed,
+        "stand_share": j0.stand_share,
         "command_ranges": asdict(j0.commands),
         "workers": workers,
         "executor": executor,

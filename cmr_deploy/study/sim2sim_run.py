@@ -45,6 +45,7 @@ class Sim2simOptions:
     difficulties: tuple[float, ...] = (0.5,)
     mode: str = "random"
     forward_speed: float = 0.5
+    stand_share: float = 0.0
     noise_cases: tuple[str, ...] = ()
     noise_alpha: float | None = None
     noise_on: str = "proprio,percept"
@@ -96,6 +97,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         noise=noises[0],
         mode=o.mode,
         forward_speed=o.forward_speed,
+        stand_share=o.stand_share,
         perturb=Perturbation.parse(o.perturb),
     )
     cfgs = [replace(base, terrain=t, difficulty=d) for t in o.terrains for d in o.difficulties]
@@ -168,6 +170,7 @@ def _campaign(
         o.mode,
         o.forward_speed,
         tuple(levels),
+        o.stand_share,
     )
     with stop_on_sigint():
         if o.rrd:

@@ -119,6 +119,23 @@ def worker(cfg_dict: dict, first_group: int, n_envs: int, levels: list[int], ckp
     return StudentCollector(cfg, first_group, n_envs, levels, ckpt)
 
 
+def _progress(it: int, samples: int, wall_s: float, batch: dict, lr: float, policy, terms: dict, ended: list) -> dict:
+    """One progress line: the iteration, the reward, the step size and std, the loss terms, falls per level."""
+    falls: dict = {}
+    for _, lv, _, f in ended:
+        falls.setdefault(lv, []).append(f)
+    return {
+        "iter": it,
+        "samples": samples,
+        "wall_s": round(wall_s, 1),
+        "reward": float(batch["rew"].mean()),
+        "lr": lr,
+        "std": float(policy.log_std.detach().exp().mean()),
+        **terms,
+        **{f"falls_d{lv / 10:.1f}": f"{int(sum(v))}/{len(v)}" for lv, v in sorted(falls.items())},
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ckpt")
@@ -182,19 +199,7 @@ def main() -> None:
             lr, terms = update(policy, opt, batch, cfg, lr, actor=it >= cfg.critic_warmup, teacher=teacher)
             it += 1
             if it % 10 == 0:
-                falls = {}
-                for _, lv, _, f in ended:
-                    falls.setdefault(lv, []).append(f)
-                line = {
-                    "iter": it,
-                    "samples": samples,
-                    "wall_s": round(time.time() - t0, 1),
-                    "reward": float(batch["rew"].mean()),
-                    "lr": lr,
-                    "std": float(policy.log_std.detach().exp().mean()),
-                    **terms,
-                    **{f"falls_d{lv / 10:.1f}": f"{int(sum(v))}/{len(v)}" for lv, v in sorted(falls.items())},
-                }
+                line = _progress(it, samples, time.time() - t0, batch, lr, policy, terms, ended)
                 ended = []
                 log.write(json.dumps(line) + "\n")
                 log.flush()
@@ -202,6 +207,11 @@ def main() -> None:
     finally:
         workers.stop(pipes, procs)
         log.close()
+    _save(a, obj, policy, it, samples)
+
+
+def _save(a, obj: dict, policy, it: int, samples: int) -> None:
+    """The fine-tuned student as a checkpoint of the shape it came in, the pilot's options in its infos."""
     out = dict(obj)
     out["model_state_dict"] = policy.model.state_dict()
     out["optimizer_state_dict"] = {}

@@ -25,7 +25,7 @@ from conftest import ROOT, SHARED
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 NOTES = [ROOT / "CONTRIBUTING.md", ROOT / "checkpoints" / "README.md"]  # read for paths and links, no commands
 NOT_RUN = "# not run by CI:"
-OUTPUT_OPTIONS = ("-o", "--out", "--metrics-out", "--rrd")
+OUTPUT_OPTIONS = ("-o", "--out", "--metrics-out", "--rrd", "--log")
 
 
 def blocks() -> list[tuple[str, list[str]]]:
@@ -65,11 +65,9 @@ def test_every_block_runs_or_says_why_not():
     assert "readme_cmd 1" in ci and "readme_cmd 2" in ci, ".ci/run must run README's two commands"
 
 
-@pytest.fixture(scope="module")
-def sandbox(tmp_path_factory):
+def make_sandbox(top: Path) -> Path:
     """A folder laid out like a checkout: read-only inputs linked file by file (so a command that writes
     export/x.onnx or results/ writes here), tools/ copied (scripts find their root from their path)."""
-    top = tmp_path_factory.mktemp("docs")
     work = top / "work"
     work.mkdir()
     for name in ("cmr_deploy", "robots", "examples", "tests", "docs", "README.md", "pyproject.toml"):
@@ -89,19 +87,51 @@ def sandbox(tmp_path_factory):
 RUNNABLE = [(n, ls) for n, ls in BLOCKS if n != RUN_BY_CI and not ls[0].startswith(NOT_RUN)]
 
 
+DOC_NAMES = list(dict.fromkeys(n.split("#")[0] for n, _ in RUNNABLE))
+
+
+def inputs(cmd: str) -> list[str]:
+    """The files a command reads that runs make (results, recordings, verdicts, logs): every word that names
+    one and is not an output option's value."""
+    words = shlex.split(cmd.rstrip("&").strip())
+    made = set(outputs(cmd))
+    return [w for w in words if w not in made and re.fullmatch(r"[\w./-]+\.(json|rrd|mcap|onnx)", w)]
+
+
+def test_every_file_a_doc_command_reads_exists_or_an_earlier_command_wrote_it():
+    """A user follows a page from its top: a results file, recording or export that a command reads was
+    written by a command above it on the page (or ships in the repository), so the page's blocks chain."""
+    missing = []
+    for doc in DOC_NAMES:
+        written: set[str] = set()
+        for name, lines in RUNNABLE:
+            if name.split("#")[0] != doc:
+                continue
+            for c in commands(lines):
+                missing += [f"{name}: `{c}` reads {f}" for f in inputs(c)
+                            if not any(f == w or f.startswith(w.rstrip("/") + "/") for w in written)
+                            and not (ROOT / f).exists() and not f.startswith("../")]  # fmt: skip
+                written.update(outputs(c))
+    assert not missing, missing
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name, lines", RUNNABLE, ids=[n for n, _ in RUNNABLE])
-def test_doc_block_runs(sandbox, name, lines):
-    cmds = commands(lines)
-    stop_jobs = "trap 'status=$?; jobs -p | xargs -r kill 2>/dev/null || true; wait; exit $status' EXIT"
-    script = f"set -euo pipefail\n{stop_jobs}\n" + "\n".join(cmds) + "\n"
+@pytest.mark.parametrize("doc", DOC_NAMES)
+def test_doc_blocks_run_in_order(tmp_path, doc):
+    """A page's runnable blocks, in the order a user meets them, in one sandbox: what a block writes, the
+    next one reads."""
+    sandbox = make_sandbox(tmp_path)
     env = {**os.environ, "CMR_SMOKE": "1", "PYTHONUNBUFFERED": "1"}
-    r = subprocess.run(["bash", "-c", script], cwd=sandbox, env=env, capture_output=True, text=True, timeout=900,
-                       stdin=subprocess.DEVNULL)  # fmt: skip
-    assert r.returncode == 0, f"{name} failed ({r.returncode}):\n{script}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
-    for c in cmds:
-        for out in outputs(c):
-            assert (sandbox / out).exists(), f"{name}: `{c}` did not write {out}"
+    stop_jobs = "trap 'status=$?; jobs -p | xargs -r kill 2>/dev/null || true; wait; exit $status' EXIT"
+    for name, lines in [(n, ls) for n, ls in RUNNABLE if n.split("#")[0] == doc]:
+        cmds = commands(lines)
+        script = f"set -euo pipefail\n{stop_jobs}\n" + "\n".join(cmds) + "\n"
+        r = subprocess.run(["bash", "-c", script], cwd=sandbox, env=env, capture_output=True, text=True,
+                           timeout=900, stdin=subprocess.DEVNULL)  # fmt: skip
+        assert r.returncode == 0, f"{name} failed ({r.returncode}):\n{script}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+        for c in cmds:
+            for out in outputs(c):
+                assert (sandbox / out).exists(), f"{name}: `{c}` did not write {out}"
 
 
 def test_every_example_file_is_used_by_a_test_or_a_runnable_block():

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.evaluate.provenance import contract_file
 from cmr_deploy.evaluate.results import as_campaign
 from cmr_deploy.study.report.envelope import envelope_outputs
 from cmr_deploy.study.report.figures import (
@@ -47,7 +48,7 @@ def load(paths) -> dict:
         model = robot_label(c["provenance"].get("robot"))
         # policy files as results record them (repository-relative or bare names) are looked up from the
         # current folder, then beside the results file (the t-SNE reruns latent policies)
-        contract = c["provenance"].get("contract")  # the contract file the runs were made with, if one was given
+        contract = contract_file(c["provenance"])  # the --contract file the runs were made with, if one was given
         merged["runs"] += [dict(r, robot=model, results_dir=str(path.parent), contract_path=contract)
                            for r in c["runs"]]  # fmt: skip
         merged["probe"] += c.get("probe") or []
