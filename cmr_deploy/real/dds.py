@@ -1,11 +1,18 @@
 """DDS endpoints for the G1's two topics, on Cyclone DDS (the middleware of Unitree's SDK), bound to one
 network interface and one domain.
 
-Topics are created with the vendor's IDL types (unitree_sdk2py's unitree_hg LowState_ / LowCmd_), so
-type matching with the robot's own endpoints is the vendor's; samples travel as CDR bytes made by
-`wire` (written and taken raw through cyclonedds' C calls: no Python serializer on the hot path).
-QoS: Cyclone's defaults, as the vendor's ChannelFactory uses (it passes none). The reader keeps the
-latest sample only (KEEP_LAST 1): the runtime wants the newest state, never a backlog.
+Topics are created with the G1's types as the robot's side declares them (`idl`: the vendor's type names
+and members, one-byte members as XTypes' TK_BYTE), so that Cyclone DDS 0.10 peers, the robot's own, match
+them and never see a type object they cannot read; samples travel as CDR bytes made by `wire` (written
+and taken raw through cyclonedds' C calls: no Python serializer on the hot path). QoS: Cyclone's
+defaults, as the vendor's ChannelFactory uses (it passes none). The reader keeps the latest sample only
+(KEEP_LAST 1); the log has its own reader (every sample).
+
+Discovery: on a network interface, the vendor's configuration (SPDP by multicast). On `lo`, which has
+no multicast flag, Cyclone DDS 0.10 turns multicast off and looks for peers by unicast on 127.0.0.1's
+participant-index ports, while Cyclone 11 keeps multicast on lo: the two never discover each other there
+with the vendor's configuration. So on lo both: the vendor's multicast, and a participant index with
+127.0.0.1 as a peer.
 """
 
 from __future__ import annotations
@@ -23,14 +30,39 @@ CONFIG = (
     '<NetworkInterface name="{iface}" priority="default" multicast="default"/>'
     "</Interfaces></General></Domain></CycloneDDS>"
 )
+# loopback: the vendor's, plus unicast discovery to 127.0.0.1 on the participant indices' ports (Cyclone
+# 0.10's way on lo) beside multicast (Cyclone 11's way on lo)
+LOOPBACK_CONFIG = (
+    '<CycloneDDS><Domain Id="any"><General><Interfaces>'
+    '<NetworkInterface name="lo" priority="default" multicast="default"/></Interfaces></General>'
+    '<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery>'
+    "</Domain></CycloneDDS>"
+)
+ROBOT_DDS = "Cyclone DDS 0.10"  # the G1's (unitree_sdk2 bundles 0.10.x; unitree_sdk2_python pins 0.10.2)
+
+
+def config(interface: str) -> str:
+    """The Cyclone DDS configuration for one interface (module docstring: why lo differs)."""
+    return LOOPBACK_CONFIG if interface == "lo" else CONFIG.format(iface=interface)
+
+
+def dds_version() -> str:
+    """'Cyclone DDS <version>' of the cyclonedds package this process runs."""
+    from importlib import metadata
+
+    try:
+        return f"Cyclone DDS {metadata.version('cyclonedds')}"
+    except metadata.PackageNotFoundError:
+        return "Cyclone DDS (version unknown)"
 
 
 def _types():
     try:
-        from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
+        from cmr_deploy.real.idl import LowCmd_, LowState_
     except ImportError as e:
-        raise CmrError(f"the robot's wire needs unitree-sdk2py-dimos and cyclonedds ({e.name} is missing): "
-                       "pip install 'cmr-deploy[robot]'") from None  # fmt: skip
+        raise CmrError(
+            f"the robot's wire needs cyclonedds ({e.name} is missing): pip install 'cmr-deploy[robot]'"
+        ) from None
     return LowState_, LowCmd_
 
 
@@ -49,7 +81,7 @@ class Bus:
             raise CmrError(f"--domain must be in [0, 232], found {domain}")
         self.interface, self.domain = interface, domain
         try:
-            self._domain = Domain(domain, CONFIG.format(iface=interface))
+            self._domain = Domain(domain, config(interface))
             self.participant = DomainParticipant(domain)
         except Exception as e:
             raise CmrError(f"DDS on interface {interface}, domain {domain}: {one_line(e, 160)}") from None
@@ -58,8 +90,8 @@ class Bus:
     def writer(self, topic: str) -> Writer:
         return Writer(self, topic)
 
-    def reader(self, topic: str) -> Reader:
-        return Reader(self, topic)
+    def reader(self, topic: str, depth: int = 1) -> Reader:
+        return Reader(self, topic, depth)
 
 
 def _kind(bus: Bus, topic: str):
@@ -97,22 +129,25 @@ class Writer:
         self._write(self._ref, data)
 
     def matched(self) -> int:
-        """Readers of this topic seen on the bus."""
-        return len(self._w.get_matched_subscriptions())
+        """Readers of this topic matched on the bus."""
+        return _matched(self._w, "get_matched_subscriptions")
 
 
 class Reader:
-    """Takes the newest record of a topic (KEEP_LAST 1), with the time it was taken."""
+    """Takes the newest record of a topic (KEEP_LAST 1: the control loop's), with the time it was taken;
+    or, with `depth` > 1, every sample as its bytes (`take_all`: the log's)."""
 
-    def __init__(self, bus: Bus, topic: str):
+    def __init__(self, bus: Bus, topic: str, depth: int = 1):
         from cyclonedds._clayer import ddspy_take
         from cyclonedds.qos import Policy, Qos
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
         idl_type, self.layout = _kind(bus, topic)
+        self.topic, self._participant = topic, bus.participant
         self._r = DataReader(bus.participant, Topic(bus.participant, topic, idl_type),
-                             qos=Qos(Policy.History.KeepLast(1)))  # fmt: skip
+                             qos=Qos(Policy.History.KeepLast(depth)))  # fmt: skip
+        self.depth = depth
         self._take, self._ref = ddspy_take, self._r._ref
         self.data = b""
         self.malformed = 0
@@ -134,6 +169,38 @@ class Reader:
         self.data = data
         return rec, time.monotonic()
 
+    def take_all(self) -> list[bytes]:
+        """The CDR bytes of every sample received since the last call, oldest first (at most `depth`)."""
+        ret = self._take(self._ref, 0, self.depth)
+        if isinstance(ret, int) or not ret:
+            return []
+        return [data for data, info in ret if info.valid_data]
+
     def writers(self) -> int:
-        """Writers of this topic seen on the bus (another controller on rt/lowcmd, for instance)."""
-        return len(self._r.get_matched_publications())
+        """Writers of this topic matched on the bus (another controller on rt/lowcmd, for instance)."""
+        return _matched(self._r, "get_matched_publications")
+
+    def unmatched(self) -> list[str]:
+        """Type names of the writers of this topic on the domain that did not match this reader (another
+        type, or type information this process cannot read): discovery's record, read once."""
+        from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+
+        r = BuiltinDataReader(self._participant, BuiltinTopicDcpsPublication)
+        ours = {str(k) for k in _matched_keys(self._r)}
+        return [p.type_name for p in r.take(N=256) if p.topic_name == self.topic and str(p.key) not in ours]
+
+
+def _matched(entity, method: str) -> int:
+    """Matched endpoints of a reader or writer (cyclonedds 0.10 has no call for it: the status count)."""
+    if hasattr(entity, method):
+        return len(getattr(entity, method)())
+    st = entity.get_publication_matched_status() if method == "get_matched_subscriptions" else (
+        entity.get_subscription_matched_status())  # fmt: skip
+    return int(st.current_count)
+
+
+def _matched_keys(reader) -> list:
+    """The keys (GUIDs) of the writers matched to a reader (none known on cyclonedds 0.10)."""
+    if not hasattr(reader, "get_matched_publications"):
+        return []
+    return [reader.get_matched_publication_data(h).key for h in reader.get_matched_publications()]

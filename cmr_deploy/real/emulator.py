@@ -5,8 +5,8 @@ What it does as the G1 does: LowState at 500 Hz with a `tick` (ms since start), 
 `mode_machine`; the IMU from the pelvis IMU site (quaternion w, x, y, z, body to world; gyroscope rad/s
 and accelerometer m/s^2 in the pelvis frame); motors in motor order (`core.g1`). It takes the newest
 LowCmd, checks its CRC and `mode_machine` (frames that fail are dropped, as the robot drops them), and
-applies each enabled motor's PD with the latest command at every physics step (500 Hz):
-tau = tau_ff + kp (q_cmd - q) + kd (dq_cmd - dq), clamped to the joint's effort limit; a disabled
+applies each enabled motor's PD with the latest command at every physics step (500 Hz; `motor_law`, its
+damping integrated implicitly), clamped to the joint's effort limit; a disabled
 motor (mode 0) or no command yet: no torque. A wireless remote is fed from a script of stick and
 button values. The remote script's and the faults' times count from the first LowCmd the emulator
 accepts (the controller's start), so a rehearsal's presses and faults land in the same state of
@@ -30,7 +30,12 @@ Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from the first accepted
 LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
 crc (LowState sent with a wrong CRC), short (LowState frames cut to half their length), freeze_imu (the
 IMU stops changing), freeze_tick (LowState keeps coming with its tick stuck), map_stop (no rt/heightmap
-from then on), stop (no LowState from then on), die (the process exits).
+from then on), stop (no LowState from then on), die (the process exits); the robot's health report:
+hot (the left knee motor's winding sensor at VALUE C, default 130), motor_error (its motorstate bits
+VALUE, default 0x200 winding overheating), tilt (the IMU's quaternion rolled VALUE rad, default 1.5: a
+robot lying on its side as the IMU reports it), spin (the gyroscope VALUE rad/s more about z, default 12).
+Health faults count from the emulator's start, not the first command: a robot can be hot or lying
+before any controller speaks to it.
 """
 
 from __future__ import annotations
@@ -58,7 +63,13 @@ from cmr_deploy.sim.sensors import HeightScanner
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
-FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die")
+FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die",
+          "hot", "motor_error", "tilt", "spin")
+# the health faults' motor and their values when none is given: a winding at 130 C, winding overheating
+# (the vendor's bit 0x200), an IMU reporting 1.5 rad of roll (a robot on its side), a 12 rad/s spin
+HEALTH_MOTOR = "left_knee_joint"
+HEALTH_DEFAULTS = {"hot": 130.0, "motor_error": 0x200, "tilt": 1.5, "spin": 12.0}
+NOMINAL_C = 35  # degrees C both temperature sensors of every motor report when no fault is active
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
 BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
 
@@ -122,20 +133,23 @@ def motor_contract() -> PolicyContract:
                           name="emulator")  # fmt: skip
 
 
-def pd_torque(
+def motor_law(
     mc: np.ndarray,
     q: np.ndarray,
-    dq: np.ndarray,
     kp_scale: float | np.ndarray,
     kd_scale: float | np.ndarray,
-    effort: np.ndarray,
-) -> np.ndarray:
-    """The motors' law for the first len(q) motor commands `mc` (LowCmd's motor_cmd records):
-    tau = tau_ff + s_p kp (q_cmd - q) + s_d kd (dq_cmd - dq), clamped to the effort limit; a disabled
-    motor (mode 0) gives none. s_p, s_d: the delivered gains / the commanded (1: as commanded)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motors' law for the first len(q) motor commands `mc` (LowCmd's motor_cmd records), split for
+    MuJoCo: tau = tau_ff + s_p kp (q_cmd - q) + s_d kd (dq_cmd - dq) is (ctrl, kd) with ctrl every term but
+    the damping's and kd = s_d kd the actuator's velocity bias, which MuJoCo's implicitfast integrator
+    integrates implicitly. The G1's drivers close their PD far faster than the 500 Hz of the wire; an
+    explicit kd at 2 ms steps made the light wrists and shoulders chatter at 5-10 rad/s under a damping
+    frame. A disabled motor (mode 0) gives none. s_p, s_d: the delivered gains / the commanded."""
     n = len(q)
-    tau = mc["tau"][:n] + kp_scale * mc["kp"][:n] * (mc["q"][:n] - q) + kd_scale * mc["kd"][:n] * (mc["dq"][:n] - dq)
-    return np.where(mc["mode"][:n] == 1, np.clip(tau, -effort, effort), 0.0)
+    on = mc["mode"][:n] == 1
+    kd = np.where(on, kd_scale * mc["kd"][:n], 0.0)
+    ctrl = mc["tau"][:n] + kp_scale * mc["kp"][:n] * (mc["q"][:n] - q) + kd * mc["dq"][:n]
+    return np.where(on, ctrl, 0.0), kd
 
 
 def load_remote(path: str | None) -> list[dict]:
@@ -248,8 +262,9 @@ class Emulator:
         while self.pending and self.pending[0][0] <= self.t + 1e-9:
             self.cmd = self.pending.popleft()[1]
         d, pt = self.data, self.cfg.perturb  # kp_scale / kd_scale: the motors' real gains / the commanded
-        d.ctrl[self.act] = pd_torque(self.cmd["motor_cmd"], d.qpos[self.qadr], d.qvel[self.dadr], pt.kp_scale,
-                                     pt.kd_scale, self.effort)  # fmt: skip
+        ctrl, kd = motor_law(self.cmd["motor_cmd"], d.qpos[self.qadr], pt.kp_scale, pt.kd_scale)
+        d.ctrl[self.act] = ctrl  # clamped with the damping to the effort limit: the actuators' force range
+        self.env.model.actuator_biasprm[self.act, 2] = -kd
         if not self._band() and self.cfg.perturb.push_mps > 0:
             self.env.push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)
@@ -287,6 +302,7 @@ class Emulator:
             imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
                           math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
                           math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))  # fmt: skip
+        self._health(s, faults)
         ms = s["motor_state"]
         ms["q"][:n] = d.qpos[self.qadr]
         ms["dq"][:n] = d.qvel[self.dadr]
@@ -297,11 +313,30 @@ class Emulator:
         return wire.sign(s)
 
     def active_faults(self) -> dict[str, Fault]:
-        """The faults active now, by kind (none before the first accepted LowCmd: their times count from it)."""
-        if self.started_at is None:
-            return {}
-        t = self.t - self.started_at
-        return {f.kind: f for f in self.cfg.faults if f.active(t)}
+        """The faults active now, by kind: the wire's count from the first accepted LowCmd (none before it),
+        the health faults (HEALTH_DEFAULTS) from the emulator's start."""
+        t = None if self.started_at is None else self.t - self.started_at
+        return {f.kind: f for f in self.cfg.faults
+                if (f.active(self.t) if f.kind in HEALTH_DEFAULTS else (t is not None and f.active(t)))}  # fmt: skip
+
+    def _health(self, s: np.ndarray, faults: dict[str, Fault]) -> None:
+        """The health report of the LowState: nominal temperatures and no error bits, unless a fault says
+        otherwise (after the IMU is written: tilt and spin change what it reports)."""
+        ms, i = s["motor_state"], G1_MOTORS.index(HEALTH_MOTOR)
+        value = {k: (f.value or HEALTH_DEFAULTS[k]) for k, f in faults.items() if k in HEALTH_DEFAULTS}
+        ms["temperature"][: len(G1_MOTORS)] = NOMINAL_C
+        ms["motorstate"][: len(G1_MOTORS)] = 0
+        if "hot" in value:
+            ms["temperature"][i, 1] = value["hot"]
+        if "motor_error" in value:
+            ms["motorstate"][i] = int(value["motor_error"])
+        imu = s["imu_state"]
+        if "tilt" in value:  # q * (cos(a/2), sin(a/2), 0, 0): the pelvis rolled by a about its own x axis
+            a, q = value["tilt"], np.array(imu["quaternion"], float)
+            mujoco.mju_mulQuat(q, q, np.array([math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]))
+            imu["quaternion"] = q
+        if "spin" in value:
+            imu["gyroscope"][2] += value["spin"]
 
     def height_map(self) -> wire.HeightMapMsg:
         """The ground around the pelvis now, on the scanner's grid (what cmr-sim2sim's height map samples,

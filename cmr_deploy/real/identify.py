@@ -1,5 +1,5 @@
 """The robot's own reality gap from an excitation log (`cmr-deploy --excite`): the logged LowCmd frames
-replayed on the emulator's G1 (`real.emulator`: the one environment, the motors' law `pd_torque`), the
+replayed on the emulator's G1 (`real.emulator`: the one environment, the motors' law `motor_law`), the
 pelvis welded where the stand holds it, and fitted by joint group to the logged joint angles.
 
 Per group (`real.excite.GROUPS`), six values, each the `--perturb` axis it stands for:
@@ -138,10 +138,9 @@ class Replay:
         m.actuator_gaintype[self.act] = mujoco.mjtGain.mjGAIN_FIXED
         m.actuator_biastype[self.act] = mujoco.mjtBias.mjBIAS_AFFINE
         m.actuator_ctrllimited[self.act] = 0
-        # the motors apply their PD explicitly, from the state at each step's start (as the emulator, and a motor
-        # driver's discrete loop, do): Euler, where the joints' own damping stays implicit; implicitfast would
-        # integrate the servos' kd implicitly too, adding dt kd to each joint's inertia (read as armature)
-        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        # the motors' stiffness from the state at each step's start, their damping implicit (implicitfast), as the
+        # emulator's motor_law: a driver closes its PD far faster than the 2 ms steps, which an explicit kd is not
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         self.base = (m.dof_damping[self.dadr].copy(), m.dof_frictionloss[self.dadr].copy(),
                      m.dof_armature[self.dadr].copy())  # fmt: skip
         self.datas = [mujoco.MjData(m) for _ in range(max(1, threads))]

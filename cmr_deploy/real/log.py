@@ -1,5 +1,6 @@
-"""The always-on log of a robot run: every LowState received, every LowCmd sent and every height map
-taken from rt/heightmap, as their CDR bytes, and every state-machine change, in one MCAP file (Foxglove
+"""The always-on log of a robot run: every LowState received (the log's own reader keeps them all), every
+LowCmd sent, every height map taken from rt/heightmap, as their CDR bytes, each policy step's observation
+and action (cmr/policy), and every state-machine change, in one MCAP file (Foxglove
 and Rerun open MCAP). Timestamps are the monotonic clock's nanoseconds (log_time: receipt or send;
 publish_time the same). The message channels carry their OMG IDL schema (unitree_hg's LowState_ /
 LowCmd_, cmr_deploy's HeightMap_), so a viewer decodes them; events are JSON. Written to a temporary
@@ -18,6 +19,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 from mcap.writer import Writer
 
 IDL = """module unitree_hg { module msg { module dds_ {
@@ -31,8 +33,26 @@ struct LowCmd_ { uint8 mode_pr; uint8 mode_machine; MotorCmd_ motor_cmd[35]; uin
 }; }; };
 module cmr_deploy { module msg { module dds_ {
 struct HeightMap_ { uint32 tick; float spacing; uint16 rows; uint16 cols; sequence<float> heights; };
+struct PolicyStep_ { uint32 tick; sequence<float> observation; sequence<float> action; };
 }; }; };
 """
+POLICY_TOPIC = "cmr/policy"  # each policy step: the LowState tick it acted on, its observation and action
+
+
+def policy_step_cdr(tick: int, obs: np.ndarray, action: np.ndarray) -> bytes:
+    """PolicyStep_ as CDR (little endian, encapsulation 0x0001): uint32 tick, then each sequence as its
+    uint32 length and float32 values (every field 4-byte aligned: no padding)."""
+    o, a = np.asarray(obs, "<f4").ravel(), np.asarray(action, "<f4").ravel()
+    head = np.array([tick & 0xFFFFFFFF, o.size], "<u4").tobytes()
+    return b"\x00\x01\x00\x00" + head + o.tobytes() + np.array([a.size], "<u4").tobytes() + a.tobytes()
+
+
+def policy_step_from_cdr(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    """(tick, observation, action) of a PolicyStep_'s CDR bytes."""
+    tick, n = np.frombuffer(data, "<u4", 2, 4)
+    obs = np.frombuffer(data, "<f4", int(n), 12)
+    m = int(np.frombuffer(data, "<u4", 1, 12 + 4 * int(n))[0])
+    return int(tick), obs.copy(), np.frombuffer(data, "<f4", m, 16 + 4 * int(n)).copy()
 
 
 class RunLog:
@@ -50,7 +70,9 @@ class RunLog:
         s_map = self._w.register_schema("cmr_deploy::msg::dds_::HeightMap_", "omgidl", IDL.encode())
         self.events = self._w.register_channel("events", "json", s_ev)
         self.map = self._w.register_channel("rt/heightmap", "cdr", s_map)
-        self.count = {"rt/lowstate": 0, "rt/lowcmd": 0, "rt/heightmap": 0, "events": 0}
+        s_pol = self._w.register_schema("cmr_deploy::msg::dds_::PolicyStep_", "omgidl", IDL.encode())
+        self.policy = self._w.register_channel(POLICY_TOPIC, "cdr", s_pol)
+        self.count = {"rt/lowstate": 0, "rt/lowcmd": 0, "rt/heightmap": 0, "events": 0, POLICY_TOPIC: 0}
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
@@ -78,6 +100,10 @@ class RunLog:
     def heightmap(self, data: bytes, t_ns: int) -> None:
         self.message(self.map, data, t_ns)
         self.count["rt/heightmap"] += 1
+
+    def policy_step(self, tick: int, obs: np.ndarray, action: np.ndarray) -> None:
+        self.message(self.policy, policy_step_cdr(tick, obs, action), time.monotonic_ns())
+        self.count[POLICY_TOPIC] += 1
 
     def event(self, t_ns: int | None = None, **fields) -> None:
         t = time.monotonic_ns() if t_ns is None else t_ns

@@ -33,13 +33,15 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX, stand_pose
-from cmr_deploy.real import safety, wire
+from cmr_deploy.real import health, safety, wire
 from cmr_deploy.real.commands import CommandInput, load_script
 from cmr_deploy.real.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
 
 TICK = 0.002  # s: the writer's period (500 Hz)
+LOG_DEPTH = 256  # LowStates the log's reader holds between two drains (one each tick, 2 ms: about one arrives)
 FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newer than the last command
 POLL = 0.0001  # s: how often to look for it
+STIFF = ("ramp", "hold", "policy", "excite")  # the states whose frames hold a pose (kp > 0)
 KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)"}  # as users report them
 
 
@@ -151,6 +153,7 @@ class Runtime:
         self.latched: str | None = None
         self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
         self.completed = False  # --arm: the policy ran its whole --duration; --excite: the whole excitation
+        self.log_states = None  # the log's own LowState reader (run() makes it with the log)
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
                       "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
         self.periods: list[float] = []
@@ -288,6 +291,8 @@ class Runtime:
         self.builder.build(values, out=self.policy.input)
         action, _ = self.policy.run()
         a = action[0]
+        if self.log is not None:  # the step's observation and action, as the policy saw and gave them
+            self.log.policy_step(int(rec["tick"]), self.policy.input[0], a)
         if not np.isfinite(a).all():
             self.latch("the policy's action is not finite")
             return
@@ -322,6 +327,8 @@ class Runtime:
         cfg = self.cfg
         bus = Bus(cfg.interface, cfg.domain)
         states = bus.reader(wire.STATE_TOPIC)
+        # the log's own reader: every LowState (the control reader keeps only the newest)
+        self.log_states = bus.reader(wire.STATE_TOPIC, depth=LOG_DEPTH) if cfg.log else None
         others = bus.reader(wire.CMD_TOPIC)  # before our writer exists: who else writes commands
         self.maps = None
         if self.contract is not None and self.map_kind == TOPIC and self.source.hm:
@@ -377,6 +384,7 @@ class Runtime:
 
     def _wait(self, states) -> tuple[np.ndarray, float]:
         cfg = self.cfg
+        self.unsigned: list[tuple[int, int, int]] = []  # (crc, tick, mode_machine) of each frame refused
         t_end = time.monotonic() + cfg.wait_s
         while time.monotonic() < t_end:
             got = states.take()
@@ -384,12 +392,12 @@ class Runtime:
                 rec, t = got
                 if not wire.crc_ok(rec):
                     self.stats["crc_bad"] += 1
+                    self.unsigned.append((int(rec["crc"]), int(rec["tick"]), int(rec["mode_machine"])))
                     continue
                 self._self_check(rec)
                 return rec, t
             time.sleep(0.001)
-        raise CmrError(f"no LowState from a robot on interface {cfg.interface}, domain {cfg.domain} within "
-                       f"{cfg.wait_s:g} s (is the robot on, the interface right, the domain its?)")  # fmt: skip
+        raise CmrError(_unsigned(self.unsigned, cfg) if self.unsigned else _no_state(states, cfg))
 
     def _self_check(self, rec: np.ndarray) -> None:
         """Refuse to arm with a one-line reason: a foreign mode_machine, gravity with the wrong sign."""
@@ -405,12 +413,14 @@ class Runtime:
 
     def _intake(self, states) -> bool:
         """Take the newest LowState if one came: log it, check its CRC and tick; True for a new tick."""
+        if self.log_states is not None:
+            t = time.monotonic_ns()
+            for data in self.log_states.take_all():
+                self.log.lowstate(data, t)
         got = states.take()
         if got is None:
             return False
         new, t_new = got
-        if self.log is not None:
-            self.log.lowstate(states.data, time.monotonic_ns())
         if not wire.crc_ok(new):
             self.stats["crc_bad"] += 1
             return False
@@ -456,13 +466,11 @@ class Runtime:
             if stop["why"] and self.ending is None:
                 self.latch(stop["why"])
                 self.ending = (now + cfg.exit_damping_s, stop["why"])
+            if fresh and not self.latched:
+                self._watch(rec)
             why = self._transitions(rec, now)
             if why and not stop["why"]:
                 stop["why"] = why
-            if self.state == "excite" and not self.latched:  # hanging: a tilt this large is off the stand
-                tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
-                if tilt > cfg.fall_tilt:
-                    self.latch(f"fall: tilt {tilt:.2f} rad > {cfg.fall_tilt:g}")
             if policy_tick and self.state == "policy" and not self.latched:
                 if last_policy is not None:
                     self.periods.append(now - last_policy)
@@ -473,9 +481,6 @@ class Runtime:
                 if cfg.arm and cfg.duration and now - self.t_policy >= cfg.duration and self.ending is None:
                     self.completed = True
                     self.latch(f"--duration {cfg.duration:g} s of policy done")
-                tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
-                if tilt > cfg.fall_tilt:
-                    self.latch(f"fall: tilt {tilt:.2f} rad > {cfg.fall_tilt:g}")
                 sent_policy = True
             else:
                 sent_policy = False
@@ -493,6 +498,29 @@ class Runtime:
             if wait > 0:
                 time.sleep(wait)
 
+    def _watch(self, rec: np.ndarray) -> None:
+        """Each new LowState, in every state: the robot's health report (`health.alarm`), and in the states
+        that send stiff frames a fall (tilt > fall_tilt); either latches damping with its reason."""
+        why = health.alarm(rec)
+        if why is None and self.state in STIFF:
+            tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
+            if tilt > self.cfg.fall_tilt:
+                why = f"fall: tilt {tilt:.2f} rad > {self.cfg.fall_tilt:g} in {self.state}"
+        if why is not None:
+            self.latch(why)
+
+    def _arm(self, rec: np.ndarray, why: str) -> None:
+        """damping -> ramp, only on an upright, still robot (`health.arm_refusal`): refused, --arm latches
+        damping and ends the run; the remote's start is ignored with the reason printed once."""
+        refusal = health.arm_refusal(rec, safety.tilt(gravity_of(rec["imu_state"]["quaternion"])))
+        if refusal is None:
+            self.enter("ramp", why)
+        elif self.cfg.arm:
+            self.latch(f"refusing to arm: {refusal}")
+        elif refusal != getattr(self, "_refused", None):
+            self._refused = refusal
+            self.echo(f"start ignored: {refusal}")
+
     def _transitions(self, rec: np.ndarray, now: float) -> str | None:
         """Move the state machine on; a reason to end the run, or None."""
         cfg, s, dt = self.cfg, self.state, now - getattr(self, "t_state", now)
@@ -500,7 +528,7 @@ class Runtime:
             if self.latched:
                 return None
             if s == "damping" and dt >= cfg.damping_s:
-                self.enter("ramp", "--arm: damping done")
+                self._arm(rec, "--arm: damping done")
             elif s == "ramp" and dt >= cfg.ramp_s:
                 self.enter("hold", "--arm: at the default pose")
             elif s == "hold" and dt >= cfg.hold_s:
@@ -515,7 +543,7 @@ class Runtime:
         if "B" in pressed:
             self.latch("B pressed")
         elif s == "damping" and "start" in pressed:
-            self.enter("ramp", "start pressed")
+            self._arm(rec, "start pressed")
         elif s == "ramp" and dt >= cfg.ramp_s:
             self.enter("hold", "at the default pose")
         elif s == "hold" and "A" in pressed:
@@ -559,3 +587,37 @@ def run(cfg: DeployConfig, echo=print) -> dict:
     )
     sys.stdout.flush()
     return out
+
+
+def _no_state(states, cfg: DeployConfig) -> str:
+    """Why no LowState came, in one line: a writer of rt/lowstate that discovery saw but could not match
+    (its types are not the G1's as Cyclone DDS 0.10 declares them), else none at all; both name the DDS
+    versions."""
+    from cmr_deploy.real.dds import ROBOT_DDS, dds_version
+
+    where = f"interface {cfg.interface}, domain {cfg.domain}"
+    foreign = states.unmatched()
+    if foreign:
+        return (f"a writer of rt/lowstate on {where} does not match (type {foreign[0]}, other type information "
+                f"than the G1's): cmr-deploy runs {dds_version()} with the G1's types as {ROBOT_DDS} declares "
+                "them; a peer whose types differ (unitree_sdk2py on Cyclone 0.11 or later writes uint8 as TK_UINT8) "
+                "cannot be matched")  # fmt: skip
+    return (f"no LowState from a robot on {where} within {cfg.wait_s:g} s (is the robot on, the interface right, "
+            f"the domain its? cmr-deploy runs {dds_version()}; the G1 runs {ROBOT_DDS})")  # fmt: skip
+
+
+def _unsigned(frames: list[tuple[int, int, int]], cfg: DeployConfig) -> str:
+    """What arrived instead of a robot's LowState, in one line: frames whose CRC is wrong, how many were
+    unsigned (CRC 0), with the tick stuck and mode_machine 0, as unitree_mujoco's bridge sends them."""
+    n = len(frames)
+    zero_crc = sum(c == 0 for c, _, _ in frames)
+    ticks = {t for _, t, _ in frames}
+    machines = sorted({m for _, _, m in frames})
+    what = (f"{n} LowState on interface {cfg.interface}, domain {cfg.domain} within {cfg.wait_s:g} s, none with a "
+            f"valid CRC ({zero_crc} with CRC 0; tick {'stuck at ' + str(min(ticks)) if len(ticks) == 1 else 'moving'}; "
+            f"mode_machine {', '.join(map(str, machines))})")  # fmt: skip
+    if zero_crc == n and ticks == {0} and machines == [0]:
+        return (what + ": a simulator that does not sign its frames (unitree_mujoco's bridge sends CRC 0, tick 0 "
+                "and mode_machine 0), not a robot; cmr-deploy drives only a robot whose LowState is signed and "
+                "ticking (rehearse with cmr-robot-sim)")  # fmt: skip
+    return what + ": corrupted or foreign frames; cmr-deploy drives only a robot whose LowState is signed"

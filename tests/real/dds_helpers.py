@@ -74,12 +74,16 @@ def read_log(path: Path) -> dict[str, list]:
 
     from mcap.reader import make_reader
 
-    out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "rt/heightmap": [], "events": []}
+    from cmr_deploy.real.log import POLICY_TOPIC, policy_step_from_cdr
+
+    out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "rt/heightmap": [], "events": [], POLICY_TOPIC: []}
     layouts = {"rt/lowstate": wire.STATE_LAYOUT, "rt/lowcmd": wire.CMD_LAYOUT, "rt/heightmap": wire.HEIGHT_MAP_LAYOUT}
     with open(path, "rb") as f:
         for _, ch, msg in make_reader(f).iter_messages():
             if ch.topic == "events":
                 out["events"].append((msg.log_time, json.loads(msg.data)))
+            elif ch.topic == POLICY_TOPIC:
+                out[POLICY_TOPIC].append((msg.log_time, policy_step_from_cdr(msg.data)))
             else:
                 out[ch.topic].append((msg.log_time, layouts[ch.topic].from_cdr(msg.data)))
     return out
@@ -154,10 +158,12 @@ def shared_bus(dom: int):
 
 
 class WireListener:
-    """A listener of the test's own on a topic: Cyclone DDS with the vendor's IDL type, every sample kept
-    (KEEP_ALL), taken as the bytes on the wire with the time they were taken, decoded afterwards by the
-    vendor's own deserializer (`frames()`), whose CRC the vendor's CRC class checks. It shares nothing
-    with the runtime's reader, decoder or log."""
+    """A listener of the test's own on a topic: Cyclone DDS, every sample kept (KEEP_ALL), taken as the
+    bytes on the wire with the time they were taken, decoded afterwards by the vendor's own deserializer
+    (`frames()`), whose CRC the vendor's CRC class checks. It shares nothing with the runtime's reader,
+    decoder or log; its topic is registered with the G1's types as the robot declares them
+    (`cmr_deploy.real.idl`: under Cyclone 11 the vendor's own classes carry other type information, which
+    no peer of another process matches; tests/real/test_dds_versions.py)."""
 
     def __init__(self, dom: int, topic: str = wire.CMD_TOPIC):
         import threading
@@ -168,9 +174,12 @@ class WireListener:
         from cyclonedds.topic import Topic
         from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
 
-        self.type = LowCmd_ if topic == wire.CMD_TOPIC else LowState_
+        from cmr_deploy.real import idl
+
+        self.type = LowCmd_ if topic == wire.CMD_TOPIC else LowState_  # the vendor's decoder
+        registered = idl.LowCmd_ if topic == wire.CMD_TOPIC else idl.LowState_
         self._dp = shared_bus(dom).participant
-        self._r = DataReader(self._dp, Topic(self._dp, topic, self.type), qos=Qos(Policy.History.KeepAll))
+        self._r = DataReader(self._dp, Topic(self._dp, topic, registered), qos=Qos(Policy.History.KeepAll))
         self._take, self._ref = ddspy_take, self._r._ref
         self.raw: list[tuple[int, bytes]] = []
         self._run = True
