@@ -68,6 +68,26 @@ def test_the_battery_names_every_axis_it_requires_and_quick_is_a_subset():
     assert Plan.quick().cap < Plan().cap
 
 
+def test_a_run_s_first_seconds_are_checks_and_a_drifting_stand_fails_its_episode():
+    """Standing, stopping, turning and command steps are checks in every battery; a standing episode fails by
+    falling or by drifting more than STAND_DRIFT m/s (net displacement / length), the others by falling."""
+    from cmr_deploy.study.verdict.battery import QUICK_START, STAND_DRIFT, START_MODES
+    from cmr_deploy.study.verdict.run import failed, level_of
+
+    for b, modes in ((battery(), START_MODES), (battery(quick=True), QUICK_START)):
+        start = [c for c in b if c.kind == "start"]
+        assert [c.settings[0].mode for c in start] == list(modes)
+        assert all(c.settings[0].duration >= 20 and c.settings[0].terrain == "flat" for c in start)
+    still = {"fall_rate": 0.0, "success": 0.0, "distance": 0.5, "episode_length": 20.0}  # 0.025 m/s
+    drifting = dict(still, distance=20.0 * (STAND_DRIFT + 0.01))
+    fallen = dict(still, fall_rate=1.0)
+    assert not failed(still, "start", "stand")
+    assert failed(drifting, "start", "stand") and failed(fallen, "start", "stand")
+    assert not failed(drifting, "start", "stop") and failed(fallen, "start", "turn")
+    rows = [dict(r, tracking_error_lin=0.1) for r in (still, drifting, fallen)]
+    assert level_of(rows, "start", "stand").falls == 2 and level_of(rows, "start", "steps").falls == 1
+
+
 def _verdict(levels: dict[float, tuple[int, list[float]]], passes_to, fails_from) -> dict:
     rows = [{"level": v, "decision": "pass", "episodes": len(t), "falls": k, "failures": k,
              "tracking_error_lin": sum(t) / len(t),
@@ -103,7 +123,11 @@ def test_a_smoke_run_writes_the_whole_report(tmp_path):
     assert v["schema"] == "cmr-verdict/1" and v["provenance"]["smoke"] and v["provenance"]["versions"]["mujoco"]
     assert v["summary"]["checks"] == len(v["checks"]) == sum(v["summary"][k] for k in ("pass", "fail", "not decided"))
     assert {"action_latency_ms (high)", "kp_scale (low)", "kp_scale (high)"} <= {c["name"] for c in v["checks"]}
+    start = {c["name"]: c for c in v["checks"] if c["kind"] == "start"}
+    assert set(start) == {"start: stand", "start: stop"}  # --quick's
+    assert start["start: stand"]["levels"][0]["drift"] is not None
     page = (out / "verdict.html").read_text()
+    assert "start: stand" in page and "drift" in page
     assert page.index("pass,") < page.index("<table") and (out / "margins.png").stat().st_size > 1000
     if v["summary"]["fail"]:
         assert (out / "worst.rrd").stat().st_size > 0 and len(v["recordings"]) == v["summary"]["fail"]

@@ -42,7 +42,7 @@ def test_the_quick_battery_judges_a_shipped_export_and_flags_a_degraded_copy(tmp
     assert r.returncode == 0, r.stderr
     v = json.loads((good / "verdict.json").read_text())
     assert not v["budget_spent"] and v["wall_s"] <= 1.2 * 120, v["wall_s"]
-    assert v["summary"]["checks"] == 19
+    assert v["summary"]["checks"] == 21  # 19, and standing and stopping (issue #53)
     lat = next(c for c in v["checks"] if c["name"] == "action_latency_ms (high)")
     assert lat["verdict"] == "pass" and lat["margin"]["passes_to"] >= 20
 

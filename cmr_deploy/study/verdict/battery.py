@@ -8,7 +8,12 @@ Checks (each a grid of levels ordered away from the nominal, and the level it is
 - axis: each reality-gap axis (sim.perturb) on flat under noise I, each side of neutral searched
   outward, required at a level a G1 plausibly shows (`REQUIRED`: a DDS hop and a motor loop of latency,
   gains within 20 %, a degree of IMU attitude, ...), against the unperturbed run;
-- model: the unperturbed run on a second robot model (`--second-robot`), against the project's model.
+- model: the unperturbed run on a second robot model (`--second-robot`), against the project's model;
+- start: a robot run's first and last seconds on flat ground under noise I (20 s episodes): standing at a
+  zero command from the spawn pose (an episode fails by falling or by drifting more than STAND_DRIFT m/s:
+  the base's net planar displacement over the episode / its length; joint power reported), stopping
+  from the range's fastest forward command, turning in place both ways, and command steps (zero and a
+  draw in turn); each fails an episode that falls.
 """
 
 from __future__ import annotations
@@ -24,6 +29,10 @@ FORWARD_TERRAINS = ("stairs_up", "stairs_down", "stepping_stones", "balance_beam
 DIFFICULTIES = tuple(round(0.1 * k, 1) for k in range(11))
 PUSH_INTERVAL_S = 2.0  # s between pushes on the push_mps axis
 FORWARD_DURATION = 20.0  # s per traverse: 4 m of course at 0.5 m/s with room to spare
+START_MODES = ("stand", "stop", "turn", "steps")  # cmr-sim2sim's --commands of a run's first and last seconds
+QUICK_START = ("stand", "stop")
+START_DURATION = 20.0  # s per episode: at least 20 s of standing, as a robot stands after arming
+STAND_DRIFT = 0.05  # m/s: the most net drift of the base a standing episode may show
 
 # axis -> (levels below neutral, levels above), each ordered away from neutral; the required level of each side
 AXES: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
@@ -86,7 +95,7 @@ class Check:
     """One verdict: a grid of levels (ordered away from nominal), the level required, and its reference."""
 
     name: str
-    kind: str  # tracking | forward | axis | model
+    kind: str  # tracking | forward | axis | model | start
     axis: str  # what the levels are: a perturbation axis, "difficulty", "noise" or "robot model"
     levels: tuple = ()
     required: object = None
@@ -127,6 +136,9 @@ def battery(quick: bool = False, second_robot: bool = False, axes: tuple[str, ..
         for side, levels, req in zip(("low", "high"), AXES[axis], REQUIRED[axis]):
             if levels:
                 checks.append(_axis(axis, side, levels, req, base))
+    for m in QUICK_START if quick else START_MODES:
+        s = replace(base, mode=m, duration=START_DURATION)
+        checks.append(Check(f"start: {m}", "start", "commands", (m,), m, (s,)))
     if second_robot:
         s = replace(base, second_robot=True)
         checks.append(Check("second robot model", "model", "robot model", ("second",), "second", (s,), base))

@@ -99,8 +99,10 @@ def _at_required(c: dict) -> str:
     x = next((x for x in c["levels"] if x["level"] == c["required"]), None)
     if x is None:
         return "not run"
-    what = "failed traverses" if c["kind"] == "forward" else "falls"
+    what = {"forward": "failed traverses", "start": "failed episodes"}.get(c["kind"], "falls")
     out = f"{what} {x['failures']}/{x['episodes']}, tracking {x['tracking_error_lin']:.3f} m/s"
+    if c["kind"] == "start":  # the first seconds of a run: the base's drift and the joints' power too
+        out += f", drift {x['drift']:.3f} m/s, joint power {x['joint_power']:.1f} W"
     r = c.get("reference_stats")
     return out + (f" (reference {r['tracking_error_lin']:.3f}, falls {r['falls']}/{r['episodes']})" if r else "")
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study import campaign
 from cmr_deploy.study.verdict import rule
-from cmr_deploy.study.verdict.battery import Check, Plan, Setting
+from cmr_deploy.study.verdict.battery import STAND_DRIFT, Check, Plan, Setting
 from cmr_deploy.study.verdict.search import Search
 
 
@@ -63,12 +63,22 @@ class Runner:
             self.rows.setdefault(s, []).append(r)
 
 
-def level_of(rows: list[dict], forward: bool = False) -> rule.Level:
-    """A forward traverse fails an episode that falls or does not reach the goal; other checks, a fall."""
-    if forward:
-        return rule.Level(sum(1 for r in rows if r["fall_rate"] or not r["success"]),
-                          tuple(float(r["tracking_error_lin"]) for r in rows))  # fmt: skip
-    return rule.of_rows(rows)
+def failed(r: dict, kind: str, mode: str = "") -> bool:
+    """An episode's failure: a fall; a forward traverse also by missing the goal, a standing episode also by
+    drifting more than STAND_DRIFT (net planar displacement / episode length, m/s)."""
+    if r["fall_rate"]:
+        return True
+    if kind == "forward":
+        return not r["success"]
+    if kind == "start" and mode == "stand":
+        return r["distance"] / max(r["episode_length"], 1e-9) > STAND_DRIFT  # m/s of net drift
+    return False
+
+
+def level_of(rows: list[dict], kind: str = "tracking", mode: str = "") -> rule.Level:
+    """The failures of a level's episodes (`failed`) and their tracking errors."""
+    fails = sum(1 for r in rows if failed(r, kind, mode))
+    return rule.Level(fails, tuple(float(r["tracking_error_lin"]) for r in rows))
 
 
 def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dict:
@@ -89,7 +99,7 @@ def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dic
             while (k := se.next()) is not None:
                 s = c.settings[k]
                 rows = runner.rows.get(s, [])
-                d = rule.decide(level_of(rows, c.kind == "forward"), ref, plan.alpha) if rows else None
+                d = rule.decide(level_of(rows, c.kind, s.mode), ref, plan.alpha) if rows else None
                 if d is None:
                     want[s] = max(want.get(s, 0), plan.batch)
                     break
@@ -115,11 +125,13 @@ def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dic
             "budget_spent": spent}  # fmt: skip
 
 
-def _stats(rows: list[dict], forward: bool = False) -> dict:
-    lv = level_of(rows, forward)
+def _stats(rows: list[dict], kind: str = "tracking", mode: str = "") -> dict:
+    lv = level_of(rows, kind, mode)
+    drift = [r["distance"] / max(r["episode_length"], 1e-9) for r in rows]  # m/s of net planar drift
     return {"episodes": lv.n, "failures": lv.falls, "falls": sum(1 for r in rows if r["fall_rate"]),
             "tracking_error_lin": lv.track_mean, "tracking_se": lv.track_se if lv.n > 1 else None,
-            "joint_power": _mean(rows, "joint_power"), "success": _mean(rows, "success")}  # fmt: skip
+            "joint_power": _mean(rows, "joint_power"), "success": _mean(rows, "success"),
+            "drift": sum(drift) / len(drift) if drift else None}  # fmt: skip
 
 
 def _mean(rows: list[dict], k: str) -> float | None:
@@ -131,10 +143,12 @@ def _result(c: Check, se: Search, runner: Runner) -> dict:
     for k, v in enumerate(c.levels):
         rows = runner.rows.get(c.settings[k])
         if rows:
-            levels.append({"level": v, "decision": se.decided.get(k, rule.OPEN), **_stats(rows, c.kind == "forward"),
+            levels.append({"level": v, "decision": se.decided.get(k, rule.OPEN),
+                           **_stats(rows, c.kind, c.settings[k].mode),
                            "episode_rows": [{"episode": r["episode"], "fell": bool(r["fall_rate"]),
                                              "tracking_error_lin": r["tracking_error_lin"],
-                                             "episode_length": r["episode_length"], "success": r["success"]}
+                                             "episode_length": r["episode_length"], "success": r["success"],
+                                             "failed": failed(r, c.kind, c.settings[k].mode)}
                                             for r in rows]})  # fmt: skip
     lo, hi = se.margin()
     out = {"name": c.name, "kind": c.kind, "axis": c.axis, "side": c.side, "required": c.required,

@@ -191,7 +191,7 @@ def _worst(c: dict) -> tuple[object, dict] | None:
     lv = next((x for x in c["levels"] if x["level"] == c["required"]), None)
     if lv is None or not lv["episode_rows"]:
         return None
-    fell = [r for r in lv["episode_rows"] if r["fell"] or (c["kind"] == "forward" and not r["success"])]
+    fell = [r for r in lv["episode_rows"] if r.get("failed", r["fell"])]
     if fell:
         return lv["level"], min(fell, key=lambda r: r["episode_length"])
     return lv["level"], max(lv["episode_rows"], key=lambda r: r["tracking_error_lin"])
@@ -213,7 +213,8 @@ def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: d
             level, row = w
             chk = by_name[c["name"]]
             jobs.append(runner.job(chk.settings[chk.levels.index(level)], row["episode"]))
-            why = "fell" if row["fell"] else "did not reach the goal" if c["kind"] == "forward" else "largest error"
+            why = ("fell" if row["fell"] else "did not reach the goal" if c["kind"] == "forward"
+                   else "drifted" if row.get("failed") else "largest error")  # fmt: skip
             recs.append({"tab": f"episodes/{len(recs):03d}", "check": c["name"], "episode": row["episode"], "why": why})
         if jobs:
             record_campaign(jobs, tmp / "worst.rrd", workers=runner.plan.workers)
