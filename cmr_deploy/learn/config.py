@@ -95,6 +95,10 @@ class TrainConfig:
     # student meet the states the teacher recovers from); {} = none
     perturb: dict[str, float] = field(default_factory=dict)
     train_alpha_percept: float = 1.0
+    # each 4 s command draw is the zero command with this probability (standing at rest, stopping, starting)
+    stand_share: float = option(
+        0.0, "DAgger: the share of command draws that are the zero command (standing still).", lo=0.0, hi=1.0
+    )
     # Proprioceptive training noise: each episode draws alpha_proprio ~ U(0, this). 0 (the default) is
     # the paper's setting (perception only); the shipped CMR was fine-tuned with 2 (see checkpoints/README.md).
     train_alpha_proprio_max: float = option(

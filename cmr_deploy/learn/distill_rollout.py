@@ -37,6 +37,7 @@ class DistillGroup:
         self.student_c, self.terrain, self.n = student_c, terrain, n
         self.difficulties = (cfg.min_difficulty, cfg.max_difficulty)  # each patch's difficulty ~ U(min, max)
         self.proprio_max = cfg.train_alpha_proprio_max
+        self.stand_share = cfg.stand_share
         self.noise = NoiseConfig(
             alpha_proprio=1.0 if self.proprio_max > 0 else 0.0,
             alpha_percept=cfg.train_alpha_percept,
@@ -76,7 +77,9 @@ class DistillGroup:
             self.env.perturb_episode(i, self.rng_p[i])
         self.teacher_obs.reset(i)
         self.twin.reset(i)
-        self.cmds[i] = sample_schedule(self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges())
+        self.cmds[i] = sample_schedule(
+            self.rng, self.n_steps, int(round(4.0 / self.env.dt)), CommandRanges(), self.stand_share
+        )
         self.t[i] = 0
 
     def command(self) -> np.ndarray:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.portable import portable_infos
 from cmr_deploy.learn import runner, workers
@@ -245,6 +246,14 @@ def train(cfg: TrainConfig, resume: bool = False, echo=print) -> dict:
     return run.finish(it + 1)
 
 
+def _as_contract(d) -> dict | None:
+    """A checkpoint's recorded contract as today's `to_dict` writes it (None when it is unreadable)."""
+    try:
+        return contract_mod.from_dict(d).to_dict()
+    except (CmrError, TypeError, KeyError, ValueError):
+        return None
+
+
 def _load_init(model: ActorCritic, path: str, student_c) -> dict:
     """Copy the weights of a checkpoint of the same method and contract into `model` (fine-tuning);
     returns the checkpoint's infos."""
@@ -255,7 +264,8 @@ def _load_init(model: ActorCritic, path: str, student_c) -> dict:
     found = (cmr.get("arch") or {}).get("method")
     if found != model.cfg.method:
         raise CmrError(f"--init {path}: method '{found}', expected '{model.cfg.method}'")
-    if cmr.get("contract") != student_c.to_dict():
+    # compared as contracts: a checkpoint written before a field existed lacks its key (the field's default)
+    if _as_contract(cmr.get("contract")) != student_c.to_dict():
         raise CmrError(f"--init {path}: trained on another observation contract than this student's")
     state = st["model_state_dict"]
     arch = cmr.get("arch") or {}

@@ -66,11 +66,12 @@ class Check:
                 f"(+- {self.tolerance:.3g})")  # fmt: skip
 
 
-def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES) -> dict[str, dict]:
-    """{terrain: {"n": episodes, "falls": count, metric: {"mean", "std"}}} of the fixed evaluation."""
+def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES, seed: int = 0) -> dict[str, dict]:
+    """{terrain: {"n": episodes, "falls": count, metric: {"mean", "std"}}} of the fixed evaluation (seed 0:
+    the baselines'; another seed, the same evaluation on other episodes)."""
     out = {}
     for terrain in TERRAINS:
-        cfg = RunConfig(episodes=episodes, duration=DURATION, seed=0, terrain=terrain, difficulty=0.5,
+        cfg = RunConfig(episodes=episodes, duration=DURATION, seed=seed, terrain=terrain, difficulty=0.5,
                         noise=NoiseConfig.from_case("I"))  # fmt: skip
         res = evaluate(policy, cfg)
         falls = sum(e["failure"] is not None for e in res["episodes"])

@@ -112,6 +112,25 @@ def test_init_copies_the_weights_and_refuses_another_method(tmp_path):
         _load_init(b, str(tmp_path / "a.pt"), other)
 
 
+def test_init_reads_a_checkpoint_written_before_a_contract_field_existed(tmp_path):
+    """A checkpoint whose recorded contract lacks keys added later (commands, action_offset: None by default)
+    fine-tunes as the same contract, as the shipped students' do (cmr-train --init refused them)."""
+    import torch
+
+    from cmr_deploy.learn.distill_runner import _load_init
+    from cmr_deploy.learn.nn import checkpoint
+
+    a, student = _student("cmr")
+    checkpoint.save(tmp_path / "a.pt", a, student, None, 1, {})
+    st = torch.load(tmp_path / "a.pt", weights_only=False)
+    for key in ("commands", "action_offset"):
+        assert st["cmr"]["contract"].pop(key) is None
+    torch.save(st, tmp_path / "old.pt")
+    b, _ = _student("cmr")
+    _load_init(b, str(tmp_path / "old.pt"), student)
+    assert all(torch.equal(va, vb) for va, vb in zip(a.state_dict().values(), b.state_dict().values()))
+
+
 def test_proprioceptive_training_noise_is_drawn_per_episode():
     from cmr_deploy.core import contract as C
     from cmr_deploy.learn.config import DEFAULT_TEACHER_CONTRACT, TrainConfig
