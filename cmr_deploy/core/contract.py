@@ -15,7 +15,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10 (the robot's computer): the same parser as tomli
+    import tomli as tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any

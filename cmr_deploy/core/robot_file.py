@@ -6,8 +6,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import mujoco
-
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.paths import PACKAGE, REPO
 
@@ -22,8 +20,12 @@ ROBOTS_DIR = _shipped("robots", "robots/g1_mjcf", "g1_29dof.xml")  # the project
 DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
 
 
-def load_spec(path: str | Path) -> mujoco.MjSpec:
+def load_spec(path: str | Path) -> mujoco.MjSpec:  # noqa: F821 - MuJoCo imported here, not by the runtime
     """Parse an MJCF file into an MjSpec; a one-line CmrError if it is missing or malformed."""
+    try:
+        import mujoco
+    except ImportError:
+        raise CmrError(f"robot file {path}: reading an MJCF needs MuJoCo (pip install mujoco)") from None
     path = Path(path)
     if path.is_dir():
         raise CmrError(f"robot file {path}: is a folder, expected an MJCF (.xml) file")
@@ -35,7 +37,7 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
         raise CmrError(f"robot file {path}: {one_line(e)}") from None
 
 
-def compile_robot(path: str | Path | None = None) -> mujoco.MjModel:
+def compile_robot(path: str | Path | None = None) -> mujoco.MjModel:  # noqa: F821
     """The robot file (the project's G1 when None) compiled: joint ranges and effort limits by name."""
     return load_spec(Path(path) if path else DEFAULT_ROBOT).compile()
 

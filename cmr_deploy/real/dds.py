@@ -138,7 +138,6 @@ class Reader:
     or, with `depth` > 1, every sample as its bytes (`take_all`: the log's)."""
 
     def __init__(self, bus: Bus, topic: str, depth: int = 1):
-        from cyclonedds._clayer import ddspy_take
         from cyclonedds.qos import Policy, Qos
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
@@ -148,14 +147,14 @@ class Reader:
         self._r = DataReader(bus.participant, Topic(bus.participant, topic, idl_type),
                              qos=Qos(Policy.History.KeepLast(depth)))  # fmt: skip
         self.depth = depth
-        self._take, self._ref = ddspy_take, self._r._ref
+        self._take, self._ref = _take_call(), self._r._ref
         self.data = b""
         self.malformed = 0
 
     def take(self) -> tuple[np.ndarray, float] | None:
         """(record, monotonic receipt time s) of the newest sample not yet taken, or None; its CDR bytes
         as received stay in `data` (for the log: no second serialization)."""
-        ret = self._take(self._ref, 0, 1)
+        ret = self._take(self._ref, 1)
         if isinstance(ret, int) or not ret:
             return None
         data, info = ret[-1]
@@ -171,7 +170,7 @@ class Reader:
 
     def take_all(self) -> list[bytes]:
         """The CDR bytes of every sample received since the last call, oldest first (at most `depth`)."""
-        ret = self._take(self._ref, 0, self.depth)
+        ret = self._take(self._ref, self.depth)
         if isinstance(ret, int) or not ret:
             return []
         return [data for data, info in ret if info.valid_data]
@@ -182,25 +181,48 @@ class Reader:
 
     def unmatched(self) -> list[str]:
         """Type names of the writers of this topic on the domain that did not match this reader (another
-        type, or type information this process cannot read): discovery's record, read once."""
+        type, or type information this process cannot read): discovery's record, read once (on cyclonedds
+        0.10, which names no matched writer, all of them when fewer matched than were seen)."""
         from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
 
         r = BuiltinDataReader(self._participant, BuiltinTopicDcpsPublication)
-        ours = {str(k) for k in _matched_keys(self._r)}
-        return [p.type_name for p in r.take(N=256) if p.topic_name == self.topic and str(p.key) not in ours]
+        seen = [p for p in r.take(N=256) if p.topic_name == self.topic]
+        if not hasattr(self._r, "get_matched_publications"):
+            return [p.type_name for p in seen] if len(seen) > self.writers() else []
+        ours = {str(self._r.get_matched_publication_data(h).key) for h in self._r.get_matched_publications()}
+        return [p.type_name for p in seen if str(p.key) not in ours]
 
 
 def _matched(entity, method: str) -> int:
-    """Matched endpoints of a reader or writer (cyclonedds 0.10 has no call for it: the status count)."""
+    """Matched endpoints of a reader or writer (cyclonedds 0.10's Python has no call for it: the C library's
+    matched status, its current count)."""
     if hasattr(entity, method):
         return len(getattr(entity, method)())
-    st = entity.get_publication_matched_status() if method == "get_matched_subscriptions" else (
-        entity.get_subscription_matched_status())  # fmt: skip
+    import ctypes
+
+    from cyclonedds.internal import dds_c_t, load_cyclonedds
+
+    pub = method == "get_matched_subscriptions"
+    st = dds_c_t.publication_matched_status() if pub else dds_c_t.subscription_matched_status()
+    name = "dds_get_publication_matched_status" if pub else "dds_get_subscription_matched_status"
+    getattr(load_cyclonedds(), name)(ctypes.c_int32(entity._ref), ctypes.byref(st))
     return int(st.current_count)
 
 
-def _matched_keys(reader) -> list:
-    """The keys (GUIDs) of the writers matched to a reader (none known on cyclonedds 0.10)."""
-    if not hasattr(reader, "get_matched_publications"):
-        return []
-    return [reader.get_matched_publication_data(h).key for h in reader.get_matched_publications()]
+def _take_call():
+    """cyclonedds' raw take: (reader, N) -> samples, as (reader, mask, N) on 0.11 and later, (reader, N) on 0.10."""
+    from cyclonedds._clayer import ddspy_take
+
+    if _version() >= (0, 11):
+        return lambda ref, n: ddspy_take(ref, 0, n)
+    return ddspy_take
+
+
+def _version() -> tuple[int, int]:
+    from importlib import metadata
+
+    try:
+        major, minor = metadata.version("cyclonedds").split(".")[:2]
+        return int(major), int(minor)
+    except (metadata.PackageNotFoundError, ValueError):
+        return (11, 0)

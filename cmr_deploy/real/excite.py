@@ -25,11 +25,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
+from cmr_deploy.core.robot_limits import JointLimits
 
 TICK = 0.002  # s: one frame (the runtime's writer period)
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -127,11 +127,13 @@ def build(stand: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort: np.ndarray,
     return Excitation(np.concatenate(qs), np.concatenate(kps), np.concatenate(kds), segments, index_of)
 
 
-def for_model(model: mujoco.MjModel, q_lo: np.ndarray, q_hi: np.ndarray,
-              groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:  # fmt: skip
-    """The schedule for a robot model: around the stand pose (`core.g1`) at the hold gains, each joint's
-    effort limit from the model by name, targets inside [q_lo, q_hi] (the safety layer's ranges)."""
-    jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
-    effort = np.abs(model.jnt_actfrcrange[jid]).max(axis=1)
-    effort[effort == 0] = np.inf  # no limit in the file: the amplitude bounds still hold
-    return build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), effort, q_lo, q_hi, groups)
+def for_limits(joints: JointLimits, q_lo: np.ndarray, q_hi: np.ndarray,
+               groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:  # fmt: skip
+    """The schedule for a robot: around the stand pose (`core.g1`) at the hold gains, each joint's effort
+    limit from the robot's limits, targets inside [q_lo, q_hi] (the safety layer's ranges)."""
+    return build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), joints.effort, q_lo, q_hi, groups)
+
+
+def for_model(model, q_lo: np.ndarray, q_hi: np.ndarray, groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:
+    """As for_limits, the effort limits from a compiled MuJoCo model."""
+    return for_limits(JointLimits.from_model(model), q_lo, q_hi, groups)

@@ -129,24 +129,24 @@ class Keys:
 
 class Runtime:
     def __init__(self, cfg: DeployConfig, echo=print):
-        from cmr_deploy.core.robot_file import compile_robot
+        from cmr_deploy.core.robot_limits import joint_limits
 
         self.cfg, self.echo = cfg, echo
         n = len(G1_MOTORS)
         self.default_q, self.kp, self.kd = np.zeros(n), np.array(HOLD_KP), np.array(HOLD_KD)  # core.g1's hold gains
         self._zeros = np.zeros(n)  # no velocity target, no feed-forward torque (safety.limit does not change it)
         self.contract = self.excitation = None
-        model = compile_robot(cfg.robot)  # joint ranges and effort limits, by name
+        joints = joint_limits(cfg.robot)  # joint ranges and effort limits, by name (the G1's: no MuJoCo)
         if cfg.excite is None:
             self._init_policy(cfg)
         else:
             self.default_q[:] = stand_pose()
-        self.limits = safety.Limits.from_model(model, cfg.margin, cfg.slew, TICK,
-                                               cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
+        self.limits = safety.Limits.from_joints(joints, cfg.margin, cfg.slew, TICK,
+                                                cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
         if cfg.excite is not None:
             from cmr_deploy.real import excite
 
-            self.excitation = excite.for_model(model, self.limits.q_lo, self.limits.q_hi, tuple(cfg.excite))
+            self.excitation = excite.for_limits(joints, self.limits.q_lo, self.limits.q_hi, tuple(cfg.excite))
             self.segment = -1
         self.active = "excite" if cfg.excite is not None else "policy"  # the state that hold leads to
         self.state = "waiting"

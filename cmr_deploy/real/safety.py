@@ -9,11 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
-from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.core.robot_limits import JointLimits
 
 DAMPING_KD = 8.0  # N m s/rad on every motor, kp 0: unitree_rl_gym's damping frame
 
@@ -30,16 +29,17 @@ class Limits:
     kd_max: np.ndarray
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, margin: float, slew: float, dt: float, kp_max: np.ndarray,
+    def from_joints(cls, joints: JointLimits, margin: float, slew: float, dt: float, kp_max: np.ndarray,
+                    kd_max: np.ndarray) -> Limits:  # fmt: skip
+        """The joints' ranges less the margin, the slew per frame, the gain bounds."""
+        return cls(joints.lo + margin, joints.hi - margin, slew * dt, np.asarray(kp_max, float),
+                   np.asarray(kd_max, float))  # fmt: skip
+
+    @classmethod
+    def from_model(cls, model, margin: float, slew: float, dt: float, kp_max: np.ndarray,
                    kd_max: np.ndarray) -> Limits:  # fmt: skip
-        """Ranges from the robot model's joints, bound by name (every G1 motor must be a limited hinge)."""
-        lo, hi = np.zeros(len(G1_MOTORS)), np.zeros(len(G1_MOTORS))
-        for i, name in enumerate(G1_MOTORS):
-            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if j < 0 or not model.jnt_limited[j]:
-                raise CmrError(f"robot model: joint '{name}' is missing or has no range: no safe target clip")
-            lo[i], hi[i] = model.jnt_range[j] + (margin, -margin)
-        return cls(lo, hi, slew * dt, np.asarray(kp_max, float), np.asarray(kd_max, float))
+        """As from_joints, the ranges from a compiled MuJoCo model's joints, bound by name."""
+        return cls.from_joints(JointLimits.from_model(model), margin, slew, dt, kp_max, kd_max)
 
 
 def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:

@@ -17,6 +17,7 @@ body-to-world; gyroscope rad/s in the IMU (pelvis) frame; accelerometer m/s^2 (s
 from __future__ import annotations
 
 import ctypes
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -100,20 +101,25 @@ def _crc_library():
 _LIB = _crc_library()
 
 
+_BIT_REVERSED = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))  # each byte's bits in reverse order
+
+
 def _crc_words(words: np.ndarray) -> int:
-    """Unitree's CRC32 (polynomial 0x04C11DB7, init 0xFFFFFFFF, 32-bit words MSB first, no final xor)."""
+    """Unitree's CRC32 (polynomial 0x04C11DB7, init 0xFFFFFFFF, 32-bit words MSB first, no final xor): the
+    vendor's crc32_core where its library is, else through zlib's reflected CRC-32 (same polynomial): fed
+    the words' big-endian bytes with each byte's bits reversed, from init 0xFFFFFFFF (zlib's value 0), its
+    register (zlib's result inverted) holds the vendor's CRC bit-reversed (tests/real/test_wire.py checks
+    both against the vendor's CRC class; microseconds, where the bit-by-bit loop took 3.7 ms)."""
     if _LIB is not None:
         w = np.ascontiguousarray(words, dtype="<u4")
         return int(_LIB.crc32_core(w.ctypes.data_as(ctypes.POINTER(ctypes.c_uint32)), len(w)))
-    crc = 0xFFFFFFFF  # the vendor's own Python fallback, bit by bit
-    for d in words.tolist():
-        bit = 1 << 31
-        for _ in range(32):
-            crc = ((crc << 1) & 0xFFFFFFFF) ^ (0x04C11DB7 if crc & 0x80000000 else 0)
-            if d & bit:
-                crc ^= 0x04C11DB7
-            bit >>= 1
-    return crc
+    return _crc_zlib(words)
+
+
+def _crc_zlib(words: np.ndarray) -> int:
+    """`_crc_words` without the vendor's library (its docstring says how)."""
+    reg = ~zlib.crc32(np.asarray(words, ">u4").tobytes().translate(_BIT_REVERSED), 0) & 0xFFFFFFFF
+    return int(f"{reg:032b}"[::-1], 2)
 
 
 def crc(rec: np.ndarray) -> int:

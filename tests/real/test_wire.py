@@ -79,3 +79,19 @@ def test_short_or_foreign_frames_are_refused():
     with pytest.raises(CmrError, match="little-endian"):
         wire.CMD_LAYOUT.from_cdr(b"\0\0\0\0" + bytes(2000))
     assert np.all(wire.new_cmd()["motor_cmd"]["mode"] == 0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(mm=u8, q=st.lists(f32, min_size=35, max_size=35), tau=st.lists(f32, min_size=35, max_size=35))
+def test_the_crc_without_the_vendors_library_is_the_vendors(mm, q, tau):
+    """Where the vendor's CRC library is missing (Python 3.10 installs: no unitree_sdk2py), the CRC through
+    zlib gives the vendor's CRC class's value, word for word."""
+    m = hg.unitree_hg_msg_dds__LowCmd_()
+    m.mode_machine = mm
+    rec = wire.new_cmd()
+    rec["mode_machine"] = mm
+    for i in range(35):
+        m.motor_cmd[i].q, m.motor_cmd[i].tau = q[i], tau[i]
+    rec["motor_cmd"]["q"], rec["motor_cmd"]["tau"] = q, tau
+    words = np.frombuffer(rec.tobytes(), "<u4")[:-1]
+    assert wire._crc_zlib(words) == CRC().Crc(m)

@@ -13,7 +13,10 @@ content (never by the file name):
 
 from __future__ import annotations
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10 (the robot's computer): the same parser as tomli
+    import tomli as tomllib
 from pathlib import Path
 from typing import Any
 
