@@ -55,7 +55,12 @@ from cmr_deploy.cli.common import command, one_line_errors
 @click.option(
     "--margin", default=0.05, show_default=True, type=float, help="Targets stay this far inside the ranges, rad."
 )
-@click.option("--mode-machine", type=int, help="Accept this mode_machine besides the known G1 29-DOF ones.")
+@click.option(
+    "--mode-machine",
+    type=int,
+    help="Accept this mode_machine where the vendor's table of G1 variants has none (as 29 motors, none "
+    "locked); a listed variant is always its own.",
+)
 @click.option(
     "--log",
     type=click.Path(path_type=Path),

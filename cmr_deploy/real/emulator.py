@@ -177,7 +177,11 @@ class Emulator:
     """The simulated G1 (no DDS here: `step(cmd)` -> LowState record), so tests can drive it directly."""
 
     def __init__(self, cfg: EmulatorConfig):
+        from cmr_deploy.core.g1_variants import VARIANTS
+
         self.cfg = cfg
+        v = VARIANTS.get(cfg.mode_machine)  # the variant it reports: its absent motors report zeros (their
+        self.absent = np.isin(G1_MOTORS, v.absent if v else ())  # joints stay in the model, limp: not welded)
         if cfg.perturb.locked_hold_scale > 0:  # every motor here takes its PD from LowCmd, none is locked
             raise CmrError(
                 "--perturb locked_hold_scale: the emulator locks no joints (cmr-deploy holds a policy's "
@@ -308,6 +312,9 @@ class Emulator:
         ms["dq"][:n] = d.qvel[self.dadr]
         ms["tau_est"][:n] = tau
         ms["mode"][:n] = self.cmd["motor_cmd"]["mode"][:n]
+        if self.absent.any():  # a variant without these motors reports nothing for them
+            for k in ("q", "dq", "tau_est", "mode", "temperature", "motorstate"):
+                ms[k][:n][self.absent] = 0
         if self.remote and self.started_at is not None:
             s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at)
         return wire.sign(s)

@@ -42,7 +42,6 @@ LOG_DEPTH = 256  # LowStates the log's reader holds between two drains (one each
 FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newer than the last command
 POLL = 0.0001  # s: how often to look for it
 STIFF = ("ramp", "hold", "policy", "excite")  # the states whose frames hold a pose (kp > 0)
-KNOWN_MODE_MACHINES = {5: "G1 29-DOF", 6: "G1 29-DOF (another hardware revision)"}  # as users report them
 
 
 @dataclass
@@ -154,6 +153,7 @@ class Runtime:
         self.ending: tuple[float, str] | None = None  # (monotonic deadline of the exit damping, why)
         self.completed = False  # --arm: the policy ran its whole --duration; --excite: the whole excitation
         self.log_states = None  # the log's own LowState reader (run() makes it with the log)
+        self.present = None  # the robot's motors (its variant's), once its first LowState came: None = all
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
                       "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
         self.periods: list[float] = []
@@ -399,13 +399,38 @@ class Runtime:
             time.sleep(0.001)
         raise CmrError(_unsigned(self.unsigned, cfg) if self.unsigned else _no_state(states, cfg))
 
+    def _variant(self, mm: int):
+        """The robot's variant by its mode_machine (core.g1_variants), or a one-line refusal: a deprecated or
+        unknown one (--mode-machine N accepts an unknown N as 29 motors, none locked), or one that lacks or
+        locks a joint the contract drives. From then on its absent and locked motors get kp = kd = 0."""
+        from dataclasses import replace
+
+        from cmr_deploy.core.g1_variants import DEPRECATED, VARIANTS, unknown
+
+        v = VARIANTS.get(mm)
+        if v is None and mm in DEPRECATED:
+            raise CmrError(f"mode_machine {mm}: the vendor's deprecated {DEPRECATED[mm]}: refusing to arm")
+        if v is None and mm != self.cfg.mode_machine:
+            known = ", ".join(map(str, VARIANTS))
+            raise CmrError(f"mode_machine {mm} is not in the vendor's table of G1 variants ({known}): refusing to "
+                           f"arm (--mode-machine {mm} accepts it as 29 motors, none locked)")  # fmt: skip
+        v = v or unknown(mm)
+        driven = self.contract.action_joints if self.contract else list(G1_MOTORS) if self.cfg.excite else []
+        bad = [j for j in driven if j in v.unusable()]
+        if bad:
+            how = "locks" if bad[0] in v.locked else "has no"
+            raise CmrError(f"{v.name} (mode_machine {mm}) {how} {bad[0]}, which the contract drives"
+                           f"{f' (and {len(bad) - 1} more)' if len(bad) > 1 else ''}: refusing to arm; no stiff "
+                           "frame was sent")  # fmt: skip
+        self.limits = replace(self.limits, off=v.off_mask())
+        self.present = ~np.isin(G1_MOTORS, v.absent)  # the motors whose report is read (health, stillness)
+        self.echo(f"robot: {v.name}, mode_machine {mm}"
+                  + (f"; kp = kd = 0 on {len(v.unusable())} absent or locked motors" if v.unusable() else ""))
+        return v
+
     def _self_check(self, rec: np.ndarray) -> None:
-        """Refuse to arm with a one-line reason: a foreign mode_machine, gravity with the wrong sign."""
-        mm = int(rec["mode_machine"])
-        if mm not in KNOWN_MODE_MACHINES and mm != self.cfg.mode_machine:
-            known = ", ".join(map(str, KNOWN_MODE_MACHINES))
-            raise CmrError(f"mode_machine {mm} is not a known G1 29-DOF's ({known}): refusing to arm for a robot "
-                           "this contract does not fit (--mode-machine N accepts one)")  # fmt: skip
+        """Refuse to arm with a one-line reason: a variant the contract does not fit, gravity with the wrong sign."""
+        self.variant = self._variant(int(rec["mode_machine"]))
         g = gravity_of(rec["imu_state"]["quaternion"])
         if not np.isfinite(g).all() or abs(np.linalg.norm(g) - 1.0) > 1e-3 or g[2] > 0.0:
             raise CmrError(f"first LowState: projected gravity {np.round(g, 3).tolist()} points up or is not unit "
@@ -501,7 +526,7 @@ class Runtime:
     def _watch(self, rec: np.ndarray) -> None:
         """Each new LowState, in every state: the robot's health report (`health.alarm`), and in the states
         that send stiff frames a fall (tilt > fall_tilt); either latches damping with its reason."""
-        why = health.alarm(rec)
+        why = health.alarm(rec, self.present)
         if why is None and self.state in STIFF:
             tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
             if tilt > self.cfg.fall_tilt:
@@ -512,7 +537,7 @@ class Runtime:
     def _arm(self, rec: np.ndarray, why: str) -> None:
         """damping -> ramp, only on an upright, still robot (`health.arm_refusal`): refused, --arm latches
         damping and ends the run; the remote's start is ignored with the reason printed once."""
-        refusal = health.arm_refusal(rec, safety.tilt(gravity_of(rec["imu_state"]["quaternion"])))
+        refusal = health.arm_refusal(rec, safety.tilt(gravity_of(rec["imu_state"]["quaternion"])), self.present)
         if refusal is None:
             self.enter("ramp", why)
         elif self.cfg.arm:

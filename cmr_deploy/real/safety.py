@@ -27,6 +27,7 @@ class Limits:
     max_step: float  # rad per frame (slew rate x dt)
     kp_max: np.ndarray
     kd_max: np.ndarray
+    off: np.ndarray | None = None  # motors the robot lacks or locks (core.g1_variants): kp = kd = 0 always
 
     @classmethod
     def from_joints(cls, joints: JointLimits, margin: float, slew: float, dt: float, kp_max: np.ndarray,
@@ -53,14 +54,22 @@ def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits) 
     [0, max] (a motor with kp 0 only damps: its kd up to DAMPING_KD whatever the bound, so that a
     damping frame leaves with the damping it states), no feed-forward torque and no velocity target."""
     if not all(np.isfinite(v).all() for v in frame.values()):
-        return damping(len(lim.q_lo)), True
+        return _off(damping(len(lim.q_lo)), lim), True
     q = np.clip(frame["q"], lim.q_lo, lim.q_hi)
     if last_q is not None:
         q = np.clip(q, last_q - lim.max_step, last_q + lim.max_step)
     kp = np.clip(frame["kp"], 0.0, lim.kp_max)
     kd_max = np.where(kp == 0.0, np.maximum(lim.kd_max, DAMPING_KD), lim.kd_max)
     out = {"q": q, "dq": np.zeros_like(q), "kp": kp, "kd": np.clip(frame["kd"], 0.0, kd_max), "tau": np.zeros_like(q)}
-    return out, False
+    return _off(out, lim), False
+
+
+def _off(frame: dict[str, np.ndarray], lim: Limits) -> dict[str, np.ndarray]:
+    """kp = kd = 0 on the motors the robot lacks or locks, whatever the frame (damping included)."""
+    if lim.off is not None and lim.off.any():
+        frame["kp"] = np.where(lim.off, 0.0, frame["kp"])
+        frame["kd"] = np.where(lim.off, 0.0, frame["kd"])
+    return frame
 
 
 def tilt(gravity: np.ndarray) -> float:

@@ -33,7 +33,7 @@ def test_checkpoint_infos_hold_no_machine_paths():
     torch = pytest.importorskip("torch")
     from cmr_deploy.core.portable import absolute_paths
 
-    ckpts = [p for p in tracked("checkpoints/*.pt")]
+    ckpts = [p for p in tracked("checkpoints/*.pt", "checkpoints/*/*.pt")]
     assert ckpts
     for p in ckpts:
         infos = torch.load(p, map_location="cpu", weights_only=True)["infos"]

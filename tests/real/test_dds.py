@@ -69,7 +69,7 @@ def test_runtime_speaks_the_wire(tmp_path):
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     d = domain()
-    p = emulator(d, "--mode-machine", 6, duration=20)
+    p = emulator(d, "--mode-machine", 15, duration=20)  # a 29-DOF variant other than 5: mode_machine copied
     log = tmp_path / "run.mcap"
     try:
         r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
@@ -83,7 +83,7 @@ def test_runtime_speaks_the_wire(tmp_path):
     assert len(cmds) > 500 and len(rec["rt/lowstate"]) > 500
     for c in cmds[::50]:
         vendor = LowCmd_.deserialize(wire.CMD_LAYOUT.to_cdr(c))  # the vendor's type reads our bytes
-        assert vendor.crc == CRC().Crc(vendor) and vendor.mode_machine == 6
+        assert vendor.crc == CRC().Crc(vendor) and vendor.mode_machine == 15
         assert all(m.mode == 1 for m in vendor.motor_cmd[: len(G1_MOTORS)])
     events = [e["state"] for _, e in rec["events"]]
     assert events == ["damping", "ramp", "hold", "policy", "damping"]
@@ -142,12 +142,12 @@ def test_no_robot_on_the_domain():
 def test_wrong_interface_and_foreign_mode_machine(tmp_path):
     one_line(deploy(domain(), "--policy", CMR, "--height-map", "flat", "--interface", "nope0"), "--interface nope0")
     d = domain()
-    p = emulator(d, "--mode-machine", 9, duration=10)
+    p = emulator(d, "--mode-machine", 77, duration=10)
     try:
         r = deploy(d, "--policy", CMR, "--height-map", "flat", "--arm", "--log", tmp_path / "x.mcap")
     finally:
         stop(p)
-    one_line(r, "mode_machine 9")
+    one_line(r, "mode_machine 77 is not in the vendor's table")
 
 
 def test_a_contract_that_does_not_fit(tmp_path):
