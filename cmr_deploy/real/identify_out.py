@@ -22,13 +22,14 @@ WIRE_AXES = ("action_latency_ms", "kp_scale", "kd_scale", "orientation_bias_rad"
 
 
 def check_log(log: RunLogData, mode_machine: int | None) -> None:
-    """A G1 29-DOF's log: its mode_machine one cmr-deploy knows (or --mode-machine), its commands enabling the
-    29 motors and no others; one line otherwise."""
-    from cmr_deploy.real.runtime import KNOWN_MODE_MACHINES
+    """A G1 29-DOF's log: its mode_machine a 29-DOF variant with nothing locked (core.g1_variants; or
+    --mode-machine), its commands enabling the 29 motors and no others; one line otherwise."""
+    from cmr_deploy.core.g1_variants import VARIANTS
 
     where = f"log {log.path.name}"
     found = sorted(set(log.states["mode_machine"].tolist()))
-    ok = set(KNOWN_MODE_MACHINES) | ({mode_machine} if mode_machine is not None else set())
+    full = {mm for mm, v in VARIANTS.items() if not v.unusable()}  # every motor there and free: the fit's model
+    ok = full | ({mode_machine} if mode_machine is not None else set())
     if not set(found) <= ok:
         raise CmrError(f"{where}: mode_machine {found[-1] if found else '?'} is not a G1 29-DOF's "
                        f"({', '.join(map(str, sorted(ok)))}; --mode-machine N accepts another)")  # fmt: skip
