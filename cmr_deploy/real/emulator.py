@@ -194,6 +194,9 @@ class Emulator:
         act = env.robot.act_idx
         m.actuator_gainprm[act, 0] = 1.0  # torque motors: tau = ctrl, clamped to the actuator's force range
         m.actuator_biasprm[act, :3] = 0.0
+        # motor_law's damping is the actuators' velocity bias, implicit only under implicitfast (a robot file
+        # that sets no integrator gets MuJoCo's Euler, which would apply it explicitly: the wrists chatter)
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         self.act, self.qadr, self.dadr = act, env.robot.qpos_idx, env.robot.dof_idx
         lim = m.actuator_forcerange[act]
         self.effort = np.where(m.actuator_forcelimited[act].astype(bool), np.abs(lim).min(axis=1), np.inf)
