@@ -208,13 +208,13 @@ def signalled(dom: int, emu, args: tuple, log, wait: str, sig: int, then_s: floa
     return rc, err, cmds
 
 
-def assert_latched_in_policy(cmds: WireListener, log, why: str, bound_ms: float) -> None:
-    """The latch with `why` came in the policy state; from it on, every frame on the wire is damping, the
-    first within `bound_ms` of the last stiff one, for the exit's damping second."""
+def assert_latched_in_policy(cmds: WireListener, log, why: str, bound_ms: float, states=("policy",)) -> None:
+    """The latch with `why` came in the policy state (or one of `states`); from it on, every frame on the wire
+    is damping, the first within `bound_ms` of the last stiff one, for the exit's damping second."""
     ev = events(log)
     latch = next((e for e in ev if e["state"] == "damping" and why in e["why"]), None)
     assert latch is not None, ev
-    assert latch["previous"] == "policy", f"the fault landed in {latch['previous']}, not in the policy: {ev}"
+    assert latch["previous"] in states, f"the fault landed in {latch['previous']}, not in {states}: {ev}"
     frames = cmds.frames()
     k = max(i for i, (_, m) in enumerate(frames) if is_stiff(m))
     after = frames[k + 1 :]
@@ -245,7 +245,9 @@ def test_each_latch_in_the_policy_ends_in_damping_on_the_wire(tmp_path, case):
         stop(p)
         cmds.stop()
     assert r.returncode == 3 and why in r.stderr, r.stderr
-    assert_latched_in_policy(cmds, log, why, bound)
+    # the fall check runs in every stiff state (issue #51): a robot that collapses as the gantry lets go
+    # is caught in the ramp or the hold as well as in the policy
+    assert_latched_in_policy(cmds, log, why, bound, ("ramp", "hold", "policy") if case == "fall" else ("policy",))
 
 
 def test_a_policy_that_goes_non_finite_is_damped(tmp_path):
