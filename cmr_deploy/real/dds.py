@@ -46,14 +46,19 @@ def config(interface: str) -> str:
     return LOOPBACK_CONFIG if interface == "lo" else CONFIG.format(iface=interface)
 
 
-def dds_version() -> str:
-    """'Cyclone DDS <version>' of the cyclonedds package this process runs."""
+def _installed() -> str | None:
+    """The version of the cyclonedds package this process runs (None: not installed as a package)."""
     from importlib import metadata
 
     try:
-        return f"Cyclone DDS {metadata.version('cyclonedds')}"
+        return metadata.version("cyclonedds")
     except metadata.PackageNotFoundError:
-        return "Cyclone DDS (version unknown)"
+        return None
+
+
+def dds_version() -> str:
+    """'Cyclone DDS <version>' of the cyclonedds package this process runs."""
+    return f"Cyclone DDS {_installed() or '(version unknown)'}"
 
 
 def _types():
@@ -219,10 +224,9 @@ def _take_call():
 
 
 def _version() -> tuple[int, int]:
-    from importlib import metadata
-
+    """(major, minor) of the installed cyclonedds; (11, 0), this package's pin, when it cannot be read."""
     try:
-        major, minor = metadata.version("cyclonedds").split(".")[:2]
+        major, minor = (_installed() or "").split(".")[:2]
         return int(major), int(minor)
-    except (metadata.PackageNotFoundError, ValueError):
+    except ValueError:
         return (11, 0)

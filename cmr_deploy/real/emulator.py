@@ -198,8 +198,6 @@ class Emulator:
         # that sets no integrator gets MuJoCo's Euler, which would apply it explicitly: the wrists chatter)
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         self.act, self.qadr, self.dadr = act, env.robot.qpos_idx, env.robot.dof_idx
-        lim = m.actuator_forcerange[act]
-        self.effort = np.where(m.actuator_forcelimited[act].astype(bool), np.abs(lim).min(axis=1), np.inf)
         acc = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "imu_lin_acc")
         if acc < 0:
             raise CmrError("robot model: needs the pelvis IMU's accelerometer sensor imu_lin_acc")

@@ -154,6 +154,7 @@ class Runtime:
         self.completed = False  # --arm: the policy ran its whole --duration; --excite: the whole excitation
         self.log_states = None  # the log's own LowState reader (run() makes it with the log)
         self.present = None  # the robot's motors (its variant's), once its first LowState came: None = all
+        self._refused: str | None = None  # the last reason a start was ignored (printed once)
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
                       "frames_sent": 0, "damped_frames": 0, "malformed": 0}  # fmt: skip
         self.periods: list[float] = []
@@ -384,7 +385,7 @@ class Runtime:
 
     def _wait(self, states) -> tuple[np.ndarray, float]:
         cfg = self.cfg
-        self.unsigned: list[tuple[int, int, int]] = []  # (crc, tick, mode_machine) of each frame refused
+        unsigned: list[tuple[int, int, int]] = []  # (crc, tick, mode_machine) of each frame refused
         t_end = time.monotonic() + cfg.wait_s
         while time.monotonic() < t_end:
             got = states.take()
@@ -392,14 +393,14 @@ class Runtime:
                 rec, t = got
                 if not wire.crc_ok(rec):
                     self.stats["crc_bad"] += 1
-                    self.unsigned.append((int(rec["crc"]), int(rec["tick"]), int(rec["mode_machine"])))
+                    unsigned.append((int(rec["crc"]), int(rec["tick"]), int(rec["mode_machine"])))
                     continue
                 self._self_check(rec)
                 return rec, t
             time.sleep(0.001)
-        raise CmrError(_unsigned(self.unsigned, cfg) if self.unsigned else _no_state(states, cfg))
+        raise CmrError(_unsigned(unsigned, cfg) if unsigned else _no_state(states, cfg))
 
-    def _variant(self, mm: int):
+    def _variant(self, mm: int) -> None:
         """The robot's variant by its mode_machine (core.g1_variants), or a one-line refusal: a deprecated or
         unknown one (--mode-machine N accepts an unknown N as 29 motors, none locked), or one that lacks or
         locks a joint the contract drives. From then on its absent and locked motors get kp = kd = 0."""
@@ -426,11 +427,10 @@ class Runtime:
         self.present = ~np.isin(G1_MOTORS, v.absent)  # the motors whose report is read (health, stillness)
         self.echo(f"robot: {v.name}, mode_machine {mm}"
                   + (f"; kp = kd = 0 on {len(v.unusable())} absent or locked motors" if v.unusable() else ""))
-        return v
 
     def _self_check(self, rec: np.ndarray) -> None:
         """Refuse to arm with a one-line reason: a variant the contract does not fit, gravity with the wrong sign."""
-        self.variant = self._variant(int(rec["mode_machine"]))
+        self._variant(int(rec["mode_machine"]))
         g = gravity_of(rec["imu_state"]["quaternion"])
         if not np.isfinite(g).all() or abs(np.linalg.norm(g) - 1.0) > 1e-3 or g[2] > 0.0:
             raise CmrError(f"first LowState: projected gravity {np.round(g, 3).tolist()} points up or is not unit "
@@ -438,13 +438,13 @@ class Runtime:
 
     def _intake(self, states) -> bool:
         """Take the newest LowState if one came: log it, check its CRC and tick; True for a new tick."""
-        if self.log_states is not None:
-            t = time.monotonic_ns()
-            for data in self.log_states.take_all():
-                self.log.lowstate(data, t)
         got = states.take()
         if got is None:
             return False
+        if self.log_states is not None:  # every LowState since the last one taken (the log's reader keeps them)
+            t = time.monotonic_ns()
+            for data in self.log_states.take_all():
+                self.log.lowstate(data, t)
         new, t_new = got
         if not wire.crc_ok(new):
             self.stats["crc_bad"] += 1
@@ -542,7 +542,7 @@ class Runtime:
             self.enter("ramp", why)
         elif self.cfg.arm:
             self.latch(f"refusing to arm: {refusal}")
-        elif refusal != getattr(self, "_refused", None):
+        elif refusal != self._refused:
             self._refused = refusal
             self.echo(f"start ignored: {refusal}")
 
