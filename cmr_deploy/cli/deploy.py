@@ -1,4 +1,4 @@
-"""cmr-deploy: run an ONNX policy on a G1 over Unitree's DDS (or on cmr-robot-sim), safely (`real.runtime`)."""
+"""cmr-deploy: run an ONNX policy on a G1 over Unitree's DDS (or on cmr-robot-sim), safely (`real.runtime.loop`)."""
 
 from __future__ import annotations
 
@@ -92,8 +92,8 @@ def main(
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
     from cmr_deploy.core.errors import CmrError
-    from cmr_deploy.real.excite import GROUPS
-    from cmr_deploy.real.runtime import DeployConfig, run
+    from cmr_deploy.real.runtime.excite import GROUPS
+    from cmr_deploy.real.runtime.loop import DeployConfig, run
 
     if (policy is None) == (excite is None):
         raise CmrError("give --policy FILE.onnx (a policy run) or --excite GROUPS (the excitation run), not both")

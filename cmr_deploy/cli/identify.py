@@ -1,4 +1,4 @@
-"""cmr-identify: a robot's reality gap fitted from an excitation log (`real.identify`)."""
+"""cmr-identify: a robot's reality gap fitted from an excitation log (`real.identification.identify`)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,8 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
     from cmr_deploy.core.portable import portable_path
-    from cmr_deploy.real import identify_out, logread
+    from cmr_deploy.real.identification import identify_out
+    from cmr_deploy.real.log import logread
     from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
     from cmr_deploy.study.report.build import load
 
@@ -61,7 +62,7 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     data = logread.read(log)
     identify_out.check_log(data, mode_machine)
     if rrd is not None:
-        from cmr_deploy.real.log_view import to_rrd
+        from cmr_deploy.real.log.log_view import to_rrd
 
         click.echo(f"recording: {to_rrd(data, rrd, robot_path)}", err=True)
     if out is None:
@@ -86,7 +87,7 @@ def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
     import numpy as np
 
     from cmr_deploy.evaluate.provenance import robot_provenance, versions
-    from cmr_deploy.real import identify, identify_out
+    from cmr_deploy.real.identification import identify, identify_out
     from cmr_deploy.study import gap
 
     rest, wins = identify.windows(data)
@@ -142,7 +143,7 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
     import json
 
     from cmr_deploy.core.portable import portable_path
-    from cmr_deploy.real import identify_out
+    from cmr_deploy.real.identification import identify_out
     from cmr_deploy.study import gap
 
     identify_out.write_mjcf(robot_path, fitted, tmp / "identified.xml")
@@ -196,7 +197,7 @@ def _walking(data, out: Path, runs: list[dict], robot) -> None:
     import json
 
     from cmr_deploy.evaluate.provenance import robot_provenance, versions
-    from cmr_deploy.real import identify, identify_out
+    from cmr_deploy.real.identification import identify, identify_out
     from cmr_deploy.study import gap
 
     groups = list(identify.fit_walking(data).values())

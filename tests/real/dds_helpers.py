@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 _next = itertools.count()
 
@@ -74,7 +74,7 @@ def read_log(path: Path) -> dict[str, list]:
 
     from mcap.reader import make_reader
 
-    from cmr_deploy.real.log import POLICY_TOPIC, policy_step_from_cdr
+    from cmr_deploy.real.log.writer import POLICY_TOPIC, policy_step_from_cdr
 
     out: dict[str, list] = {"rt/lowstate": [], "rt/lowcmd": [], "rt/heightmap": [], "events": [], POLICY_TOPIC: []}
     layouts = {"rt/lowstate": wire.STATE_LAYOUT, "rt/lowcmd": wire.CMD_LAYOUT, "rt/heightmap": wire.HEIGHT_MAP_LAYOUT}
@@ -150,7 +150,7 @@ _BUSES: dict = {}
 def shared_bus(dom: int):
     """One `Bus` (Cyclone domain and participant on lo) per domain and process: a second Domain of one
     id in a process is refused, and the test's listeners and writers share it."""
-    from cmr_deploy.real.dds import Bus
+    from cmr_deploy.real.dds.endpoints import Bus
 
     if dom not in _BUSES:
         _BUSES[dom] = Bus("lo", dom)
@@ -162,7 +162,7 @@ class WireListener:
     bytes on the wire with the time they were taken, decoded afterwards by the vendor's own deserializer
     (`frames()`), whose CRC the vendor's CRC class checks. It shares nothing with the runtime's reader,
     decoder or log; its topic is registered with the G1's types as the robot declares them
-    (`cmr_deploy.real.idl`: under Cyclone 11 the vendor's own classes carry other type information, which
+    (`cmr_deploy.real.dds.idl`: under Cyclone 11 the vendor's own classes carry other type information, which
     no peer of another process matches; tests/real/test_dds_versions.py)."""
 
     def __init__(self, dom: int, topic: str = wire.CMD_TOPIC):
@@ -174,7 +174,7 @@ class WireListener:
         from cyclonedds.topic import Topic
         from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
 
-        from cmr_deploy.real import idl
+        from cmr_deploy.real.dds import idl
 
         self.type = LowCmd_ if topic == wire.CMD_TOPIC else LowState_  # the vendor's decoder
         registered = idl.LowCmd_ if topic == wire.CMD_TOPIC else idl.LowState_
@@ -227,7 +227,7 @@ def _gains(c) -> dict[str, np.ndarray]:
 def is_damping(c) -> bool:
     """A damping frame: every motor enabled, kp 0 and kd the damping the runtime states (safety.DAMPING_KD;
     a limp frame, kd 0, is not one, nor one whose damping was cut)."""
-    from cmr_deploy.real.safety import DAMPING_KD
+    from cmr_deploy.real.runtime.safety import DAMPING_KD
 
     a = _gains(c)
     return bool(np.all(a["mode"] == 1) and np.all(a["kp"] == 0) and np.all(np.abs(a["kd"] - DAMPING_KD) < 1e-6))

@@ -26,7 +26,7 @@ from onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 pytest.importorskip("unitree_sdk2py")  # in CI, conftest fails the run up front without it
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
@@ -41,7 +41,7 @@ def one_line(r, *needles):
 
 
 def test_emulator_speaks_the_wire():
-    from cmr_deploy.real.dds import Bus
+    from cmr_deploy.real.dds.endpoints import Bus
 
     d = domain()
     p = emulator(d, duration=60)
@@ -104,7 +104,7 @@ def test_runtime_speaks_the_wire(tmp_path):
 def test_runtime_reads_the_height_map_topic(tmp_path):
     """--height-map topic: the emulator's rt/heightmap (50 Hz, our bytes = cyclonedds's for the registered
     type) reaches the policy at every step and the log; a grid the contract does not have: damping."""
-    from cmr_deploy.real.idl import HeightMap_
+    from cmr_deploy.real.dds.idl import HeightMap_
 
     log = tmp_path / "run.mcap"
     r = rehearse(("--terrain", "uneven"), "--policy", CMR, "--height-map", "topic", "--log", log)
@@ -179,7 +179,7 @@ def test_emulator_bad_options_are_one_line(args, needle):
 
 
 def test_another_controller_on_lowcmd_is_refused(tmp_path):
-    from cmr_deploy.real.dds import Bus
+    from cmr_deploy.real.dds.endpoints import Bus
 
     d = domain()
     p = emulator(d, duration=15)
@@ -338,7 +338,7 @@ def test_a_frame_of_the_wrong_size_is_dropped_and_counted():
     frame that still reaches the reader with the wrong length is counted, never decoded or raised."""
     from types import SimpleNamespace
 
-    from cmr_deploy.real.dds import Reader
+    from cmr_deploy.real.dds.endpoints import Reader
 
     r = object.__new__(Reader)
     r.layout, r._ref, r.data, r.malformed = wire.STATE_LAYOUT, None, b"", 0

@@ -4,7 +4,7 @@ channels, IDL types and CRC) on cyclonedds 0.10.2 in a Python 3.10 process (tool
 both directions, each frame's CRC checked by the vendor's CRC, on loopback and on a veth pair between two
 network namespaces the test makes (multicast discovery, as on the robot's Ethernet).
 
-Before the robot types of `cmr_deploy.real.idl`, no sample crossed between the versions and the 0.10.2
+Before the robot types of `cmr_deploy.real.dds.idl`, no sample crossed between the versions and the 0.10.2
 process died with a segmentation fault (issue #51): Cyclone 11's Python writes `uint8` as XTypes 1.3's
 TK_UINT8, which 0.10 rejects as an invalid type object."""
 
@@ -95,7 +95,7 @@ def test_the_robot_types_give_the_robots_type_information(robot_python):
     """The XTypes information of cmr-deploy's LowCmd_ and LowState_ under this process's cyclonedds is, byte
     for byte, what the vendor's types give under the robot's 0.10.2; the vendor's own types under this
     cyclonedds give other information (TK_UINT8), which is why they cannot be used here."""
-    from cmr_deploy.real import idl
+    from cmr_deploy.real.dds import idl
 
     r = subprocess.run([robot_python, str(PEER), "typeinfo"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

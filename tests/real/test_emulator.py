@@ -12,8 +12,8 @@ import pytest
 from dds_helpers import WireListener, arrays, domain, emulator, shared_bus, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import wire
-from cmr_deploy.real.emulator import Emulator, EmulatorConfig
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 N = len(G1_MOTORS)

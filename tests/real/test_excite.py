@@ -10,7 +10,7 @@ import pytest
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
-from cmr_deploy.real import excite, safety
+from cmr_deploy.real.runtime import excite, safety
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 
 

@@ -11,7 +11,8 @@ from conftest import ROOT
 from dds_helpers import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import health, wire
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.runtime import health
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 KNEE = G1_MOTORS.index("left_knee_joint")

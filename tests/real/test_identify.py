@@ -1,5 +1,5 @@
 """cmr-identify against known perturbations, on excitation logs the emulator makes in-process
-(`real.rehearse`, the left leg only: the default suite's budget; the whole robot over DDS is in
+(`real.emulator.rehearse`, the left leg only: the default suite's budget; the whole robot over DDS is in
 test_identify_dds.py, slow): each drawn value recovered within identify.TOLERANCE (the model error the
 benchmark measured, tools/bench/bench_identify.py), the unperturbed emulator neutral within the same; the
 outputs usable as they say; bad input one line, exit 2, nothing written."""
@@ -17,10 +17,11 @@ from helpers import assert_refused, invoke
 
 from cmr_deploy.cli.identify import main as identify_cli
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import identify, wire
-from cmr_deploy.real.emulator import EmulatorConfig
-from cmr_deploy.real.log import RunLog
-from cmr_deploy.real.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.emulator.robot import EmulatorConfig
+from cmr_deploy.real.identification import identify
+from cmr_deploy.real.log.writer import RunLog
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 from cmr_deploy.sim.perturb import Perturbation
 
@@ -131,7 +132,7 @@ def log_as_recording(tmp_path, d):
     """--rrd alone: the G1's bodies drawn at RATE, each joint's commanded and measured angle, the events."""
     from rerun.chunk import RrdReader
 
-    from cmr_deploy.real import log_view
+    from cmr_deploy.real.log import log_view
     r = invoke(identify_cli, [d / "run.mcap", "--rrd", tmp_path / "run.rrd"])
     assert r.exit_code == 0, r.output
     rows, static = {}, set()
@@ -190,7 +191,7 @@ def test_walking_fit_with_a_busy_runtime():
     ticks are missing, and each receipt comes 0.2-8 ms late. The motors' law (tau_est = s_p kp (q_cmd(t - L)
     - q) - s_d kd dq, each torque from the tick before it) is still recovered: against the tick just
     before, timed by the ticks, not against whatever frame the runtime kept before."""
-    from cmr_deploy.real.logread import Frames, RunLogData
+    from cmr_deploy.real.log.logread import Frames, RunLogData
 
     rng = np.random.default_rng(3)
     n, m, L, sp, sd = 3000, len(G1_MOTORS), 0.016, 0.9, 1.1

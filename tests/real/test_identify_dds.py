@@ -18,9 +18,9 @@ from conftest import REFERENCE_G1, need
 from dds_helpers import WireListener, deploy, domain, emulator, is_damping, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP
-from cmr_deploy.real import identify
-from cmr_deploy.real.emulator import EmulatorConfig
-from cmr_deploy.real.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.emulator.robot import EmulatorConfig
+from cmr_deploy.real.identification import identify
 from cmr_deploy.sim.perturb import Perturbation
 
 pytestmark = pytest.mark.slow

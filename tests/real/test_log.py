@@ -9,8 +9,8 @@ from conftest import ROOT
 from dds_helpers import WireListener, deploy, domain, emulator, read_log, stop
 
 from cmr_deploy.policy.onnx import OnnxPolicy
-from cmr_deploy.real import wire
-from cmr_deploy.real.log import POLICY_TOPIC
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.log.writer import POLICY_TOPIC
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 

@@ -12,7 +12,7 @@ import pytest
 from conftest import ROOT, need
 from dds_helpers import WireListener, domain, emulator, is_stiff, stop
 
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 PY310 = ROOT / ".venv" / "robot-py310" / "bin" / "python"

@@ -32,7 +32,7 @@ from helpers import contract_for_tests
 from onnx_models import linear_policy, nan_on_command_policy
 
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 pytest.importorskip("unitree_sdk2py")
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"

@@ -12,7 +12,7 @@ from hypothesis.extra.numpy import arrays
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import safety
+from cmr_deploy.real.runtime import safety
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
 
 N = len(G1_MOTORS)
@@ -66,9 +66,9 @@ def test_lowstate_values_are_the_simulators():
     quaternion, joints by motor index) are G1Env.sense's for the same state."""
     from cmr_deploy.core import contract as C
     from cmr_deploy.policy.onnx import OnnxPolicy
-    from cmr_deploy.real import wire
-    from cmr_deploy.real.emulator import Emulator, EmulatorConfig
-    from cmr_deploy.real.state import StateSource
+    from cmr_deploy.real.dds import wire
+    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.runtime.state import StateSource
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 
@@ -99,9 +99,9 @@ def test_the_height_map_topic_gives_the_simulators_height_map():
     """The emulator's rt/heightmap, through its wire bytes and StateSource, is the height_map term G1Env
     computes (noise-free) for the same pose on the same terrain."""
     from cmr_deploy.policy.onnx import OnnxPolicy
-    from cmr_deploy.real import wire
-    from cmr_deploy.real.emulator import Emulator, EmulatorConfig
-    from cmr_deploy.real.state import StateSource
+    from cmr_deploy.real.dds import wire
+    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.runtime.state import StateSource
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 
@@ -139,7 +139,7 @@ BAD_SCRIPTS = [
 
 @pytest.mark.parametrize("text, needle", BAD_SCRIPTS)
 def test_bad_command_scripts_are_one_line(tmp_path, text, needle):
-    from cmr_deploy.real.commands import load_script
+    from cmr_deploy.real.runtime.commands import load_script
 
     p = tmp_path / "c.json"
     p.write_text(text)
@@ -149,7 +149,7 @@ def test_bad_command_scripts_are_one_line(tmp_path, text, needle):
 
 def test_commands_are_clamped_smoothed_and_rate_limited():
     from cmr_deploy.policy.commands import CommandRanges
-    from cmr_deploy.real.commands import CommandInput
+    from cmr_deploy.real.runtime.commands import CommandInput
 
     ci = CommandInput(CommandRanges(vx=(-0.5, 1.0), vy=(-0.3, 0.3), yaw=(-0.5, 0.5)), 0.02)
     sticks = {"ly": 1.0, "lx": -1.0, "rx": 0.02, "ry": 0.0, "l2": 0.0, "buttons": 0}

@@ -11,7 +11,7 @@ from dds_helpers import WireListener, arrays, deploy, domain, emulator, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.core.g1_variants import VARIANTS
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 CMR29, CMR12 = ROOT / "export" / "cmr_g1_29dof.onnx", ROOT / "export" / "cmr_g1_12dof.onnx"
 

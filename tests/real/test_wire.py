@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 hg = pytest.importorskip("unitree_sdk2py.idl.default")
 from unitree_sdk2py.utils.crc import CRC  # noqa: E402

@@ -3,10 +3,10 @@
     python tools/bench/bench_identify.py [--draws 10] [--first-seed 0] [--out results/bench_identify.json]
                                    [--figure docs/identify_recovery.png]
 
-Per draw (seed s: `numpy.random.default_rng([s, 0x1D])`): a perturbation `real.rehearse.draw_gap` draws
+Per draw (seed s: `numpy.random.default_rng([s, 0x1D])`): a perturbation `real.emulator.rehearse.draw_gap` draws
 (latency 0-60 ms, kp and kd x 0.7-1.2, armature x 0.5-3, joint damping 0-1 N m s/rad, friction loss
 0-0.5 N m, attitude bias 0-0.05 rad), the whole excitation (all four groups) run on the emulator
-in-process (`real.rehearse`, as test_identify does), then
+in-process (`real.emulator.rehearse`, as test_identify does), then
 `cmr-identify` on its log, timed (wall clock, the fit alone; 2 cores here: target <= 2 minutes).
 Reports per axis the recovery error |identified - true| (max and median over the draws) and whether
 the stated interval held the true value; the figure plots identified against true per axis.
@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.real import identify
-from cmr_deploy.real.emulator import EmulatorConfig
-from cmr_deploy.real.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
+from cmr_deploy.real.emulator.robot import EmulatorConfig
+from cmr_deploy.real.identification import identify
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -55,8 +55,8 @@ from cmr_deploy.core import checks
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, stand_pose
-from cmr_deploy.real import wire
-from cmr_deploy.real.script import load_timed
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.runtime.script import load_timed
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation, episode_biases
 from cmr_deploy.sim.sensors import HeightScanner
@@ -362,7 +362,7 @@ class Emulator:
 
 def run(cfg: EmulatorConfig, echo=print) -> dict:
     """Serve the emulated G1 on DDS in real time until `duration` (or Ctrl-C, or a die fault)."""
-    from cmr_deploy.real.dds import Bus
+    from cmr_deploy.real.dds.endpoints import Bus
 
     emu = Emulator(cfg)
     bus = Bus(cfg.interface, cfg.domain)

@@ -33,9 +33,10 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX, stand_pose
-from cmr_deploy.real import health, safety, wire
-from cmr_deploy.real.commands import CommandInput, load_script
-from cmr_deploy.real.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.runtime import health, safety
+from cmr_deploy.real.runtime.commands import CommandInput, load_script
+from cmr_deploy.real.runtime.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
 
 TICK = 0.002  # s: the writer's period (500 Hz)
 LOG_DEPTH = 256  # LowStates the log's reader holds between two drains (one each tick, 2 ms: about one arrives)
@@ -68,7 +69,7 @@ class DeployConfig:
     mode_machine: int | None = None  # accept this mode_machine besides the known ones
     log: Path | None = None
     robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
-    excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.excite) instead of a policy
+    excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.runtime.excite) instead of a policy
 
 
 def _percentiles(x: list[float]) -> dict[str, float]:
@@ -143,7 +144,7 @@ class Runtime:
         self.limits = safety.Limits.from_joints(joints, cfg.margin, cfg.slew, TICK,
                                                 cfg.kp_max_scale * self.kp, cfg.kp_max_scale * self.kd)  # fmt: skip
         if cfg.excite is not None:
-            from cmr_deploy.real import excite
+            from cmr_deploy.real.runtime import excite
 
             self.excitation = excite.for_limits(joints, self.limits.q_lo, self.limits.q_hi, tuple(cfg.excite))
             self.segment = -1
@@ -322,8 +323,8 @@ class Runtime:
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
-        from cmr_deploy.real.dds import Bus
-        from cmr_deploy.real.log import RunLog
+        from cmr_deploy.real.dds.endpoints import Bus
+        from cmr_deploy.real.log.writer import RunLog
 
         cfg = self.cfg
         bus = Bus(cfg.interface, cfg.domain)
@@ -618,7 +619,7 @@ def _no_state(states, cfg: DeployConfig) -> str:
     """Why no LowState came, in one line: a writer of rt/lowstate that discovery saw but could not match
     (its types are not the G1's as Cyclone DDS 0.10 declares them), else none at all; both name the DDS
     versions."""
-    from cmr_deploy.real.dds import ROBOT_DDS, dds_version
+    from cmr_deploy.real.dds.endpoints import ROBOT_DDS, dds_version
 
     where = f"interface {cfg.interface}, domain {cfg.domain}"
     foreign = states.unmatched()

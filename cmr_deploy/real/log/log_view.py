@@ -23,7 +23,7 @@ import rerun as rr
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.evaluate.record import _xyzw, geom_archetype
-from cmr_deploy.real.logread import RunLogData
+from cmr_deploy.real.log.logread import RunLogData
 
 RATE = 50.0  # Hz of the drawn robot and the plotted series (the log's 500 Hz would make a heavy file)
 PELVIS_Z = 0.79  # m

@@ -1,8 +1,8 @@
 """The robot's own reality gap from an excitation log (`cmr-deploy --excite`): the logged LowCmd frames
-replayed on the emulator's G1 (`real.emulator`: the one environment, the motors' law `motor_law`), the
+replayed on the emulator's G1 (`real.emulator.robot`: the one environment, the motors' law `motor_law`), the
 pelvis welded where the stand holds it, and fitted by joint group to the logged joint angles.
 
-Per group (`real.excite.GROUPS`), six values, each the `--perturb` axis it stands for:
+Per group (`real.runtime.excite.GROUPS`), six values, each the `--perturb` axis it stands for:
   action_latency_ms   LowCmd sent -> the motion it causes, seen in LowState as received (ms): the wire
                       both ways and the motors' own delay; a policy's compute time comes on top
   kp_scale, kd_scale  the gains the motors deliver / the commanded
@@ -39,8 +39,8 @@ from mujoco import rollout
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real.excite import GROUPS, SEGMENTS, TICK
-from cmr_deploy.real.logread import RunLogData
+from cmr_deploy.real.log.logread import RunLogData
+from cmr_deploy.real.runtime.excite import GROUPS, SEGMENTS, TICK
 
 AXES = ("action_latency_ms", "kp_scale", "kd_scale", "joint_damping", "joint_frictionloss", "armature_scale")
 NEUTRAL = np.array([0.0, 1.0, 1.0, 0.0, 0.0, 1.0])
@@ -119,7 +119,7 @@ class Replay:
     (every segment and finite-difference column in one threaded call)."""
 
     def __init__(self, log: RunLogData, robot: Path | None = None, threads: int = 2):
-        from cmr_deploy.real.emulator import motor_contract
+        from cmr_deploy.real.emulator.robot import motor_contract
         from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec, prepare_spec
 
         path = Path(robot) if robot else DEFAULT_ROBOT
@@ -337,7 +337,7 @@ def _group_result(group: str, x, half, before, after, start_name: str, x0) -> di
 def imu_bias(log: RunLogData, rest: tuple[float, float]) -> dict:
     """At rest: the IMU's attitude tilt from the pelvis's vertical (rad) and its gyro bias magnitude (rad/s),
     each with a 95 % interval (1.96 se of the rest's frames, widened for their correlation)."""
-    from cmr_deploy.real.state import gravity_of
+    from cmr_deploy.real.runtime.state import gravity_of
 
     s = log.states
     sel = (s.t >= rest[0] + 0.2) & (s.t <= rest[1])

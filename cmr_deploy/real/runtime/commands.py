@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.policy.commands import CommandRanges
-from cmr_deploy.real.script import load_timed
+from cmr_deploy.real.runtime.script import load_timed
 
 DEADZONE = 0.05  # of full stick
 TAU = 0.2  # s: smoothing time constant

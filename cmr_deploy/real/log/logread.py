@@ -1,4 +1,4 @@
-"""A cmr-deploy log (`real.log.RunLog`'s MCAP) read back as arrays: every LowState and LowCmd decoded with the
+"""A cmr-deploy log (`real.log.writer.RunLog`'s MCAP) read back as arrays: every LowState and LowCmd decoded with the
 wire's layouts, the events as dicts. Logs are untrusted input: not an MCAP, a truncated file, channels
 that are not unitree_hg's LowState_ / LowCmd_, frames of another size: one line naming the problem.
 
@@ -18,7 +18,7 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 N = len(G1_MOTORS)
 STATE_SCHEMA, CMD_SCHEMA = "unitree_hg::msg::dds_::LowState_", "unitree_hg::msg::dds_::LowCmd_"

@@ -13,9 +13,9 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
-from cmr_deploy.real import identify
-from cmr_deploy.real.excite import GROUPS, TICK
-from cmr_deploy.real.logread import RunLogData
+from cmr_deploy.real.identification import identify
+from cmr_deploy.real.log.logread import RunLogData
+from cmr_deploy.real.runtime.excite import GROUPS, TICK
 
 MODEL_AXES = ("joint_damping", "joint_frictionloss", "armature_scale")  # what the MJCF carries per joint
 WIRE_AXES = ("action_latency_ms", "kp_scale", "kd_scale", "orientation_bias_rad", "gyro_bias_rad_s")

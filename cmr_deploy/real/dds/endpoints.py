@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError, one_line
-from cmr_deploy.real import wire
+from cmr_deploy.real.dds import wire
 
 # one interface, no tracing: the vendor's ChannelConfigHasInterface without its log file
 CONFIG = (
@@ -63,7 +63,7 @@ def dds_version() -> str:
 
 def _types():
     try:
-        from cmr_deploy.real.idl import LowCmd_, LowState_
+        from cmr_deploy.real.dds.idl import LowCmd_, LowState_
     except ImportError as e:
         raise CmrError(
             f"the robot's wire needs cyclonedds ({e.name} is missing): pip install 'cmr-deploy[robot]'"
@@ -105,7 +105,7 @@ def _kind(bus: Bus, topic: str):
     if topic == wire.CMD_TOPIC:
         return bus.LowCmd, wire.CMD_LAYOUT
     if topic == wire.HEIGHT_MAP_TOPIC:
-        from cmr_deploy.real.idl import HeightMap_
+        from cmr_deploy.real.dds.idl import HeightMap_
 
         return HeightMap_, wire.HEIGHT_MAP_LAYOUT
     raise CmrError(f"unknown topic {topic}")
