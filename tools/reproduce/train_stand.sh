@@ -10,6 +10,10 @@
 # Learning rate 1e-4, STAND_ITERS iterations (800), seed 21 (no earlier stage used it): stand-v1. stand-v2
 # (RECIPE=stand-v2 INIT=checkpoints/stand OUT=checkpoints/stand2 STAND_SHARE=0.1 LR=3e-5 STAND_ITERS=600
 # SEED=22): stand-v1 continued with fewer zero commands at a lower step, to win back the walking it cost.
+# stand-v3 (RECIPE=stand-v3 INIT=checkpoints/stand OUT=checkpoints/stand3 STAND_SHARE=0.2 LR=3e-5
+# STAND_ITERS=1200 SEED=23 STUDENTS="cmr_g1_12dof him_g1_12dof naive_g1_12dof naive_g1_29dof lcp_g1_29dof"):
+# stand-v1 continued longer at a lower step with a share between the two, for the students stand-v1 left
+# beyond rule v3 (experiments/standing/README.md).
 #
 #   bash tools/reproduce/train_stand.sh     # all eight; STUDENTS="cmr_g1_29dof him_g1_12dof" for some
 #
