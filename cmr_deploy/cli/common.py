@@ -28,6 +28,13 @@ class OneLineCommand(click.Command):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def robot_value(ctx, param, value):
+    """A --robot option's value: a file, or a shipped model by name (g1_23dof, g1_29dof_lock_waist)."""
+    from cmr_deploy.core.robot_file import robot_file
+
+    return robot_file(value) if value is not None else None
+
+
 def command(**kw):
     """click.command with one-line usage errors and -h/--help."""
     return click.command(cls=OneLineCommand, context_settings={"help_option_names": ["-h", "--help"]}, **kw)

@@ -62,6 +62,13 @@ from cmr_deploy.cli.common import command, one_line_errors
     "locked); a listed variant is always its own.",
 )
 @click.option(
+    "--release-motion-control",
+    is_flag=True,
+    help="If the robot's own motion control is active, release it (Unitree's motion_switcher ReleaseMode) "
+    "before the first frame: the robot goes limp, so it must hang on its gantry. Without it an active one "
+    "is refused.",
+)
+@click.option(
     "--log",
     type=click.Path(path_type=Path),
     default=Path("cmr-deploy.mcap"),
@@ -87,6 +94,7 @@ def main(
     slew,
     margin,
     mode_machine,
+    release_motion_control,
     log,
 ):
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
@@ -137,6 +145,7 @@ def main(
         slew=slew,
         margin=margin,
         mode_machine=mode_machine,
+        release_motion_control=release_motion_control,
         log=log,
     )
     out = run(cfg, echo=lambda s: click.echo(s, err=True))

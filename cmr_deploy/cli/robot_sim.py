@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.cli.common import command, one_line_errors, robot_value
 
 
 @command(name="cmr-robot-sim")
@@ -53,8 +53,17 @@ from cmr_deploy.cli.common import command, one_line_errors
     help="rt/heightmap's grid, ROWSxCOLS@SPACING_M (the policy's contract states its own), or none.",
 )
 @click.option("--perturb", "perturb", multiple=True, help="cmr-sim2sim's reality-gap axes, NAME=VALUE (repeatable).")
-@click.option("--robot", type=click.Path(path_type=Path), help="G1 MJCF to emulate (default: the project's G1).")
+@click.option("--robot", type=click.Path(path_type=Path), callback=robot_value,
+              help="G1 MJCF to emulate, or a shipped model by name (default: the model of --mode-machine's variant).")
 @click.option("--truth", type=click.Path(path_type=Path), help="Write the true base motion here at the end (JSON).")
+@click.option(
+    "--motion-control",
+    type=click.Choice(["active", "released"]),
+    default="active",
+    show_default=True,
+    help="The robot's own motion control at the start: active (as a G1 starts: it holds the robot and overrides "
+    "LowCmd until released through its motion_switcher service) or released (development mode, L2 + R2).",
+)
 @one_line_errors
 def main(
     interface,
@@ -72,6 +81,7 @@ def main(
     truth,
     robot,
     perturb,
+    motion_control,
 ):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
     from cmr_deploy.core import checks
@@ -111,5 +121,6 @@ def main(
         perturb=Perturbation.parse(perturb),
         faults=[Fault.parse(f) for f in faults],
         height_map=grid,
+        motion_control=motion_control == "active",
     )
     run(cfg, echo=lambda s: click.echo(s, err=True))

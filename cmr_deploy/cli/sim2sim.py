@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.cli.common import command, one_line_errors, robot_value
 
 
 @command(name="cmr-sim2sim")
@@ -28,7 +28,9 @@ from cmr_deploy.cli.common import command, one_line_errors
 @click.option(
     "--robot",
     type=click.Path(path_type=Path),
-    help="G1 MJCF file (default: the project's robots/g1_mjcf/g1_29dof.xml).",
+    callback=robot_value,
+    help="G1 MJCF file, or a shipped model by name: g1_29dof (the default), g1_23dof, g1_29dof_lock_waist "
+    "(the variants' models, docs/robot.md).",
 )
 @click.option("--episodes", default=8, show_default=True, type=int, help="Episodes per seed.")
 @click.option("--duration", default=20.0, show_default=True, type=float, help="Seconds of simulated time per episode.")

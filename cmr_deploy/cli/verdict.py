@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.cli.common import command, one_line_errors, robot_value
 
 
 @command(name="cmr-verdict")
@@ -20,7 +20,9 @@ from cmr_deploy.cli.common import command, one_line_errors
 @click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="Report folder (must not exist).")
 @click.option("--quick", is_flag=True, help="A smaller battery (noise I, III, V; two traverses; six axes), <= 2 min.")
 @click.option("--budget-min", type=float, help="Wall-clock budget in minutes (default 10, --quick 2).")
-@click.option("--second-robot", type=click.Path(path_type=Path), help="A second robot model (MJCF) to check on.")
+@click.option("--second-robot", type=click.Path(path_type=Path), callback=robot_value,
+              help="A second robot model to check on: an MJCF, or a shipped model by name (g1_23dof, "
+              "g1_29dof_lock_waist).")  # fmt: skip
 @click.option("--axes", help="Only these reality-gap axes (comma-separated).")
 @click.option("--identified", type=click.Path(path_type=Path), help="cmr-identify's identified.json, on the margins.")
 @click.option(

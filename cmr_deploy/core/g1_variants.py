@@ -1,5 +1,7 @@
 """The G1's variants by `mode_machine`, the number its LowState reports: which motors it has, which are
-locked, its hip gear ratios and wrist motors, and the vendor's model file for it.
+locked, its hip gear ratios and wrist motors, the vendor's model file for it and the project's model to
+evaluate a policy on (robots/g1_mjcf/: the 29-DOF G1 with the variant's absent and locked joints welded,
+tools/maintain/write_variants.py).
 
 From the vendor's table (unitree_ros, robots/g1_description/README.md): 4 and 10 are 23-DOF (one waist
 joint, five per arm: no waist roll or pitch, no wrist pitch or yaw); 5, 11, 13, 15 are 29-DOF; 6, 12, 14,
@@ -28,6 +30,7 @@ class Variant:
     locked: tuple[str, ...] = ()  # motors that are there but held by the mechanism (never drive them)
     hip_gears: tuple[float, float] | None = None  # hip pitch, hip roll gear ratios
     wrist_motor: str | None = None
+    evaluate_on: str = "g1_29dof.xml"  # the project's model of it (robots/g1_mjcf/; "" none: no legs)
 
     def unusable(self) -> tuple[str, ...]:
         """The motors no frame may make stiff: absent or locked."""
@@ -40,7 +43,9 @@ class Variant:
 
 
 def _v(mm, name, model, absent=(), locked=(), gears=None, wrist=None) -> Variant:
-    return Variant(mm, name, model, tuple(absent), tuple(locked), gears, wrist)
+    evaluate_on = ("g1_23dof.xml" if "wrist" in str(absent) else "" if "waist_yaw_joint" in absent
+                   else "g1_29dof_lock_waist.xml" if locked else "g1_29dof.xml")  # fmt: skip
+    return Variant(mm, name, model, tuple(absent), tuple(locked), gears, wrist, evaluate_on)
 
 
 VARIANTS: dict[int, Variant] = {v.mode_machine: v for v in (

@@ -20,17 +20,32 @@ ROBOTS_DIR = _shipped("robots", "robots/g1_mjcf", "g1_29dof.xml")  # the project
 DEFAULT_ROBOT = ROBOTS_DIR / "g1_29dof.xml"
 
 
+def shipped_models() -> list[str]:
+    """The G1 models shipped with the package (robots/g1_mjcf/): the 29-DOF G1 and its variants' models."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("g1_*.xml"))
+
+
+def robot_file(path: str | Path) -> Path:
+    """A robot file as given, or a shipped model by its name (g1_23dof: robots/g1_mjcf/g1_23dof.xml)."""
+    path = Path(path)
+    shipped = ROBOTS_DIR / f"{path.name}.xml"
+    if not path.exists() and path.suffix == "" and path.parent == Path(".") and shipped.is_file():
+        return shipped
+    return path
+
+
 def load_spec(path: str | Path) -> mujoco.MjSpec:  # noqa: F821 - MuJoCo imported here, not by the runtime
-    """Parse an MJCF file into an MjSpec; a one-line CmrError if it is missing or malformed."""
+    """Parse an MJCF file (or a shipped model by name) into an MjSpec; a one-line CmrError if it is missing
+    or malformed."""
     try:
         import mujoco
     except ImportError:
         raise CmrError(f"robot file {path}: reading an MJCF needs MuJoCo (pip install mujoco)") from None
-    path = Path(path)
+    path = robot_file(path)
     if path.is_dir():
         raise CmrError(f"robot file {path}: is a folder, expected an MJCF (.xml) file")
     if not path.is_file():
-        raise CmrError(f"robot file not found: {path}")
+        raise CmrError(f"robot file not found: {path} (or a shipped model: {', '.join(shipped_models())})")
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # mujoco raises ValueError with a multi-line message

@@ -14,6 +14,7 @@ import numpy as np
 from cmr_deploy import __version__
 from cmr_deploy.core.fileio import sha256_file
 from cmr_deploy.core.portable import portable_path
+from cmr_deploy.core.robot_file import robot_file
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 
 
@@ -95,7 +96,7 @@ def contract_file(prov: dict) -> str | None:
 def robot_provenance(robot: str | Path | None) -> dict:
     """The robot file as results record it: the default robot by its name in the package, another by
     its repository-relative path or bare name (no path of this machine); with its sha256."""
-    path = Path(robot) if robot else DEFAULT_ROBOT
+    path = robot_file(robot) if robot else DEFAULT_ROBOT
     default = path.resolve() == DEFAULT_ROBOT.resolve()
     shown = f"cmr_deploy default ({DEFAULT_ROBOT.name})" if default else portable_path(path)
     return {"file": shown, "sha256": sha256_file(path)}

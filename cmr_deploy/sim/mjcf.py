@@ -105,28 +105,32 @@ def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale
     """Weld the contract's locked joints (hold_scale 0), or hold them by PD at core.g1's hold gains x
     hold_scale, with the G1's effort limits and armature where the file has none."""
     joints = {j.name: j for j in spec.joints}
-    for name in contract.locked_joints:
+    # a G1 motor the file does not have (a variant's model: g1_23dof.xml) is locked already
+    gone = [n for n in contract.locked_joints if n not in joints and n in MOTOR_INDEX]
+    locked = {n: a for n, a in contract.locked_joints.items() if n not in gone}
+    notes = [f"{portable_path(source)}: {len(gone)} locked joints not in the file (this G1 has none there): "
+             f"{', '.join(gone)}"] if gone else []  # fmt: skip
+    for name in locked:
         _hinge(joints, name, source, "locked joint", "a locked_joints entry of the policy contract")
         if hold_scale > 0 and name not in MOTOR_INDEX:
             raise CmrError(f"--perturb locked_hold_scale: locked joint '{name}' is no G1 motor (no hold gains)")
-    if not contract.locked_joints:
-        return []
+    if not locked:
+        return notes
     if hold_scale == 0:
-        for name, angle in contract.locked_joints.items():
+        for name, angle in locked.items():
             weld_joint(spec, joints[name], angle)
-        n = len(contract.locked_joints)
-        return [f"{portable_path(source)}: {n} joints locked (welded at the contract's angles)"]
+        return notes + [f"{portable_path(source)}: {len(locked)} joints locked (welded at the contract's angles)"]
     constants = _motor_constants()
     for a in list(spec.actuators):  # the file's own actuators on them would act beside the hold
-        if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target in contract.locked_joints:
+        if a.trntype == mujoco.mjtTrn.mjTRN_JOINT and a.target in locked:
             spec.delete(a)
-    for name, angle in contract.locked_joints.items():
+    for name, angle in locked.items():
         j, m = joints[name], MOTOR_INDEX[name]
         if j.armature == 0.0 and name in constants:
             j.armature = constants[name][0]
         _limit_effort(hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m]), j, constants)
-    return [f"{portable_path(source)}: {len(contract.locked_joints)} locked joints held by PD at the robot's hold "
-            f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
+    return notes + [f"{portable_path(source)}: {len(locked)} locked joints held by PD at the robot's hold "
+                    f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
 
 
 def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale: float = 0.0) -> list[str]:

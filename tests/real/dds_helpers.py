@@ -35,10 +35,12 @@ def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def deploy(dom: int, *args, timeout: float = 90.0) -> subprocess.CompletedProcess:
+def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subprocess.CompletedProcess:
     """cmr-deploy on domain `dom`; it waits up to 30 s for the emulator's first LowState (a loaded CI
-    machine starts the emulator's process slowly) unless the test gives --wait itself."""
+    machine starts the emulator's process slowly) unless the test gives --wait itself; with `release`, it
+    releases the emulator's motion control (active at its start, as on a G1) as a user would."""
     wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
+    wait += ["--release-motion-control"] if release else []
     if "--log" not in map(str, args):  # never the default ./cmr-deploy.mcap inside the checkout
         wait += ["--log", str(Path(tempfile.mkdtemp(prefix="cmr-deploy-test-")) / "run.mcap")]
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
@@ -115,7 +117,7 @@ class Live:
     def __init__(self, dom: int, *args, stdin=subprocess.DEVNULL):
         import threading
 
-        wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
+        wait = ([] if "--wait" in map(str, args) else ["--wait", "30"]) + ["--release-motion-control"]
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
                *wait, *map(str, args)]  # fmt: skip
         self.p = subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

@@ -85,10 +85,12 @@ def test_runtime_speaks_the_wire(tmp_path):
         vendor = LowCmd_.deserialize(wire.CMD_LAYOUT.to_cdr(c))  # the vendor's type reads our bytes
         assert vendor.crc == CRC().Crc(vendor) and vendor.mode_machine == 15
         assert all(m.mode == 1 for m in vendor.motor_cmd[: len(G1_MOTORS)])
-    events = [e["state"] for _, e in rec["events"]]
-    assert events == ["damping", "ramp", "hold", "policy", "damping"]
-    t_hold = next(t for t, e in rec["events"] if e["state"] == "hold")
-    t_policy = next(t for t, e in rec["events"] if e["state"] == "policy")
+    states = [(t, e) for t, e in rec["events"] if e.get("kind") == "state"]
+    assert [e["state"] for _, e in states] == ["damping", "ramp", "hold", "policy", "damping"]
+    mc = [(t, e) for t, e in rec["events"] if e.get("kind") == "motion_control"]  # released before any frame
+    assert [(e["active"], e["released"]) for _, e in mc] == [("ai", True)] and mc[0][0] < rec["rt/lowcmd"][0][0]
+    t_hold = next(t for t, e in states if e["state"] == "hold")
+    t_policy = next(t for t, e in states if e["state"] == "policy")
     hold = [c for t, c in rec["rt/lowcmd"] if t_hold + 2e8 < t < t_policy]
     contract = OnnxPolicy(CMR).contract
     want = np.zeros(len(G1_MOTORS))

@@ -101,7 +101,7 @@ def test_the_robot_types_give_the_robots_type_information(robot_python):
     assert r.returncode == 0, r.stderr
     theirs = json.loads(r.stdout)
     assert theirs["cyclonedds"] == "0.10.2"
-    for t in (idl.LowCmd_, idl.LowState_):
+    for t in (idl.LowCmd_, idl.LowState_, idl.Request_, idl.Response_):
         t.__idl__.populate()
         t.__idl__.fill_type_data()
         assert hashlib.sha1(b"".join(t.__idl__._xt_bytedata)).hexdigest() == theirs[t.__name__], t.__name__
@@ -126,7 +126,8 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
     try:
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--interface", ctl[1], "--policy", str(CMR), "--height-map", "flat", "--arm", "--duration", "1",
-               "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap")]  # fmt: skip
+               "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap"),
+               "--release-motion-control"]  # fmt: skip
         r = subprocess.run(_in(ctl[0], cmd), capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, r.stderr[-3000:]
         rep = _report(peer)
@@ -139,6 +140,46 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
     # short of CPU (86 % arrived with an evaluation on one of this machine's two cores and the suite on both)
     assert rep["n"] >= 0.75 * sent, (rep, sent)
     assert rep["crc_ok"] == rep["n"] and rep["mode_machine"] == [5] and rep["kp_max"] > 10, rep
+    # the robot's motion control, on the vendor's rpc Server: asked, released, asked again, before any frame
+    assert rep["switcher_calls"][:3] == ["CheckMode", "ReleaseMode", "CheckMode"], rep
+    assert rep["motion_control"] == "" and "robot's motion control released" in r.stderr, rep
+
+
+@pytest.mark.parametrize("link", ["lo", pytest.param("veth", marks=pytest.mark.slow)])
+def test_the_vendors_motion_switcher_client_releases_the_emulators_motion_control(robot_python, link, request):
+    """The vendor's MotionSwitcherClient on 0.10.2 against cmr-robot-sim's motion_switcher: CheckMode names
+    the active mode, ReleaseMode answers 0, CheckMode then names none; the emulator counts both calls."""
+    robot, client = _places(link, request)
+    d = domain()
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(d),
+           "--interface", robot[1], "--duration", "20", "--height-map", "none"]  # fmt: skip
+    emu = subprocess.Popen(_in(robot[0], cmd), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(3)
+        rep = _report(_peer(robot_python, client, "switcher", d, 5))
+    finally:
+        err = stop(emu)
+    assert rep["codes"] == [0, 0, 0], (rep, err[-1500:])
+    assert rep["before"]["name"] == "ai" and rep["after"]["name"] == "", rep
+    assert "check_mode 2" in err and "release_mode 1" in err, err[-800:]
+
+
+def test_a_robot_without_the_motion_switcher_is_refused_before_any_frame(robot_python, tmp_path):
+    """A robot stand-in on 0.10.2 that serves no motion_switcher: cmr-deploy cannot tell whether the robot's
+    own motion control is active, says so in one line (exit 2) and sends no LowCmd."""
+    d = domain()
+    peer = _peer(robot_python, (None, "lo"), "bare", d, 20)
+    try:
+        cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
+               "--policy", str(CMR), "--height-map", "flat", "--arm", "--wait", "15", "--log", str(tmp_path / "r.mcap"),
+               "--release-motion-control"]  # fmt: skip
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+        rep = _report(peer)
+    finally:
+        stop(peer)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "no answer from the robot's motion_switcher service" in r.stderr.strip().splitlines()[-1], r.stderr
+    assert rep["n"] == 0, rep  # no LowCmd reached it
 
 
 @pytest.mark.parametrize("link", ["lo", pytest.param("veth", marks=pytest.mark.slow)])

@@ -58,7 +58,7 @@ def test_a_bad_crc_or_another_mode_machine_changes_nothing():
     bad["crc"] ^= 1
     foreign = command(rng, mode_machine=6)
     assert not a.accept(bad) and not a.accept(foreign)
-    assert a.counts == {"cmd": 0, "crc_bad": 1, "foreign_mode_machine": 1}
+    assert a.counts == {"cmd": 0, "crc_bad": 1, "foreign_mode_machine": 1, "overridden": 0}
     for _ in range(50):
         sa, sb = a.step(), b.step()
     assert wire.STATE_LAYOUT.to_cdr(sa) == wire.STATE_LAYOUT.to_cdr(sb)  # bit for bit as if nothing came

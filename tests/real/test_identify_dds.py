@@ -128,7 +128,7 @@ def test_the_remote_runs_and_stops_the_excitation(tmp_path):
     from dds_helpers import is_stiff, read_log
 
     script = tmp_path / "remote.json"
-    presses = [(1.0, "start"), (3.6, "A"), (6.0, "B"), (6.4, "A"), (6.8, "select")]
+    presses = [(2.0, "start"), (4.6, "A"), (7.0, "B"), (7.4, "A"), (7.8, "select")]  # start: once settled
     script.write_text(json.dumps([e for t, b in presses for e in ({"t": t, "buttons": [b]}, {"t": t + 0.15})]))
     log, runs = tmp_path / "run.mcap", []
     for _ in range(2):

@@ -39,7 +39,7 @@ def test_the_runtime_on_python_3_10_drives_the_emulator(py310, tmp_path):
     try:
         cmd = [py310, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d), "--policy", str(CMR),
                "--height-map", "flat", "--arm", "--duration", "1", "--ramp", "0.5", "--hold", "0.5", "--wait", "30",
-               "--log", str(tmp_path / "r.mcap")]  # fmt: skip
+               "--log", str(tmp_path / "r.mcap"), "--release-motion-control"]  # fmt: skip
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
     finally:
         stop(p)

@@ -108,7 +108,8 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     """The remote's start (ramp from the measured pose), A (policy), B (damping, latched: start and A do
     nothing after it), select (exit), as a wireless remote script pressed on the emulator."""
     script = tmp_path / "remote.json"
-    presses = [(1.0, "start"), (3.6, "A"), (4.6, "B"), (5.0, "start"), (5.4, "A"), (5.8, "select")]
+    # start 2 s in: the robot, just released by its motion control, swings on the gantry for about 1 s
+    presses = [(2.0, "start"), (4.6, "A"), (5.6, "B"), (6.0, "start"), (6.4, "A"), (6.8, "select")]
     entries = [e for t, b in presses for e in ({"t": t, "buttons": [b]}, {"t": t + 0.15})]
     script.write_text(json.dumps(entries))
     d = domain()
@@ -135,7 +136,7 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     frames = cmds.frames()
     k = max(i for i, (_, m) in enumerate(frames) if is_stiff(m))
     after = [m for _, m in frames[k + 1 :]]
-    assert len(after) > 0.8 * (5.8 - 4.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
+    assert len(after) > 0.8 * (6.8 - 5.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
 
 
 def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):

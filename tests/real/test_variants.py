@@ -4,6 +4,8 @@ driven with kp = kd = 0 on the absent and locked motors (the test's own listener
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import ROOT
@@ -56,3 +58,30 @@ def test_a_fitting_contract_runs_with_absent_and_locked_motors_limp(mm, tmp_path
     kd = np.array([arrays(m)["kd"] for m in frames])
     assert len(frames) > 500 and not kp[:, off].any() and not kd[:, off].any()
     assert kp[:, ~off].max(axis=0).min() > 0  # every other motor held stiff at some point
+
+
+@pytest.mark.parametrize("mm, model, njoints", [(4, "g1_23dof", 23), (6, "g1_29dof_lock_waist", 27),
+                                                (77, "g1_29dof", 29)])  # fmt: skip
+def test_the_emulator_is_the_variants_model(mm, model, njoints):
+    """cmr-robot-sim --mode-machine N: that variant's model, its absent and locked joints welded, their
+    motors reporting 0 rad (the absent ones nothing at all) while the rest hang on the gantry."""
+    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+
+    emu = Emulator(EmulatorConfig(mode_machine=mm, height_map=None))
+    assert emu.env.model.njnt - 1 == njoints == len(emu.motors)  # hinges besides the free base
+    assert Path(emu.env.cfg.robot).stem == model
+    for _ in range(100):
+        rec = emu.step()
+    ms = rec["motor_state"]
+    gone = np.setdiff1d(np.arange(len(G1_MOTORS)), emu.motors)
+    assert not ms["q"][gone].any() and not ms["dq"][gone].any()
+    absent = [G1_MOTORS.index(j) for j in VARIANTS[mm].absent] if mm in VARIANTS else []
+    assert not ms["temperature"][absent].any() and ms["temperature"][emu.motors].all()
+
+
+def test_an_upper_body_without_legs_has_no_model_to_emulate():
+    from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+
+    with pytest.raises(CmrError, match="--mode-machine 9: G1 dual-arm upper body has no legs"):
+        Emulator(EmulatorConfig(mode_machine=9, height_map=None))

@@ -73,7 +73,7 @@ def main() -> None:
     script.write_text(json.dumps([{"t": 0, "vx": 0.4}, {"t": 30, "vx": 0.2, "yaw": 0.2}, {"t": 60, "vx": 0.5}]))
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(a.domain),
            "--policy", a.policy, "--arm", "--duration", str(run_s), "--height-map", "flat", "--commands", str(script),
-           "--log", str(Path(a.out).with_suffix(".mcap"))]  # fmt: skip
+           "--log", str(Path(a.out).with_suffix(".mcap")), "--release-motion-control"]  # fmt: skip
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=run_s + 120)
     emu.terminate()
     _, emu_err = emu.communicate(timeout=20)

@@ -135,7 +135,7 @@ class Writer:
 
     def matched(self) -> int:
         """Readers of this topic matched on the bus."""
-        return _matched(self._w, "get_matched_subscriptions")
+        return matched_count(self._w, "get_matched_subscriptions")
 
 
 class Reader:
@@ -182,7 +182,7 @@ class Reader:
 
     def writers(self) -> int:
         """Writers of this topic matched on the bus (another controller on rt/lowcmd, for instance)."""
-        return _matched(self._r, "get_matched_publications")
+        return matched_count(self._r, "get_matched_publications")
 
     def unmatched(self) -> list[str]:
         """Type names of the writers of this topic on the domain that did not match this reader (another
@@ -198,7 +198,7 @@ class Reader:
         return [p.type_name for p in seen if str(p.key) not in ours]
 
 
-def _matched(entity, method: str) -> int:
+def matched_count(entity, method: str) -> int:
     """Matched endpoints of a reader or writer (cyclonedds 0.10's Python has no call for it: the C library's
     matched status, its current count)."""
     if hasattr(entity, method):

@@ -10,6 +10,10 @@ type object ("ddsi_xt_type_init_impl with invalid type object") and the process 
 tests/real/test_dds_versions.py). The bytes are written and read by `wire`'s layouts; these classes only
 register the topics' types.
 
+The vendor's RPC types (unitree_api: Request_, Response_ and their headers), which its services (the
+motion_switcher among them) answer on rt/api/<service>/request and /response; the same rule for their
+one-byte `binary` members.
+
 And cmr-deploy's own: the height map a mapping stack (or the emulator) publishes on rt/heightmap, so that
 other DDS programs (a ROS 2 bridge, `cyclonedds subscribe`) can match and decode it.
 No `from __future__ import annotations` here: cyclonedds resolves the field types from the annotations."""
@@ -18,7 +22,7 @@ from dataclasses import dataclass
 
 import cyclonedds.idl.annotations as annotate
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float32, int16, sequence, uint16, uint32
+from cyclonedds.idl.types import array, float32, int16, int32, int64, sequence, uint16, uint32
 
 try:
     from cyclonedds.idl.types import byte
@@ -90,6 +94,71 @@ class LowState_(IdlStruct, typename="unitree_hg.msg.dds_.LowState_"):
     wireless_remote: array[byte, 40]
     reserve: array[uint32, 4]
     crc: uint32
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class RequestIdentity_(IdlStruct, typename="unitree_api.msg.dds_.RequestIdentity_"):
+    id: int64  # the caller's request id (the vendor's: its monotonic clock in ns)
+    api_id: int64
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class RequestLease_(IdlStruct, typename="unitree_api.msg.dds_.RequestLease_"):
+    id: int64
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class RequestPolicy_(IdlStruct, typename="unitree_api.msg.dds_.RequestPolicy_"):
+    priority: int32
+    noreply: bool
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class RequestHeader_(IdlStruct, typename="unitree_api.msg.dds_.RequestHeader_"):
+    identity: RequestIdentity_
+    lease: RequestLease_
+    policy: RequestPolicy_
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class Request_(IdlStruct, typename="unitree_api.msg.dds_.Request_"):
+    header: RequestHeader_
+    parameter: str  # JSON
+    binary: sequence[byte]
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class ResponseStatus_(IdlStruct, typename="unitree_api.msg.dds_.ResponseStatus_"):
+    code: int32  # 0: done; the vendor's error codes otherwise
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class ResponseHeader_(IdlStruct, typename="unitree_api.msg.dds_.ResponseHeader_"):
+    identity: RequestIdentity_
+    status: ResponseStatus_
+
+
+@dataclass
+@annotate.final
+@annotate.autoid("sequential")
+class Response_(IdlStruct, typename="unitree_api.msg.dds_.Response_"):
+    header: ResponseHeader_
+    data: str  # JSON
+    binary: sequence[byte]
 
 
 @dataclass

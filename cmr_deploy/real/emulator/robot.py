@@ -17,7 +17,17 @@ friction, armature, mass, foot friction) through the one environment; action_lat
 accepted LowCmd; obs_delay_ms sends each LowState this late; the IMU biases are in the LowState's
 quaternion and gyroscope; pushes (push_mps every push_interval_s) once the gantry has let go.
 
-What it does not: the robot's own controllers, motor dynamics beyond MuJoCo's armature and damping,
+The variant (`core.g1_variants`, by `mode_machine`): the emulated robot is that variant's model
+(robots/g1_mjcf/: g1_23dof.xml for 4 and 10, g1_29dof_lock_waist.xml for 6, 12, 14, 16; the 29-DOF G1
+otherwise), its absent and locked joints welded at 0 rad; their motors report 0 rad (an absent one reports
+nothing at all) and take no command.
+
+The robot's own motion control (`motion_service`): active from the start with `motion_control`
+(cmr-robot-sim's default, as a G1 starts), it holds the stand pose and overrides every LowCmd until a
+client releases it through the motion_switcher service (rt/api/motion_switcher), as cmr-deploy
+--release-motion-control and the vendor's MotionSwitcherClient do.
+
+What it does not: the robot's own walking controller, motor dynamics beyond MuJoCo's armature and damping,
 sensor noise, the real network. It runs in real time (a deadline loop; overruns are counted); there is
 no lockstep mode, so tests see real scheduling jitter, as a robot would.
 
@@ -54,8 +64,10 @@ import numpy as np
 from cmr_deploy.core import checks
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.g1 import G1_MOTORS, stand_pose
+from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
+from cmr_deploy.core.robot_file import ROBOTS_DIR
 from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.motion_service import MotionService
 from cmr_deploy.real.runtime.script import load_timed
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation, episode_biases
@@ -123,12 +135,19 @@ class EmulatorConfig:
     truth: Path | None = None  # write the true base motion here at the end (JSON), for rehearsal metrics
     perturb: Perturbation = Perturbation()  # cmr-sim2sim's reality-gap axes (the model's, latency, IMU bias)
     height_map: tuple[int, int, float] | None = (15, 15, 0.1)  # rt/heightmap's grid: rows, cols, spacing m
+    motion_control: bool = False  # the robot's own motion control active at the start (cmr-robot-sim: True)
 
 
-def motor_contract() -> PolicyContract:
-    """Every G1 motor a joint, no gains (the emulator's actuators are torque motors), 500 Hz."""
-    n = len(G1_MOTORS)
-    return PolicyContract(joint_names=list(G1_MOTORS), default_pos=stand_pose(), kp=[0.0] * n, kd=[0.0] * n,
+def motor_contract(robot: str | Path | None = None) -> PolicyContract:
+    """Every G1 motor the robot file has a joint, in motor order (a variant's model lacks some), no gains
+    (the emulator's actuators are torque motors), 500 Hz."""
+    from cmr_deploy.core.robot_file import compile_robot
+
+    m = compile_robot(robot)
+    names = [j for j in G1_MOTORS if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0]
+    pose = np.asarray(stand_pose())[[G1_MOTORS.index(j) for j in names]].tolist()
+    n = len(names)
+    return PolicyContract(joint_names=names, default_pos=pose, kp=[0.0] * n, kd=[0.0] * n,
                           terms=[Term("command")], action_joints=[], sim_dt=1.0 / RATE, decimation=1,
                           name="emulator")  # fmt: skip
 
@@ -150,6 +169,14 @@ def motor_law(
     kd = np.where(on, kd_scale * mc["kd"][:n], 0.0)
     ctrl = mc["tau"][:n] + kp_scale * mc["kp"][:n] * (mc["q"][:n] - q) + kd * mc["dq"][:n]
     return np.where(on, ctrl, 0.0), kd
+
+
+def _hold_command() -> np.ndarray:
+    """A LowCmd that holds the stand pose with the hold gains on every motor."""
+    cmd, n = wire.new_cmd(), len(G1_MOTORS)
+    mc = cmd["motor_cmd"]
+    mc["mode"][:n], mc["q"][:n], mc["kp"][:n], mc["kd"][:n] = 1, stand_pose(), HOLD_KP, HOLD_KD
+    return cmd
 
 
 def load_remote(path: str | None) -> list[dict]:
@@ -180,15 +207,19 @@ class Emulator:
         from cmr_deploy.core.g1_variants import VARIANTS
 
         self.cfg = cfg
-        v = VARIANTS.get(cfg.mode_machine)  # the variant it reports: its absent motors report zeros (their
-        self.absent = np.isin(G1_MOTORS, v.absent if v else ())  # joints stay in the model, limp: not welded)
+        v = VARIANTS.get(cfg.mode_machine)  # the variant it reports and is: its model (absent and locked
+        if v is not None and not v.evaluate_on:  # joints welded); an unknown mode_machine: the 29-DOF G1
+            raise CmrError(f"--mode-machine {cfg.mode_machine}: {v.name} has no legs; no model to emulate it on")
+        robot = cfg.robot or (ROBOTS_DIR / v.evaluate_on if v else None)
+        self.absent = np.isin(G1_MOTORS, v.absent if v else ())  # motors that report nothing at all
         if cfg.perturb.locked_hold_scale > 0:  # every motor here takes its PD from LowCmd, none is locked
             raise CmrError(
                 "--perturb locked_hold_scale: the emulator locks no joints (cmr-deploy holds a policy's "
                 "locked joints by PD over the wire; kp_scale / kd_scale scale what the motors apply)"
             )
-        contract = motor_contract()
-        env_cfg = EnvConfig(perturb=cfg.perturb, hang_m=cfg.hang_m, **({"robot": cfg.robot} if cfg.robot else {}))
+        contract = motor_contract(robot)
+        self.motors = np.array([G1_MOTORS.index(j) for j in contract.joint_names])  # motor index per model joint
+        env_cfg = EnvConfig(perturb=cfg.perturb, hang_m=cfg.hang_m, **({"robot": robot} if robot else {}))
         self.env = env = G1Env(contract, make_terrain(cfg.terrain, cfg.difficulty, cfg.seed), env_cfg)
         m, self.data = env.model, env.data
         act = env.robot.act_idx
@@ -213,7 +244,9 @@ class Emulator:
         self.t = 0.0
         self.enabled_at: float | None = None  # when a command first enabled the motors
         self.started_at: float | None = None  # when the first LowCmd was accepted: the script's and faults' zero
-        self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0}
+        self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0, "overridden": 0}
+        self.service = MotionService(cfg.motion_control)
+        self.service_cmd = _hold_command()  # what the active motion control commands: the stand pose, held
         self.k = 0
         # the perturbation's wire-level axes: commands take effect action_latency_ms late; the IMU's biases
         self.latency = cfg.perturb.action_latency_ms / 1000.0
@@ -231,6 +264,9 @@ class Emulator:
             return False
         if int(rec["mode_machine"]) != self.cfg.mode_machine:
             self.counts["foreign_mode_machine"] += 1
+            return False
+        if self.service.active:  # the robot's own motion control owns the motors
+            self.counts["overridden"] += 1
             return False
         if self.latency > 0:
             self.pending.append((self.t + self.latency, rec))
@@ -267,7 +303,8 @@ class Emulator:
         while self.pending and self.pending[0][0] <= self.t + 1e-9:
             self.cmd = self.pending.popleft()[1]
         d, pt = self.data, self.cfg.perturb  # kp_scale / kd_scale: the motors' real gains / the commanded
-        ctrl, kd = motor_law(self.cmd["motor_cmd"], d.qpos[self.qadr], pt.kp_scale, pt.kd_scale)
+        cmd = self.service_cmd if self.service.active else self.cmd
+        ctrl, kd = motor_law(cmd["motor_cmd"][self.motors], d.qpos[self.qadr], pt.kp_scale, pt.kd_scale)
         d.ctrl[self.act] = ctrl  # clamped with the damping to the effort limit: the actuators' force range
         self.env.model.actuator_biasprm[self.act, 2] = -kd
         if not self._band() and self.cfg.perturb.push_mps > 0:
@@ -308,10 +345,10 @@ class Emulator:
                           math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
                           math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))  # fmt: skip
         self._health(s, faults)
-        ms = s["motor_state"]
-        ms["q"][:n] = d.qpos[self.qadr]
-        ms["dq"][:n] = d.qvel[self.dadr]
-        ms["tau_est"][:n] = tau
+        ms = s["motor_state"]  # a motor the model lacks (welded at 0 rad, or absent) stays at 0
+        ms["q"][self.motors] = d.qpos[self.qadr]
+        ms["dq"][self.motors] = d.qvel[self.dadr]
+        ms["tau_est"][self.motors] = tau
         ms["mode"][:n] = self.cmd["motor_cmd"]["mode"][:n]
         if self.absent.any():  # a variant without these motors reports nothing for them
             for k in ("q", "dq", "tau_est", "mode", "temperature", "motorstate"):
@@ -363,16 +400,21 @@ class Emulator:
 def run(cfg: EmulatorConfig, echo=print) -> dict:
     """Serve the emulated G1 on DDS in real time until `duration` (or Ctrl-C, or a die fault)."""
     from cmr_deploy.real.dds.endpoints import Bus
+    from cmr_deploy.real.dds.rpc import Server
+    from cmr_deploy.real.runtime.motion_control import SERVICE
 
     emu = Emulator(cfg)
     bus = Bus(cfg.interface, cfg.domain)
     out, inp = bus.writer(wire.STATE_TOPIC), bus.reader(wire.CMD_TOPIC)
+    service = Server(bus, SERVICE, emu.service.handle)
     maps = bus.writer(wire.HEIGHT_MAP_TOPIC) if cfg.height_map else None
     rng = np.random.default_rng(cfg.seed)
     delayed: deque = deque()
     period = 1.0 / RATE
     echo(f"G1 emulator on {cfg.interface}, domain {cfg.domain}: {cfg.terrain} terrain, mode_machine "
-         f"{cfg.mode_machine}, gantry until {cfg.band_s:g} s after the first command with kp > 0")  # fmt: skip
+         f"{cfg.mode_machine}, gantry until {cfg.band_s:g} s after the first command with kp > 0; motion control "
+         + (f"active (mode '{emu.service.name}': LowCmd overridden until released)" if emu.service.active
+            else "released"))  # fmt: skip
     sent = overruns = 0
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))  # ends as Ctrl-C does
     t0 = time.monotonic()
@@ -400,6 +442,8 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 copies = 2 if "duplicate" in active else 1
                 due = now + emu.obs_delay + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
                 delayed.extend([(due, data)] * copies)
+            if k % 10 == 0:  # the motion_switcher's requests, every 20 ms
+                service.poll()
             if maps is not None and k % 10 == 0 and not {"stop", "map_stop"} & active.keys():  # 50 Hz
                 maps.write_bytes(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))
             while delayed and delayed[0][0] <= now:
@@ -413,7 +457,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 overruns += 1
     except KeyboardInterrupt:
         pass
-    stats = {"steps": k, "sent": sent, "overruns": overruns, **emu.counts}
+    stats = {"steps": k, "sent": sent, "overruns": overruns, **emu.counts, **emu.service.counts}
     if cfg.truth is not None:
         from cmr_deploy.core.fileio import atomic_write_json
 

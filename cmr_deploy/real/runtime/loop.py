@@ -10,6 +10,10 @@ to a tick old. Every frame passes `safety.limit` before it is signed and sent. T
 its own thread (`log.RunLog`); Python's collector is frozen after start-up (gc.freeze) so that its
 full collections do not walk the start-up's objects inside the loop.
 
+Before any frame: the robot's own motion control must be released (`motion_control`: checked with its
+motion_switcher service, released with `release_motion_control`, else a one-line refusal), and no other
+writer may be on rt/lowcmd.
+
 States, each change printed and logged: waiting (for the first LowState; a one-line error after
 `wait_s`) -> damping -> ramp (from the measured pose to the default pose over ramp_s) -> hold -> policy
 -> damping. With `arm` the sequence runs unattended (damping damping_s, ramp, hold hold_s, policy for
@@ -43,6 +47,7 @@ LOG_DEPTH = 256  # LowStates the log's reader holds between two drains (one each
 FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newer than the last command
 POLL = 0.0001  # s: how often to look for it
 STIFF = ("ramp", "hold", "policy", "excite")  # the states whose frames hold a pose (kp > 0)
+SETTLE_S = 3.0  # s more of damping --arm gives a robot still moving before it refuses to arm
 
 
 @dataclass
@@ -67,6 +72,8 @@ class DeployConfig:
     fall_tilt: float = 1.0  # rad
     exit_damping_s: float = 1.0
     mode_machine: int | None = None  # accept this mode_machine besides the known ones
+    release_motion_control: bool = False  # release the robot's own motion control if active (else refuse)
+    service_timeout_s: float = 2.0  # s for the motion_switcher service's answer
     log: Path | None = None
     robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
     excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.runtime.excite) instead of a policy
@@ -324,10 +331,13 @@ class Runtime:
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
         from cmr_deploy.real.dds.endpoints import Bus
+        from cmr_deploy.real.dds.rpc import Client
         from cmr_deploy.real.log.writer import RunLog
+        from cmr_deploy.real.runtime.motion_control import SERVICE, ensure_released
 
         cfg = self.cfg
         bus = Bus(cfg.interface, cfg.domain)
+        switcher = Client(bus, SERVICE)  # made first: discovery finds the service while the state is awaited
         states = bus.reader(wire.STATE_TOPIC)
         # the log's own reader: every LowState (the control reader keeps only the newest)
         self.log_states = bus.reader(wire.STATE_TOPIC, depth=LOG_DEPTH) if cfg.log else None
@@ -353,6 +363,9 @@ class Runtime:
             rec, t_rec = self._wait(states)
             self.cmd["mode_machine"] = rec["mode_machine"]  # copied from the first LowState, as the SDK does
             time.sleep(0.3)  # discovery: another controller's writer shows up within it
+            active = ensure_released(switcher, cfg.release_motion_control, cfg.service_timeout_s, self.echo)
+            if self.log is not None:
+                self.log.event(kind="motion_control", active=active, released=bool(active))
             if others.writers() > 0:
                 raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
                                "release the robot's own controller (or stop the other program) first")  # fmt: skip
@@ -535,12 +548,18 @@ class Runtime:
         if why is not None:
             self.latch(why)
 
-    def _arm(self, rec: np.ndarray, why: str) -> None:
+    def _arm(self, rec: np.ndarray, why: str, waited: float = 0.0) -> None:
         """damping -> ramp, only on an upright, still robot (`health.arm_refusal`): refused, --arm latches
-        damping and ends the run; the remote's start is ignored with the reason printed once."""
+        damping and ends the run (a robot still moving, as one just released by its motion control swings
+        on the gantry, gets SETTLE_S more of damping first); the remote's start is ignored with the reason
+        printed once."""
         refusal = health.arm_refusal(rec, safety.tilt(gravity_of(rec["imu_state"]["quaternion"])), self.present)
         if refusal is None:
             self.enter("ramp", why)
+        elif self.cfg.arm and refusal.startswith("moving") and waited < SETTLE_S:
+            if refusal.split(" at ")[0] != (self._refused or "").split(" at ")[0]:
+                self._refused = refusal
+                self.echo(f"arming waits for the robot to settle: {refusal}")
         elif self.cfg.arm:
             self.latch(f"refusing to arm: {refusal}")
         elif refusal != self._refused:
@@ -554,7 +573,7 @@ class Runtime:
             if self.latched:
                 return None
             if s == "damping" and dt >= cfg.damping_s:
-                self._arm(rec, "--arm: damping done")
+                self._arm(rec, "--arm: damping done", dt - cfg.damping_s)
             elif s == "ramp" and dt >= cfg.ramp_s:
                 self.enter("hold", "--arm: at the default pose")
             elif s == "hold" and dt >= cfg.hold_s:

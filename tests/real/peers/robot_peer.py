@@ -3,7 +3,12 @@ CRC) on cyclonedds 0.10.2, in a Python 3.10 process, as the robot's software run
 the vendor's API only (nothing of cmr-deploy is imported), for tests/real/test_dds_versions.py.
 
     python robot_peer.py robot DOMAIN IFACE SECONDS   # LowState at 500 Hz (signed, ticking, upright,
-                                                      # mode_machine 5); counts the LowCmd it receives
+                                                      # mode_machine 5); counts the LowCmd it receives;
+                                                      # serves motion_switcher (the vendor's rpc Server),
+                                                      # its motion control active ("ai") until released
+    python robot_peer.py bare DOMAIN IFACE SECONDS    # the robot without the motion_switcher service
+    python robot_peer.py switcher DOMAIN IFACE SECONDS  # the vendor's MotionSwitcherClient: CheckMode,
+                                                      # ReleaseMode, CheckMode against a robot
     python robot_peer.py listen DOMAIN IFACE SECONDS  # counts the LowState it receives
     python robot_peer.py typeinfo                     # the vendor's types' XTypes information (sha1)
 
@@ -18,15 +23,58 @@ from importlib import metadata
 
 
 def typeinfo() -> dict:
+    from unitree_sdk2py.idl.unitree_api.msg.dds_ import Request_, Response_
     from unitree_sdk2py.idl.unitree_hg.msg.dds_ import LowCmd_, LowState_
 
     out = {}
-    for t in (LowCmd_, LowState_):
+    for t in (LowCmd_, LowState_, Request_, Response_):
         t.__idl__.populate()
         t.__idl__.fill_type_data()
         ti, tm = t.__idl__._xt_bytedata
         out[t.__name__] = hashlib.sha1(ti + tm).hexdigest()
     return out
+
+
+def switcher_server():
+    """The robot's motion_switcher service, on the vendor's rpc Server: CheckMode and ReleaseMode."""
+    from unitree_sdk2py.rpc.server import Server
+
+    class Switcher(Server):
+        def __init__(self):
+            super().__init__("motion_switcher")
+            self.name, self.calls = "ai", []
+
+        def Init(self):
+            self._SetApiVersion("1.0.0.1")
+            self._RegistHandler(1001, self.check, False)
+            self._RegistHandler(1003, self.release, False)
+
+        def check(self, parameter):
+            self.calls.append("CheckMode")
+            return 0, json.dumps({"form": "0", "name": self.name})
+
+        def release(self, parameter):
+            self.calls.append("ReleaseMode")
+            self.name = ""
+            return 0, ""
+
+    s = Switcher()
+    s.Init()
+    s.Start(False)
+    return s
+
+
+def switcher_client(seconds: float) -> dict:
+    """The vendor's client against a robot's service: what CheckMode said before and after ReleaseMode."""
+    from unitree_sdk2py.comm.motion_switcher.motion_switcher_client import MotionSwitcherClient
+
+    msc = MotionSwitcherClient()
+    msc.SetTimeout(seconds)
+    msc.Init()
+    code0, before = msc.CheckMode()
+    code1, _ = msc.ReleaseMode()
+    code2, after = msc.CheckMode()
+    return {"codes": [code0, code1, code2], "before": before, "after": after}
 
 
 def main() -> None:
@@ -42,6 +90,9 @@ def main() -> None:
     from unitree_sdk2py.utils.crc import CRC
 
     ChannelFactoryInitialize(domain, iface)
+    if mode == "switcher":
+        print(json.dumps({"cyclonedds": version, **switcher_client(seconds)}), flush=True)
+        return
     crc = CRC()
     got = {"n": 0, "crc_ok": 0, "ticks": [], "kp_max": 0.0, "mode_machine": set(), "bad": []}
 
@@ -60,7 +111,8 @@ def main() -> None:
         got["ticks"].append(int(m.tick))
         got["mode_machine"].add(int(m.mode_machine))
 
-    if mode == "robot":
+    if mode in ("robot", "bare"):
+        service = switcher_server() if mode == "robot" else None
         sub = ChannelSubscriber("rt/lowcmd", LowCmd_)
         sub.Init(on_cmd, 10)
         pub = ChannelPublisher("rt/lowstate", LowState_)
@@ -88,6 +140,8 @@ def main() -> None:
     ticks = got.pop("ticks")
     got["ticks_increasing"] = all(b > a for a, b in zip(ticks, ticks[1:]))
     got["mode_machine"] = sorted(got["mode_machine"])
+    if mode == "robot":
+        got["switcher_calls"], got["motion_control"] = service.calls, service.name
     print(json.dumps({"cyclonedds": version, **got}), flush=True)
 
 

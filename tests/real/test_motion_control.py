@@ -1,0 +1,124 @@
+"""The robot's own motion control (issue #51): cmr-deploy asks the motion_switcher service before any frame,
+refuses in one line while a motion control is active unless told to release it, and releases it with
+--release-motion-control; cmr-robot-sim plays the service (active at its start, holding the robot and
+overriding LowCmd until released). Judged on the wire by the test's own listener. The vendor's own client
+and server against these: tests/real/test_dds_versions.py."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from dds_helpers import WireListener, deploy, domain, emulator, stop
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.g1 import G1_MOTORS, stand_pose
+from cmr_deploy.real.dds import wire
+from cmr_deploy.real.dds.rpc import API_NOT_IMPLEMENTED, API_TIMEOUT
+from cmr_deploy.real.emulator.motion_service import MotionService
+from cmr_deploy.real.runtime import motion_control
+
+CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
+RUN = ("--policy", CMR, "--height-map", "flat", "--arm", "--duration", 0.5, "--ramp", 0.5, "--hold", 0.5)
+
+
+class FakeClient:
+    """Answers CheckMode and ReleaseMode from a list of (code, data) per call."""
+
+    def __init__(self, *answers):
+        self.answers, self.calls = list(answers), []
+
+    def call(self, api_id, parameter, timeout):
+        self.calls.append(api_id)
+        return self.answers.pop(0)
+
+
+def test_check_mode_reads_the_services_answer_and_refuses_what_it_cannot_read():
+    assert motion_control.check_mode(FakeClient((0, '{"form": "0", "name": "ai"}')), 1.0) == "ai"
+    assert motion_control.check_mode(FakeClient((0, '{"form": "0", "name": ""}')), 1.0) == ""
+    with pytest.raises(CmrError, match="no answer from the robot's motion_switcher service .* within 2 s"):
+        motion_control.check_mode(FakeClient((API_TIMEOUT, None)), 2.0)
+    with pytest.raises(CmrError, match="answered CheckMode with error 7005"):
+        motion_control.check_mode(FakeClient((7005, "")), 1.0)
+    with pytest.raises(CmrError, match="answered CheckMode with 'not json'"):
+        motion_control.check_mode(FakeClient((0, "not json")), 1.0)
+
+
+def test_ensure_released_refuses_an_active_mode_and_releases_when_told(monkeypatch):
+    monkeypatch.setattr(motion_control, "RELEASE_PAUSE", 0.0)
+    active, released = (0, json.dumps({"name": "ai"})), (0, json.dumps({"name": ""}))
+    with pytest.raises(CmrError, match=r"motion control is active \(motion_switcher mode 'ai'\).*L2 \+ R2"):
+        motion_control.ensure_released(FakeClient(active), False, 1.0, echo=lambda s: None)
+    c = FakeClient(active, (0, ""), released)
+    assert motion_control.ensure_released(c, True, 1.0, echo=lambda s: None) == "ai"
+    assert c.calls == [motion_control.CHECK_MODE, motion_control.RELEASE_MODE, motion_control.CHECK_MODE]
+    stuck = FakeClient(active, *[(0, ""), active] * motion_control.RELEASE_TRIES)
+    with pytest.raises(CmrError, match="still active after 5 ReleaseMode calls"):
+        motion_control.ensure_released(stuck, True, 1.0, echo=lambda s: None)
+
+
+def test_the_emulated_service_answers_as_the_vendors_does():
+    s = MotionService(active=True)
+    assert s.handle(motion_control.CHECK_MODE, "{}") == (0, '{"form": "0", "name": "ai"}')
+    assert s.handle(1002, '{"name": "ai"}') == (API_NOT_IMPLEMENTED, "")  # SelectMode: not played
+    assert s.handle(motion_control.RELEASE_MODE, "{}") == (0, "") and not s.active
+    assert json.loads(s.handle(motion_control.CHECK_MODE, "{}")[1])["name"] == ""
+
+
+def test_an_active_motion_control_holds_the_robot_and_overrides_lowcmd():
+    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+
+    emu = Emulator(EmulatorConfig(motion_control=True, height_map=None))
+    limp = wire.sign(wire.new_cmd())  # every motor disabled: no torque, were it applied
+    limp["mode_machine"] = emu.cfg.mode_machine
+    for _ in range(500):  # 1 s on the gantry
+        assert not emu.accept(wire.sign(limp))
+        rec = emu.step()
+    q = np.asarray(rec["motor_state"]["q"][: len(G1_MOTORS)])
+    assert np.abs(q - stand_pose()).max() < 0.1 and emu.counts["overridden"] == 500  # held, not limp
+    emu.service.handle(motion_control.RELEASE_MODE, "{}")
+    assert emu.accept(wire.sign(limp)) and emu.counts["cmd"] == 1
+
+
+def test_cmr_deploy_refuses_an_active_motion_control_and_sends_nothing(tmp_path):
+    d = domain()
+    cmds = WireListener(d, wire.CMD_TOPIC)
+    p = emulator(d, duration=30)
+    try:
+        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap", release=False)
+    finally:
+        err = stop(p)
+        cmds.stop()
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    line = r.stderr.strip().splitlines()[-1]
+    assert "motion control is active (motion_switcher mode 'ai')" in line and "--release-motion-control" in line
+    assert cmds.frames() == [] and "overridden 0" in err and "release_mode 0" in err, err[-600:]
+
+
+def test_cmr_deploy_releases_the_motion_control_before_its_first_frame(tmp_path):
+    d = domain()
+    cmds = WireListener(d, wire.CMD_TOPIC)
+    p = emulator(d, duration=40)
+    try:
+        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap")
+    finally:
+        err = stop(p)
+        cmds.stop()
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "releasing the robot's motion control (mode 'ai')" in r.stderr and "released" in r.stderr
+    # every frame came after the release: the emulator overrode none and applied them all
+    assert "overridden 0" in err and "release_mode 1" in err, err[-600:]
+    assert len(cmds.frames()) > 500
+
+
+def test_a_released_robot_is_driven_without_the_flag(tmp_path):
+    d = domain()
+    p = emulator(d, "--motion-control", "released", duration=40)
+    try:
+        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap", release=False)
+    finally:
+        err = stop(p)
+    assert r.returncode == 0 and "robot's motion control: none active" in r.stderr, r.stderr[-2000:]
+    assert "release_mode 0" in err and "check_mode 1" in err, err[-600:]
