@@ -62,6 +62,15 @@ from cmr_deploy.cli.common import command, one_line_errors
     "locked); a listed variant is always its own.",
 )
 @click.option(
+    "--remote-timeout",
+    "remote_timeout_s",
+    default=1.0,
+    show_default=True,
+    type=float,
+    help="In the policy, with the remote's sticks as the command: the sticks commanding motion from remote frames "
+    "unchanged this long (s) means a remote that lost its link: damping.",
+)
+@click.option(
     "--release-motion-control",
     is_flag=True,
     help="If the robot's own motion control is active, release it (Unitree's motion_switcher ReleaseMode) "
@@ -94,6 +103,7 @@ def main(
     slew,
     margin,
     mode_machine,
+    remote_timeout_s,
     release_motion_control,
     log,
 ):
@@ -120,12 +130,11 @@ def main(
     checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
     duration = smoke.cap(duration, smoke.SMOKE_SECONDS, "--duration", lambda m: click.echo(m, err=True))
     checks.number("--wait", wait_s, 0.0, 3600.0, lo_open=True)
-    checks.number("--ramp", ramp_s, 0.1, 60.0)
-    checks.number("--hold", hold_s, 0.0, 3600.0)
-    checks.number("--watchdog-ms", watchdog_ms, 4.0, 1000.0)
-    checks.number("--height-map-timeout-ms", map_timeout_ms, 20.0, 5000.0)
-    checks.number("--slew", slew, 0.1, 1000.0)
-    checks.number("--margin", margin, 0.0, 0.5)
+    for opt, v, lo, hi in (("--ramp", ramp_s, 0.1, 60.0), ("--hold", hold_s, 0.0, 3600.0),
+                           ("--watchdog-ms", watchdog_ms, 4.0, 1000.0), ("--slew", slew, 0.1, 1000.0),
+                           ("--height-map-timeout-ms", map_timeout_ms, 20.0, 5000.0), ("--margin", margin, 0.0, 0.5),
+                           ("--remote-timeout", remote_timeout_s, 0.1, 10.0)):  # fmt: skip
+        checks.number(opt, v, lo, hi)
     checks.output_file("--log", log)
     cfg = DeployConfig(
         policy=policy,
@@ -145,6 +154,7 @@ def main(
         slew=slew,
         margin=margin,
         mode_machine=mode_machine,
+        remote_timeout_s=remote_timeout_s,
         release_motion_control=release_motion_control,
         log=log,
     )

@@ -43,7 +43,8 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     "faults",
     multiple=True,
     help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, short, freeze_imu, freeze_tick, map_stop, "
-    "stop, die; START s from the first LowCmd (repeatable).",
+    "stop, die, remote_freeze (START s from the first LowCmd); hot, motor_error, tilt, spin (the robot's health "
+    "report, START s from the emulator's start). Repeatable.",
 )
 @click.option(
     "--height-map",

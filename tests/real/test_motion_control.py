@@ -122,3 +122,16 @@ def test_a_released_robot_is_driven_without_the_flag(tmp_path):
         err = stop(p)
     assert r.returncode == 0 and "robot's motion control: none active" in r.stderr, r.stderr[-2000:]
     assert "release_mode 0" in err and "check_mode 1" in err, err[-600:]
+
+
+def test_the_new_options_refuse_bad_values(tmp_path):
+    from helpers import assert_refused, invoke
+
+    from cmr_deploy.cli.deploy import main as deploy_cli
+    from cmr_deploy.cli.robot_sim import main as robot_sim
+
+    log = tmp_path / "x.mcap"
+    r = invoke(deploy_cli, ["--policy", CMR, "--remote-timeout", 0, "--log", log])
+    assert_refused(r, "--remote-timeout")
+    assert not log.exists()
+    assert_refused(invoke(robot_sim, ["--motion-control", "off"]), "--motion-control", "'off'")

@@ -139,6 +139,35 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     assert len(after) > 0.8 * (6.8 - 5.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
 
 
+def test_a_remote_that_freezes_while_commanding_ends_in_damping(zero_policy, tmp_path):
+    """The remote's sticks as the command (no --commands): its frames frozen (the emulator's remote_freeze,
+    4.4 s into the policy, ly held at 0.5) latch damping remote_timeout_s (1 s) later, not before: the
+    live remote's frames change (its jitter) while the same stick is held for 3 s."""
+    script = tmp_path / "remote.json"
+    presses = [(2.0, "start"), (4.6, "A")]
+    entries = [e for t, b in presses for e in ({"t": t, "buttons": [b]}, {"t": t + 0.15})] + [{"t": 5.0, "ly": 0.5}]
+    script.write_text(json.dumps(entries))
+    d = domain()
+    cmds = WireListener(d)
+    p = emulator(d, "--remote", script, "--gantry", 30, "--fault", "remote_freeze@8", duration=40)
+    log = tmp_path / "run.mcap"
+    try:
+        live = Live(d, "--policy", zero_policy, "--ramp", 0.5, "--log", log)
+        live.wait_for("damping latched: remote frozen", timeout=60)
+        live.p.send_signal(signal.SIGINT)
+        rc, err = live.finish()
+    finally:
+        stop(p)
+        cmds.stop()
+    assert "with the sticks at lx " in err and "ly +0.50" in err, err
+    ev = events(log)
+    t_policy = next(e["t_ns"] for e in ev if e["state"] == "policy")
+    latch = next(e for e in ev if e["state"] == "damping" and e["t_ns"] > t_policy)
+    assert latch["why"].startswith("remote frozen") and 3.9 < (latch["t_ns"] - t_policy) / 1e9 < 5.0, ev
+    after = [m for t, m in cmds.frames() if t > latch["t_ns"] + 5e6]
+    assert len(after) > 100 and all(is_damping(m) for m in after)
+
+
 def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
     """On a pseudo-terminal the keys s, a, b, q are the remote's start, A, B, select; b latches (s does
     nothing after it). Piped stdin is not read: 'sa' piped never arms; SIGINT then damps and exits."""

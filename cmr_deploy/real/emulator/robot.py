@@ -40,7 +40,9 @@ Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from the first accepted
 LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
 crc (LowState sent with a wrong CRC), short (LowState frames cut to half their length), freeze_imu (the
 IMU stops changing), freeze_tick (LowState keeps coming with its tick stuck), map_stop (no rt/heightmap
-from then on), stop (no LowState from then on), die (the process exits); the robot's health report:
+from then on), stop (no LowState from then on), die (the process exits), remote_freeze (the remote's
+frame stops changing, as a remote that lost its link repeats its last; live, the scripted sticks
+jitter by one 11-bit step); the robot's health report:
 hot (the left knee motor's winding sensor at VALUE C, default 130), motor_error (its motorstate bits
 VALUE, default 0x200 winding overheating), tilt (the IMU's quaternion rolled VALUE rad, default 1.5: a
 robot lying on its side as the IMU reports it), spin (the gyroscope VALUE rad/s more about z, default 12).
@@ -76,7 +78,8 @@ from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
 FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die",
-          "hot", "motor_error", "tilt", "spin")
+          "remote_freeze", "hot", "motor_error", "tilt", "spin")
+REMOTE_LSB = 1.0 / 2048  # the scripted sticks' jitter, +-1 of an 11-bit reading: a hand on an analog stick
 # the health faults' motor and their values when none is given: a winding at 130 C, winding overheating
 # (the vendor's bit 0x200), an IMU reporting 1.5 rad of roll (a robot on its side), a 12 rad/s spin
 HEALTH_MOTOR = "left_knee_joint"
@@ -191,13 +194,16 @@ def load_remote(path: str | None) -> list[dict]:
     return script
 
 
-def _remote_at(script: list[dict], t: float) -> np.ndarray:
+def _remote_at(script: list[dict], t: float, rng: np.random.Generator | None = None) -> np.ndarray:
+    """The remote's 40 bytes at t s: the script's buttons and sticks, each stick with +-1 REMOTE_LSB of
+    jitter (a live remote's frames change; a frozen one's do not: the fault remote_freeze)."""
     cur = next((e for e in reversed(script) if e["t"] <= t), None)
     if cur is None:
         return np.zeros(40, np.uint8)
     bits = sum(1 << wire.BUTTONS[b] for b in cur.get("buttons", []))
-    return wire.remote_bytes(bits, cur.get("lx", 0.0), cur.get("rx", 0.0), cur.get("ry", 0.0), cur.get("l2", 0.0),
-                             cur.get("ly", 0.0))  # fmt: skip
+    j = rng.integers(-1, 2, 5) * REMOTE_LSB if rng is not None else np.zeros(5)
+    return wire.remote_bytes(bits, cur.get("lx", 0.0) + j[0], cur.get("rx", 0.0) + j[1], cur.get("ry", 0.0) + j[2],
+                             cur.get("l2", 0.0) + j[3], cur.get("ly", 0.0) + j[4])  # fmt: skip
 
 
 class Emulator:
@@ -241,6 +247,7 @@ class Emulator:
         self.state["mode_machine"] = cfg.mode_machine
         self.state["version"] = (1, 0)
         self.remote = load_remote(cfg.remote)
+        self.remote_rng = np.random.default_rng([cfg.seed, 0x2E3])
         self.t = 0.0
         self.enabled_at: float | None = None  # when a command first enabled the motors
         self.started_at: float | None = None  # when the first LowCmd was accepted: the script's and faults' zero
@@ -353,8 +360,8 @@ class Emulator:
         if self.absent.any():  # a variant without these motors reports nothing for them
             for k in ("q", "dq", "tau_est", "mode", "temperature", "motorstate"):
                 ms[k][:n][self.absent] = 0
-        if self.remote and self.started_at is not None:
-            s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at)
+        if self.remote and self.started_at is not None and "remote_freeze" not in faults:
+            s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at, self.remote_rng)
         return wire.sign(s)
 
     def active_faults(self) -> dict[str, Fault]:

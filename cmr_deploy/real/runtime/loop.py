@@ -19,7 +19,8 @@ States, each change printed and logged: waiting (for the first LowState; a one-l
 -> damping. With `arm` the sequence runs unattended (damping damping_s, ramp, hold hold_s, policy for
 `duration`); without it the remote's buttons (or keys on a terminal: s, a, b, q) move it on: start = ramp,
 A = policy, B = damping (latched), select = damping and exit. The policy never starts by itself. Any
-stale state (no LowState for watchdog_ms, or a tick that stops advancing), a non-finite action, a fall
+stale state (no LowState for watchdog_ms, or a tick that stops advancing), a remote that froze while its
+sticks command motion (`_remote_frozen`), a non-finite action, a fall
 (tilt > fall_tilt) -> damping, latched until the run ends; SIGINT / SIGTERM -> damping frames for
 exit_damping_s, then exit; so does any error.
 """
@@ -39,7 +40,7 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX, stand_pose
 from cmr_deploy.real.dds import wire
 from cmr_deploy.real.runtime import health, safety
-from cmr_deploy.real.runtime.commands import CommandInput, load_script
+from cmr_deploy.real.runtime.commands import DEADZONE, CommandInput, load_script
 from cmr_deploy.real.runtime.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
 
 TICK = 0.002  # s: the writer's period (500 Hz)
@@ -72,6 +73,7 @@ class DeployConfig:
     fall_tilt: float = 1.0  # rad
     exit_damping_s: float = 1.0
     mode_machine: int | None = None  # accept this mode_machine besides the known ones
+    remote_timeout_s: float = 1.0  # the sticks commanding motion from frames unchanged this long: damping
     release_motion_control: bool = False  # release the robot's own motion control if active (else refuse)
     service_timeout_s: float = 2.0  # s for the motion_switcher service's answer
     log: Path | None = None
@@ -470,6 +472,8 @@ class Runtime:
             return False
         if tick - self.last_tick > 3:  # the robot's tick counts ms; LowState comes every 2
             self.stats["tick_gaps"] += 1
+        if not np.array_equal(new["wireless_remote"], self.rec["wireless_remote"]):
+            self.remote_seen = t_new  # a hand on an analog stick never repeats its frame for long
         imu, old = new["imu_state"], self.rec["imu_state"]
         if not (np.array_equal(imu["gyroscope"], old["gyroscope"])
                 and np.array_equal(imu["quaternion"], old["quaternion"])):  # fmt: skip
@@ -482,7 +486,7 @@ class Runtime:
         cfg = self.cfg
         t0 = time.monotonic()
         self.rec, self.t_rec = rec, t_rec
-        self.last_tick, self.tick_seen, self.imu_seen = int(rec["tick"]), t_rec, t_rec
+        self.last_tick, self.tick_seen, self.imu_seen, self.remote_seen = int(rec["tick"]), t_rec, t_rec, t_rec
         k, last_policy, fresh = 0, None, False
         while True:
             fresh |= self._intake(states)
@@ -540,13 +544,30 @@ class Runtime:
     def _watch(self, rec: np.ndarray) -> None:
         """Each new LowState, in every state: the robot's health report (`health.alarm`), and in the states
         that send stiff frames a fall (tilt > fall_tilt); either latches damping with its reason."""
-        why = health.alarm(rec, self.present)
+        why = health.alarm(rec, self.present) or self._remote_frozen(rec)
         if why is None and self.state in STIFF:
             tilt = safety.tilt(gravity_of(rec["imu_state"]["quaternion"]))
             if tilt > self.cfg.fall_tilt:
                 why = f"fall: tilt {tilt:.2f} rad > {self.cfg.fall_tilt:g} in {self.state}"
         if why is not None:
             self.latch(why)
+
+    def _remote_frozen(self, rec: np.ndarray) -> str | None:
+        """In the policy state with the remote's sticks as the command: sticks commanding motion from frames
+        unchanged for remote_timeout_s (a remote that lost its link repeats its last frame) is a reason to
+        damp. Centred sticks from unchanged frames are not: the robot stands, and damping would drop it."""
+        if self.state != "policy" or self.commands.script is not None:
+            return None
+        age = self.t_rec - self.remote_seen
+        if age <= self.cfg.remote_timeout_s:
+            return None
+        r = wire.read_remote(rec["wireless_remote"])
+        sticks = {k: r[k] for k in ("lx", "ly", "rx")}
+        if max(abs(v) for v in sticks.values()) < DEADZONE:
+            return None
+        held = ", ".join(f"{k} {v:+.2f}" for k, v in sticks.items())
+        return (f"remote frozen: its frames unchanged for {age:.1f} s (> {self.cfg.remote_timeout_s:g} s) with the "
+                f"sticks at {held}")  # fmt: skip
 
     def _arm(self, rec: np.ndarray, why: str, waited: float = 0.0) -> None:
         """damping -> ramp, only on an upright, still robot (`health.arm_refusal`): refused, --arm latches
