@@ -49,6 +49,9 @@ def _required() -> list[str]:
         missing.append(f"unitree_sdk2py's types do not import ({type(e).__name__}: {e})")
     if not any(shutil.which(c) for c in ("chromium", "chromium-browser", "google-chrome")):
         missing.append("Chromium (tools/install_chromium.sh)")
+    for tool in ("Xvfb", "xdotool"):
+        if not shutil.which(tool):
+            missing.append(f"{tool} (tools/install_display.sh)")
     for venv, what in (("robot-peer", "the robot's DDS, cyclonedds 0.10.2 on Python 3.10"),
                        ("robot-py310", "cmr-deploy's runtime on Python 3.10")):  # fmt: skip
         if not (ROOT / ".venv" / venv / "bin" / "python").is_file():

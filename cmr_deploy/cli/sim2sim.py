@@ -121,6 +121,20 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     "after the run until Ctrl-C.",
 )
 @click.option(
+    "--viewer",
+    is_flag=True,
+    help="Drive the policy yourself in MuJoCo's window, in real time: the keys set the command (Up/Down vx, "
+    "Left/Right yaw rate, comma/period vy, Space zero; clamped to the command ranges), K pushes, P pauses, N "
+    "steps, Backspace starts the next episode; --metrics-out records the commands given (docs/sim2sim.md).",
+)
+@click.option("--speed", default=1.0, show_default=True, type=float, help="With --viewer: real time x this.")
+@click.option(
+    "--replay",
+    type=click.Path(path_type=Path),
+    help="A --viewer run's results file: its driven episodes again without a window, the same commands and "
+    "key pushes at the same steps (give the run's other options as they were).",
+)
+@click.option(
     "--perturb",
     "perturb",
     multiple=True,

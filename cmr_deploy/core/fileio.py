@@ -40,3 +40,19 @@ def sha256_file(path: str | os.PathLike) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def read_json(path: str | os.PathLike, what: str) -> object:
+    """A JSON file's content; one line naming `what` and the problem when it is missing or not JSON."""
+    import json
+    from pathlib import Path
+
+    from cmr_deploy.core.errors import CmrError, one_line
+
+    path = Path(path)
+    if not path.is_file():
+        raise CmrError(f"{what} {path}: {'is a folder' if path.is_dir() else 'no such file'}, expected a JSON file")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise CmrError(f"{what} {path}: not valid JSON ({one_line(e, 120)})") from None

@@ -157,6 +157,15 @@ class _Slots:
         self.rec.start(i, env.base_qpos[i], direction)
         return True
 
+    def command(self, live=None) -> np.ndarray:
+        """The step's (n, 3) commands: the mode's schedule (forward: with the heading hold), or `live`'s."""
+        if live is not None:
+            return np.asarray(live.command(self.env), float).reshape(1, 3)
+        cmd = self.cmds[np.arange(self.env.n), self.rec.t]
+        if self.cfg.mode == "forward":
+            cmd[:, 2] = heading_hold(self.env.heading(), self.direction, self.cfg.commands.yaw)
+        return cmd
+
 
 def run_episodes(
     env: G1Env,
@@ -167,6 +176,7 @@ def run_episodes(
     recorder=None,
     record_as: tuple[int, str, str | None] | None = None,
     on_result: Callable[[EpisodeResult], None] | None = None,
+    live=None,
 ) -> list[EpisodeResult]:
     """Episodes `indices` of `cfg.duration` seconds on the env's n instances (the policy is bound
     for n), results in the order of `indices`; a fall or a non-finite action ends one early and its instance takes
@@ -176,17 +186,17 @@ def run_episodes(
     every step with views of the policy's buffers (valid until the next step: copy what you keep);
     `recorder` (a RerunRecorder) gets the episode as (entity index, tab label, terrain key)
     `record_as` (default: index, a label from cfg) and its steps, and what it has is flushed even if
-    the episode is interrupted. `on_result` is called as each episode ends.
+    the episode is interrupted. `on_result` is called as each episode ends. `live` (n = 1: a person at the
+    viewer, or a replay of one, `evaluate.drive`) gives each step's command, `live.command(env)` (vx, vy,
+    yaw), in place of the mode's, and ends the episode early when `live.ended()`.
     """
-    if (on_step is not None or recorder is not None) and env.n != 1:
+    if (on_step is not None or recorder is not None or live is not None) and env.n != 1:
         raise CmrError("per-step callbacks and recording run one episode at a time (an environment of n = 1)")
     if policy.n != env.n:
         policy.set_batch(env.n)
     sl = _Slots(env, policy, cfg, indices)
     dt, n_steps, rec = env.dt, sl.n_steps, sl.rec
-    forward, yaw_range = cfg.mode == "forward", cfg.commands.yaw
     results: dict[int, EpisodeResult] = {}
-    rows = np.arange(env.n)
     buffer = policy.input
 
     def begin(i: int) -> None:
@@ -213,9 +223,7 @@ def run_episodes(
         while running:
             if STOP.is_set():
                 raise KeyboardInterrupt
-            cmd = sl.cmds[rows, rec.t]
-            if forward:
-                cmd[:, 2] = heading_hold(env.heading(), sl.direction, yaw_range)
+            cmd = sl.command(live)
             obs = env.observe(cmd, sl.noise, out=buffer)
             action, latent = policy.run()
             # the common step: every instance active, every action finite (NaN or inf anywhere makes a sum non-finite)
@@ -226,7 +234,7 @@ def run_episodes(
             rec.add(moving, cmd, env.base_qpos, env.base_qvel, env.joint_torque, env.joint_vel, action)
             if every or moving[0]:
                 _observe_first(env, obs, action, latent, recorder, on_step)
-            fallen, over = env.fallen(), rec.t >= n_steps
+            fallen, over = env.fallen(), (rec.t >= n_steps) | (live is not None and live.ended())
             if every:
                 if not (fallen | over).any():
                     continue
@@ -268,9 +276,10 @@ def run_episode(
     on_step: Callable | None = None,
     recorder=None,
     record_as: tuple[int, str, str | None] | None = None,
+    live=None,
 ) -> EpisodeResult:
     """Episode `index` alone (an environment and policy of n = 1); see `run_episodes`."""
-    return run_episodes(env, policy, cfg, [index], on_step, recorder, record_as)[0]
+    return run_episodes(env, policy, cfg, [index], on_step, recorder, record_as, live=live)[0]
 
 
 def episode_label(policy: str, cfg: RunConfig, index: int) -> str:
@@ -337,14 +346,18 @@ def evaluate(
         recorder=recorder,
         on_result=(lambda r: progress(1)) if progress else None,
     )
-    episodes = [{"index": r.index, **r.metrics, "failure": r.failure} for r in results]
-    result = {
-        "schema_version": SCHEMA_VERSION,
-        "summary": summarize([r.metrics for r in results]),
-        "episodes": episodes,
-        "notes": env.robot.notes,
-        "provenance": provenance(policy, cfg, Path(env_cfg.robot)),
-    }
+    result = result_of(policy, cfg, env, env_cfg, results)
     if recorder is not None:
         recorder.summary(result)
     return result
+
+
+def result_of(policy: OnnxPolicy, cfg: RunConfig, env: G1Env, env_cfg: EnvConfig, results: list) -> dict:
+    """A single run's results: {"schema_version", "summary", "episodes", "notes", "provenance"}."""
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "summary": summarize([r.metrics for r in results]),
+        "episodes": [{"index": r.index, **r.metrics, "failure": r.failure} for r in results],
+        "notes": env.robot.notes,
+        "provenance": provenance(policy, cfg, Path(env_cfg.robot)),
+    }

@@ -6,7 +6,8 @@ traverse direction, the yaw rate coming from a proportional heading hold. The fi
 a robot run: `stand` is the zero command throughout (standing from the spawn pose, as the gantry lets
 go); `stop` the fastest forward command of the range for the first half, then zero; `turn` yaw only, the
 range's highest rate for the first half, its lowest (the other sign) for the second; `steps` alternates
-the zero command and a uniform draw every resample period.
+the zero command and a uniform draw every resample period. `driven`: a person's, at the viewer or
+replayed from what they did (`evaluate.drive` gives each step's command; the schedule is zero).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from cmr_deploy.core import checks
 from cmr_deploy.core.errors import CmrError
 
-COMMAND_MODES = ("random", "forward", "stand", "stop", "turn", "steps")
+COMMAND_MODES = ("random", "forward", "stand", "stop", "turn", "steps", "driven")
 MAX_SPEED = 5.0  # m/s: no G1 command range goes beyond this
 MAX_YAW_RATE = 5.0  # rad/s
 HEADING_GAIN = 1.0  # 1/s: yaw-rate command per rad of heading error in forward mode
@@ -74,7 +75,7 @@ def mode_schedule(
     elif mode == "steps":
         out = sample_schedule(rng, n_steps, steps_per_resample, ranges)
         out[(np.arange(n_steps) // max(steps_per_resample, 1)) % 2 == 0] = 0.0  # even periods: zero
-    elif mode != "stand":
+    elif mode not in ("stand", "driven"):
         raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{mode}'")
     return out
 

@@ -61,6 +61,9 @@ class Sim2simOptions:
     bind_all: bool = False  # --web listens on every interface (else loopback)
     perturb: tuple[str, ...] = ()  # NAME=VALUE reality-gap axes (sim.perturb)
     sweeps: tuple[str, ...] = ()  # AXIS=v1,v2,...: a campaign over those levels (one axis at a time)
+    viewer: bool = False  # episodes in MuJoCo's window, driven from the keys (evaluate.viewer)
+    speed: float = 1.0  # with viewer: real time x this
+    replay: Path | None = None  # a --viewer run's results file: its driven episodes again, headless
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -128,7 +131,9 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     levels = sweep_levels(base.perturb, o.sweeps)
     campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or o.seeds > 1 or o.workers > 1 or o.sweeps
     campaign = campaign or o.executor == "ray"
-    if campaign:
+    if o.viewer or o.replay or o.mode == "driven":
+        result = _driven_run(o, policies[0], cfgs[0], campaign, echo)
+    elif campaign:
         result = _campaign(o, cfgs, noises, base.commands, echo, levels)
     else:
         result = _one_run(o, policies[0], cfgs[0], echo)
@@ -185,19 +190,56 @@ def _campaign(
     return result
 
 
+def _recorder(o: Sim2simOptions, echo):
+    """The run's Rerun recorder (--rrd, --spawn, --connect, --web), or None."""
+    if not (o.rrd or o.spawn or o.connect_addr is not None or o.web_port is not None):
+        return None
+    from cmr_deploy.evaluate.record import RerunRecorder
+
+    bind = "0.0.0.0" if o.bind_all else "127.0.0.1"
+    recorder = RerunRecorder(rrd=o.rrd, spawn=o.spawn, connect=o.connect_addr, web=o.web_port, bind=bind)
+    if recorder.web_url:
+        echo(f"Rerun web viewer: open {recorder.web_url}", err=True)
+    return recorder
+
+
+def _driven_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, campaign: bool, echo) -> dict:
+    """--viewer (a person drives episodes in MuJoCo's window) or --replay (what they did, again)."""
+    from cmr_deploy.core.fileio import read_json
+    from cmr_deploy.evaluate.drive import read_driven, replay
+
+    if o.viewer == bool(o.replay):
+        raise CmrError("--commands driven comes from --viewer (the keys) or --replay FILE (what they did): give one")
+    if campaign or o.do_probe:
+        raise CmrError("--viewer and --replay drive one policy on one terrain, noise case and seed (no campaign, "
+                       "no --probe)")  # fmt: skip
+    if o.mode not in ("random", "driven"):
+        raise CmrError(f"--commands {o.mode}: with --viewer or --replay the commands are a person's")
+    checks.number("--speed", o.speed, 0.1, 10.0)
+    cfg = replace(cfg, mode="driven")
+    env_cfg = EnvConfig(robot=o.robot) if o.robot else EnvConfig()
+    runs = read_driven(read_json(o.replay, "--replay"), f"--replay {o.replay}") if o.replay else None
+    recorder = _recorder(o, echo)
+    try:
+        if runs is not None:
+            result = replay(policy, replace(cfg, episodes=len(runs)), env_cfg, runs, recorder)
+        else:
+            from cmr_deploy.evaluate.viewer import drive
+
+            result = drive(policy, cfg, env_cfg, recorder, o.speed, echo=lambda m: echo(m, err=True))
+        echo(format_summary(result))
+    finally:
+        if recorder is not None:
+            recorder.close()
+    return result
+
+
 def _one_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, echo) -> dict:
     """One policy on one terrain and noise case, optionally recorded or streamed to Rerun."""
     from cmr_deploy.core.progress import bar
 
     env_cfg = EnvConfig(robot=o.robot) if o.robot else EnvConfig()
-    recorder = None
-    if o.rrd or o.spawn or o.connect_addr is not None or o.web_port is not None:
-        from cmr_deploy.evaluate.record import RerunRecorder
-
-        bind = "0.0.0.0" if o.bind_all else "127.0.0.1"
-        recorder = RerunRecorder(rrd=o.rrd, spawn=o.spawn, connect=o.connect_addr, web=o.web_port, bind=bind)
-        if recorder.web_url:
-            echo(f"Rerun web viewer: open {recorder.web_url}", err=True)
+    recorder = _recorder(o, echo)
     try:
         with stop_on_sigint(), bar(o.episodes, enabled=o.episodes > 1 and o.episodes * o.duration >= 60.0) as pb:
             result = evaluate(policy, cfg, env_cfg, progress=pb.update, recorder=recorder)
