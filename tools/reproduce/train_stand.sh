@@ -13,7 +13,9 @@
 # stand-v3 (RECIPE=stand-v3 INIT=checkpoints/stand OUT=checkpoints/stand3 STAND_SHARE=0.2 LR=3e-5
 # STAND_ITERS=1200 SEED=23 STUDENTS="cmr_g1_12dof him_g1_12dof naive_g1_12dof naive_g1_29dof lcp_g1_29dof"):
 # stand-v1 continued longer at a lower step with a share between the two, for the students stand-v1 left
-# beyond rule v3 (experiments/standing/README.md).
+# beyond rule v3 (experiments/standing/README.md). stand-v4 (RECIPE=stand-v4 INIT=checkpoints/stand3
+# OUT=checkpoints/stand4 STAND_SHARE=0.15 LR=3e-5 STAND_ITERS=1200 SEED=24 STUDENTS=...): stand-v3 continued
+# for those stand-v3 leaves beyond it.
 #
 #   bash tools/reproduce/train_stand.sh     # all eight; STUDENTS="cmr_g1_29dof him_g1_12dof" for some
 #
