@@ -1,8 +1,10 @@
 """What the tests share: contracts (the teacher's fixture, a perceptive one with a height map), a tiny
-TOML writer for contracts, and ways to run the console scripts and check their one-line refusals."""
+TOML writer for contracts, ways to run the console scripts and check their one-line refusals, and a
+virtual display for MuJoCo's window (Xvfb) with key presses (xdotool) and screenshots."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -135,3 +137,63 @@ def write_yaml(path, cfg: dict):
     # as the frameworks dump: yaml.dump(cfg, default_flow_style=None, sort_keys=False) (python tags included)
     path.write_text(yaml.dump(cfg, default_flow_style=None, sort_keys=False))
     return path
+
+
+# ---------------------------------------------------------------- a display for MuJoCo's window (Xvfb, xdotool)
+@contextlib.contextmanager
+def xvfb():
+    """A virtual X display of the caller's own (Xvfb picks a free number): its name, ':N'; stopped afterwards."""
+    import os
+    import shutil
+    import subprocess
+
+    from conftest import need
+
+    need(shutil.which("Xvfb") is not None and shutil.which("xdotool") is not None,
+         "no Xvfb or xdotool (tools/install_display.sh)")  # fmt: skip
+    r, w = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+                              pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    os.close(w)
+    with os.fdopen(r) as f:
+        number = f.readline().strip()
+    try:
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def window(disp: str, timeout: float = 90.0) -> str:
+    """The id of MuJoCo's window on display `disp`, once it is there."""
+    import os
+    import subprocess
+    import time
+
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        r = subprocess.run(["xdotool", "search", "--name", "MuJoCo"], capture_output=True, text=True,
+                           env={**os.environ, "DISPLAY": disp})  # fmt: skip
+        if r.stdout.strip():
+            return r.stdout.split()[0]
+        time.sleep(0.3)
+    raise AssertionError("MuJoCo's window never appeared")
+
+
+def keys(disp: str, win: str, *names: str) -> None:
+    """xdotool key presses to the window, 0.1 s apart."""
+    import os
+    import subprocess
+    import time
+
+    for k in names:
+        subprocess.run(["xdotool", "key", "--window", win, k], env={**os.environ, "DISPLAY": disp}, check=True)
+        time.sleep(0.1)
+
+
+def screenshot(disp: str):
+    """The display's pixels, (H, W, 3) uint8."""
+    import numpy as np
+    from PIL import ImageGrab
+
+    return np.asarray(ImageGrab.grab(xdisplay=disp))

@@ -65,6 +65,14 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     help="The robot's own motion control at the start: active (as a G1 starts: it holds the robot and overrides "
     "LowCmd until released through its motion_switcher service) or released (development mode, L2 + R2).",
 )
+@click.option(
+    "--viewer",
+    is_flag=True,
+    help="The robot in MuJoCo's window, the keyboard as its wireless remote (S start, A, B, Q select; arrows, "
+    "comma, period: the sticks) and the gantry on keys (7 lower, 8 raise, 9 let go / take); docs/robot.md.",
+)
+@click.option("--gamepad", help="With --viewer: the joystick device as the remote (Linux's /dev/input/jsN; default: "
+              "the first there, if any): its sticks the remote's, A, B, back = select, start.")  # fmt: skip
 @one_line_errors
 def main(
     interface,
@@ -83,6 +91,8 @@ def main(
     robot,
     perturb,
     motion_control,
+    viewer,
+    gamepad,
 ):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
     from cmr_deploy.core import checks
@@ -123,5 +133,9 @@ def main(
         faults=[Fault.parse(f) for f in faults],
         height_map=grid,
         motion_control=motion_control == "active",
+        viewer=viewer,
+        gamepad=gamepad,
     )
+    if gamepad is not None and not viewer:
+        raise CmrError("--gamepad plays the remote in the --viewer's window: give --viewer with it")
     run(cfg, echo=lambda s: click.echo(s, err=True))

@@ -129,6 +129,11 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
 )
 @click.option("--speed", default=1.0, show_default=True, type=float, help="With --viewer: real time x this.")
 @click.option(
+    "--gamepad",
+    help="With --viewer: the joystick device to drive with (Linux's /dev/input/jsN; default: the first there, "
+    "if any): left stick vx and vy, right stick yaw rate, as the G1 remote.",
+)
+@click.option(
     "--replay",
     type=click.Path(path_type=Path),
     help="A --viewer run's results file: its driven episodes again without a window, the same commands and "

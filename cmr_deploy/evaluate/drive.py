@@ -47,10 +47,13 @@ def left_of(env, speed: float) -> np.ndarray:
 
 
 class Driver:
-    """The keys' commands: keys arrive on the viewer's thread (`key`), take effect at the next step."""
+    """The keys' commands: keys arrive on the viewer's thread (`key`), take effect at the next step; a
+    gamepad's sticks (`evaluate.gamepad`), when one moves, set the command as the G1 remote's do on the
+    robot: vx = ly, vy = -lx, yaw = -rx, times the range's larger bound."""
 
-    def __init__(self, ranges: CommandRanges, dt: float):
+    def __init__(self, ranges: CommandRanges, dt: float, pad=None):
         self.lo, self.hi = ranges.as_array().T
+        self.full, self.pad = np.maximum(np.abs(self.lo), np.abs(self.hi)), pad
         self.dt = dt
         self.cmd = np.zeros(3)
         self.keys: queue.SimpleQueue[int] = queue.SimpleQueue()
@@ -76,8 +79,18 @@ class Driver:
     def command(self, env) -> np.ndarray:
         while not self.keys.empty():
             self._apply(env, self.keys.get())
+        if self.pad is not None and self.pad.poll():
+            s = self.pad.sticks()
+            self._set(np.array([s["ly"], -s["lx"], -s["rx"]]) * self.full)
         self.k += 1
         return self.cmd
+
+    def _set(self, new: np.ndarray) -> None:
+        """A new command, clamped to the ranges (what a person asks is bounded by them), logged when it changed."""
+        new = np.clip(new, self.lo, self.hi)
+        if not np.array_equal(new, self.cmd):
+            self.cmd = new
+            self.events.append({"step": self.k, "t": self.k * self.dt, "command": new.tolist()})
 
     def _apply(self, env, code: int) -> None:
         if code == BACKSPACE:
@@ -96,10 +109,7 @@ class Driver:
             new[axis] = round(new[axis] + step, 6)
         else:
             return
-        new = np.clip(new, self.lo, self.hi)  # the contract's ranges bound what a person commands
-        if not np.array_equal(new, self.cmd):
-            self.cmd = new
-            self.events.append({"step": self.k, "t": self.k * self.dt, "command": new.tolist()})
+        self._set(new)
 
     def ended(self) -> bool:
         return self.reset

@@ -92,7 +92,7 @@ class Pacer:
             self.driver.reset = True  # the window closed: the episode ends here
 
 
-def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print) -> dict:
+def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print, gamepad: str | None = None) -> dict:
     """Up to `cfg.episodes` driven episodes in the window, one after the other (each ends by its duration,
     a fall or Backspace; closing the window ends the run); their results, with what was done (`driven`)."""
     need_display()
@@ -101,9 +101,11 @@ def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print) -
     from cmr_deploy.core.errors import one_line
     from cmr_deploy.evaluate.drive import ended_by
     from cmr_deploy.evaluate.episodes import make_env, result_of, run_episode
+    from cmr_deploy.evaluate.gamepad import find
 
+    pad = find(gamepad, echo)
     env = make_env(policy.contract, cfg, env_cfg, 1)
-    driver = Driver(cfg.commands, env.dt)
+    driver = Driver(cfg.commands, env.dt, pad)
     try:
         v = mujoco.viewer.launch_passive(env.model, env.data, key_callback=driver.key, show_left_ui=False,
                                          show_right_ui=False)  # fmt: skip
@@ -125,6 +127,8 @@ def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print) -
             v_end = env.base.heading_velocity()[0]
             echo(f"episode {k}: {driven[-1]['ended_by']} after {driver.k * env.dt:.1f} s, {len(driver.events)} events; "
                  "velocity at the end vx {:+.2f} vy {:+.2f} yaw {:+.2f}".format(*v_end))  # fmt: skip
+    if pad is not None:
+        pad.close()
     if pacer.behind:
         echo(f"{pacer.behind} steps came later than real time x {speed:g} (the machine is slower than the run)")
     return {**result_of(policy, cfg, env, env_cfg, results), "driven": driven}

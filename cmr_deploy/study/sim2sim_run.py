@@ -64,6 +64,7 @@ class Sim2simOptions:
     viewer: bool = False  # episodes in MuJoCo's window, driven from the keys (evaluate.viewer)
     speed: float = 1.0  # with viewer: real time x this
     replay: Path | None = None  # a --viewer run's results file: its driven episodes again, headless
+    gamepad: str | None = None  # with viewer: this joystick device (else the first /dev/input/js*, if any)
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -131,7 +132,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     levels = sweep_levels(base.perturb, o.sweeps)
     campaign = len(policies) > 1 or len(cfgs) > 1 or len(noises) > 1 or o.seeds > 1 or o.workers > 1 or o.sweeps
     campaign = campaign or o.executor == "ray"
-    if o.viewer or o.replay or o.mode == "driven":
+    if o.viewer or o.replay or o.mode == "driven" or o.gamepad is not None:
         result = _driven_run(o, policies[0], cfgs[0], campaign, echo)
     elif campaign:
         result = _campaign(o, cfgs, noises, base.commands, echo, levels)
@@ -208,6 +209,8 @@ def _driven_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, campaign:
     from cmr_deploy.core.fileio import read_json
     from cmr_deploy.evaluate.drive import read_driven, replay
 
+    if o.gamepad is not None and not o.viewer:
+        raise CmrError("--gamepad drives the --viewer's episodes: give --viewer with it")
     if o.viewer == bool(o.replay):
         raise CmrError("--commands driven comes from --viewer (the keys) or --replay FILE (what they did): give one")
     if campaign or o.do_probe:
@@ -226,7 +229,7 @@ def _driven_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, campaign:
         else:
             from cmr_deploy.evaluate.viewer import drive
 
-            result = drive(policy, cfg, env_cfg, recorder, o.speed, echo=lambda m: echo(m, err=True))
+            result = drive(policy, cfg, env_cfg, recorder, o.speed, echo=lambda m: echo(m, err=True), gamepad=o.gamepad)
         echo(format_summary(result))
     finally:
         if recorder is not None:

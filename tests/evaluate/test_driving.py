@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -16,7 +15,7 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT, TEACHER_ONNX, need
-from helpers import assert_refused, invoke
+from helpers import assert_refused, invoke, keys, screenshot, window, xvfb
 
 from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.evaluate import drive
@@ -31,44 +30,8 @@ SIM2SIM = [sys.executable, "-c", "from cmr_deploy.cli.sim2sim import main; main(
 
 @pytest.fixture(scope="module")
 def display():
-    """A virtual X display of this module's own (Xvfb picks a free number), stopped afterwards."""
-    need(shutil.which("Xvfb") is not None and shutil.which("xdotool") is not None,
-         "no Xvfb or xdotool (tools/install_display.sh)")  # fmt: skip
-    r, w = os.pipe()
-    xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    os.close(w)
-    with os.fdopen(r) as f:
-        number = f.readline().strip()
-    try:
-        yield f":{number}"
-    finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=10)
-
-
-def _window(disp: str, timeout: float = 90.0) -> str:
-    """The MuJoCo window's id, once it is there."""
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        r = subprocess.run(["xdotool", "search", "--name", "MuJoCo"], capture_output=True, text=True,
-                           env={**os.environ, "DISPLAY": disp})  # fmt: skip
-        if r.stdout.strip():
-            return r.stdout.split()[0]
-        time.sleep(0.3)
-    raise AssertionError("the viewer's window never appeared")
-
-
-def _keys(disp: str, win: str, *keys: str) -> None:
-    for k in keys:
-        subprocess.run(["xdotool", "key", "--window", win, k], env={**os.environ, "DISPLAY": disp}, check=True)
-        time.sleep(0.1)
-
-
-def _screenshot(disp: str) -> np.ndarray:
-    from PIL import ImageGrab
-
-    return np.asarray(ImageGrab.grab(xdisplay=disp))
+    with xvfb() as d:
+        yield d
 
 
 def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(display, tmp_path):
@@ -78,14 +41,14 @@ def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(displ
                             "--metrics-out", out], env={**os.environ, "DISPLAY": display},
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        win = _window(display)
+        win = window(display)
         time.sleep(1.0)
-        _keys(display, win, *["Up"] * 5)
+        keys(display, win, *["Up"] * 5)
         time.sleep(2.5)
-        _keys(display, win, "k")
+        keys(display, win, "k")
         time.sleep(2.5)
-        shot = _screenshot(display)
-        _keys(display, win, "space")
+        shot = screenshot(display)
+        keys(display, win, "space")
         _, err = run.communicate(timeout=120)
     finally:
         if run.poll() is None:

@@ -139,6 +139,8 @@ class EmulatorConfig:
     perturb: Perturbation = Perturbation()  # cmr-sim2sim's reality-gap axes (the model's, latency, IMU bias)
     height_map: tuple[int, int, float] | None = (15, 15, 0.1)  # rt/heightmap's grid: rows, cols, spacing m
     motion_control: bool = False  # the robot's own motion control active at the start (cmr-robot-sim: True)
+    viewer: bool = False  # MuJoCo's window (`window`): the keyboard as the remote, the gantry on keys
+    gamepad: str | None = None  # with viewer: this joystick device as the remote (else the first found, if any)
 
 
 def motor_contract(robot: str | Path | None = None) -> PolicyContract:
@@ -248,6 +250,9 @@ class Emulator:
         self.state["version"] = (1, 0)
         self.remote = load_remote(cfg.remote)
         self.remote_rng = np.random.default_rng([cfg.seed, 0x2E3])
+        self.remote_keys = None  # the keyboard's remote (the window's), in place of the script
+        self.gantry: str | None = None  # the gantry's keys: "hold", "free" (else band_s's rule)
+        self.lift = 0.0  # m the gantry's keys raised (+) or lowered (-) the pelvis's hold
         self.t = 0.0
         self.enabled_at: float | None = None  # when a command first enabled the motors
         self.started_at: float | None = None  # when the first LowCmd was accepted: the script's and faults' zero
@@ -262,7 +267,7 @@ class Emulator:
         self.obs_delay = cfg.perturb.obs_delay_ms / 1000.0  # s each LowState is sent late
         if cfg.perturb.push_mps > 0:  # the pushes' phase and directions, drawn as cmr-sim2sim draws them
             env.perturb_episode(0, np.random.default_rng([cfg.seed, 0x9054]))
-        self.truth: dict[str, list] = {"t": [], "heading_velocity": [], "height": [], "tilt": []}
+        self.truth: dict[str, list] = {"t": [], "heading_velocity": [], "height": [], "tilt": [], "gantry": []}
 
     def accept(self, rec: np.ndarray) -> bool:
         """Take a LowCmd as the robot would: a bad CRC or another mode_machine is dropped."""
@@ -287,18 +292,35 @@ class Emulator:
             self.enabled_at = self.t  # the first command that holds a pose (damping frames have kp 0)
         return True
 
+    def gantry_key(self, code: int) -> None:
+        """The window's gantry keys (`window`): 7 lower, 8 raise, 9 let go or take the robot again."""
+        from cmr_deploy.real.emulator.window import GANTRY_STEP_M, LOWER, RAISE, RELEASE
+
+        if code in (LOWER, RAISE):
+            self.lift += GANTRY_STEP_M if code == RAISE else -GANTRY_STEP_M
+            self.gantry = "hold"
+        elif code == RELEASE:
+            self.gantry = "hold" if self.gantry == "free" or (self.gantry is None and not self._holding()) else "free"
+
+    def _holding(self) -> bool:
+        """Whether the gantry holds now: its keys' say, else until band_s after the first stiff command."""
+        if self.gantry is not None:
+            return self.gantry == "hold"
+        release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
+        return self.cfg.band_s > 0 and not release
+
     def _band(self) -> bool:
         """The gantry's force on the pelvis; True while it holds."""
         if self.cfg.hang_m > 0:  # welded to the world (the one environment's hang_m): a rigid stand
             return True
         d = self.data
         xfrc = d.xfrc_applied[self.pelvis]
-        release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
-        if self.cfg.band_s <= 0 or release:
+        if not self._holding():
             xfrc[:] = 0.0
             return False
         q, v = self.env.qadr, self.env.vadr
-        xfrc[:3] = BAND_K * (self.home[:3] - d.qpos[q : q + 3]) - BAND_D * d.qvel[v : v + 3]
+        home = self.home[:3] + (0.0, 0.0, self.lift)
+        xfrc[:3] = BAND_K * (home - d.qpos[q : q + 3]) - BAND_D * d.qvel[v : v + 3]
         err = np.zeros(3)
         mujoco.mju_subQuat(err, self.home[3:7], d.qpos[q + 3 : q + 7])  # body-frame rotation to home
         rot = d.xmat[self.pelvis].reshape(3, 3)
@@ -314,7 +336,8 @@ class Emulator:
         ctrl, kd = motor_law(cmd["motor_cmd"][self.motors], d.qpos[self.qadr], pt.kp_scale, pt.kd_scale)
         d.ctrl[self.act] = ctrl  # clamped with the damping to the effort limit: the actuators' force range
         self.env.model.actuator_biasprm[self.act, 2] = -kd
-        if not self._band() and self.cfg.perturb.push_mps > 0:
+        held = self._band()
+        if not held and self.cfg.perturb.push_mps > 0:
             self.env.push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)
         self.t += 1.0 / RATE
@@ -326,6 +349,7 @@ class Emulator:
             self.truth["heading_velocity"].append(b.heading_velocity()[0].copy())  # vx, vy (m/s), yaw rate
             self.truth["height"].append(self.pelvis_height())
             self.truth["tilt"].append(float(np.arccos(np.clip(-b.projected_gravity[0, 2], -1, 1))))
+            self.truth["gantry"].append(self.lift if held else None)  # m raised while it holds; None: free
         return self._state(tau=d.actuator_force[self.act])
 
     def _state(self, tau: np.ndarray) -> np.ndarray:
@@ -360,7 +384,9 @@ class Emulator:
         if self.absent.any():  # a variant without these motors reports nothing for them
             for k in ("q", "dq", "tau_est", "mode", "temperature", "motorstate"):
                 ms[k][:n][self.absent] = 0
-        if self.remote and self.started_at is not None and "remote_freeze" not in faults:
+        if self.remote_keys is not None:
+            s["wireless_remote"] = self.remote_keys.frame(self.remote_rng)
+        elif self.remote and self.started_at is not None and "remote_freeze" not in faults:
             s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at, self.remote_rng)
         return wire.sign(s)
 
@@ -404,6 +430,17 @@ class Emulator:
         return float(p[2] - self.env.terrain.height_at_point(float(p[0]), float(p[1])))
 
 
+def _window(emu: Emulator, echo) -> None:
+    """The window and its keys: the keyboard becomes the remote (a --remote script is refused beside it)."""
+    from cmr_deploy.evaluate.gamepad import find
+    from cmr_deploy.real.emulator.window import KeyRemote, Window
+
+    if emu.remote:
+        raise CmrError("--viewer: the keyboard is the remote; a --remote script is not used with it")
+    emu.remote_keys = KeyRemote(find(emu.cfg.gamepad, echo))
+    Window(emu, echo).start()
+
+
 def run(cfg: EmulatorConfig, echo=print) -> dict:
     """Serve the emulated G1 on DDS in real time until `duration` (or Ctrl-C, or a die fault)."""
     from cmr_deploy.real.dds.endpoints import Bus
@@ -411,6 +448,8 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
     from cmr_deploy.real.runtime.motion_control import SERVICE
 
     emu = Emulator(cfg)
+    if cfg.viewer:
+        _window(emu, echo)
     bus = Bus(cfg.interface, cfg.domain)
     out, inp = bus.writer(wire.STATE_TOPIC), bus.reader(wire.CMD_TOPIC)
     service = Server(bus, SERVICE, emu.service.handle)
