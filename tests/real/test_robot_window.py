@@ -68,3 +68,16 @@ def test_the_keyboard_is_the_remote_and_the_gantry_is_on_keys(tmp_path, monkeypa
     assert h[raised[0] : raised[0] + 50].max() > before + 0.03  # the pelvis went up with it (within 1 s)
     assert lift[-1] is None  # let go by key 9
     assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 50  # the robot drawn, not a flat background
+
+
+def test_without_a_display_the_window_says_so_in_one_line(tmp_path, monkeypatch):
+    from helpers import assert_refused, invoke
+
+    from cmr_deploy.cli.robot_sim import main as robot_sim
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    truth = tmp_path / "t.json"
+    assert_refused(invoke(robot_sim, ["--viewer", "--duration", 1, "--truth", truth]), "--viewer needs a display")
+    assert not truth.exists()
+    assert_refused(invoke(robot_sim, ["--gamepad", tmp_path / "js0", "--duration", 1]), "give --viewer with it")

@@ -433,8 +433,10 @@ class Emulator:
 def _window(emu: Emulator, echo) -> None:
     """The window and its keys: the keyboard becomes the remote (a --remote script is refused beside it)."""
     from cmr_deploy.evaluate.gamepad import find
+    from cmr_deploy.evaluate.viewer import need_display
     from cmr_deploy.real.emulator.window import KeyRemote, Window
 
+    need_display()
     if emu.remote:
         raise CmrError("--viewer: the keyboard is the remote; a --remote script is not used with it")
     emu.remote_keys = KeyRemote(find(emu.cfg.gamepad, echo))

@@ -85,9 +85,6 @@ class Window:
         self._t = threading.Thread(target=self._run, daemon=True)
 
     def start(self) -> None:
-        from cmr_deploy.evaluate.viewer import need_display
-
-        need_display()
         self.echo(f"keys: {HELP}")
         self._t.start()
 
