@@ -57,7 +57,8 @@ BAD_OPTIONS = [
     (["--seed", "-1"], "--seed must be >= 0"),
     (["--difficulty", "2"], "--difficulty must be in [0, 1], found 2"),
     (["--difficulty", "nan"], "--difficulty must be finite"),
-    (["--commands", "sideways"], "--commands must be one of random, forward, stand, stop, turn, steps, found 'sid"),
+    (["--commands", "sideways"], "--commands must be one of random, forward, stand, stop, turn, steps, driven, "
+                                 "found 'sid"),
     (["--forward-speed", "0"], "--forward-speed must be in (0, 5]"),
     (["--forward-speed", "-1"], "--forward-speed"),
     (["--stand-share", "1.5"], "--stand-share must be in [0, 1]"),

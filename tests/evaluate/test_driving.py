@@ -34,6 +34,7 @@ def display():
         yield d
 
 
+@pytest.mark.slow  # a real window under Xvfb, 15-35 s: CI's slow part
 def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(display, tmp_path):
     need(TEACHER_ONNX.is_file(), "../shared's teacher is absent")
     out, again = tmp_path / "driven.json", tmp_path / "replayed.json"

@@ -168,7 +168,7 @@ def test_a_robot_without_the_motion_switcher_is_refused_before_any_frame(robot_p
     """A robot stand-in on 0.10.2 that serves no motion_switcher: cmr-deploy cannot tell whether the robot's
     own motion control is active, says so in one line (exit 2) and sends no LowCmd."""
     d = domain()
-    peer = _peer(robot_python, (None, "lo"), "bare", d, 20)
+    peer = _peer(robot_python, (None, "lo"), "bare", d, 15)  # it outlives cmr-deploy's refusal (5-10 s)
     try:
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--policy", str(CMR), "--height-map", "flat", "--arm", "--wait", "15", "--log", str(tmp_path / "r.mcap"),
@@ -205,7 +205,7 @@ def test_a_peer_that_cannot_be_matched_is_named_with_the_dds_versions(tmp_path):
     from importlib import metadata
 
     d = domain()
-    peer = _peer(sys.executable, (None, "lo"), "robot", d, 20)  # robot_peer.py under this interpreter
+    peer = _peer(sys.executable, (None, "lo"), "robot", d, 15)  # robot_peer.py under this interpreter
     try:
         time.sleep(1.0)
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),

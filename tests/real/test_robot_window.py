@@ -12,6 +12,7 @@ import os
 import time
 
 import numpy as np
+import pytest
 from conftest import ROOT
 from dds_helpers import Live, WireListener, domain, emulator, stop
 from helpers import keys, screenshot, window, xvfb
@@ -22,6 +23,7 @@ from cmr_deploy.real.dds import wire
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 
 
+@pytest.mark.slow  # a real window under Xvfb, 15-35 s: CI's slow part
 def test_the_keyboard_is_the_remote_and_the_gantry_is_on_keys(tmp_path, monkeypatch):
     truth, pad = tmp_path / "truth.json", tmp_path / "js0"
     os.mkfifo(pad)
