@@ -509,6 +509,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
     if cfg.truth is not None:
         from cmr_deploy.core.fileio import atomic_write_json
 
-        atomic_write_json(cfg.truth, {"stats": stats, **{k: np.asarray(v).tolist() for k, v in emu.truth.items()}})
+        n = min(map(len, emu.truth.values()))  # a SIGTERM between a sample's appends leaves one list longer
+        atomic_write_json(cfg.truth, {"stats": stats, **{k: np.asarray(v[:n]).tolist() for k, v in emu.truth.items()}})
     echo("emulator: " + ", ".join(f"{a} {b}" for a, b in stats.items()))
     return stats
