@@ -145,7 +145,7 @@ def first_response(perturb: tuple[str, ...]) -> tuple[float, dict[int, np.ndarra
     bus = shared_bus(d)
     states = WireListener(d, wire.STATE_TOPIC)
     w = bus.writer(wire.CMD_TOPIC)
-    p = emulator(d, *[a for x in perturb for a in ("--perturb", x)], duration=30)
+    p = emulator(d, "--motion-control", "released", *[a for x in perturb for a in ("--perturb", x)], duration=30)
     try:
         deadline = time.monotonic() + 60
         while not states.raw and time.monotonic() < deadline:
