@@ -182,7 +182,7 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
         live.wait_for("state waiting -> damping")
         assert any("keys: s = start" in ln for ln in live.lines)
         os.write(master, b"a")  # A in damping: nothing
-        time.sleep(0.3)
+        time.sleep(1.5)  # the robot, just released by its motion control, settles in damping (start needs it still)
         os.write(master, b"s")
         live.wait_for("damping -> ramp (start pressed)")
         live.wait_for("ramp -> hold")
