@@ -145,7 +145,8 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
     assert rep["motion_control"] == "" and "robot's motion control released" in r.stderr, rep
 
 
-@pytest.mark.parametrize("link", ["lo", pytest.param("veth", marks=pytest.mark.slow)])
+@pytest.mark.slow  # 10-20 s a link: CI's slow part
+@pytest.mark.parametrize("link", ["lo", "veth"])
 def test_the_vendors_motion_switcher_client_releases_the_emulators_motion_control(robot_python, link, request):
     """The vendor's MotionSwitcherClient on 0.10.2 against cmr-robot-sim's motion_switcher: CheckMode names
     the active mode, ReleaseMode answers 0, CheckMode then names none; the emulator counts both calls."""
@@ -164,6 +165,7 @@ def test_the_vendors_motion_switcher_client_releases_the_emulators_motion_contro
     assert "check_mode 2" in err and "release_mode 1" in err, err[-800:]
 
 
+@pytest.mark.slow  # 15-20 s of DDS: CI's slow part keeps the default suite short
 def test_a_robot_without_the_motion_switcher_is_refused_before_any_frame(robot_python, tmp_path):
     """A robot stand-in on 0.10.2 that serves no motion_switcher: cmr-deploy cannot tell whether the robot's
     own motion control is active, says so in one line (exit 2) and sends no LowCmd."""

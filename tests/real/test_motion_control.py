@@ -113,6 +113,7 @@ def test_cmr_deploy_releases_the_motion_control_before_its_first_frame(tmp_path)
     assert len(cmds.frames()) > 500
 
 
+@pytest.mark.slow  # 15-20 s of DDS: CI's slow part keeps the default suite short
 def test_a_released_robot_is_driven_without_the_flag(tmp_path):
     d = domain()
     p = emulator(d, "--motion-control", "released", duration=40)

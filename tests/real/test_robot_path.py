@@ -139,6 +139,7 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     assert len(after) > 0.8 * (6.8 - 5.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
 
 
+@pytest.mark.slow  # 15-20 s of DDS: CI's slow part keeps the default suite short
 def test_a_remote_that_freezes_while_commanding_ends_in_damping(zero_policy, tmp_path):
     """The remote's sticks as the command (no --commands): its frames frozen (the emulator's remote_freeze,
     4.4 s into the policy, ly held at 0.5) latch damping remote_timeout_s (1 s) later, not before: the
