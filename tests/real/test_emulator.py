@@ -106,7 +106,7 @@ def test_action_latency_and_the_imu_biases_as_set():
     mujoco.mju_subQuat(err, rep_q, true_q)
     assert np.linalg.norm(err) == pytest.approx(0.1, abs=1e-5)  # rad: the attitude error
     gyro = np.asarray(s["imu_state"]["gyroscope"], float) - emu.data.qvel[va + 3 : va + 6]
-    assert np.linalg.norm(gyro) == pytest.approx(0.2, abs=1e-5)  # rad/s
+    assert np.linalg.norm(gyro) == pytest.approx(0.2, abs=1.5e-3)  # rad/s (the gyro's noise: 2e-4 std per axis)
 
 
 def test_pushes_once_the_gantry_lets_go():

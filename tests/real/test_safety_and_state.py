@@ -61,17 +61,19 @@ def test_the_left_knee_target_that_reached_a_real_g1():
     assert out["q"][knee] == pytest.approx(lo + 0.05)
 
 
-def test_lowstate_values_are_the_simulators():
+def test_lowstate_values_are_the_simulators(monkeypatch):
     """One observation implementation: the values a LowState gives the builder (gyro, gravity from the
-    quaternion, joints by motor index) are G1Env.sense's for the same state."""
+    quaternion, joints by motor index) are G1Env.sense's for the same state (the emulator's gyro noise off)."""
     from cmr_deploy.core import contract as C
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.real.dds import wire
+    from cmr_deploy.real.emulator import robot as emulator_module
     from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
     from cmr_deploy.real.runtime.state import StateSource
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 
+    monkeypatch.setattr(emulator_module, "GYRO_NOISE", 0.0)
     emu = Emulator(EmulatorConfig(band_s=0.0))
     c = wire.new_cmd()
     c["mode_machine"] = 5

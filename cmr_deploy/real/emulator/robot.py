@@ -28,7 +28,8 @@ client releases it through the motion_switcher service (rt/api/motion_switcher),
 --release-motion-control and the vendor's MotionSwitcherClient do.
 
 What it does not: the robot's own walking controller, motor dynamics beyond MuJoCo's armature and damping,
-sensor noise, the real network. It runs in real time (a deadline loop; overruns are counted); there is
+sensor noise (but for the gyroscope's GYRO_NOISE, so that a still robot's IMU is not frozen bit for bit),
+the real network. It runs in real time (a deadline loop; overruns are counted); there is
 no lockstep mode, so tests see real scheduling jitter, as a robot would.
 
 A gantry holds the pelvis (a spring-damper on its position and orientation) until `band_s` seconds
@@ -79,6 +80,7 @@ from cmr_deploy.sim.terrain import make_terrain
 RATE = 500.0  # Hz: LowState and physics
 FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die",
           "remote_freeze", "hot", "motor_error", "tilt", "spin")
+GYRO_NOISE = 2e-4  # rad/s, std of the reported gyroscope's white noise: a MEMS gyro's order at 500 Hz
 REMOTE_LSB = 1.0 / 2048  # the scripted sticks' jitter, +-1 of an 11-bit reading: a hand on an analog stick
 # the health faults' motor and their values when none is given: a winding at 130 C, winding overheating
 # (the vendor's bit 0x200), an IMU reporting 1.5 rad of roll (a robot on its side), a 12 rad/s spin
@@ -250,6 +252,7 @@ class Emulator:
         self.state["version"] = (1, 0)
         self.remote = load_remote(cfg.remote)
         self.remote_rng = np.random.default_rng([cfg.seed, 0x2E3])
+        self.imu_rng = np.random.default_rng([cfg.seed, 0x1A0])
         self.remote_keys = None  # the keyboard's remote (the window's), in place of the script
         self.gantry: str | None = None  # the gantry's keys: "hold", "free" (else band_s's rule)
         self.lift = 0.0  # m the gantry's keys raised (+) or lowered (-) the pelvis's hold
@@ -369,7 +372,9 @@ class Emulator:
             imu["quaternion"] = quat
             # the pelvis's angular velocity after the step (body frame: the free joint's qvel[3:6], what the
             # pelvis IMU site measures; MuJoCo's gyro sensor holds the value from before the step)
-            imu["gyroscope"] = d.qvel[self.env.vadr + 3 : self.env.vadr + 6] + self.gyro_bias
+            # a real IMU never reports the same value twice; a static simulated pelvis could, bit for bit
+            noise = self.imu_rng.normal(0.0, GYRO_NOISE, 3)
+            imu["gyroscope"] = d.qvel[self.env.vadr + 3 : self.env.vadr + 6] + self.gyro_bias + noise
             imu["accelerometer"] = d.sensordata[self.acc : self.acc + 3]  # from the step's start
             w, x, y, z = d.qpos[qa + 3 : qa + 7]
             imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
