@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.robot import REMOTE_LSB
 
 FPS = 30.0
 REMOTE_HOLD_S = 0.3  # s a pressed button stays set in the LowState's remote frame
@@ -65,8 +66,6 @@ class KeyRemote:
                 self.sticks = self.pad.sticks()
                 held |= self.pad.held()
             s = dict(self.sticks)
-        from cmr_deploy.real.emulator.robot import REMOTE_LSB
-
         j = rng.integers(-1, 2, 4) * REMOTE_LSB
         return wire.remote_bytes(sum(1 << wire.BUTTONS[b] for b in held), lx=s["lx"] + j[0], rx=s["rx"] + j[1],
                                  ry=s["ry"] + j[2], ly=s["ly"] + j[3])  # fmt: skip
