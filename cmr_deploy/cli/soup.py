@@ -16,8 +16,12 @@ from cmr_deploy.core.errors import CmrError
 @click.option(
     "--recipe", default=None, help="Name of the recipe the soup ends (kept in it; default: the first member's)."
 )
+@click.option(
+    "--weight", "weights", type=float, multiple=True,
+    help="One per checkpoint, in their order (default: equal); the soup is sum w_k theta_k / sum w_k.",
+)  # fmt: skip
 @one_line_errors
-def main(checkpoints, out, recipe):
+def main(checkpoints, out, recipe, weights):
     """Average CHECKPOINTS (two or more cmr-train runs continued from one checkpoint) into --out."""
     try:
         from cmr_deploy.learn.soup import soup
@@ -32,6 +36,7 @@ def main(checkpoints, out, recipe):
     if out.resolve() in {p.resolve() for p in checkpoints}:
         raise CmrError(f"-o {out}: is one of the checkpoints averaged")
     words = ["cmr-soup", *map(str, checkpoints), "-o", str(out), *(["--recipe", recipe] if recipe else [])]
-    infos = soup(list(checkpoints), out, portable_command(words), recipe)
+    words += [w for x in weights for w in ("--weight", repr(x))]
+    infos = soup(list(checkpoints), out, portable_command(words), recipe, list(weights) or None)
     n, method = len(checkpoints), infos["method"]
     click.echo(f"{out}: the mean of {n} {method} checkpoints ({infos['samples_total']} samples in all)")

@@ -11,6 +11,7 @@ keeps in its infos).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import torch
@@ -58,36 +59,54 @@ def _common_prefix(lists: list[list]) -> list:
     return lists[0][:n]
 
 
-def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None) -> dict:
-    """Average the weights of `paths` (>= 2 fine-tunes of one checkpoint) into the checkpoint `out`;
-    returns its infos. `command` is recorded as the soup's stage, `recipe` (default: the first
+def _shares(weights: list[float] | None, n: int) -> list[float]:
+    if weights is None:
+        return [1.0 / n] * n
+    if len(weights) != n:
+        raise CmrError(f"soup: {len(weights)} weights for {n} checkpoints, expected one per checkpoint")
+    if not all(math.isfinite(w) and w > 0 for w in weights):
+        raise CmrError(f"soup: weights {weights}, expected finite numbers > 0")
+    return [w / sum(weights) for w in weights]
+
+
+def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None,
+         weights: list[float] | None = None) -> dict:  # fmt: skip
+    """Average the weights of `paths` (>= 2 fine-tunes of one checkpoint, or a checkpoint and its
+    fine-tunes) into the checkpoint `out`, each member weighted by `weights` (default equal; normalised
+    to sum 1: a checkpoint and its fine-tune at (1 - a, a) is WiSE-FT's interpolation, Wortsman et al.
+    2022); returns its infos. `command` is recorded as the soup's stage, `recipe` (default: the first
     member's) as its recipe."""
     if len(paths) < 2:
         raise CmrError(f"soup: {len(paths)} checkpoint given, expected 2 or more")
+    shares = _shares(weights, len(paths))
     objs = [_member(p) for p in paths]
     sha = [sha256_file(p) for p in paths]
     if len(set(sha)) < len(paths):  # the same file twice, or a copy of it
         raise CmrError("soup: a checkpoint is given twice (it would weigh double)")
     first, where = objs[0], paths[0]
-    for p, o in zip(paths[1:], objs[1:]):
-        for key in ("arch", "contract"):
-            if o["cmr"].get(key) != first["cmr"].get(key):
-                raise CmrError(f"soup: {p} has another {key} than {where}")
+    # compared as read (defaults filled in): a checkpoint written before a field existed equals its fine-tune
+    parsed = [checkpoint.load_project(o, str(p)) for p, o in zip(paths, objs)]
+    for p, o, (model, contract) in zip(paths[1:], objs[1:], parsed[1:]):
+        if model.cfg != parsed[0][0].cfg:
+            raise CmrError(f"soup: {p} has another arch than {where}")
+        if contract.to_dict() != parsed[0][1].to_dict():
+            raise CmrError(f"soup: {p} has another contract than {where}")
         if o["model_state_dict"].keys() != first["model_state_dict"].keys():
             raise CmrError(f"soup: {p} holds other weights than {where}")
     stage_lists = [o["infos"]["stages"] for o in objs]
     prefix = _common_prefix(stage_lists)
     if not prefix:
         raise CmrError("soup: the checkpoints share no training stage (weights of unrelated runs do not average)")
-    # the soup: w = (1/K) sum_k w_k over the K members, tensor by tensor
-    state = {k: sum(o["model_state_dict"][k] for o in objs) / len(objs) for k in first["model_state_dict"]}
+    # the soup: theta = sum_k c_k theta_k over the K members (c_k their normalised weights), tensor by tensor
+    state = {k: sum(c * o["model_state_dict"][k] for c, o in zip(shares, objs)) for k in first["model_state_dict"]}
     model, contract = checkpoint.load_project({**first, "model_state_dict": state}, str(out))
     own = [s[len(prefix) :] for s in stage_lists]  # each member's stages after the common checkpoint
     stage = {
         "command": command,
         "samples": sum(st.get("samples", 0) for s in own for st in s),
         "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
-        "members": [{"file": str(p), "sha256": h, "stages": s} for p, h, s in zip(paths, sha, own)],
+        "members": [{"file": str(p), "sha256": h, "weight": c, "stages": s}
+                    for p, h, c, s in zip(paths, sha, shares, own)],  # fmt: skip
     }
     infos = {
         "method": model.cfg.method,

@@ -69,6 +69,36 @@ def test_the_common_checkpoint_may_be_a_member(tmp_path, contract):
     assert infos["samples_total"] == 1200 and [m["stages"] for m in infos["stages"][1]["members"]][0] == []
 
 
+def test_weights_interpolate_a_checkpoint_and_its_fine_tune(tmp_path, contract):
+    """--weight 1 --weight 3: a quarter of the first, three quarters of the second (WiSE-FT's a = 0.75)."""
+    base = member(tmp_path / "base.pt", contract, 0, [BASE])
+    a = member(tmp_path / "a.pt", contract, 1, [BASE, {"command": "x", "samples": 200, "wall_s": 2.0}])
+    out = tmp_path / "soup.pt"
+    r = invoke(soup_cli, [base, a, "-o", out, "--weight", "1", "--weight", "3"])
+    assert r.exit_code == 0, r.output
+    got, w0, w1 = (torch.load(p, weights_only=True)["model_state_dict"] for p in (out, base, a))
+    for k in got:
+        assert torch.allclose(got[k], 0.25 * w0[k] + 0.75 * w1[k]), k
+    infos = torch.load(out, weights_only=True)["infos"]
+    assert [m["weight"] for m in infos["stages"][1]["members"]] == [0.25, 0.75]
+    assert infos["command"].endswith("--weight 1.0 --weight 3.0")
+
+
+def test_a_checkpoint_written_before_later_fields_soups_with_its_fine_tune(tmp_path, contract):
+    """The shipped students' files predate the arch's memory fields and the contract's action_offset and
+    commands; read, they equal their fine-tunes', so the two average."""
+    old = member(tmp_path / "old.pt", contract, 0, [BASE])
+    obj = torch.load(old, weights_only=True)
+    for key in ("memory", "memory_in"):
+        obj["cmr"]["arch"].pop(key, None)
+    for key in ("action_offset", "commands"):
+        obj["cmr"]["contract"].pop(key, None)
+    torch.save(obj, old)
+    a = member(tmp_path / "a.pt", contract, 1, [BASE, {"command": "x", "samples": 200, "wall_s": 2.0}])
+    r = invoke(soup_cli, [old, a, "-o", tmp_path / "soup.pt"])
+    assert r.exit_code == 0, r.output
+
+
 def test_refusals_write_nothing(two, tmp_path, contract):
     a, b = two
     out = tmp_path / "soup.pt"
@@ -110,6 +140,10 @@ def test_refusals_write_nothing(two, tmp_path, contract):
     ]
     for args, needle in cases:
         assert_refused(invoke(soup_cli, [*args, "-o", out]), needle)
+        assert not out.exists()
+    for weights, needle in ((["1"], "1 weights for 2 checkpoints"), (["1", "0"], "expected finite numbers > 0"),
+                            (["1", "nan"], "expected finite numbers > 0"), (["-1", "2"], "> 0")):  # fmt: skip
+        assert_refused(invoke(soup_cli, [a, b, "-o", out, *[x for w in weights for x in ("--weight", w)]]), needle)
         assert not out.exists()
     assert_refused(invoke(soup_cli, [a, b, "-o", tmp_path / "soup.onnx"]), "expected a .pt")
     assert_refused(invoke(soup_cli, [a, b, "-o", a]), "is one of the checkpoints")
