@@ -105,8 +105,9 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None,
         "command": command,
         "samples": sum(st.get("samples", 0) for s in own for st in s),
         "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
-        "members": [{"file": str(p), "sha256": h, "weight": c, "stages": s}
-                    for p, h, c, s in zip(paths, sha, shares, own)],  # fmt: skip
+        "members": [
+            {"file": str(p), "sha256": h, "weight": c, "stages": s} for p, h, c, s in zip(paths, sha, shares, own)
+        ],  # fmt: skip
     }
     infos = {
         "method": model.cfg.method,

@@ -15,7 +15,10 @@
 # stand-v1 continued longer at a lower step with a share between the two, for the students stand-v1 left
 # beyond rule v3 (experiments/standing/README.md). stand-v4 (RECIPE=stand-v4 INIT=checkpoints/stand3
 # OUT=checkpoints/stand4 STAND_SHARE=0.15 LR=3e-5 STAND_ITERS=1200 SEED=24 STUDENTS=...): stand-v3 continued
-# for those stand-v3 leaves beyond it.
+# for those stand-v3 leaves beyond it. stand-v5 (RECIPE=stand-v5 INIT=checkpoints/stand OUT=checkpoints/stand5
+# STAND_SHARE=0.2 LR=1e-5 STAND_ITERS=1200 SEED=25 STUDENTS="naive_g1_29dof lcp_g1_29dof"): stand-v1 continued at
+# a further annealed step. stand-v6 (RECIPE=stand-v6 INIT=checkpoints OUT=checkpoints/stand6 STAND_SHARE=0.3
+# LR=5e-5 STAND_ITERS=1600 SEED=26 STUDENTS=...): from the shipped students, stand-v1's change in smaller steps.
 #
 #   bash tools/reproduce/train_stand.sh     # all eight; STUDENTS="cmr_g1_29dof him_g1_12dof" for some
 #
