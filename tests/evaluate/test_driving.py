@@ -22,8 +22,8 @@ from cmr_deploy.evaluate import drive
 from cmr_deploy.policy.commands import CommandRanges
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
-# the window test drives Holosoma's teacher (../shared), which stands still at a zero command (the shipped
-# 29-DOF students drift at 0.1-0.2 m/s there: issue #53), so that "Space stops it" is the keys' finding
+# the window test drives Holosoma's teacher (../shared), which stands still at a zero command (0.005 m/s),
+# so that "Space stops it" is the keys' finding and not a student's standing (issue #53)
 TEACHER = ("--policy", TEACHER_ONNX, "--contract", TEACHER_CONTRACT)
 SIM2SIM = [sys.executable, "-c", "from cmr_deploy.cli.sim2sim import main; main()"]
 

@@ -26,7 +26,7 @@ def test_the_log_holds_every_lowstate_and_each_policy_step(tmp_path):
     finally:
         stop(p)
         sent.stop()
-    assert r.returncode in (0, 3), r.stderr  # 3: a fall of the shipped student after the gantry (issue #53)
+    assert r.returncode == 0, r.stderr
     rec = read_log(log)
     logged = {int(s["tick"]) for _, s in rec["rt/lowstate"]}
     lo, hi = min(logged), max(logged)

@@ -1,0 +1,51 @@
+"""Issue #53, item 3: every shipped export, armed at a zero command against cmr-robot-sim on flat ground,
+stands for 60 s of policy and exits 0; judged on the wire by listeners of the test's own (the vendor's
+decoder of LowState and LowCmd), not by the runtime's report or the emulator's truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from dds_helpers import WireListener, deploy, domain, emulator, is_stiff, stop
+
+from cmr_deploy.real.dds import wire
+
+SHIPPED = [f"{m}_g1_{dof}dof" for dof in (29, 12) for m in ("cmr", "him", "lcp", "naive")]
+POLICY_S = 60.0
+TILT_MAX = 0.5  # rad: a standing robot leans a few hundredths; the runtime's fall latch is far beyond this
+
+
+def tilt(quaternion) -> float:
+    """rad between the pelvis's z axis and the world's, from the IMU's quaternion (w, x, y, z)."""
+    _, x, y, _ = quaternion
+    return float(np.arccos(np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)))  # R[2, 2] = 1 - 2 (x^2 + y^2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED)
+def test_each_shipped_export_stands_60_s_armed_at_a_zero_command(name):
+    """cmr-deploy --arm with no command script (a zero command: the remote's sticks centred) stands 60 s
+    through the gantry's release: exit 0; every LowState the test's listener took from the policy's start
+    on leans under TILT_MAX; and the LowCmd frames of those 60 s hold a pose (kp > 0), none damping."""
+    policy = ROOT / "export" / f"{name}.onnx"
+    assert policy.is_file(), f"{policy.name} is not shipped"
+    d = domain()
+    state, cmd = WireListener(d, wire.STATE_TOPIC), WireListener(d, wire.CMD_TOPIC)
+    p = emulator(d, "--terrain", "flat", duration=POLICY_S + 40)
+    try:
+        r = deploy(d, "--policy", policy, "--arm", "--duration", POLICY_S, "--height-map", "flat", timeout=150)
+    finally:
+        stop(p)
+        state.stop(), cmd.stop()
+    assert r.returncode == 0, r.stderr[-2000:]
+    cmds = cmd.frames()
+    stiff = [t for t, c in cmds if is_stiff(c)]
+    assert stiff, "no frame held a pose"
+    # the policy's 60 s are the last of the stiff frames (ramp and hold come before them, at 2 ms a frame)
+    policy_from = stiff[-1] - int(POLICY_S * 1e9)
+    n_policy = sum(policy_from <= t <= stiff[-1] for t in stiff)
+    assert n_policy >= 0.95 * POLICY_S * 500, f"{n_policy} stiff frames in the policy's {POLICY_S:.0f} s"
+    leans = [tilt(m.imu_state.quaternion) for t, m in state.frames() if policy_from <= t <= stiff[-1]]
+    assert len(leans) >= 0.9 * POLICY_S * 500, f"{len(leans)} LowState samples taken in {POLICY_S:.0f} s"
+    assert max(leans) < TILT_MAX, f"{name} leaned {max(leans):.2f} rad (a fall) while armed at a zero command"
