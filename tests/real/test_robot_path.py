@@ -337,7 +337,7 @@ class FakeRobot:
         while self._run:
             k += 1
             self.rec["tick"] = 2 * k
-            self.rec["imu_state"]["gyroscope"] = (1e-4 * (k % 7), 0.0, 0.0)
+            self.rec["imu_state"]["gyroscope"] = (1e-7 * k, 0.0, 0.0)  # never the same twice, as a live IMU
             self.w.write(wire.sign(self.rec))
             time.sleep(0.002)
 

@@ -125,7 +125,9 @@ def main() -> None:
         while time.monotonic() < t_end:
             tick += 2
             s.tick = tick
-            s.imu_state.gyroscope = [1e-4 * (tick % 7), 0.0, 0.0]  # a live IMU never repeats bit for bit
+            # a live IMU never repeats bit for bit, not even two samples apart in time (a cycle of 7 values
+            # once repeated across a 380 ms stall of the runtime's loop under load, and it rightly latched)
+            s.imu_state.gyroscope = [1e-7 * tick, 0.0, 0.0]
             s.crc = crc.Crc(s)
             pub.Write(s)
             sent += 1
