@@ -37,7 +37,8 @@ def test_each_shipped_export_stands_60_s_armed_at_a_zero_command(name):
         r = deploy(d, "--policy", policy, "--arm", "--duration", POLICY_S, "--height-map", "flat", timeout=150)
     finally:
         stop(p)
-        state.stop(), cmd.stop()
+        state.stop()
+        cmd.stop()
     assert r.returncode == 0, r.stderr[-2000:]
     cmds = cmd.frames()
     stiff = [t for t, c in cmds if is_stiff(c)]
