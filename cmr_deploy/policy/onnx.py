@@ -9,6 +9,7 @@ import numpy as np
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.frameworks.built import FrameworkTable
 
 
 def _shape(value_info) -> list:
@@ -88,6 +89,10 @@ class OnnxPolicy:
         self.path = path
         self.contract_source = contract_source  # the --contract file, None: the ONNX metadata alone
         meta = self.session.get_modelmeta().custom_metadata_map
+        inputs = {i.name: _shape(i) for i in self.session.get_inputs()}
+        outputs = {o.name: _shape(o) for o in self.session.get_outputs()}
+        if isinstance(contract, FrameworkTable):  # a deploy config names no tensor: the model's names
+            contract = contract.with_model_io(meta.get(contract_mod.METADATA_KEY), inputs, outputs)
         self.framework = None
         if contract is None and contract_mod.METADATA_KEY in meta:
             try:
@@ -105,8 +110,6 @@ class OnnxPolicy:
                 raise CmrError(f"{where}: {e}") from None
         self.contract = contract
         self.metadata = dict(meta)
-        inputs = {i.name: _shape(i) for i in self.session.get_inputs()}
-        outputs = {o.name: _shape(o) for o in self.session.get_outputs()}
         contract.validate_io(inputs, outputs)
         extra = set(inputs) - {contract.obs_input} - {r.input for r in contract.recurrent}
         if extra:

@@ -192,3 +192,34 @@ def test_env_yaml_and_object_tags_and_unknown_files_are_refused(tmp_path):
     g = tmp_path / "h1.yaml"
     g.write_text("kps: [1]\nkds: [1]\ndefault_angles: [0]\nnum_actions: 10\nnum_obs: 41\n")
     assert_refused(invoke(contract_cli, [g]), "num_actions 10", "not supported")
+
+
+def test_a_deploy_yaml_takes_a_models_only_output_name(tmp_path):
+    """A deploy.yaml names no tensor (issue #61): a model without cmr-deploy's metadata whose one output is
+    not Isaac Lab's `actions` runs with it under its own name; a model with two outputs, neither named as
+    the config's framework names it, is still refused in one line naming both."""
+    known = C.load_toml(EXAMPLES / "isaaclab_g1_29dof_history.toml")
+    src = write_yaml(tmp_path / "deploy.yaml", deploy_yaml(known))
+    pol = linear_policy(tmp_path / "mu.onnx", None, obs_dim=known.obs_dim, act_dim=29, output="mu")
+    r = invoke(sim2sim, ["--policy", pol, "--contract", src, "--episodes", 1, "--duration", 0.2])
+    assert r.exit_code == 0, r.output
+    two = linear_policy(tmp_path / "two.onnx", None, obs_dim=known.obs_dim, act_dim=29, output="mu", latent_dim=4)
+    assert_refused(invoke(sim2sim, ["--policy", two, "--contract", src, "--episodes", 1]), "'actions'", "'mu'")
+
+
+def test_a_deploy_yaml_runs_the_export_it_made(tmp_path):
+    """Issue #61: a model carrying what cmr-export writes for a deploy.yaml's contract (its tensors named obs
+    and action, Isaac Lab's exporter's actions renamed) runs in cmr-sim2sim with that deploy.yaml, and the
+    contract it runs under is the deploy.yaml's with the model's names (the export itself: test_export.py)."""
+    from cmr_deploy.core.frameworks.source import read_contract_file
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    known = C.load_toml(EXAMPLES / "isaaclab_g1_29dof_history.toml")
+    src = write_yaml(tmp_path / "deploy.yaml", deploy_yaml(known))
+    exported = dataclasses.replace(load_contract_file(src), action_output="action")  # as export_checkpoint does
+    pol = linear_policy(tmp_path / "url.onnx", exported)
+    r = invoke(sim2sim, ["--policy", pol, "--contract", src, "--episodes", 1, "--duration", 0.2])
+    assert r.exit_code == 0, r.output
+    run = OnnxPolicy(pol, read_contract_file(src)).contract
+    assert (run.obs_input, run.action_output) == ("obs", "action")
+    assert run.kp == known.kp and run.commands == {"vx": [-0.5, 1.0], "vy": [-0.3, 0.3], "yaw": [-0.2, 0.2]}

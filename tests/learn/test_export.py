@@ -220,3 +220,31 @@ def test_parity_failure_writes_nothing(cmr_ckpt, tmp_path):
         export_checkpoint(cmr_ckpt, out, tolerance=0.0, rollout_steps=5)
     assert not out.exists()
     assert not list(tmp_path.iterdir()), "a failed export left a file behind"
+
+
+@pytest.mark.slow  # an ONNX export: 12-25 s here (the same metadata without the export: test_frameworks.py)
+def test_the_deploy_yaml_that_made_an_export_runs_it(tmp_path):
+    """Issue #61: an rsl_rl checkpoint exported with unitree_rl_lab's deploy.yaml (`cmr-export url_g1_policy.pt
+    --contract deploy.yaml -o url.onnx`) runs in cmr-sim2sim with that same deploy.yaml: the config names no
+    tensor, so the export's own names (obs, action) replace Isaac Lab's (obs, actions)."""
+    from conftest import ROOT
+    from helpers import deploy_yaml, invoke, write_yaml
+
+    from cmr_deploy.cli.sim2sim import main as sim2sim
+    from cmr_deploy.core.frameworks.source import load_contract_file, read_contract_file
+    from cmr_deploy.learn.export import export_checkpoint
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    known = C.load_toml(ROOT / "examples" / "contracts" / "isaaclab_g1_29dof_history.toml")
+    src = write_yaml(tmp_path / "deploy.yaml", deploy_yaml(known))
+    ckpt = tmp_path / "url_g1_policy.pt"
+    torch.save({"model_state_dict": _rsl_rl_state(known.obs_dim, 29), "iter": 1}, ckpt)
+    export_checkpoint(ckpt, tmp_path / "url.onnx", load_contract_file(src), rollout_steps=5)  # cmr-export's call
+    out = tmp_path / "m.json"
+    r = invoke(sim2sim, ["--policy", tmp_path / "url.onnx", "--contract", src, "--episodes", 1, "--duration", 0.2,
+                         "--metrics-out", out])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert out.is_file()
+    pol = OnnxPolicy(tmp_path / "url.onnx", read_contract_file(src))
+    assert (pol.contract.obs_input, pol.contract.action_output) == ("obs", "action")
+    assert pol.contract.kp == known.kp and pol.contract.history.length == known.history.length

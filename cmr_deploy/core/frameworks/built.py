@@ -3,6 +3,7 @@ where its value came from, so `cmr-contract` can write both."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +22,36 @@ class Built:
     def set(self, key: str, value: Any, source: str) -> None:
         self.table[key] = value
         self.sources[key] = source
+
+
+IO_KEYS = ("obs_input", "action_output", "latent_output", "recurrent")
+
+
+class FrameworkTable(dict):
+    """The contract table of a framework's deploy config. Such a config names no ONNX tensor: its
+    IO_KEYS are a guess (the framework exporter's names), and a model's own names replace them
+    (`with_model_io`), so the config that made an export runs that export."""
+
+    def with_model_io(self, metadata: str | None, inputs: dict, outputs: dict) -> dict:
+        """The table with the model's I/O names: a cmr-export's (`metadata`, its cmr_contract JSON) for
+        every IO_KEY; else the model's only input and only output where the guessed ones are absent."""
+        table = dict(self)
+        own = None
+        if metadata:
+            try:
+                own = json.loads(metadata)
+            except json.JSONDecodeError:
+                own = None
+        if isinstance(own, dict):
+            for key in IO_KEYS:
+                table.pop(key, None)
+                if key in own:
+                    table[key] = own[key]
+            return table
+        for key, names in (("obs_input", inputs), ("action_output", outputs)):
+            if table.get(key, "") not in names and len(names) == 1:
+                table[key] = next(iter(names))
+        return table
 
 
 def require(cfg: dict, key: str, where: str) -> Any:

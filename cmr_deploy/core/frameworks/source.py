@@ -24,7 +24,7 @@ from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks import unitree_rl_gym, unitree_rl_lab
-from cmr_deploy.core.frameworks.built import Built
+from cmr_deploy.core.frameworks.built import Built, FrameworkTable
 from cmr_deploy.core.frameworks.yaml_file import load_yaml
 
 TOML_CONTRACT = "TOML contract"
@@ -78,8 +78,10 @@ def build_contract_table(path: str | Path) -> Built:
 
 
 def read_contract_file(path: str | Path) -> dict[str, Any]:
-    """The raw contract table of `--contract FILE` (not validated: it may complete an ONNX's metadata)."""
-    return build_contract_table(path).table
+    """The raw contract table of `--contract FILE` (not validated: it may complete an ONNX's metadata);
+    a framework's deploy config gives a `FrameworkTable`, whose I/O names yield to the model's."""
+    built = build_contract_table(path)
+    return built.table if built.framework == TOML_CONTRACT else FrameworkTable(built.table)
 
 
 def load_contract_file(path: str | Path) -> PolicyContract:
