@@ -110,8 +110,9 @@ def main(
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
     from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.real.runtime.config import DeployConfig
     from cmr_deploy.real.runtime.excite import GROUPS
-    from cmr_deploy.real.runtime.loop import DeployConfig, run
+    from cmr_deploy.real.runtime.loop import run
 
     if (policy is None) == (excite is None):
         raise CmrError("give --policy FILE.onnx (a policy run) or --excite GROUPS (the excitation run), not both")

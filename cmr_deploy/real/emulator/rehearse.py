@@ -18,7 +18,7 @@ from cmr_deploy.real.dds import wire
 from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
 from cmr_deploy.real.log.writer import RunLog
 from cmr_deploy.real.runtime import excite, safety
-from cmr_deploy.real.runtime.loop import DeployConfig
+from cmr_deploy.real.runtime.config import DeployConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 WIRE_S = 0.0005  # s from the physics step to the LowState's receipt (loopback DDS, measured: well under 1 ms)

@@ -29,10 +29,7 @@ from __future__ import annotations
 
 import gc
 import signal
-import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -41,7 +38,11 @@ from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, MOTOR_INDEX, stand_p
 from cmr_deploy.real.dds import wire
 from cmr_deploy.real.runtime import health, safety
 from cmr_deploy.real.runtime.commands import DEADZONE, CommandInput, load_script
-from cmr_deploy.real.runtime.state import FLAT, TOPIC, StateSource, gravity_of, motor_indices
+from cmr_deploy.real.runtime.config import DeployConfig, height_map_source
+from cmr_deploy.real.runtime.keys import Keys
+from cmr_deploy.real.runtime.report import percentiles, print_summary
+from cmr_deploy.real.runtime.startup import no_state, unsigned_frames
+from cmr_deploy.real.runtime.state import TOPIC, StateSource, gravity_of, motor_indices
 
 TICK = 0.002  # s: the writer's period (500 Hz)
 LOG_DEPTH = 256  # LowStates the log's reader holds between two drains (one each tick, 2 ms: about one arrives)
@@ -49,91 +50,6 @@ FRESH_WAIT = 0.0025  # s: on a policy tick, how long to wait for a LowState newe
 POLL = 0.0001  # s: how often to look for it
 STIFF = ("ramp", "hold", "policy", "excite")  # the states whose frames hold a pose (kp > 0)
 SETTLE_S = 3.0  # s more of damping --arm gives a robot still moving before it refuses to arm
-
-
-@dataclass
-class DeployConfig:
-    policy: Path | None
-    contract: Path | None = None
-    interface: str = "lo"
-    domain: int = 1  # 1: a simulator on lo; a real G1: 0 on its network interface
-    arm: bool = False
-    wait_s: float = 5.0
-    damping_s: float = 1.0
-    ramp_s: float = 2.0
-    hold_s: float = 1.0
-    duration: float = 0.0  # s of policy with --arm (0: until stopped)
-    commands: Path | None = None
-    height_map: str | None = None  # "topic" (rt/heightmap), "flat" or "flat:PELVIS_HEIGHT_M"
-    map_timeout_ms: float = 250.0  # "topic": a map older than this by receipt time in the policy state: damping
-    watchdog_ms: float = 50.0
-    margin: float = 0.05  # rad inside each joint's range
-    slew: float = 50.0  # rad/s: largest target change rate
-    kp_max_scale: float = 1.5  # gains bounded by this x the contract's (held motors: x the hold gains)
-    fall_tilt: float = 1.0  # rad
-    exit_damping_s: float = 1.0
-    mode_machine: int | None = None  # accept this mode_machine besides the known ones
-    remote_timeout_s: float = 1.0  # the sticks commanding motion from frames unchanged this long: damping
-    release_motion_control: bool = False  # release the robot's own motion control if active (else refuse)
-    service_timeout_s: float = 2.0  # s for the motion_switcher service's answer
-    log: Path | None = None
-    robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
-    excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.runtime.excite) instead of a policy
-
-
-def _percentiles(x: list[float]) -> dict[str, float]:
-    a = np.asarray(x) * 1000.0
-    if a.size == 0:
-        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
-    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-
-
-def height_map_source(text: str | None) -> tuple[str | None, float]:
-    """--height-map's (kind, pelvis height m): None, "topic" or "flat[:PELVIS_HEIGHT]" (default 0.78 m)."""
-    if text is None or text == TOPIC:
-        return text, 0.78
-    kind, _, height = text.partition(":")
-    try:
-        pelvis = float(height) if height else 0.78
-    except ValueError:
-        pelvis = float("nan")
-    if kind != FLAT or not 0.1 <= pelvis <= 2.0:
-        raise CmrError(f"--height-map {text}: expected topic, flat or flat:PELVIS_HEIGHT (m, 0.1-2)")
-    return FLAT, pelvis
-
-
-class Keys:
-    """Keys on a terminal as the remote's buttons (s = start, a = A, b = B, q = select); nothing when stdin
-    is not a terminal (the policy never starts because input happened to be piped)."""
-
-    MAP = {"s": "start", "a": "A", "b": "B", "q": "select"}
-
-    def __init__(self, enabled: bool):
-        self.fd = None
-        if enabled and sys.stdin.isatty():
-            import termios
-            import tty
-
-            self.fd = sys.stdin.fileno()
-            self.saved = termios.tcgetattr(self.fd)
-            tty.setcbreak(self.fd)
-
-    def pressed(self) -> set[str]:
-        if self.fd is None:
-            return set()
-        import os
-        import select
-
-        out = set()
-        while select.select([self.fd], [], [], 0)[0]:
-            out.add(self.MAP.get(os.read(self.fd, 1).decode(errors="ignore").lower(), ""))
-        return out - {""}
-
-    def close(self) -> None:
-        if self.fd is not None:
-            import termios
-
-            termios.tcsetattr(self.fd, termios.TCSADRAIN, self.saved)
 
 
 class Runtime:
@@ -401,7 +317,7 @@ class Runtime:
 
     def _wait(self, states) -> tuple[np.ndarray, float]:
         cfg = self.cfg
-        unsigned: list[tuple[int, int, int]] = []  # (crc, tick, mode_machine) of each frame refused
+        refused: list[tuple[int, int, int]] = []  # (crc, tick, mode_machine) of each frame refused
         t_end = time.monotonic() + cfg.wait_s
         while time.monotonic() < t_end:
             got = states.take()
@@ -409,12 +325,12 @@ class Runtime:
                 rec, t = got
                 if not wire.crc_ok(rec):
                     self.stats["crc_bad"] += 1
-                    unsigned.append((int(rec["crc"]), int(rec["tick"]), int(rec["mode_machine"])))
+                    refused.append((int(rec["crc"]), int(rec["tick"]), int(rec["mode_machine"])))
                     continue
                 self._self_check(rec)
                 return rec, t
             time.sleep(0.001)
-        raise CmrError(_unsigned(unsigned, cfg) if unsigned else _no_state(states, cfg))
+        raise CmrError(unsigned_frames(refused, cfg) if refused else no_state(states, cfg))
 
     def _variant(self, mm: int) -> None:
         """The robot's variant by its mode_machine (core.g1_variants), or a one-line refusal: a deprecated or
@@ -619,10 +535,10 @@ class Runtime:
     def summary(self) -> dict:
         dt = self.contract.control_dt if self.contract else TICK
         return {
-            "loop_period_ms": _percentiles(self.periods),
-            "period_error_ms": _percentiles([abs(x - dt) for x in self.periods]),
-            "state_to_command_ms": _percentiles(self.latency),
-            "policy_compute_ms": _percentiles(self.compute),
+            "loop_period_ms": percentiles(self.periods),
+            "period_error_ms": percentiles([abs(x - dt) for x in self.periods]),
+            "state_to_command_ms": percentiles(self.latency),
+            "policy_compute_ms": percentiles(self.compute),
             **self.stats,
             "policy_steps": len(self.latency),
             **({"maps_used": self.maps_used} if self.contract and self.map_kind == TOPIC else {}),
@@ -632,58 +548,6 @@ class Runtime:
 
 
 def run(cfg: DeployConfig, echo=print) -> dict:
-    rt = Runtime(cfg, echo)
-    out = rt.run()
-    if cfg.excite is not None:  # no policy steps to time
-        echo(f"LowState received {out['states_received']}, tick gaps {out['tick_gaps']}, repeats "
-             f"{out['tick_repeats']}, bad CRC {out['crc_bad']}, malformed {out['malformed']}; LowCmd sent "
-             f"{out['frames_sent']}")  # fmt: skip
-        sys.stdout.flush()
-        return out
-    lp, lat = out["loop_period_ms"], out["state_to_command_ms"]
-    echo(f"loop period ms p50 {lp['p50']:.2f} p99 {lp['p99']:.2f} max {lp['max']:.2f}, overruns {out['overruns']}; "
-         f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "
-         f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}, "
-         f"malformed {out['malformed']}; LowCmd sent {out['frames_sent']}"
-         + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))  # fmt: skip
-    pe, pc = out["period_error_ms"], out["policy_compute_ms"]
-    echo(
-        f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}; policy step (observation, "
-        f"ONNX call, safety, signed frame written) ms p50 {pc['p50']:.3f} p99 {pc['p99']:.3f} max {pc['max']:.2f}"
-    )
-    sys.stdout.flush()
+    out = Runtime(cfg, echo).run()
+    print_summary(out, cfg.excite is not None, echo)
     return out
-
-
-def _no_state(states, cfg: DeployConfig) -> str:
-    """Why no LowState came, in one line: a writer of rt/lowstate that discovery saw but could not match
-    (its types are not the G1's as Cyclone DDS 0.10 declares them), else none at all; both name the DDS
-    versions."""
-    from cmr_deploy.real.dds.endpoints import ROBOT_DDS, dds_version
-
-    where = f"interface {cfg.interface}, domain {cfg.domain}"
-    foreign = states.unmatched()
-    if foreign:
-        return (f"a writer of rt/lowstate on {where} does not match (type {foreign[0]}, other type information "
-                f"than the G1's): cmr-deploy runs {dds_version()} with the G1's types as {ROBOT_DDS} declares "
-                "them; a peer whose types differ (unitree_sdk2py on Cyclone 0.11 or later writes uint8 as TK_UINT8) "
-                "cannot be matched")  # fmt: skip
-    return (f"no LowState from a robot on {where} within {cfg.wait_s:g} s (is the robot on, the interface right, "
-            f"the domain its? cmr-deploy runs {dds_version()}; the G1 runs {ROBOT_DDS})")  # fmt: skip
-
-
-def _unsigned(frames: list[tuple[int, int, int]], cfg: DeployConfig) -> str:
-    """What arrived instead of a robot's LowState, in one line: frames whose CRC is wrong, how many were
-    unsigned (CRC 0), with the tick stuck and mode_machine 0, as unitree_mujoco's bridge sends them."""
-    n = len(frames)
-    zero_crc = sum(c == 0 for c, _, _ in frames)
-    ticks = {t for _, t, _ in frames}
-    machines = sorted({m for _, _, m in frames})
-    what = (f"{n} LowState on interface {cfg.interface}, domain {cfg.domain} within {cfg.wait_s:g} s, none with a "
-            f"valid CRC ({zero_crc} with CRC 0; tick {'stuck at ' + str(min(ticks)) if len(ticks) == 1 else 'moving'}; "
-            f"mode_machine {', '.join(map(str, machines))})")  # fmt: skip
-    if zero_crc == n and ticks == {0} and machines == [0]:
-        return (what + ": a simulator that does not sign its frames (unitree_mujoco's bridge sends CRC 0, tick 0 "
-                "and mode_machine 0), not a robot; cmr-deploy drives only a robot whose LowState is signed and "
-                "ticking (rehearse with cmr-robot-sim)")  # fmt: skip
-    return what + ": corrupted or foreign frames; cmr-deploy drives only a robot whose LowState is signed"
