@@ -118,8 +118,19 @@ class TrainConfig:
         lo=0, hi=1024,
     )  # fmt: skip
     tau: float = 0.04
-    kappa: float = 0.1
-    lam: float = 0.05
+    kappa: float = option(0.1, "CMR: the contraction factor kappa of the Lipschitz term (paper: 0.1).", lo=0.0, hi=1.0)
+    lam: float = option(0.05, "CMR: the Lipschitz term's weight lambda (paper: 0.05).", lo=0.0, hi=1000.0)
+    # CMR's pairs (s_t, s'_t) -> (s_t+1, s'_t+1) for the Lipschitz term: "carried" = s'_t+1 is s'_t's own
+    # successor, its history carrying s'_t's perturbed frames and its newest frame and height map s_t+1's
+    # (the paper's evolution of one difference, issue #62); "twin" = the twin's next observation, a fresh
+    # noise draw at every step (stationary pairs: E S_t+1 = E S_t, so the term only shrinks S); the
+    # students shipped before issue #62 were trained with "twin" (their recorded configs lack the field)
+    contraction_pairs: str = option(
+        "carried",
+        "CMR: the Lipschitz term's successor pair: carried (s'_t's perturbation carried by its history, no new "
+        "draw at t+1) or twin (the twin's next observation, a fresh draw: the shipped students').",
+        choices=("carried", "twin"),
+    )
     # fewest falls in experiments/lcp_penalty/lcp_sweep.sh (checkpoints/README.md); shipped LCP: 3e-8
     gp_weight: float = option(1e-6, "LCP: gradient-penalty weight.", lo=0.0, hi=100.0)
     # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);

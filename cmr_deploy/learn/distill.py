@@ -12,7 +12,8 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
   2. update: minibatches from the aggregated dataset (a ring buffer of rollout chunks), loss =
      imitation MSE(mu_student(s_t), a_teacher) (with `hard_weight` k > 0 a weighted mean, each
      sample's weight 1 + k e_i / mean(e), e_i its own squared error: `imitation`) + the method's terms:
-       cmr   InfoNCE(phi(s_t), phi(s'_t)) + lambda * contraction over (s_t, s'_t, s_t+1, s'_t+1)
+       cmr   InfoNCE(phi(s_t), phi(s'_t)) + lambda * contraction over (s_t, s'_t, s_t+1, s'_t+1), s'_t+1
+             s'_t's own successor (`successor_twin`; the term's violation rate and mean S_t+1 / S_t logged)
        him   MSE(v_hat, v_true) + InfoNCE(z_t, target(s_t+1))
        lcp   gp_weight * E[|| d log pi(a_teacher | s) / ds ||^2] (action std fixed)
        naive nothing
@@ -31,11 +32,35 @@ import torch
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.learn.config import TrainConfig
-from cmr_deploy.learn.nn.losses import contraction, gradient_penalty, him_loss, info_nce, policy_gradient_penalty
+from cmr_deploy.learn.nn.losses import (
+    contraction,
+    contraction_stats,
+    gradient_penalty,
+    him_loss,
+    info_nce,
+    policy_gradient_penalty,
+)
 from cmr_deploy.learn.nn.models import ActorCritic
+
+# the terms that are logged but are not part of the loss (detached diagnostics)
+DIAGNOSTICS = ("contraction_violation", "contraction_ratio")
 
 
 # ------------------------------------------------------------------------------------------ losses
+def loss_of(terms: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The loss: the sum of the terms that are not diagnostics."""
+    return sum(v for k, v in terms.items() if k not in DIAGNOSTICS)
+
+
+def successor_twin(s_next: torch.Tensor, s2: torch.Tensor, history: list[int], frames: int) -> torch.Tensor:
+    """s'_t+1 as s'_t's own successor: s_t+1 (its newest frame, height map and every other term) with the
+    history's older frames s'_t's frames shifted by one (frame-major, newest first; `history` the block's
+    [start, stop)), so s'_t's perturbation is carried forward and no new one is drawn at t+1."""
+    a, b = history
+    w = (b - a) // frames  # one frame's width
+    return torch.cat([s_next[..., : a + w], s2[..., a : b - w], s_next[..., b:]], dim=-1)
+
+
 def imitation(mean: torch.Tensor, a: torch.Tensor, k: float) -> torch.Tensor:
     """The imitation loss over samples (all but the last axis): the mean square for k = 0, else the
     mean of e_i weighted by w_i = 1 + k e_i / mean(e), the weights held constant (detached)."""
@@ -73,10 +98,17 @@ def encoder_terms(
     """CMR's and HIM's pair terms over b's (s_t, s_t+1) pairs, `enc` the encoder's output at b["s"]."""
     if cfg.method == "cmr":
         z2 = model.encode(b["s2"])
-        zn, z2n = model.encode(b["s_next"]), model.encode(b["s2_next"])
+        if cfg.contraction_pairs == "carried":
+            s2n = successor_twin(b["s_next"], b["s2"], model.cfg.encoder_in[0], cfg.history)
+        else:  # "twin": the twin's own next observation, a fresh draw (the students shipped before #62)
+            s2n = b["s2_next"]
+        zn, z2n = model.encode(b["s_next"]), model.encode(s2n)
+        violation, ratio = contraction_stats(enc, z2, zn, z2n, cfg.kappa)
         return {
             "infonce": info_nce(enc, z2, cfg.tau),
             "contraction": cfg.lam * contraction(enc, z2, zn, z2n, cfg.kappa),
+            "contraction_violation": violation,
+            "contraction_ratio": ratio,
         }
     target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
     velocity, infonce = him_loss(enc[:, :3], b["v"], enc[:, 3:], target, cfg.tau)
@@ -108,7 +140,7 @@ def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainCon
 def method_loss(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> tuple[torch.Tensor, dict]:
     """Total loss and its terms (floats) for one minibatch."""
     terms = method_terms(model, b, cfg)
-    return sum(terms.values()), {k: float(v.detach()) for k, v in terms.items()}
+    return loss_of(terms), {k: float(v.detach()) for k, v in terms.items()}
 
 
 def learner_compiled(choice: str, method: str, memory: int = 0) -> bool:

@@ -25,6 +25,7 @@ from cmr_deploy.learn.distill import (
     learner_bf16,
     learner_compiled,
     learner_terms,
+    loss_of,
 )
 from cmr_deploy.learn.distill_rollout import Collector, worker_collector
 from cmr_deploy.learn.layout import check_layout, layout, proportional
@@ -153,7 +154,7 @@ class DaggerRun:
                 batch = {**batch, "win": self.windows.fill(self.buffers, self.rng)}
             terms = self.loss_terms(batch)
             self.opt.zero_grad()
-            sum(terms.values()).backward()
+            loss_of(terms).backward()
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), 1.0)
             self.opt.step()
             logs.append(terms)

@@ -105,3 +105,80 @@ def test_hard_weighted_imitation_by_hand():
     assert float(loss) == pytest.approx((2 * 1 + 2 * 1 + 5 * 4) / 9)
     loss.backward()  # d/d mu_i of sum w_i e_i / sum w = w_i * 2 mu_i / 9
     assert mean.grad.flatten().tolist() == pytest.approx([4 / 9, -4 / 9, 20 / 9])
+
+
+def _cmr_pair_batch(contract, rng: np.random.Generator, n: int = 3) -> tuple[dict, object]:
+    """A CMR student on `contract` and a minibatch of pairs from two observation builders: the main one
+    (s_t, s_t+1) and a twin's (s'_t, s'_t+1: the twin's next observation, a fresh draw), the twin's
+    values at t equal to the main's, so s'_t = s_t and only the fresh draw at t+1 parts them."""
+    from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
+    from cmr_deploy.policy.observation import ObservationBuilder
+
+    main, twin = ObservationBuilder(contract, n), ObservationBuilder(contract, n)
+    dims = {t.name: contract.term_dim(t.name) for t in contract.terms if t.name != "history"}
+    v0 = {k: rng.normal(size=(n, d)) for k, d in dims.items()}
+    v1 = {k: rng.normal(size=(n, d)) for k, d in dims.items()}
+    fresh = {k: v + rng.normal(size=v.shape) for k, v in v1.items()}  # the twin's new draw at t+1
+    s, s2 = main.build(v0), twin.build(v0)
+    s_next, s2_next = main.build(v1), twin.build(fresh)
+    b = {k: torch.from_numpy(v) for k, v in dict(s=s, s2=s2, s_next=s_next, s2_next=s2_next).items()}
+    b["a"] = torch.zeros(n, len(contract.action_joints))
+    torch.manual_seed(0)
+    return b, ActorCritic(ArchConfig.from_contract("cmr", contract))
+
+
+def test_contraction_pairs_carry_the_twin_not_a_fresh_draw(teacher_contract):
+    """Issue #62: the Lipschitz term's successor pair is s'_t's own successor. An unperturbed twin at t
+    (s'_t = s_t) stays unperturbed at t+1, so the term and S_t+1 are zero; the shipped students' pairs
+    ("twin": each step a fresh draw) make S_t+1 > 0 = kappa^2 S_t, every pair a violation."""
+    from dataclasses import replace
+
+    from cmr_deploy.learn.config import TrainConfig
+    from cmr_deploy.learn.distill import loss_of, method_terms
+    from cmr_deploy.learn.student_contract import cmr_observation
+
+    b, model = _cmr_pair_batch(cmr_observation(teacher_contract), np.random.default_rng(3))
+    cfg = TrainConfig()
+    terms = method_terms(model, b, cfg)
+    assert float(terms["contraction"]) == 0.0
+    assert float(terms["contraction_violation"]) == 0.0
+    old = method_terms(model, b, replace(cfg, contraction_pairs="twin"))
+    assert float(old["contraction"]) > 0.0
+    assert float(old["contraction_violation"]) == 1.0
+    # the diagnostics are logged, not trained: the loss is the sum of the other terms
+    assert float(loss_of(old)) == pytest.approx(float(old["imitation"] + old["infonce"] + old["contraction"]))
+
+
+def test_successor_twin_is_what_a_twin_history_sees_without_a_new_draw(teacher_contract):
+    """successor_twin(s_t+1, s'_t) is the twin builder's next observation when it is given the main's values
+    at t+1 (no new draw): its history's older frames are s'_t's frames, everything else s_t+1's."""
+    from cmr_deploy.learn.distill import successor_twin
+    from cmr_deploy.learn.nn.models import ArchConfig
+    from cmr_deploy.learn.student_contract import cmr_observation
+    from cmr_deploy.policy.observation import ObservationBuilder
+
+    c = cmr_observation(teacher_contract)
+    rng = np.random.default_rng(4)
+    main, twin = ObservationBuilder(c, 2), ObservationBuilder(c, 2)
+    dims = {t.name: c.term_dim(t.name) for t in c.terms if t.name != "history"}
+    for _ in range(3):  # a few steps, so the histories hold distinct frames
+        v = {k: rng.normal(size=(2, d)) for k, d in dims.items()}
+        main.build(v)
+        s2 = twin.build({k: x + rng.normal(size=x.shape) for k, x in v.items()})
+    v1 = {k: rng.normal(size=(2, d)) for k, d in dims.items()}
+    s_next, expected = main.build(v1), twin.build(v1)
+    hist = ArchConfig.from_contract("cmr", c).encoder_in[0]
+    got = successor_twin(torch.from_numpy(s_next), torch.from_numpy(s2), hist, c.history.length)
+    assert torch.equal(got, torch.from_numpy(expected))
+    assert not np.array_equal(expected, s_next)  # the carried frames differ: the test can fail
+
+
+def test_contraction_stats_by_hand():
+    from cmr_deploy.learn.nn.losses import contraction_stats
+
+    z = torch.zeros(4, 2)
+    zp = torch.tensor([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0], [3.0, 0.0]])  # S_t = 1, 4, 2, 9
+    zpn = torch.tensor([[0.05, 0.0], [0.0, 1.0], [0.05, 0.05], [0.0, 0.0]])  # S_t+1 = 0.0025, 1, 0.005, 0
+    violation, ratio = contraction_stats(z, zp, z, zpn, 0.1)  # kappa^2 S_t = 0.01, 0.04, 0.02, 0.09
+    assert float(violation) == pytest.approx(0.25)  # only the second (1 > 0.04)
+    assert float(ratio) == pytest.approx((0.0025 + 0.25 + 0.0025 + 0.0) / 4)

@@ -2,7 +2,9 @@
 
 Pairs and samples, as the training tool draws them:
 - s_t and s'_t are two observations of the same physical state with independent observation noise
-  (the same environment state, two noise draws); s_{t+1}, s'_{t+1} the same one control step later.
+  (the same environment state, two noise draws). s_{t+1} is s_t's successor one control step later and
+  s'_{t+1} s'_t's: with the default pairs (`distill.successor_twin`) its history carries s'_t's frames
+  and it takes no new draw, so S_{t+1} / S_t is how much of one difference survives a step (issue #62).
 - InfoNCE: the positive of s_i is s'_i (its own state, other noise); the negatives are the other
   states of the batch (other environments and times).
 """
@@ -19,13 +21,31 @@ def info_nce(z: torch.Tensor, z_pos: torch.Tensor, tau: float = 0.04) -> torch.T
     return F.cross_entropy(logits, torch.arange(z.shape[0], device=z.device))
 
 
+def sq_distance(z: torch.Tensor, z_prime: torch.Tensor) -> torch.Tensor:
+    """S = ||phi(s) - phi(s')||^2 per pair."""
+    return (z - z_prime).pow(2).sum(-1)
+
+
+def contraction_excess(s_t: torch.Tensor, s_next: torch.Tensor, kappa: float) -> torch.Tensor:
+    """[S_{t+1} - kappa^2 S_t]_+ per pair: positive exactly where the pair violates the contraction."""
+    return torch.relu(s_next - kappa**2 * s_t)
+
+
 def contraction(
     z_t: torch.Tensor, z_t_prime: torch.Tensor, z_next: torch.Tensor, z_next_prime: torch.Tensor, kappa: float = 0.1
 ) -> torch.Tensor:
     """L_Lipschitz = E[ S_{t+1} - kappa^2 S_t ]_+ with S_t = ||phi(s_t) - phi(s'_t)||^2."""
-    s_t = (z_t - z_t_prime).pow(2).sum(-1)
-    s_next = (z_next - z_next_prime).pow(2).sum(-1)
-    return torch.relu(s_next - kappa**2 * s_t).mean()
+    return contraction_excess(sq_distance(z_t, z_t_prime), sq_distance(z_next, z_next_prime), kappa).mean()
+
+
+def contraction_stats(
+    z_t: torch.Tensor, z_t_prime: torch.Tensor, z_next: torch.Tensor, z_next_prime: torch.Tensor, kappa: float = 0.1
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The term's diagnostics (detached): the share of pairs that violate it (S_{t+1} > kappa^2 S_t) and the
+    mean over pairs of S_{t+1} / S_t (kappa^2 where every pair contracts by kappa)."""
+    s_t, s_next = sq_distance(z_t, z_t_prime).detach(), sq_distance(z_next, z_next_prime).detach()
+    violation = (contraction_excess(s_t, s_next, kappa) > 0).float().mean()
+    return violation, (s_next / s_t.clamp_min(1e-12)).mean()
 
 
 def gradient_penalty(log_prob: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
