@@ -140,8 +140,7 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
            no_report: bool) -> None:  # fmt: skip
     """The fit's folder: the fitted MJCF, the --perturb options, the margins, the report, the policy
     on the fitted model, identified.json last."""
-    import json
-
+    from cmr_deploy.core.fileio import strict_json
     from cmr_deploy.core.portable import portable_path
     from cmr_deploy.real.identification import identify_out
     from cmr_deploy.study import gap
@@ -169,7 +168,7 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
                               smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)  # fmt: skip
         summary["policy"] = {"file": portable_path(str(policy)), **b}
         (tmp / "policy.md").write_text(gap.beside_markdown(b))
-    (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+    (tmp / "identified.json").write_text(strict_json(summary, indent=1))
 
 
 def _publish(out: Path, write) -> None:
@@ -194,8 +193,7 @@ def _print_axes(axes: dict[str, dict]) -> None:
 
 def _walking(data, out: Path, runs: list[dict], robot) -> None:
     """A policy run's log: what it can give (latency, delivered gains from tau_est), the rest refused."""
-    import json
-
+    from cmr_deploy.core.fileio import strict_json
     from cmr_deploy.evaluate.provenance import robot_provenance, versions
     from cmr_deploy.real.identification import identify, identify_out
     from cmr_deploy.study import gap
@@ -216,7 +214,7 @@ def _walking(data, out: Path, runs: list[dict], robot) -> None:
         summary["margins"] = gap.placements(axes, runs)
 
     def write(tmp: Path) -> None:
-        (tmp / "identified.json").write_text(json.dumps(summary, indent=1))
+        (tmp / "identified.json").write_text(strict_json(summary, indent=1))
         (tmp / "perturb.txt").write_text(" ".join(f"--perturb {p}" for p in summary["perturb"]) + "\n")
         if runs:
             (tmp / "margins.md").write_text(gap.markdown(summary["margins"]))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
+import numbers
 import os
 import tempfile
 from pathlib import Path
@@ -28,9 +30,52 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
+NULL_REASON = "_null_reason"  # the sibling key that says why a value is null: "<key>_null_reason"
+
+
+def _non_finite(v: object) -> str | None:
+    """What a non-finite number is, in words; None for anything else (finite numbers, other values)."""
+    if isinstance(v, numbers.Real) and not isinstance(v, numbers.Integral) and not math.isfinite(float(v)):
+        return "NaN: not defined here" if math.isnan(float(v)) else f"{float(v)}: unbounded"
+    return None
+
+
+def finite(obj: object) -> object:
+    """A copy of `obj` that strict JSON holds: each NaN or infinity becomes None (null) and, in a table,
+    a sibling key "<key>_null_reason" says what it was (unless the table gives its own reason); numpy
+    scalars become Python numbers."""
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            out[k] = finite(v)
+            why = _non_finite(v) or (_list_reason(v) if isinstance(v, list | tuple) else None)
+            if why and f"{k}{NULL_REASON}" not in obj:
+                out[f"{k}{NULL_REASON}"] = why
+        return out
+    if isinstance(obj, list | tuple):
+        return [finite(v) for v in obj]
+    if _non_finite(obj):
+        return None
+    if isinstance(obj, numbers.Real) and not isinstance(obj, bool | int | float):  # numpy's scalars
+        return obj.item() if hasattr(obj, "item") else float(obj)
+    return obj
+
+
+def _list_reason(values: list | tuple) -> str | None:
+    bad = [why for why in map(_non_finite, values) if why]
+    return f"{len(bad)} of {len(values)} null ({bad[0]})" if bad else None
+
+
+def strict_json(obj: object, indent: int | None = 2, default=None) -> str:
+    """`obj` as strict JSON (RFC 8259: no NaN or Infinity tokens): `finite` first, then allow_nan=False."""
+    if default is not None:  # values json cannot write, as `default` makes them, before `finite` sees them
+        obj = json.loads(json.dumps(obj, default=default))
+    return json.dumps(finite(obj), indent=indent, sort_keys=False, allow_nan=False)
+
+
 def atomic_write_json(path: str | os.PathLike, obj: object) -> None:
-    """Serialize `obj` as indented JSON and write it atomically."""
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+    """Serialize `obj` as indented strict JSON (`strict_json`) and write it atomically."""
+    atomic_write_bytes(path, (strict_json(obj) + "\n").encode())
 
 
 def sha256_file(path: str | os.PathLike) -> str:

@@ -10,7 +10,7 @@ import csv
 import io
 from pathlib import Path
 
-from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.core.fileio import atomic_write_bytes, strict_json
 from cmr_deploy.evaluate.metrics import METRICS
 from cmr_deploy.sim.noise import NoiseConfig
 
@@ -72,13 +72,14 @@ def episodes_csv(result: dict) -> bytes:
 
 
 def write_results(path: Path, result: dict) -> Path:
-    """JSON at `path` and the per-episode CSV beside it (same stem); both atomic. The JSON is first
+    """JSON at `path` and the per-episode CSV beside it (same stem); both atomic. The JSON is strict
+    (`fileio.strict_json`: a NaN or infinity is null, with a "<key>_null_reason" beside it) and first
     checked against the schema the readers validate with (`evaluate.schema`, when jsonschema is
     installed: the report extra, the tests), so a writer and its readers cannot drift apart."""
     import importlib.util
     import json
 
-    text = json.dumps(result, indent=2) + "\n"
+    text = strict_json(result) + "\n"
     if importlib.util.find_spec("jsonschema") is not None:
         from cmr_deploy.evaluate.schema import validate
 

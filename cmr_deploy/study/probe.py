@@ -24,14 +24,34 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.fileio import NULL_REASON
 from cmr_deploy.evaluate.episodes import RunConfig, make_env
 from cmr_deploy.policy.commands import sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
+from cmr_deploy.sim.noise import PROPRIO_SCALES, NoiseConfig
 
 EPS = 1e-9
+
+
+def noised(noise: NoiseConfig, contract: PolicyContract) -> bool:
+    """Whether `noise` perturbs anything the contract's policy observes (its terms and history terms)."""
+    names = {t.name for t in contract.terms} | {t.name for t in (contract.history.terms if contract.history else [])}
+    proprio = set(noise.proprio_terms or PROPRIO_SCALES) & names
+    return (noise.alpha_proprio > 0 and bool(proprio)) or (noise.alpha_percept > 0 and "height_map" in names)
+
+
+def check_noise(noise: NoiseConfig, contract: PolicyContract, name: str) -> None:
+    """The probe's twin differs from the main run by its noise draw alone: a noise that perturbs nothing the
+    policy observes gives every deviation 0 and every factor from 0 steps; refused in one line."""
+    if not noised(noise, contract):
+        raise CmrError(
+            f"--probe: the twin differs from the main run by its observation noise alone; expected noise on what "
+            f"{name} observes, found noise {noise.label}: give --noise-case (I-V) or --noise-alpha"
+        )
 
 
 def _pair(policy_path, cfg: RunConfig, env_cfg, contract):
@@ -40,7 +60,15 @@ def _pair(policy_path, cfg: RunConfig, env_cfg, contract):
     main, twin = OnnxPolicy(policy_path, contract), OnnxPolicy(policy_path, contract)
     if not main.contract.latent_output:
         raise CmrError(f"policy {policy_path}: no latent output to probe")
+    check_noise(cfg.noise, main.contract, Path(policy_path).stem)
     return main, twin, make_env(main.contract, cfg, env_cfg), ObservationBuilder(main.contract)
+
+
+def _stat(out: dict, key: str, values: list, reduce, why: str) -> None:
+    """out[key] = reduce(values), or None with out["<key>_null_reason"] = why when there are none."""
+    out[key] = float(reduce(values)) if len(values) else None
+    if out[key] is None:
+        out[key + NULL_REASON] = why
 
 
 def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = None, contract=None) -> dict:
@@ -81,15 +109,14 @@ def probe(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None = N
     z_all = np.asarray(zs)
     spread = float(np.sqrt(np.mean(np.sum((z_all - z_all.mean(axis=0)) ** 2, axis=1)))) if len(zs) > 1 else 0.0
     d_all = dev[np.isfinite(dev)]
-    relative = float(np.median(d_all) / spread) if spread > EPS and d_all.size else float("nan")
+    out = {"policy": Path(policy_path).stem, "terrain": cfg.terrain, "noise": cfg.noise.label}
+    _stat(out, "contraction_factor", ratios, np.median, "no step followed one with a nonzero latent deviation")
+    _stat(out, "lipschitz_ratio", lips, np.median, "no step's two observations differed")
+    _stat(out, "lipschitz_ratio_max", lips, np.max, "no step's two observations differed")
+    relative = d_all / spread if spread > EPS else []
+    _stat(out, "relative_deviation", relative, np.median, "the latents did not spread (under 2 steps, or one latent)")
     return {
-        "policy": Path(policy_path).stem,
-        "terrain": cfg.terrain,
-        "noise": cfg.noise.label,
-        "contraction_factor": float(np.median(ratios)) if ratios else float("nan"),
-        "lipschitz_ratio": float(np.median(lips)) if lips else float("nan"),
-        "lipschitz_ratio_max": float(np.max(lips)) if lips else float("nan"),
-        "relative_deviation": relative,
+        **out,
         "latent_spread": spread,
         "deviation": [None if not np.isfinite(x) else float(x) for x in deviation],
         "dt": env.dt,
@@ -147,14 +174,13 @@ def impulse(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None =
         areas.append(float(r.sum()))
         if hist > 1:
             decays.append(float(max(r[hist - 1], 0.0) ** (1.0 / (hist - 1))))
+    out = {"policy": Path(policy_path).stem, "terrain": cfg.terrain, "noise": cfg.noise.label, "mode": "impulse",
+           "history": hist}  # fmt: skip
+    unused = "no episode stood through the followed window with a nonzero deviation at the perturbed step"
+    _stat(out, "decay_factor", decays, np.median, unused if hist > 1 or not curves else "a history of one frame")
+    _stat(out, "area", areas, np.median, unused)
     return {
-        "policy": Path(policy_path).stem,
-        "terrain": cfg.terrain,
-        "noise": cfg.noise.label,
-        "mode": "impulse",
-        "history": hist,
-        "decay_factor": float(np.median(decays)) if decays else float("nan"),
-        "area": float(np.median(areas)) if areas else float("nan"),
+        **out,
         "response": [float(x) for x in np.mean(curves, axis=0)] if curves else [],
         "episodes_used": len(curves),
         "dt": env.dt,

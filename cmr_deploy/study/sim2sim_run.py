@@ -80,14 +80,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         note = lambda m: echo(m, err=True)  # noqa: E731
         o = dataclasses.replace(o, episodes=smoke.cap(o.episodes, smoke.SMOKE_EPISODES, "--episodes", note),
                                 duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))  # fmt: skip
-    if o.noise_cases and o.noise_alpha is not None:
-        raise CmrError("give either --noise-case or --noise-alpha, not both")
-    if o.noise_cases:
-        noises = [NoiseConfig.from_case(c) for c in o.noise_cases]
-    elif o.noise_alpha is not None:
-        noises = [NoiseConfig.custom(o.noise_alpha, o.noise_on)]
-    else:
-        noises = [NoiseConfig()]
+    noises = _noises(o)
     checks.integer("--seeds", o.seeds, 1, 10_000)
     checks.integer("--workers", o.workers, 1, 1024)
     if o.ray_address is not None and o.executor != "ray":
@@ -120,6 +113,8 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     policies = [
         OnnxPolicy(p, contract, contract_source=o.contract_path and str(o.contract_path)) for p in o.policy_paths
     ]
+    if o.do_probe:  # before any episode runs: a noise that perturbs nothing a policy observes measures nothing
+        _check_probe(policies, noises)
     commands = ranges_for({"vx": o.vx, "vy": o.vy, "yaw": o.yaw}, [p.contract for p in policies])
     base = replace(base, commands=commands)
     cfgs = [replace(c, commands=commands) for c in cfgs]
@@ -146,6 +141,26 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     if o.rrd:
         echo(f"recording written to {o.rrd}")
     return result
+
+
+def _noises(o: Sim2simOptions) -> list[NoiseConfig]:
+    """The noise cases of --noise-case, or --noise-alpha's one, or none."""
+    if o.noise_cases and o.noise_alpha is not None:
+        raise CmrError("give either --noise-case or --noise-alpha, not both")
+    if o.noise_cases:
+        return [NoiseConfig.from_case(c) for c in o.noise_cases]
+    if o.noise_alpha is not None:
+        return [NoiseConfig.custom(o.noise_alpha, o.noise_on)]
+    return [NoiseConfig()]
+
+
+def _check_probe(policies: list[OnnxPolicy], noises: list[NoiseConfig]) -> None:
+    """--probe's noise cases each perturb what every policy with a latent observes (`probe.check_noise`)."""
+    from cmr_deploy.study.probe import check_noise
+
+    for pol in policies:
+        for n in noises if pol.contract.latent_output else ():
+            check_noise(n, pol.contract, pol.path.stem)
 
 
 def _campaign(
@@ -279,15 +294,22 @@ def _probe(
             p = probe(path, replace(cfg, noise=noise), contract=contract)
             result["probe"].append(p)
             echo(
-                f"probe {p['policy']} noise {p['noise']}: contraction factor {p['contraction_factor']:.3f}, "
-                f"Lipschitz ratio {p['lipschitz_ratio']:.3f}, relative deviation {p['relative_deviation']:.3f}"
+                f"probe {p['policy']} noise {p['noise']}: contraction factor {_num(p, 'contraction_factor')}, "
+                f"Lipschitz ratio {_num(p, 'lipschitz_ratio')}, relative deviation {_num(p, 'relative_deviation')}"
             )
             q = impulse(path, replace(cfg, noise=noise), contract=contract)
             result["probe"].append(q)
             echo(
-                f"impulse {q['policy']} noise {q['noise']}: per-step decay {q['decay_factor']:.3f} over the "
-                f"{q['history']}-frame history, area {q['area']:.2f} steps ({q['episodes_used']} episodes)"
+                f"impulse {q['policy']} noise {q['noise']}: per-step decay {_num(q, 'decay_factor')} over the "
+                f"{q['history']}-frame history, area {_num(q, 'area', '.2f')} steps ({q['episodes_used']} episodes)"
             )
+
+
+def _num(p: dict, key: str, spec: str = ".3f") -> str:
+    """A probe's figure, or why it has none (its "<key>_null_reason")."""
+    from cmr_deploy.core.fileio import NULL_REASON
+
+    return format(p[key], spec) if p[key] is not None else f"none ({p[key + NULL_REASON]})"
 
 
 def serve_until_interrupted(url: str, echo) -> None:

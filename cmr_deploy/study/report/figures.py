@@ -146,8 +146,8 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
             "|---|---|---|---|---|",
         ]
         for p in fresh:
-            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['contraction_factor']:.3f} | "
-                         f"{p['lipschitz_ratio']:.3f} | {p['relative_deviation']:.3f} |")  # fmt: skip
+            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {_fig(p, 'contraction_factor')} | "
+                         f"{_fig(p, 'lipschitz_ratio')} | {_fig(p, 'relative_deviation')} |")  # fmt: skip
         lines.append("")
     if imp:
         lines += [
@@ -157,8 +157,8 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
             "|---|---|---|---|---|---|",
         ]
         for p in imp:
-            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['history']} | {p['decay_factor']:.3f} | "
-                         f"{p['area']:.2f} | {p['episodes_used']} |")  # fmt: skip
+            lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['history']} | {_fig(p, 'decay_factor')} | "
+                         f"{_fig(p, 'area', '.2f')} | {p['episodes_used']} |")  # fmt: skip
     written = [out / "probe.md"]
     atomic_write_bytes(written[0], ("\n".join(lines) + "\n").encode())
     if imp:
@@ -177,6 +177,12 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
     return written
 
 
+def _fig(p: dict, key: str, spec: str = ".3f") -> str:
+    """A probe's figure as the tables show it; "-" where it has none (null in a results file, NaN in older ones)."""
+    v = p.get(key)
+    return "-" if v is None or not np.isfinite(v) else format(v, spec)
+
+
 def deviation_plot(probes: list[dict], out: Path) -> Path | None:
     plt = _plt()
     probes = [p for p in probes if p.get("mode", "fresh") == "fresh"]
@@ -187,9 +193,8 @@ def deviation_plot(probes: list[dict], out: Path) -> Path | None:
     for ax, case in zip(axes[0], cases):
         for p in (p for p in probes if p["noise"] == case):
             d = np.array([np.nan if v is None else v for v in p["deviation"]])
-            ax.plot(
-                np.arange(len(d)) * p["dt"], d, label=f"{method_of(p['policy'])} (kappa^ {p['contraction_factor']:.2f})"
-            )
+            kappa = _fig(p, "contraction_factor", ".2f")
+            ax.plot(np.arange(len(d)) * p["dt"], d, label=f"{method_of(p['policy'])} (kappa^ {kappa})")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("||phi(s) - phi(s')||")
         ax.set_title(f"Latent deviation, noise case {case}")

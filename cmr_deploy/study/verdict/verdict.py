@@ -11,7 +11,7 @@ from pathlib import Path
 
 from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.core.fileio import sha256_file, strict_json
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.study.verdict import compare, page
 from cmr_deploy.study.verdict.battery import AXES, Plan, battery
@@ -220,9 +220,9 @@ def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: d
             record_campaign(jobs, tmp / "worst.rrd", workers=runner.plan.workers)
             v["recordings"] = recs
         page.margins_figure(v["checks"], tmp / "margins.png")
-        (tmp / "verdict.json").write_text(json.dumps(v, indent=1, default=float))
+        (tmp / "verdict.json").write_text(strict_json(v, indent=1, default=float))
         if baseline is not None:
-            (tmp / "baseline.json").write_text(json.dumps(baseline, indent=1, default=float))
+            (tmp / "baseline.json").write_text(strict_json(baseline, indent=1, default=float))
         page.write_html(v, tmp)
         tmp.replace(o.out)
     except BaseException:

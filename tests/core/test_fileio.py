@@ -1,0 +1,53 @@
+"""Results files are strict JSON (RFC 8259): a NaN or an infinity is written as null with its reason beside it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cmr_deploy.core.fileio import atomic_write_json, finite, strict_json
+
+
+def strict_loads(text: str):
+    return json.loads(text, parse_constant=lambda t: pytest.fail(f"a {t} token: not strict JSON"))
+
+
+def test_non_finite_values_become_null_with_a_reason():
+    obj = {"a": math.nan, "b": [1.0, math.inf, None], "c": np.float32(2.5), "d": {"x": -math.inf, "y": np.int64(3)},
+           "e": [{"m": np.float64("nan")}], "f": math.nan, "f_null_reason": "the writer's own"}  # fmt: skip
+    got = strict_loads(strict_json(obj))
+    assert got["a"] is None and got["a_null_reason"].startswith("NaN")
+    assert got["b"] == [1.0, None, None] and got["b_null_reason"] == "1 of 3 null (inf: unbounded)"
+    assert got["c"] == 2.5 and got["d"] == {"x": None, "x_null_reason": "-inf: unbounded", "y": 3}
+    assert got["e"] == [{"m": None, "m_null_reason": "NaN: not defined here"}]
+    assert got["f"] is None and got["f_null_reason"] == "the writer's own"  # a reason given is kept
+    assert finite({"ok": 1.5, "n": 2, "s": "x", "t": True}) == {"ok": 1.5, "n": 2, "s": "x", "t": True}
+    with pytest.raises(ValueError):  # what strict_json rests on: the encoder itself refuses NaN
+        json.dumps(math.nan, allow_nan=False)
+
+
+def test_every_results_writer_writes_strict_json(tmp_path):
+    """atomic_write_json, cmr-sim2sim's write_results and cmr-verdict's default=float path."""
+    from cmr_deploy.evaluate.results import write_results
+
+    atomic_write_json(tmp_path / "a.json", {"v": math.inf})
+    assert strict_loads((tmp_path / "a.json").read_text()) == {"v": None, "v_null_reason": "inf: unbounded"}
+    assert strict_loads(strict_json({"v": np.float32("nan")}, default=float))["v"] is None
+    from cmr_deploy.evaluate.metrics import METRICS
+
+    episode = {**{m: 0.5 for m in METRICS}, "action_smoothness": math.nan, "failure": None, "index": 0}
+    result = {
+        "schema_version": 1,
+        "summary": {m: {"mean": math.nan if m == "action_smoothness" else 0.5, "std": 0.0} for m in METRICS},
+        "episodes": [episode],
+        "provenance": {"policy": "p.onnx", "seed": 0, "terrain": {"name": "flat", "difficulty": 0.5},
+                       "noise": {"alpha_proprio": 0.0, "alpha_percept": 0.0, "case": None}, "commands": "random"},
+    }  # fmt: skip
+    write_results(tmp_path / "r.json", result)
+    got = strict_loads((tmp_path / "r.json").read_text())
+    assert got["summary"]["action_smoothness"]["mean"] is None
+    assert got["summary"]["action_smoothness"]["mean_null_reason"].startswith("NaN")
+    assert got["episodes"][0]["action_smoothness"] is None
