@@ -63,6 +63,8 @@ def main(algo, out, teacher, teacher_contract, resume, init, terrains, noise_ter
     or fine-tune the teacher by PPO (--algo ppo). Every option's range is its configuration's
     (`learn.config`): one line naming it when a value is out of it."""
     given = {k: v for k, v in given.items() if v is not None}
+    if smoke:
+        _smoke_alone(given, {"--terrain": terrains, "--noise-terms": noise_terms, "--perturb": perturb})
     if algo == "ppo":
         dagger_only = {"--init": init, "--terrain": terrains, "--noise-terms": noise_terms, "--perturb": perturb,
                        "--recipe": recipe}  # fmt: skip
@@ -118,6 +120,19 @@ def _run_training(run, cfg, teacher, teacher_contract, resume) -> None:
 
 def _needs_torch(e: ImportError) -> CmrError:
     return CmrError(f"cmr-train needs torch ({e.name} is missing): pip install 'cmr-deploy[train]'")
+
+
+def _smoke_alone(given: dict, dagger: dict) -> None:
+    """--smoke runs one short configuration of its own (`distill.smoke_config`, PPO's critic-only two
+    iterations): a training option given with it would be ignored, so it is refused in one line. --method
+    (the student it builds), --init and --recipe are taken."""
+    from cmr_deploy.core.options import flag, options
+
+    names = {f.name: flag(f, o) for cls in (TrainConfig, FinetuneConfig) for f, o in options(cls)}
+    other = [names.get(k, k) for k in given if k != "method"] + [k for k, v in dagger.items() if v]
+    if other:
+        raise CmrError(f"{other[0]}: not taken with --smoke (one short iteration of its own configuration); "
+                       "give it without --smoke")  # fmt: skip
 
 
 def _note(message: str) -> None:

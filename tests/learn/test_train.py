@@ -496,3 +496,30 @@ def test_the_options_are_the_configurations():
             cfg.check()
     TrainConfig().check()
     FinetuneConfig().check()
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--lr", "0.01"], "--lr"),
+        (["--iterations", "50"], "--iterations"),
+        (["--terrain", "stairs_up"], "--terrain"),
+        (["--noise-terms", "dof_pos"], "--noise-terms"),
+        (["--perturb", "kp_scale=0.9"], "--perturb"),
+        (["--algo", "ppo", "--iterations", "5"], "--iterations"),
+    ],
+)
+def test_smoke_refuses_the_options_it_would_ignore(args, named, tmp_path, monkeypatch):
+    """Issue #61: --smoke runs a short configuration of its own; a training option given with it was silently
+    ignored. Now one line (exit 2) naming the option, before anything is written."""
+    from click.testing import CliRunner
+
+    from cmr_deploy.cli.train import main as train
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "teacher.onnx").write_bytes(b"")
+    r = CliRunner().invoke(train, ["--smoke", "--out", "x.pt", "--teacher", "teacher.onnx", *args])
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"error: {named}: not taken with --smoke"), r.output
+    assert "Traceback" not in r.output and not (tmp_path / "x.pt").exists()
