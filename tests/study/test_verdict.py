@@ -195,3 +195,34 @@ def test_the_second_robot_model_is_a_check_of_its_own(tmp_path, reference_g1):
     model = next(c for c in v["checks"] if c["name"] == "second robot model")
     assert model["levels"][0]["episodes"] == 2 and model["reference"].startswith("flat d0.5, noise I")
     assert v["provenance"]["second_robot"]["sha256"] and not (out / "worst.rrd").exists()
+
+
+@pytest.mark.parametrize(
+    "grid, passes_to, fails_from, open_levels, words",
+    [  # issue #61: forward stairs_up of the shipped CMR's quick verdict read "passes to nominal, fails from 0"
+        ((0.0, 0.2, 0.5), None, 0.0, [], "fails at every level tried, from 0"),
+        ((0.0, 0.2, 0.5), None, 0.0, [0.5], "fails from 0, the grid's first level (not decided at 0.5)"),
+        ((10, 20, 30), 20, 30, [], "passes to 20, fails from 30"),
+        ((10, 20, 30), 30, None, [], "passes at every level of the grid, to 30"),
+        ((10, 20, 30), 10, None, [20], "passes to 10, not decided past it (not decided at 20)"),
+        ((10, 20, 30), None, 20, [10], "no level shown to pass, fails from 20 (not decided at 10)"),
+        ((10, 20, 30), None, None, [10], "no level decided (not decided at 10)"),
+    ],
+)
+def test_a_margin_says_what_its_grid_shows(grid, passes_to, fails_from, open_levels, words):
+    """The margin's words from a constructed grid: never "passes to nominal" where no level passed."""
+    from cmr_deploy.study.verdict.compare import margin_words
+
+    c = {"grid": list(grid), "margin": {"passes_to": passes_to, "fails_from": fails_from, "open_levels": open_levels}}
+    assert margin_words(c) == words
+    assert "nominal" not in margin_words(c)
+
+
+def test_the_page_and_the_baseline_findings_use_those_words():
+    from cmr_deploy.study.verdict import page
+
+    c = {"name": "forward stairs_up", "grid": [0.0, 0.2, 0.5],
+         "margin": {"passes_to": None, "fails_from": 0.0, "open_levels": []}}  # fmt: skip
+    assert page._margin(c) == "fails at every level tried, from 0"
+    assert compare._fmt_margin(c) == "fails at every level tried, from 0"
+    assert page._margin({"name": "tracking flat, noise I"}) == "-"  # one level: no margin

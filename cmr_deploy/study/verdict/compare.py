@@ -97,12 +97,25 @@ def level_comparisons(current: dict, baseline: dict) -> int:
     return 2 * sum(len({x["level"] for x in c["levels"]} & base.get(c["name"], set())) for c in current["checks"])
 
 
-def bounds(m: dict) -> tuple[str, str]:
-    """A margin's edge interval in words: (last level passing or "nominal", first failing or "past the grid")."""
-    lo = "nominal" if m["passes_to"] is None else f"{m['passes_to']:g}"
-    hi = "past the grid" if m["fails_from"] is None else f"{m['fails_from']:g}"
-    return lo, hi
+def margin_words(c: dict) -> str:
+    """A check's margin as its grid shows it: the last level shown to pass and the first one that did not,
+    with the levels left not decided; never a pass that no level showed."""
+    m, grid = c["margin"], c["grid"]
+    lo, hi = m["passes_to"], m["fails_from"]
+    opened = m["open_levels"]
+    note = f" (not decided at {', '.join(f'{v:g}' for v in opened)})" if opened else ""
+    if lo is None and hi is not None and hi == grid[0]:
+        words = f"fails from {hi:g}, the grid's first level" if opened else f"fails at every level tried, from {hi:g}"
+    elif lo is None:
+        words = "no level decided" if hi is None else f"no level shown to pass, fails from {hi:g}"
+    elif hi is None:
+        words = f"passes to {lo:g}, not decided past it"
+        if lo == grid[-1]:
+            words = f"passes at every level of the grid, to {lo:g}"
+    else:
+        words = f"passes to {lo:g}, fails from {hi:g}"
+    return words + note
 
 
 def _fmt_margin(c: dict) -> str:
-    return " .. ".join(bounds(c["margin"]))
+    return margin_words(c)

@@ -7,7 +7,7 @@ import html
 import json
 from pathlib import Path
 
-from cmr_deploy.study.verdict.compare import bounds
+from cmr_deploy.study.verdict.compare import margin_words
 from cmr_deploy.study.verdict.rule import FAIL, OPEN, PASS, clean_episodes_to_pass
 
 COLOURS = {PASS: "#2e8b57", FAIL: "#c0392b", OPEN: "#999999"}
@@ -86,12 +86,7 @@ def _verdict_cell(v: str) -> str:
 
 
 def _margin(c: dict) -> str:
-    m = c.get("margin")
-    if not m:
-        return "-"
-    lo, hi = bounds(m)
-    note = f" (not decided at {', '.join(f'{v:g}' for v in m['open_levels'])})" if m["open_levels"] else ""
-    return f"passes to {lo}, fails from {hi}{note}"
+    return margin_words(c) if c.get("margin") else "-"
 
 
 def _at_required(c: dict) -> str:
