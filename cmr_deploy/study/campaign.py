@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import tempfile
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -89,18 +90,45 @@ class Job:
         )
 
 
-_CACHE: dict = {}
+class Lru:
+    """At most `size` values, the least recently used one dropped first (a worker's policies, environments
+    and file digests: a long campaign meets many, and consecutive batches reuse the last few)."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.items: OrderedDict = OrderedDict()
+
+    def get(self, key, make):
+        """The value cached under `key`, else `make()`, cached (dropping the least recently used beyond size)."""
+        if key in self.items:
+            self.items.move_to_end(key)
+            return self.items[key]
+        value = make()
+        self.items[key] = value
+        while len(self.items) > self.size:
+            self.items.popitem(last=False)
+        return value
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+
+# per worker process; batches come grouped by environment, so a few of each cover the reuse
+# (bench_campaign_memory.py: results/bench_campaign/memory.json, peak RSS over 200 environments)
+_POLICIES = Lru(4)  # (policy, contract) -> OnnxPolicy
+_ENVS = Lru(8)  # (policy, contract, robot, terrain, difficulty, seed, noise, perturb, batch size) -> G1Env
+_FILES = Lru(64)  # ("file", path) -> sha256 of its bytes on this node (Ray)
 
 
 def _policy(job: Job):
     from cmr_deploy.core.frameworks.source import read_contract_file
     from cmr_deploy.policy.onnx import OnnxPolicy
 
-    pkey = (job.policy, job.contract)
-    if pkey not in _CACHE:
+    def make():
         table = read_contract_file(job.contract) if job.contract else None
-        _CACHE[pkey] = OnnxPolicy(job.policy, table, contract_source=job.contract)
-    return _CACHE[pkey]
+        return OnnxPolicy(job.policy, table, contract_source=job.contract)
+
+    return _POLICIES.get((job.policy, job.contract), make)
 
 
 def _env(job: Job, policy, n: int):
@@ -108,10 +136,8 @@ def _env(job: Job, policy, n: int):
     from cmr_deploy.sim.env import EnvConfig
 
     ekey = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, job.perturb, n)
-    if ekey not in _CACHE:
-        env_cfg = EnvConfig(robot=Path(job.robot)) if job.robot else None
-        _CACHE[ekey] = make_env(policy.contract, job.run_config(), env_cfg, n)
-    return _CACHE[ekey]
+    env_cfg = EnvConfig(robot=Path(job.robot)) if job.robot else None
+    return _ENVS.get(ekey, lambda: make_env(policy.contract, job.run_config(), env_cfg, n))
 
 
 def _row(job: Job, r) -> dict:
@@ -235,11 +261,8 @@ def _local_copy(path: str, data: bytes) -> str:
     """A file on this node with `data` and `path`'s name: `path` itself when it holds those bytes,
     else a copy in the node's cache (temporary folder / cmr-deploy-ray / sha256 / name)."""
     digest = hashlib.sha256(data).hexdigest()
-    if _CACHE.get(("file", path)) == digest:
-        return path
     p = Path(path)
-    if p.is_file() and sha256_file(p) == digest:
-        _CACHE[("file", path)] = digest
+    if _FILES.get(("file", path), lambda: sha256_file(p) if p.is_file() else None) == digest:
         return path
     dst = Path(tempfile.gettempdir()) / "cmr-deploy-ray" / digest / p.name
     if not dst.is_file():
