@@ -217,3 +217,36 @@ def test_3d_view_holds_no_2d_entities_and_follows_the_pelvis():
     assert {"tracking error", "joint power (W)", "action rate"} <= set(names)  # one unit per plot
     tabs = [EpisodeTab(f"episodes/{k:03d}", f"ep {k}") for k in range(3)]
     assert isinstance(blueprint(tabs).root_container, rrb.Tabs)
+
+
+def test_bare_web_serves_on_port_9090(latent_policy, monkeypatch):
+    """Issue #61: `--web` with no port (before another option, as users type it) serves on 9090. Rerun's
+    servers are asked for 9090 and started on a free port instead (the suite must not take 9090 from
+    anyone); the run streams to them, the URL printed names 9090, and the servers stop with the run."""
+    from click.testing import CliRunner
+
+    from cmr_deploy.cli.sim2sim import main
+    from cmr_deploy.evaluate import record, web
+    from cmr_deploy.study import sim2sim_run
+
+    asked, served, servers = [], [], []
+
+    def serve_web(port, grpc, bind):
+        asked.append((port, bind))
+        proc, uri = web.serve_web(free, grpc, bind)
+        servers.append(proc)
+        return proc, uri
+
+    def serve_until_interrupted(url, echo):  # instead of waiting for Ctrl-C: is the viewer there?
+        served.append((url, urllib.request.urlopen(f"http://127.0.0.1:{free}/", timeout=10).read()))
+
+    free = free_port()
+    monkeypatch.setattr(record, "serve_web", serve_web)
+    monkeypatch.setattr(sim2sim_run, "serve_until_interrupted", serve_until_interrupted)
+    r = CliRunner().invoke(main, ["--policy", str(latent_policy), "--web", "--episodes", "1", "--duration", "0.3"])
+    assert r.exit_code == 0, r.output
+    assert asked == [(9090, "127.0.0.1")]
+    assert "Rerun web viewer: open http://127.0.0.1:9090/?url=" in r.output and "tracking_error_lin" in r.output
+    (url, html), = served
+    assert url.startswith("http://127.0.0.1:9090/") and (b"<html" in html.lower() or b"rerun" in html.lower())
+    assert servers and all(p.poll() is not None for p in servers)  # stopped when the run closed its recording

@@ -248,3 +248,21 @@ def test_the_deploy_yaml_that_made_an_export_runs_it(tmp_path):
     pol = OnnxPolicy(tmp_path / "url.onnx", read_contract_file(src))
     assert (pol.contract.obs_input, pol.contract.action_output) == ("obs", "action")
     assert pol.contract.kp == known.kp and pol.contract.history.length == known.history.length
+
+
+@pytest.mark.slow  # an ONNX export through the command: 10-25 s here
+def test_export_without_o_writes_export_name_onnx(cmr_ckpt, tmp_path, monkeypatch):
+    """Issue #61: cmr-export CHECKPOINT with no -o writes export/<checkpoint's name>.onnx in the folder it runs
+    in (made when absent), a policy that loads with its contract; the line it prints names that file."""
+    from click.testing import CliRunner
+
+    from cmr_deploy.cli.export import main as export
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(export, [str(cmr_ckpt)])
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "export" / "cmr_test.onnx"
+    assert out.is_file() and [p.name for p in (tmp_path / "export").iterdir()] == ["cmr_test.onnx"]
+    assert f"-> {Path('export') / 'cmr_test.onnx'}" in r.output
+    assert OnnxPolicy(out).contract.obs_dim > 0

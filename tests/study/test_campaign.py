@@ -120,3 +120,20 @@ def test_a_workers_cache_is_bounded(two_policies, tmp_path, monkeypatch):
     assert len(campaign._ENVS) == campaign._ENVS.size and len(campaign._POLICIES) == campaign._POLICIES.size
     monkeypatch.setattr(campaign, "_ENVS", campaign.Lru(1))
     assert run_campaign(jobs)["runs"] == got
+
+
+@pytest.mark.slow  # a local Ray cluster starts: 15-25 s here
+def test_the_ray_executor_starts_a_local_ray_of_its_own(two_policies):
+    """Issue #61: with no Ray running, executor="ray" starts its own (ray.init with --workers CPUs and no
+    dashboard) and gives every episode of the process executor; Ray is shut down afterwards."""
+    import ray
+
+    jobs = jobs_for(two_policies[:1])[:4]
+    assert not ray.is_initialized()
+    try:
+        on_ray = run_campaign(jobs, workers=2, executor="ray")
+        assert ray.is_initialized() and ray.cluster_resources().get("CPU") == 2
+    finally:
+        ray.shutdown()
+    assert not ray.is_initialized()
+    assert on_ray["runs"] == run_campaign(jobs, workers=1)["runs"] and on_ray["provenance"]["executor"] == "ray"

@@ -113,3 +113,23 @@ def test_the_search_finds_the_dense_grids_edge_in_fewer_episodes(tmp_path):
     got = json.loads(r.stdout.strip().splitlines()[-1])
     assert abs(got["dense"] - got["searched"]) <= 1, got
     assert got["episodes"] < 32 * got["grid"], got
+
+
+def test_the_full_battery_runs_end_to_end_at_a_smoke_runs_size(tmp_path):
+    """Issue #61: cmr-verdict without --quick (the whole battery: every noise case, traverse, axis and start
+    check) at a smoke run's size (CMR_SMOKE: 2 episodes of 2 s per level, no measurement): every check of
+    battery() is in the report and ran a level, within the budget; the quick battery's list is a part of it."""
+    from cmr_deploy.study.verdict.battery import AXES, FORWARD_TERRAINS, NOISES, START_MODES, battery
+
+    out = tmp_path / "v"
+    r = run_verdict("--policy", SHIPPED, "-o", out, "--no-recording", env={"CMR_SMOKE": "1"})
+    assert r.returncode == 0, r.stderr
+    v = json.loads((out / "verdict.json").read_text())
+    names = [c["name"] for c in v["checks"]]
+    assert names == [c.name for c in battery()] and v["summary"]["checks"] == len(names)
+    only_full = set(names) - {c.name for c in battery(quick=True)}
+    assert {"forward stairs_down", "forward balance_beam", "tracking slope, noise II", "start: turn",
+            "start: steps", "effort_scale (low)", "armature_scale (high)"} <= only_full  # fmt: skip
+    sides = sum(1 for low, high in AXES.values() for levels in (low, high) if levels)
+    assert len(names) == 3 * len(NOISES) + len(FORWARD_TERRAINS) + sides + len(START_MODES)
+    assert all(c["episodes"] > 0 for c in v["checks"]) and not v["budget_spent"] and v["provenance"]["smoke"]
