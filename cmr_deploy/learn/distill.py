@@ -13,7 +13,7 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
      imitation MSE(mu_student(s_t), a_teacher) (with `hard_weight` k > 0 a weighted mean, each
      sample's weight 1 + k e_i / mean(e), e_i its own squared error: `imitation`) + the method's terms:
        cmr   InfoNCE(phi(s_t), phi(s'_t)) + lambda * contraction over (s_t, s'_t, s_t+1, s'_t+1), s'_t+1
-             s'_t's own successor (`successor_twin`; the term's violation rate and mean S_t+1 / S_t logged)
+             s'_t's own successor (`successor_twin`; the term's violation rate, mean S_t+1 / S_t and mean S_t logged)
        him   MSE(v_hat, v_true) + InfoNCE(z_t, target(s_t+1))
        lcp   gp_weight * E[|| d log pi(a_teacher | s) / ds ||^2] (action std fixed)
        naive nothing
@@ -43,7 +43,7 @@ from cmr_deploy.learn.nn.losses import (
 from cmr_deploy.learn.nn.models import ActorCritic
 
 # the terms that are logged but are not part of the loss (detached diagnostics)
-DIAGNOSTICS = ("contraction_violation", "contraction_ratio")
+DIAGNOSTICS = ("contraction_violation", "contraction_ratio", "contraction_s")
 
 
 # ------------------------------------------------------------------------------------------ losses
@@ -103,12 +103,13 @@ def encoder_terms(
         else:  # "twin": the twin's own next observation, a fresh draw (the students shipped before #62)
             s2n = b["s2_next"]
         zn, z2n = model.encode(b["s_next"]), model.encode(s2n)
-        violation, ratio = contraction_stats(enc, z2, zn, z2n, cfg.kappa)
+        violation, ratio, s_t = contraction_stats(enc, z2, zn, z2n, cfg.kappa)
         return {
             "infonce": info_nce(enc, z2, cfg.tau),
             "contraction": cfg.lam * contraction(enc, z2, zn, z2n, cfg.kappa),
             "contraction_violation": violation,
             "contraction_ratio": ratio,
+            "contraction_s": s_t,
         }
     target = torch.nn.functional.normalize(model.target(model.actor_sel(b["s_next"])), dim=-1)
     velocity, infonce = him_loss(enc[:, :3], b["v"], enc[:, 3:], target, cfg.tau)

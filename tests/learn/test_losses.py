@@ -179,6 +179,7 @@ def test_contraction_stats_by_hand():
     z = torch.zeros(4, 2)
     zp = torch.tensor([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0], [3.0, 0.0]])  # S_t = 1, 4, 2, 9
     zpn = torch.tensor([[0.05, 0.0], [0.0, 1.0], [0.05, 0.05], [0.0, 0.0]])  # S_t+1 = 0.0025, 1, 0.005, 0
-    violation, ratio = contraction_stats(z, zp, z, zpn, 0.1)  # kappa^2 S_t = 0.01, 0.04, 0.02, 0.09
+    violation, ratio, s_t = contraction_stats(z, zp, z, zpn, 0.1)  # kappa^2 S_t = 0.01, 0.04, 0.02, 0.09
     assert float(violation) == pytest.approx(0.25)  # only the second (1 > 0.04)
     assert float(ratio) == pytest.approx((0.0025 + 0.25 + 0.0025 + 0.0) / 4)
+    assert float(s_t) == pytest.approx((1 + 4 + 2 + 9) / 4)

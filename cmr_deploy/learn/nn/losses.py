@@ -40,12 +40,13 @@ def contraction(
 
 def contraction_stats(
     z_t: torch.Tensor, z_t_prime: torch.Tensor, z_next: torch.Tensor, z_next_prime: torch.Tensor, kappa: float = 0.1
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """The term's diagnostics (detached): the share of pairs that violate it (S_{t+1} > kappa^2 S_t) and the
-    mean over pairs of S_{t+1} / S_t (kappa^2 where every pair contracts by kappa)."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The term's diagnostics (detached): the share of pairs that violate it (S_{t+1} > kappa^2 S_t), the
+    mean over pairs of S_{t+1} / S_t (kappa^2 where every pair contracts by kappa) and the mean S_t (the
+    term also falls when the latent's differences shrink as a whole, at any ratio)."""
     s_t, s_next = sq_distance(z_t, z_t_prime).detach(), sq_distance(z_next, z_next_prime).detach()
     violation = (contraction_excess(s_t, s_next, kappa) > 0).float().mean()
-    return violation, (s_next / s_t.clamp_min(1e-12)).mean()
+    return violation, (s_next / s_t.clamp_min(1e-12)).mean(), s_t.mean()
 
 
 def gradient_penalty(log_prob: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
