@@ -106,6 +106,7 @@ def test_a_workers_cache_is_bounded(two_policies, tmp_path, monkeypatch):
     recently used (campaign.Lru): a campaign over more environments and policies than that leaves at most
     the bound cached, and its episodes are those of a worker that rebuilds every environment."""
     from cmr_deploy.study import campaign
+    from cmr_deploy.study.campaign import jobs as worker  # the caches' module
 
     lru = campaign.Lru(2)
     for k in ("a", "b", "a", "c"):  # "a" used again before "c" comes: "b" is the one dropped
@@ -113,12 +114,12 @@ def test_a_workers_cache_is_bounded(two_policies, tmp_path, monkeypatch):
     assert list(lru.items) == ["a", "c"] and lru.get("a", lambda: "rebuilt") == "A"
 
     c = perceptive_contract()
-    pols = [linear_policy(tmp_path / f"q{i}.onnx", c) for i in range(campaign._POLICIES.size + 1)]
+    pols = [linear_policy(tmp_path / f"q{i}.onnx", c) for i in range(worker._POLICIES.size + 1)]
     jobs = make_jobs(pols, None, None, ["uneven"], [NoiseConfig()], range(3), 1, 0.1, 4.0, [0.5])
-    assert len({(j.policy, j.seed) for j in jobs}) > campaign._ENVS.size  # more environments than the bound
+    assert len({(j.policy, j.seed) for j in jobs}) > worker._ENVS.size  # more environments than the bound
     got = run_campaign(jobs)["runs"]
-    assert len(campaign._ENVS) == campaign._ENVS.size and len(campaign._POLICIES) == campaign._POLICIES.size
-    monkeypatch.setattr(campaign, "_ENVS", campaign.Lru(1))
+    assert len(worker._ENVS) == worker._ENVS.size and len(worker._POLICIES) == worker._POLICIES.size
+    monkeypatch.setattr(worker, "_ENVS", campaign.Lru(1))
     assert run_campaign(jobs)["runs"] == got
 
 

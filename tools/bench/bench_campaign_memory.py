@@ -29,9 +29,10 @@ def child(jobs: int, duration: float, policy: Path, size: int | None) -> dict:
     """One case, in this process: the campaign, then its peak RSS and what stayed cached."""
     from cmr_deploy.sim.noise import NoiseConfig
     from cmr_deploy.study import campaign
+    from cmr_deploy.study.campaign import jobs as worker  # the caches' module
 
     if size is not None:
-        campaign._POLICIES.size = campaign._ENVS.size = size
+        worker._POLICIES.size = worker._ENVS.size = size
     todo = campaign.make_jobs([policy], None, None, ["uneven"], [NoiseConfig()], range(jobs), 1, duration, 4.0, [0.5])
     rss, now, trimmed = [], [], []
     page = os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -43,7 +44,7 @@ def child(jobs: int, duration: float, policy: Path, size: int | None) -> dict:
         now.append(current())
         ctypes.CDLL("libc.so.6").malloc_trim(0)  # glibc's free heap back to the system: what is still held
         trimmed.append(current())
-    sizes = f"policies {campaign._POLICIES.size}, envs {campaign._ENVS.size}"
+    sizes = f"policies {worker._POLICIES.size}, envs {worker._ENVS.size}"
     return {
         "cache": "unbounded" if size == UNBOUNDED else sizes,
         "jobs": len(todo),
@@ -51,7 +52,7 @@ def child(jobs: int, duration: float, policy: Path, size: int | None) -> dict:
         "peak_rss_mib_every_50_jobs": rss,
         "rss_mib_every_50_jobs": now,  # the current RSS, which holds glibc's free heap too
         "rss_after_malloc_trim_mib_every_50_jobs": trimmed,  # what the process still holds
-        "environments_cached_at_end": len(campaign._ENVS),
+        "environments_cached_at_end": len(worker._ENVS),
         "wall_s": round(time.perf_counter() - t0, 1),
     }
 
