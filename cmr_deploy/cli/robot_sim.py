@@ -97,7 +97,8 @@ def main(
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
-    from cmr_deploy.real.emulator.robot import EmulatorConfig, Fault, run
+    from cmr_deploy.real.emulator.faults import Fault
+    from cmr_deploy.real.emulator.robot import EmulatorConfig, run
     from cmr_deploy.sim.perturb import Perturbation
     from cmr_deploy.sim.terrain import PAPER_NAMES, TERRAINS
 

@@ -124,6 +124,33 @@ def test_pushes_once_the_gantry_lets_go():
     assert np.all(np.diff(pushes) == 100), pushes
 
 
+def test_the_gantry_keys_raise_lower_let_go_and_take_again():
+    """The window's gantry keys as it passes them (`Gantry.key`): 8 raises the hold by GANTRY_STEP_M (the
+    band's lift force by BAND_K x the step), 7 lowers it, 9 lets the robot go (no force) and takes it again;
+    the truth records the lift while it holds, None once free; other keys are not the gantry's."""
+    from cmr_deploy.real.emulator.gantry import BAND_K, GANTRY_STEP_M, LOWER, RAISE, RELEASE
+
+    emu = Emulator(EmulatorConfig(band_s=30.0))
+    assert emu.accept(command(np.random.default_rng(4)))
+    g, force = emu.gantry, emu.data.xfrc_applied[emu.pelvis]
+    for _ in range(50):
+        emu.step()
+    fz = force[2]
+    assert g.key(RAISE, emu.t) and g.lift == pytest.approx(GANTRY_STEP_M) and g.mode == "hold"
+    emu.step()
+    assert force[2] - fz == pytest.approx(BAND_K * GANTRY_STEP_M, abs=15.0)  # N: the spring's new rest, 5 cm up
+    assert g.key(LOWER, emu.t) and g.key(LOWER, emu.t) and g.lift == pytest.approx(-GANTRY_STEP_M)
+    assert g.key(RELEASE, emu.t) and g.mode == "free"
+    for _ in range(10):
+        emu.step()
+    assert not force.any() and emu.truth["gantry"][-1] is None
+    assert g.key(RELEASE, emu.t) and g.mode == "hold"
+    for _ in range(10):
+        emu.step()
+    assert force.any() and emu.truth["gantry"][-1] == pytest.approx(-GANTRY_STEP_M)
+    assert not g.key(83, emu.t) and g.mode == "hold"  # S: the remote's start, not the gantry's
+
+
 def vendor_damping_frame(mode_machine: int = 5) -> bytes:
     """A damping LowCmd made with the vendor's type, CRC and serializer."""
     from unitree_sdk2py.idl.default import unitree_hg_msg_dds__LowCmd_

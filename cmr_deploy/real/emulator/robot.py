@@ -7,7 +7,7 @@ and accelerometer m/s^2 in the pelvis frame); motors in motor order (`core.g1`).
 LowCmd, checks its CRC and `mode_machine` (frames that fail are dropped, as the robot drops them), and
 applies each enabled motor's PD with the latest command at every physics step (500 Hz; `motor_law`, its
 damping integrated implicitly), clamped to the joint's effort limit; a disabled
-motor (mode 0) or no command yet: no torque. A wireless remote is fed from a script of stick and
+motor (mode 0) or no command yet: no torque. A wireless remote (`remote`) is fed from a script of stick and
 button values. The remote script's and the faults' times count from the first LowCmd the emulator
 accepts (the controller's start), so a rehearsal's presses and faults land in the same state of
 cmr-deploy however long either process took to start.
@@ -32,7 +32,7 @@ sensor noise (but for the gyroscope's GYRO_NOISE, so that a still robot's IMU is
 the real network. It runs in real time (a deadline loop; overruns are counted); there is
 no lockstep mode, so tests see real scheduling jitter, as a robot would.
 
-A gantry holds the pelvis (a spring-damper on its position and orientation) until `band_s` seconds
+A gantry (`gantry`) holds the pelvis (a spring-damper on its position and orientation) until `band_s` seconds
 after the first command that holds a pose (kp > 0: cmr-deploy's ramp), as a real G1 hangs on its
 gantry through damping, the ramp and the hold and is lowered as the policy takes over; the default
 3.5 s is cmr-deploy's ramp (2 s) and hold (1 s) and half a second of the policy.
@@ -64,63 +64,28 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from cmr_deploy.core import checks
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
 from cmr_deploy.core.robot_file import ROBOTS_DIR
 from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.faults import Fault
+from cmr_deploy.real.emulator.gantry import Gantry
 from cmr_deploy.real.emulator.motion_service import MotionService
-from cmr_deploy.real.runtime.script import load_timed
+from cmr_deploy.real.emulator.remote import KeyRemote, load_remote, remote_at
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation, episode_biases
 from cmr_deploy.sim.sensors import HeightScanner
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
-FAULTS = ("drop", "delay", "duplicate", "crc", "short", "freeze_imu", "freeze_tick", "map_stop", "stop", "die",
-          "remote_freeze", "hot", "motor_error", "tilt", "spin")
 GYRO_NOISE = 2e-4  # rad/s, std of the reported gyroscope's white noise: a MEMS gyro's order at 500 Hz
-REMOTE_LSB = 1.0 / 2048  # the scripted sticks' jitter, +-1 of an 11-bit reading: a hand on an analog stick
 # the health faults' motor and their values when none is given: a winding at 130 C, winding overheating
 # (the vendor's bit 0x200), an IMU reporting 1.5 rad of roll (a robot on its side), a 12 rad/s spin
 HEALTH_MOTOR = "left_knee_joint"
 HEALTH_DEFAULTS = {"hot": 130.0, "motor_error": 0x200, "tilt": 1.5, "spin": 12.0}
 NOMINAL_C = 35  # degrees C both temperature sensors of every motor report when no fault is active
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
-BAND_K, BAND_D, BAND_KR, BAND_DR = 3000.0, 300.0, 300.0, 30.0  # N/m, N s/m, N m/rad, N m s/rad
-
-
-@dataclass(frozen=True)
-class Fault:
-    kind: str
-    start: float  # s from start
-    duration: float = math.inf  # s
-    value: float = 0.0
-
-    def active(self, t: float) -> bool:
-        return self.start <= t < self.start + self.duration
-
-    @classmethod
-    def parse(cls, text: str) -> Fault:
-        """KIND@START[+DURATION][:VALUE], e.g. stop@5, drop@2+1:0.5, delay@3+2:40."""
-        where = f"--fault {text}"
-        kind, at, rest = text.partition("@")
-        if kind not in FAULTS or not at:
-            raise CmrError(f"{where}: expected KIND@START[+DURATION][:VALUE] with KIND one of {', '.join(FAULTS)}")
-        rest, _, value = rest.partition(":")
-        start, _, dur = rest.partition("+")
-        try:
-            f = cls(kind, float(start), float(dur) if dur else math.inf, float(value) if value else 0.0)
-        except ValueError:
-            raise CmrError(f"{where}: START, DURATION and VALUE must be numbers") from None
-        checks.number(f"{where}: START", f.start, 0.0)
-        checks.number(f"{where}: DURATION", f.duration if f.duration != math.inf else 1.0, 0.0, lo_open=True)
-        if kind == "drop":
-            checks.number(f"{where}: VALUE (fraction dropped)", f.value, 0.0, 1.0)
-        if kind == "delay":
-            checks.number(f"{where}: VALUE (ms)", f.value, 0.0, 5000.0)
-        return f
 
 
 @dataclass
@@ -186,30 +151,6 @@ def _hold_command() -> np.ndarray:
     return cmd
 
 
-def load_remote(path: str | None) -> list[dict]:
-    """A remote script: entries {"t": s, "buttons": [names], "lx", "ly", "rx", "ry", "l2": -1..1}."""
-    if path is None:
-        return []
-    script = load_timed(path, "--remote", {"buttons", "lx", "ly", "rx", "ry", "l2"})
-    for e in script:
-        bad = [b for b in e.get("buttons", []) if b not in wire.BUTTONS]
-        if bad:
-            raise CmrError(f"--remote {path}: unknown button '{bad[0]}' (known: {', '.join(wire.BUTTONS)})")
-    return script
-
-
-def _remote_at(script: list[dict], t: float, rng: np.random.Generator | None = None) -> np.ndarray:
-    """The remote's 40 bytes at t s: the script's buttons and sticks, each stick with +-1 REMOTE_LSB of
-    jitter (a live remote's frames change; a frozen one's do not: the fault remote_freeze)."""
-    cur = next((e for e in reversed(script) if e["t"] <= t), None)
-    if cur is None:
-        return np.zeros(40, np.uint8)
-    bits = sum(1 << wire.BUTTONS[b] for b in cur.get("buttons", []))
-    j = rng.integers(-1, 2, 5) * REMOTE_LSB if rng is not None else np.zeros(5)
-    return wire.remote_bytes(bits, cur.get("lx", 0.0) + j[0], cur.get("rx", 0.0) + j[1], cur.get("ry", 0.0) + j[2],
-                             cur.get("l2", 0.0) + j[3], cur.get("ly", 0.0) + j[4])  # fmt: skip
-
-
 class Emulator:
     """The simulated G1 (no DDS here: `step(cmd)` -> LowState record), so tests can drive it directly."""
 
@@ -253,11 +194,9 @@ class Emulator:
         self.remote = load_remote(cfg.remote)
         self.remote_rng = np.random.default_rng([cfg.seed, 0x2E3])
         self.imu_rng = np.random.default_rng([cfg.seed, 0x1A0])
-        self.remote_keys = None  # the keyboard's remote (the window's), in place of the script
-        self.gantry: str | None = None  # the gantry's keys: "hold", "free" (else band_s's rule)
-        self.lift = 0.0  # m the gantry's keys raised (+) or lowered (-) the pelvis's hold
+        self.remote_keys: KeyRemote | None = None  # the keyboard's remote (the window's), in place of the script
+        self.gantry = Gantry(cfg.band_s, self.home, rigid=cfg.hang_m > 0)
         self.t = 0.0
-        self.enabled_at: float | None = None  # when a command first enabled the motors
         self.started_at: float | None = None  # when the first LowCmd was accepted: the script's and faults' zero
         self.counts = {"cmd": 0, "crc_bad": 0, "foreign_mode_machine": 0, "overridden": 0}
         self.service = MotionService(cfg.motion_control)
@@ -291,43 +230,8 @@ class Emulator:
         if self.started_at is None:
             self.started_at = self.t
         mc = rec["motor_cmd"]
-        if self.enabled_at is None and np.any((mc["mode"][: len(G1_MOTORS)] == 1) & (mc["kp"][: len(G1_MOTORS)] > 0)):
-            self.enabled_at = self.t  # the first command that holds a pose (damping frames have kp 0)
-        return True
-
-    def gantry_key(self, code: int) -> None:
-        """The window's gantry keys (`window`): 7 lower, 8 raise, 9 let go or take the robot again."""
-        from cmr_deploy.real.emulator.window import GANTRY_STEP_M, LOWER, RAISE, RELEASE
-
-        if code in (LOWER, RAISE):
-            self.lift += GANTRY_STEP_M if code == RAISE else -GANTRY_STEP_M
-            self.gantry = "hold"
-        elif code == RELEASE:
-            self.gantry = "hold" if self.gantry == "free" or (self.gantry is None and not self._holding()) else "free"
-
-    def _holding(self) -> bool:
-        """Whether the gantry holds now: its keys' say, else until band_s after the first stiff command."""
-        if self.gantry is not None:
-            return self.gantry == "hold"
-        release = self.enabled_at is not None and self.t >= self.enabled_at + self.cfg.band_s
-        return self.cfg.band_s > 0 and not release
-
-    def _band(self) -> bool:
-        """The gantry's force on the pelvis; True while it holds."""
-        if self.cfg.hang_m > 0:  # welded to the world (the one environment's hang_m): a rigid stand
-            return True
-        d = self.data
-        xfrc = d.xfrc_applied[self.pelvis]
-        if not self._holding():
-            xfrc[:] = 0.0
-            return False
-        q, v = self.env.qadr, self.env.vadr
-        home = self.home[:3] + (0.0, 0.0, self.lift)
-        xfrc[:3] = BAND_K * (home - d.qpos[q : q + 3]) - BAND_D * d.qvel[v : v + 3]
-        err = np.zeros(3)
-        mujoco.mju_subQuat(err, self.home[3:7], d.qpos[q + 3 : q + 7])  # body-frame rotation to home
-        rot = d.xmat[self.pelvis].reshape(3, 3)
-        xfrc[3:] = rot @ (BAND_KR * err - BAND_DR * d.qvel[v + 3 : v + 6])
+        if np.any((mc["mode"][: len(G1_MOTORS)] == 1) & (mc["kp"][: len(G1_MOTORS)] > 0)):
+            self.gantry.enabled(self.t)  # a command that holds a pose (damping frames have kp 0)
         return True
 
     def step(self) -> np.ndarray:
@@ -339,7 +243,7 @@ class Emulator:
         ctrl, kd = motor_law(cmd["motor_cmd"][self.motors], d.qpos[self.qadr], pt.kp_scale, pt.kd_scale)
         d.ctrl[self.act] = ctrl  # clamped with the damping to the effort limit: the actuators' force range
         self.env.model.actuator_biasprm[self.act, 2] = -kd
-        held = self._band()
+        held = self.gantry.force(self.t, d, self.pelvis, self.env.qadr, self.env.vadr)
         if not held and self.cfg.perturb.push_mps > 0:
             self.env.push(0, d)  # every push_interval_s once free (the one environment's push)
         mujoco.mj_step(self.env.model, d)
@@ -352,7 +256,7 @@ class Emulator:
             self.truth["heading_velocity"].append(b.heading_velocity()[0].copy())  # vx, vy (m/s), yaw rate
             self.truth["height"].append(self.pelvis_height())
             self.truth["tilt"].append(float(np.arccos(np.clip(-b.projected_gravity[0, 2], -1, 1))))
-            self.truth["gantry"].append(self.lift if held else None)  # m raised while it holds; None: free
+            self.truth["gantry"].append(self.gantry.lift if held else None)  # m raised while it holds; None: free
         return self._state(tau=d.actuator_force[self.act])
 
     def _state(self, tau: np.ndarray) -> np.ndarray:
@@ -392,7 +296,7 @@ class Emulator:
         if self.remote_keys is not None:
             s["wireless_remote"] = self.remote_keys.frame(self.remote_rng)
         elif self.remote and self.started_at is not None and "remote_freeze" not in faults:
-            s["wireless_remote"] = _remote_at(self.remote, self.t - self.started_at, self.remote_rng)
+            s["wireless_remote"] = remote_at(self.remote, self.t - self.started_at, self.remote_rng)
         return wire.sign(s)
 
     def active_faults(self) -> dict[str, Fault]:
@@ -439,7 +343,7 @@ def _window(emu: Emulator, echo) -> None:
     """The window and its keys: the keyboard becomes the remote (a --remote script is refused beside it)."""
     from cmr_deploy.evaluate.gamepad import find
     from cmr_deploy.evaluate.viewer import need_display
-    from cmr_deploy.real.emulator.window import KeyRemote, Window
+    from cmr_deploy.real.emulator.window import Window
 
     need_display()
     if emu.remote:

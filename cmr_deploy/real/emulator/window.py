@@ -4,71 +4,21 @@ keyboard as the robot's wireless remote and the gantry on keys, as unitree_mujoc
 The window shows a copy of the robot's state, drawn at most FPS times a second on a thread of its own:
 the emulator's 500 Hz loop never waits for the drawing. Keys (GLFW codes, MuJoCo's viewer passes them):
 
-- the remote's buttons, held REMOTE_HOLD_S in the LowState: S start, A, B, Q select (cmr-deploy's own
-  terminal keys); its sticks, held until changed: Up / Down ly +- 0.1 (vx), Left / Right rx -+ 0.1 (Left
-  turns left: cmr-deploy's yaw = -rx), comma / period lx -+ 0.1 (comma: vy to the left), Space centres
-  them; the sticks jitter by one 11-bit step, as a live remote's do;
-- the gantry: 7 lowers it by GANTRY_STEP_M, 8 raises it, 9 lets the robot go or takes it again."""
+- the remote's (`remote.KeyRemote`): buttons, held REMOTE_HOLD_S in the LowState: S start, A, B, Q select
+  (cmr-deploy's own terminal keys); its sticks, held until changed: Up / Down ly +- 0.1 (vx), Left / Right
+  rx -+ 0.1 (Left turns left: cmr-deploy's yaw = -rx), comma / period lx -+ 0.1 (comma: vy to the left),
+  Space centres them; the sticks jitter by one 11-bit step, as a live remote's do;
+- the gantry's (`gantry.Gantry`): 7 lowers it by GANTRY_STEP_M, 8 raises it, 9 lets the robot go or takes
+  it again."""
 
 from __future__ import annotations
 
 import threading
 import time
 
-import numpy as np
-
-from cmr_deploy.real.dds import wire
-from cmr_deploy.real.emulator.robot import REMOTE_LSB
-
 FPS = 30.0
-REMOTE_HOLD_S = 0.3  # s a pressed button stays set in the LowState's remote frame
-STICK_STEP = 0.1  # of full stick per key press
-GANTRY_STEP_M = 0.05
-BUTTON_KEYS = {83: "start", 65: "A", 66: "B", 81: "select"}  # S, A, B, Q
-STICK_KEYS = {265: ("ly", STICK_STEP), 264: ("ly", -STICK_STEP), 263: ("rx", -STICK_STEP),
-              262: ("rx", STICK_STEP), 44: ("lx", -STICK_STEP), 46: ("lx", STICK_STEP)}  # fmt: skip
-SPACE, LOWER, RAISE, RELEASE = 32, 55, 56, 57
 HELP = ("remote: S start, A, B, Q select; Up/Down ly, Left/Right rx, ,/. lx, Space centre; gantry: 7 lower, "
         "8 raise, 9 let go / take")  # fmt: skip
-
-
-class KeyRemote:
-    """The wireless remote as the keyboard plays it: buttons pressed (until REMOTE_HOLD_S after the press)
-    and sticks; `frame()` the 40 bytes the LowState carries now. With a gamepad (`evaluate.gamepad`) its
-    sticks are the remote's sticks and its buttons are pressed beside the keys'."""
-
-    def __init__(self, pad=None):
-        self.pad = pad
-        self.sticks = {"lx": 0.0, "ly": 0.0, "rx": 0.0, "ry": 0.0}
-        self.pressed: dict[str, float] = {}  # button -> wall time pressed
-        self.lock = threading.Lock()
-
-    def key(self, code: int) -> bool:
-        """Take a key (the window's thread); True when it is the remote's."""
-        with self.lock:
-            if code in BUTTON_KEYS:
-                self.pressed[BUTTON_KEYS[code]] = time.monotonic()
-            elif code in STICK_KEYS:
-                axis, step = STICK_KEYS[code]
-                self.sticks[axis] = float(np.clip(round(self.sticks[axis] + step, 6), -1.0, 1.0))
-            elif code == SPACE:
-                self.sticks = dict.fromkeys(self.sticks, 0.0)
-            else:
-                return False
-        return True
-
-    def frame(self, rng: np.random.Generator) -> np.ndarray:
-        now = time.monotonic()
-        with self.lock:
-            held = {b for b, t in self.pressed.items() if now - t < REMOTE_HOLD_S}
-            if self.pad is not None:
-                self.pad.poll()
-                self.sticks = self.pad.sticks()
-                held |= self.pad.held()
-            s = dict(self.sticks)
-        j = rng.integers(-1, 2, 4) * REMOTE_LSB
-        return wire.remote_bytes(sum(1 << wire.BUTTONS[b] for b in held), lx=s["lx"] + j[0], rx=s["rx"] + j[1],
-                                 ry=s["ry"] + j[2], ly=s["ly"] + j[3])  # fmt: skip
 
 
 class Window:
@@ -89,7 +39,7 @@ class Window:
 
     def key(self, code: int) -> None:
         if not self.emu.remote_keys.key(code):
-            self.emu.gantry_key(code)
+            self.emu.gantry.key(code, self.emu.t)
 
     def _run(self) -> None:
         import mujoco
@@ -112,7 +62,7 @@ class Window:
         self.closed.set()
 
     def _status(self) -> str:
-        e, r = self.emu, self.emu.remote_keys
-        gantry = {"hold": "held (key 9)", "free": "let go (key 9)"}.get(e.gantry, "automatic") + f", {e.lift:+.2f} m"
+        g, r = self.emu.gantry, self.emu.remote_keys
+        gantry = {"hold": "held (key 9)", "free": "let go (key 9)"}.get(g.mode, "automatic") + f", {g.lift:+.2f} m"
         sticks = "  ".join(f"{k} {v:+.1f}" for k, v in r.sticks.items()) + (f" (gamepad {r.pad.path})" if r.pad else "")
         return f"{gantry}\n{sticks}\n" + HELP.replace("; gantry", "\ngantry")
