@@ -19,7 +19,7 @@ def main(config, out):
     TOML contract, and write it as TOML commented with where each value came from."""
     from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
-    from cmr_deploy.core.fileio import atomic_write_bytes
+    from cmr_deploy.core.fileio import atomic_write_text
     from cmr_deploy.core.frameworks.source import contract_text
 
     checks.output_file("-o", out)
@@ -29,5 +29,5 @@ def main(config, out):
     if out is None:
         click.echo(text, nl=False)
     else:
-        atomic_write_bytes(out, text.encode())
+        atomic_write_text(out, text)
         click.echo(f"{config} -> {out}", err=True)

@@ -174,16 +174,10 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
 def _publish(out: Path, write) -> None:
     """`write(tmp)` fills a temporary folder beside `out`, which then becomes `out`; on any failure nothing
     is left."""
-    import shutil
-    import tempfile
+    from cmr_deploy.core.fileio import AtomicOutput
 
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else "."))
-    try:
+    with AtomicOutput(out, folder=True) as tmp:
         write(tmp)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def _print_axes(axes: dict[str, dict]) -> None:

@@ -5,7 +5,16 @@ metadata. numpy only."""
 
 from cmr_deploy.core.lazy import lazy_api
 
-__all__ = ["CmrError", "PolicyContract", "load_toml", "read_toml", "atomic_write_bytes", "atomic_write_json"]
+__all__ = [
+    "CmrError",
+    "PolicyContract",
+    "load_toml",
+    "read_toml",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_json",
+    "AtomicOutput",
+]
 __getattr__ = lazy_api(
     __name__,
     {
@@ -14,6 +23,8 @@ __getattr__ = lazy_api(
         "load_toml": "contract",
         "read_toml": "contract",
         "atomic_write_bytes": "fileio",
+        "atomic_write_text": "fileio",
         "atomic_write_json": "fileio",
+        "AtomicOutput": "fileio",
     },
 )

@@ -1,4 +1,6 @@
-"""Atomic file writes: a reader sees the old file or the complete new one, never half of it."""
+"""Atomic file writes: a reader sees the old file (or folder) or the complete new one, never half of it.
+Every atomic write of the package goes through here: bytes, text or JSON (`atomic_write_*`), and a file or
+folder that something else fills (a library, a subprocess, file by file: `AtomicOutput`)."""
 
 from __future__ import annotations
 
@@ -7,8 +9,15 @@ import json
 import math
 import numbers
 import os
+import shutil
 import tempfile
 from pathlib import Path
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -21,13 +30,56 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """`text` as UTF-8, written atomically (`atomic_write_bytes`)."""
+    atomic_write_bytes(path, text.encode())
+
+
+class AtomicOutput:
+    """A temporary name beside `path` for a file or a folder that something else writes (a library, a
+    subprocess, file by file), renamed onto `path` when complete. A file's is `.<name>.partial` (removed
+    first if a killed run left it); a folder's is a new `.<name>.*.partial` folder, with the usual
+    permissions. `commit()` renames it onto `path`, `discard()` removes it. As a context manager it gives
+    the temporary path, commits when the block ends and discards when the block or the commit raises."""
+
+    def __init__(self, path: str | os.PathLike, folder: bool = False):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if folder:
+            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent))
+            os.chmod(self.tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; give the usual permissions
+        else:
+            self.tmp = self.path.with_name(f".{self.path.name}.partial")
+            self.tmp.unlink(missing_ok=True)
+
+    def commit(self) -> None:
+        os.replace(self.tmp, self.path)
+
+    def discard(self) -> None:
+        if self.tmp.is_dir() and not self.tmp.is_symlink():
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> Path:
+        return self.tmp
+
+    def __exit__(self, kind, value, tb) -> None:
+        if kind is not None:
+            self.discard()
+            return
+        try:
+            self.commit()
+        except BaseException:
+            self.discard()
+            raise
 
 
 NULL_REASON = "_null_reason"  # the sibling key that says why a value is null: "<key>_null_reason"
@@ -75,7 +127,7 @@ def strict_json(obj: object, indent: int | None = 2, default=None) -> str:
 
 def atomic_write_json(path: str | os.PathLike, obj: object) -> None:
     """Serialize `obj` as indented strict JSON (`strict_json`) and write it atomically."""
-    atomic_write_bytes(path, (strict_json(obj) + "\n").encode())
+    atomic_write_text(path, strict_json(obj) + "\n")
 
 
 def sha256_file(path: str | os.PathLike) -> str:

@@ -26,7 +26,6 @@ the recording closes, so a file at the final path is always complete. The server
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
@@ -37,6 +36,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.fileio import AtomicOutput
 from cmr_deploy.evaluate.metrics import step_metrics
 from cmr_deploy.evaluate.results import run_row
 from cmr_deploy.evaluate.web import LOOPBACK, free_port, serve_web
@@ -181,12 +181,13 @@ class RerunRecorder:
         self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
         self.final_path = Path(rrd) if rrd else None
         self.tmp_path = None
+        self._out = None
         self.web_url = None
         self._server = None
         try:
             if self.final_path:
-                self.final_path.parent.mkdir(parents=True, exist_ok=True)
-                self.tmp_path = self.final_path.with_name(f".{self.final_path.name}.partial")
+                self._out = AtomicOutput(self.final_path)
+                self.tmp_path = self._out.tmp
                 self.rec.save(str(self.tmp_path))
             if spawn:
                 self.rec.spawn(connect=True)
@@ -401,8 +402,8 @@ class RerunRecorder:
             if self._server is not None:
                 self._server.terminate()
                 self._server.wait(timeout=10)
-            if self.tmp_path is not None and self.tmp_path.exists():
-                os.replace(self.tmp_path, self.final_path)
+            if self._out is not None and self.tmp_path.exists():
+                self._out.commit()
 
 
 def latent_pca(z: np.ndarray, warmup: int) -> np.ndarray:

@@ -10,7 +10,7 @@ import csv
 import io
 from pathlib import Path
 
-from cmr_deploy.core.fileio import atomic_write_bytes, strict_json
+from cmr_deploy.core.fileio import atomic_write_bytes, atomic_write_text, strict_json
 from cmr_deploy.evaluate.metrics import METRICS
 from cmr_deploy.sim.noise import NoiseConfig
 
@@ -84,7 +84,7 @@ def write_results(path: Path, result: dict) -> Path:
         from cmr_deploy.evaluate.schema import validate
 
         validate(json.loads(text), f"results for {path} (a cmr-deploy bug: please report it)")
-    atomic_write_bytes(path, text.encode())
+    atomic_write_text(path, text)
     csv_path = path.with_suffix(".csv")
     atomic_write_bytes(csv_path, episodes_csv(result))
     return csv_path

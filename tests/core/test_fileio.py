@@ -51,3 +51,34 @@ def test_every_results_writer_writes_strict_json(tmp_path):
     assert got["summary"]["action_smoothness"]["mean"] is None
     assert got["summary"]["action_smoothness"]["mean_null_reason"].startswith("NaN")
     assert got["episodes"][0]["action_smoothness"] is None
+
+
+def test_an_atomic_output_is_renamed_into_place_when_complete_and_removed_when_not(tmp_path):
+    """Issue #61: the package's one way of writing a file or folder that something else fills (a library, a
+    subprocess): it appears at its path complete, or not at all; a failure leaves nothing beside it."""
+    import os
+    import stat
+
+    from cmr_deploy.core.fileio import AtomicOutput, atomic_write_text
+
+    with AtomicOutput(tmp_path / "sub" / "f.rrd") as tmp:  # a file, its parent made
+        tmp.write_text("whole")
+        assert not (tmp_path / "sub" / "f.rrd").exists()
+    assert (tmp_path / "sub" / "f.rrd").read_text() == "whole"
+    with pytest.raises(RuntimeError), AtomicOutput(tmp_path / "sub" / "f.rrd") as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("the writer failed")
+    assert (tmp_path / "sub" / "f.rrd").read_text() == "whole" and os.listdir(tmp_path / "sub") == ["f.rrd"]
+
+    umask = os.umask(0o022)
+    try:
+        with AtomicOutput(tmp_path / "out", folder=True) as tmp:  # a folder, file by file
+            (tmp / "a.json").write_text("{}")
+        with pytest.raises(OSError), AtomicOutput(tmp_path / "out", folder=True) as tmp:  # out is not empty
+            (tmp / "b.json").write_text("{}")
+    finally:
+        os.umask(umask)
+    assert sorted(os.listdir(tmp_path)) == ["out", "sub"] and os.listdir(tmp_path / "out") == ["a.json"]
+    assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755  # not mkdtemp's 0700
+    atomic_write_text(tmp_path / "t.md", "é\n")
+    assert (tmp_path / "t.md").read_bytes() == "é\n".encode()

@@ -7,7 +7,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from cmr_deploy.core.errors import CmrError, one_line
-from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.core.fileio import AtomicOutput, sha256_file
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.evaluate.metrics import summarize
 from cmr_deploy.evaluate.schema import SCHEMA_VERSION
@@ -84,15 +84,13 @@ def record_campaign(jobs: list[Job], rrd: Path, workers: int = 1, progress: bool
         meta.close()
         # the blueprint first, as in a single run's recording: the viewer applies its 3D eye before the data
         files = [str(parts / "meta.rrd"), *sorted(str(p) for p in parts.glob("0*.rrd"))]
-        tmp = rrd.with_name(f".{rrd.name}.partial")
-        merged = subprocess.run(
-            [sys.executable, "-m", "rerun", "rrd", "merge", *files, "-o", str(tmp)], capture_output=True, text=True
-        )
-        shutil.rmtree(parts, ignore_errors=True)
-        if merged.returncode != 0:
-            tmp.unlink(missing_ok=True)
-            raise CmrError(f"--rrd {rrd}: merging the episodes' recordings failed ({one_line(merged.stderr, 200)})")
-        tmp.replace(rrd)
+        with AtomicOutput(rrd) as tmp:
+            merged = subprocess.run(
+                [sys.executable, "-m", "rerun", "rrd", "merge", *files, "-o", str(tmp)], capture_output=True, text=True
+            )
+            shutil.rmtree(parts, ignore_errors=True)
+            if merged.returncode != 0:
+                raise CmrError(f"--rrd {rrd}: merging the episodes' recordings failed ({one_line(merged.stderr, 200)})")
     return result
 
 

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from cmr_deploy.core.errors import CmrError, one_line
-from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.core.fileio import atomic_write_bytes, atomic_write_text
 from cmr_deploy.evaluate.provenance import contract_file
 from cmr_deploy.evaluate.results import as_campaign
 from cmr_deploy.study.report.envelope import envelope_outputs
@@ -58,8 +58,6 @@ def load(paths) -> dict:
 def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
     """Write every table and figure the results support into `out`; return their paths. Every input
     file is validated first: nothing is created when one is bad."""
-    import os
-    import shutil
     import tempfile
 
     res = load(results_paths)
@@ -69,19 +67,17 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
     _plt()
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:  # everything written beside, then moved in: a failure leaves no half-written report
-        written = _write(res, tmp, tsne_trajectories)
+    # everything written beside first, then each file written into `out` atomically: a failure leaves no
+    # half-written report
+    with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=parent) as staged:
+        written = _write(res, Path(staged), tsne_trajectories)
         out.mkdir(exist_ok=True)
         final = []
         for p in written:
-            dest = out / Path(p).relative_to(tmp)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(p, dest)
+            dest = out / Path(p).relative_to(staged)
+            atomic_write_bytes(dest, Path(p).read_bytes())
             final.append(dest)
         return final
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
@@ -92,7 +88,7 @@ def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
         terrain = "flat" if any(r["terrain"] == "flat" for r in case_i) else case_i[0]["terrain"]
         sub = [r for r in case_i if r["terrain"] == terrain]
         p = out / "sim2sim.md"
-        atomic_write_bytes(p, table(sub, SIM2SIM, f"Sim-to-sim (MuJoCo), noise case I, {terrain}", True).encode())
+        atomic_write_text(p, table(sub, SIM2SIM, f"Sim-to-sim (MuJoCo), noise case I, {terrain}", True))
         written.append(p)
     for case in sorted({r["noise"] for r in runs}):
         parts = []
@@ -102,13 +98,13 @@ def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
                 title = f"{terrain}" + ("" if terrain == "flat" else f" (difficulty {d:g})") + f", noise case {case}"
                 parts.append(table(sub, SEVEN, title + ", random commands", False))
         p = out / f"noise_{case.replace(' ', '_').replace(',', '')}.md"
-        atomic_write_bytes(p, "\n".join(parts).encode())
+        atomic_write_text(p, "\n".join(parts))
         written.append(p)
     sig = significance_table(runs)
     if sig:
         p = out / "significance.md"
         head = "Differences of means over episodes; se = sqrt(s_cmr^2 / n + s_baseline^2 / n).\n\n"
-        atomic_write_bytes(p, (head + sig).encode())
+        atomic_write_text(p, head + sig)
         written.append(p)
     for fig in (
         forward_tables(res["runs"], out),

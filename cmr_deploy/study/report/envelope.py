@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.core.fileio import atomic_write_text
 from cmr_deploy.sim.perturb import Perturbation
 from cmr_deploy.study.report.stats import difference, wilson
 from cmr_deploy.study.report.tables import method_of
@@ -228,7 +228,7 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
     models = robot_models_table(runs)
     if models is not None:
         p = out / "robot_models.md"
-        atomic_write_bytes(p, models.encode())
+        atomic_write_text(p, models)
         written.append(p)
     env = levels(runs)
     if not env:
@@ -258,6 +258,6 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
         written.append(_save(fig, out / f"envelope_{axis}.png"))
     p = out / "envelope.md"
     text = "# The reality-gap envelope\n\n" + margins_table(env) + "\n" + method_differences(env)
-    atomic_write_bytes(p, text.encode())
+    atomic_write_text(p, text)
     written.append(p)
     return written

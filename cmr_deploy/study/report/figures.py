@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.core.fileio import atomic_write_bytes, atomic_write_text
 from cmr_deploy.study.report.stats import wilson
 from cmr_deploy.study.report.tables import HIGHER_IS_BETTER, LABELS, SEVEN, _methods, _pick, _terrains, method_of
 
@@ -160,7 +160,7 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
             lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['history']} | {_fig(p, 'decay_factor')} | "
                          f"{_fig(p, 'area', '.2f')} | {p['episodes_used']} |")  # fmt: skip
     written = [out / "probe.md"]
-    atomic_write_bytes(written[0], ("\n".join(lines) + "\n").encode())
+    atomic_write_text(written[0], "\n".join(lines) + "\n")
     if imp:
         plt = _plt()
         cases = sorted({p["noise"] for p in imp})

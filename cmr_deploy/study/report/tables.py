@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.core.fileio import atomic_write_bytes
+from cmr_deploy.core.fileio import atomic_write_text
 from cmr_deploy.evaluate.results import falls
 from cmr_deploy.study.report.stats import difference
 
@@ -158,7 +158,7 @@ def forward_tables(runs: list[dict], out: Path) -> Path | None:
                 lines.append(f"| {me} | " + " | ".join(cells) + " |")
             lines.append("")
     p = out / "forward.md"
-    atomic_write_bytes(p, "\n".join(lines).encode())
+    atomic_write_text(p, "\n".join(lines))
     return p
 
 

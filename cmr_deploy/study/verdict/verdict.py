@@ -5,13 +5,12 @@ report written into a temporary folder beside OUT and moved in at the end (a fai
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.fileio import sha256_file, strict_json
+from cmr_deploy.core.fileio import AtomicOutput, sha256_file, strict_json
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.study.verdict import compare, page
 from cmr_deploy.study.verdict.battery import AXES, Plan, battery
@@ -200,10 +199,7 @@ def _worst(c: dict) -> tuple[object, dict] | None:
 def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: dict | None) -> None:
     from cmr_deploy.study.campaign import record_campaign
 
-    tmp = o.out.with_name(f".{o.out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with AtomicOutput(o.out, folder=True) as tmp:  # written beside, then renamed into place: all or nothing
         by_name = {c.name: c for c in chosen}
         jobs, recs = [], []
         for c in v["checks"]:
@@ -224,7 +220,3 @@ def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: d
         if baseline is not None:
             (tmp / "baseline.json").write_text(strict_json(baseline, indent=1, default=float))
         page.write_html(v, tmp)
-        tmp.replace(o.out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
