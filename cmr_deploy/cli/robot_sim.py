@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, one_line_errors, robot_value
+from cmr_deploy.real.emulator import faults as fault_kinds
 
 
 @command(name="cmr-robot-sim")
@@ -42,9 +43,7 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     "--fault",
     "faults",
     multiple=True,
-    help="KIND@START[+DURATION][:VALUE]: drop, delay, duplicate, crc, short, freeze_imu, freeze_tick, map_stop, "
-    "stop, die, remote_freeze (START s from the first LowCmd); hot, motor_error, tilt, spin (the robot's health "
-    "report, START s from the emulator's start). Repeatable.",
+    help=fault_kinds.help_text(),  # the registry's kinds (real.emulator.faults)
 )
 @click.option(
     "--height-map",

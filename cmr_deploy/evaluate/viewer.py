@@ -11,10 +11,9 @@ from __future__ import annotations
 import os
 import time
 
-import numpy as np
-
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate.drive import HELP, Driver
+from cmr_deploy.policy.observation import tilt
 
 FPS = 30.0  # window draws per second of wall time
 
@@ -31,11 +30,11 @@ def _texts(policy, env, driver: Driver, t: float, state: str) -> list:
 
     c = policy.contract
     v = env.base.heading_velocity()[0]
-    tilt = float(np.arccos(np.clip(-env.base.projected_gravity[0, 2], -1.0, 1.0)))
+    lean = tilt(env.base.projected_gravity[0])
     left = "\n".join(["policy", "command", "velocity", "tilt", "time", "", "keys", ""])
     right = "\n".join([f"{policy.path.name}: {len(c.action_joints)} actions, {c.control_dt * 1000:.0f} ms",
                        "vx {:+.2f}  vy {:+.2f}  yaw {:+.2f}".format(*driver.cmd),
-                       "vx {:+.2f}  vy {:+.2f}  yaw {:+.2f}".format(*v), f"{tilt:.2f} rad",
+                       "vx {:+.2f}  vy {:+.2f}  yaw {:+.2f}".format(*v), f"{lean:.2f} rad",
                        f"{t:.2f} s  {state}", "", *HELP.split("; ")])  # fmt: skip
     return [(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, left, right)]
 

@@ -79,6 +79,13 @@ def height_map_values(relative: np.ndarray, hm: HeightMap, out: np.ndarray | Non
     return np.maximum(np.minimum(v, hm.clip[1], out=v), hm.clip[0], out=v)
 
 
+def tilt(gravity: np.ndarray) -> float | np.ndarray:
+    """rad between the pelvis z axis and up, from the projected gravity (pelvis frame, unit): a float for
+    one (3,) vector, an array for (..., 3)."""
+    t = np.arccos(np.clip(-np.asarray(gravity, dtype=float)[..., 2], -1.0, 1.0))  # cos(tilt) = up . z = -g_z
+    return float(t) if t.ndim == 0 else t
+
+
 def _clip_into(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:
     """out = clip(x, lo, hi), lo <= hi, as two ufuncs (np.clip's Python wrapper costs more than both)."""
     np.minimum(x, hi, out=out)

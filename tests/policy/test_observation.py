@@ -125,3 +125,14 @@ def test_gait_clock_table_grows_and_follows_each_instance():
         clock.advance()
         k += 1
     assert clock.k.tolist() == [700, 99, 700]  # instance 1 last stood at step 600
+
+
+def test_tilt_from_the_projected_gravity():
+    """The one tilt (issue #61: the viewer, cmr-identify and the runtime's safety each computed it): rad between
+    the pelvis z axis and up, a float for one vector, an array for several; rounding past a unit z is clipped."""
+    from cmr_deploy.policy.observation import tilt
+
+    assert tilt(np.array([0.0, 0.0, -1.0])) == 0.0 and tilt([0.0, 0.0, -1.0 - 1e-12]) == 0.0
+    assert tilt([0.0, 0.0, 1.0]) == pytest.approx(math.pi) and isinstance(tilt([1.0, 0.0, 0.0]), float)
+    g = np.array([[0.0, -math.sin(0.3), -math.cos(0.3)], [math.sin(0.1), 0.0, -math.cos(0.1)]])
+    np.testing.assert_allclose(tilt(g), [0.3, 0.1])

@@ -212,3 +212,18 @@ def test_the_absolute_joint_axes_reach_the_emulated_motors():
     for name in G1_MOTORS:
         d = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
         assert (m.dof_damping[d], m.dof_frictionloss[d]) == pytest.approx((0.7, 0.3))
+
+
+def test_the_fault_registry_is_what_the_help_and_the_docs_list():
+    """Issue #61: one registry of the emulator's faults; cmr-robot-sim's --fault help and docs/robot.md's list
+    are made from it, and a health kind without VALUE takes the registry's default."""
+    from pathlib import Path
+
+    from cmr_deploy.real.emulator import faults
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "robot.md").read_text()
+    assert faults.listing() in docs.replace("\n", " ")
+    help_text = faults.help_text()
+    assert all(k in help_text for k in faults.FAULTS)
+    assert faults.Fault.parse("tilt@1").amount() == 1.5 and faults.Fault.parse("hot@0:90").amount() == 90
+    assert faults.Fault.parse("stop@2").health is False and faults.Fault.parse("spin@0").health is True

@@ -37,18 +37,9 @@ after the first command that holds a pose (kp > 0: cmr-deploy's ramp), as a real
 gantry through damping, the ramp and the hold and is lowered as the policy takes over; the default
 3.5 s is cmr-deploy's ramp (2 s) and hold (1 s) and half a second of the policy.
 
-Faults (`--fault KIND@START[+DURATION][:VALUE]`, seconds from the first accepted LowCmd): drop (a fraction VALUE of
-LowState frames not sent), delay (frames sent VALUE ms late), duplicate (each frame sent twice),
-crc (LowState sent with a wrong CRC), short (LowState frames cut to half their length), freeze_imu (the
-IMU stops changing), freeze_tick (LowState keeps coming with its tick stuck), map_stop (no rt/heightmap
-from then on), stop (no LowState from then on), die (the process exits), remote_freeze (the remote's
-frame stops changing, as a remote that lost its link repeats its last; live, the scripted sticks
-jitter by one 11-bit step); the robot's health report:
-hot (the left knee motor's winding sensor at VALUE C, default 130), motor_error (its motorstate bits
-VALUE, default 0x200 winding overheating), tilt (the IMU's quaternion rolled VALUE rad, default 1.5: a
-robot lying on its side as the IMU reports it), spin (the gyroscope VALUE rad/s more about z, default 12).
-Health faults count from the emulator's start, not the first command: a robot can be hot or lying
-before any controller speaks to it.
+Faults (`--fault KIND@START[+DURATION][:VALUE]`): the kinds of the registry `faults.KINDS` (each with
+what it does), the wire's counted from the first accepted LowCmd, the robot's health report's from
+the emulator's start.
 """
 
 from __future__ import annotations
@@ -68,8 +59,10 @@ from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
 from cmr_deploy.core.robot_file import ROBOTS_DIR
+from cmr_deploy.policy.observation import tilt
 from cmr_deploy.real.dds import wire
-from cmr_deploy.real.emulator.faults import Fault
+from cmr_deploy.real.emulator import faults
+from cmr_deploy.real.emulator.faults import HEALTH_MOTOR, Fault
 from cmr_deploy.real.emulator.gantry import Gantry
 from cmr_deploy.real.emulator.motion_service import MotionService
 from cmr_deploy.real.emulator.remote import KeyRemote, load_remote, remote_at
@@ -80,10 +73,6 @@ from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
 GYRO_NOISE = 2e-4  # rad/s, std of the reported gyroscope's white noise: a MEMS gyro's order at 500 Hz
-# the health faults' motor and their values when none is given: a winding at 130 C, winding overheating
-# (the vendor's bit 0x200), an IMU reporting 1.5 rad of roll (a robot on its side), a 12 rad/s spin
-HEALTH_MOTOR = "left_knee_joint"
-HEALTH_DEFAULTS = {"hot": 130.0, "motor_error": 0x200, "tilt": 1.5, "spin": 12.0}
 NOMINAL_C = 35  # degrees C both temperature sensors of every motor report when no fault is active
 MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
 
@@ -255,18 +244,17 @@ class Emulator:
             self.truth["t"].append(self.t)
             self.truth["heading_velocity"].append(b.heading_velocity()[0].copy())  # vx, vy (m/s), yaw rate
             self.truth["height"].append(self.pelvis_height())
-            self.truth["tilt"].append(float(np.arccos(np.clip(-b.projected_gravity[0, 2], -1, 1))))
+            self.truth["tilt"].append(tilt(b.projected_gravity[0]))
             self.truth["gantry"].append(self.gantry.lift if held else None)  # m raised while it holds; None: free
         return self._state(tau=d.actuator_force[self.act])
 
     def _state(self, tau: np.ndarray) -> np.ndarray:
         d, s, n = self.data, self.state, len(G1_MOTORS)
-        faults = self.active_faults()
-        if "freeze_tick" not in faults:
+        active = self.active_faults()
+        if faults.FREEZE_TICK not in active:
             s["tick"] = int(round(self.t * 1000.0)) & 0xFFFFFFFF  # ms
         imu = s["imu_state"]
-        frozen = "freeze_imu" in faults
-        if not frozen:
+        if faults.FREEZE_IMU not in active:
             qa = self.env.qadr
             quat = d.qpos[qa + 3 : qa + 7].copy()  # w, x, y, z: pelvis to world
             if self.cfg.perturb.orientation_bias_rad > 0:  # the attitude error R_err: reported R R_err
@@ -284,7 +272,7 @@ class Emulator:
             imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
                           math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
                           math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))  # fmt: skip
-        self._health(s, faults)
+        self._health(s, active)
         ms = s["motor_state"]  # a motor the model lacks (welded at 0 rad, or absent) stays at 0
         ms["q"][self.motors] = d.qpos[self.qadr]
         ms["dq"][self.motors] = d.qvel[self.dadr]
@@ -295,35 +283,35 @@ class Emulator:
                 ms[k][:n][self.absent] = 0
         if self.remote_keys is not None:
             s["wireless_remote"] = self.remote_keys.frame(self.remote_rng)
-        elif self.remote and self.started_at is not None and "remote_freeze" not in faults:
+        elif self.remote and self.started_at is not None and faults.REMOTE_FREEZE not in active:
             s["wireless_remote"] = remote_at(self.remote, self.t - self.started_at, self.remote_rng)
         return wire.sign(s)
 
     def active_faults(self) -> dict[str, Fault]:
         """The faults active now, by kind: the wire's count from the first accepted LowCmd (none before it),
-        the health faults (HEALTH_DEFAULTS) from the emulator's start."""
+        the health faults (`faults.HEALTH`) from the emulator's start."""
         t = None if self.started_at is None else self.t - self.started_at
         return {f.kind: f for f in self.cfg.faults
-                if (f.active(self.t) if f.kind in HEALTH_DEFAULTS else (t is not None and f.active(t)))}  # fmt: skip
+                if (f.active(self.t) if f.health else (t is not None and f.active(t)))}  # fmt: skip
 
-    def _health(self, s: np.ndarray, faults: dict[str, Fault]) -> None:
+    def _health(self, s: np.ndarray, active: dict[str, Fault]) -> None:
         """The health report of the LowState: nominal temperatures and no error bits, unless a fault says
         otherwise (after the IMU is written: tilt and spin change what it reports)."""
         ms, i = s["motor_state"], G1_MOTORS.index(HEALTH_MOTOR)
-        value = {k: (f.value or HEALTH_DEFAULTS[k]) for k, f in faults.items() if k in HEALTH_DEFAULTS}
+        value = {k: f.amount() for k, f in active.items() if f.health}  # VALUE, else the kind's default
         ms["temperature"][: len(G1_MOTORS)] = NOMINAL_C
         ms["motorstate"][: len(G1_MOTORS)] = 0
-        if "hot" in value:
-            ms["temperature"][i, 1] = value["hot"]
-        if "motor_error" in value:
-            ms["motorstate"][i] = int(value["motor_error"])
+        if faults.HOT in value:
+            ms["temperature"][i, 1] = value[faults.HOT]
+        if faults.MOTOR_ERROR in value:
+            ms["motorstate"][i] = int(value[faults.MOTOR_ERROR])
         imu = s["imu_state"]
-        if "tilt" in value:  # q * (cos(a/2), sin(a/2), 0, 0): the pelvis rolled by a about its own x axis
-            a, q = value["tilt"], np.array(imu["quaternion"], float)
+        if faults.TILT in value:  # q * (cos(a/2), sin(a/2), 0, 0): the pelvis rolled by a about its own x axis
+            a, q = value[faults.TILT], np.array(imu["quaternion"], float)
             mujoco.mju_mulQuat(q, q, np.array([math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]))
             imu["quaternion"] = q
-        if "spin" in value:
-            imu["gyroscope"][2] += value["spin"]
+        if faults.SPIN in value:
+            imu["gyroscope"][2] += value[faults.SPIN]
 
     def height_map(self) -> wire.HeightMapMsg:
         """The ground around the pelvis now, on the scanner's grid (what cmr-sim2sim's height map samples,
@@ -384,24 +372,25 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
             rec = emu.step()
             t = emu.t
             active = emu.active_faults()
-            if "die" in active:
+            if faults.DIE in active:
                 echo(f"fault: die at {t:.3f} s")
                 os._exit(3)
             now = time.monotonic()
-            if "stop" not in active and not ("drop" in active and rng.random() < active["drop"].value):
+            if faults.STOP not in active and not (faults.DROP in active and rng.random() < active[faults.DROP].value):
                 data = wire.STATE_LAYOUT.to_cdr(rec)
-                if "crc" in active:
+                if faults.CRC in active:
                     bad = rec.copy()
                     bad["crc"] ^= 0x1
                     data = wire.STATE_LAYOUT.to_cdr(bad)
-                if "short" in active:
+                if faults.SHORT in active:
                     data = data[: len(data) // 2]
-                copies = 2 if "duplicate" in active else 1
-                due = now + emu.obs_delay + (active["delay"].value / 1000.0 if "delay" in active else 0.0)
+                copies = 2 if faults.DUPLICATE in active else 1
+                delay = active[faults.DELAY].value / 1000.0 if faults.DELAY in active else 0.0
+                due = now + emu.obs_delay + delay
                 delayed.extend([(due, data)] * copies)
             if k % 10 == 0:  # the motion_switcher's requests, every 20 ms
                 service.poll()
-            if maps is not None and k % 10 == 0 and not {"stop", "map_stop"} & active.keys():  # 50 Hz
+            if maps is not None and k % 10 == 0 and not {faults.STOP, faults.MAP_STOP} & active.keys():  # 50 Hz
                 maps.write_bytes(wire.HEIGHT_MAP_LAYOUT.to_cdr(emu.height_map()))
             while delayed and delayed[0][0] <= now:
                 out.write_bytes(delayed.popleft()[1])

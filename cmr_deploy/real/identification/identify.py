@@ -39,6 +39,7 @@ from mujoco import rollout
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.g1 import G1_MOTORS
+from cmr_deploy.policy.observation import tilt
 from cmr_deploy.real.log.logread import RunLogData
 from cmr_deploy.real.runtime.excite import GROUPS, SEGMENTS, TICK
 
@@ -344,7 +345,7 @@ def imu_bias(log: RunLogData, rest: tuple[float, float]) -> dict:
     if sel.sum() < 50:
         raise CmrError(f"log {log.path.name}: the excitation's rest holds {int(sel.sum())} LowState frames (< 50)")
     g = np.array([gravity_of(q) for q in s["quat"][sel]])
-    tilt = np.arccos(np.clip(-g[:, 2], -1.0, 1.0))  # rad between the IMU's z and up
+    tilts = tilt(g)  # rad between the IMU's z and up, frame by frame
     gyro = s["gyro"][sel]
     gm = gyro.mean(axis=0)
 
@@ -353,8 +354,8 @@ def imu_bias(log: RunLogData, rest: tuple[float, float]) -> dict:
         half = 1.96 * se + TOLERANCE[axis]
         return {"value": float(v), "low": float(max(v - half, 0.0)), "high": float(v + half)}
 
-    tilt_mean = float(np.arccos(np.clip(-g.mean(axis=0)[2] / np.linalg.norm(g.mean(axis=0)), -1.0, 1.0)))
-    return {"orientation_bias_rad": entry(tilt_mean, tilt, "orientation_bias_rad"),
+    tilt_mean = tilt(g.mean(axis=0) / np.linalg.norm(g.mean(axis=0)))
+    return {"orientation_bias_rad": entry(tilt_mean, tilts, "orientation_bias_rad"),
             "gyro_bias_rad_s": entry(float(np.linalg.norm(gm)), gyro @ (gm / max(np.linalg.norm(gm), 1e-12)),
                                      "gyro_bias_rad_s")}  # fmt: skip
 
