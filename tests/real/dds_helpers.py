@@ -35,12 +35,22 @@ def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def _defaults(args) -> list[str]:
+    """What every test run of cmr-deploy adds unless the test gives it: --wait 30 (a loaded CI machine
+    starts the emulator's process slowly) and --rt-priority 0. On a robot the loop's FIFO priority takes
+    nothing from the robot, whose own computer runs it; here the emulator plays the robot on the same two
+    cores, and a FIFO loop beside another test's pair starves it (LowState 50 ms late: stale state). The
+    tests of the priority itself give it (test_stall.py, tools/bench/bench_deploy.py)."""
+    given = set(map(str, args))
+    return (["--wait", "30"] if "--wait" not in given else []) + (["--rt-priority", "0"] if "--rt-priority" not in
+                                                                  given else [])  # fmt: skip
+
+
 def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subprocess.CompletedProcess:
     """cmr-deploy on domain `dom`; it waits up to 30 s for the emulator's first LowState (a loaded CI
     machine starts the emulator's process slowly) unless the test gives --wait itself; with `release`, it
     releases the emulator's motion control (active at its start, as on a G1) as a user would."""
-    wait = [] if "--wait" in map(str, args) else ["--wait", "30"]
-    wait += ["--release-motion-control"] if release else []
+    wait = _defaults(args) + (["--release-motion-control"] if release else [])
     if "--log" not in map(str, args):  # never the default ./cmr-deploy.mcap inside the checkout
         wait += ["--log", str(Path(tempfile.mkdtemp(prefix="cmr-deploy-test-")) / "run.mcap")]
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
@@ -117,7 +127,7 @@ class Live:
     def __init__(self, dom: int, *args, stdin=subprocess.DEVNULL):
         import threading
 
-        wait = ([] if "--wait" in map(str, args) else ["--wait", "30"]) + ["--release-motion-control"]
+        wait = _defaults(args) + ["--release-motion-control"]
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
                *wait, *map(str, args)]  # fmt: skip
         self.p = subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -184,6 +194,7 @@ class WireListener:
         self._r = DataReader(self._dp, Topic(self._dp, topic, registered), qos=Qos(Policy.History.KeepAll))
         self._take, self._ref = ddspy_take, self._r._ref
         self.raw: list[tuple[int, bytes]] = []
+        self.sent: list[int] = []  # each sample's source timestamp (ns, the writer's realtime clock)
         self._run = True
         self._t = threading.Thread(target=self._loop, daemon=True)
         self._t.start()
@@ -193,7 +204,9 @@ class WireListener:
             ret = self._take(self._ref, 0, 256)
             if not isinstance(ret, int) and ret:
                 t = time.monotonic_ns()
-                self.raw.extend((t, data) for data, info in ret if info.valid_data)
+                valid = [(data, info) for data, info in ret if info.valid_data]
+                self.raw.extend((t, data) for data, _ in valid)
+                self.sent.extend(info.source_timestamp for _, info in valid)
             time.sleep(0.0005)
 
     def stop(self) -> None:

@@ -99,7 +99,7 @@ def test_runtime_speaks_the_wire(tmp_path):
     kp = np.zeros(len(G1_MOTORS))
     kp[[MOTOR_INDEX[j] for j in contract.joint_names]] = contract.kp
     np.testing.assert_allclose(hold[-1]["motor_cmd"]["kp"][: len(G1_MOTORS)], kp, rtol=1e-6)
-    damped = [c for t, c in rec["rt/lowcmd"] if t > rec["events"][-1][0]]
+    damped = [c for t, c in rec["rt/lowcmd"] if t > states[-1][0]]  # after the last state change
     assert damped and all(is_damping(c) for c in damped)  # kp 0 and kd > 0 on every motor
 
 

@@ -127,7 +127,7 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--interface", ctl[1], "--policy", str(CMR), "--height-map", "flat", "--arm", "--duration", "1",
                "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap"),
-               "--release-motion-control"]  # fmt: skip
+               "--release-motion-control", "--rt-priority", "0"]  # fmt: skip (dds_helpers._defaults: the peer's cores)
         r = subprocess.run(_in(ctl[0], cmd), capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, r.stderr[-3000:]
         rep = _report(peer)
@@ -174,7 +174,7 @@ def test_a_robot_without_the_motion_switcher_is_refused_before_any_frame(robot_p
     try:
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--policy", str(CMR), "--height-map", "flat", "--arm", "--wait", "15", "--log", str(tmp_path / "r.mcap"),
-               "--release-motion-control"]  # fmt: skip
+               "--release-motion-control", "--rt-priority", "0"]  # fmt: skip (dds_helpers._defaults)
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
         rep = _report(peer)
     finally:

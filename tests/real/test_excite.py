@@ -17,7 +17,7 @@ from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 @pytest.fixture(scope="module")
 def schedule():
     m = mujoco.MjModel.from_xml_path(str(DEFAULT_ROBOT))
-    lim = safety.Limits.from_model(m, 0.05, 50.0, excite.TICK, 1.5 * np.array(HOLD_KP), 1.5 * np.array(HOLD_KD))
+    lim = safety.Limits.from_model(m, 0.05, 50.0, 1.5 * np.array(HOLD_KP), 1.5 * np.array(HOLD_KD))
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in G1_MOTORS]
     effort = np.abs(m.jnt_actfrcrange[jid]).max(axis=1)
     ex = excite.for_model(m, lim.q_lo, lim.q_hi)
@@ -31,7 +31,7 @@ def test_bounds(schedule):
     assert np.all(ex.q >= lim.q_lo - 1e-12) and np.all(ex.q <= lim.q_hi + 1e-12)
     v = np.abs(np.diff(ex.q, axis=0)) / excite.TICK
     assert v.max() <= excite.MAX_VELOCITY * 1.05  # rad/s, finite differences of the targets
-    assert v.max() * excite.TICK < lim.max_step  # never clipped by the runtime's slew limit
+    assert v.max() * excite.TICK < lim.max_step(excite.TICK)  # never clipped by the runtime's slew limit
     off = np.abs(ex.q - stand).max(axis=0)
     assert np.all(np.array(HOLD_KP) * off <= excite.TORQUE_FRACTION * effort + 1e-9)
     assert np.all(ex.kp <= np.array(HOLD_KP) + 1e-12) and np.all(ex.kd <= np.array(HOLD_KD) + 1e-12)

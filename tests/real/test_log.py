@@ -5,6 +5,7 @@ reader the log's users have (Foxglove's, cmr-identify's)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import ROOT
 from dds_helpers import WireListener, deploy, domain, emulator, read_log, stop
 
@@ -39,3 +40,31 @@ def test_the_log_holds_every_lowstate_and_each_policy_step(tmp_path):
     for _, (tick, obs, action) in steps[:: len(steps) // 5]:
         assert tick in logged and obs.shape == (c.obs_dim,) and action.shape == (len(c.action_joints),)
         assert np.isfinite(obs).all() and np.isfinite(action).all()
+
+
+@pytest.mark.slow  # a real-time DDS rehearsal, 15 s
+def test_a_full_disk_leaves_the_run_unaffected_and_the_log_readable(tmp_path):
+    """cmr-deploy under a file size limit of 1 MB (RLIMIT_FSIZE: a disk that fills within a second): the run
+    goes to its end (exit 0), says the log was cut, and the log reads up to its cut."""
+    import resource
+    import subprocess
+    import sys
+
+    from cmr_deploy.real.log import logread
+
+    d = domain()
+    p = emulator(d, duration=30)
+    log = tmp_path / "run.mcap"
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d), "--wait", "30",
+           "--release-motion-control", "--policy", str(CMR), "--arm", "--duration", "3", "--ramp", "0.5", "--hold",
+           "0.5", "--height-map", "flat", "--log", str(log)]  # fmt: skip
+    try:
+        limit = (1_000_000, 1_000_000)
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL,
+                           preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, limit))  # fmt: skip
+    finally:
+        stop(p)
+    assert r.returncode == 0, r.stderr
+    assert "--duration 3 s of policy done" in r.stderr and "cut short (OSError: File too large)" in r.stderr, r.stderr
+    got = logread.read(log)
+    assert got.truncated and len(got.states) > 200 and len(got.cmds) > 200

@@ -108,8 +108,9 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     """The remote's start (ramp from the measured pose), A (policy), B (damping, latched: start and A do
     nothing after it), select (exit), as a wireless remote script pressed on the emulator."""
     script = tmp_path / "remote.json"
-    # start 2 s in: the robot, just released by its motion control, swings on the gantry for about 1 s
-    presses = [(2.0, "start"), (4.6, "A"), (5.6, "B"), (6.0, "start"), (6.4, "A"), (6.8, "select")]
+    # start 3 s in: the robot, just released by its motion control, swings on the gantry for about 1 s of
+    # the emulator's time, more of the wall's on a loaded machine (a start pressed while it moves is ignored)
+    presses = [(3.0, "start"), (5.6, "A"), (6.6, "B"), (7.0, "start"), (7.4, "A"), (7.8, "select")]
     entries = [e for t, b in presses for e in ({"t": t, "buttons": [b]}, {"t": t + 0.15})]
     script.write_text(json.dumps(entries))
     d = domain()
@@ -136,7 +137,7 @@ def test_the_remote_drives_the_state_machine(zero_policy, tmp_path):
     frames = cmds.frames()
     k = max(i for i, (_, m) in enumerate(frames) if is_stiff(m))
     after = [m for _, m in frames[k + 1 :]]
-    assert len(after) > 0.8 * (6.8 - 5.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
+    assert len(after) > 0.8 * (7.8 - 6.6 + EXIT_DAMPING) / 0.002 and all(is_damping(m) for m in after)
 
 
 @pytest.mark.slow  # 15-20 s of DDS: CI's slow part keeps the default suite short
@@ -183,8 +184,15 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
         live.wait_for("state waiting -> damping")
         assert any("keys: s = start" in ln for ln in live.lines)
         os.write(master, b"a")  # A in damping: nothing
-        time.sleep(1.5)  # the robot, just released by its motion control, settles in damping (start needs it still)
-        os.write(master, b"s")
+        # the robot, just released by its motion control, settles in damping (start needs it still: on a loaded
+        # machine the emulator's physics lags and it takes longer); a start pressed while it moves is ignored
+        # with the reason, and pressed again, as a user would
+        time.sleep(1.5)
+        for _ in range(20):
+            os.write(master, b"s")
+            time.sleep(0.5)
+            if any("damping -> ramp (start pressed)" in ln for ln in live.lines):
+                break
         live.wait_for("damping -> ramp (start pressed)")
         live.wait_for("ramp -> hold")
         os.write(master, b"a")

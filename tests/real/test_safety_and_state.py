@@ -18,7 +18,8 @@ from cmr_deploy.sim.mjcf import DEFAULT_ROBOT, load_spec
 N = len(G1_MOTORS)
 MODEL = load_spec(DEFAULT_ROBOT).compile()
 KP, KD = np.full(N, 100.0), np.full(N, 5.0)
-LIM = safety.Limits.from_model(MODEL, 0.05, 50.0, 0.002, 1.5 * KP, 1.5 * KD)
+LIM = safety.Limits.from_model(MODEL, 0.05, 50.0, 1.5 * KP, 1.5 * KD)
+DT = 0.002  # s between frames: the writer's period
 wild = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
@@ -28,14 +29,14 @@ wild = st.floats(allow_nan=True, allow_infinity=True, width=64)
 def test_every_frame_let_out_is_within_bounds(q, kp, kd, last):
     last = np.clip(last, LIM.q_lo, LIM.q_hi)
     frame = {"q": q, "dq": np.zeros(N), "kp": kp, "kd": kd, "tau": np.zeros(N)}
-    out, damped = safety.limit(frame, last, LIM)
+    out, damped = safety.limit(frame, last, LIM, DT)
     finite = all(np.isfinite(v).all() for v in frame.values())
     assert damped == (not finite)
     if damped:  # non-finite anywhere: a damping frame, nothing of the input
         assert np.all(out["kp"] == 0) and np.all(out["kd"] == safety.DAMPING_KD)
         return
     assert np.all(out["q"] >= LIM.q_lo - 1e-12) and np.all(out["q"] <= LIM.q_hi + 1e-12)
-    assert np.all(np.abs(out["q"] - last) <= LIM.max_step + 1e-12)
+    assert np.all(np.abs(out["q"] - last) <= LIM.max_step(DT) + 1e-12)
     kd_max = np.where(out["kp"] == 0, np.maximum(LIM.kd_max, safety.DAMPING_KD), LIM.kd_max)  # damping: up to 8
     assert np.all((0 <= out["kp"]) & (out["kp"] <= LIM.kp_max)) and np.all((0 <= out["kd"]) & (out["kd"] <= kd_max))
     assert np.all(out["tau"] == 0) and np.all(out["dq"] == 0)
@@ -44,11 +45,11 @@ def test_every_frame_let_out_is_within_bounds(q, kp, kd, last):
 def test_a_damping_frame_leaves_with_its_damping():
     """kd DAMPING_KD on every motor, though the gains' bound (1.5 x the contract's kd) is lower: before, the
     bound cut a damping frame's kd to 1.5 x kd (3 N m s/rad on the legs at the hold gains, not 8)."""
-    small = safety.Limits.from_model(MODEL, 0.05, 50.0, 0.002, 1.5 * KP, np.full(N, 3.0))
-    out, damped = safety.limit(safety.damping(), None, small)
+    small = safety.Limits.from_model(MODEL, 0.05, 50.0, 1.5 * KP, np.full(N, 3.0))
+    out, damped = safety.limit(safety.damping(), None, small, DT)
     assert not damped and np.all(out["kp"] == 0) and np.all(out["kd"] == safety.DAMPING_KD)
     stiff = dict(safety.damping(), kp=np.full(N, 50.0))  # holding a pose: the bound applies
-    assert np.all(safety.limit(stiff, None, small)[0]["kd"] == 3.0)
+    assert np.all(safety.limit(stiff, None, small, DT)[0]["kd"] == 3.0)
 
 
 def test_the_left_knee_target_that_reached_a_real_g1():
@@ -56,7 +57,7 @@ def test_the_left_knee_target_that_reached_a_real_g1():
     knee = G1_MOTORS.index("left_knee_joint")
     q = np.zeros(N)
     q[knee] = -3.94
-    out, _ = safety.limit({"q": q, "dq": q * 0, "kp": KP, "kd": KD, "tau": q * 0}, None, LIM)
+    out, _ = safety.limit({"q": q, "dq": q * 0, "kp": KP, "kd": KD, "tau": q * 0}, None, LIM, DT)
     lo = MODEL.jnt_range[MODEL.joint("left_knee_joint").id][0]
     assert out["q"][knee] == pytest.approx(lo + 0.05)
 

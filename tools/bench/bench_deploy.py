@@ -1,25 +1,31 @@
-"""cmr-deploy's timing beside the machine's own floor, in one run (not a test).
+"""cmr-deploy's timing on the wire beside the machine's own floor, in one run (not a test).
 
-    python tools/bench/bench_deploy.py [--minutes 5] [--policy export/cmr_g1_29dof.onnx] \
-        [--out results/bench_deploy.json]
+    python tools/bench/bench_deploy.py [--seconds 20] [--policy export/cmr_g1_29dof.onnx] \
+        [--out results/bench_deploy/bench_deploy.json]
 
-1. The floor: a plain Python loop that sleeps to a 50 Hz deadline beside a running cmr-robot-sim (the
-   emulator's real-time MuJoCo process on the same 2 cores), |period error| p50 / p99 / max, for
-   `--floor-s` seconds.
-2. cmr-deploy --arm on that emulator (flat ground, a command script walking forward), `--minutes` of
-   policy: its own summary (the policy loop's period p50 / p99 / max and overruns; state-to-command
-   latency p50 / p99, LowState receipt to LowCmd write, policy call included; the policy step's own
-   time, state in hand to LowCmd written; tick gaps), read from its stderr.
+For each of idle, 2 and 4 busy processes (a Python spin loop each), with and without the priority
+(`--rt-priority 50`, SCHED_FIFO, and `--rt-priority 0`):
+1. the floor: a 500 Hz sleep-to-deadline loop at the same priority, its |period error| p50 / p99.9 / max;
+2. cmr-deploy --arm on cmr-robot-sim (flat ground, the shipped CMR walking forward), `--seconds` of
+   policy: the gap between LowCmd arrivals at an outside receiver of this script's own (cyclonedds, a
+   process at SCHED_FIFO 60, above cmr-deploy's 50), p50 / p99.9 / max over the policy's frames, and
+   cmr-deploy's own state-to-command p99 (LowState receipt to LowCmd write, policy call included).
+Then, with the priority and 2 busy processes, cmr-deploy stopped for 0.4 s (SIGSTOP) and for 30 ms in its
+policy: the closest two frames in the second after resuming (source timestamps), the frames until damping,
+the run's exit code, its stall count.
 
-The targets it reports against (issue 27): period jitter p99 <= 1 ms, latency p99 <= 2 ms. The floor
-says what the machine alone allows: the runtime's own cost is the part beyond it.
+Targets (issue #59, 2 cores, FIFO granted, 2 busy): LowCmd gap p99.9 <= 3 ms, max <= 6 ms, state-to-command
+p99 <= 1.5 ms; after 0.4 s: no two frames closer than 0.5 ms in the next second, damping within one frame
+of resuming; after 30 ms: one counted miss, no burst, exit 0.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -28,96 +34,151 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
+RECEIVER = r"""
+import os, sys, time, json
+import numpy as np
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(60))  # above cmr-deploy's: its stamps are the wire's
+from cyclonedds._clayer import ddspy_take
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cmr_deploy.real.dds import idl, wire
+from cmr_deploy.real.dds.endpoints import Bus
+bus = Bus("lo", int(sys.argv[1]))
+r = DataReader(bus.participant, Topic(bus.participant, wire.CMD_TOPIC, idl.LowCmd_), qos=Qos(Policy.History.KeepAll))
+out, t_end = [], time.monotonic() + float(sys.argv[2])
+while time.monotonic() < t_end:
+    ret = ddspy_take(r._ref, 0, 64)
+    if not isinstance(ret, int) and ret:
+        t = time.monotonic_ns()
+        for data, info in ret:
+            if info.valid_data:
+                kp = wire.CMD_LAYOUT.from_cdr(data)["motor_cmd"]["kp"][:29]
+                out.append((t, info.source_timestamp, int((kp > 0).any())))
+    time.sleep(0.0001)
+np.save(sys.argv[3], np.asarray(out, np.int64).reshape(-1, 3))
+"""
 
 
-def emulator(domain: int, seconds: float, truth: Path) -> subprocess.Popen:
-    cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(domain),
-           "--duration", str(seconds), "--truth", str(truth)]  # fmt: skip
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+def floor(seconds: float, priority: int, period: float = 0.002) -> dict:
+    """|period error| (ms) of a 500 Hz sleep-to-deadline loop, in a process at `priority` (0: as it is)."""
+    code = f"""
+import os, time, json
+import numpy as np
+if {priority}: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))
+t0 = last = time.monotonic(); errs = []; k = 0
+while time.monotonic() - t0 < {seconds}:
+    k += 1
+    w = t0 + k * {period} - time.monotonic()
+    if w > 0: time.sleep(w)
+    now = time.monotonic(); errs.append(abs(now - last - {period}) * 1000.0); last = now
+e = np.asarray(errs[1:])
+print(json.dumps({{"p50": float(np.percentile(e, 50)), "p99.9": float(np.percentile(e, 99.9)),
+                  "max": float(e.max())}}))
+"""
+    return json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout)
 
 
-def floor(seconds: float, period: float = 0.02) -> dict:
-    """|period error| (ms) of a sleep-to-deadline loop at 50 Hz."""
-    t0 = time.monotonic()
-    last, errs, k = t0, [], 0
-    while time.monotonic() - t0 < seconds:
-        k += 1
-        wait = t0 + k * period - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        now = time.monotonic()
-        errs.append(abs(now - last - period) * 1000.0)
-        last = now
-    e = np.asarray(errs[1:])
-    return {"p50": float(np.percentile(e, 50)), "p99": float(np.percentile(e, 99)), "max": float(e.max()), "n": len(e)}
+def spin(n: int) -> list[subprocess.Popen]:
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
+def deploy_run(a, domain: int, priority: int, pause_s: float = 0.0) -> dict:
+    """One cmr-deploy --arm run on a fresh emulator with the receiver; with pause_s, stopped that long 3 s
+    into its policy. The receiver's (arrival ns, source ns, stiff) rows and cmr-deploy's summary."""
+    rows = Path(a.out).with_name(f"rx_{domain}.npy")
+    script = Path(a.out).with_name("commands.json")
+    script.write_text(json.dumps([{"t": 0, "vx": 0.4}, {"t": 8, "vx": 0.2, "yaw": 0.2}]))
+    total = a.seconds + 12.0
+    emu = subprocess.Popen([sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain",
+                            str(domain), "--duration", str(total + 10)], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)  # fmt: skip
+    rx = subprocess.Popen([sys.executable, "-c", RECEIVER, str(domain), str(total), str(rows)])
+    time.sleep(2.0)
+    cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(domain),
+           "--policy", a.policy, "--arm", "--duration", str(a.seconds), "--height-map", "flat", "--commands",
+           str(script), "--log", str(Path(a.out).with_name(f"run_{domain}.mcap")), "--release-motion-control",
+           "--rt-priority", str(priority), "--wait", "30"]  # fmt: skip
+    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    t_resume = None
+    if pause_s:
+        time.sleep(9.0)  # emulator start, discovery, damping 1 s, ramp 2 s, hold 1 s: 3 s into the policy
+        os.kill(p.pid, signal.SIGSTOP)
+        time.sleep(pause_s)
+        os.kill(p.pid, signal.SIGCONT)
+        t_resume = time.monotonic_ns()
+    _, err = p.communicate(timeout=total + 60)
+    rx.wait(timeout=total + 30)
+    emu.terminate()
+    emu.wait(timeout=20)
+    out = {"returncode": p.returncode, "stderr_tail": err.splitlines()[-4:], "t_resume_ns": t_resume}
+    lat = re.search(r"state-to-command ms p50 (\S+) p99 ([\d.nan]+)", err)
+    out["state_to_command_ms"] = {"p50": float(lat.group(1)), "p99": float(lat.group(2))} if lat else None
+    st = re.search(r"missed ticks (\d+) in (\d+) stalls", err)
+    out["missed_ticks"], out["stalls"] = (int(st.group(1)), int(st.group(2))) if st else (None, None)
+    out["scheduling"] = next((ln for ln in err.splitlines() if ln.startswith("scheduling")), "")
+    out["rows"] = np.load(rows)
+    rows.unlink()
+    return out
+
+
+def gaps(rows: np.ndarray) -> dict:
+    """LowCmd arrival gaps (ms) over the stiff frames (ramp, hold, policy)."""
+    t = rows[rows[:, 2] == 1, 0]
+    g = np.diff(t) / 1e6
+    return {"p50": float(np.percentile(g, 50)), "p99.9": float(np.percentile(g, 99.9)), "max": float(g.max()),
+            "frames": int(t.size)}  # fmt: skip
+
+
+def after_pause(run: dict) -> dict:
+    """The second after resuming: the closest two frames by source time, frames until the first damping one."""
+    rows = run["rows"]
+    src = rows[:, 1]
+    i = int(np.argmax(np.diff(src))) + 1  # the pause: the longest gap
+    nxt = rows[i : np.searchsorted(src, src[i] + 1_000_000_000)]
+    damp = np.flatnonzero(rows[i:, 2] == 0)
+    return {"pause_ms": float((src[i] - src[i - 1]) / 1e6), "closest_ms_next_s": float(np.diff(nxt[:, 1]).min() / 1e6),
+            "frames_next_s": int(len(nxt)), "frames_to_damping": int(damp[0]) + 1 if damp.size else None,
+            "returncode": run["returncode"], "stalls": run["stalls"], "missed_ticks": run["missed_ticks"]}  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--minutes", type=float, default=5.0)
-    ap.add_argument("--floor-s", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--floor-s", type=float, default=10.0)
     ap.add_argument("--policy", default=str(ROOT / "export" / "cmr_g1_29dof.onnx"))
-    ap.add_argument("--domain", type=int, default=77)
+    ap.add_argument("--domain", type=int, default=70)
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_deploy" / "bench_deploy.json"))
     a = ap.parse_args()
-    run_s = a.minutes * 60.0
-    truth = Path(a.out).with_suffix(".truth.json")
-    truth.parent.mkdir(parents=True, exist_ok=True)
-    emu = emulator(a.domain, a.floor_s + run_s + 30.0, truth)
-    time.sleep(2.0)
-    fl = floor(a.floor_s)
-    print(f"floor (50 Hz sleep loop beside the emulator, {a.floor_s:g} s): |period error| ms p50 {fl['p50']:.3f} "
-          f"p99 {fl['p99']:.3f} max {fl['max']:.2f}", flush=True)  # fmt: skip
-    script = Path(a.out).with_suffix(".commands.json")
-    script.parent.mkdir(parents=True, exist_ok=True)
-    script.write_text(json.dumps([{"t": 0, "vx": 0.4}, {"t": 30, "vx": 0.2, "yaw": 0.2}, {"t": 60, "vx": 0.5}]))
-    cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(a.domain),
-           "--policy", a.policy, "--arm", "--duration", str(run_s), "--height-map", "flat", "--commands", str(script),
-           "--log", str(Path(a.out).with_suffix(".mcap")), "--release-motion-control"]  # fmt: skip
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=run_s + 120)
-    emu.terminate()
-    _, emu_err = emu.communicate(timeout=20)
-    line = next((ln for ln in r.stderr.splitlines() if ln.startswith("loop period ms")), "")
-    pe_line = next((ln for ln in r.stderr.splitlines() if ln.startswith("|period error|")), "")
-    labels = {"p50": r"ms p50 (\S+)", "p99": r"ms p50 \S+ p99 (\S+)", "max": r" max ([\d.nan]+)",
-              "overruns": r"overruns (\d+)", "lat_p50": r"state-to-command ms p50 (\S+)",
-              "lat_p99": r"state-to-command ms p50 \S+ p99 ([\d.nan]+)", "received": r"received (\d+)",
-              "gaps": r"tick gaps (\d+)", "repeats": r"repeats (\d+)", "sent": r"LowCmd sent (\d+)"}  # fmt: skip
-    nums = {k: float(m.group(1)) for k, rx in labels.items() if (m := re.search(rx, line))}
-    pe = {
-        k: float(m.group(1)) for k, rx in labels.items() if k in ("p50", "p99", "max") and (m := re.search(rx, pe_line))
-    }
-    m = re.search(r"policy step .* ms p50 (\S+) p99 (\S+) max ([\d.]+)", pe_line)
-    own = dict(zip(("p50", "p99", "max"), map(float, m.groups()))) if m else {}
-    # the flat-ground height map's error: it assumes the pelvis at 0.78 m above flat ground
-    tr = json.loads(truth.read_text()) if truth.is_file() else {"t": [], "height": []}
-    t_emu, h = np.asarray(tr["t"]), np.asarray(tr["height"])
-    walking = t_emu > a.floor_s + 2.0 + 6.0  # after the emulator's start, the floor and damping/ramp/hold
-    err = (0.78 - h[walking]) if walking.any() else np.array([np.nan])
-    hm = {
-        "mean_m": float(np.mean(err)),
-        "mean_abs_m": float(np.mean(np.abs(err))),
-        "max_abs_m": float(np.max(np.abs(err))),
-    }
-    out = {
-        "flat_height_map_error": hm,
-        "floor_ms": fl,
-        "deploy": nums,
-        "deploy_period_error_ms": pe,
-        "deploy_policy_step_ms": own,
-        "deploy_stderr_tail": r.stderr.splitlines()[-6:],
-        "returncode": r.returncode,
-        "emulator": emu_err.strip().splitlines()[-1:],
-        "minutes": a.minutes,
-    }
-    Path(a.out).write_text(json.dumps(out, indent=2))
-    print(line)
-    print(pe_line)
-    print(f"|period error| p99 {pe.get('p99', float('nan')):.3f} ms (target <= 1; floor {fl['p99']:.3f}); "
-          f"latency p99 {nums.get('lat_p99', float('nan')):.2f} ms (target <= 2)")  # fmt: skip
-    print(emu_err.strip().splitlines()[-1:] if emu_err else "")
-    print(f"flat height map: the assumed 0.78 m pelvis height - the true one, mean {hm['mean_m']:+.3f} m, "
-          f"mean |.| {hm['mean_abs_m']:.3f} m, max |.| {hm['max_abs_m']:.3f} m (every cell off by this)")  # fmt: skip
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    table, dom = [], a.domain
+    for busy in (0, 2, 4):
+        for prio in (50, 0):
+            hogs = spin(busy)
+            try:
+                fl = floor(a.floor_s, prio)
+                dom += 1
+                run = deploy_run(a, dom, prio)
+            finally:
+                for h in hogs:
+                    h.kill()
+            row = {"busy": busy, "rt_priority": prio, "floor_ms": fl, "lowcmd_gap_ms": gaps(run["rows"]),
+                   "state_to_command_ms": run["state_to_command_ms"], "returncode": run["returncode"],
+                   "scheduling": run["scheduling"], "stalls": run["stalls"]}  # fmt: skip
+            table.append(row)
+            print(json.dumps(row), flush=True)
+    stops = {}
+    for pause in (0.4, 0.03):
+        hogs = spin(2)
+        try:
+            dom += 1
+            stops[f"{pause * 1000:g} ms"] = after_pause(deploy_run(a, dom, 50, pause))
+        finally:
+            for h in hogs:
+                h.kill()
+        print(json.dumps(stops[f"{pause * 1000:g} ms"]), flush=True)
+    Path(a.out).write_text(json.dumps({"seconds": a.seconds, "runs": table, "stops": stops, "cores": os.cpu_count()},
+                                      indent=2))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -43,10 +43,10 @@ def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...
     n = len(G1_MOTORS)
     kp, kd = np.array(HOLD_KP), np.array(HOLD_KD)
     d = DeployConfig(policy=None)  # cmr-deploy's defaults: --margin, --slew, the gains' bound
-    lim = safety.Limits.from_model(m, d.margin, d.slew, excite.TICK, d.kp_max_scale * kp, d.kp_max_scale * kd)
+    lim = safety.Limits.from_model(m, d.margin, d.slew, d.kp_max_scale * kp, d.kp_max_scale * kd)
     ex = excite.for_model(m, lim.q_lo, lim.q_hi, groups)
     settle = int(round(settle_s / excite.TICK))  # the hold before the excitation: the stand pose at its gains
-    log = RunLog(path)
+    log = RunLog(path, block=True)  # a simulated clock: every message, however fast it comes
     cmd = wire.new_cmd()
     cmd["mode_machine"] = cfg.mode_machine
     last_q, segment = np.array(stand_pose()), -1
@@ -66,7 +66,7 @@ def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...
                 log.event(t_ns=t_ns, kind="excite", group=seg.group, segment=seg.name, index=i)
             frame = ({"q": ex.q[j], "kp": ex.kp[j], "kd": ex.kd[j]} if j >= 0
                      else {"q": last_q, "kp": kp, "kd": kd})  # fmt: skip
-            safe, _ = safety.limit({**frame, "dq": np.zeros(n), "tau": np.zeros(n)}, last_q, lim)
+            safe, _ = safety.limit({**frame, "dq": np.zeros(n), "tau": np.zeros(n)}, last_q, lim, excite.TICK)
             last_q = safe["q"]
             data = wire.CMD_LAYOUT.to_cdr(wire.set_motors(cmd, safe))
             log.lowcmd(data, t_ns)

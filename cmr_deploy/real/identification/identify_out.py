@@ -22,11 +22,14 @@ WIRE_AXES = ("action_latency_ms", "kp_scale", "kd_scale", "orientation_bias_rad"
 
 
 def check_log(log: RunLogData, mode_machine: int | None) -> None:
-    """A G1 29-DOF's log: its mode_machine a 29-DOF variant with nothing locked (core.g1_variants; or
+    """A whole log of a G1 29-DOF: its mode_machine a 29-DOF variant with nothing locked (core.g1_variants; or
     --mode-machine), its commands enabling the 29 motors and no others; one line otherwise."""
     from cmr_deploy.core.g1_variants import VARIANTS
 
     where = f"log {log.path.name}"
+    if log.truncated:
+        raise CmrError(f"{where}: truncated or corrupt (it ends inside a record: its writing stopped, as on a full "
+                       "disk): an excitation to fit must be whole")  # fmt: skip
     found = sorted(set(log.states["mode_machine"].tolist()))
     full = {mm for mm, v in VARIANTS.items() if not v.unusable()}  # every motor there and free: the fit's model
     ok = full | ({mode_machine} if mode_machine is not None else set())

@@ -58,6 +58,7 @@ class RunLogData:
     states: Frames
     cmds: Frames
     events: list[dict]
+    truncated: bool = False  # the file ends inside a record (its writing stopped: a full disk)
 
     def segments(self, kind: str) -> list[dict]:
         """The events of one kind in time order, each with its time t (s)."""
@@ -66,7 +67,7 @@ class RunLogData:
 
 def read(path: str | Path) -> RunLogData:
     """Decode a cmr-deploy MCAP log; one line for anything that is not one."""
-    from mcap.reader import make_reader
+    from mcap.exceptions import EndOfFile
 
     path = Path(path)
     where = f"log {path.name}"
@@ -79,9 +80,10 @@ def read(path: str | Path) -> RunLogData:
     events: list[dict] = []
     sizes = {"rt/lowstate": wire.STATE_LAYOUT, "rt/lowcmd": wire.CMD_LAYOUT}
     schemas = {"rt/lowstate": STATE_SCHEMA, "rt/lowcmd": CMD_SCHEMA}
+    truncated = False
     try:
         with open(path, "rb") as f:
-            for schema, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+            for schema, channel, msg in _messages(f):
                 topic = channel.topic
                 if topic in raw:
                     if schema is None or schema.name != schemas[topic]:
@@ -93,13 +95,24 @@ def read(path: str | Path) -> RunLogData:
                     events.append(json.loads(msg.data))
     except CmrError:
         raise
-    except Exception as e:  # mcap raises its own errors for a truncated or corrupt file
+    except EndOfFile:  # cut: a run whose disk filled (the writer's report said so); what precedes is whole
+        truncated = True
+    except Exception as e:  # mcap raises its own errors for a corrupt file
         raise CmrError(f"{where}: unreadable MCAP ({type(e).__name__}: {one_line(e)}): truncated or corrupt") from None
     for topic in raw:
         if not raw[topic]:
             raise CmrError(f"{where}: no {topic} messages (not a cmr-deploy log of a robot run)")
     states, cmds = (_decode(raw[t], sizes[t], t, where) for t in ("rt/lowstate", "rt/lowcmd"))
-    return RunLogData(path, _state_frames(states), _cmd_frames(cmds), sorted(events, key=lambda e: e.get("t_ns", 0)))
+    return RunLogData(path, _state_frames(states), _cmd_frames(cmds), sorted(events, key=lambda e: e.get("t_ns", 0)),
+                      truncated)  # fmt: skip
+
+
+def _messages(f):
+    """The file's messages in file order, read linearly (MCAP's non-seeking reader): a log cut by a full
+    disk has no summary to seek by, and its whole chunks still read."""
+    from mcap.reader import NonSeekingReader
+
+    return NonSeekingReader(f).iter_messages(log_time_order=False)
 
 
 def _decode(items: list, layout, topic: str, where: str) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,8 @@ def print_summary(out: dict, excite: bool, echo=print) -> None:
          f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}, "
          f"malformed {out['malformed']}; LowCmd sent {out['frames_sent']}"
          + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))  # fmt: skip
+    echo(f"{out['scheduling']}; missed ticks {out['missed_ticks']} in {out['stalls']} stalls (longest "
+         f"{out['stall_max_ms']:.1f} ms late), policy steps missed {out['policy_missed']}")
     pe, pc = out["period_error_ms"], out["policy_compute_ms"]
     echo(
         f"|period error| ms p50 {pe['p50']:.3f} p99 {pe['p99']:.3f} max {pe['max']:.2f}; policy step (observation, "

@@ -1,8 +1,9 @@
 """The safety layer every outgoing LowCmd passes, whatever produced it (the policy, the ramp, a bug):
-position targets clipped to each joint's range less a margin, a slew limit per frame, kp and kd within
-bounds, non-finite values replaced by damping; and the checks that latch damping (fall, stale state).
+position targets clipped to each joint's range less a margin, a slew limit per elapsed second (a frame
+that follows a stall may move no faster than one on time), kp and kd within bounds, non-finite values
+replaced by damping.
 
-Units: rad, rad/s, N m/rad, N m s/rad; `dt` s between frames.
+Units: rad, rad/s, N m/rad, N m s/rad; `dt` s since the previous frame was sent.
 """
 
 from __future__ import annotations
@@ -19,28 +20,30 @@ DAMPING_KD = 8.0  # N m s/rad on every motor, kp 0: unitree_rl_gym's damping fra
 
 @dataclass
 class Limits:
-    """Per motor (motor order, the G1's 29): joint range less `margin`, the largest target change per
-    frame, and the gain bounds."""
+    """Per motor (motor order, the G1's 29): joint range less `margin`, the largest target change rate,
+    and the gain bounds."""
 
     q_lo: np.ndarray
     q_hi: np.ndarray
-    max_step: float  # rad per frame (slew rate x dt)
+    slew: float  # rad/s
     kp_max: np.ndarray
     kd_max: np.ndarray
     off: np.ndarray | None = None  # motors the robot lacks or locks (core.g1_variants): kp = kd = 0 always
 
     @classmethod
-    def from_joints(cls, joints: JointLimits, margin: float, slew: float, dt: float, kp_max: np.ndarray,
+    def from_joints(cls, joints: JointLimits, margin: float, slew: float, kp_max: np.ndarray,
                     kd_max: np.ndarray) -> Limits:  # fmt: skip
-        """The joints' ranges less the margin, the slew per frame, the gain bounds."""
-        return cls(joints.lo + margin, joints.hi - margin, slew * dt, np.asarray(kp_max, float),
-                   np.asarray(kd_max, float))  # fmt: skip
+        """The joints' ranges less the margin, the slew rate, the gain bounds."""
+        return cls(joints.lo + margin, joints.hi - margin, slew, np.asarray(kp_max, float), np.asarray(kd_max, float))
 
     @classmethod
-    def from_model(cls, model, margin: float, slew: float, dt: float, kp_max: np.ndarray,
-                   kd_max: np.ndarray) -> Limits:  # fmt: skip
+    def from_model(cls, model, margin: float, slew: float, kp_max: np.ndarray, kd_max: np.ndarray) -> Limits:
         """As from_joints, the ranges from a compiled MuJoCo model's joints, bound by name."""
-        return cls.from_joints(JointLimits.from_model(model), margin, slew, dt, kp_max, kd_max)
+        return cls.from_joints(JointLimits.from_model(model), margin, slew, kp_max, kd_max)
+
+    def max_step(self, dt: float) -> float:
+        """rad a target may move in dt s."""
+        return self.slew * dt
 
 
 def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
@@ -48,16 +51,19 @@ def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
     return {"q": np.zeros(n), "dq": np.zeros(n), "kp": np.zeros(n), "kd": np.full(n, DAMPING_KD), "tau": np.zeros(n)}
 
 
-def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits) -> tuple[dict[str, np.ndarray], bool]:
+def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits,
+          dt: float) -> tuple[dict[str, np.ndarray], bool]:  # fmt: skip
     """The frame made safe: (frame, damped). Any non-finite value -> a damping frame (damped True);
-    else targets clipped to the ranges, then to last_q +- max_step (the previous frame sent), gains to
+    else targets clipped to the ranges, then to last_q +- slew dt (last_q: the previous frame sent, dt s
+    ago), gains to
     [0, max] (a motor with kp 0 only damps: its kd up to DAMPING_KD whatever the bound, so that a
     damping frame leaves with the damping it states), no feed-forward torque and no velocity target."""
     if not all(np.isfinite(v).all() for v in frame.values()):
         return _off(damping(len(lim.q_lo)), lim), True
     q = np.clip(frame["q"], lim.q_lo, lim.q_hi)
     if last_q is not None:
-        q = np.clip(q, last_q - lim.max_step, last_q + lim.max_step)
+        step = lim.max_step(dt)
+        q = np.clip(q, last_q - step, last_q + step)
     kp = np.clip(frame["kp"], 0.0, lim.kp_max)
     kd_max = np.where(kp == 0.0, np.maximum(lim.kd_max, DAMPING_KD), lim.kd_max)
     out = {"q": q, "dq": np.zeros_like(q), "kp": kp, "kd": np.clip(frame["kd"], 0.0, kd_max), "tau": np.zeros_like(q)}
@@ -70,8 +76,3 @@ def _off(frame: dict[str, np.ndarray], lim: Limits) -> dict[str, np.ndarray]:
         frame["kp"] = np.where(lim.off, 0.0, frame["kp"])
         frame["kd"] = np.where(lim.off, 0.0, frame["kd"])
     return frame
-
-
-def tilt(gravity: np.ndarray) -> float:
-    """rad between the pelvis z axis and up, from the projected gravity (pelvis frame, unit)."""
-    return float(np.arccos(np.clip(-gravity[2], -1.0, 1.0)))

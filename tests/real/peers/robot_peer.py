@@ -121,9 +121,10 @@ def main() -> None:
         s.mode_machine = 5
         s.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0]  # w first: upright
         s.imu_state.accelerometer = [0.0, 0.0, 9.81]
-        t_end, tick, sent = time.monotonic() + seconds, 0, 0
+        t0 = time.monotonic()
+        t_end, tick, sent = t0 + seconds, 0, 0
         while time.monotonic() < t_end:
-            tick += 2
+            tick = max(tick + 1, int((time.monotonic() - t0) * 1000))  # the robot's tick: a ms timer, not a count
             s.tick = tick
             # a live IMU never repeats bit for bit, not even two samples apart in time (a cycle of 7 values
             # once repeated across a 380 ms stall of the runtime's loop under load, and it rightly latched)
