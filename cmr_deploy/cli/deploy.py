@@ -1,4 +1,4 @@
-"""cmr-deploy: run an ONNX policy on a G1 over Unitree's DDS (or on cmr-robot-sim), safely (`real.runtime.loop`).
+"""cmr-deploy: run an ONNX policy on a G1 over Unitree's DDS (or on cmr-robot-sim), safely (`real.runtime.session`).
 
 Its numeric and flag options are `DeployConfig`'s fields (`real.runtime.config`: each default, range and
 help declared there once); the paths and lists are declared here."""
@@ -51,7 +51,7 @@ def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log,
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
     from cmr_deploy.core.options import check_ranges
-    from cmr_deploy.real.runtime.loop import run
+    from cmr_deploy.real.runtime.session import run
 
     if (policy is None) == (excite is None):
         from cmr_deploy.core.errors import CmrError
