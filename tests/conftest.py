@@ -10,24 +10,13 @@ import uuid
 from pathlib import Path
 
 import pytest
+from support import IN_CI, REFERENCE_G1, ROOT, SHARED, TEACHER_ONNX, TEACHER_TOML, need
 
-ROOT = Path(__file__).resolve().parent.parent
-SHARED = (ROOT / ".." / "shared").resolve()
-TEACHER_ONNX = SHARED / "teachers" / "ppo_g1_29dof.onnx"
-TEACHER_TOML = ROOT / "examples" / "contracts" / "holosoma_ppo_g1_29dof.toml"
-REFERENCE_G1 = SHARED / "reference" / "g1" / "g1.xml"
-IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 # every process this run starts inherits this mark (grandchildren reparented to init included), so the
 # session's end can find the ones left running by reading /proc/*/environ
 RUN_MARK = "CMR_TEST_RUN"
 if "PYTEST_XDIST_WORKER" not in os.environ:  # the controller (or a run without workers): a fresh mark
     os.environ[RUN_MARK] = uuid.uuid4().hex
-
-
-def need(ok: bool, why: str) -> None:
-    """Skip a test whose prerequisite is missing; in CI, fail it instead (CI must have everything)."""
-    if not ok:
-        (pytest.fail if IN_CI else pytest.skip)(why)
 
 
 def _required() -> list[str]:
@@ -53,7 +42,7 @@ def _required() -> list[str]:
         if not shutil.which(tool):
             missing.append(f"{tool} (tools/install_display.sh)")
     for venv, what in (("robot-peer", "the robot's DDS, cyclonedds 0.10.2 on Python 3.10"),
-                       ("robot-py310", "cmr-deploy's runtime on Python 3.10")):  # fmt: skip
+                       ("robot-py310", "cmr-deploy's runtime on Python 3.10")):
         if not (ROOT / ".venv" / venv / "bin" / "python").is_file():
             missing.append(f"{what} (tools/install_robot_peer.sh)")
     return missing

@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import TEACHER_TOML
-from helpers import contract_for_tests, perceptive_contract, run_cli
-from onnx_models import linear_policy
+from support import TEACHER_TOML
+from support.helpers import contract_for_tests, perceptive_contract, run_cli
+from support.onnx_models import linear_policy
 
 
 @pytest.fixture

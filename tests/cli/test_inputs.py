@@ -14,11 +14,11 @@ import zipfile
 
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT, TEACHER_TOML
-from helpers import assert_refused, contract_for_tests, invoke, write_contract
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from onnx_models import linear_policy
+from support import ROOT, TEACHER_TOML
+from support.helpers import assert_refused, contract_for_tests, invoke, write_contract
+from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.export import main as export
 from cmr_deploy.cli.report import main as report
@@ -289,7 +289,7 @@ FIELDS = [
 
 
 def perceptive_raw() -> dict:
-    from helpers import perceptive_contract
+    from support.helpers import perceptive_contract
 
     raw = json.loads(perceptive_contract().to_json())
     raw["phase"] = {"period": 0.8, "offsets": [0.0, 3.14]}
@@ -424,5 +424,5 @@ def test_wheel_runs_outside_the_checkout(tmp_path):
         [sys.executable, "-c", "from cmr_deploy.core.robot_file import TEACHER_CONTRACT as t; import "
          "cmr_deploy.study.verdict.run; print(t.is_file(), t.parent.name, t.parent.parent.name)"],
         cwd=run_dir, env=env, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    )
     assert found.stdout.split() == ["True", "contracts", "cmr_deploy"], found.stdout + found.stderr

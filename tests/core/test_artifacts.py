@@ -6,7 +6,7 @@ import re
 import subprocess
 
 import pytest
-from conftest import ROOT, need
+from support import ROOT, need
 
 MACHINE_PATH = re.compile(r"(?<![\w.])/(?:tmp|work|root|home|Users)/")
 

@@ -17,7 +17,7 @@ def strict_loads(text: str):
 
 def test_non_finite_values_become_null_with_a_reason():
     obj = {"a": math.nan, "b": [1.0, math.inf, None], "c": np.float32(2.5), "d": {"x": -math.inf, "y": np.int64(3)},
-           "e": [{"m": np.float64("nan")}], "f": math.nan, "f_null_reason": "the writer's own"}  # fmt: skip
+           "e": [{"m": np.float64("nan")}], "f": math.nan, "f_null_reason": "the writer's own"}
     got = strict_loads(strict_json(obj))
     assert got["a"] is None and got["a_null_reason"].startswith("NaN")
     assert got["b"] == [1.0, None, None] and got["b_null_reason"] == "1 of 3 null (inf: unbounded)"
@@ -45,7 +45,7 @@ def test_every_results_writer_writes_strict_json(tmp_path):
         "episodes": [episode],
         "provenance": {"policy": "p.onnx", "seed": 0, "terrain": {"name": "flat", "difficulty": 0.5},
                        "noise": {"alpha_proprio": 0.0, "alpha_percept": 0.0, "case": None}, "commands": "random"},
-    }  # fmt: skip
+    }
     write_results(tmp_path / "r.json", result)
     got = strict_loads((tmp_path / "r.json").read_text())
     assert got["summary"]["action_smoothness"]["mean"] is None

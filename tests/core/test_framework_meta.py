@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 import onnx
-from helpers import assert_refused, contract_for_tests, invoke
-from onnx_models import linear_policy
+from support.helpers import assert_refused, contract_for_tests, invoke
+from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.contract import read_toml
@@ -107,7 +107,7 @@ def test_mjlab_term_without_an_equivalent_is_named(tmp_path):
 def test_real_holosoma_policy_from_its_metadata_and_the_example(teacher_onnx, tmp_path):
     """../shared's teacher: its own metadata (joint order, kp, kd) plus
     examples/contracts/holosoma_g1_29dof_rest.toml give the same episodes as its complete contract."""
-    from conftest import ROOT, TEACHER_TOML
+    from support import ROOT, TEACHER_TOML
 
     from cmr_deploy.core.contract import load_toml
 

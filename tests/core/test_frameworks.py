@@ -9,9 +9,9 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import ROOT, SHARED, need
-from helpers import assert_refused, deploy_yaml, invoke, write_yaml
-from onnx_models import linear_policy
+from support import ROOT, SHARED, need
+from support.helpers import assert_refused, deploy_yaml, invoke, write_yaml
+from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.contract import main as contract_cli
 from cmr_deploy.cli.sim2sim import main as sim2sim
@@ -83,11 +83,11 @@ def test_unitree_rl_gym_round_trip(tmp_path, real):
         "kps": known.kp, "kds": known.kd, "default_angles": known.default_pos, "ang_vel_scale": 0.25,
         "dof_pos_scale": 1.0, "dof_vel_scale": 0.05, "action_scale": 0.25, "cmd_scale": [2.0, 2.0, 0.25],
         "num_actions": 12, "num_obs": 47,
-    }  # fmt: skip
+    }
     if real:
         cfg.update(control_dt=0.02, msg_type="hg", imu_type="pelvis", leg_joint2motor_idx=list(range(12)),
                    arm_waist_joint2motor_idx=list(range(12, 29)), arm_waist_kps=[200.0] * 17,
-                   arm_waist_kds=[5.0] * 17, arm_waist_target=[0.0] * 17, max_cmd=[0.8, 0.5, 1.57])  # fmt: skip
+                   arm_waist_kds=[5.0] * 17, arm_waist_target=[0.0] * 17, max_cmd=[0.8, 0.5, 1.57])
     else:
         cfg.update(simulation_dt=0.002, control_decimation=10, simulation_duration=60.0, cmd_init=[0.5, 0, 0])
     built = load_contract_file(write_yaml(tmp_path / "g1.yaml", cfg))
@@ -133,7 +133,7 @@ def test_sim2sim_takes_a_deploy_yaml_and_its_command_ranges(tmp_path):
     cfg = json.loads(out.read_text())["provenance"]["config"]
     assert cfg["commands"] == {"vx": [-0.5, 1.0], "vy": [-0.3, 0.3], "yaw": [-0.2, 0.2]}  # the contract's ranges
     r = invoke(sim2sim, ["--policy", pol, "--contract", src, "--episodes", 1, "--duration", 0.2, "--metrics-out", out,
-                         "--vx", 0, 0.5])  # fmt: skip
+                         "--vx", 0, 0.5])
     assert r.exit_code == 0, r.output
     assert json.loads(out.read_text())["provenance"]["config"]["commands"]["vx"] == [0.0, 0.5]
 
@@ -153,7 +153,7 @@ BAD = {
     "unknown term": (
         lambda c: c["observations"].update(height_scan={"params": {}, "scale": [1.0]}),
         "unknown observation term 'height_scan'",
-    ),  # fmt: skip
+    ),
     "unknown term key": (lambda c: c["observations"]["last_action"].update(noise=None), "unknown key 'noise'"),
     "short stiffness": (lambda c: c.update(stiffness=c["stiffness"][:28]), "stiffness", "29"),
     "not a permutation": (lambda c: c["joint_ids_map"].__setitem__(1, 0), "not a permutation", "motor 0 twice"),

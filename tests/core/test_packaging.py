@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import tomllib
 
-from conftest import ROOT
+from support import ROOT
 
 
 def test_every_subpackage_ships_in_the_wheel():

@@ -20,7 +20,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, SHARED
+from support import ROOT, SHARED
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 NOTES = [ROOT / "CONTRIBUTING.md", ROOT / "checkpoints" / "README.md"]  # read for paths and links, no commands
@@ -110,7 +110,7 @@ def test_every_file_a_doc_command_reads_exists_or_an_earlier_command_wrote_it():
             for c in commands(lines):
                 missing += [f"{name}: `{c}` reads {f}" for f in inputs(c)
                             if not any(f == w or f.startswith(w.rstrip("/") + "/") for w in written)
-                            and not (ROOT / f).exists() and not f.startswith("../")]  # fmt: skip
+                            and not (ROOT / f).exists() and not f.startswith("../")]
                 written.update(outputs(c))
     assert not missing, missing
 
@@ -127,7 +127,7 @@ def test_doc_blocks_run_in_order(tmp_path, doc):
         cmds = commands(lines)
         script = f"set -euo pipefail\n{stop_jobs}\n" + "\n".join(cmds) + "\n"
         r = subprocess.run(["bash", "-c", script], cwd=sandbox, env=env, capture_output=True, text=True,
-                           timeout=900, stdin=subprocess.DEVNULL)  # fmt: skip
+                           timeout=900, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, f"{name} failed ({r.returncode}):\n{script}\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
         for c in cmds:
             for out in outputs(c):
@@ -152,7 +152,7 @@ def test_every_repository_path_the_docs_name_exists():
     texts = [*DOCS, *NOTES, *(ROOT / "cmr_deploy").rglob("*.py")]
     texts += list((ROOT / "experiments").rglob("*.md"))
     missing = sorted({f"{t.relative_to(ROOT)}: {m}" for t in texts for m in pattern.findall(t.read_text())
-                      if not (ROOT / m).exists()})  # fmt: skip
+                      if not (ROOT / m).exists()})
     assert not missing, missing
 
 

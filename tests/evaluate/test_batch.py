@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, TEACHER_ONNX, TEACHER_TOML, need
+from support import ROOT, TEACHER_ONNX, TEACHER_TOML, need
 
 from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy
@@ -36,8 +36,8 @@ def test_batched_episodes_equal_single_episodes(terrain, mode, case):
 def test_falls_end_only_their_own_episode(tmp_path):
     """A random linear policy falls at a different time in each episode; batched, each instance ends
     its own episode and takes the next, with the single episodes' results."""
-    from helpers import contract_for_tests
-    from onnx_models import linear_policy
+    from support.helpers import contract_for_tests
+    from support.onnx_models import linear_policy
 
     c = contract_for_tests()
     w = np.random.default_rng(0).normal(0.0, 0.05, (c.obs_dim, len(c.action_joints)))
@@ -64,8 +64,8 @@ def test_campaign_batches_give_the_single_jobs_rows():
 def test_a_fixed_batch_of_one_is_made_dynamic_only_where_rows_are_unchanged(tmp_path):
     """A model declaring batch 1 (a batch-1 export) batches: its rows equal the row-by-row runs; one
     whose graph pins the batch (a Reshape to (1, A)) stays unbatched with a one-line error at batch 2."""
-    from helpers import contract_for_tests
-    from onnx_models import linear_policy
+    from support.helpers import contract_for_tests
+    from support.onnx_models import linear_policy
 
     from cmr_deploy.core.errors import CmrError
 
@@ -141,7 +141,7 @@ def test_non_finite_actions_end_only_their_own_episode(tmp_path):
     """Episodes whose policy output turns NaN (each at its own step, when its command turns
     backward) end there with the reason and time; batched, the others run on, with the single
     episodes' results."""
-    from helpers import contract_for_tests
+    from support.helpers import contract_for_tests
 
     pol = OnnxPolicy(nan_when_backward(tmp_path / "nan.onnx", contract_for_tests()))
     cfg = RunConfig(episodes=6, duration=3.0, resample=1.0, seed=4)

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT, TEACHER_ONNX, need
-from helpers import assert_refused, invoke, keys, screenshot, window, xvfb
+from support import ROOT, TEACHER_ONNX, need
+from support.helpers import assert_refused, invoke, keys, screenshot, window, xvfb
 
 from cmr_deploy.core.robot_file import TEACHER_CONTRACT
 from cmr_deploy.evaluate import drive
@@ -40,7 +40,7 @@ def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(displ
     out, again = tmp_path / "driven.json", tmp_path / "replayed.json"
     run = subprocess.Popen([*SIM2SIM, *TEACHER, "--viewer", "--episodes", "1", "--duration", "12",
                             "--metrics-out", out], env={**os.environ, "DISPLAY": display},
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         win = window(display)
         time.sleep(1.0)
@@ -77,7 +77,7 @@ def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(displ
     # the window showed the robot: shades of its lit capsules, not a flat background (6 colours without it)
     assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 50 and shot.std() > 10
     r = subprocess.run([*SIM2SIM, *TEACHER, "--replay", out, "--duration", "12", "--metrics-out", again],
-                       capture_output=True, text=True, timeout=300)  # fmt: skip
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(again.read_text())["episodes"] == res["episodes"]  # bit for bit
 
@@ -94,7 +94,7 @@ def _replayed_path(events: list[dict]) -> tuple[np.ndarray, float]:
     env = make_env(pol.contract, cfg, n=1)
     xy: list[np.ndarray] = []
     r = run_episode(env, pol, cfg, 0, on_step=lambda e, *_: xy.append(e.base_qpos[0, :2].copy()),
-                    live=drive.Replay(events, None))  # fmt: skip
+                    live=drive.Replay(events, None))
     return np.array(xy), r.metrics["distance"]
 
 
@@ -151,5 +151,5 @@ def test_bad_replays_and_mixed_options_are_refused(tmp_path):
     ok = tmp_path / "ok.json"
     ok.write_text(json.dumps({"driven": [{"index": 0, "steps": 10, "ended_by": "reset", "events": []}]}))
     assert_refused(invoke(sim2sim, ["--policy", CMR, "--replay", ok, "--terrain", "flat", "--terrain", "uneven"]),
-                   "one policy on one terrain")  # fmt: skip
+                   "one policy on one terrain")
     assert_refused(invoke(sim2sim, ["--policy", CMR, "--replay", ok, "--commands", "stand"]), "a person's")

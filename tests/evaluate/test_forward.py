@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from helpers import contract_for_tests
-from onnx_models import linear_policy
+from support.helpers import contract_for_tests
+from support.onnx_models import linear_policy
 
 from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.evaluate.metrics import EpisodeRecord, episode_metrics
@@ -110,7 +110,7 @@ def test_workers_do_not_change_a_difficulty_sweep(tmp_path):
     jobs = make_jobs(
         [pol], None, None, ["stairs_up", "balance_beam"], [NoiseConfig.from_case("IV")], [0], 2, 0.3, 4.0,
         [0.0, 1.0], mode="forward",
-    )  # fmt: skip
+    )
     one, two = run_campaign(jobs, workers=1), run_campaign(jobs, workers=2)
     assert [r["episodes"] for r in one["runs"]] == [r["episodes"] for r in two["runs"]]
     assert [(r["terrain"], r["difficulty"]) for r in one["runs"]] == [

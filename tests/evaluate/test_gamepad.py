@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from support import ROOT
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate import gamepad
@@ -39,7 +39,7 @@ def test_sticks_and_buttons_as_the_remote(device):
     pad, write, w = device
     assert not pad.poll() and pad.sticks() == {"lx": 0.0, "ly": 0.0, "rx": 0.0, "ry": 0.0}
     write((gamepad.AXIS | gamepad.INIT, 0, 0), (gamepad.AXIS, 1, -16384), (gamepad.AXIS, 3, 32767),
-          (gamepad.AXIS, 0, 1000), (gamepad.BUTTON, 7, 1), (gamepad.BUTTON, 0, 1))  # fmt: skip
+          (gamepad.AXIS, 0, 1000), (gamepad.BUTTON, 7, 1), (gamepad.BUTTON, 0, 1))
     assert pad.poll()
     s = pad.sticks()
     assert s["ly"] == pytest.approx(0.5, abs=1e-4) and s["rx"] == pytest.approx(1.0) and s["lx"] == 0.0  # deadzone

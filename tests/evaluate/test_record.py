@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
-from helpers import perceptive_contract  # noqa: E402
-from onnx_models import linear_policy  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402
+from support.helpers import perceptive_contract  # noqa: E402
+from support.onnx_models import linear_policy  # noqa: E402
 
 from cmr_deploy.evaluate.episodes import RunConfig, evaluate, run_episode  # noqa: E402
 from cmr_deploy.evaluate.record import RerunRecorder  # noqa: E402

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import need
-from helpers import perceptive_contract
-from onnx_models import linear_policy
+from support import need
+from support.helpers import perceptive_contract
+from support.onnx_models import linear_policy
 from test_record import read
 
 from cmr_deploy.evaluate.web import free_port
@@ -146,7 +146,7 @@ def test_campaign_recording_has_every_episode(latent_policy, tmp_path):
     r = sim2sim(
         "--policy", latent_policy, "--policy", other, "--terrain", "flat", "--terrain", "balance_beam",
         "--episodes", 1, "--duration", 0.3, "--workers", 2, "--rrd", rrd,
-    )  # fmt: skip
+    )
     assert r.returncode == 0, r.stderr
     assert not list(tmp_path.glob(".camp.rrd*")), "parts and temporary files are gone"
     rows, static, _ = read(rrd)
@@ -211,7 +211,7 @@ def test_3d_view_holds_no_2d_entities_and_follows_the_pelvis():
     three_d = [v for v in views(lay) if isinstance(v, rrb.Spatial3DView)]
     assert len(three_d) == 1
     assert all(c.startswith(("world/flat_d0p5_s0/", "episodes/003/bodies/", "episodes/003/height_map/"))
-               for c in three_d[0].contents)  # fmt: skip
+               for c in three_d[0].contents)
     assert f"/episodes/003/bodies/pelvis/{TRACK}" in str(three_d[0].properties)
     names = [v.name for v in views(lay) if isinstance(v, rrb.TimeSeriesView)]
     assert {"tracking error", "joint power (W)", "action rate"} <= set(names)  # one unit per plot

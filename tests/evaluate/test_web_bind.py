@@ -9,8 +9,8 @@ import sys
 import time
 
 import pytest
-from helpers import contract_for_tests
-from onnx_models import linear_policy
+from support.helpers import contract_for_tests
+from support.onnx_models import linear_policy
 
 
 def listening(port: int) -> set[str]:
@@ -35,7 +35,7 @@ def test_web_viewer_listens_on_loopback_unless_asked(tmp_path, bind_all):
     pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
     port = free_port()
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.sim2sim import main; main()", "--policy", str(pol),
-           "--episodes", "1", "--duration", "0.2", "--web", str(port)]  # fmt: skip
+           "--episodes", "1", "--duration", "0.2", "--web", str(port)]
     cmd += ["--bind-all"] if bind_all else []
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

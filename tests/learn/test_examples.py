@@ -5,7 +5,7 @@ and cmr-sim2sim on the project's model."""
 from __future__ import annotations
 
 import pytest
-from conftest import ROOT
+from support import ROOT
 from test_foreign import EmpiricalNormalization, IsaacLabExporter, PolicyExporterLSTM, export_ok, mlp
 
 from cmr_deploy.core import contract as C

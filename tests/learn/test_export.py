@@ -12,7 +12,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("onnxscript")
 
-from conftest import TEACHER_TOML  # noqa: E402
+from support import TEACHER_TOML  # noqa: E402
 
 from cmr_deploy.core import contract as C  # noqa: E402
 from cmr_deploy.learn.nn import checkpoint  # noqa: E402
@@ -227,8 +227,8 @@ def test_the_deploy_yaml_that_made_an_export_runs_it(tmp_path):
     """Issue #61: an rsl_rl checkpoint exported with unitree_rl_lab's deploy.yaml (`cmr-export url_g1_policy.pt
     --contract deploy.yaml -o url.onnx`) runs in cmr-sim2sim with that same deploy.yaml: the config names no
     tensor, so the export's own names (obs, action) replace Isaac Lab's (obs, actions)."""
-    from conftest import ROOT
-    from helpers import deploy_yaml, invoke, write_yaml
+    from support import ROOT
+    from support.helpers import deploy_yaml, invoke, write_yaml
 
     from cmr_deploy.cli.sim2sim import main as sim2sim
     from cmr_deploy.core.frameworks.source import load_contract_file, read_contract_file
@@ -242,7 +242,7 @@ def test_the_deploy_yaml_that_made_an_export_runs_it(tmp_path):
     export_checkpoint(ckpt, tmp_path / "url.onnx", load_contract_file(src), rollout_steps=5)  # cmr-export's call
     out = tmp_path / "m.json"
     r = invoke(sim2sim, ["--policy", tmp_path / "url.onnx", "--contract", src, "--episodes", 1, "--duration", 0.2,
-                         "--metrics-out", out])  # fmt: skip
+                         "--metrics-out", out])
     assert r.exit_code == 0, r.output
     assert out.is_file()
     pol = OnnxPolicy(tmp_path / "url.onnx", read_contract_file(src))

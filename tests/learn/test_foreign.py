@@ -10,7 +10,7 @@ import copy
 import numpy as np
 import onnx
 import pytest
-from helpers import assert_refused, contract_for_tests, invoke, write_contract
+from support.helpers import assert_refused, contract_for_tests, invoke, write_contract
 
 torch = pytest.importorskip("torch")
 from torch import nn  # noqa: E402
@@ -178,7 +178,7 @@ def test_torchscript_of_an_unknown_structure_is_one_line(contract_toml, tmp_path
     src = tmp_path / "weird.pt"
     torch.jit.script(Conv()).save(str(src))
     assert_refused(invoke(export, [src, "--contract", toml, "-o", tmp_path / "w.onnx"]),
-                   "TorchScript structure not understood", "encoder (Conv1d)")  # fmt: skip
+                   "TorchScript structure not understood", "encoder (Conv1d)")
     seq = tmp_path / "seq.pt"
     torch.jit.script(nn.Sequential(nn.Linear(c.obs_dim, 8), nn.Softplus(), nn.Linear(8, 29))).save(str(seq))
     assert_refused(invoke(export, [seq, "--contract", toml]), "layer '1' is a Softplus")

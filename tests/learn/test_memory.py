@@ -83,7 +83,7 @@ def test_windows_are_two_consecutive_chunks_of_one_environment():
         val = c * 100 + np.arange(T)[:, None] * 10 + np.arange(E)[None, :]  # chunk, step, environment
         buf.add({"s_a": np.repeat(val[..., None], D, -1), "s_b": np.zeros((T, E, D)), "a_t": val[..., None],
                  "v": np.zeros((T, E, 3)), "done": np.zeros((T, E), bool),
-                 "h0": np.repeat((c * 100 + np.arange(E))[:, None, None], H, -1)})  # fmt: skip
+                 "h0": np.repeat((c * 100 + np.arange(E))[:, None, None], H, -1)})
     win = Windows([64], T, D, A, H)
     b = {k: v.numpy() for k, v in win.fill([buf], np.random.default_rng(0)).items()}
     first, env = b["a"][0, :, 0] // 100, b["a"][0, :, 0] % 10
@@ -102,7 +102,7 @@ def test_the_learner_unrolls_what_the_rollout_did(lstm_teacher):  # noqa: F811
 
     cfg = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=20,
                               episode_s=0.5, envs=2, learner_envs=2, workers=0, terrains=["flat"],
-                              memory=8)  # fmt: skip
+                              memory=8)
     collector = Collector(cfg, [(0, 2)])
     torch.manual_seed(0)
     one, two, three = (collector.rollout(beta=0.0) for _ in range(3))

@@ -41,8 +41,8 @@ def test_zero_branch_keeps_the_teachers_actions_and_can_learn(teacher_onnx):
 
 
 def test_not_a_gemm_mlp(tmp_path):
-    from helpers import contract_for_tests
-    from onnx_models import linear_policy
+    from support.helpers import contract_for_tests
+    from support.onnx_models import linear_policy
 
     p = linear_policy(tmp_path / "matmul.onnx", contract_for_tests())  # MatMul, not Gemm
     with pytest.raises(CmrError, match="node MatMul .* is not part of a Gemm MLP"):

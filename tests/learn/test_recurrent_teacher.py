@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from support import ROOT
 
 torch = pytest.importorskip("torch")
 
@@ -50,7 +50,7 @@ def test_teacher_driven_rollout_is_the_teacher_alone(lstm_teacher):
     """At beta 1 the collector's actions are, per environment, those of the teacher run by itself (one
     OnnxPolicy per environment, batch 1, reset when its episode restarts) on the same states."""
     cfg = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=60,
-                              episode_s=0.5, envs=2, learner_envs=2, workers=0, terrains=["flat"])  # fmt: skip
+                              episode_s=0.5, envs=2, learner_envs=2, workers=0, terrains=["flat"])
     collector = Collector(cfg, [(0, 2)])
     chunk = collector.rollout(beta=1.0)
     assert chunk["done"].sum() >= 4  # episodes ended (25 steps each, or falls) and restarted
@@ -82,7 +82,7 @@ def test_dart_noise_is_added_to_the_executed_action_only(lstm_teacher):
     (read back from the next observation's last_action), the labels stay the teacher's at the states
     visited, and at sigma 0 the rollout is unchanged."""
     base = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=40,
-                               episode_s=2.0, envs=2, learner_envs=2, workers=0, terrains=["flat"])  # fmt: skip
+                               episode_s=2.0, envs=2, learner_envs=2, workers=0, terrains=["flat"])
     plain = Collector(base, [(0, 2)]).rollout(beta=1.0)
     np.testing.assert_array_equal(Collector(base, [(0, 2)]).rollout(beta=1.0)["s_a"], plain["s_a"])
     sigma = 0.2
@@ -101,7 +101,7 @@ def test_takeover_executes_the_teachers_action_where_the_student_parts_from_it(l
     observation's last_action); above every error the student keeps acting."""
     cfg = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=30, episode_s=2.0,
                               envs=2, learner_envs=2, workers=0, terrains=["flat"], takeover=threshold,
-                              takeover_steps=5)  # fmt: skip
+                              takeover_steps=5)
     chunk = Collector(cfg, [(0, 2)]).rollout(beta=0.0)
     gap = np.abs(executed_minus_label(chunk, cfg)).max()
     assert bool(gap < 1e-5) == teacher_acts

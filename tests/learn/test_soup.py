@@ -6,8 +6,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from conftest import TEACHER_TOML  # noqa: E402
-from helpers import assert_refused, invoke  # noqa: E402
+from support import TEACHER_TOML  # noqa: E402
+from support.helpers import assert_refused, invoke  # noqa: E402
 
 from cmr_deploy.cli.soup import main as soup_cli  # noqa: E402
 from cmr_deploy.core import contract as C  # noqa: E402
@@ -142,7 +142,7 @@ def test_refusals_write_nothing(two, tmp_path, contract):
         assert_refused(invoke(soup_cli, [*args, "-o", out]), needle)
         assert not out.exists()
     for weights, needle in ((["1"], "1 weights for 2 checkpoints"), (["1", "0"], "expected finite numbers > 0"),
-                            (["1", "nan"], "expected finite numbers > 0"), (["-1", "2"], "> 0")):  # fmt: skip
+                            (["1", "nan"], "expected finite numbers > 0"), (["-1", "2"], "> 0")):
         assert_refused(invoke(soup_cli, [a, b, "-o", out, *[x for w in weights for x in ("--weight", w)]]), needle)
         assert not out.exists()
     assert_refused(invoke(soup_cli, [a, b, "-o", tmp_path / "soup.onnx"]), "expected a .pt")

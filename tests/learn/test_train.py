@@ -10,9 +10,9 @@ import subprocess
 import sys
 
 import pytest
-from conftest import need
 from hypothesis import given
 from hypothesis import strategies as st
+from support import need
 
 from cmr_deploy.learn.student_contract import cmr_observation
 
@@ -151,7 +151,7 @@ def test_proprioceptive_training_noise_is_drawn_per_episode():
     imu = _Group(
         TrainConfig(episode_s=1.0, train_alpha_proprio_max=2.0, train_noise_terms=("base_ang_vel",)),
         student, teacher, 0, 2, "flat",
-    )  # fmt: skip
+    )
     assert imu.env.noise.cfg.proprio_terms == ("base_ang_vel",)
 
 
@@ -208,7 +208,7 @@ def test_layouts_keep_the_groups_and_the_terrain_shares():
     assert group_terrains(two) == ["flat", "uneven"] * 2  # each worker one flat and one uneven group
     assert groups(TrainConfig(workers=0, learner_envs=64))[1] == [64]
     for cfg in [TrainConfig(), two, TrainConfig(learner_envs=16), TrainConfig(group=8, learner_envs=24),
-                TrainConfig(envs=96, workers=2, terrains=["flat", "uneven", "stairs_up"])]:  # fmt: skip
+                TrainConfig(envs=96, workers=2, terrains=["flat", "uneven", "stairs_up"])]:
         workers, mine = layout(cfg)
         envs = Counter()
         for (_, n), name in zip([g for p in [mine, *workers] for g in p], group_terrains(cfg)):
@@ -273,9 +273,9 @@ def test_keep_up_adds_an_update_only_while_it_ends_before_the_workers(elapsed, u
 
 
 @pytest.mark.parametrize("keep_up, fits, want", [(False, False, [3, 3, 3, 3]), (True, False, [3, 1, 1, 3]),
-                                                 (True, True, [3, 3, 3, 3])])  # fmt: skip
+                                                 (True, True, [3, 3, 3, 3])])
 def test_keep_up_stops_the_updates_when_the_workers_would_wait(keep_up, fits, want, tmp_path, teacher_onnx,
-                                                                monkeypatch):  # fmt: skip
+                                                                monkeypatch):
     """With keep_up, after the first iteration (nothing timed yet) the learner does one update and then
     only those another_update allows, except in the last (no rollout in flight to wait for); without it
     always --updates; the count is logged."""
@@ -413,7 +413,7 @@ def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
 
     out = tmp_path / "perceptive.pt"
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.train import main; main()", "--algo", "ppo", "--smoke",
-           "--out", str(out), "--teacher", str(teacher_onnx)]  # fmt: skip
+           "--out", str(out), "--teacher", str(teacher_onnx)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "[ppo] it 2/2" in r.stderr and " value " in r.stderr and "reward" in r.stderr

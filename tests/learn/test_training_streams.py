@@ -23,7 +23,7 @@ def test_renewed_terrain_restarts_the_group_on_a_new_patch(lstm_teacher):  # noq
 
     cfg = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=4,
                               episode_s=5.0, envs=4, learner_envs=4, workers=0, group=2, memory=4,
-                              terrains=["uneven"], min_difficulty=0.4, max_difficulty=0.9, renew_terrain=2)  # fmt: skip
+                              terrains=["uneven"], min_difficulty=0.4, max_difficulty=0.9, renew_terrain=2)
     collector = Collector(cfg, [(0, 2), (1, 2)])
     before = [(g.difficulty, g.env) for g in collector.groups]
     first = collector.rollout(beta=0.0)  # rollout 1: group 1 renews ((1 + 1 * 2 // 2) % 2 == 0)
@@ -42,7 +42,7 @@ def test_training_pushes_reach_the_environments(lstm_teacher):  # noqa: F811
     from cmr_deploy.learn.distill_rollout import Collector
 
     base = dataclasses.replace(TrainConfig(), teacher=str(lstm_teacher), teacher_contract="", steps=10,
-                               episode_s=5.0, envs=2, learner_envs=2, workers=0, terrains=["flat"])  # fmt: skip
+                               episode_s=5.0, envs=2, learner_envs=2, workers=0, terrains=["flat"])
     pushed = dataclasses.replace(base, perturb={"push_mps": 1.0, "push_interval_s": 0.04})
     a, b = Collector(base, [(0, 2)]), Collector(pushed, [(0, 2)])
     assert b.groups[0].env.perturb.push_mps == 1.0 and a.groups[0].env.perturb.neutral

@@ -61,7 +61,7 @@ def test_bad_groups_and_pose(schedule):
     _, lim, effort = schedule
     with pytest.raises(CmrError, match="unknown group 'legs'"):
         excite.build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), effort, lim.q_lo, lim.q_hi,
-                     ("legs",))  # fmt: skip
+                     ("legs",))
     bad = np.array(stand_pose())
     bad[3] = 5.0  # the knee far outside its range
     with pytest.raises(CmrError, match="left_knee_joint is outside its safe range"):
@@ -69,7 +69,7 @@ def test_bad_groups_and_pose(schedule):
 
 
 def test_deploy_refuses_a_muddled_excitation(tmp_path):
-    from helpers import assert_refused, invoke
+    from support.helpers import assert_refused, invoke
 
     from cmr_deploy.cli.deploy import main as deploy
 

@@ -18,10 +18,10 @@ tick = st.fixed_dictionaries({
     "pressed": st.frozensets(st.sampled_from(BUTTONS), max_size=2),
     "refusal": st.sampled_from(REFUSALS),
     "done": st.sampled_from([None] * 20 + ["--duration 1 s of policy done"]),
-})  # fmt: skip
+})
 timings = st.builds(Timing, arm=st.booleans(), damping_s=st.sampled_from([0.0, 0.5, 1.0]),
                     ramp_s=st.sampled_from([0.1, 2.0]), hold_s=st.sampled_from([0.0, 1.0]),
-                    active=st.sampled_from([Mode.POLICY, Mode.EXCITE]))  # fmt: skip
+                    active=st.sampled_from([Mode.POLICY, Mode.EXCITE]))
 
 
 def run(timing: Timing, ticks: list[dict]):
@@ -30,7 +30,7 @@ def run(timing: Timing, ticks: list[dict]):
     for i, k in enumerate(ticks):
         now += k["dt"]
         x = Inputs(now, have_state=i > 0, fault=k["fault"], stop=k["stop"], pressed=k["pressed"],
-                   refusal=k["refusal"], done=k["done"])  # fmt: skip
+                   refusal=k["refusal"], done=k["done"])
         s = step(m, x, timing)
         out.append((x, m, s))
         if s.exit:
@@ -96,7 +96,7 @@ def test_the_unattended_sequence_in_milliseconds():
     assert seen == [(0.0, "damping", "first LowState received"), (1.0, "ramp", "--arm: damping done"),
                     (3.0, "hold", "--arm: at the default pose"), (4.0, "policy", "--arm: hold done"),
                     (7.0, "damping", "--duration 3 s of policy done"),
-                    (8.0, "exit", "--duration 3 s of policy done")]  # fmt: skip
+                    (8.0, "exit", "--duration 3 s of policy done")]
     assert m.completed
 
 
@@ -125,7 +125,7 @@ def test_the_remote_moves_it_and_select_is_the_way_out():
     s = step(m, Inputs(5.0, pressed=frozenset({"start"}), refusal="not upright: tilt 1.2 rad"), t)
     assert s.machine.mode == Mode.DAMPING and s.notice == "start ignored: not upright: tilt 1.2 rad"
     assert step(s.machine, Inputs(5.1, pressed=frozenset({"start"}), refusal="not upright: tilt 1.2 rad"),
-                t).notice is None  # printed once  # fmt: skip
+                t).notice is None  # printed once
     m = step(m, Inputs(5.0, pressed=frozenset({"start"})), t).machine
     assert m.mode == Mode.RAMP
     m = step(m, Inputs(5.6), t).machine

@@ -1,28 +1,15 @@
-"""The robot's own health report and its posture, judged on the wire by the test's own listeners: a hot
-motor, a motor's error bits, a spinning pelvis and a robot lying on its side (the emulator's health
-faults) are never made stiff, and in a stiff state each ends in damping within 100 ms of the first
-LowState that reports it. `health`'s thresholds on hand-made records beside them."""
+"""`health`'s thresholds (the robot's own report, arming) on hand-made records; the same faults on the wire:
+tests/real/rehearsals/test_health_alarms.py."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
-from conftest import ROOT
-from dds_helpers import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
 from cmr_deploy.real.runtime import health
 
-CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 KNEE = G1_MOTORS.index("left_knee_joint")
-# fault -> (what cmr-deploy says, the LowState that carries it)
-FAULTS = {  # the LowState as the vendor's type decodes it (the listener's frames)
-    "hot": ("health: motor left_knee_joint at 130 C", lambda m: max(m.motor_state[KNEE].temperature) >= 90),
-    "motor_error": ("winding overheating", lambda m: m.motor_state[KNEE].motorstate != 0),
-    "spin": ("health: pelvis turning", lambda m: abs(m.imu_state.gyroscope[2]) > 10),
-    "tilt": ("", lambda m: m.imu_state.quaternion[0] < 0.8),  # rolled 1.5 rad: w = cos(0.75) = 0.73
-}
 
 
 def _record(**motor) -> np.ndarray:
@@ -50,46 +37,3 @@ def test_thresholds_on_records():
     assert health.arm_refusal(_record(), tilt=0.1) is None
     assert "not upright: tilt 0.50 rad" in health.arm_refusal(_record(), tilt=0.5)
     assert "moving: joint left_knee_joint at 1.50 rad/s" in health.arm_refusal(_record(dq=1.5), tilt=0.0)
-
-
-def _run(fault: str, at: float, *args, band_s: float = 3.5):
-    """The emulator with `fault` from `at` s after its start, cmr-deploy --arm against it, and the test's
-    listeners on both topics: (cmr-deploy's result, LowState frames, LowCmd frames)."""
-    d = domain()
-    states, cmds = WireListener(d, wire.STATE_TOPIC), WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, "--fault", f"{fault}@{at}", "--gantry", band_s, duration=30)
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--height-map", "flat", *args, timeout=90)
-    finally:
-        stop(p)
-        states.stop()
-        cmds.stop()
-    return r, states.frames(), cmds.frames()
-
-
-@pytest.mark.parametrize("fault", ["hot", "tilt", pytest.param("motor_error", marks=pytest.mark.slow),
-                                   pytest.param("spin", marks=pytest.mark.slow)])  # fmt: skip
-def test_a_robot_that_reports_a_fault_or_lies_down_is_never_made_stiff(fault):
-    r, _, cmds = _run(fault, 0, "--duration", 2)
-    says = FAULTS[fault][0] or "refusing to arm: not upright: tilt 1."
-    assert r.returncode == 3 and says in r.stderr, r.stderr
-    assert cmds and not any(is_stiff(m) for _, m in cmds), "a stiff frame left for a robot that may not be armed"
-    assert all(is_damping(m) for _, m in cmds)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("fault", list(FAULTS))
-def test_an_alarm_in_a_stiff_state_damps_within_100_ms(fault):
-    """The fault starts 9 s after the emulator (health faults count from its start), while cmr-deploy holds
-    the robot on its gantry (a 4 s ramp and a 4 s hold, the gantry kept: the fall check and the health
-    report run in every stiff state, not only the policy's): the first LowCmd without stiffness leaves
-    within 100 ms of the first LowState that carries the fault, and none stiff after."""
-    r, states, cmds = _run(fault, 9.0, "--duration", 5, "--ramp", 4, "--hold", 4, band_s=30)
-    says = FAULTS[fault][0] or "fall: tilt 1."
-    assert r.returncode == 3 and says in r.stderr, r.stderr
-    t_fault = next(t for t, s in states if FAULTS[fault][1](s))
-    before = [m for t, m in cmds if t < t_fault]
-    assert before and is_stiff(before[-1]), "the fault did not land in a stiff state"
-    t_damp = next(t for t, m in cmds if t >= t_fault and not is_stiff(m))
-    assert (t_damp - t_fault) / 1e6 <= 100, (t_damp - t_fault) / 1e6
-    assert not any(is_stiff(m) for t, m in cmds if t > t_damp)

@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from helpers import assert_refused, invoke
+from support.helpers import assert_refused, invoke
 
 from cmr_deploy.cli.identify import main as identify_cli
 from cmr_deploy.core.g1 import G1_MOTORS
@@ -111,7 +111,7 @@ def bad_input(tmp_path, d):
         ([_tiny_log(tmp_path / "mm.mcap", mode_machine=7)], ("mode_machine 7",)),
         ([_tiny_log(tmp_path / "h1.mcap", motors=20)], ("enable 20 motors", "another motor count")),
         ([_tiny_log(tmp_path / "walk.mcap", events=[{"kind": "state", "state": "policy"}])],
-         ("walk.mcap", "in the policy state")),  # fmt: skip
+         ("walk.mcap", "in the policy state")),
         ([_tiny_log(tmp_path / "idle.mcap")], ("no excitation in it",)),
         ([d / "run.mcap", "--robot", other], ("left_knee_joint",)),
         ([d / "run.mcap", "--envelope", text], ("results file",)),
@@ -144,7 +144,7 @@ def log_as_recording(tmp_path, d):
     seconds = 1.0 + 2.0 + 13.0  # the rehearsal's settle, the rest and one group
     n = int(seconds * log_view.RATE)
     for path in ("/robot/bodies/left_knee_link", "/joints/left_knee/measured", "/joints/left_knee/commanded",
-                 "/torque/left_knee", "/gains/kp"):  # fmt: skip
+                 "/torque/left_knee", "/gains/kp"):
         assert abs(rows[path] - n) <= 2, (path, rows.get(path))
     assert rows["/events"] >= 6  # the state changes and each segment's start
     assert any(p.startswith("/robot/bodies/left_knee_link/") for p in static)  # its geoms
@@ -154,13 +154,13 @@ def log_as_recording(tmp_path, d):
 def test_verdict_beside_the_margins_and_the_policy(tmp_path):
     """--envelope: each identified value placed on each shipped student's margin (results/envelope's sweep);
     --policy: the policy's metrics on the identified model beside the nominal one, paired episodes."""
-    from conftest import ROOT
+    from support import ROOT
 
     p = Perturbation(action_latency_ms=50.0, kp_scale=0.9)  # past the students' 40 ms latency margin
     excitation_log(tmp_path / "run.mcap", EmulatorConfig(hang_m=0.2, height_map=None, perturb=p), groups=("left_leg",))
     r = invoke(identify_cli, [tmp_path / "run.mcap", "-o", tmp_path / "out", "--no-report", "--envelope",
                               ROOT / "results" / "envelope" / "students_29.json", "--policy",
-                              ROOT / "export" / "cmr_g1_29dof.onnx", "--episodes", 2])  # fmt: skip
+                              ROOT / "export" / "cmr_g1_29dof.onnx", "--episodes", 2])
     assert r.exit_code == 0, r.output
     out = json.loads((tmp_path / "out" / "identified.json").read_text())
     rows = {(m["policy"], m["axis"]): m for m in out["margins"]}
@@ -170,7 +170,7 @@ def test_verdict_beside_the_margins_and_the_policy(tmp_path):
     assert "| cmr_g1_29dof |" in (tmp_path / "out" / "margins.md").read_text()
     pol = out["policy"]
     assert pol["episodes"] == 2 and set(pol["metrics"]) == {"fall_rate", "tracking_error_lin", "joint_power",
-                                                            "action_rate"}  # fmt: skip
+                                                            "action_rate"}
     assert "identified" in (tmp_path / "out" / "policy.md").read_text()
 
 

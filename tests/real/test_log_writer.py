@@ -81,7 +81,7 @@ def test_a_full_disk_cuts_the_log_not_the_run_and_what_was_written_reads(tmp_pat
     path = tmp_path / "run.mcap"
     here = os.path.dirname(__file__)
     r = subprocess.run([sys.executable, "-c", FULL_DISK, str(path), here], capture_output=True, text=True,
-                       timeout=120)  # fmt: skip
+                       timeout=120)
     assert r.returncode == 0, r.stderr  # the run's side went on to the end
     report = json.loads(r.stdout.strip().splitlines()[-1])
     assert not report["complete"] and "File too large" in report["error"], report

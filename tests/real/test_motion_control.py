@@ -1,8 +1,8 @@
-"""The robot's own motion control (issue #51): cmr-deploy asks the motion_switcher service before any frame,
-refuses in one line while a motion control is active unless told to release it, and releases it with
---release-motion-control; cmr-robot-sim plays the service (active at its start, holding the robot and
-overriding LowCmd until released). Judged on the wire by the test's own listener. The vendor's own client
-and server against these: tests/real/test_dds_versions.py."""
+"""The robot's own motion control (issue #51) in-process: cmr-deploy's client of the motion_switcher
+service reads its answers and refuses what it cannot read, releases when told; cmr-robot-sim's service
+answers as the vendor's does and holds the robot until released; the options' ranges. On the wire:
+tests/real/rehearsals/test_motion_control_driven.py; the vendor's own client and server:
+tests/real/rehearsals/test_dds_versions.py."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import WireListener, deploy, domain, emulator, stop
+from support import ROOT
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, stand_pose
@@ -21,7 +20,6 @@ from cmr_deploy.real.emulator.motion_service import MotionService
 from cmr_deploy.real.runtime import motion_control
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
-RUN = ("--policy", CMR, "--height-map", "flat", "--arm", "--duration", 0.5, "--ramp", 0.5, "--hold", 0.5)
 
 
 class FakeClient:
@@ -82,51 +80,8 @@ def test_an_active_motion_control_holds_the_robot_and_overrides_lowcmd():
     assert emu.accept(wire.sign(limp)) and emu.counts["cmd"] == 1
 
 
-def test_cmr_deploy_refuses_an_active_motion_control_and_sends_nothing(tmp_path):
-    d = domain()
-    cmds = WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, duration=30)
-    try:
-        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap", release=False)
-    finally:
-        err = stop(p)
-        cmds.stop()
-    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    line = r.stderr.strip().splitlines()[-1]
-    assert "motion control is active (motion_switcher mode 'ai')" in line and "--release-motion-control" in line
-    assert cmds.frames() == [] and "overridden 0" in err and "release_mode 0" in err, err[-600:]
-
-
-def test_cmr_deploy_releases_the_motion_control_before_its_first_frame(tmp_path):
-    d = domain()
-    cmds = WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, duration=40)
-    try:
-        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap")
-    finally:
-        err = stop(p)
-        cmds.stop()
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "releasing the robot's motion control (mode 'ai')" in r.stderr and "released" in r.stderr
-    # every frame came after the release: the emulator overrode none and applied them all
-    assert "overridden 0" in err and "release_mode 1" in err, err[-600:]
-    assert len(cmds.frames()) > 500
-
-
-@pytest.mark.slow  # 15-20 s of DDS: CI's slow part keeps the default suite short
-def test_a_released_robot_is_driven_without_the_flag(tmp_path):
-    d = domain()
-    p = emulator(d, "--motion-control", "released", duration=40)
-    try:
-        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap", release=False)
-    finally:
-        err = stop(p)
-    assert r.returncode == 0 and "robot's motion control: none active" in r.stderr, r.stderr[-2000:]
-    assert "release_mode 0" in err and "check_mode 1" in err, err[-600:]
-
-
 def test_the_new_options_refuse_bad_values(tmp_path):
-    from helpers import assert_refused, invoke
+    from support.helpers import assert_refused, invoke
 
     from cmr_deploy.cli.deploy import main as deploy_cli
     from cmr_deploy.cli.robot_sim import main as robot_sim

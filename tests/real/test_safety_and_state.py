@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ROOT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from support import ROOT
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS
@@ -25,7 +25,7 @@ wild = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 @settings(max_examples=200, deadline=None)
 @given(q=arrays(float, N, elements=wild), kp=arrays(float, N, elements=wild), kd=arrays(float, N, elements=wild),
-       last=arrays(float, N, elements=st.floats(-3, 3)))  # fmt: skip
+       last=arrays(float, N, elements=st.floats(-3, 3)))
 def test_every_frame_let_out_is_within_bounds(q, kp, kd, last):
     last = np.clip(last, LIM.q_lo, LIM.q_hi)
     frame = {"q": q, "dq": np.zeros(N), "kp": kp, "kd": kd, "tau": np.zeros(N)}

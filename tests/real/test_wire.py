@@ -22,14 +22,14 @@ u8 = st.integers(0, 255)
 @settings(max_examples=25, deadline=None)
 @given(tick=st.integers(0, 2**32 - 1), mm=u8, quat=st.lists(f32, min_size=4, max_size=4),
        q=st.lists(f32, min_size=35, max_size=35), remote=st.lists(u8, min_size=40, max_size=40),
-       temp=st.integers(-32768, 32767))  # fmt: skip
+       temp=st.integers(-32768, 32767))
 def test_lowstate_bytes_and_crc_are_the_vendors(tick, mm, quat, q, remote, temp):
     m = hg.unitree_hg_msg_dds__LowState_()
     m.tick, m.mode_machine, m.imu_state.quaternion, m.imu_state.temperature = tick, mm, quat, temp
     m.wireless_remote = remote
     rec = wire.new_state()
     rec["tick"], rec["mode_machine"], rec["imu_state"]["quaternion"], rec["imu_state"]["temperature"] = (
-        tick, mm, quat, temp)  # fmt: skip
+        tick, mm, quat, temp)
     rec["wireless_remote"] = remote
     for i, v in enumerate(q):
         m.motor_state[i].q, m.motor_state[i].mode = v, i
@@ -44,7 +44,7 @@ def test_lowstate_bytes_and_crc_are_the_vendors(tick, mm, quat, q, remote, temp)
 
 @settings(max_examples=25, deadline=None)
 @given(mm=u8, q=st.lists(f32, min_size=35, max_size=35), kp=st.lists(f32, min_size=35, max_size=35),
-       mode=st.lists(st.integers(0, 1), min_size=35, max_size=35))  # fmt: skip
+       mode=st.lists(st.integers(0, 1), min_size=35, max_size=35))
 def test_lowcmd_bytes_and_crc_are_the_vendors(mm, q, kp, mode):
     m = hg.unitree_hg_msg_dds__LowCmd_()
     m.mode_machine = mm
@@ -63,7 +63,7 @@ def test_lowcmd_bytes_and_crc_are_the_vendors(mm, q, kp, mode):
 
 def test_remote_layout():
     raw = wire.remote_bytes(buttons=(1 << wire.BUTTONS["A"]) | (1 << wire.BUTTONS["start"]), lx=0.25, rx=-0.5,
-                            ry=0.125, l2=1.0, ly=-0.75)  # fmt: skip
+                            ry=0.125, l2=1.0, ly=-0.75)
     b = bytes(raw)
     assert struct.unpack_from("<H", b, 2)[0] == (1 << 8) | (1 << 2)
     assert struct.unpack_from("<5f", b, 4) == (0.25, -0.5, 0.125, 1.0, -0.75)  # lx, rx, ry, L2, ly at 4..20

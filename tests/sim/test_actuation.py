@@ -7,7 +7,7 @@ import dataclasses
 
 import mujoco
 import numpy as np
-from conftest import TEACHER_TOML
+from support import TEACHER_TOML
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.sim.env import G1Env

@@ -8,8 +8,8 @@ import json
 import mujoco
 import numpy as np
 import pytest
-from conftest import TEACHER_TOML
-from onnx_models import linear_policy
+from support import TEACHER_TOML
+from support.onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.core.errors import CmrError
@@ -89,7 +89,7 @@ def test_bad_locked_joints_are_one_line_errors():
     c = twelve_dof()
     with pytest.raises(CmrError, match="no joint 'tail_joint' \\(a locked_joints entry"):
         build_model(dataclasses.replace(c, locked_joints={**c.locked_joints, "tail_joint": 0.0}), DEFAULT_ROBOT,
-                    make_terrain("flat"))  # fmt: skip
+                    make_terrain("flat"))
     raw = json.loads(c.to_json())
     raw["locked_joints"]["waist_yaw_joint"] = float("nan")
     with pytest.raises(CmrError, match="locked_joints.waist_yaw_joint must be finite"):

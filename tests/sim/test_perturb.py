@@ -7,9 +7,9 @@ import json
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from helpers import assert_refused, contract_for_tests, invoke
-from onnx_models import linear_policy
+from support import ROOT
+from support.helpers import assert_refused, contract_for_tests, invoke
+from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.errors import CmrError
@@ -52,7 +52,7 @@ def test_model_axes_reach_the_model():
     c = contract_for_tests()
     base = G1Env(c, make_terrain("flat"))
     p = Perturbation(kp_scale=0.5, kd_scale=2.0, effort_scale=0.8, damping_scale=3.0, foot_friction=0.4,
-                     added_mass_kg=5.0, com_offset_x_m=0.02)  # fmt: skip
+                     added_mass_kg=5.0, com_offset_x_m=0.02)
     env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=p))
     act = env.robot.act_idx
     np.testing.assert_allclose(env.model.actuator_biasprm[act, 1], 0.5 * base.model.actuator_biasprm[act, 1])
@@ -71,7 +71,7 @@ def test_absolute_joint_damping_and_friction_reach_the_driven_joints():
     c = contract_for_tests()
     base = G1Env(c, make_terrain("flat"))
     env = G1Env(c, make_terrain("flat"), EnvConfig(perturb=Perturbation(joint_damping=0.7, joint_frictionloss=0.3,
-                                                                        damping_scale=5.0)))  # fmt: skip
+                                                                        damping_scale=5.0)))
     for name in c.joint_names:
         m0, m1 = base.model, env.model
         j = mujoco.mj_name2id(m1, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -117,13 +117,13 @@ def test_a_neutral_perturbation_changes_nothing():
     pol = OnnxPolicy(CMR)
     cfg = RunConfig(episodes=2, duration=2.0, seed=2)
     assert evaluate(pol, cfg)["episodes"] == evaluate(pol, RunConfig(episodes=2, duration=2.0, seed=2,
-                                                                     perturb=Perturbation()))["episodes"]  # fmt: skip
+                                                                     perturb=Perturbation()))["episodes"]
 
 
 @pytest.mark.parametrize("item, needle", [("mass=1", "NAME one of"), ("kp_scale=-1", "kp_scale"),
                                           ("action_latency_ms=200", "action_latency_ms"),
                                           ("push_mps=0.5", "push_interval_s"), ("added_mass_kg=-2", "added_mass_kg"),
-                                          ("kd_scale=abc", "not a number")])  # fmt: skip
+                                          ("kd_scale=abc", "not a number")])
 def test_bad_axes_are_one_line_and_write_nothing(tmp_path, item, needle):
     pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
     out = tmp_path / "m.json"
@@ -137,7 +137,7 @@ def test_campaign_runs_carry_their_axes(tmp_path):
     pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
     out = tmp_path / "c.json"
     r = invoke(sim2sim, ["--policy", pol, "--episodes", 1, "--duration", 0.2, "--seeds", 2, "--perturb",
-                         "kp_scale=0.8", "--metrics-out", out])  # fmt: skip
+                         "kp_scale=0.8", "--metrics-out", out])
     assert r.exit_code == 0, r.output
     res = json.loads(out.read_text())
     assert res["runs"][0]["perturb"] == {"kp_scale": 0.8}
@@ -152,7 +152,7 @@ def test_a_sweep_runs_each_level_on_its_own_environment(tmp_path):
     pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())
     out = tmp_path / "s.json"
     r = invoke(sim2sim, ["--policy", pol, "--episodes", 2, "--duration", 1.0, "--sweep", "kp_scale=1,0.3",
-                         "--sweep", "added_mass_kg=10", "--metrics-out", out])  # fmt: skip
+                         "--sweep", "added_mass_kg=10", "--metrics-out", out])
     assert r.exit_code == 0, r.output
     runs = json.loads(out.read_text())["runs"]
     assert [run.get("perturb") for run in runs] == [None, {"kp_scale": 0.3}, {"added_mass_kg": 10.0}]

@@ -11,8 +11,8 @@ import json
 import mujoco
 import numpy as np
 import pytest
-from conftest import ROOT
-from helpers import assert_refused, invoke
+from support import ROOT
+from support.helpers import assert_refused, invoke
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.g1 import G1_MOTORS
@@ -54,7 +54,7 @@ def test_the_variants_joints_are_gone_and_the_rest_is_the_29_dof_robot(name):
 def test_cmr_sim2sim_runs_a_legs_policy_on_the_23_dof_model_by_name(tmp_path):
     out = tmp_path / "m.json"
     r = invoke(sim2sim, ["--policy", ROOT / "export" / "cmr_g1_12dof.onnx", "--robot", "g1_23dof", "--episodes", 1,
-                         "--duration", 2, "--metrics-out", out])  # fmt: skip
+                         "--duration", 2, "--metrics-out", out])
     assert r.exit_code == 0, r.output
     assert json.loads(out.read_text())["provenance"]["robot"]["file"] == "robots/g1_mjcf/g1_23dof.xml"
 
@@ -62,6 +62,6 @@ def test_cmr_sim2sim_runs_a_legs_policy_on_the_23_dof_model_by_name(tmp_path):
 def test_a_policy_driving_a_missing_joint_is_refused(tmp_path):
     out = tmp_path / "m.json"
     r = invoke(sim2sim, ["--policy", ROOT / "export" / "cmr_g1_29dof.onnx", "--robot", "g1_29dof_lock_waist",
-                         "--episodes", 1, "--duration", 2, "--metrics-out", out])  # fmt: skip
+                         "--episodes", 1, "--duration", 2, "--metrics-out", out])
     assert_refused(r, "g1_29dof_lock_waist.xml: no joint 'waist_roll_joint'")
     assert not out.exists()

@@ -7,8 +7,8 @@ import json
 
 import numpy as np
 import pytest
-from helpers import perceptive_contract, run_cli
-from onnx_models import linear_policy
+from support.helpers import perceptive_contract, run_cli
+from support.onnx_models import linear_policy
 
 from cmr_deploy.evaluate.episodes import RunConfig, evaluate
 from cmr_deploy.policy.onnx import OnnxPolicy

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import perceptive_contract
-from onnx_models import linear_policy
+from support.helpers import perceptive_contract
+from support.onnx_models import linear_policy
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate.episodes import RunConfig
@@ -35,7 +35,7 @@ def test_a_noise_free_probe_is_refused(tmp_path):
     cmr-sim2sim --probe at its default noise (none); height-map noise alone on a blind policy likewise."""
     import dataclasses
 
-    from helpers import assert_refused, invoke
+    from support.helpers import assert_refused, invoke
 
     from cmr_deploy.cli.sim2sim import main as sim2sim
 
@@ -60,7 +60,7 @@ def test_a_figure_measured_from_nothing_is_null_with_its_reason(tmp_path):
     prints why."""
     import json
 
-    from helpers import invoke
+    from support.helpers import invoke
 
     from cmr_deploy.cli.sim2sim import main as sim2sim
 
@@ -71,7 +71,7 @@ def test_a_figure_measured_from_nothing_is_null_with_its_reason(tmp_path):
     path = linear_policy(tmp_path / "cmd.onnx", c, latent_weight=w2)
     out = tmp_path / "m.json"
     r = invoke(sim2sim, ["--policy", path, "--probe", "--noise-case", "I", "--episodes", 1, "--duration", 0.4,
-                         "--metrics-out", out])  # fmt: skip
+                         "--metrics-out", out])
     assert r.exit_code == 0, r.output
     assert "contraction factor none (no step followed one with a nonzero latent deviation)" in r.output
     text = out.read_text()

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from helpers import perceptive_contract, run_cli
-from onnx_models import linear_policy
+from support.helpers import perceptive_contract, run_cli
+from support.onnx_models import linear_policy
 
 pytest.importorskip("matplotlib")
 pytest.importorskip("sklearn")
@@ -65,7 +65,7 @@ def test_report_from_a_campaign(tmp_path):
     r = run_cli(
         *args[:4], "--terrain", "stairs_up", "--difficulty", 0, "--difficulty", 1, "--commands", "forward",
         "--episodes", 2, "--duration", 0.3, "--noise-case", "I", "--metrics-out", fwd,
-    )  # fmt: skip
+    )
     assert r.returncode == 0, r.stderr
     files = report([out, fwd], tmp_path / "rep", tsne_trajectories=2)
     names = {p.name for p in files}
@@ -126,9 +126,9 @@ def test_envelope_margin_is_the_last_level_within_both_bounds(tmp_path):
 
     def run(level, falls, track):
         eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track, "success": 0.0, "joint_power": 50.0}
-               for i in range(16)]  # fmt: skip
+               for i in range(16)]
         r = {"policy": "cmr_g1_29dof", "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
-             "episodes": eps, "summary": {}}  # fmt: skip
+             "episodes": eps, "summary": {}}
         if level:
             r["perturb"] = {"action_latency_ms": level}
         return r
@@ -152,14 +152,14 @@ def test_robot_models_side_by_side_with_two_se_differences(tmp_path):
 
     def run(model, power, track, falls=0, perturb=None):
         eps = [{"fall_rate": float(i < falls), "tracking_error_lin": track + 0.01 * rng.standard_normal(),
-                "success": 1.0, "joint_power": power + rng.standard_normal()} for i in range(16)]  # fmt: skip
+                "success": 1.0, "joint_power": power + rng.standard_normal()} for i in range(16)]
         r = {"policy": "cmr_g1_29dof", "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
-             "episodes": eps, "summary": {}, "robot": model}  # fmt: skip
+             "episodes": eps, "summary": {}, "robot": model}
         return dict(r, perturb=perturb) if perturb else r
 
     other = robot_label({"file": "/somewhere/reference/g1/g1.xml", "sha256": "0123456789abcdef"})
     assert other == "g1.xml (01234567)" and robot_label({"file": "cmr_deploy default (g1.xml)", "sha256": "x"}) == (
-        "project")  # fmt: skip
+        "project")
     assert robot_models_table([run("project", 50, 0.3)]) is None  # one model: no table
     runs = [run("project", 50, 0.3), run(other, 60, 0.3), run("project", 80, 0.9, 9, {"kp_scale": 0.5})]
     md = robot_models_table(runs)
@@ -178,13 +178,13 @@ def test_envelope_compares_cmr_with_each_baseline_level_by_level():
 
     def run(policy, level, track):
         eps = [{"fall_rate": 0.0, "tracking_error_lin": track + 0.01 * rng.standard_normal(), "success": 1.0,
-                "joint_power": 50.0} for _ in range(16)]  # fmt: skip
+                "joint_power": 50.0} for _ in range(16)]
         r = {"policy": policy, "terrain": "flat", "difficulty": 0.5, "noise": "I", "commands": "random",
-             "episodes": eps, "summary": {}}  # fmt: skip
+             "episodes": eps, "summary": {}}
         return dict(r, perturb={"kp_scale": level}) if level != 1.0 else r
 
     runs = [run(p, lv, 0.3 + (0.1 if p.startswith("cmr") and lv == 0.7 else 0.0))
-            for p in ("cmr_g1_29dof", "him_g1_29dof", "ppo_g1_29dof", "him_g1_12dof") for lv in (1.0, 0.7)]  # fmt: skip
+            for p in ("cmr_g1_29dof", "him_g1_29dof", "ppo_g1_29dof", "him_g1_12dof") for lv in (1.0, 0.7)]
     md = method_differences(levels(runs))
     rows = [ln for ln in md.splitlines() if ln.startswith("| cmr_")]
     assert len(rows) == 2 and all("him_g1_29dof" in r for r in rows)  # not the teacher, not another family
@@ -197,7 +197,7 @@ def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
     results' provenance (it stopped at the t-SNE before), leaves out the CMR-against-students section,
     words the falls rule for the episodes run, labels the figure's policy unambiguously; a report that fails
     leaves no folder behind."""
-    from conftest import ROOT
+    from support import ROOT
 
     from cmr_deploy.core import contract as C
     from cmr_deploy.core.errors import CmrError
@@ -208,7 +208,7 @@ def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
     pol = linear_policy(tmp_path / "policy.onnx", None, obs_dim=c.obs_dim, act_dim=len(c.action_joints))
     res = tmp_path / "sweep.json"
     r = run_cli("--policy", pol, "--contract", toml, "--sweep", "action_latency_ms=0,40", "--episodes", 2,
-                "--duration", 0.5, "--metrics-out", res)  # fmt: skip
+                "--duration", 0.5, "--metrics-out", res)
     assert r.returncode == 0, r.stderr
     rep = tmp_path / "rep"
     written = report([res], rep)
@@ -219,7 +219,7 @@ def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
     from cmr_deploy.study.report.envelope import policy_label
 
     assert policy_label("cmr_g1_12dof", ("flat", 0.5, "I", "random", "project")) != policy_label(
-        "cmr_g1_29dof", ("flat", 0.5, "I", "random", "project"))  # fmt: skip
+        "cmr_g1_29dof", ("flat", 0.5, "I", "random", "project"))
 
     def boom(*_a, **_k):
         raise CmrError("a figure failed")

@@ -14,9 +14,9 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT, TEACHER_TOML
-from helpers import deploy_yaml, run_cli, write_yaml
-from onnx_models import linear_policy
+from support import ROOT, TEACHER_TOML
+from support.helpers import deploy_yaml, run_cli, write_yaml
+from support.onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
 
@@ -41,7 +41,7 @@ SHAPES = {
                       "--difficulty", 1, *SHORT),
     "gap-sweep": ("--policy", CMR, "--sweep", "kp_scale=0.8,1.2", "--noise-case", "I", *SHORT),
     "probe": ("--policy", CMR, "--policy", HIM, "--noise-case", "I", "--probe", *SHORT),
-}  # fmt: skip
+}
 DEFAULT_IN_DEFAULT_SUITE = ("single", "single-deploy")
 
 
@@ -55,7 +55,7 @@ def _results(tmp_path, shape: str, request):
             return write_yaml(tmp_path / "deploy.yaml", deploy_yaml(C.load_toml(ISAAC)))
         if a == "LINEAR":  # a policy without a contract in its metadata: the deploy config gives it
             return linear_policy(tmp_path / "lin.onnx", None, obs_dim=C.load_toml(ISAAC).obs_dim, act_dim=29,
-                                 output="actions")  # fmt: skip
+                                 output="actions")
         return a
 
     out = tmp_path / "r.json"
@@ -66,7 +66,7 @@ def _results(tmp_path, shape: str, request):
 
 def _report(results, rep, *options):
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.report import main; main()", str(results), "-o", str(rep),
-           *map(str, options)]  # fmt: skip
+           *map(str, options)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
 
 

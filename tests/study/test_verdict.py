@@ -7,8 +7,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import ROOT
-from helpers import assert_refused, invoke, run_verdict
+from support import ROOT
+from support.helpers import assert_refused, invoke, run_verdict
 
 from cmr_deploy.study.verdict import compare, rule
 from cmr_deploy.study.verdict.battery import AXES, REQUIRED, Plan, battery
@@ -92,10 +92,10 @@ def _verdict(levels: dict[float, tuple[int, list[float]]], passes_to, fails_from
     rows = [{"level": v, "decision": "pass", "episodes": len(t), "falls": k, "failures": k,
              "tracking_error_lin": sum(t) / len(t),
              "episode_rows": [{"episode": i, "tracking_error_lin": x} for i, x in enumerate(t)]}
-            for v, (k, t) in levels.items()]  # fmt: skip
+            for v, (k, t) in levels.items()]
     grid = [10, 20, 30, 40, 50]
     return {"checks": [{"name": "action_latency_ms (high)", "verdict": "pass", "levels": rows, "grid": grid,
-                        "margin": {"passes_to": passes_to, "fails_from": fails_from, "open_levels": []}}]}  # fmt: skip
+                        "margin": {"passes_to": passes_to, "fails_from": fails_from, "open_levels": []}}]}
 
 
 def test_compare_flags_a_narrower_margin_and_worse_levels_and_nothing_on_an_identical_copy():
@@ -178,7 +178,7 @@ def test_the_identified_gap_is_placed_on_each_searched_margin():
     checks = [axis("action_latency_ms", "high", 40), axis("kp_scale", "low", 0.9), axis("kp_scale", "high", None)]
     identified = {"action_latency_ms": {"value": 15.0, "low": 12.0, "high": 18.0},
                   "kp_scale": {"value": 0.88, "low": 0.85, "high": 0.91},
-                  "armature_scale": {"value": 1.1, "low": 1.0, "high": 1.2}}  # fmt: skip
+                  "armature_scale": {"value": 1.1, "low": 1.0, "high": 1.2}}
     rows = {r["axis"]: r for r in placements(identified, checks)}
     assert set(rows) == {"action_latency_ms", "kp_scale"}
     assert rows["action_latency_ms"]["verdict"] == "inside"
@@ -189,7 +189,7 @@ def test_the_second_robot_model_is_a_check_of_its_own(tmp_path, reference_g1):
     """--second-robot: the unperturbed run on that model, against the project's; its file in provenance."""
     out = tmp_path / "v"
     r = run_verdict("--policy", SHIPPED, "-o", out, "--quick", "--axes", "action_latency_ms",
-                         "--second-robot", reference_g1, "--no-recording", env=SMOKE)  # fmt: skip
+                         "--second-robot", reference_g1, "--no-recording", env=SMOKE)
     assert r.returncode == 0, r.stderr
     v = json.loads((out / "verdict.json").read_text())
     model = next(c for c in v["checks"] if c["name"] == "second robot model")
@@ -222,7 +222,7 @@ def test_the_page_and_the_baseline_findings_use_those_words():
     from cmr_deploy.study.verdict import page
 
     c = {"name": "forward stairs_up", "grid": [0.0, 0.2, 0.5],
-         "margin": {"passes_to": None, "fails_from": 0.0, "open_levels": []}}  # fmt: skip
+         "margin": {"passes_to": None, "fails_from": 0.0, "open_levels": []}}
     assert page._margin(c) == "fails at every level tried, from 0"
     assert compare._fmt_margin(c) == "fails at every level tried, from 0"
     assert page._margin({"name": "tracking flat, noise I"}) == "-"  # one level: no margin

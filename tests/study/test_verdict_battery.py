@@ -8,9 +8,9 @@ import json
 import shutil
 
 import pytest
-from conftest import ROOT
-from helpers import run_verdict
-from onnx_models import linear_policy
+from support import ROOT
+from support.helpers import run_verdict
+from support.onnx_models import linear_policy
 
 pytestmark = pytest.mark.slow
 
@@ -129,7 +129,7 @@ def test_the_full_battery_runs_end_to_end_at_a_smoke_runs_size(tmp_path):
     assert names == [c.name for c in battery()] and v["summary"]["checks"] == len(names)
     only_full = set(names) - {c.name for c in battery(quick=True)}
     assert {"forward stairs_down", "forward balance_beam", "tracking slope, noise II", "start: turn",
-            "start: steps", "effort_scale (low)", "armature_scale (high)"} <= only_full  # fmt: skip
+            "start: steps", "effort_scale (low)", "armature_scale (high)"} <= only_full
     sides = sum(1 for low, high in AXES.values() for levels in (low, high) if levels)
     assert len(names) == 3 * len(NOISES) + len(FORWARD_TERRAINS) + sides + len(START_MODES)
     assert all(c["episodes"] > 0 for c in v["checks"]) and not v["budget_spent"] and v["provenance"]["smoke"]

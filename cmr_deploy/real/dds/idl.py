@@ -7,7 +7,7 @@ unitree_sdk2_python pins, writes `uint8` as XTypes' TK_BYTE too). Cyclone DDS 0.
 as XTypes 1.3's TK_UINT8, which Cyclone DDS 0.10 (the robot's) does not know: its discovery rejects the
 type object ("ddsi_xt_type_init_impl with invalid type object") and the process then crashes; declared as
 `byte`, the type information these classes give Cyclone 11 is byte for byte what 0.10 gives (tested:
-tests/real/test_dds_versions.py). The bytes are written and read by `wire`'s layouts; these classes only
+tests/real/rehearsals/test_dds_versions.py). The bytes are written and read by `wire`'s layouts; these classes only
 register the topics' types.
 
 The vendor's RPC types (unitree_api: Request_, Response_ and their headers), which its services (the

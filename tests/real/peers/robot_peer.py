@@ -1,6 +1,6 @@
 """A G1 stand-in on the robot's own DDS: the vendor's Python SDK (unitree_sdk2py's channels, IDL types and
 CRC) on cyclonedds 0.10.2, in a Python 3.10 process, as the robot's software runs it. Written against
-the vendor's API only (nothing of cmr-deploy is imported), for tests/real/test_dds_versions.py.
+the vendor's API only (nothing of cmr-deploy is imported), for tests/real/rehearsals/test_dds_versions.py.
 
     python robot_peer.py robot DOMAIN IFACE SECONDS   # LowState at 500 Hz (signed, ticking, upright,
                                                       # mode_machine 5); counts the LowCmd it receives;

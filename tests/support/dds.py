@@ -31,7 +31,7 @@ def domain() -> int:
 
 def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(dom),
-           "--duration", str(duration), *map(str, args)]  # fmt: skip
+           "--duration", str(duration), *map(str, args)]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -43,7 +43,7 @@ def _defaults(args) -> list[str]:
     tests of the priority itself give it (test_stall.py, tools/bench/bench_deploy.py)."""
     given = set(map(str, args))
     return (["--wait", "30"] if "--wait" not in given else []) + (["--rt-priority", "0"] if "--rt-priority" not in
-                                                                  given else [])  # fmt: skip
+                                                                  given else [])
 
 
 def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subprocess.CompletedProcess:
@@ -54,7 +54,7 @@ def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subp
     if "--log" not in map(str, args):  # never the default ./cmr-deploy.mcap inside the checkout
         wait += ["--log", str(Path(tempfile.mkdtemp(prefix="cmr-deploy-test-")) / "run.mcap")]
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
-           *wait, *map(str, args)]  # fmt: skip
+           *wait, *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
 
 
@@ -129,7 +129,7 @@ class Live:
 
         wait = _defaults(args) + ["--release-motion-control"]
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
-               *wait, *map(str, args)]  # fmt: skip
+               *wait, *map(str, args)]
         self.p = subprocess.Popen(cmd, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         self.lines: list[str] = []
         self._t = threading.Thread(target=lambda: self.lines.extend(iter(self.p.stderr.readline, "")), daemon=True)
@@ -175,7 +175,7 @@ class WireListener:
     (`frames()`), whose CRC the vendor's CRC class checks. It shares nothing with the runtime's reader,
     decoder or log; its topic is registered with the G1's types as the robot declares them
     (`cmr_deploy.real.dds.idl`: under Cyclone 11 the vendor's own classes carry other type information, which
-    no peer of another process matches; tests/real/test_dds_versions.py)."""
+    no peer of another process matches; tests/real/rehearsals/test_dds_versions.py)."""
 
     def __init__(self, dom: int, topic: str = wire.CMD_TOPIC):
         import threading

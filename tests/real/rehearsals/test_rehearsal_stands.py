@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import WireListener, deploy, domain, emulator, is_stiff, stop
+from support import ROOT
+from support.dds import WireListener, deploy, domain, emulator, is_stiff, stop
 
 from cmr_deploy.real.dds import wire
 

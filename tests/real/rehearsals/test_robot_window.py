@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import Live, WireListener, domain, emulator, stop
-from helpers import keys, screenshot, window, xvfb
+from support import ROOT
+from support.dds import Live, WireListener, domain, emulator, stop
+from support.helpers import keys, screenshot, window, xvfb
 
 from cmr_deploy.evaluate import gamepad
 from cmr_deploy.real.dds import wire
@@ -73,7 +73,7 @@ def test_the_keyboard_is_the_remote_and_the_gantry_is_on_keys(tmp_path, monkeypa
 
 
 def test_without_a_display_the_window_says_so_in_one_line(tmp_path, monkeypatch):
-    from helpers import assert_refused, invoke
+    from support.helpers import assert_refused, invoke
 
     from cmr_deploy.cli.robot_sim import main as robot_sim
 

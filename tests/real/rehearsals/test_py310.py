@@ -9,8 +9,8 @@ import re
 import subprocess
 
 import pytest
-from conftest import ROOT, need
-from dds_helpers import WireListener, domain, emulator, is_stiff, stop
+from support import ROOT, need
+from support.dds import WireListener, domain, emulator, is_stiff, stop
 
 from cmr_deploy.real.dds import wire
 
@@ -26,7 +26,7 @@ def py310() -> str:
 
 def test_the_robot_install_has_no_simulator_and_the_robots_dds(py310):
     code = ("import importlib.util as u, sys, importlib.metadata as m; print(sys.version_info[:2], "
-            "m.version('cyclonedds'), [n for n in ('mujoco', 'torch', 'rerun') if u.find_spec(n)])")  # fmt: skip
+            "m.version('cyclonedds'), [n for n in ('mujoco', 'torch', 'rerun') if u.find_spec(n)])")
     r = subprocess.run([py310, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "(3, 10) 0.10.2 []", r.stdout
@@ -39,7 +39,7 @@ def test_the_runtime_on_python_3_10_drives_the_emulator(py310, tmp_path):
     try:
         cmd = [py310, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d), "--policy", str(CMR),
                "--height-map", "flat", "--arm", "--duration", "1", "--ramp", "0.5", "--hold", "0.5", "--wait", "30",
-               "--log", str(tmp_path / "r.mcap"), "--release-motion-control"]  # fmt: skip
+               "--log", str(tmp_path / "r.mcap"), "--release-motion-control"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
     finally:
         stop(p)

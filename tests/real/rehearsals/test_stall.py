@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import Live, WireListener, domain, emulator, is_damping, stop
+from support import ROOT
+from support.dds import Live, WireListener, domain, emulator, is_damping, stop
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 BURST_NS = 500_000  # no two frames closer than 0.5 ms (500 Hz: 2 ms apart)
@@ -25,7 +25,7 @@ def stalled_run(tmp_path, pause_s: float):
     listener = WireListener(d)
     emu = emulator(d, duration=60)
     run = Live(d, "--policy", CMR, "--arm", "--duration", 6, "--ramp", 0.5, "--hold", 0.5, "--height-map", "flat",
-               "--log", tmp_path / "run.mcap", "--rt-priority", 50)  # fmt: skip (the default, as a user runs it)
+               "--log", tmp_path / "run.mcap", "--rt-priority", 50)  # the default, as a user runs it
     try:
         run.wait_for("-> policy")
         time.sleep(2.0)

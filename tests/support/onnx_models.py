@@ -89,7 +89,7 @@ def nan_on_command_policy(path: Path, contract: PolicyContract, vx_above: float)
     ]
     graph = helper.make_graph(nodes, "nan_on_command", [helper.make_tensor_value_info("obs", TensorProto.FLOAT,
                               ["batch", obs_dim])], [helper.make_tensor_value_info("action", TensorProto.FLOAT,
-                              ["batch", act_dim])], inits)  # fmt: skip
+                              ["batch", act_dim])], inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     helper.set_model_props(model, {METADATA_KEY: contract.to_json()})

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import WireListener, deploy, domain, emulator, read_log, stop
+from support import ROOT
+from support.dds import WireListener, deploy, domain, emulator, read_log, stop
 
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.real.dds import wire
@@ -23,7 +23,7 @@ def test_the_log_holds_every_lowstate_and_each_policy_step(tmp_path):
     log = tmp_path / "run.mcap"
     try:
         r = deploy(d, "--policy", CMR, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "flat", "--log", log)  # fmt: skip
+                   "flat", "--log", log)
     finally:
         stop(p)
         sent.stop()
@@ -57,11 +57,11 @@ def test_a_full_disk_leaves_the_run_unaffected_and_the_log_readable(tmp_path):
     log = tmp_path / "run.mcap"
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d), "--wait", "30",
            "--release-motion-control", "--policy", str(CMR), "--arm", "--duration", "3", "--ramp", "0.5", "--hold",
-           "0.5", "--height-map", "flat", "--log", str(log)]  # fmt: skip
+           "0.5", "--height-map", "flat", "--log", str(log)]
     try:
         limit = (1_000_000, 1_000_000)
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL,
-                           preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, limit))  # fmt: skip
+                           preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, limit))
     finally:
         stop(p)
     assert r.returncode == 0, r.stderr

@@ -14,8 +14,8 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REFERENCE_G1, need
-from dds_helpers import WireListener, deploy, domain, emulator, is_damping, stop
+from support import REFERENCE_G1, need
+from support.dds import WireListener, deploy, domain, emulator, is_damping, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP
 from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
@@ -96,7 +96,7 @@ def test_another_model_reports_its_residual(tmp_path):
 
 
 def test_walking_log_gives_latency_and_gains(tmp_path):
-    from conftest import ROOT
+    from support import ROOT
 
     p = Perturbation(action_latency_ms=16.0, kp_scale=0.9, kd_scale=1.1)
     d = domain()
@@ -104,7 +104,7 @@ def test_walking_log_gives_latency_and_gains(tmp_path):
     try:
         r = deploy(d, "--policy", ROOT / "export" / "cmr_g1_29dof.onnx", "--height-map", "flat", "--arm",
                    "--duration", 6, "--log", tmp_path / "walk.mcap", "--commands",
-                   ROOT / "examples" / "commands" / "forward.json")  # fmt: skip
+                   ROOT / "examples" / "commands" / "forward.json")
     finally:
         stop(emu)
     assert r.returncode in (0, 3) and "state hold -> policy" in r.stderr, r.stderr  # a fall ends it: the log stays
@@ -125,7 +125,7 @@ def test_the_remote_runs_and_stops_the_excitation(tmp_path):
     in the middle of it, latched (A does nothing after it), judged on the wire. A run that a loaded machine
     ended in damping for stale state (the watchdog doing its job: no LowState for 50 ms) says nothing of
     the remote, so it runs once more; two such runs fail."""
-    from dds_helpers import is_stiff, read_log
+    from support.dds import is_stiff, read_log
 
     script = tmp_path / "remote.json"
     presses = [(2.0, "start"), (4.6, "A"), (7.0, "B"), (7.4, "A"), (7.8, "select")]  # start: once settled
@@ -147,7 +147,7 @@ def test_the_remote_runs_and_stops_the_excitation(tmp_path):
     states = [e for _, e in read_log(log)["events"] if e.get("kind") == "state"]
     assert [(e["state"], e["why"]) for e in states] == [
         ("damping", "first LowState received"), ("ramp", "start pressed"), ("hold", "at the default pose"),
-        ("excite", "A pressed"), ("damping", "B pressed")]  # fmt: skip
+        ("excite", "A pressed"), ("damping", "B pressed")]
     frames = [m for _, m in cmds.frames()]
     k = max(i for i, m in enumerate(frames) if is_stiff(m))
     moving = np.array([[mc.q for mc in m.motor_cmd[:N]] for m in frames[: k + 1]])

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT
-from dds_helpers import (
+from support import ROOT
+from support.dds import (
     Live,
     WireListener,
     arrays,
@@ -28,8 +28,8 @@ from dds_helpers import (
     shared_bus,
     stop,
 )
-from helpers import contract_for_tests
-from onnx_models import linear_policy, nan_on_command_policy
+from support.helpers import contract_for_tests
+from support.onnx_models import linear_policy, nan_on_command_policy
 
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
 from cmr_deploy.real.dds import wire
@@ -80,7 +80,7 @@ def test_the_arming_ramp_starts_from_the_measured_pose(zero_policy, tmp_path):
     p = emulator(d, duration=30)
     try:
         r = deploy(d, "--policy", zero_policy, "--arm", "--duration", 0.3, "--ramp", 1.0, "--hold", 0.3,
-                   "--log", tmp_path / "run.mcap")  # fmt: skip
+                   "--log", tmp_path / "run.mcap")
     finally:
         stop(p)
         cmds.stop()
@@ -220,7 +220,7 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
 
     log = tmp_path / "pipe.mcap"
     rc, err, cmds = signalled(d, p, ("--policy", zero_policy), log, "state waiting -> damping", signal.SIGINT, 1.5,
-                              stdin=subprocess.PIPE, act=pipe_keys)  # fmt: skip
+                              stdin=subprocess.PIPE, act=pipe_keys)
     assert "damping latched: SIGINT received" in err, err
     assert [e["state"] for e in events(log)] == ["damping"]
     frames = [m for _, m in cmds.frames()]
@@ -228,7 +228,7 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
 
 
 def signalled(dom: int, emu, args: tuple, log, wait: str, sig: int, then_s: float, stdin=subprocess.DEVNULL,
-              act=None):  # fmt: skip
+              act=None):
     """cmr-deploy live on `dom` until it prints `wait`, then `act(process)` (if given), `then_s` more in
     the state it is in, then the signal; (exit code, stderr, the listener's LowCmds). Ends the
     emulator `emu` and the listener whatever happens."""
@@ -267,7 +267,7 @@ LATCHES = {  # case -> (emulator args, deploy args beyond --policy, what the run
                   "stale height map on rt/heightmap", 10.0),
     "frozen-tick": (("--fault", "freeze_tick@4.5",), ("--height-map", "flat"), "stale state", 10.0),
     "fall": (("--gantry", 0.1, "--perturb", "kp_scale=0.05"), ("--height-map", "flat"), "fall: tilt", 10.0),
-}  # fmt: skip
+}
 
 
 @pytest.mark.slow
@@ -301,7 +301,7 @@ def test_a_policy_that_goes_non_finite_is_damped(tmp_path):
     log = tmp_path / "run.mcap"
     try:
         r = deploy(d, "--policy", pol, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.3, "--commands", script,
-                   "--log", log)  # fmt: skip
+                   "--log", log)
     finally:
         stop(p)
         cmds.stop()
@@ -386,7 +386,7 @@ def test_contracts_the_robot_cannot_run_are_refused_before_the_wire(tmp_path):
     idx = [base.joint_names.index(j) for j in keep]
     partial = dataclasses.replace(base, joint_names=keep, default_pos=[base.default_pos[i] for i in idx],
                                   kp=[base.kp[i] for i in idx], kd=[base.kd[i] for i in idx], action_joints=keep,
-                                  obs_joints=keep)  # fmt: skip
+                                  obs_joints=keep)
     idle = linear_policy(tmp_path / "idle.onnx", partial)
     d = domain()
     robot = FakeRobot(d, (1.0, 0.0, 0.0, 0.0))

@@ -14,10 +14,10 @@ import sys
 import numpy as np
 import yaml
 from click.testing import CliRunner
-from conftest import TEACHER_TOML
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.core.g1 import G1_MOTORS
+from support import TEACHER_TOML
 
 
 def contract_for_tests():
@@ -90,7 +90,7 @@ def run_verdict(*args, env=None, timeout=900):
 
 # unitree_rl_lab's deploy.yaml, as its export_deploy_cfg writes one
 ISAAC = {"base_ang_vel": "base_ang_vel", "projected_gravity": "projected_gravity", "command": "velocity_commands",
-         "dof_pos": "joint_pos_rel", "dof_vel": "joint_vel_rel", "last_action": "last_action"}  # fmt: skip
+         "dof_pos": "joint_pos_rel", "dof_vel": "joint_vel_rel", "last_action": "last_action"}
 RANGES = {"lin_vel_x": [-0.5, 1.0], "lin_vel_y": [-0.3, 0.3], "ang_vel_z": [-0.2, 0.2], "heading": None}
 
 
@@ -147,13 +147,13 @@ def xvfb():
     import shutil
     import subprocess
 
-    from conftest import need
+    from support import need
 
     need(shutil.which("Xvfb") is not None and shutil.which("xdotool") is not None,
-         "no Xvfb or xdotool (tools/install_display.sh)")  # fmt: skip
+         "no Xvfb or xdotool (tools/install_display.sh)")
     r, w = os.pipe()
     server = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
-                              pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                              pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(w)
     with os.fdopen(r) as f:
         number = f.readline().strip()
@@ -173,7 +173,7 @@ def window(disp: str, timeout: float = 90.0) -> str:
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
         r = subprocess.run(["xdotool", "search", "--name", "MuJoCo"], capture_output=True, text=True,
-                           env={**os.environ, "DISPLAY": disp})  # fmt: skip
+                           env={**os.environ, "DISPLAY": disp})
         if r.stdout.strip():
             return r.stdout.split()[0]
         time.sleep(0.3)

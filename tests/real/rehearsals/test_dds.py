@@ -9,8 +9,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT, TEACHER_TOML
-from dds_helpers import (
+from support import ROOT, TEACHER_TOML
+from support.dds import (
     WireListener,
     deploy,
     domain,
@@ -22,7 +22,7 @@ from dds_helpers import (
     stop,
     wait_for_states,
 )
-from onnx_models import linear_policy
+from support.onnx_models import linear_policy
 
 from cmr_deploy.core import contract as C
 from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
@@ -73,7 +73,7 @@ def test_runtime_speaks_the_wire(tmp_path):
     log = tmp_path / "run.mcap"
     try:
         r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "flat", "--log", log)  # fmt: skip
+                   "flat", "--log", log)
     finally:
         stop(p)
     assert r.returncode == 0, r.stderr
@@ -169,7 +169,7 @@ def test_a_contract_that_does_not_fit(tmp_path):
     (("--fault", "melt@1"), "--fault melt@1"),
     (("--terrain", "lava"), "unknown terrain 'lava'"),
     (("--perturb", "locked_hold_scale=1"), "--perturb locked_hold_scale: the emulator locks no joints"),
-])  # fmt: skip
+])
 def test_emulator_bad_options_are_one_line(args, needle):
     p = emulator(domain(), *args, duration=5)
     try:
@@ -280,7 +280,7 @@ def walk_through_dds(run_dir, policy, terrain: str, height_map: str) -> tuple[fl
     p = emulator(d, "--truth", truth, "--terrain", terrain, duration=32)
     try:
         r = deploy(d, "--policy", policy, "--arm", "--duration", 20, "--commands", script, "--height-map",
-                   height_map, "--log", run_dir / "run.mcap", timeout=90)  # fmt: skip
+                   height_map, "--log", run_dir / "run.mcap", timeout=90)
     finally:
         stop(p)
         time.sleep(0.5)
