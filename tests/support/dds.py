@@ -3,6 +3,7 @@ domain (derived from the test process so that parallel runs never meet), bounded
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import subprocess
@@ -29,21 +30,27 @@ def domain() -> int:
     return 2 + 32 * worker + (os.getpid() + next(_next)) % 32
 
 
+EMULATOR_NICE = -10  # the emulator plays the robot, whose own computer the test's other processes do not load
+
+
 def emulator(dom: int, *args, duration: float = 10.0) -> subprocess.Popen:
+    """cmr-robot-sim on domain `dom`, at nice -10 where allowed: beside another test's pair on two cores it
+    would otherwise lag (its LowState 50 ms late: stale state), which a robot's own computer does not."""
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(dom),
            "--duration", str(duration), *map(str, args)]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return as_robot(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+
+
+def as_robot(p: subprocess.Popen) -> subprocess.Popen:
+    """A process that plays the robot (an emulator, a peer) at nice EMULATOR_NICE where allowed."""
+    with contextlib.suppress(OSError):  # not allowed: as it is
+        os.setpriority(os.PRIO_PROCESS, p.pid, EMULATOR_NICE)
+    return p
 
 
 def _defaults(args) -> list[str]:
-    """What every test run of cmr-deploy adds unless the test gives it: --wait 30 (a loaded CI machine
-    starts the emulator's process slowly) and --rt-priority 0. On a robot the loop's FIFO priority takes
-    nothing from the robot, whose own computer runs it; here the emulator plays the robot on the same two
-    cores, and a FIFO loop beside another test's pair starves it (LowState 50 ms late: stale state). The
-    tests of the priority itself give it (test_stall.py, tools/bench/bench_deploy.py)."""
-    given = set(map(str, args))
-    return (["--wait", "30"] if "--wait" not in given else []) + (["--rt-priority", "0"] if "--rt-priority" not in
-                                                                  given else [])
+    """--wait 30 unless the test gives --wait: a loaded CI machine starts the emulator's process slowly."""
+    return ["--wait", "30"] if "--wait" not in set(map(str, args)) else []
 
 
 def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subprocess.CompletedProcess:

@@ -20,7 +20,7 @@ import time
 
 import pytest
 from support import ROOT, need
-from support.dds import domain, stop
+from support.dds import as_robot, domain, stop
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 PEER = ROOT / "tests" / "real" / "peers" / "robot_peer.py"
@@ -79,8 +79,8 @@ def _places(link: str, request) -> tuple[tuple[str | None, str], tuple[str | Non
 
 def _peer(python: str, where: tuple[str | None, str], mode: str, dom: int, seconds: float) -> subprocess.Popen:
     ns, iface = where
-    return subprocess.Popen(_in(ns, [python, str(PEER), mode, str(dom), iface, str(seconds)]), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return as_robot(subprocess.Popen(_in(ns, [python, str(PEER), mode, str(dom), iface, str(seconds)]),
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
 
 
 def _report(p: subprocess.Popen, timeout: float = 60) -> dict:
@@ -127,7 +127,7 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--interface", ctl[1], "--policy", str(CMR), "--height-map", "flat", "--arm", "--duration", "1",
                "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap"),
-               "--release-motion-control", "--rt-priority", "0"]  # support.dds._defaults: the peer's cores
+               "--release-motion-control"]
         r = subprocess.run(_in(ctl[0], cmd), capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, r.stderr[-3000:]
         rep = _report(peer)
@@ -154,7 +154,7 @@ def test_the_vendors_motion_switcher_client_releases_the_emulators_motion_contro
     d = domain()
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(d),
            "--interface", robot[1], "--duration", "20", "--height-map", "none"]
-    emu = subprocess.Popen(_in(robot[0], cmd), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = as_robot(subprocess.Popen(_in(robot[0], cmd), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     try:
         time.sleep(3)
         rep = _report(_peer(robot_python, client, "switcher", d, 5))
@@ -174,7 +174,7 @@ def test_a_robot_without_the_motion_switcher_is_refused_before_any_frame(robot_p
     try:
         cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
                "--policy", str(CMR), "--height-map", "flat", "--arm", "--wait", "15", "--log", str(tmp_path / "r.mcap"),
-               "--release-motion-control", "--rt-priority", "0"]  # support.dds._defaults
+               "--release-motion-control"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
         rep = _report(peer)
     finally:
@@ -191,7 +191,7 @@ def test_emulator_is_heard_by_a_listener_on_cyclone_0_10(robot_python, link, req
     d = domain()
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.robot_sim import main; main()", "--domain", str(d),
            "--interface", robot[1], "--duration", "30"]
-    emu = subprocess.Popen(_in(robot[0], cmd), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emu = as_robot(subprocess.Popen(_in(robot[0], cmd), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     try:
         time.sleep(3)  # the emulator imports MuJoCo and builds its model before its first LowState
         rep = _report(_peer(robot_python, listener, "listen", d, 6))

@@ -25,7 +25,7 @@ def stalled_run(tmp_path, pause_s: float):
     listener = WireListener(d)
     emu = emulator(d, duration=60)
     run = Live(d, "--policy", CMR, "--arm", "--duration", 6, "--ramp", 0.5, "--hold", 0.5, "--height-map", "flat",
-               "--log", tmp_path / "run.mcap", "--rt-priority", 50)  # the default, as a user runs it
+               "--log", tmp_path / "run.mcap")
     try:
         run.wait_for("-> policy")
         time.sleep(2.0)
