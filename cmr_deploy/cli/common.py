@@ -66,7 +66,7 @@ def config_options(cls, *others: tuple[str, type]):
 
     def shown(name: str, default) -> str:
         alt = [f"{label}: {g.default}" for label, other in others for g, p in options(other)
-               if flag(g, p) == name and g.default != default]  # fmt: skip
+               if flag(g, p) == name and g.default != default]
         return f"[default: {'; '.join([str(default), *alt])}]"
 
     def deco(fn):

@@ -60,7 +60,7 @@ def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log,
     groups = _groups(excite, contract, commands, height_map) if excite is not None else None
     cfg = DeployConfig(policy=policy, excite=groups, contract=contract, commands=commands, height_map=height_map,
                        mode_machine=mode_machine, cpu=cpu, log=log,
-                       **{k: v for k, v in given.items() if v is not None})  # fmt: skip
+                       **{k: v for k, v in given.items() if v is not None})
     check_ranges(cfg)
     cfg.duration = smoke.cap(cfg.duration, smoke.SMOKE_SECONDS, "--duration", lambda m: click.echo(m, err=True))
     checks.output_file("--log", log)

@@ -73,7 +73,7 @@ def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episod
     wins, replay, fitted, summary = _fit(data, robot_path, robot, runs)
     unexplained = summary["fit"]["unexplained"]
     _publish(out, lambda tmp: _write(tmp, summary, robot_path, replay, wins, fitted, runs, policy, contract, episodes,
-                                     no_report))  # fmt: skip
+                                     no_report))
     click.echo(f"fitted {len(wins)} groups from {portable_path(str(log))} in {time.monotonic() - t0:.0f} s", err=True)
     _print_axes(summary["axes"])
     if unexplained:
@@ -90,8 +90,8 @@ def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
     from cmr_deploy.real.identification import identify, identify_out
     from cmr_deploy.study import gap
 
-    rest, wins = identify.windows(data)
-    replay = identify.Replay(data, robot_path)
+    rest, wins = identify.spans(data)
+    replay = identify.FixedBaseReplay(data, robot_path)
     bias = identify.imu_bias(data, rest)
     groups, fitted = [], {}  # fitted: each group's values, in AXES order (the later groups replay them)
     for w in wins:
@@ -113,7 +113,7 @@ def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
         notes.append(f"{len(unexplained)} joints keep a residual > {identify.UNEXPLAINED * 1000:g} mrad after the "
                      f"fit ({', '.join(unexplained[:4])}{'...' if len(unexplained) > 4 else ''}): the model does "
                      "not explain them (another robot geometry or mass, a stand that moves, a motor beyond "
-                     "the PD law); their values are not to be trusted")  # fmt: skip
+                     "the PD law); their values are not to be trusted")
     summary = {
         "log": data.path.name,
         "robot": robot_provenance(robot),
@@ -125,7 +125,7 @@ def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
             "unexplained_rad": identify.UNEXPLAINED,
             "groups": [w.group for w in wins],
             "tolerance": identify.TOLERANCE,
-        },  # fmt: skip
+        },
         "perturb": identify_out.perturb_options(axes, model_too=True),
         "perturb_with_mjcf": identify_out.perturb_options(axes, model_too=False),
         "notes": notes,
@@ -137,7 +137,7 @@ def _fit(data, robot_path: Path, robot, runs: list) -> tuple:
 
 
 def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, runs, policy, contract, episodes,
-           no_report: bool) -> None:  # fmt: skip
+           no_report: bool) -> None:
     """The fit's folder: the fitted MJCF, the --perturb options, the margins, the report, the policy
     on the fitted model, identified.json last."""
     from cmr_deploy.core.fileio import strict_json
@@ -165,7 +165,7 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
         wire_axes = Perturbation.parse(summary["perturb_with_mjcf"])
         n = smoke.cap(episodes, smoke.SMOKE_EPISODES, "--episodes", lambda m: click.echo(m, err=True))
         b = gap.policy_beside(policy, contract, tmp / "identified.xml", wire_axes, n,
-                              smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)  # fmt: skip
+                              smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)
         summary["policy"] = {"file": portable_path(str(policy)), **b}
         (tmp / "policy.md").write_text(gap.beside_markdown(b))
     (tmp / "identified.json").write_text(strict_json(summary, indent=1))
@@ -196,14 +196,14 @@ def _walking(data, out: Path, runs: list[dict], robot) -> None:
     axes = identify.combine(groups, identify.WALK_AXES, identify.WALK_TOLERANCE)
     refused = (f"{', '.join(identify.NOT_FROM_WALKING)}: not fitted from a walking log (damping, friction loss and "
                "armature need joint accelerations through the whole body's contacts, the IMU's bias a robot at "
-               "rest): record cmr-deploy --excite on the stand")  # fmt: skip
+               "rest): record cmr-deploy --excite on the stand")
     summary = {"log": data.path.name, "robot": robot_provenance(robot), "axes": axes, "source": "walking",
                "fit": {"torque_residual_nm": {g["group"]: g["torque_residual_nm"] for g in groups},
                        "tolerance": {a: identify.WALK_TOLERANCE[a] for a in identify.WALK_AXES}},
                "not_fitted": list(identify.NOT_FROM_WALKING), "notes": [refused,
                "latency and gains from the motors' torque estimate (tau_est) against the motors' law on the measured "
                "q, dq: valid where tau_est is the delivered torque"],
-               "perturb": identify_out.perturb_options(axes, model_too=False), "versions": versions()}  # fmt: skip
+               "perturb": identify_out.perturb_options(axes, model_too=False), "versions": versions()}
     if runs:
         summary["margins"] = gap.placements(axes, runs)
 

@@ -7,35 +7,12 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors, robot_value
+from cmr_deploy.cli.common import command, config_options, one_line_errors, robot_value
 from cmr_deploy.real.emulator import faults as fault_kinds
+from cmr_deploy.real.emulator.robot import EmulatorConfig
 
 
 @command(name="cmr-robot-sim")
-@click.option("--interface", default="lo", show_default=True, help="Network interface DDS binds to.")
-@click.option("--domain", default=1, show_default=True, type=int, help="DDS domain (simulators: 1; a real G1: 0).")
-@click.option("--terrain", default="flat", show_default=True, help="An evaluation terrain (cmr-sim2sim's names).")
-@click.option("--difficulty", default=0.5, show_default=True, type=float, help="Terrain difficulty in [0, 1].")
-@click.option("--seed", default=0, show_default=True, type=int, help="Terrain seed and fault draws.")
-@click.option("--mode-machine", default=5, show_default=True, type=int, help="The mode_machine it reports.")
-@click.option(
-    "--gantry",
-    "band_s",
-    default=3.5,
-    show_default=True,
-    type=float,
-    help="s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
-)
-@click.option(
-    "--hang",
-    "hang_m",
-    default=0.0,
-    show_default=True,
-    type=float,
-    help="> 0: the robot on a rigid stand for good, pelvis this many m above its position in the robot file, feet free "
-    "(for cmr-deploy --excite).",
-)
-@click.option("--duration", default=0.0, show_default=True, type=float, help="s to run (0: until Ctrl-C).")
 @click.option(
     "--remote", type=click.Path(path_type=Path), help="Remote script (JSON: t from the first LowCmd, buttons, sticks)."
 )
@@ -71,18 +48,10 @@ from cmr_deploy.real.emulator import faults as fault_kinds
     "comma, period: the sticks) and the gantry on keys (7 lower, 8 raise, 9 let go / take); docs/robot.md.",
 )
 @click.option("--gamepad", help="With --viewer: the joystick device as the remote (Linux's /dev/input/jsN; default: "
-              "the first there, if any): its sticks the remote's, A, B, back = select, start.")  # fmt: skip
+              "the first there, if any): its sticks the remote's, A, B, back = select, start.")
+@config_options(EmulatorConfig)  # --interface, --domain, --terrain, --difficulty, --seed, --mode-machine, ...
 @one_line_errors
 def main(
-    interface,
-    domain,
-    terrain,
-    difficulty,
-    seed,
-    mode_machine,
-    band_s,
-    hang_m,
-    duration,
     remote,
     faults,
     height_map,
@@ -92,41 +61,30 @@ def main(
     motion_control,
     viewer,
     gamepad,
+    **given,
 ):
     """Emulate a G1 on DDS: LowState at 500 Hz (tick, CRC, mode_machine), LowCmd's PD at every physics step."""
-    from cmr_deploy.core import checks
     from cmr_deploy.core.errors import CmrError
+    from cmr_deploy.core.options import check_ranges
     from cmr_deploy.real.emulator.faults import Fault
-    from cmr_deploy.real.emulator.robot import EmulatorConfig, run
+    from cmr_deploy.real.emulator.robot import run
     from cmr_deploy.sim.perturb import Perturbation
     from cmr_deploy.sim.terrain import PAPER_NAMES, TERRAINS
 
-    terrain = PAPER_NAMES.get(terrain, terrain)
+    given = {k: v for k, v in given.items() if v is not None}  # the rest: EmulatorConfig's defaults
+    terrain = given["terrain"] = PAPER_NAMES.get(given.get("terrain", "flat"), given.get("terrain", "flat"))
     if terrain not in TERRAINS:
         raise CmrError(f"--terrain: unknown terrain '{terrain}' (known: {', '.join(TERRAINS)})")
-    checks.number("--difficulty", difficulty, 0.0, 1.0)
-    checks.integer("--mode-machine", mode_machine, 0, 255)
-    checks.number("--gantry", band_s, 0.0, 3600.0)
-    checks.number("--hang", hang_m, 0.0, 2.0)
-    checks.number("--duration", duration, 0.0, 7 * 24 * 3600.0)
     grid = None
     if height_map != "none":
         m = re.fullmatch(r"(\d+)x(\d+)@(\d*\.?\d+)", height_map)
         if not m or not (1 <= int(m[1]) <= 201 and 1 <= int(m[2]) <= 201 and 0 < float(m[3]) <= 1):
             raise CmrError(f"--height-map: expected ROWSxCOLS@SPACING (1-201 x 1-201 @ 0-1 m) or none, "
-                           f"found {height_map}")  # fmt: skip
+                           f"found {height_map}")
         grid = (int(m[1]), int(m[2]), float(m[3]))
     cfg = EmulatorConfig(
-        interface=interface,
-        domain=domain,
-        terrain=terrain,
-        difficulty=difficulty,
-        seed=seed,
-        mode_machine=mode_machine,
-        band_s=band_s,
-        hang_m=hang_m,
+        **given,
         robot=robot,
-        duration=duration,
         remote=str(remote) if remote else None,
         truth=truth,
         perturb=Perturbation.parse(perturb),
@@ -136,6 +94,7 @@ def main(
         viewer=viewer,
         gamepad=gamepad,
     )
+    check_ranges(cfg)
     if gamepad is not None and not viewer:
         raise CmrError("--gamepad plays the remote in the --viewer's window: give --viewer with it")
     run(cfg, echo=lambda s: click.echo(s, err=True))

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors, robot_value
+from cmr_deploy.cli.common import command, config_options, one_line_errors, robot_value
+from cmr_deploy.evaluate.episodes import RunConfig
 
 
 @command(name="cmr-sim2sim")
@@ -32,10 +33,6 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     help="G1 MJCF file, or a shipped model by name: g1_29dof (the default), g1_23dof, g1_29dof_lock_waist "
     "(the variants' models, docs/robot.md).",
 )
-@click.option("--episodes", default=8, show_default=True, type=int, help="Episodes per seed.")
-@click.option("--duration", default=20.0, show_default=True, type=float, help="Seconds of simulated time per episode.")
-@click.option("--resample", default=4.0, show_default=True, type=float, help="Seconds between command draws.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Derives every random stream of the run.")
 @click.option("--seeds", default=1, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1.")
 @click.option("--vx", nargs=2, type=float, help="Range of vx commands, m/s [the contract's commands, else -0.5 1.0].")
 @click.option("--vy", nargs=2, type=float, help="Range of vy commands, m/s [the contract's commands, else -0.3 0.3].")
@@ -68,14 +65,6 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     "ahead along the traverse direction with a heading hold; stand: zero throughout; stop: the fastest --vx "
     "for the first half, then zero; turn: yaw only, the highest --yaw rate, then the lowest; steps: zero and a "
     "uniform draw in turn every --resample s.",
-)
-@click.option("--forward-speed", default=0.5, show_default=True, type=float, help="vx of --commands forward, m/s.")
-@click.option(
-    "--stand-share",
-    default=0.0,
-    show_default=True,
-    type=float,
-    help="--commands random: the share of draws that are the zero command (standing still), in [0, 1].",
 )
 @click.option(
     "--noise-case",
@@ -159,6 +148,7 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
     is_flag=True,
     help="With --web: listen on every network interface (default: loopback only; see docs for an SSH tunnel).",
 )
+@config_options(RunConfig)  # --episodes, --duration, --resample, --seed, --stand-share, --forward-speed
 @one_line_errors
 def main(**options) -> None:
     """Drive the G1 in MuJoCo with ONNX policies under random or forward velocity commands and report metrics."""

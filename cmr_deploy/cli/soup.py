@@ -19,7 +19,7 @@ from cmr_deploy.core.errors import CmrError
 @click.option(
     "--weight", "weights", type=float, multiple=True,
     help="One per checkpoint, in their order (default: equal); the soup is sum w_k theta_k / sum w_k.",
-)  # fmt: skip
+)
 @one_line_errors
 def main(checkpoints, out, recipe, weights):
     """Average CHECKPOINTS (two or more cmr-train runs continued from one checkpoint) into --out."""

@@ -67,7 +67,7 @@ def main(algo, out, teacher, teacher_contract, resume, init, terrains, noise_ter
         _smoke_alone(given, {"--terrain": terrains, "--noise-terms": noise_terms, "--perturb": perturb})
     if algo == "ppo":
         dagger_only = {"--init": init, "--terrain": terrains, "--noise-terms": noise_terms, "--perturb": perturb,
-                       "--recipe": recipe}  # fmt: skip
+                       "--recipe": recipe}
         given_dagger = [k for k, v in dagger_only.items() if v]
         return _train_ppo(out, teacher, teacher_contract, resume, smoke, given, given_dagger)
     try:
@@ -132,7 +132,7 @@ def _smoke_alone(given: dict, dagger: dict) -> None:
     other = [names.get(k, k) for k in given if k != "method"] + [k for k, v in dagger.items() if v]
     if other:
         raise CmrError(f"{other[0]}: not taken with --smoke (one short iteration of its own configuration); "
-                       "give it without --smoke")  # fmt: skip
+                       "give it without --smoke")
 
 
 def _note(message: str) -> None:
@@ -159,7 +159,7 @@ def _train_ppo(out, teacher, teacher_contract, resume, smoke, given: dict, dagge
     checks.output_file("--out", Path(out))
     if smoke:  # two iterations of the critic alone: the actor stays the teacher
         cfg = FinetuneConfig(out=out, iterations=2, envs=2, workers=1, group=2, steps=4, epochs=1, minibatches=1,
-                             critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])  # fmt: skip
+                             critic_warmup=2, log_every=1, save_every=0, terrains=["stairs_up"])
     else:
         cfg = FinetuneConfig(out=out, **{ppo[names[k]]: v for k, v in given.items()})
     _run_training(finetune, cfg, teacher, teacher_contract, resume)

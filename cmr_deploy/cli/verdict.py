@@ -22,7 +22,7 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
 @click.option("--budget-min", type=float, help="Wall-clock budget in minutes (default 10, --quick 2).")
 @click.option("--second-robot", type=click.Path(path_type=Path), callback=robot_value,
               help="A second robot model to check on: an MJCF, or a shipped model by name (g1_23dof, "
-              "g1_29dof_lock_waist).")  # fmt: skip
+              "g1_29dof_lock_waist).")
 @click.option("--axes", help="Only these reality-gap axes (comma-separated).")
 @click.option("--identified", type=click.Path(path_type=Path), help="cmr-identify's identified.json, on the margins.")
 @click.option(
@@ -36,7 +36,7 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
 @click.option("--no-recording", is_flag=True, help="Do not record the failed checks' worst episodes (worst.rrd).")
 @one_line_errors
 def main(policy, contract, out, quick, budget_min, second_robot, axes, identified, baseline, baseline_contract,
-         workers, seed, no_recording):  # fmt: skip
+         workers, seed, no_recording):
     """Run the standard battery on POLICY and write OUT/verdict.html, verdict.json, margins.png, worst.rrd.
     Exit 0 when written (1 with --baseline when a check's verdict or margin got worse; 2 for bad input)."""
     from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
@@ -45,11 +45,11 @@ def main(policy, contract, out, quick, budget_min, second_robot, axes, identifie
                        budget_min=budget_min, workers=workers, seed=seed,
                        axes=None if axes is None else tuple(a.strip() for a in axes.split(",") if a.strip()),
                        identified=identified, baseline=baseline, baseline_contract=baseline_contract,
-                       record=not no_recording)  # fmt: skip
+                       record=not no_recording)
     v, code = run_verdict(o, echo=lambda m, err=False: click.echo(m, err=err))
     s = v["summary"]
     click.echo(f"{s['pass']} pass, {s['fail']} fail, {s['not decided']} not decided of {s['checks']} checks "
-               f"({v['episodes']} episodes, {v['wall_s']:.0f} s): {out / 'verdict.html'}")  # fmt: skip
+               f"({v['episodes']} episodes, {v['wall_s']:.0f} s): {out / 'verdict.html'}")
     if "baseline" in v:
         b = v["baseline"]
         click.echo(

@@ -376,11 +376,7 @@ def _terms(raw: list, where: str) -> list[Term]:
 
 
 def from_table(cls, raw: Any, where: str, **conv):
-    """Build dataclass `cls` from a table, naming an unknown key or a bad value in one line."""
-    return _sub(cls, raw, where, **conv)
-
-
-def _sub(cls, raw: Any, where: str, **conv):
+    """Build dataclass `cls` from a table (None: None), naming an unknown key or a bad value in one line."""
     if raw is None:
         return None
     if not isinstance(raw, dict):
@@ -411,14 +407,14 @@ def from_dict(raw: dict[str, Any]) -> PolicyContract:
             raise CmrError(f"contract: missing key '{key}'")
     d = dict(raw)
     d["terms"] = _terms(d["terms"], "terms")
-    d["phase"] = _sub(GaitPhase, d.get("phase"), "phase")
-    d["history"] = _sub(History, d.get("history"), "history", terms=lambda v: _terms(v, "history.terms"))
-    d["height_map"] = _sub(HeightMap, d.get("height_map"), "height_map")
+    d["phase"] = from_table(GaitPhase, d.get("phase"), "phase")
+    d["history"] = from_table(History, d.get("history"), "history", terms=lambda v: _terms(v, "history.terms"))
+    d["height_map"] = from_table(HeightMap, d.get("height_map"), "height_map")
     rec = d.get("recurrent", [])
     if not isinstance(rec, list):
         raise CmrError(f"contract: recurrent must be a list of tables, found {rec!r}")
-    d["recurrent"] = [_sub(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(rec)]
-    c = _sub(PolicyContract, d, "top level")
+    d["recurrent"] = [from_table(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(rec)]
+    c = from_table(PolicyContract, d, "top level")
     c.validate()
     return c
 

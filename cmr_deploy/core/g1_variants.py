@@ -44,7 +44,7 @@ class Variant:
 
 def _v(mm, name, model, absent=(), locked=(), gears=None, wrist=None) -> Variant:
     evaluate_on = ("g1_23dof.xml" if "wrist" in str(absent) else "" if "waist_yaw_joint" in absent
-                   else "g1_29dof_lock_waist.xml" if locked else "g1_29dof.xml")  # fmt: skip
+                   else "g1_29dof_lock_waist.xml" if locked else "g1_29dof.xml")
     return Variant(mm, name, model, tuple(absent), tuple(locked), gears, wrist, evaluate_on)
 
 
@@ -60,7 +60,7 @@ VARIANTS: dict[int, Variant] = {v.mode_machine: v for v in (
     _v(14, "G1 29-DOF, waist locked (mode 14)", "g1_29dof_mode_14", (), _WAIST_RP, (14.3, 22.5), "5010"),
     _v(15, "G1 29-DOF (mode 15)", "g1_29dof_mode_15", (), (), (22.5, 22.5), "5010"),
     _v(16, "G1 29-DOF, waist locked (mode 16)", "g1_29dof_mode_16", (), _WAIST_RP, (22.5, 22.5), "5010"),
-)}  # fmt: skip
+)}
 DEPRECATED = {1: "g1_23dof", 2: "g1_29dof", 3: "g1_29dof_lock_waist"}  # the vendor's deprecated revisions
 
 

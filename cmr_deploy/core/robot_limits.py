@@ -48,7 +48,7 @@ class JointLimits:
     def to_json(self) -> str:
         return json.dumps({m: {"range": [float(a), float(b)], "effort": None if not np.isfinite(e) else float(e)}
                            for m, a, b, e in zip(G1_MOTORS, self.lo, self.hi, self.effort, strict=True)},
-                          indent=1) + "\n"  # fmt: skip
+                          indent=1) + "\n"
 
     @classmethod
     def from_json(cls, text: str, where: str) -> JointLimits:

@@ -28,9 +28,9 @@ PUSH_MPS = 0.5  # m/s added to the base's planar velocity by the push key, to th
 UP, DOWN, LEFT, RIGHT, SPACE, BACKSPACE = 265, 264, 263, 262, 32, 259
 COMMA, PERIOD, KEY_K, KEY_N, KEY_P = 44, 46, 75, 78, 80
 STEPS = {UP: (0, VX_STEP), DOWN: (0, -VX_STEP), COMMA: (1, VY_STEP), PERIOD: (1, -VY_STEP),
-         LEFT: (2, YAW_STEP), RIGHT: (2, -YAW_STEP)}  # fmt: skip
+         LEFT: (2, YAW_STEP), RIGHT: (2, -YAW_STEP)}
 HELP = ("Up/Down vx, Left/Right turn, ,/. sideways, Space stop, K push, P pause, N step, Backspace next "
-        "episode; mouse: Ctrl + right drag pushes")  # fmt: skip
+        "episode; mouse: Ctrl + right drag pushes")
 
 
 def push(env, velocity: np.ndarray) -> None:
@@ -153,7 +153,7 @@ def read_driven(data: object, where: str) -> list[dict]:
             ok = ok and all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
         if not ok:
             raise CmrError(f"{where}: a driven episode is not {{index, steps, ended_by, events: [{{step, command "
-                           "[vx, vy, yaw] | push [vx, vy]}}]}}")  # fmt: skip
+                           "[vx, vy, yaw] | push [vx, vy]}}]}}")
         if [e["step"] for e in r["events"]] != sorted(e["step"] for e in r["events"]):
             raise CmrError(f"{where}: driven episode {r.get('index')}: events out of step order")
     return runs

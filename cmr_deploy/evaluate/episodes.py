@@ -19,6 +19,7 @@ import numpy as np
 from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import sha256_file
+from cmr_deploy.core.options import check_ranges, option
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.evaluate.metrics import RecordBatch, episode_metrics, summarize
 from cmr_deploy.evaluate.provenance import contract_source, git_commit, robot_provenance, unpinned, versions
@@ -38,32 +39,30 @@ MAX_EPISODES = 100_000
 class RunConfig:
     """What one evaluation run does."""
 
-    episodes: int = 8
-    duration: float = 20.0  # s of simulated time per episode
-    resample: float = 4.0  # s between command draws
-    seed: int = 0
+    episodes: int = option(8, "Episodes per seed.", lo=1, hi=MAX_EPISODES)
+    duration: float = option(20.0, "Seconds of simulated time per episode.", lo=0.0, hi=MAX_DURATION, lo_open=True)
+    resample: float = option(4.0, "Seconds between command draws.", lo=0.0, hi=MAX_DURATION, lo_open=True)
+    seed: int = option(0, "Derives every random stream of the run.", lo=0, hi=2**63 - 1)
     commands: CommandRanges = field(default_factory=CommandRanges)
     terrain: str = "flat"
     difficulty: float = 0.5
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     mode: str = "random"  # commands: one of COMMAND_MODES (policy.commands says what each commands)
-    stand_share: float = 0.0  # random mode: the share of command draws that are the zero command
-    forward_speed: float = 0.5  # m/s, vx of forward mode
+    stand_share: float = option(
+        0.0, "--commands random: the share of draws that are the zero command (standing still), in [0, 1].",
+        lo=0.0, hi=1.0,
+    )
+    forward_speed: float = option(0.5, "vx of --commands forward, m/s.", lo=0.0, hi=MAX_SPEED, lo_open=True)
     spawn_yaw_jitter: float = 0.1  # rad: initial yaw = traverse direction + U(-this, this)
     spawn_joint_jitter: float = 0.05  # rad: initial joint positions = default + U(-this, this) each
     perturb: Perturbation = Perturbation()  # the reality-gap axes (sim.perturb); neutral: none
 
     def check(self) -> None:
         """Every field in range, named as its CLI option; raises CmrError."""
-        checks.integer("--episodes", self.episodes, 1, MAX_EPISODES)
-        checks.number("--duration", self.duration, 0.0, MAX_DURATION, lo_open=True)
-        checks.number("--resample", self.resample, 0.0, MAX_DURATION, lo_open=True)
-        checks.integer("--seed", self.seed, 0, 2**63 - 1)
+        check_ranges(self)  # --episodes, --duration, --resample, --seed, --stand-share, --forward-speed
         checks.number("--difficulty", self.difficulty, 0.0, 1.0)
         if self.mode not in COMMAND_MODES:
             raise CmrError(f"--commands must be one of {', '.join(COMMAND_MODES)}, found '{self.mode}'")
-        checks.number("--forward-speed", self.forward_speed, 0.0, MAX_SPEED, lo_open=True)
-        checks.number("--stand-share", self.stand_share, 0.0, 1.0)
         checks.number("spawn_yaw_jitter", self.spawn_yaw_jitter, 0.0, math.pi / 4)
         checks.number("spawn_joint_jitter", self.spawn_joint_jitter, 0.0, 0.5)
         self.commands.check()
@@ -149,7 +148,7 @@ class _Slots:
             self.cmds[i, :-1] = mode_schedule(
                 cfg.mode, rngs["commands"], self.n_steps, max(1, int(round(cfg.resample / env.dt))), cfg.commands,
                 cfg.stand_share,
-            )  # fmt: skip
+            )
             self.cmds[i, -1] = self.cmds[i, -2]
         self.policy.reset(i)
         env.perturb_episode(i, rngs["perturb"])

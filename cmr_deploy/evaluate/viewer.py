@@ -22,7 +22,7 @@ def need_display() -> None:
     """A one-line error when no display is there to open a window on."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise CmrError("--viewer needs a display (DISPLAY is not set); without one, record with --rrd and open it "
-                       "in Rerun's web viewer (--web), or run under Xvfb (xvfb-run)")  # fmt: skip
+                       "in Rerun's web viewer (--web), or run under Xvfb (xvfb-run)")
 
 
 def _texts(policy, env, driver: Driver, t: float, state: str) -> list:
@@ -35,7 +35,7 @@ def _texts(policy, env, driver: Driver, t: float, state: str) -> list:
     right = "\n".join([f"{policy.path.name}: {len(c.action_joints)} actions, {c.control_dt * 1000:.0f} ms",
                        "vx {:+.2f}  vy {:+.2f}  yaw {:+.2f}".format(*driver.cmd),
                        "vx {:+.2f}  vy {:+.2f}  yaw {:+.2f}".format(*v), f"{lean:.2f} rad",
-                       f"{t:.2f} s  {state}", "", *HELP.split("; ")])  # fmt: skip
+                       f"{t:.2f} s  {state}", "", *HELP.split("; ")])
     return [(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, left, right)]
 
 
@@ -107,7 +107,7 @@ def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print, g
     driver = Driver(cfg.commands, env.dt, pad)
     try:
         v = mujoco.viewer.launch_passive(env.model, env.data, key_callback=driver.key, show_left_ui=False,
-                                         show_right_ui=False)  # fmt: skip
+                                         show_right_ui=False)
     except Exception as e:  # GLFW: no display it can open
         raise CmrError(f"--viewer: MuJoCo's window did not open ({one_line(e, 120)})") from None
     echo(f"keys: {HELP}")
@@ -125,7 +125,7 @@ def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print, g
             driven.append({"index": k, "steps": driver.k, "ended_by": ended_by(driver, res), "events": driver.events})
             v_end = env.base.heading_velocity()[0]
             echo(f"episode {k}: {driven[-1]['ended_by']} after {driver.k * env.dt:.1f} s, {len(driver.events)} events; "
-                 "velocity at the end vx {:+.2f} vy {:+.2f} yaw {:+.2f}".format(*v_end))  # fmt: skip
+                 "velocity at the end vx {:+.2f} vy {:+.2f} yaw {:+.2f}".format(*v_end))
     if pad is not None:
         pad.close()
     if pacer.behind:

@@ -59,7 +59,7 @@ def serve_web(web: int, grpc: int, bind: str):
         raise CmrError("--web needs Rerun's CLI (rerun-sdk installs it as `rerun`), found none")
     cmd = [exe, "--serve-web", "--bind", bind, "--port", str(grpc), "--web-viewer-port", str(web)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                            preexec_fn=_die_with_parent)  # fmt: skip
+                            preexec_fn=_die_with_parent)
     host = "127.0.0.1" if bind in (LOOPBACK, "0.0.0.0") else bind
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline:

@@ -83,7 +83,7 @@ class DaggerRun:
             self.it0, self.samples, wall0, history = st["iter"], st["samples"], st["wall_s"], st["history"]
             echo(f"resumed from {self.state_path} at iteration {self.it0}")
         self.progress = runner.Progress(cfg.method, cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo,
-                                        wall0, history)  # fmt: skip
+                                        wall0, history)
         plans, mine = layout(cfg)
         self.pipes, self.procs = start_workers(cfg)
         self.local = Collector(cfg, mine, model) if mine else None
@@ -126,7 +126,7 @@ class DaggerRun:
         if cfg.pipeline and it + 1 < cfg.iterations:
             self.request(it + 1)  # the next rollout runs during this update, with the weights before it
         times = {"t0": t0, "t_local": t_local, "t1": t1, "t_sent": time.perf_counter(),
-                 "worker_s": max(r["worker_s"] for r in results[: len(pipes)] or results)}  # fmt: skip
+                 "worker_s": max(r["worker_s"] for r in results[: len(pipes)] or results)}
         if pipes:
             self.recent["worker"].append(times["worker_s"])
             self.recent["local"].append(t_local - t0)
@@ -192,7 +192,7 @@ class DaggerRun:
 
     def save_state(self, iterations: int) -> None:
         _save_state(self.state_path, self.model, self.opt, self.student_c, iterations, self.samples,
-                    self.progress.wall, self.progress.history, self.cfg)  # fmt: skip
+                    self.progress.wall, self.progress.history, self.cfg)
 
     def finish(self, iterations: int) -> dict:
         """The checkpoint (with its infos: this stage and the ones before it) and the last resumable state."""

@@ -68,7 +68,7 @@ class PpoRun:
             self.levels, history = st["levels"], st["history"]
             echo(f"resumed from {src} at iteration {self.it0}")
         self.progress = runner.Progress("ppo", cfg.iterations, cfg.log_every, cfg.save_every, cfg.minutes, echo,
-                                        wall0, history)  # fmt: skip
+                                        wall0, history)
         firsts = np.cumsum([0, *n_groups]).tolist()  # each worker's first group index
         cfg_dict = dataclasses.asdict(cfg)
         jobs = [(cfg_dict, firsts[w], n, self.levels[w]) for w, n in enumerate(per)]
@@ -97,7 +97,7 @@ class PpoRun:
         """One PPO update (the critic alone during the warm-up); its loss terms."""
         self.policy.train()
         self.lr, terms = update(self.policy, self.opt, batch, self.cfg, self.lr, actor=it >= self.cfg.critic_warmup,
-                                teacher=self.teacher)  # fmt: skip
+                                teacher=self.teacher)
         return terms
 
     def log(self, it: int, res: list[dict], batch: dict, terms: dict, times: dict) -> None:

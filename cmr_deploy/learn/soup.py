@@ -42,7 +42,7 @@ def _member(path: Path) -> dict:
     for i, st in enumerate(stages):
         if not _count(st.get("samples", 0)) or not isinstance(st.get("wall_s", 0.0), (int, float)):
             raise CmrError(f"{path}: infos.stages[{i}] has samples {st.get('samples')!r} and wall_s "
-                           f"{st.get('wall_s')!r}, expected a count and seconds")  # fmt: skip
+                           f"{st.get('wall_s')!r}, expected a count and seconds")
     if not _count(obj.get("iter", 0)):
         raise CmrError(f"{path}: 'iter' is {obj.get('iter')!r}, expected an iteration count")
     return obj
@@ -70,7 +70,7 @@ def _shares(weights: list[float] | None, n: int) -> list[float]:
 
 
 def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None,
-         weights: list[float] | None = None) -> dict:  # fmt: skip
+         weights: list[float] | None = None) -> dict:
     """Average the weights of `paths` (>= 2 fine-tunes of one checkpoint, or a checkpoint and its
     fine-tunes) into the checkpoint `out`, each member weighted by `weights` (default equal; normalised
     to sum 1: a checkpoint and its fine-tune at (1 - a, a) is WiSE-FT's interpolation, Wortsman et al.
@@ -107,7 +107,7 @@ def soup(paths: list[Path], out: Path, command: str, recipe: str | None = None,
         "wall_s": round(sum(st.get("wall_s", 0.0) for s in own for st in s), 1),
         "members": [
             {"file": str(p), "sha256": h, "weight": c, "stages": s} for p, h, c, s in zip(paths, sha, shares, own)
-        ],  # fmt: skip
+        ],
     }
     infos = {
         "method": model.cfg.method,

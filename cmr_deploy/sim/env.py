@@ -56,7 +56,7 @@ def build_model(
         base = next(j.parent for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE)
         base.pos[2] += hang_m  # the weld holds the base at its pose in qpos0
         spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=base.name,
-                          solref=[0.004, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0])  # fmt: skip
+                          solref=[0.004, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0])
     terrain.add_to(spec)
     try:
         model = spec.compile()
@@ -123,7 +123,7 @@ class G1Env:
         the perturbation applied."""
         p = self.perturb = self.cfg.perturb
         model, notes = build_model(self.contract, Path(self.cfg.robot), self.terrain, p.locked_hold_scale,
-                                   self.cfg.hang_m)  # fmt: skip
+                                   self.cfg.hang_m)
         r = self.robot = Robot.bind(model, self.contract, notes)
         self.model = r.model
         if not p.neutral:  # the motors' axes act on held joints as on driven ones

@@ -109,7 +109,7 @@ def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale
     gone = [n for n in contract.locked_joints if n not in joints and n in MOTOR_INDEX]
     locked = {n: a for n, a in contract.locked_joints.items() if n not in gone}
     notes = [f"{portable_path(source)}: {len(gone)} locked joints not in the file (this G1 has none there): "
-             f"{', '.join(gone)}"] if gone else []  # fmt: skip
+             f"{', '.join(gone)}"] if gone else []
     for name in locked:
         _hinge(joints, name, source, "locked joint", "a locked_joints entry of the policy contract")
         if hold_scale > 0 and name not in MOTOR_INDEX:
@@ -130,7 +130,7 @@ def _lock(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale
             j.armature = constants[name][0]
         _limit_effort(hold_joint(spec, j, angle, hold_scale * HOLD_KP[m], hold_scale * HOLD_KD[m]), j, constants)
     return notes + [f"{portable_path(source)}: {len(locked)} locked joints held by PD at the robot's hold "
-                    f"gains x {hold_scale:g} (not welded)"]  # fmt: skip
+                    f"gains x {hold_scale:g} (not welded)"]
 
 
 def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hold_scale: float = 0.0) -> list[str]:
@@ -160,7 +160,7 @@ def prepare_spec(spec: mujoco.MjSpec, contract: PolicyContract, source: str, hol
     if spec.option.integrator == mujoco.mjtIntegrator.mjINT_EULER:
         notes.append(f"{portable_path(source)}: integrator Euler (MuJoCo's default where a file sets none): the "
                      "servos' damping is explicit and can go unstable at high kd (the project's G1 and mjlab's runs "
-                     "use implicitfast; <option integrator=\"implicitfast\"/> in the file sets it)")  # fmt: skip
+                     "use implicitfast; <option integrator=\"implicitfast\"/> in the file sets it)")
     # World geoms (floors) give way to the terrain.
     for g in list(spec.worldbody.geoms):
         spec.delete(g)

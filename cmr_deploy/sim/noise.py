@@ -40,7 +40,7 @@ CHANNELS = ("proprio", "percept")
 MAX_ALPHA = 10.0  # the paper's cases go to 3
 
 
-def check_terms(terms: tuple[str, ...], what: str) -> None:
+def check_noise_terms(terms: tuple[str, ...], what: str) -> None:
     """A one-line CmrError "<what> 'name' (known: ...)" for the first of `terms` that is not a
     proprioceptive noise term (PROPRIO_SCALES' names)."""
     bad = [t for t in terms if t not in PROPRIO_SCALES]
@@ -59,7 +59,7 @@ class NoiseConfig:
     proprio_terms: tuple[str, ...] = ()
 
     def __post_init__(self):
-        check_terms(self.proprio_terms, "unknown proprioceptive noise term")
+        check_noise_terms(self.proprio_terms, "unknown proprioceptive noise term")
 
     @classmethod
     def from_case(cls, case: str) -> NoiseConfig:

@@ -39,7 +39,7 @@ def placements(identified: dict, runs: list[dict]) -> list[dict]:
             m = margin(pts, axis)
             rows.append({"policy": policy, "setting": list(setting), "axis": axis, "margin": m,
                          "identified": {k: identified[axis][k] for k in ("value", "low", "high")},
-                         "verdict": place(identified[axis], m, axis)})  # fmt: skip
+                         "verdict": place(identified[axis], m, axis)})
     return rows
 
 
@@ -48,7 +48,7 @@ def markdown(rows: list[dict]) -> str:
             "the same axis: the farthest swept level, each side of neutral, at which the policy keeps falls <= 1 "
             "in 16 and tracking within 1.25x of its unperturbed run (envelope.md's rule). inside: the whole "
             "interval within the margin; edge: the interval straddles it; beyond: the whole interval past it "
-            "(past the last level shown to pass, not necessarily where the policy fails).\n\n")  # fmt: skip
+            "(past the last level shown to pass, not necessarily where the policy fails).\n\n")
     lines = [
         "| policy | setting | axis | margin (low / high) | identified (interval) | verdict |",
         "|---|---|---|---|---|---|",
@@ -59,7 +59,7 @@ def markdown(rows: list[dict]) -> str:
         i = r["identified"]
         s = r["setting"]
         lines.append(f"| {r['policy']} | {s[0]} d{s[1]:g}, noise {s[2]} | {r['axis']} | {ms} | "
-                     f"{i['value']:.3g} ({i['low']:.3g} - {i['high']:.3g}) | {r['verdict']} |")  # fmt: skip
+                     f"{i['value']:.3g} ({i['low']:.3g} - {i['high']:.3g}) | {r['verdict']} |")
     return head + "\n".join(lines) + "\n"
 
 
@@ -91,7 +91,7 @@ def policy_beside(policy, contract, identified_xml, perturb, episodes: int, dura
         d = b - a
         se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else float("nan")
         rows[k] = {"nominal": float(np.mean(a)), "identified": float(np.mean(b)), "difference": float(np.mean(d)),
-                   "se": se, "beyond_2se": bool(abs(np.mean(d)) > 2 * se) if se == se else False}  # fmt: skip
+                   "se": se, "beyond_2se": bool(abs(np.mean(d)) > 2 * se) if se == se else False}
     return {"episodes": episodes, "duration_s": duration, "seed": seed, "metrics": rows}
 
 
@@ -99,7 +99,7 @@ def beside_markdown(b: dict) -> str:
     lines = [f"The policy on the nominal model and on the identified one: {b['episodes']} paired episodes of "
              f"{b['duration_s']:g} s on flat ground (seed {b['seed']}); a difference beyond 2 standard errors of "
              "the paired differences is marked.\n", "| metric | nominal | identified | difference (se) |",
-             "|---|---|---|---|"]  # fmt: skip
+             "|---|---|---|---|"]
     for k, r in b["metrics"].items():
         mark = " **beyond 2 se**" if r["beyond_2se"] else ""
         diff = f"{r['difference']:+.3g} ({r['se']:.2g}){mark}"

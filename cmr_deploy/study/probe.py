@@ -175,7 +175,7 @@ def impulse(policy_path: str | Path, cfg: RunConfig, env_cfg: EnvConfig | None =
         if hist > 1:
             decays.append(float(max(r[hist - 1], 0.0) ** (1.0 / (hist - 1))))
     out = {"policy": Path(policy_path).stem, "terrain": cfg.terrain, "noise": cfg.noise.label, "mode": "impulse",
-           "history": hist}  # fmt: skip
+           "history": hist}
     unused = "no episode stood through the followed window with a nonzero deviation at the perturbed step"
     _stat(out, "decay_factor", decays, np.median, unused if hist > 1 or not curves else "a history of one frame")
     _stat(out, "area", areas, np.median, unused)

@@ -52,7 +52,7 @@ FLOORS = {
 
 
 @dataclass
-class Check:
+class BaselineCheck:
     key: str
     metric: str
     value: float
@@ -63,7 +63,7 @@ class Check:
     def line(self) -> str:
         mark = "ok  " if self.ok else "FAIL"
         return (f"{mark} {self.key:<24} {self.metric:<20} {self.value:12.5g} baseline {self.baseline:12.5g} "
-                f"(+- {self.tolerance:.3g})")  # fmt: skip
+                f"(+- {self.tolerance:.3g})")
 
 
 def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES, seed: int = 0) -> dict[str, dict]:
@@ -72,7 +72,7 @@ def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES, seed: int = 0
     out = {}
     for terrain in TERRAINS:
         cfg = RunConfig(episodes=episodes, duration=DURATION, seed=seed, terrain=terrain, difficulty=0.5,
-                        noise=NoiseConfig.from_case("I"))  # fmt: skip
+                        noise=NoiseConfig.from_case("I"))
         res = evaluate(policy, cfg)
         falls = sum(e["failure"] is not None for e in res["episodes"])
         out[terrain] = {"n": episodes, "falls": falls, **{k: dict(res["summary"][k]) for k in FLOORS},
@@ -131,7 +131,7 @@ def shift_se(c: dict, b: dict, metric: str) -> float:
     return se_diff(c[metric], b[metric], c["n"], b["n"])
 
 
-def compare(current: dict, baseline: dict) -> list[Check]:
+def against_baseline(current: dict, baseline: dict) -> list[BaselineCheck]:
     """Every (policy, terrain) of the baseline: its continuous metrics and its falls."""
     checks = []
     for pol, terrains in baseline.items():
@@ -139,16 +139,16 @@ def compare(current: dict, baseline: dict) -> list[Check]:
             key = f"{pol}/{terrain}"
             c = current.get(pol, {}).get(terrain)
             if c is None:
-                checks.append(Check(key, "missing", math.nan, math.nan, 0.0, False))
+                checks.append(BaselineCheck(key, "missing", math.nan, math.nan, 0.0, False))
                 continue
             n, n0 = c["n"], b["n"]
             for metric, floor in FLOORS.items():
                 tol = max(floor, Z * shift_se(c, b, metric))
                 val, ref = c[metric]["mean"], b[metric]["mean"]
-                checks.append(Check(key, metric, val, ref, tol, bool(abs(val - ref) <= tol)))
+                checks.append(BaselineCheck(key, metric, val, ref, tol, bool(abs(val - ref) <= tol)))
             flag = falls_that_flag(n, b["falls"], n0)
             ok = fisher_worse(c["falls"], n, b["falls"], n0) >= ALPHA_FALLS
-            checks.append(Check(key, "falls", c["falls"], b["falls"], flag, bool(ok)))
+            checks.append(BaselineCheck(key, "falls", c["falls"], b["falls"], flag, bool(ok)))
     return checks
 
 
@@ -168,7 +168,7 @@ def power(baseline: dict, other: dict | None = None) -> list[str]:
                 rel = shift / abs(b[metric]["mean"]) if b[metric]["mean"] else math.inf
                 out.append(f"{pol}/{terrain} {metric}: {shift:.3g} ({rel:.0%} of {b[metric]['mean']:.3g})")
             out.append(f"{pol}/{terrain} falls: {falls_that_flag(n, b['falls'], n)} of {n} flag "
-                       f"(baseline {b['falls']} of {n})")  # fmt: skip
+                       f"(baseline {b['falls']} of {n})")
     return out
 
 

@@ -33,10 +33,11 @@ class Sim2simOptions:
     policy_paths: tuple[Path, ...] = ()
     contract_path: Path | None = None
     robot: Path | None = None
-    episodes: int = 8
-    duration: float = 20.0
-    resample: float = 4.0
-    seed: int = 0
+    # RunConfig's options (None: its default, declared there once)
+    episodes: int | None = None
+    duration: float | None = None
+    resample: float | None = None
+    seed: int | None = None
     seeds: int = 1
     vx: tuple[float, float] | None = None  # None: the contract's commands, else CommandRanges' default
     vy: tuple[float, float] | None = None
@@ -44,8 +45,8 @@ class Sim2simOptions:
     terrains: tuple[str, ...] = ("flat",)
     difficulties: tuple[float, ...] = (0.5,)
     mode: str = "random"
-    forward_speed: float = 0.5
-    stand_share: float = 0.0
+    forward_speed: float | None = None
+    stand_share: float | None = None
     noise_cases: tuple[str, ...] = ()
     noise_alpha: float | None = None
     noise_on: str = "proprio,percept"
@@ -67,11 +68,20 @@ class Sim2simOptions:
     gamepad: str | None = None  # with viewer: this joystick device (else the first /dev/input/js*, if any)
 
 
+def with_run_defaults(o: Sim2simOptions) -> Sim2simOptions:
+    """`o` with RunConfig's own default for each of its options not given (None)."""
+    from cmr_deploy.core.options import options
+
+    d = RunConfig()
+    return replace(o, **{f.name: getattr(d, f.name) for f, _ in options(RunConfig) if getattr(o, f.name) is None})
+
+
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     """Check every option before any file is read or any physics runs, then run, print and write;
     returns the result. `echo(message, err=False)` prints (click.echo's signature)."""
     from cmr_deploy.evaluate.provenance import unpinned
 
+    o = with_run_defaults(o)
     for line in unpinned():  # the verdict depends on these: say so before it is given
         echo(f"warning: {line}: episodes differ from those the shipped baselines were measured on", err=True)
     if smoke.active():
@@ -79,7 +89,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
 
         note = lambda m: echo(m, err=True)  # noqa: E731
         o = dataclasses.replace(o, episodes=smoke.cap(o.episodes, smoke.SMOKE_EPISODES, "--episodes", note),
-                                duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))  # fmt: skip
+                                duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))
     noises = _noises(o)
     checks.integer("--seeds", o.seeds, 1, 10_000)
     checks.integer("--workers", o.workers, 1, 1024)
@@ -230,7 +240,7 @@ def _driven_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, campaign:
         raise CmrError("--commands driven comes from --viewer (the keys) or --replay FILE (what they did): give one")
     if campaign or o.do_probe:
         raise CmrError("--viewer and --replay drive one policy on one terrain, noise case and seed (no campaign, "
-                       "no --probe)")  # fmt: skip
+                       "no --probe)")
     if o.mode not in ("random", "driven"):
         raise CmrError(f"--commands {o.mode}: with --viewer or --replay the commands are a person's")
     checks.number("--speed", o.speed, 0.1, 10.0)

@@ -57,7 +57,7 @@ def run(job: tuple) -> tuple[str, str, dict]:
     cfg = RunConfig(
         episodes=episodes, duration=20.0, seed=seed, terrain=terrain, difficulty=difficulty, mode=mode,
         noise=NoiseConfig.from_case("I"),
-    )  # fmt: skip
+    )
     res = evaluate(pol, cfg)
     eps = res["episodes"]
     return (

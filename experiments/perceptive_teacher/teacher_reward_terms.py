@@ -43,7 +43,7 @@ def main() -> None:
                 acc[k] = acc.get(k, 0.0) + v / args.steps
         falls = sum(f for _, f in g.finished)
         print(f"{g.terrain_name} level {level}, action noise std {std}: reward per step {sum(acc.values()):.4f}, "
-              f"{len(g.finished)} episodes ended, {falls} falls")  # fmt: skip
+              f"{len(g.finished)} episodes ended, {falls} falls")
         print("   " + ", ".join(f"{k} {v:+.4f}" for k, v in sorted(acc.items(), key=lambda kv: kv[1])))
 
 

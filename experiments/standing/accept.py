@@ -33,12 +33,12 @@ RULES = ("v1", "v3")
 
 def _mode(policy: OnnxPolicy, mode: str, seed: int) -> dict:
     cfg = RunConfig(episodes=EPISODES, duration=DURATION, seed=seed, terrain="flat", mode=mode,
-                    commands=CommandRanges())  # fmt: skip
+                    commands=CommandRanges())
     eps = evaluate(policy, cfg)["episodes"]
     drift = [e["distance"] / e["episode_length"] for e in eps]  # m/s: net planar displacement per second
     return {"falls": sum(e["failure"] is not None for e in eps), "n": len(eps), "drift": float(np.mean(drift)),
             "drift_max": float(np.max(drift)),
-            **{k: float(np.mean([e[k] for e in eps])) for k in ("tracking_error_lin", "joint_power")}}  # fmt: skip
+            **{k: float(np.mean([e[k] for e in eps])) for k in ("tracking_error_lin", "joint_power")}}
 
 
 def _ratio(d: float, se: float) -> float:
@@ -55,7 +55,7 @@ def _random(policy: OnnxPolicy, name: str, baseline: dict, seed: int = 0) -> dic
             d, se = c[metric]["mean"] - b[metric]["mean"], shift_se(c, b, metric)
             se_today = b[metric]["std"] / math.sqrt(b["n"])  # the standard error of today's mean
             worse[metric] = {"value": c[metric]["mean"], "baseline": b[metric]["mean"],
-                             "shift_se": _ratio(d, se), "shift_today_se": _ratio(d, se_today)}  # fmt: skip
+                             "shift_se": _ratio(d, se), "shift_today_se": _ratio(d, se_today)}
         out[terrain] = {"falls": c["falls"], "baseline_falls": b["falls"], "n": c["n"], "metrics": worse}
     return out
 
@@ -70,10 +70,10 @@ def accept(path: Path, baseline: dict, seeds: tuple[int, int, int], rule: str = 
     key = "shift_se" if rule == "v1" else "shift_today_se"
     ok_random = all(fisher_worse(t["falls"], t["n"], t["baseline_falls"], t["n"]) >= ALPHA_FALLS
                     and all(m[key] <= SE_BOUND for m in t["metrics"].values())
-                    for t in rnd.values())  # fmt: skip
+                    for t in rnd.values())
     return {"policy": name, "candidate": str(path.name), "rule": rule, "stand": stand, "stop": stop, "random": rnd,
             "pass": {"stand": stand["falls"] == 0 and stand["drift"] <= DRIFT_MAX, "stop": stop["falls"] == 0,
-                     "random": ok_random}}  # fmt: skip
+                     "random": ok_random}}
 
 
 def main() -> None:
@@ -93,7 +93,7 @@ def main() -> None:
         s, t = r["stand"], r["stop"]
         print(f"{r['policy']:<16} stand falls {s['falls']}/{s['n']} drift {s['drift']:.4f} m/s speed "
               f"{s['tracking_error_lin']:.3f} power {s['joint_power']:.1f} W | stop falls {t['falls']}/{t['n']} | "
-              f"random ok {r['pass']['random']} | pass {r['pass']}", flush=True)  # fmt: skip
+              f"random ok {r['pass']['random']} | pass {r['pass']}", flush=True)
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ def main() -> None:
     cases = []
     for size in (0, UNBOUNDED):
         cmd = [sys.executable, __file__, "--child", str(size), "--jobs", str(a.jobs), "--duration", str(a.duration),
-               "--policy", str(a.policy)]  # fmt: skip
+               "--policy", str(a.policy)]
         r = subprocess.run(cmd, capture_output=True, text=True, check=True)
         cases.append(json.loads(r.stdout.strip().splitlines()[-1]))
         print(cases[-1])

@@ -49,14 +49,14 @@ def main() -> None:
             excitation_log(log, EmulatorConfig(hang_m=0.2, height_map=None, perturb=p))
             t0 = time.monotonic()
             r = subprocess.run([sys.executable, "-c", "from cmr_deploy.cli.identify import main; main()", str(log),
-                                "-o", str(Path(d) / "out"), "--no-report"], capture_output=True, text=True)  # fmt: skip
+                                "-o", str(Path(d) / "out"), "--no-report"], capture_output=True, text=True)
             fit_s = time.monotonic() - t0
             if r.returncode != 0:
                 raise SystemExit(f"seed {s}: cmr-identify failed: {r.stderr.strip().splitlines()[-1]}")
             out = json.loads((Path(d) / "out" / "identified.json").read_text())
         row = {"seed": s, "fit_s": fit_s, "true": {k: getattr(p, k) for k in AXES},
                "identified": {k: out["axes"][k] for k in AXES},
-               "residual_after_max_rad": max(out["fit"]["residual_after"].values())}  # fmt: skip
+               "residual_after_max_rad": max(out["fit"]["residual_after"].values())}
         rows.append(row)
         err = {k: abs(row["identified"][k]["value"] - row["true"][k]) for k in AXES}
         print(f"seed {s}: fit {fit_s:.0f} s; " + ", ".join(f"{k} {v:.3g}" for k, v in err.items()), flush=True)
@@ -65,7 +65,7 @@ def main() -> None:
         e = np.array([abs(r["identified"][k]["value"] - r["true"][k]) for r in rows])
         held = sum(r["identified"][k]["low"] <= r["true"][k] <= r["identified"][k]["high"] for r in rows)
         summary[k] = {"max_error": float(e.max()), "median_error": float(np.median(e)), "interval_held": held,
-                      "draws": len(rows), "tolerance": identify.TOLERANCE[k]}  # fmt: skip
+                      "draws": len(rows), "tolerance": identify.TOLERANCE[k]}
     fit = np.array([r["fit_s"] for r in rows])
     result = {"draws": rows, "summary": summary, "fit_s": {"median": float(np.median(fit)), "max": float(fit.max())}}
     a.out.parent.mkdir(parents=True, exist_ok=True)
@@ -73,7 +73,7 @@ def main() -> None:
     print(f"fit s median {np.median(fit):.0f} max {fit.max():.0f}")
     for k, v in summary.items():
         print(f"{k:22s} max error {v['max_error']:.3g} median {v['median_error']:.3g}; interval held "
-              f"{v['interval_held']}/{v['draws']} (tolerance {v['tolerance']:g})")  # fmt: skip
+              f"{v['interval_held']}/{v['draws']} (tolerance {v['tolerance']:g})")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -90,7 +90,7 @@ def main() -> None:
         ax.set_xlabel("true", fontsize=7)
     axes[0].set_ylabel("identified (interval)", fontsize=7)
     fig.suptitle(f"cmr-identify on the emulator, {len(rows)} draws (seeds {rows[0]['seed']}-{rows[-1]['seed']})",
-                 fontsize=9)  # fmt: skip
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(a.figure, dpi=90)
     print(a.figure)

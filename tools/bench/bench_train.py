@@ -173,12 +173,12 @@ def walk(max_minutes: float, workdir: Path, options: list[str], chunk: float, te
         got = check(str(onnx), None, 1)
         ok = all(f <= 1 and e <= 1.25 * teacher[1][t][1] for t, (f, e) in got.items())
         print(f"(d) {wall / 60:.1f} min of training, iteration {it}, {samples} samples: seed 1 {got} "
-              f"{'PASS' if ok else 'not yet'}", flush=True)  # fmt: skip
+              f"{'PASS' if ok else 'not yet'}", flush=True)
         if ok:
             conf = check(str(onnx), None, 2)
             ok2 = all(f <= 1 and e <= 1.25 * teacher[2][t][1] for t, (f, e) in conf.items())
             print(f"(d) wall-clock to a walking CMR student ({label}): {wall / 60:.1f} min ({samples} samples); "
-                  f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL: training on'}")  # fmt: skip
+                  f"seed 2 {conf} (teacher {teacher[2]}) {'PASS' if ok2 else 'FAIL: training on'}")
             if ok2:
                 return
     print(f"(d) no pass within {max_minutes} min of training ({label})")
@@ -230,7 +230,7 @@ def main() -> int:
     raw = len(per) / sum(1.0 / v for v in per.values())
     print(f"(a) raw physics, the mean of before and after: flat {per['flat']:.0f}, mix {raw:.0f} policy steps/s")
     print(f"(c) the physics of the states that run visits (median physics_per_s): {phys:.0f} policy steps/s "
-          f"({phys / raw:.2f} of the replay's); end-to-end / that: {e2e / phys:.3f}")  # fmt: skip
+          f"({phys / raw:.2f} of the replay's); end-to-end / that: {e2e / phys:.3f}")
     if a.walk_minutes:
         teacher = {s: check(str(TEACHER), str(TEACHER_TOML), s) for s in (1, 2)}
         print(f"(d) teacher, seed 1: {teacher[1]}", flush=True)
@@ -240,9 +240,9 @@ def main() -> int:
                 work.mkdir(parents=True, exist_ok=True)
                 walk(a.walk_minutes, work, opts.split(), a.chunk_minutes, teacher)
     print(f"ratios to the mix's raw physics: collection {coll / raw:.3f}, end-to-end {e2e / raw:.3f}; "
-          f"to flat's: {coll / per['flat']:.3f}, {e2e / per['flat']:.3f}")  # fmt: skip
+          f"to flat's: {coll / per['flat']:.3f}, {e2e / per['flat']:.3f}")
     print(f"end-to-end {e2e:.0f} samples/s; collection {coll:.0f} samples/s; raw physics {raw:.0f} steps/s; "
-          f"ratio X/Z {e2e / raw:.3f}")  # fmt: skip
+          f"ratio X/Z {e2e / raw:.3f}")
     return 0
 
 

@@ -38,14 +38,14 @@ def timed_battery(path: Path, quick: bool) -> dict:
     wall = time.monotonic() - t
     counts = {k: sum(1 for c in out["checks"] if c["verdict"] == k) for k in (rule.PASS, rule.FAIL, rule.OPEN)}
     return {"quick": quick, "wall_s": round(wall, 1), "budget_s": plan.budget_s, "episodes": out["episodes"],
-            "budget_spent": out["budget_spent"], "checks": len(out["checks"]), **counts}  # fmt: skip
+            "budget_spent": out["budget_spent"], "checks": len(out["checks"]), **counts}
 
 
 def dense_edge(path: Path, axis: str, side: str, n: int) -> dict:
     check = _check(axis, side)
     k = grid_edge(runner_for(path, Plan()), check, n)
     return {"fails_from_index": k, "fails_from": check.levels[k] if k < len(check.levels) else None,
-            "episodes": n * len(check.levels)}  # fmt: skip
+            "episodes": n * len(check.levels)}
 
 
 def _check(axis: str, side: str):
@@ -59,7 +59,7 @@ def searched_edge(path: Path, axis: str, side: str) -> dict:
     m = out["margin"]
     idx = check.levels.index(m["fails_from"]) if m["fails_from"] is not None else len(check.levels)
     return {"fails_from_index": idx, "fails_from": m["fails_from"], "passes_to": m["passes_to"],
-            "episodes": out["episodes"], "open_levels": m["open_levels"]}  # fmt: skip
+            "episodes": out["episodes"], "open_levels": m["open_levels"]}
 
 
 def main() -> None:
@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "results" / "bench_verdict.json")
     a = ap.parse_args()
     res = {"batteries": [], "search_vs_dense": [], "versions": versions(), "git_commit": git_commit(),
-           "machine": "the 2-core development machine"}  # fmt: skip
+           "machine": "the 2-core development machine"}
     for name in a.policies.split(","):
         path = REPO / "export" / f"{name}.onnx"
         for quick in (True, False):
@@ -79,7 +79,7 @@ def main() -> None:
         for axis, side in DENSE_AXES:
             d, s = dense_edge(path, axis, side, a.dense_episodes), searched_edge(path, axis, side)
             row = {"policy": name, "axis": axis, "side": side, "dense": d, "search": s,
-                   "within_one_step": abs(d["fails_from_index"] - s["fails_from_index"]) <= 1}  # fmt: skip
+                   "within_one_step": abs(d["fails_from_index"] - s["fails_from_index"]) <= 1}
             print(row, flush=True)
             res["search_vs_dense"].append(row)
     atomic_write_json(a.out, res)

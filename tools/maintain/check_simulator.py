@@ -19,7 +19,7 @@ from pathlib import Path
 
 from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.evaluate.provenance import versions
-from cmr_deploy.study.regression import compare, evaluate_shipped, power
+from cmr_deploy.study.regression import against_baseline, evaluate_shipped, power
 
 
 def main() -> None:
@@ -37,11 +37,12 @@ def main() -> None:
         return
     other = json.loads(args.against.read_text())
     # continuous metrics are two-sided already; falls are one-sided, so both directions
-    checks = compare(metrics, other["metrics"]) + [c for c in compare(other["metrics"], metrics) if c.metric == "falls"]
+    back = [c for c in against_baseline(other["metrics"], metrics) if c.metric == "falls"]
+    checks = against_baseline(metrics, other["metrics"]) + back
     bad = [c for c in checks if not c.ok]
     v0, v1 = other["versions"], here["versions"]
     print(f"{len(checks)} checks, mujoco {v0['mujoco']} -> {v1['mujoco']}, onnxruntime {v0['onnxruntime']} -> "
-          f"{v1['onnxruntime']}: {len(bad)} differ")  # fmt: skip
+          f"{v1['onnxruntime']}: {len(bad)} differ")
     for c in bad:
         print(c.line())
     if args.power:  # the shift each check catches 84 % of the time, given this divergence between the two

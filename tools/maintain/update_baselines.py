@@ -24,7 +24,7 @@ from cmr_deploy.study.regression import (
     FLOORS,
     POLICIES,
     Z,
-    compare,
+    against_baseline,
     evaluate_shipped,
     power,
 )
@@ -38,7 +38,7 @@ def main() -> None:
     current = evaluate_shipped(workers=args.workers)
     old = json.loads(BASELINE_FILE.read_text()) if BASELINE_FILE.is_file() else {}
     old = old["metrics"] if "tests" in old else {}  # a baseline of the older format is not compared
-    checks = compare(current, old) if old else []
+    checks = against_baseline(current, old) if old else []
     for c in checks:
         print(c.line())
     if args.check:

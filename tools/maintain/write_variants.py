@@ -39,7 +39,7 @@ def variant_xml(mode_machine: int) -> str:
             f"tools/maintain/write_variants.py from g1_29dof.xml, never edited by hand.\n  Welded at 0 rad "
             f"(the joint removed, its child body fixed to its parent, its actuator gone): {welded}.\n  As the "
             "vendor's files differ from its 29-DOF: the joints are not there; bodies, masses and inertias are "
-            "the 29-DOF model's.\n-->\n")  # fmt: skip
+            "the 29-DOF model's.\n-->\n")
     return head + spec.to_xml()
 
 

@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, help="JSON results (default: checkpoints/acceptance.json without --policy)")
     ap.add_argument("--dof", type=int, choices=(29, 12), default=29,
                     help="12: unitree_rl_gym's LSTM teacher (exported by tools/reproduce/train_recipe_12dof.sh) "
-                    "and the export/<method>_g1_12dof.onnx students; checkpoints/acceptance_12dof.json")  # fmt: skip
+                    "and the export/<method>_g1_12dof.onnx students; checkpoints/acceptance_12dof.json")
     args = ap.parse_args()
     args.episodes = smoke.cap(args.episodes, smoke.SMOKE_EPISODES, "--episodes", print)
     given = dict(p.split("=", 1) if "=" in p else ("", p) for p in args.policy)

@@ -59,15 +59,15 @@ def main() -> None:
     print(f"| | project ({DEFAULT_ROBOT.name}) | {a.robot.name} |\n|---|---|---|")
     print(f"| total mass (kg) | {ours['mass']:.2f} | {theirs['mass']:.2f} |")
     print(f"| integrator, timestep (s) | {ours['integrator']}, {ours['timestep']:g} | {theirs['integrator']}, "
-          f"{theirs['timestep']:g} |")  # fmt: skip
+          f"{theirs['timestep']:g} |")
     print(f"| collision geoms (types) | {ours['collision_geoms']} {ours['collision_types']} | "
-          f"{theirs['collision_geoms']} {theirs['collision_types']} |")  # fmt: skip
+          f"{theirs['collision_geoms']} {theirs['collision_types']} |")
     print(f"| geom friction | {ours['friction']} | {theirs['friction']} |")
     for k in ("armature", "damping", "frictionloss"):
         d = np.abs(ours[k] - theirs[k])
         worst = int(np.argmax(d))
         print(f"| {k}: joints differing, largest | {int((d > 1e-9).sum())} of {len(d)}, {c.joint_names[worst]} "
-              f"{ours[k][worst]:.4g} | {theirs[k][worst]:.4g} |")  # fmt: skip
+              f"{ours[k][worst]:.4g} | {theirs[k][worst]:.4g} |")
     dr = np.abs(ours["range"] - theirs["range"]).max(axis=1)
     print(f"| joint ranges differing (> 1e-3 rad) | {int((dr > 1e-3).sum())} of {len(dr)} | |")
     common = set(ours["bodies"]) & set(theirs["bodies"])

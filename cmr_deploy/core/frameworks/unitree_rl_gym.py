@@ -115,7 +115,7 @@ def build(cfg: dict, where: str) -> Built:
     out.set("action_joints", legs, f"{src}: the legs")
     out.set("obs_joints", legs, f"{src}: the legs")
     out.set("action_scale", checks.number(f"{w}: action_scale", require(cfg, "action_scale", w), 0.0, lo_open=True),
-            f"{src} action_scale")  # fmt: skip
+            f"{src} action_scale")
     if real:
         dt = checks.number(f"{w}: control_dt", require(cfg, "control_dt", w), 0.0, lo_open=True)
         dec = dt / REAL_SIM_DT
@@ -127,12 +127,12 @@ def build(cfg: dict, where: str) -> Built:
         if min(mx) < 0:
             raise CmrError(f"{w}: max_cmd must be >= 0, found {mx}")
         out.set("commands", {"vx": [-mx[0], mx[0]], "vy": [-mx[1], mx[1]], "yaw": [-mx[2], mx[2]]},
-                f"{src} max_cmd: command = stick x max_cmd")  # fmt: skip
+                f"{src} max_cmd: command = stick x max_cmd")
     else:
         out.set("sim_dt", checks.number(f"{w}: simulation_dt", require(cfg, "simulation_dt", w), 0.0, lo_open=True),
-                f"{src} simulation_dt")  # fmt: skip
+                f"{src} simulation_dt")
         out.set("decimation", checks.integer(f"{w}: control_decimation", require(cfg, "control_decimation", w), 1),
-                f"{src} control_decimation")  # fmt: skip
+                f"{src} control_decimation")
     scale = {k: checks.number(f"{w}: {k}", require(cfg, k, w)) for k in SCALE_KEYS if k != "cmd_scale"}
     cmd_scale = numbers(cfg, "cmd_scale", w, 3)
     # deploy_real feeds stick * max_cmd * cmd_scale: the command (stick * max_cmd) times cmd_scale, as here
@@ -148,8 +148,8 @@ def build(cfg: dict, where: str) -> Built:
     ]
     out.set("terms", terms, f"the family's deploy script's 47 values, scales from {src}")
     out.set("phase", {"period": PERIOD, "offsets": [0.0], "stand_threshold": 0.0, "stand_value": 0.0},
-            "the family's deploy scripts: period 0.8 s from 0, never held")  # fmt: skip
+            "the family's deploy scripts: period 0.8 s from 0, never held")
     if not real:
         out.set("locked_joints", {j: 0.0 for j in G1_MOTORS if j not in legs},
-                "the family's 12-DOF model has no waist or arm joints: welded at 0 rad")  # fmt: skip
+                "the family's 12-DOF model has no waist or arm joints: welded at 0 rad")
     return out

@@ -5,7 +5,6 @@ other Python tag is refused: it would construct objects."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -42,11 +41,3 @@ def load_yaml(text: str, where: str) -> Any:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader with two data-only tags
     except yaml.YAMLError as e:
         raise CmrError(f"{where}: not valid YAML, or a tag that builds objects ({one_line(e, 160)})") from None
-
-
-def read_yaml(path: str | Path) -> Any:
-    path = Path(path)
-    try:
-        return load_yaml(path.read_text(), str(path))
-    except UnicodeDecodeError:
-        raise CmrError(f"{path}: not a text file") from None

@@ -214,7 +214,7 @@ def load_any(path: str | Path, contract: PolicyContract | None = None, activatio
             rnn = rnn_from_state(state, "memory_a.rnn.", where)
             if io_sizes(net)[0] != rnn.hidden_size:
                 raise CmrError(f"{where}: the actor takes {io_sizes(net)[0]} inputs, the {type(rnn).__name__} "
-                               f"gives {rnn.hidden_size}")  # fmt: skip
+                               f"gives {rnn.hidden_size}")
             net = RecurrentActor(rnn, net).eval()
             _check_sizes(*io_sizes(net), contract, where)
             return net, contract, f"rsl_rl ActorCriticRecurrent ({type(rnn).__name__})"

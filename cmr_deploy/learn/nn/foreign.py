@@ -84,7 +84,7 @@ def rnn_from_state(state: dict, prefix: str, where: str) -> nn.LSTM | nn.GRU:
     gates = w_ih.shape[0] // hidden
     if gates not in (3, 4) or w_ih.shape[0] != gates * hidden:
         raise CmrError(f"{where}: '{prefix}weight_ih_l0' has {w_ih.shape[0]} rows for hidden size {hidden}: "
-                       "expected 4 x hidden (LSTM) or 3 x hidden (GRU)")  # fmt: skip
+                       "expected 4 x hidden (LSTM) or 3 x hidden (GRU)")
     cls = nn.LSTM if gates == 4 else nn.GRU
     rnn = cls(w_ih.shape[1], hidden, num_layers=len(layers))
     own = rnn.state_dict()
@@ -129,7 +129,7 @@ def _mlp_from_script(seq, where: str) -> nn.Sequential:
             continue
         else:
             raise CmrError(f"{where}: TorchScript layer '{name}' is a {kind}; cmr-export reads Linear and "
-                           f"{', '.join(SCRIPT_ACTIVATIONS)} layers")  # fmt: skip
+                           f"{', '.join(SCRIPT_ACTIVATIONS)} layers")
     if not any(isinstance(x, nn.Linear) for x in layers):
         raise CmrError(f"{where}: the TorchScript actor has no Linear layer")
     return nn.Sequential(*layers).eval()
@@ -144,7 +144,7 @@ def _normalizer_from_script(m, where: str) -> nn.Module | None:
             eps = float(getattr(m, "eps", 1e-2))
             return Normalizer(bufs[mean_key].detach(), bufs[std_key].detach(), eps)
     raise CmrError(f"{where}: TorchScript normalizer ({_kind(m)}) has buffers {sorted(bufs)}; "
-                   "expected '_mean' and '_std' (rsl_rl's EmpiricalNormalization)")  # fmt: skip
+                   "expected '_mean' and '_std' (rsl_rl's EmpiricalNormalization)")
 
 
 def load_torchscript(path: str | Path, where: str) -> tuple[nn.Module, torch.jit.ScriptModule, str]:
@@ -164,7 +164,7 @@ def load_torchscript(path: str | Path, where: str) -> tuple[nn.Module, torch.jit
         found = ", ".join(f"{k} ({_kind(v)})" for k, v in kids.items()) or "none"
         raise CmrError(f"{where}: TorchScript structure not understood: submodules {found}; cmr-export reads "
                        "a scripted Sequential, or 'actor' (Sequential) with optional 'normalizer' and "
-                       "'memory' / 'rnn' (LSTM, GRU)")  # fmt: skip
+                       "'memory' / 'rnn' (LSTM, GRU)")
     mlp = _mlp_from_script(actor, where)
     norm = _normalizer_from_script(kids.get("normalizer", kids.get("obs_normalizer")), where)
     rnn_script = kids.get("memory", kids.get("rnn"))
@@ -180,7 +180,7 @@ def load_torchscript(path: str | Path, where: str) -> tuple[nn.Module, torch.jit
     missing = [b for b in need if b not in bufs]
     if missing:
         raise CmrError(f"{where}: recurrent TorchScript without a '{missing[0]}' buffer (its state); found "
-                       f"{sorted(bufs) or 'no buffers'}")  # fmt: skip
+                       f"{sorted(bufs) or 'no buffers'}")
     kind = f"TorchScript {type(rnn).__name__} ({rnn.num_layers} x {rnn.hidden_size})"
     return RecurrentActor(rnn, mlp, norm).eval(), script, kind
 

@@ -150,7 +150,7 @@ class Reader:
         idl_type, self.layout = _kind(bus, topic)
         self.topic, self._participant = topic, bus.participant
         self._r = DataReader(bus.participant, Topic(bus.participant, topic, idl_type),
-                             qos=Qos(Policy.History.KeepLast(depth)))  # fmt: skip
+                             qos=Qos(Policy.History.KeepLast(depth)))
         self.depth = depth
         self._take, self._ref = _take_call(), self._r._ref
         self.data = b""

@@ -32,17 +32,17 @@ HEIGHT_MAP_TOPIC = "rt/heightmap"  # cmr-deploy's own topic (no Unitree topic ca
 
 # the C structs' layouts (the vendor's CRC packs '<2I2B2xI' + '13fh2x' + 'B3x4f2hf7I' x 35 + '40B5I')
 IMU = np.dtype([("quaternion", "<f4", 4), ("gyroscope", "<f4", 3), ("accelerometer", "<f4", 3), ("rpy", "<f4", 3),
-                ("temperature", "<i2")], align=True)  # fmt: skip
+                ("temperature", "<i2")], align=True)
 MOTOR_STATE = np.dtype([("mode", "u1"), ("q", "<f4"), ("dq", "<f4"), ("ddq", "<f4"), ("tau_est", "<f4"),
                         ("temperature", "<i2", 2), ("vol", "<f4"), ("sensor", "<u4", 2), ("motorstate", "<u4"),
-                        ("reserve", "<u4", 4)], align=True)  # fmt: skip
+                        ("reserve", "<u4", 4)], align=True)
 LOW_STATE = np.dtype([("version", "<u4", 2), ("mode_pr", "u1"), ("mode_machine", "u1"), ("tick", "<u4"),
                       ("imu_state", IMU), ("motor_state", MOTOR_STATE, NUM_MOTORS), ("wireless_remote", "u1", 40),
-                      ("reserve", "<u4", 4), ("crc", "<u4")], align=True)  # fmt: skip
+                      ("reserve", "<u4", 4), ("crc", "<u4")], align=True)
 MOTOR_CMD = np.dtype([("mode", "u1"), ("q", "<f4"), ("dq", "<f4"), ("tau", "<f4"), ("kp", "<f4"), ("kd", "<f4"),
-                      ("reserve", "<u4")], align=True)  # fmt: skip
+                      ("reserve", "<u4")], align=True)
 LOW_CMD = np.dtype([("mode_pr", "u1"), ("mode_machine", "u1"), ("motor_cmd", MOTOR_CMD, NUM_MOTORS),
-                    ("reserve", "<u4", 4), ("crc", "<u4")], align=True)  # fmt: skip
+                    ("reserve", "<u4", 4), ("crc", "<u4")], align=True)
 assert LOW_STATE.itemsize == 2092 and LOW_CMD.itemsize == 1004  # the vendor's CRC layouts
 
 # where CDR's bytes differ from the C struct's: (start, stop) of C padding CDR does not carry
@@ -155,7 +155,7 @@ def new_cmd() -> np.ndarray:
 
 
 def remote_bytes(buttons: int = 0, lx: float = 0.0, rx: float = 0.0, ry: float = 0.0, l2: float = 0.0,
-                 ly: float = 0.0) -> np.ndarray:  # fmt: skip
+                 ly: float = 0.0) -> np.ndarray:
     """The 40-byte wireless_remote: bytes 2-3 a button bitfield, floats lx at 4, rx at 8, ry at 12, L2 at
     16, ly at 20 (the layout unitree_rl_gym's and unitree_rl_lab's deploys read)."""
     out = np.zeros(40, np.uint8)
@@ -168,12 +168,12 @@ def read_remote(raw: np.ndarray) -> dict[str, float | int]:
     """The sticks (-1..1) and the button bitfield of a wireless_remote."""
     f = np.frombuffer(np.asarray(raw, np.uint8)[4:24].tobytes(), "<f4")
     return {"buttons": int(np.frombuffer(np.asarray(raw, np.uint8)[2:4].tobytes(), "<u2")[0]),
-            "lx": float(f[0]), "rx": float(f[1]), "ry": float(f[2]), "l2": float(f[3]), "ly": float(f[4])}  # fmt: skip
+            "lx": float(f[0]), "rx": float(f[1]), "ry": float(f[2]), "l2": float(f[3]), "ly": float(f[4])}
 
 
 # unitree_rl_gym's KeyMap (deploy_real/common/remote_controller.py): bit index in the 16-bit field
 BUTTONS = {"R1": 0, "L1": 1, "start": 2, "select": 3, "R2": 4, "L2": 5, "F1": 6, "F3": 7,
-           "A": 8, "B": 9, "X": 10, "Y": 11, "up": 12, "right": 13, "down": 14, "left": 15}  # fmt: skip
+           "A": 8, "B": 9, "X": 10, "Y": 11, "up": 12, "right": 13, "down": 14, "left": 15}
 
 
 class HeightMapMsg(NamedTuple):

@@ -59,7 +59,7 @@ KINDS: dict[str, Kind] = {k.name: k for k in (
     Kind(TILT, "the IMU's quaternion rolled VALUE rad", health=True, default=1.5,
          shown="1.5: a robot lying on its side as the IMU reports it"),
     Kind(SPIN, "the gyroscope VALUE rad/s more about z", health=True, default=12),
-)}  # fmt: skip
+)}
 FAULTS = tuple(KINDS)  # every kind's name, in the registry's order
 HEALTH = tuple(k for k, v in KINDS.items() if v.health)  # the robot's health report's, from the emulator's start
 
@@ -69,7 +69,7 @@ def help_text() -> str:
     wire = ", ".join(k for k in FAULTS if k not in HEALTH)
     return (f"KIND@START[+DURATION][:VALUE]: {wire} (START s from the first LowCmd); {', '.join(HEALTH)} (the "
             "robot's health report, START s from the emulator's start). Repeatable; docs/robot.md says what each "
-            "does.")  # fmt: skip
+            "does.")
 
 
 def listing() -> str:

@@ -31,11 +31,11 @@ def draw_gap(rng: np.random.Generator) -> Perturbation:
     return Perturbation(action_latency_ms=float(rng.uniform(0, 60)), kp_scale=float(rng.uniform(0.7, 1.2)),
                         kd_scale=float(rng.uniform(0.7, 1.2)), armature_scale=float(rng.uniform(0.5, 3.0)),
                         joint_damping=float(rng.uniform(0, 1.0)), joint_frictionloss=float(rng.uniform(0, 0.5)),
-                        orientation_bias_rad=float(rng.uniform(0, 0.05)))  # fmt: skip
+                        orientation_bias_rad=float(rng.uniform(0, 0.05)))
 
 
 def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...] = tuple(excite.GROUPS),
-                   settle_s: float = 1.0) -> dict:  # fmt: skip
+                   settle_s: float = 1.0) -> dict:
     """Run the excitation on the emulator `cfg` (hanging: cfg.hang_m > 0) and log it to `path`; the
     emulator's counts."""
     emu = Emulator(cfg)
@@ -65,7 +65,7 @@ def excitation_log(path: str | Path, cfg: EmulatorConfig, groups: tuple[str, ...
                 segment, seg = i, ex.segments[i]
                 log.event(t_ns=t_ns, kind="excite", group=seg.group, segment=seg.name, index=i)
             frame = ({"q": ex.q[j], "kp": ex.kp[j], "kd": ex.kd[j]} if j >= 0
-                     else {"q": last_q, "kp": kp, "kd": kd})  # fmt: skip
+                     else {"q": last_q, "kp": kp, "kd": kd})
             safe, _ = safety.limit({**frame, "dq": np.zeros(n), "tau": np.zeros(n)}, last_q, lim, excite.TICK)
             last_q = safe["q"]
             data = wire.CMD_LAYOUT.to_cdr(wire.set_motors(cmd, safe))

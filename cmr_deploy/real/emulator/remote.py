@@ -24,7 +24,7 @@ REMOTE_HOLD_S = 0.3  # s a pressed button stays set in the LowState's remote fra
 STICK_STEP = 0.1  # of full stick per key press
 BUTTON_KEYS = {83: "start", 65: "A", 66: "B", 81: "select"}  # S, A, B, Q
 STICK_KEYS = {265: ("ly", STICK_STEP), 264: ("ly", -STICK_STEP), 263: ("rx", -STICK_STEP),
-              262: ("rx", STICK_STEP), 44: ("lx", -STICK_STEP), 46: ("lx", STICK_STEP)}  # fmt: skip
+              262: ("rx", STICK_STEP), 44: ("lx", -STICK_STEP), 46: ("lx", STICK_STEP)}
 SPACE = 32
 
 
@@ -49,7 +49,7 @@ def remote_at(script: list[dict], t: float, rng: np.random.Generator | None = No
     bits = sum(1 << wire.BUTTONS[b] for b in cur.get("buttons", []))
     j = rng.integers(-1, 2, 5) * REMOTE_LSB if rng is not None else np.zeros(5)
     return wire.remote_bytes(bits, cur.get("lx", 0.0) + j[0], cur.get("rx", 0.0) + j[1], cur.get("ry", 0.0) + j[2],
-                             cur.get("l2", 0.0) + j[3], cur.get("ly", 0.0) + j[4])  # fmt: skip
+                             cur.get("l2", 0.0) + j[3], cur.get("ly", 0.0) + j[4])
 
 
 class KeyRemote:
@@ -88,4 +88,4 @@ class KeyRemote:
             s = dict(self.sticks)
         j = rng.integers(-1, 2, 4) * REMOTE_LSB
         return wire.remote_bytes(sum(1 << wire.BUTTONS[b] for b in held), lx=s["lx"] + j[0], rx=s["rx"] + j[1],
-                                 ry=s["ry"] + j[2], ly=s["ly"] + j[3])  # fmt: skip
+                                 ry=s["ry"] + j[2], ly=s["ly"] + j[3])

@@ -58,6 +58,7 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
+from cmr_deploy.core.options import option
 from cmr_deploy.core.robot_file import ROBOTS_DIR
 from cmr_deploy.policy.observation import tilt
 from cmr_deploy.real.dds import wire
@@ -79,15 +80,17 @@ MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revis
 
 @dataclass
 class EmulatorConfig:
-    interface: str = "lo"
-    domain: int = 1
-    terrain: str = "flat"
-    difficulty: float = 0.5
-    seed: int = 0
-    mode_machine: int = MODE_MACHINE
-    band_s: float = 3.5  # s the gantry holds after the first command with kp > 0 (0: no gantry)
-    hang_m: float = 0.0  # > 0: the pelvis welded this far above its position in the robot file, feet free, for good
-    duration: float = 0.0  # s; 0: until interrupted
+    interface: str = option("lo", "Network interface DDS binds to.")
+    domain: int = option(1, "DDS domain (simulators: 1; a real G1: 0).", lo=0, hi=232)
+    terrain: str = option("flat", "An evaluation terrain (cmr-sim2sim's names).")
+    difficulty: float = option(0.5, "Terrain difficulty in [0, 1].", lo=0.0, hi=1.0)
+    seed: int = option(0, "Terrain seed and fault draws.", lo=0, hi=2**63 - 1)
+    mode_machine: int = option(MODE_MACHINE, "The mode_machine it reports.", lo=0, hi=255)
+    band_s: float = option(3.5, "s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
+                           lo=0.0, hi=3600.0, flag="--gantry")
+    hang_m: float = option(0.0, "> 0: the robot on a rigid stand for good, pelvis this many m above its position "
+                           "in the robot file, feet free (for cmr-deploy --excite).", lo=0.0, hi=2.0, flag="--hang")
+    duration: float = option(0.0, "s to run (0: until Ctrl-C).", lo=0.0, hi=7 * 24 * 3600.0)
     remote: str | None = None  # a JSON script: [{"t": s, "buttons": ["start"], "lx": .., "ly": .., "rx": ..}]
     faults: list[Fault] = field(default_factory=list)
     robot: Path | None = None
@@ -110,7 +113,7 @@ def motor_contract(robot: str | Path | None = None) -> PolicyContract:
     n = len(names)
     return PolicyContract(joint_names=names, default_pos=pose, kp=[0.0] * n, kd=[0.0] * n,
                           terms=[Term("command")], action_joints=[], sim_dt=1.0 / RATE, decimation=1,
-                          name="emulator")  # fmt: skip
+                          name="emulator")
 
 
 def motor_law(
@@ -271,7 +274,7 @@ class Emulator:
             w, x, y, z = d.qpos[qa + 3 : qa + 7]
             imu["rpy"] = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
                           math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-                          math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))  # fmt: skip
+                          math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
         self._health(s, active)
         ms = s["motor_state"]  # a motor the model lacks (welded at 0 rad, or absent) stays at 0
         ms["q"][self.motors] = d.qpos[self.qadr]
@@ -292,7 +295,7 @@ class Emulator:
         the health faults (`faults.HEALTH`) from the emulator's start."""
         t = None if self.started_at is None else self.t - self.started_at
         return {f.kind: f for f in self.cfg.faults
-                if (f.active(self.t) if f.health else (t is not None and f.active(t)))}  # fmt: skip
+                if (f.active(self.t) if f.health else (t is not None and f.active(t)))}
 
     def _health(self, s: np.ndarray, active: dict[str, Fault]) -> None:
         """The health report of the LowState: nominal temperatures and no error bits, unless a fault says
@@ -359,7 +362,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
     echo(f"G1 emulator on {cfg.interface}, domain {cfg.domain}: {cfg.terrain} terrain, mode_machine "
          f"{cfg.mode_machine}, gantry until {cfg.band_s:g} s after the first command with kp > 0; motion control "
          + (f"active (mode '{emu.service.name}': LowCmd overridden until released)" if emu.service.active
-            else "released"))  # fmt: skip
+            else "released"))
     sent = overruns = 0
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))  # ends as Ctrl-C does
     t0 = time.monotonic()

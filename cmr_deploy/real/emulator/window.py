@@ -18,7 +18,7 @@ import time
 
 FPS = 30.0
 HELP = ("remote: S start, A, B, Q select; Up/Down ly, Left/Right rx, ,/. lx, Space centre; gantry: 7 lower, "
-        "8 raise, 9 let go / take")  # fmt: skip
+        "8 raise, 9 let go / take")
 
 
 class Window:
@@ -46,7 +46,7 @@ class Window:
         import mujoco.viewer
 
         with mujoco.viewer.launch_passive(self.m, self.d, key_callback=self.key, show_left_ui=False,
-                                          show_right_ui=False) as v:  # fmt: skip
+                                          show_right_ui=False) as v:
             with v.lock():
                 self.m.vis.headlight.ambient[:], self.m.vis.headlight.diffuse[:] = 0.35, 0.7  # drawing only
                 v.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING

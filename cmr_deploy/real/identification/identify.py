@@ -59,16 +59,16 @@ UNEXPLAINED = 0.005  # rad: a joint whose residual after the fit is larger is no
 # attitude 1e-5 rad; rounded up with room for the loopback wire's jitter (the DDS test).
 TOLERANCE = {"action_latency_ms": 3.0, "kp_scale": 0.01, "kd_scale": 0.02, "joint_damping": 0.02,
              "joint_frictionloss": 0.01, "armature_scale": 0.1, "orientation_bias_rad": 0.002,
-             "gyro_bias_rad_s": 0.002}  # fmt: skip
+             "gyro_bias_rad_s": 0.002}
 
 
 @dataclass
-class Window:
+class GroupSpan:
     group: str
     segments: list[tuple[str, float, float]]  # (name, start, stop) s, log clock
 
 
-def windows(log: RunLogData) -> tuple[tuple[float, float], list[Window]]:
+def spans(log: RunLogData) -> tuple[tuple[float, float], list[GroupSpan]]:
     """The rest and each group's segments, from the excitation's events; one line when the log holds no
     excitation (or was cut inside it)."""
     ev = log.segments("excite")
@@ -97,10 +97,10 @@ def windows(log: RunLogData) -> tuple[tuple[float, float], list[Window]]:
     if unknown:
         raise CmrError(f"{where}: excitation group '{unknown[0]}' is not one of {', '.join(GROUPS)}")
     short = min(b - a - d for (_, a, b), (_, d) in zip([x for v in blocks.values() for x in v],
-                                                        [x for _ in blocks for x in SEGMENTS]))  # fmt: skip
+                                                        [x for _ in blocks for x in SEGMENTS]))
     if short < -0.05 or log.states.t[-1] < end - 0.1:
         raise CmrError(f"{where}: the excitation was cut short (a segment ran {-short:.2f} s less than designed)")
-    return rest, [Window(g, blocks[g]) for g in FIT_ORDER if g in blocks]
+    return rest, [GroupSpan(g, blocks[g]) for g in FIT_ORDER if g in blocks]
 
 
 def check_position_targets(log: RunLogData) -> None:
@@ -109,10 +109,10 @@ def check_position_targets(log: RunLogData) -> None:
     c = log.cmds
     if np.any(c["dq"] != 0) or np.any(c["tau"] != 0):
         raise CmrError(f"log {log.path.name}: LowCmd frames carry velocity targets or feed-forward torque; the "
-                       "fit models position targets with kp and kd (what cmr-deploy sends)")  # fmt: skip
+                       "fit models position targets with kp and kd (what cmr-deploy sends)")
 
 
-class Replay:
+class FixedBaseReplay:
     """The logged commands replayed on a fixed-base G1: the robot file prepared as every environment
     prepares it (`sim.mjcf.prepare_spec`: armature and effort limits where the file has none, a joint
     actuator per motor), its floating base removed (held where the stand holds it), each motor's
@@ -135,7 +135,7 @@ class Replay:
         jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in G1_MOTORS]
         self.qadr, self.dadr = m.jnt_qposadr[jid], m.jnt_dofadr[jid]
         self.act = np.array([int(np.flatnonzero((m.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
-                                                & (m.actuator_trnid[:, 0] == j))[0]) for j in jid])  # fmt: skip
+                                                & (m.actuator_trnid[:, 0] == j))[0]) for j in jid])
         m.actuator_gaintype[self.act] = mujoco.mjtGain.mjGAIN_FIXED
         m.actuator_biastype[self.act] = mujoco.mjtBias.mjBIAS_AFFINE
         m.actuator_ctrllimited[self.act] = 0
@@ -143,7 +143,7 @@ class Replay:
         # emulator's motor_law: a driver closes its PD far faster than the 2 ms steps, which an explicit kd is not
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         self.base = (m.dof_damping[self.dadr].copy(), m.dof_frictionloss[self.dadr].copy(),
-                     m.dof_armature[self.dadr].copy())  # fmt: skip
+                     m.dof_armature[self.dadr].copy())
         self.datas = [mujoco.MjData(m) for _ in range(max(1, threads))]
         check_position_targets(log)
         s, c = log.states, log.cmds  # the states timed by their ticks
@@ -166,7 +166,7 @@ class Replay:
         return kp[0], kd[0]
 
     def rollout(self, segs: list[tuple[float, float, np.ndarray, np.ndarray]], values: list[np.ndarray]
-                ) -> list[list[np.ndarray]]:  # fmt: skip
+                ) -> list[list[np.ndarray]]:
         """q (steps, 29) after each physics step, per value set (29 motors x AXES) and segment
         (t0, t1, kp, kd): the replay from the measured state at t0, targets delayed by each motor's latency
         (linear between frames)."""
@@ -233,7 +233,7 @@ STEP = np.array([10.0, 0.1, 0.1, 0.5, 0.2, 0.2])  # the optimizer's unit per axi
 FIT_ORDER = ("left_leg", "right_leg", "arms", "waist")  # the waist carries the arms: fitted after them
 
 
-def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, np.ndarray] | None = None) -> dict:
+def fit_group(replay: FixedBaseReplay, w: GroupSpan, where: str = "log", others: dict | None = None) -> dict:
     """One group's six values with their intervals, and its residual per joint before and after (rad); the
     groups fitted before it (`others`) replayed with their values (the waist's motion swings the arms)."""
     from mujoco import sysid
@@ -259,7 +259,7 @@ def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, n
         """(m, len(xs)): the scaled angle errors over the segments `sel` for each value set xs."""
         qs = replay.rollout([segs[i] for i in sel], [per_motor({**others, w.group: x}) for x in xs])
         return np.stack([np.concatenate([((q[i][keeps[s]][:, motors] - targets[s]) / scale).ravel()
-                                         for i, s in enumerate(sel)]) for q in qs], axis=1)  # fmt: skip
+                                         for i, s in enumerate(sel)]) for q in qs], axis=1)
 
     lo, hi = (LOWER - NEUTRAL) / STEP, (UPPER - NEUTRAL) / STEP
     everything = list(range(len(segs)))
@@ -278,7 +278,7 @@ def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, n
         params.move_off_bounds(fraction=0.005, at_bound_tol=0.002)  # damping 0.1, friction loss 0.05 from 0
         with contextlib.redirect_stdout(io.StringIO()):  # its scipy backend prints every iteration
             _, res = sysid.optimize(params, fn, optimizer="scipy", verbose=False, max_iters=80, diff_step=1e-3,
-                                    x_scale="jac")  # fmt: skip
+                                    x_scale="jac")
         u = np.asarray(res.x, float).ravel()
         r = fn(u, None)[0][0]
         return NEUTRAL + STEP * u, res, r
@@ -297,7 +297,7 @@ def fit_group(replay: Replay, w: Window, where: str = "log", others: dict[str, n
     sse, L_tau, g_tau, _, _ = torque_fit(replay.log, sel, list(motors))
     y2 = float(np.sum(replay.tau_meas[sel][:, motors] ** 2))
     starts = [("torque", lambda: np.r_[L_tau, np.clip(g_tau, LOWER[1:3], UPPER[1:3]), NEUTRAL[3:]]),
-              ("grid", grid_start)]  # fmt: skip
+              ("grid", grid_start)]
     if sse > 0.05 * y2:  # the torque estimate does not follow the motors' law: the grid first
         starts.reverse()
     best = None
@@ -328,7 +328,7 @@ def _group_result(group: str, x, half, before, after, start_name: str, x0) -> di
                 "se": float(half[i] / 1.96),
             }
             for i, a in enumerate(AXES)
-        },  # fmt: skip
+        },
         "residual_before": dict(zip(GROUPS[group], before.tolist(), strict=True)),
         "residual_after": dict(zip(GROUPS[group], after.tolist(), strict=True)),
         "start": {"from": start_name, "values": x0.tolist()},
@@ -357,7 +357,7 @@ def imu_bias(log: RunLogData, rest: tuple[float, float]) -> dict:
     tilt_mean = tilt(g.mean(axis=0) / np.linalg.norm(g.mean(axis=0)))
     return {"orientation_bias_rad": entry(tilt_mean, tilts, "orientation_bias_rad"),
             "gyro_bias_rad_s": entry(float(np.linalg.norm(gm)), gyro @ (gm / max(np.linalg.norm(gm), 1e-12)),
-                                     "gyro_bias_rad_s")}  # fmt: skip
+                                     "gyro_bias_rad_s")}
 
 
 def combine(groups: list[dict], axes: tuple[str, ...] = AXES, tolerance: dict | None = None) -> dict[str, dict]:
@@ -380,7 +380,7 @@ def combine(groups: list[dict], axes: tuple[str, ...] = AXES, tolerance: dict | 
         )
         half = 1.96 * se_m + (tolerance or TOLERANCE)[a]
         out[a] = {"value": mean, "low": max(mean - half, float(LOWER[i])), "high": min(mean + half, float(UPPER[i])),
-                  "groups": {g["group"]: g["values"][a] for g in groups}}  # fmt: skip
+                  "groups": {g["group"]: g["values"][a] for g in groups}}
     return out
 
 
@@ -411,7 +411,7 @@ def torque_fit(log: RunLogData, sel: np.ndarray, mot: list[int]) -> tuple:
         k = np.clip(np.searchsorted(c.t, ts, side="right") - 1, 0, c.t.size - 1)
         qc = np.stack([np.interp(ts, c.t, c["q"][:, j]) for j in mot], axis=1)
         a = np.stack([(c["kp"][k][:, mot] * (qc - q[:, mot])).ravel(),
-                      (-c["kd"][k][:, mot] * dq[:, mot]).ravel()], axis=1)  # fmt: skip
+                      (-c["kd"][k][:, mot] * dq[:, mot]).ravel()], axis=1)
         y = tau[:, mot].ravel()
         x, *_ = np.linalg.lstsq(a, y, rcond=None)
         r = y - a @ x
@@ -432,7 +432,7 @@ def fit_walking(log: RunLogData) -> dict:
     if not starts:
         raise CmrError(f"{where}: no policy state in it (neither an excitation nor a walking run)")
     ends = [e["t_ns"] / 1e9 for e in log.events if e.get("kind") == "state" and e["t_ns"] / 1e9 > starts[0]
-            and e.get("previous") == "policy"]  # fmt: skip
+            and e.get("previous") == "policy"]
     t0, t1 = starts[0] + 0.5, (min(ends) if ends else float(log.states.t[-1]))
     s = log.states
     sel = (s.t >= t0) & (s.t <= t1)
@@ -446,9 +446,9 @@ def fit_walking(log: RunLogData) -> dict:
         cov = sse / max(r.size - 2, 1) * np.linalg.inv(a.T @ a) * _n_eff_factor(r) ** 2
         se = np.sqrt(np.diag(cov))
         vals = {"action_latency_ms": (L, WALK_LATENCY_GRID[1] - WALK_LATENCY_GRID[0]), "kp_scale": (x[0], 1.96 * se[0]),
-                "kd_scale": (x[1], 1.96 * se[1])}  # fmt: skip
+                "kd_scale": (x[1], 1.96 * se[1])}
         out[g] = {"group": g, "torque_residual_nm": float(np.sqrt(sse / r.size)),
                   "values": {a_: {"value": float(v), "low": float(v - h - WALK_TOLERANCE[a_]),
                                   "high": float(v + h + WALK_TOLERANCE[a_]), "se": float(h / 1.96)}
-                             for a_, (v, h) in vals.items()}}  # fmt: skip
+                             for a_, (v, h) in vals.items()}}
     return out

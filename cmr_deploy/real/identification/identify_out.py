@@ -29,18 +29,18 @@ def check_log(log: RunLogData, mode_machine: int | None) -> None:
     where = f"log {log.path.name}"
     if log.truncated:
         raise CmrError(f"{where}: truncated or corrupt (it ends inside a record: its writing stopped, as on a full "
-                       "disk): an excitation to fit must be whole")  # fmt: skip
+                       "disk): an excitation to fit must be whole")
     found = sorted(set(log.states["mode_machine"].tolist()))
     full = {mm for mm, v in VARIANTS.items() if not v.unusable()}  # every motor there and free: the fit's model
     ok = full | ({mode_machine} if mode_machine is not None else set())
     if not set(found) <= ok:
         raise CmrError(f"{where}: mode_machine {found[-1] if found else '?'} is not a G1 29-DOF's "
-                       f"({', '.join(map(str, sorted(ok)))}; --mode-machine N accepts another)")  # fmt: skip
+                       f"({', '.join(map(str, sorted(ok)))}; --mode-machine N accepts another)")
     enabled = (log.cmds["mode"] == 1).any(axis=0)
     count = int(enabled.sum())
     if count != len(G1_MOTORS) or not enabled[: len(G1_MOTORS)].all():
         raise CmrError(f"{where}: its LowCmd frames enable {count} motors, a G1 29-DOF has {len(G1_MOTORS)}: a log "
-                       "from a robot with another motor count")  # fmt: skip
+                       "from a robot with another motor count")
 
 
 def write_mjcf(robot: Path, fitted: dict[str, np.ndarray], out: Path) -> None:
@@ -79,7 +79,8 @@ def perturb_options(axes: dict[str, dict], model_too: bool) -> list[str]:
     return [f"{a}={axes[a]['value']:.4g}" for a in names if a in axes]
 
 
-def report(replay: identify.Replay, wins: list[identify.Window], fitted: dict[str, np.ndarray], out: Path) -> list[str]:
+def report(replay: identify.FixedBaseReplay, wins: list[identify.GroupSpan], fitted: dict[str, np.ndarray],
+           out: Path) -> list[str]:
     """One PNG per group (each joint's logged and replayed angle before and after the fit; the logged
     torque estimate against the motors' law with the fitted values) and report.html showing them; the
     files written."""
@@ -141,7 +142,7 @@ def html_page(summary: dict, figures: list[str]) -> str:
     )
     fit = summary["fit"]
     res = "".join(f"<tr><td>{html.escape(j)}</td><td>{fit['residual_before'][j] * 1000:.2f}</td>"
-                  f"<td>{fit['residual_after'][j] * 1000:.2f}</td></tr>" for j in fit["residual_after"])  # fmt: skip
+                  f"<td>{fit['residual_after'][j] * 1000:.2f}</td></tr>" for j in fit["residual_after"])
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in summary["notes"])
     imgs = "".join(f'<h3>{html.escape(f)}</h3><img src="{html.escape(f)}" style="max-width:100%">' for f in figures)
     return (f"<!doctype html><meta charset=utf-8><title>cmr-identify {html.escape(summary['log'])}</title>"
@@ -149,4 +150,4 @@ def html_page(summary: dict, figures: list[str]) -> str:
             "<h2>Values (95 % interval with the model error)</h2><table border=1 cellpadding=3>"
             f"<tr><th>--perturb axis</th><th>value</th><th>interval</th><th>per group</th></tr>{rows}</table>"
             "<h2>Residual per joint (mrad RMS): nominal replay, fitted replay</h2><table border=1 cellpadding=3>"
-            f"<tr><th>joint</th><th>nominal</th><th>fitted</th></tr>{res}</table>{imgs}")  # fmt: skip
+            f"<tr><th>joint</th><th>nominal</th><th>fitted</th></tr>{res}</table>{imgs}")

@@ -71,7 +71,7 @@ def to_rrd(log: RunLogData, out: Path, robot: Path) -> Path:
         rrb.Vertical(rrb.TimeSeriesView(origin="joints", name="joint angle (rad): measured, commanded"),
                      rrb.TimeSeriesView(origin="torque", name="tau_est (N m)"),
                      rrb.TextLogView(origin="events", name="events")),
-        column_shares=[2, 3])))  # fmt: skip
+        column_shares=[2, 3])))
     idx = [rr.TimeColumn("run_time", duration=t - t0)]
     for g in range(m.ngeom):
         b = m.geom_bodyid[g]

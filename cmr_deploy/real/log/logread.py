@@ -89,7 +89,7 @@ def read(path: str | Path) -> RunLogData:
                     if schema is None or schema.name != schemas[topic]:
                         found = schema.name if schema else "none"
                         raise CmrError(f"{where}: channel {topic} carries {found}, expected {schemas[topic]} "
-                                       "(a G1 29-DOF's unitree_hg messages)")  # fmt: skip
+                                       "(a G1 29-DOF's unitree_hg messages)")
                     raw[topic].append((msg.log_time, msg.data))
                 elif topic == "events":
                     events.append(json.loads(msg.data))
@@ -104,7 +104,7 @@ def read(path: str | Path) -> RunLogData:
             raise CmrError(f"{where}: no {topic} messages (not a cmr-deploy log of a robot run)")
     states, cmds = (_decode(raw[t], sizes[t], t, where) for t in ("rt/lowstate", "rt/lowcmd"))
     return RunLogData(path, _state_frames(states), _cmd_frames(cmds), sorted(events, key=lambda e: e.get("t_ns", 0)),
-                      truncated)  # fmt: skip
+                      truncated)
 
 
 def _messages(f):
@@ -121,7 +121,7 @@ def _decode(items: list, layout, topic: str, where: str) -> tuple[np.ndarray, np
     bad = [len(d) for _, d in items if len(d) != size]
     if bad:
         raise CmrError(f"{where}: {topic} frames of {bad[0]} bytes, unitree_hg's {layout.name} is {size}: "
-                       "a robot with another motor table, or a cut frame")  # fmt: skip
+                       "a robot with another motor table, or a cut frame")
     recs = np.empty(len(items), layout.dtype)
     for i, (_, d) in enumerate(items):
         recs[i] = layout.from_cdr(d)
@@ -134,7 +134,7 @@ def _state_frames(sr: tuple[np.ndarray, np.ndarray]) -> Frames:
     f = {"tick": r["tick"].astype(np.int64), "mode_machine": r["mode_machine"].astype(int),
          "q": ms["q"][:, :N].astype(float), "dq": ms["dq"][:, :N].astype(float),
          "tau": ms["tau_est"][:, :N].astype(float),
-         "quat": imu["quaternion"].astype(float), "gyro": imu["gyroscope"].astype(float)}  # fmt: skip
+         "quat": imu["quaternion"].astype(float), "gyro": imu["gyroscope"].astype(float)}
     return Frames(t, f)
 
 
@@ -142,4 +142,4 @@ def _cmd_frames(cr: tuple[np.ndarray, np.ndarray]) -> Frames:
     t, r = cr
     mc = r["motor_cmd"]
     return Frames(t, {k: mc[k][:, :N].astype(float) for k in ("q", "dq", "kp", "kd", "tau")}
-                  | {"mode": mc["mode"].astype(int), "mode_machine": r["mode_machine"].astype(int)})  # fmt: skip
+                  | {"mode": mc["mode"].astype(int), "mode_machine": r["mode_machine"].astype(int)})

@@ -76,7 +76,7 @@ class McapOut:
             self.error = self.error or f"{type(e).__name__}: {e.strerror or e}"
         os.replace(self.tmp, self.path)
         return {"complete": self.error is None, "error": self.error, "written": self.written,
-                "lowstate_gaps": self.gaps, "lowstate_gap_ms": self.missing_ms}  # fmt: skip
+                "lowstate_gaps": self.gaps, "lowstate_gap_ms": self.missing_ms}
 
 
 def frames(fd: int):

@@ -65,7 +65,7 @@ def policy_step_from_cdr(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
 
 TOPICS = ("rt/lowstate", "rt/lowcmd", "events", "rt/heightmap", POLICY_TOPIC)  # a frame's channel: its index here
 SCHEMAS = ("unitree_hg::msg::dds_::LowState_", "unitree_hg::msg::dds_::LowCmd_", "event",
-           "cmr_deploy::msg::dds_::HeightMap_", "cmr_deploy::msg::dds_::PolicyStep_")  # fmt: skip
+           "cmr_deploy::msg::dds_::HeightMap_", "cmr_deploy::msg::dds_::PolicyStep_")
 HEADER = struct.Struct("<BIq")  # a frame on the pipe: channel index, payload bytes, t_ns; then the payload
 PIPE_BYTES = 1 << 20  # the pipe's capacity asked for (Linux's default pipe-max-size): about 1 s at 500 Hz
 F_SETPIPE_SZ = 1031  # <fcntl.h>
@@ -86,7 +86,7 @@ class RunLog:
         except OSError:  # above /proc/sys/fs/pipe-max-size: the default 64 KiB
             pass
         self._proc = subprocess.Popen([sys.executable, "-m", "cmr_deploy.real.log.mcap_process", str(self.path)],
-                                      stdin=r, stdout=subprocess.PIPE, text=True)  # fmt: skip
+                                      stdin=r, stdout=subprocess.PIPE, text=True)
         os.close(r)
         ready = self._proc.stdout.readline()  # the file is open (or the reason it is not): before any frame
         if not ready.startswith("ready"):
@@ -120,7 +120,7 @@ class RunLog:
         topic = TOPICS[channel]
         if self._since:  # the drops since the last notice, said first (kept for later if the pipe is still full)
             note = json.dumps({"t_ns": t_ns, "kind": "log_dropped", "dropped": self._since,
-                               "why": "the log's writer fell behind"}).encode()  # fmt: skip
+                               "why": "the log's writer fell behind"}).encode()
             if not self._write(HEADER.pack(2, len(note), t_ns) + note):
                 self._count_drop(topic)
                 return
@@ -166,5 +166,5 @@ class RunLog:
             self._proc.kill()
             self._proc.wait()
             report = {"complete": False, "error": f"the log's writer ended without a report ({self._proc.returncode})",
-                      "written": None}  # fmt: skip
+                      "written": None}
         return {**report, "dropped": {k: v for k, v in self.dropped.items() if v}}

@@ -77,7 +77,7 @@ def _smooth_step(x: np.ndarray) -> np.ndarray:
 
 
 def build(stand: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort: np.ndarray, q_lo: np.ndarray,
-          q_hi: np.ndarray, groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:  # fmt: skip
+          q_hi: np.ndarray, groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:
     """The schedule around `stand` with the hold gains kp, kd, per motor; effort (N m) and the safe range
     [q_lo, q_hi] bound the amplitudes. One line for an unknown group or a stand pose outside the range."""
     unknown = [g for g in groups if g not in GROUPS]
@@ -128,7 +128,7 @@ def build(stand: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort: np.ndarray,
 
 
 def for_limits(joints: JointLimits, q_lo: np.ndarray, q_hi: np.ndarray,
-               groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:  # fmt: skip
+               groups: tuple[str, ...] = tuple(GROUPS)) -> Excitation:
     """The schedule for a robot: around the stand pose (`core.g1`) at the hold gains, each joint's effort
     limit from the robot's limits, targets inside [q_lo, q_hi] (the safety layer's ranges)."""
     return build(np.array(stand_pose()), np.array(HOLD_KP), np.array(HOLD_KD), joints.effort, q_lo, q_hi, groups)

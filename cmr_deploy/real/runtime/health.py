@@ -34,9 +34,9 @@ MOTOR_BITS = {0x1: "overcurrent", 0x2: "transient overvoltage", 0x4: "sustained 
               0x40: "MOS temperature anomaly", 0x80: "shell overheating", 0x100: "shell temperature anomaly",
               0x200: "winding overheating", 0x400: "rotor encoder 1 error", 0x800: "rotor encoder 2 error",
               0x1000: "output encoder error", 0x2000: "calibration/BOOT data error", 0x4000: "abnormal reset",
-              0x8000: "motor locked"}  # fmt: skip
+              0x8000: "motor locked"}
 _URDF_SPEED = {"hip": 32.0, "knee": 20.0, "ankle": 30.0, "waist_yaw": 32.0, "waist_roll": 30.0, "waist_pitch": 30.0,
-               "shoulder": 37.0, "elbow": 37.0, "wrist_roll": 37.0, "wrist_pitch": 22.0, "wrist_yaw": 22.0}  # fmt: skip
+               "shoulder": 37.0, "elbow": 37.0, "wrist_roll": 37.0, "wrist_pitch": 22.0, "wrist_yaw": 22.0}
 
 
 def _speed_limit(joint: str) -> float:

@@ -20,7 +20,7 @@ CHECK_MODE, RELEASE_MODE = 1001, 1003  # the vendor's api ids (motion_switcher_a
 RELEASE_TRIES = 5  # ReleaseMode then CheckMode, RELEASE_PAUSE s apart, as the vendor's examples loop
 RELEASE_PAUSE = 1.0
 HOW = ("with the robot hanging on its gantry, release it from the remote (L2 + R2) or run again with "
-       "--release-motion-control")  # fmt: skip
+       "--release-motion-control")
 
 
 def check_mode(client, timeout: float) -> str:
@@ -32,14 +32,14 @@ def check_mode(client, timeout: float) -> str:
     if code == API_TIMEOUT:
         raise CmrError(f"no answer from the robot's {SERVICE} service (rt/api/{SERVICE}) within {timeout:g} s: "
                        "cannot tell whether its own motion control is active, so no frame was sent (a G1 runs "
-                       "the service; cmr-robot-sim plays it)")  # fmt: skip
+                       "the service; cmr-robot-sim plays it)")
     if code != 0:
         raise CmrError(f"the robot's {SERVICE} service answered CheckMode with error {code}: no frame was sent")
     try:
         name = json.loads(data or "{}").get("name", "")
     except (ValueError, AttributeError):
         raise CmrError(f"the robot's {SERVICE} service answered CheckMode with {str(data)[:60]!r}, "
-                       "expected JSON with a name: no frame was sent") from None  # fmt: skip
+                       "expected JSON with a name: no frame was sent") from None
     return str(name)
 
 
@@ -52,7 +52,7 @@ def ensure_released(client, release: bool, timeout: float, echo=print) -> str:
         return ""
     if not release:
         raise CmrError(f"the robot's own motion control is active ({SERVICE} mode '{name}'): low-level commands "
-                       f"would fight it; {HOW}; no frame was sent")  # fmt: skip
+                       f"would fight it; {HOW}; no frame was sent")
     echo(f"releasing the robot's motion control (mode '{name}'): the robot goes limp on its gantry")
     for _ in range(RELEASE_TRIES):
         code, _data = client.call(RELEASE_MODE, {}, timeout)
@@ -61,4 +61,4 @@ def ensure_released(client, release: bool, timeout: float, echo=print) -> str:
             return name
         time.sleep(RELEASE_PAUSE)
     raise CmrError(f"the robot's motion control (mode '{name}') is still active after {RELEASE_TRIES} "
-                   f"ReleaseMode calls: release it from the remote (L2 + R2); no frame was sent")  # fmt: skip
+                   f"ReleaseMode calls: release it from the remote (L2 + R2); no frame was sent")

@@ -20,7 +20,7 @@ def print_summary(out: dict, excite: bool, echo=print) -> None:
     if excite:  # no policy steps to time
         echo(f"LowState received {out['states_received']}, tick gaps {out['tick_gaps']}, repeats "
              f"{out['tick_repeats']}, bad CRC {out['crc_bad']}, malformed {out['malformed']}; LowCmd sent "
-             f"{out['frames_sent']}")  # fmt: skip
+             f"{out['frames_sent']}")
         sys.stdout.flush()
         return
     lp, lat = out["loop_period_ms"], out["state_to_command_ms"]
@@ -28,7 +28,7 @@ def print_summary(out: dict, excite: bool, echo=print) -> None:
          f"state-to-command ms p50 {lat['p50']:.2f} p99 {lat['p99']:.2f}; LowState received {out['states_received']}, "
          f"tick gaps {out['tick_gaps']}, repeats {out['tick_repeats']}, bad CRC {out['crc_bad']}, "
          f"malformed {out['malformed']}; LowCmd sent {out['frames_sent']}"
-         + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))  # fmt: skip
+         + (f"; height maps used {out['maps_used']}" if "maps_used" in out else ""))
     echo(f"{out['scheduling']}; missed ticks {out['missed_ticks']} in {out['stalls']} stalls (longest "
          f"{out['stall_max_ms']:.1f} ms late), policy steps missed {out['policy_missed']}")
     pe, pc = out["period_error_ms"], out["policy_compute_ms"]

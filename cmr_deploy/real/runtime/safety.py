@@ -32,7 +32,7 @@ class Limits:
 
     @classmethod
     def from_joints(cls, joints: JointLimits, margin: float, slew: float, kp_max: np.ndarray,
-                    kd_max: np.ndarray) -> Limits:  # fmt: skip
+                    kd_max: np.ndarray) -> Limits:
         """The joints' ranges less the margin, the slew rate, the gain bounds."""
         return cls(joints.lo + margin, joints.hi - margin, slew, np.asarray(kp_max, float), np.asarray(kd_max, float))
 
@@ -52,7 +52,7 @@ def damping(n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:
 
 
 def limit(frame: dict[str, np.ndarray], last_q: np.ndarray | None, lim: Limits,
-          dt: float) -> tuple[dict[str, np.ndarray], bool]:  # fmt: skip
+          dt: float) -> tuple[dict[str, np.ndarray], bool]:
     """The frame made safe: (frame, damped). Any non-finite value -> a damping frame (damped True);
     else targets clipped to the ranges, then to last_q +- slew dt (last_q: the previous frame sent, dt s
     ago), gains to

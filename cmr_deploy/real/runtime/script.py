@@ -27,7 +27,7 @@ def load_timed(path: str | Path, option: str, keys: set[str]) -> list[dict]:
         unknown = set(e) - keys - {"t"}
         if unknown:
             raise CmrError(f"{option} {path}: entry {i} has unknown key '{sorted(unknown)[0]}' (known: t, "
-                           f"{', '.join(sorted(keys))})")  # fmt: skip
+                           f"{', '.join(sorted(keys))})")
         for k, v in e.items():
             if k != "buttons" and (not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v)):
                 raise CmrError(f"{option} {path}: entry {i}: {k} must be a finite number, found {v!r}")

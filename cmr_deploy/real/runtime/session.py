@@ -47,7 +47,7 @@ class Session:
             self.default_q[:] = stand_pose()
             self.contract = None
         self.limits = safety.Limits.from_joints(joints, cfg.margin, cfg.slew, cfg.kp_max_scale * self.kp,
-                                                cfg.kp_max_scale * self.kd)  # fmt: skip
+                                                cfg.kp_max_scale * self.kd)
         if cfg.excite is not None:
             from cmr_deploy.real.runtime import excite
             from cmr_deploy.real.runtime.fsm.excite import ExciteDriver
@@ -58,7 +58,7 @@ class Session:
         self.timing = fsm.Timing(cfg.arm, cfg.damping_s, cfg.ramp_s, cfg.hold_s, cfg.exit_damping_s, active=active)
         self.log = self.log_states = self.loop = None
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
-                      "frames_sent": 0, "damped_frames": 0, "malformed": 0, "policy_missed": 0}  # fmt: skip
+                      "frames_sent": 0, "damped_frames": 0, "malformed": 0, "policy_missed": 0}
         self.scheduling = self.log_report = None
 
     def run(self) -> dict:
@@ -129,7 +129,7 @@ class Session:
             self.log.event(kind="motion_control", active=active, released=bool(active))
         if others.writers() > 0:
             raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
-                           "release the robot's own controller (or stop the other program) first")  # fmt: skip
+                           "release the robot's own controller (or stop the other program) first")
         self.loop = Loop(self, watch, bus.writer(wire.CMD_TOPIC), cmd)
         self.loop.start(time.monotonic())  # the watchdog's stall counts from here
 

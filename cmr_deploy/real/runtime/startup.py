@@ -44,14 +44,14 @@ def variant(mm: int, cfg: DeployConfig, driven: list[str]):
     if v is None and mm != cfg.mode_machine:
         known = ", ".join(map(str, VARIANTS))
         raise CmrError(f"mode_machine {mm} is not in the vendor's table of G1 variants ({known}): refusing to "
-                       f"arm (--mode-machine {mm} accepts it as 29 motors, none locked)")  # fmt: skip
+                       f"arm (--mode-machine {mm} accepts it as 29 motors, none locked)")
     v = v or unknown(mm)
     bad = [j for j in driven if j in v.unusable()]
     if bad:
         how = "locks" if bad[0] in v.locked else "has no"
         raise CmrError(f"{v.name} (mode_machine {mm}) {how} {bad[0]}, which the contract drives"
                        f"{f' (and {len(bad) - 1} more)' if len(bad) > 1 else ''}: refusing to arm; no stiff "
-                       "frame was sent")  # fmt: skip
+                       "frame was sent")
     return v
 
 
@@ -65,7 +65,7 @@ def check_gravity(rec: np.ndarray) -> None:
     g = gravity_of(rec["imu_state"]["quaternion"])
     if not np.isfinite(g).all() or abs(np.linalg.norm(g) - 1.0) > 1e-3 or g[2] > 0.0:
         raise CmrError(f"first LowState: projected gravity {np.round(g, 3).tolist()} points up or is not unit "
-                       "(IMU quaternion order or sign wrong): refusing to arm")  # fmt: skip
+                       "(IMU quaternion order or sign wrong): refusing to arm")
 
 
 def no_state(states, cfg: DeployConfig) -> str:
@@ -80,9 +80,9 @@ def no_state(states, cfg: DeployConfig) -> str:
         return (f"a writer of rt/lowstate on {where} does not match (type {foreign[0]}, other type information "
                 f"than the G1's): cmr-deploy runs {dds_version()} with the G1's types as {ROBOT_DDS} declares "
                 "them; a peer whose types differ (unitree_sdk2py on Cyclone 0.11 or later writes uint8 as TK_UINT8) "
-                "cannot be matched")  # fmt: skip
+                "cannot be matched")
     return (f"no LowState from a robot on {where} within {cfg.wait_s:g} s (is the robot on, the interface right, "
-            f"the domain its? cmr-deploy runs {dds_version()}; the G1 runs {ROBOT_DDS})")  # fmt: skip
+            f"the domain its? cmr-deploy runs {dds_version()}; the G1 runs {ROBOT_DDS})")
 
 
 def unsigned_frames(frames: list[tuple[int, int, int]], cfg: DeployConfig) -> str:
@@ -94,9 +94,9 @@ def unsigned_frames(frames: list[tuple[int, int, int]], cfg: DeployConfig) -> st
     machines = sorted({m for _, _, m in frames})
     what = (f"{n} LowState on interface {cfg.interface}, domain {cfg.domain} within {cfg.wait_s:g} s, none with a "
             f"valid CRC ({zero_crc} with CRC 0; tick {'stuck at ' + str(min(ticks)) if len(ticks) == 1 else 'moving'}; "
-            f"mode_machine {', '.join(map(str, machines))})")  # fmt: skip
+            f"mode_machine {', '.join(map(str, machines))})")
     if zero_crc == n and ticks == {0} and machines == [0]:
         return (what + ": a simulator that does not sign its frames (unitree_mujoco's bridge sends CRC 0, tick 0 "
                 "and mode_machine 0), not a robot; cmr-deploy drives only a robot whose LowState is signed and "
-                "ticking (rehearse with cmr-robot-sim)")  # fmt: skip
+                "ticking (rehearse with cmr-robot-sim)")
     return what + ": corrupted or foreign frames; cmr-deploy drives only a robot whose LowState is signed"

@@ -17,7 +17,7 @@ from cmr_deploy.core.g1 import MOTOR_INDEX
 from cmr_deploy.policy.observation import height_map_values
 
 MEASURED = {"command", "command_lin_vel", "command_ang_vel", "base_ang_vel", "projected_gravity", "dof_pos",
-            "dof_vel", "last_action", "sin_phase", "cos_phase", "history"}  # fmt: skip
+            "dof_vel", "last_action", "sin_phase", "cos_phase", "history"}
 FLAT = "flat"  # the height-map source that assumes flat ground under a pelvis at a fixed height
 TOPIC = "topic"  # the height map from rt/heightmap (wire.HeightMapMsg), as a mapping stack publishes it
 
@@ -30,15 +30,15 @@ def motor_indices(names: list[str], where: str) -> np.ndarray:
     return np.array([MOTOR_INDEX[n] for n in names])
 
 
-def check_terms(contract: PolicyContract, height_map: str | None) -> None:
+def check_sources(contract: PolicyContract, height_map: str | None) -> None:
     """Every term the policy reads has a source on the robot, or a one-line refusal naming it."""
     names = {t.name for t in contract.terms} | {t.name for t in (contract.history.terms if contract.history else [])}
     if "base_lin_vel" in names:
         raise CmrError("contract term 'base_lin_vel': the robot does not measure the base's linear velocity "
-                       "(no estimator here); this policy cannot run on the robot")  # fmt: skip
+                       "(no estimator here); this policy cannot run on the robot")
     if "height_map" in names and height_map is None:
         raise CmrError("contract term 'height_map': give its source, --height-map topic (rt/heightmap, "
-                       "from a mapping stack or the emulator) or flat[:PELVIS_HEIGHT] (flat ground)")  # fmt: skip
+                       "from a mapping stack or the emulator) or flat[:PELVIS_HEIGHT] (flat ground)")
     unknown = sorted(names - MEASURED - {"height_map"})
     if unknown:
         raise CmrError(f"contract term '{unknown[0]}': no source on the robot")
@@ -57,7 +57,7 @@ class StateSource:
     """The term values of the newest LowState for one contract (batch of one, as the builder takes)."""
 
     def __init__(self, contract: PolicyContract, height_map: str | None, pelvis_height: float):
-        check_terms(contract, height_map)
+        check_sources(contract, height_map)
         self.obs_motors = motor_indices(contract.obs_joints, "contract obs_joints")
         index = {n: i for i, n in enumerate(contract.joint_names)}
         self.default_obs = np.asarray(contract.default_pos)[[index[n] for n in contract.obs_joints]]
@@ -72,7 +72,7 @@ class StateSource:
         hm = self.hm
         if msg.heights.shape != (hm.rows, hm.cols) or abs(msg.spacing - hm.spacing) > 1e-6:
             return (f"rt/heightmap: a {msg.heights.shape[0]} x {msg.heights.shape[1]} grid {msg.spacing:g} m apart, "
-                    f"the contract's is {hm.rows} x {hm.cols}, {hm.spacing:g} m")  # fmt: skip
+                    f"the contract's is {hm.rows} x {hm.cols}, {hm.spacing:g} m")
         self.map = height_map_values(msg.heights.reshape(1, -1), hm)
         return None
 

@@ -51,7 +51,7 @@ class Watch:
             self.remote_seen = t_new  # a hand on an analog stick never repeats its frame for long
         imu, old = new["imu_state"], self.rec["imu_state"]
         if not (np.array_equal(imu["gyroscope"], old["gyroscope"])
-                and np.array_equal(imu["quaternion"], old["quaternion"])):  # fmt: skip
+                and np.array_equal(imu["quaternion"], old["quaternion"])):
             self.imu_seen = t_new  # a live IMU never repeats its gyro and quaternion bit for bit
         self.clock.observe(tick, t_new)
         self.last_tick, self.rec, self.t_rec = tick, new, t_new
@@ -93,7 +93,7 @@ class Watch:
             return None
         held = ", ".join(f"{k} {v:+.2f}" for k, v in sticks.items())
         return (f"remote frozen: its frames unchanged for {age:.1f} s (> {self.cfg.remote_timeout_s:g} s) with the "
-                f"sticks at {held}")  # fmt: skip
+                f"sticks at {held}")
 
     def refusal(self) -> str | None:
         """Why the robot cannot be armed now (`health.arm_refusal`: upright and still), or None."""

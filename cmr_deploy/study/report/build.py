@@ -50,7 +50,7 @@ def load(paths) -> dict:
         # current folder, then beside the results file (the t-SNE reruns latent policies)
         contract = contract_file(c["provenance"])  # the --contract file the runs were made with, if one was given
         merged["runs"] += [dict(r, robot=model, results_dir=str(path.parent), contract_path=contract)
-                           for r in c["runs"]]  # fmt: skip
+                           for r in c["runs"]]
         merged["probe"] += c.get("probe") or []
     return merged
 

@@ -72,7 +72,7 @@ def _stats(run: dict) -> dict:
     pw = np.array([e["joint_power"] for e in eps], float)
     return {"n": n, "falls": k, "fall_ci": wilson(k, n), "success": succ / n, "success_ci": wilson(succ, n),
             "track": float(np.nanmean(tr)), "track_se": se, "power": float(np.nanmean(pw)),
-            "power_se": float(np.nanstd(pw, ddof=1) / math.sqrt(n)) if n > 1 else 0.0}  # fmt: skip
+            "power_se": float(np.nanstd(pw, ddof=1) / math.sqrt(n)) if n > 1 else 0.0}
 
 
 def margin(points: list[tuple[float, dict]], axis: str) -> tuple[float | None, float | None] | None:
@@ -95,7 +95,7 @@ def margin(points: list[tuple[float, dict]], axis: str) -> tuple[float | None, f
     sides = []
     for below in (True, False):
         side = sorted(((v, r) for v, r in points if v != neutral and (v < centre) == below),
-                      key=lambda x: abs(x[0] - centre))  # fmt: skip
+                      key=lambda x: abs(x[0] - centre))
         if not side:
             sides.append(None)
             continue
@@ -134,11 +134,11 @@ def margins_table(env: dict) -> str:
     few = [n for n in ns if n < round(1 / FALLS_OK)]
     caveat = (f" With {' or '.join(map(str, few))} episodes a level cannot show a fall rate <= 1 in 16 (a 95 % "
               "interval at 0 falls reaches well above it): these margins are where no fall was seen, not a "
-              "rate.") if few else ""  # fmt: skip
+              "rate.") if few else ""
     head = (f"The farthest level of each axis (each side of neutral, low / high, where swept both ways) at which "
             f"falls <= 1 in 16 of the episodes run (here: at most {runs}) and tracking_error_lin <= {TRACK_OK}x "
             "the policy's unperturbed run, every level between it and neutral passing too; none: not even the "
-            f"first level swept passes. foot_friction 0 is the model's own coefficient (1.0).{caveat}\n\n")  # fmt: skip
+            f"first level swept passes. foot_friction 0 is the model's own coefficient (1.0).{caveat}\n\n")
     return head + "\n".join(lines) + "\n"
 
 
@@ -156,14 +156,14 @@ def method_differences(env: dict) -> str:
     pairs = [(p, o, mine, theirs) for (p, setting), mine in sorted(runs.items())
              if method_of(p) == "CMR" and "_" in p
              for (o, s2), theirs in sorted(runs.items())
-             if s2 == setting and o.split("_", 1)[-1] == p.split("_", 1)[1] and method_of(o) in BASELINES]  # fmt: skip
+             if s2 == setting and o.split("_", 1)[-1] == p.split("_", 1)[1] and method_of(o) in BASELINES]
     rows, total, held = [], 0, 0
     for policy, other, mine, theirs in pairs:
         for metric in ("fall_rate", "tracking_error_lin"):
             n, verdicts = 0, {"better": [], "worse": []}
             for name in (lv for lv in mine if lv in theirs):
                 d, se = difference([e[metric] for e in mine[name]["episodes"]],
-                                   [e[metric] for e in theirs[name]["episodes"]])  # fmt: skip
+                                   [e[metric] for e in theirs[name]["episodes"]])
                 if not np.isfinite(se):
                     continue
                 n += 1
@@ -171,14 +171,14 @@ def method_differences(env: dict) -> str:
                     verdicts["better" if d < 0 else "worse"].append(name)
             total, held = total + n, held + len(verdicts["better"]) + len(verdicts["worse"])
             rows.append(f"| {policy} - {other} | {metric} | {n} | {', '.join(verdicts['better']) or '-'} | "
-                        f"{', '.join(verdicts['worse']) or '-'} |")  # fmt: skip
+                        f"{', '.join(verdicts['worse']) or '-'} |")
     if total == 0:  # no CMR beside another student of its family (a user's own policy): no section
         return ""
     lines = [f"## CMR against the other students, level by level\n\n{total} comparisons (fall rate and "
              f"tracking_error_lin at every level both policies ran); {held} differ by more than two standard "
              "errors. Equal policies would differ so in about 1 comparison in 20 by chance.\n",
              "| CMR - other | metric | comparisons | CMR better at | CMR worse at |",
-             "|---|---|---|---|---|"]  # fmt: skip
+             "|---|---|---|---|---|"]
     return "\n".join(lines + rows) + "\n"
 
 
@@ -211,7 +211,7 @@ def robot_models_table(runs: list[dict]) -> str | None:
             )
             rows.append(f"| {method_of(policy)} ({policy}) | {setting[0]} d{setting[1]:g}, noise {setting[2]} | "
                         f"{model} | {s['falls']}/{s['n']} | {s['track']:.3f} +- {2 * s['track_se']:.3f} | {diff[0]} | "
-                        f"{s['power']:.1f} +- {2 * s['power_se']:.1f} | {diff[1]} |")  # fmt: skip
+                        f"{s['power']:.1f} +- {2 * s['power_se']:.1f} | {diff[1]} |")
     if not rows:
         return None
     head = ("# The robot model as an axis\n\nEach policy's unperturbed runs on each model (the same seed, so the "
@@ -219,7 +219,7 @@ def robot_models_table(runs: list[dict]) -> str | None:
             "model, * where it exceeds two standard errors of the difference. `python "
             "tools/reproduce/compare_models.py --robot FILE` lists what differs between the models (masses, "
             "armature, friction, collision geometry).\n\n| policy | setting | model | falls | tracking_error_lin (m/s) "
-            "| vs project | joint_power (W) | vs project |\n|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+            "| vs project | joint_power (W) | vs project |\n|---|---|---|---|---|---|---|---|\n")
     return head + "\n".join(rows) + "\n"
 
 
@@ -250,7 +250,7 @@ def envelope_outputs(runs: list[dict], out: Path) -> list[Path]:
             a1.errorbar(x, fr, yerr=[fr - lo, hi - fr], marker="o", capsize=3, label=label, color=c)
             tr = np.array([s["track"] for s in st])
             a2.errorbar(x, tr, yerr=2 * np.array([s["track_se"] for s in st]), marker="o", capsize=3, label=label,
-                        color=c)  # fmt: skip
+                        color=c)
         a1.axhline(FALLS_OK, color="grey", lw=0.8, ls="--")
         a1.set(xlabel=axis, ylabel="fall rate (95 % Wilson)", ylim=(-0.02, 1.02))
         a2.set(xlabel=axis, ylabel="tracking_error_lin m/s (2 se)")

@@ -76,7 +76,7 @@ def _policy(path: str, contract: str | None):
 
 
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0,
-                        contract: str | None = None) -> list[np.ndarray]:  # fmt: skip
+                        contract: str | None = None) -> list[np.ndarray]:
     """Latents along `n` trajectories under noise case I on uneven terrain."""
     from cmr_deploy.evaluate.episodes import RunConfig, make_env, run_episode
     from cmr_deploy.sim.noise import NoiseConfig
@@ -147,7 +147,7 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
         ]
         for p in fresh:
             lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {_fig(p, 'contraction_factor')} | "
-                         f"{_fig(p, 'lipschitz_ratio')} | {_fig(p, 'relative_deviation')} |")  # fmt: skip
+                         f"{_fig(p, 'lipschitz_ratio')} | {_fig(p, 'relative_deviation')} |")
         lines.append("")
     if imp:
         lines += [
@@ -158,7 +158,7 @@ def impulse_outputs(probes: list[dict], out: Path) -> list[Path]:
         ]
         for p in imp:
             lines.append(f"| {method_of(p['policy'])} | {p['noise']} | {p['history']} | {_fig(p, 'decay_factor')} | "
-                         f"{_fig(p, 'area', '.2f')} | {p['episodes_used']} |")  # fmt: skip
+                         f"{_fig(p, 'area', '.2f')} | {p['episodes_used']} |")
     written = [out / "probe.md"]
     atomic_write_text(written[0], "\n".join(lines) + "\n")
     if imp:

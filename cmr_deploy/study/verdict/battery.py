@@ -125,7 +125,7 @@ def battery(quick: bool = False, second_robot: bool = False, axes: tuple[str, ..
             checks.append(Check(f"tracking {t}, noise {n}", "tracking", "noise", (n,), n, (s,), ref))
     for t in QUICK_FORWARD if quick else FORWARD_TERRAINS:
         settings = tuple(Setting(terrain=t, difficulty=d, mode="forward", duration=FORWARD_DURATION)
-                         for d in DIFFICULTIES)  # fmt: skip
+                         for d in DIFFICULTIES)
         checks.append(Check(f"forward {t}", "forward", "difficulty", DIFFICULTIES, 0.5, settings))
     base = Setting()  # flat, noise I: the paper's sim2sim setting
     chosen = axes if axes is not None else (QUICK_AXES if quick else tuple(AXES))

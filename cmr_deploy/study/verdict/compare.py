@@ -72,11 +72,11 @@ def compare(current: dict, baseline: dict) -> list[dict]:
             continue
         if {c["verdict"], b["verdict"]} == {PASS, FAIL}:
             out.append({"check": c["name"], "what": "verdict", "change": "worse" if c["verdict"] == FAIL else "better",
-                        "detail": f"{b['verdict']} -> {c['verdict']}"})  # fmt: skip
+                        "detail": f"{b['verdict']} -> {c['verdict']}"})
         m = _margin_change(c, b)
         if m:
             out.append({"check": c["name"], "what": "margin", "change": m,
-                        "detail": f"{_fmt_margin(b)} -> {_fmt_margin(c)}"})  # fmt: skip
+                        "detail": f"{_fmt_margin(b)} -> {_fmt_margin(c)}"})
         levels_b = {x["level"]: x for x in b["levels"]}
         for x in c["levels"]:
             y = levels_b.get(x["level"])
@@ -86,7 +86,7 @@ def compare(current: dict, baseline: dict) -> list[dict]:
                 f = _flag(d, se)
                 if f:
                     out.append({"check": c["name"], "what": f"{what} at {x['level']}", "change": f,
-                                "detail": f"{d:+.3g} (se {se:.2g})"})  # fmt: skip
+                                "detail": f"{d:+.3g} (se {se:.2g})"})
     return out
 
 

@@ -63,9 +63,9 @@ def margins_figure(checks: list[dict], path: Path) -> Path:
             d = decided.get(v)
             face = COLOURS[d] if d else "white"
             ax.add_patch(plt.Rectangle((k, i - 0.35), 0.95, 0.7, facecolor=face, edgecolor="#444",
-                                       linewidth=2.0 if v == c["required"] else 0.4))  # fmt: skip
+                                       linewidth=2.0 if v == c["required"] else 0.4))
             ax.text(k + 0.47, i, f"{v:g}", ha="center", va="center", fontsize=6,
-                    color="white" if d in (PASS, FAIL) else "black")  # fmt: skip
+                    color="white" if d in (PASS, FAIL) else "black")
     ax.set_yticks(range(len(rows)), [c["name"] for c in rows], fontsize=7)
     ax.set_xlim(0, max((len(c["grid"]) for c in rows), default=1))
     ax.set_ylim(len(rows) - 0.5, -0.5)
@@ -107,43 +107,43 @@ def write_html(v: dict, out: Path) -> Path:
     head = (f"<h1>Verdict: {html.escape(v['policy']['name'])}</h1><p style='font-size:1.3em'><b>{s[PASS]} pass, "
             f"{s[FAIL]} fail, {s[OPEN]} not decided</b> of {s['checks']} checks, on {v['episodes']} episodes "
             f"({v['wall_s']:.0f} s; budget {v['plan']['budget_s']:.0f} s"
-            f"{', spent before every check was decided' if v['budget_spent'] else ''}).</p>")  # fmt: skip
+            f"{', spent before every check was decided' if v['budget_spent'] else ''}).</p>")
     rows = "".join(
         "<tr>" + _td(c["name"]) + _verdict_cell(c["verdict"]) + _td(f"{c['required']}") + _td(c["setting"])
         + _td(_at_required(c)) + _td(c["episodes"]) + _td(_margin(c)) + _td(c.get("why_open", "")) + "</tr>"
         for c in v["checks"]
-    )  # fmt: skip
+    )
     table = ("<table border=1 cellpadding=3 style='border-collapse:collapse'><tr><th>check</th><th>verdict</th>"
              "<th>required level</th><th>setting</th><th>at the required level</th><th>episodes</th>"
              "<th>margin (edge interval)</th><th></th></tr>"
-             f"{rows}</table>")  # fmt: skip
+             f"{rows}</table>")
     parts = [head, table, "<h2>The rule</h2><ul>" + "".join(f"<li>{html.escape(r)}</li>" for r in v["rules"]) + "</ul>",
-             '<h2>Margins</h2><img src="margins.png" style="max-width:100%">']  # fmt: skip
+             '<h2>Margins</h2><img src="margins.png" style="max-width:100%">']
     if v.get("identified"):
         r = "".join("<tr>" + _td(x["axis"]) + _td(x["margin"]) + _td(x["identified"]) + _td(x["verdict"]) + "</tr>"
-                    for x in v["identified"])  # fmt: skip
+                    for x in v["identified"])
         parts.append("<h2>The robot's identified gap on the margins</h2><table border=1 cellpadding=3><tr>"
                      "<th>axis</th><th>margin (low / high)</th><th>identified</th><th>placed</th></tr>"
-                     f"{r}</table>")  # fmt: skip
+                     f"{r}</table>")
     if "baseline" in v:
         b = v["baseline"]
         r = "".join("<tr>" + _td(x["check"]) + _td(x["what"]) + _td(x["change"]) + _td(x["detail"]) + "</tr>"
-                    for x in b["findings"])  # fmt: skip
+                    for x in b["findings"])
         parts.append(f"<h2>Against the baseline {html.escape(b['name'])}</h2><p>{b['worse_decided']} verdicts or "
                      f"margins worse (the exit code's); {b['worse']} worse and {b['better']} better findings in all, "
                      f"of {b['level_comparisons']} level-wise comparisons at 2 se (an equal policy shows about "
                      f"{b['level_comparisons'] / 40:.1f} worse by chance).</p><table border=1 cellpadding=3>"
                      "<tr><th>check</th><th>what</th>"
-                     f"<th>change</th><th>detail</th></tr>{r}</table>")  # fmt: skip
+                     f"<th>change</th><th>detail</th></tr>{r}</table>")
     if v.get("recordings"):
         r = "".join(f"<li>{html.escape(x['tab'])}: {html.escape(x['check'])}, episode {x['episode']} "
-                    f"({html.escape(x['why'])})</li>" for x in v["recordings"])  # fmt: skip
+                    f"({html.escape(x['why'])})</li>" for x in v["recordings"])
         parts.append(f"<h2>Worst episodes of the failed checks</h2><p>worst.rrd (rerun worst.rrd)</p><ul>{r}</ul>")
     parts.append("<h2>What the policy's contract says</h2><pre>" + html.escape(json.dumps(v["contract"], indent=1))
-                 + "</pre>")  # fmt: skip
+                 + "</pre>")
     parts.append("<h2>What produced it</h2><pre>" + html.escape(json.dumps(v["provenance"], indent=1)) + "</pre>")
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>cmr-verdict</title></head>"
-            "<body style='font-family:sans-serif;max-width:1100px'>" + "".join(parts) + "</body></html>")  # fmt: skip
+            "<body style='font-family:sans-serif;max-width:1100px'>" + "".join(parts) + "</body></html>")
     path = out / "verdict.html"
     path.write_text(page)
     return path

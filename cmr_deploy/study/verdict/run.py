@@ -26,7 +26,7 @@ class Runner:
     """Episodes per setting, run on demand as campaign jobs, kept for every check that names the setting."""
 
     def __init__(self, policy: Path, contract: Path | None, second_robot: Path | None, commands, plan: Plan,
-                 max_duration: float | None = None):  # fmt: skip
+                 max_duration: float | None = None):
         self.policy, self.contract, self.second_robot = policy, contract, second_robot
         self.commands, self.plan, self.max_duration = commands, plan, max_duration
         self.rows: dict[Setting, list[dict]] = {}
@@ -43,7 +43,7 @@ class Runner:
         return campaign.Job(policy=str(self.policy), contract=str(self.contract) if self.contract else None,
                             robot=robot, terrain=s.terrain, difficulty=s.difficulty, noise=_noise(s.noise),
                             seed=self.plan.seed, episode=episode, duration=duration, resample=4.0,
-                            commands=self.commands, mode=s.mode, perturb=s.perturb)  # fmt: skip
+                            commands=self.commands, mode=s.mode, perturb=s.perturb)
 
     def seconds_per_episode(self, s: Setting) -> float:
         """Wall seconds an episode of this setting is expected to take (from the rounds so far)."""
@@ -122,7 +122,7 @@ def run_battery(runner: Runner, checks: list[Check], echo=lambda m: None) -> dic
         runner.run(fits)
     return {"checks": [_result(c, searches[c.name], runner) for c in checks],
             "episodes": sum(len(r) for r in runner.rows.values()), "wall_s": time.monotonic() - t0,
-            "budget_spent": spent}  # fmt: skip
+            "budget_spent": spent}
 
 
 def _stats(rows: list[dict], kind: str = "tracking", mode: str = "") -> dict:
@@ -131,7 +131,7 @@ def _stats(rows: list[dict], kind: str = "tracking", mode: str = "") -> dict:
     return {"episodes": lv.n, "failures": lv.falls, "falls": sum(1 for r in rows if r["fall_rate"]),
             "tracking_error_lin": lv.track_mean, "tracking_se": lv.track_se if lv.n > 1 else None,
             "joint_power": _mean(rows, "joint_power"), "success": _mean(rows, "success"),
-            "drift": sum(drift) / len(drift) if drift else None}  # fmt: skip
+            "drift": sum(drift) / len(drift) if drift else None}
 
 
 def _mean(rows: list[dict], k: str) -> float | None:
@@ -149,17 +149,17 @@ def _result(c: Check, se: Search, runner: Runner) -> dict:
                                              "tracking_error_lin": r["tracking_error_lin"],
                                              "episode_length": r["episode_length"], "success": r["success"],
                                              "failed": failed(r, c.kind, c.settings[k].mode)}
-                                            for r in rows]})  # fmt: skip
+                                            for r in rows]})
     lo, hi = se.margin()
     out = {"name": c.name, "kind": c.kind, "axis": c.axis, "side": c.side, "required": c.required,
            "verdict": se.verdict, "setting": c.settings[c.required_index].label(),
            "reference": c.reference.label() if c.reference else None, "levels": levels,
-           "episodes": sum(x["episodes"] for x in levels)}  # fmt: skip
+           "episodes": sum(x["episodes"] for x in levels)}
     if len(c.levels) > 1:
         out["grid"] = list(c.levels)
         out["margin"] = {"passes_to": c.levels[lo] if lo >= 0 else None,
                          "fails_from": c.levels[hi] if hi < len(c.levels) else None,
-                         "open_levels": [c.levels[k] for k, d in se.decided.items() if d == rule.OPEN]}  # fmt: skip
+                         "open_levels": [c.levels[k] for k, d in se.decided.items() if d == rule.OPEN]}
     if c.reference is not None and runner.rows.get(c.reference):
         out["reference_stats"] = _stats(runner.rows[c.reference])
     if se.next() is not None:  # the rounds stopped with this check's search unfinished

@@ -64,7 +64,7 @@ def _load_identified(path: Path) -> dict:
             float(x["value"]), float(x["low"]), float(x["high"])
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise CmrError(f"--identified {path}: expected cmr-identify's identified.json with axes of value, low, "
-                       f"high ({type(e).__name__}: {e})") from None  # fmt: skip
+                       f"high ({type(e).__name__}: {e})") from None
     return axes
 
 
@@ -77,7 +77,7 @@ def plan_for(o: VerdictOptions, echo) -> tuple[Plan, float | None]:
     max_duration = None
     if smoke.active():
         echo(f"{smoke.ENV}: {smoke.SMOKE_EPISODES} episodes per level of {smoke.SMOKE_SECONDS:g} s (a smoke run: "
-             "it measures nothing)")  # fmt: skip
+             "it measures nothing)")
         n = smoke.SMOKE_EPISODES
         plan = replace(plan, batch=n, cap=n, reference_episodes=n)
         max_duration = smoke.SMOKE_SECONDS
@@ -126,7 +126,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     prov = {"versions": versions(), "git_commit": git_commit(), "unpinned": unpinned(), "smoke": smoke.active(),
             "robot": robot_provenance(None),
             "second_robot": robot_provenance(o.second_robot) if o.second_robot else None,
-            "seed": plan.seed, "workers": plan.workers}  # fmt: skip
+            "seed": plan.seed, "workers": plan.workers}
     v = _verdict(o.policy, o.contract, policy.contract, plan, result, prov)
     if identified is not None:
         v["identified"] = placements(identified, v["checks"])
@@ -135,15 +135,15 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
         if base_policy is not None:
             echo(f"the baseline {o.baseline.name}: the same battery", err=True)
             brunner = Runner(o.baseline, o.baseline_contract, o.second_robot, ranges_for({}, [base_policy.contract]),
-                             plan, max_duration)  # fmt: skip
+                             plan, max_duration)
             base_verdict = _verdict(o.baseline, o.baseline_contract, base_policy.contract, plan,
-                                    run_battery(brunner, chosen, echo=lambda m: echo(m, err=True)), prov)  # fmt: skip
+                                    run_battery(brunner, chosen, echo=lambda m: echo(m, err=True)), prov)
         found = compare.compare(v, base_verdict)
         worse = sum(1 for f in found if f["change"] == "worse")
         decided = sum(1 for f in found if f["change"] == "worse" and f["what"] in compare.DECIDED)
         v["baseline"] = {"name": base_verdict["policy"]["name"], "findings": found, "worse": worse,
                          "better": sum(1 for f in found if f["change"] == "better"), "worse_decided": decided,
-                         "level_comparisons": compare.level_comparisons(v, base_verdict)}  # fmt: skip
+                         "level_comparisons": compare.level_comparisons(v, base_verdict)}
         code = EXIT_WORSE if decided else 0
     _write(o, v, runner, chosen, base_verdict if base_policy is not None else None)
     return v, code
@@ -156,7 +156,7 @@ def _verdict(path: Path, contract_path, contract, plan: Plan, result: dict, prov
                        "contract": portable_path(contract_path) if contract_path else "the ONNX metadata"},
             "summary": {**counts, "checks": len(result["checks"])}, "plan": asdict(plan),
             "rules": page.rules_text(asdict(plan)), "contract": page.contract_summary(contract),
-            **result, "provenance": prov}  # fmt: skip
+            **result, "provenance": prov}
 
 
 def placements(identified: dict, checks_: list[dict]) -> list[dict]:
@@ -171,7 +171,7 @@ def placements(identified: dict, checks_: list[dict]) -> list[dict]:
         m = tuple(_reach(sides.get(side), axis) for side in ("low", "high"))
         rows.append({"axis": axis, "margin": " / ".join("-" if x is None else f"{x:g}" for x in m),
                      "identified": f"{value['value']:.3g} ({value['low']:.3g} - {value['high']:.3g})",
-                     "verdict": place(value, m, axis)})  # fmt: skip
+                     "verdict": place(value, m, axis)})
     return rows
 
 
@@ -210,7 +210,7 @@ def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: d
             chk = by_name[c["name"]]
             jobs.append(runner.job(chk.settings[chk.levels.index(level)], row["episode"]))
             why = ("fell" if row["fell"] else "did not reach the goal" if c["kind"] == "forward"
-                   else "drifted" if row.get("failed") else "largest error")  # fmt: skip
+                   else "drifted" if row.get("failed") else "largest error")
             recs.append({"tab": f"episodes/{len(recs):03d}", "check": c["name"], "episode": row["episode"], "why": why})
         if jobs:
             record_campaign(jobs, tmp / "worst.rrd", workers=runner.plan.workers)

@@ -18,7 +18,7 @@ from cmr_deploy.evaluate.provenance import PINNED, versions
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.study.regression import (
     POLICIES,
-    compare,
+    against_baseline,
     falls_that_flag,
     fisher_worse,
     fixed_evaluation,
@@ -52,7 +52,7 @@ MATCH = [pytest.param(n, marks=() if n == "cmr_g1_29dof" else pytest.mark.slow) 
 @pytest.mark.parametrize("name", MATCH)
 def test_shipped_policy_matches_baseline(baseline, name):
     current = {name: fixed_evaluation(OnnxPolicy(ROOT / "export" / f"{name}.onnx"))}
-    checks = compare(current, {name: baseline["metrics"][name]})
+    checks = against_baseline(current, {name: baseline["metrics"][name]})
     bad = [c.line() for c in checks if not c.ok]
     assert len(checks) == 14 and not bad, "\n".join(bad)
 
@@ -75,7 +75,7 @@ def test_a_shift_beyond_z_standard_errors_is_flagged(baseline):
     s = ref["uneven"]["tracking_error_lin"]
     worse["uneven"]["tracking_error_lin"]["mean"] += 4.5 * math.sqrt(2 * s["std"] ** 2 / ref["uneven"]["n"])
     worse["flat"]["falls"] = 7
-    bad = {(c.key, c.metric) for c in compare({name: worse}, {name: ref}) if not c.ok}
+    bad = {(c.key, c.metric) for c in against_baseline({name: worse}, {name: ref}) if not c.ok}
     assert bad == {(f"{name}/uneven", "tracking_error_lin"), (f"{name}/flat", "falls")}
 
 
@@ -96,7 +96,7 @@ def scaled_actions(src, dst, factor: float):
 def test_a_degraded_export_is_caught(baseline, tmp_path, name):
     """Every shipped export with its actions scaled by 0.7: flagged against its own baseline."""
     path = scaled_actions(ROOT / "export" / f"{name}.onnx", tmp_path / "degraded.onnx", 0.7)
-    checks = compare({name: fixed_evaluation(OnnxPolicy(path))}, {name: baseline["metrics"][name]})
+    checks = against_baseline({name: fixed_evaluation(OnnxPolicy(path))}, {name: baseline["metrics"][name]})
     assert any(not c.ok for c in checks), "\n".join(c.line() for c in checks)
 
 
@@ -111,5 +111,6 @@ def test_regression_flags_a_changed_pd_gain(baseline, tmp_path):
             p.value = json.dumps(soft.to_dict())
     path = tmp_path / "soft_gains.onnx"
     onnx.save(model, str(path))
-    checks = compare({POLICIES[0]: fixed_evaluation(OnnxPolicy(path))}, {POLICIES[0]: baseline["metrics"][POLICIES[0]]})
+    name = POLICIES[0]
+    checks = against_baseline({name: fixed_evaluation(OnnxPolicy(path))}, {name: baseline["metrics"][name]})
     assert any(not c.ok for c in checks)

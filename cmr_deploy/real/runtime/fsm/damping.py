@@ -19,7 +19,7 @@ def rule(m: Machine, x: Inputs, t: Timing) -> Change:
         if x.refusal.startswith("moving") and waited < t.settle_s:
             same = x.refusal.split(" at ")[0] == (m.refused or "").split(" at ")[0]
             return Change() if same else Change(notice=f"arming waits for the robot to settle: {x.refusal}",
-                                                refused=x.refusal)  # fmt: skip
+                                                refused=x.refusal)
         return Change(latch=f"refusing to arm: {x.refusal}")
     if "start" not in x.pressed:
         return Change()

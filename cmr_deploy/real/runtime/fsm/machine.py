@@ -35,7 +35,7 @@ def _latch(m: Machine, why: str, now: float, t: Timing, completed: bool = False)
     if t.arm and exit_at is None:
         exit_at, exit_why = now + t.exit_damping_s, why
     m2 = replace(m.enter(Mode.DAMPING, now), latched=why, exit_at=exit_at, exit_why=exit_why,
-                 completed=m.completed or completed)  # fmt: skip
+                 completed=m.completed or completed)
     return Step(m2, why, f"damping latched: {why}")
 
 
