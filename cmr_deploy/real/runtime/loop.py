@@ -59,6 +59,8 @@ class Loop:
             if self.log is not None:
                 self.log.event(kind="state", previous=prev.mode.value, state=s.machine.mode.value, why=s.why)
             self._enter(s.machine.mode, now)
+        elif s.machine.latched and not prev.latched and self.log is not None:  # latched where it already damped
+            self.log.event(kind="latched", state=s.machine.mode.value, why=s.machine.latched)
         if s.exit:
             self.echo(f"exit after {self.cfg.exit_damping_s:g} s of damping ({s.exit})")
         return s.exit is not None
@@ -179,4 +181,4 @@ class Loop:
 
 def _stalled(late_s: float, cfg: DeployConfig) -> str:
     return (f"loop stalled: no frame for {late_s * 1000:.0f} ms (> --watchdog-ms {cfg.watchdog_ms:g}): the robot "
-            "was not watched")  # fmt: skip
+            "was not watched")
