@@ -75,13 +75,13 @@ class TrainConfig:
     beta_zero: float = option(
         0.4, "Fraction of iterations where the teacher's action share reaches 0 (0: pure DAgger from the start).",
         lo=0.0, hi=1.0,
-    )  # fmt: skip
+    )
     terrains: list[str] = field(default_factory=lambda: ["flat", "uneven"])
     # each terrain patch's difficulty ~ U(min_difficulty, max_difficulty)
     max_difficulty: float = option(0.6, "Each terrain patch's difficulty is drawn from U(--min-difficulty, this).",
-                                   lo=0.0, hi=1.0)  # fmt: skip
+                                   lo=0.0, hi=1.0)
     min_difficulty: float = option(0.0, "DAgger: the least terrain difficulty drawn (at most --max-difficulty).",
-                                   lo=0.0, hi=1.0)  # fmt: skip
+                                   lo=0.0, hi=1.0)
     # every this many rollouts each environment group gets a new terrain patch (seed and difficulty
     # drawn again), its episodes restarting; 0: one patch per group for the whole run (the recipes
     # before fair12-v3)
@@ -90,7 +90,7 @@ class TrainConfig:
         "DAgger: every N iterations each environment group gets a new terrain patch (seed and difficulty drawn "
         "again), its episodes restarting; 0: one patch per group for the whole run.",
         lo=0, hi=1_000_000,
-    )  # fmt: skip
+    )
     # reality-gap axes of the training environments (sim.perturb's names and units; pushes make the
     # student meet the states the teacher recovers from); {} = none
     perturb: dict[str, float] = field(default_factory=dict)
@@ -105,7 +105,7 @@ class TrainConfig:
         0.0,
         "Proprioceptive training noise: each episode draws alpha ~ U(0, this). 0 is the paper's setting.",
         lo=0.0, hi=10.0, flag="--alpha-proprio",
-    )  # fmt: skip
+    )
     train_noise_terms: tuple[str, ...] = ()  # the proprioceptive terms that noise acts on; () = all
     init: str = ""  # start from this checkpoint's weights (fine-tuning); "" = random init
     recipe: str = ""  # the training recipe this run is a stage of (recorded in the checkpoint's infos)
@@ -116,7 +116,7 @@ class TrainConfig:
     memory: int = option(
         0, "DAgger: the student's GRU hidden size (0: none). A student with memory exports with its state.",
         lo=0, hi=1024,
-    )  # fmt: skip
+    )
     tau: float = 0.04
     kappa: float = option(0.1, "CMR: the contraction factor kappa of the Lipschitz term (paper: 0.1).", lo=0.0, hi=1.0)
     lam: float = option(0.05, "CMR: the Lipschitz term's weight lambda (paper: 0.05).", lo=0.0, hi=1000.0)
@@ -131,6 +131,12 @@ class TrainConfig:
         "draw at t+1) or twin (the twin's next observation, a fresh draw: the shipped students').",
         choices=("carried", "twin"),
     )
+    contraction_form: str = option(
+        "hinge",
+        "CMR: the Lipschitz term's form: hinge (the paper's E[S_t+1 - kappa^2 S_t]_+) or ratio (E[S_t+1 / S_t - "
+        "kappa^2]_+, S_t held fixed: met only by contraction, not by a latent that shrinks as a whole).",
+        choices=("hinge", "ratio"),
+    )
     # fewest falls in experiments/lcp_penalty/lcp_sweep.sh (checkpoints/README.md); shipped LCP: 3e-8
     gp_weight: float = option(1e-6, "LCP: gradient-penalty weight.", lo=0.0, hi=100.0)
     # LCP penalty: "policy" = d log pi(a|s)/ds at actions sampled from the student (LCP's definition);
@@ -144,7 +150,7 @@ class TrainConfig:
         "DAgger: imitation weighted toward the samples copied worst, each weight 1 + K x its squared error over "
         "the minibatch's mean (0: the plain mean square).",
         lo=0.0, hi=1000.0,
-    )  # fmt: skip
+    )
     # DART (Laskey et al. 2017): each executed action + N(0, action_noise^2) per joint and step (action
     # units), so that the rollouts visit the states around the student's path that its own errors lead
     # to, each labelled by the teacher; the buffer keeps the states, not the noise. 0 = none
@@ -153,7 +159,7 @@ class TrainConfig:
         "DAgger: Gaussian noise of this std (action units) added to every executed action in the rollouts (DART), "
         "so the teacher labels the states the student's own errors lead to (0: none).",
         lo=0.0, hi=10.0,
-    )  # fmt: skip
+    )
     # the teacher takes over (HG-DAgger's intervention): where the student's action parts from the
     # teacher's label by a mean square over joints above `takeover` (action units^2), the teacher's
     # action is executed for the next `takeover_steps` steps, so the data holds the teacher's
@@ -164,7 +170,7 @@ class TrainConfig:
         "DAgger: where the student's action parts from the teacher's by a mean square over joints above this, the "
         "teacher acts for the next --takeover-steps steps (HG-DAgger), so the data holds its recoveries (0: never).",
         lo=0.0, hi=100.0,
-    )  # fmt: skip
+    )
     takeover_steps: int = option(50, "DAgger: policy steps of each takeover.", lo=1, hi=100_000)
     seed: int = option(0, "", lo=0, hi=2**63 - 1)
     save_every: int = 200
@@ -173,7 +179,7 @@ class TrainConfig:
     def check(self) -> None:
         """Every value in range, one line naming cmr-train's option for it (cmr-train and
         `distill_runner.train` call it before anything starts)."""
-        from cmr_deploy.sim.noise import check_terms
+        from cmr_deploy.sim.noise import check_noise_terms
         from cmr_deploy.sim.perturb import Perturbation
         from cmr_deploy.sim.terrain import TERRAINS
 
@@ -184,7 +190,7 @@ class TrainConfig:
         bad = [t for t in self.terrains if t not in TERRAINS]
         if bad:
             raise CmrError(f"--terrain: unknown terrain '{bad[0]}' (known: {', '.join(TERRAINS)})")
-        check_terms(self.train_noise_terms, "--noise-terms: unknown term")
+        check_noise_terms(self.train_noise_terms, "--noise-terms: unknown term")
         Perturbation.parse([f"{k}={v}" for k, v in self.perturb.items()])
 
 
@@ -241,7 +247,7 @@ class FinetuneConfig:
     friction: tuple[float, float] = (0.5, 1.25)  # factor on every geom's sliding friction, per group
     # U(0, this) per episode: 0 as the students' stage 1, 2 as their stage 2
     alpha_proprio_max: float = option(0.0, "Proprioceptive training noise alpha ~ U(0, this) per episode.",
-                                      lo=0.0, hi=10.0, flag="--alpha-proprio")  # fmt: skip
+                                      lo=0.0, hi=10.0, flag="--alpha-proprio")
     alpha_percept: float = 1.0
     seed: int = option(0, "", lo=0, hi=2**63 - 1)
     save_every: int = 50

@@ -106,7 +106,7 @@ def encoder_terms(
         violation, ratio, s_t = contraction_stats(enc, z2, zn, z2n, cfg.kappa)
         return {
             "infonce": info_nce(enc, z2, cfg.tau),
-            "contraction": cfg.lam * contraction(enc, z2, zn, z2n, cfg.kappa),
+            "contraction": cfg.lam * contraction(enc, z2, zn, z2n, cfg.kappa, cfg.contraction_form),
             "contraction_violation": violation,
             "contraction_ratio": ratio,
             "contraction_s": s_t,

@@ -48,6 +48,29 @@ def test_contraction_zero_exactly_when_every_pair_contracts_by_kappa():
     assert loss == pytest.approx((1.44 - 1.0) * kappa**2 * s2 / 5, rel=1e-9)
 
 
+def test_the_ratio_form_is_met_by_contraction_not_by_a_latent_that_shrinks():
+    """Issue #62: the hinge E[S_t+1 - kappa^2 S_t]_+ falls a hundredfold when every latent difference is
+    ten times smaller at an unchanged ratio; the ratio form E[S_t+1 / sg(S_t) - kappa^2]_+ does not move,
+    is (r^2 - kappa^2) for pairs that keep r of their distance, 0 for pairs that contract by kappa, and
+    passes no gradient through S_t."""
+    rng = np.random.default_rng(1)
+    z_t, z_next = (torch.tensor(rng.normal(size=(6, 4))) for _ in range(2))
+    d = torch.tensor(rng.normal(size=(6, 4)))
+    kappa, r = 0.1, 0.8
+
+    def both(scale: float) -> tuple[float, float]:
+        args = (z_t, z_t - scale * d, z_next, z_next - scale * r * d, kappa)
+        return contraction(*args).item(), contraction(*args, form="ratio").item()
+
+    (h1, q1), (h2, q2) = both(1.0), both(0.1)
+    assert h2 == pytest.approx(h1 / 100, rel=1e-9) and q2 == pytest.approx(q1, rel=1e-9)
+    assert q1 == pytest.approx(r**2 - kappa**2, rel=1e-9)
+    assert contraction(z_t, z_t - d, z_next, z_next - 0.5 * kappa * d, kappa, form="ratio").item() == 0.0
+    zp, znp = (z_t - d).clone().requires_grad_(True), (z_next - r * d).clone().requires_grad_(True)
+    contraction(z_t, zp, z_next, znp, kappa, form="ratio").backward()
+    assert zp.grad is None and float(znp.grad.abs().max()) > 0.0  # S_t held fixed, S_t+1 pushed down
+
+
 def test_gradient_penalty_linear_gaussian_closed_form():
     """||d/ds log N(a; W s, Sigma)||^2 = ||W^T Sigma^-1 (a - W s)||^2."""
     rng = np.random.default_rng(1)

@@ -26,16 +26,26 @@ def sq_distance(z: torch.Tensor, z_prime: torch.Tensor) -> torch.Tensor:
     return (z - z_prime).pow(2).sum(-1)
 
 
+RATIO_FLOOR = 1e-6  # S_t below it (pairs whose noise the encoder already ignores) count as it in "ratio"
+
+
 def contraction_excess(s_t: torch.Tensor, s_next: torch.Tensor, kappa: float) -> torch.Tensor:
     """[S_{t+1} - kappa^2 S_t]_+ per pair: positive exactly where the pair violates the contraction."""
     return torch.relu(s_next - kappa**2 * s_t)
 
 
 def contraction(
-    z_t: torch.Tensor, z_t_prime: torch.Tensor, z_next: torch.Tensor, z_next_prime: torch.Tensor, kappa: float = 0.1
+    z_t: torch.Tensor, z_t_prime: torch.Tensor, z_next: torch.Tensor, z_next_prime: torch.Tensor, kappa: float = 0.1,
+    form: str = "hinge",
 ) -> torch.Tensor:
-    """L_Lipschitz = E[ S_{t+1} - kappa^2 S_t ]_+ with S_t = ||phi(s_t) - phi(s'_t)||^2."""
-    return contraction_excess(sq_distance(z_t, z_t_prime), sq_distance(z_next, z_next_prime), kappa).mean()
+    """L_Lipschitz = E[ S_{t+1} - kappa^2 S_t ]_+ with S_t = ||phi(s_t) - phi(s'_t)||^2 (form "hinge", the
+    paper's). Form "ratio": E[ S_{t+1} / sg(S_t) - kappa^2 ]_+, the same inequality divided by the pair's
+    own S_t (held fixed): met only by contraction, where the hinge also falls as the latent's differences
+    shrink as a whole at any ratio (issue #62's pilots)."""
+    s_t, s_next = sq_distance(z_t, z_t_prime), sq_distance(z_next, z_next_prime)
+    if form == "ratio":  # the excess relative to S_t: scale-free, no gradient through the divisor
+        return contraction_excess(s_t.detach(), s_next, kappa).div(s_t.detach().clamp_min(RATIO_FLOOR)).mean()
+    return contraction_excess(s_t, s_next, kappa).mean()
 
 
 def contraction_stats(
