@@ -24,7 +24,8 @@ def _required() -> list[str]:
     import importlib.util
     import shutil
 
-    missing = [f"../shared/{p.relative_to(SHARED)}" for p in (TEACHER_ONNX, REFERENCE_G1) if not p.is_file()]
+    dance = SHARED / "motion" / "ppo_g1_29dof_dancing.onnx"  # tests/evaluate/test_motion.py
+    missing = [f"../shared/{p.relative_to(SHARED)}" for p in (TEACHER_ONNX, REFERENCE_G1, dance) if not p.is_file()]
     for mod in ("torch", "onnxscript", "cyclonedds", "unitree_sdk2py", "mcap", "playwright", "ray", "sklearn"):
         if importlib.util.find_spec(mod) is None:
             missing.append(f"python module {mod}")

@@ -41,7 +41,11 @@ FIXED_TERM_DIMS = {
 }
 JOINT_TERMS = ("dof_pos", "dof_vel")  # one value per obs joint
 PHASE_TERMS = ("sin_phase", "cos_phase")  # one value per gait phase
-TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history")
+# a motion clip's reference (`Motion`): the clip's joint positions (absolute rad) and velocities, one pair
+# per action joint; the reference anchor's orientation seen from the robot's anchor, rot6 (6 values)
+MOTION_TERMS = {"motion_command": None, "motion_ref_ori_b": 6}
+TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history", *MOTION_TERMS)
+QUAT_ORDERS = ("wxyz", "xyzw")
 HISTORY_LAYOUTS = ("term_major", "frame_major")
 MIN_SIM_DT = 1e-4  # s
 MIN_CONTROL_DT, MAX_CONTROL_DT = 0.001, 0.05  # s: a 1000 Hz to 20 Hz policy
@@ -98,6 +102,23 @@ class Recurrent:
 
 
 @dataclass
+class Motion:
+    """A motion-tracking policy's clip, its reference computed by the model itself from `time_input` (the
+    frame, one per control period): the reference joints' positions and velocities (action-joint order),
+    the anchor body's position (m) and orientation (quaternion in `quat_order`) in the clip's world frame.
+    The clip's length is the model's (`policy.motion`: where its reference stops changing)."""
+
+    time_input: str = "time_step"
+    joint_pos_output: str = "joint_pos"
+    joint_vel_output: str = "joint_vel"
+    anchor_pos_output: str = "ref_pos_xyz"
+    anchor_quat_output: str = "ref_quat_xyzw"
+    quat_order: str = "xyzw"
+    anchor_body: str = "torso_link"  # the robot's body whose frame the reference anchor is compared with
+    action_scale_rule: str = ""  # where the action scale came from, when not from the model's metadata
+
+
+@dataclass
 class PolicyContract:
     """Joints, gains, action mapping, timing, observation layout and the ONNX I/O names of a policy."""
 
@@ -124,6 +145,7 @@ class PolicyContract:
     action_output: str = "action"
     latent_output: str | None = None
     recurrent: list[Recurrent] = field(default_factory=list)
+    motion: Motion | None = None  # a motion-tracking policy's clip (None: a velocity-command policy)
     locked_joints: dict[str, float] = field(default_factory=dict)  # joint -> angle (rad): welded, not driven
     name: str = ""
     version: int = CONTRACT_VERSION
@@ -155,6 +177,10 @@ class PolicyContract:
         if name == "history":
             h = self.history
             return h.length * sum(self.term_dim(t.name) for t in h.terms) if h else 0
+        if name == "motion_command":
+            return 2 * len(self.action_joints)
+        if name in MOTION_TERMS:
+            return MOTION_TERMS[name]
         raise CmrError(f"contract: unknown observation term '{name}' (known: {', '.join(TERM_NAMES)})")
 
     def term_slices(self) -> dict[str, tuple[int, int]]:
@@ -283,6 +309,17 @@ class PolicyContract:
             checks.number(f"{f}locked_joints.{j}", angle, -2 * math.pi, 2 * math.pi)
             if j in self.joint_names:
                 raise CmrError(f"contract: joint '{j}' is both in joint_names and in locked_joints")
+        if self.motion is not None:
+            mo = self.motion
+            for key in ("time_input", "joint_pos_output", "joint_vel_output", "anchor_pos_output",
+                        "anchor_quat_output", "anchor_body"):
+                checks.string(f"{f}motion.{key}", getattr(mo, key))
+            if mo.quat_order not in QUAT_ORDERS:
+                raise CmrError(f"contract: motion.quat_order must be one of {', '.join(QUAT_ORDERS)}, "
+                               f"found {mo.quat_order!r}")
+        elif any(t.name in MOTION_TERMS for t in self.terms):
+            t = next(t.name for t in self.terms if t.name in MOTION_TERMS)
+            raise CmrError(f"contract: term '{t}' is a motion clip's, but the contract has no [motion] table")
         for i, r in enumerate(self.recurrent):
             checks.string(f"{f}recurrent[{i}].input", r.input)
             checks.string(f"{f}recurrent[{i}].output", r.output)
@@ -344,6 +381,8 @@ class PolicyContract:
             )
         if self.latent_output and self.latent_output not in outputs:
             raise CmrError(f"contract: latent output '{self.latent_output}' not in model outputs {sorted(outputs)}")
+        if self.motion is not None:
+            self._validate_motion_io(inputs, outputs)
         for r in self.recurrent:
             for kind, name, table in (("input", r.input, inputs), ("output", r.output, outputs)):
                 if name not in table:
@@ -354,6 +393,22 @@ class PolicyContract:
                     d for d, s in zip(r.shape[1:], shape[1:]) if isinstance(s, int)
                 ]:
                     raise CmrError(f"contract: recurrent {kind} '{name}' has shape {shape}, contract says {r.shape}")
+
+
+    def _validate_motion_io(self, inputs: dict[str, list], outputs: dict[str, list]) -> None:
+        """The clip's time input (1 value) and reference outputs, each of its width, in the model."""
+        mo, n = self.motion, len(self.action_joints)
+        if mo.time_input not in inputs:
+            raise CmrError(f"contract: motion time input '{mo.time_input}' not in model inputs {sorted(inputs)}")
+        want = [(mo.time_input, inputs, 1, "input"), (mo.joint_pos_output, outputs, n, "output"),
+                (mo.joint_vel_output, outputs, n, "output"), (mo.anchor_pos_output, outputs, 3, "output"),
+                (mo.anchor_quat_output, outputs, 4, "output")]
+        for name, table, width, kind in want:
+            if name not in table:
+                raise CmrError(f"contract: motion {kind} '{name}' not in model {kind}s {sorted(table)}")
+            got = table[name][-1] if table[name] else 1
+            if isinstance(got, int) and got != width:
+                raise CmrError(f"contract: motion {kind} '{name}' has width {got}, expected {width}")
 
 
 # ---------------------------------------------------------------------- parsing
@@ -414,6 +469,7 @@ def from_dict(raw: dict[str, Any]) -> PolicyContract:
     if not isinstance(rec, list):
         raise CmrError(f"contract: recurrent must be a list of tables, found {rec!r}")
     d["recurrent"] = [from_table(Recurrent, r, f"recurrent[{i}]") for i, r in enumerate(rec)]
+    d["motion"] = from_table(Motion, d.get("motion"), "motion")
     c = from_table(PolicyContract, d, "top level")
     c.validate()
     return c

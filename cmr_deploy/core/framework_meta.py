@@ -61,7 +61,8 @@ def from_metadata(meta: dict[str, str], where: str) -> tuple[str, dict] | None:
     """(framework, contract fields) from a recognized framework's metadata, or None."""
     if "dof_names" in meta and "kp" in meta and "kd" in meta:
         raw = {k2: _json_list(meta, k1, where) for k1, k2 in (("dof_names", "joint_names"), ("kp", "kp"), ("kd", "kd"))}
-        return "Holosoma", raw
+        wbt = _holosoma_wbt(meta, raw, where)
+        return ("Holosoma WBT", wbt) if wbt is not None else ("Holosoma", raw)
     if "joint_names" in meta and "joint_stiffness" in meta:
         raw = {
             "joint_names": _csv(meta, "joint_names", False, where),
@@ -85,6 +86,52 @@ def from_metadata(meta: dict[str, str], where: str) -> tuple[str, dict] | None:
             raw["terms"] = [{"name": MJLAB_TERMS[n]} for n in names]
         return "mjlab", raw
     return None
+
+
+# holosoma's whole-body-tracking observation terms -> cmr-deploy's (holosoma concatenates them sorted by name)
+HOLOSOMA_WBT_TERMS = {"actions": "last_action", "base_ang_vel": "base_ang_vel", "dof_pos": "dof_pos",
+                      "dof_vel": "dof_vel", "motion_command": "motion_command", "motion_ref_ori_b": "motion_ref_ori_b"}
+
+
+def _holosoma_wbt(meta: dict[str, str], raw: dict, where: str) -> dict | None:
+    """A holosoma whole-body-tracking policy's whole contract from its `experiment_config` (the actor's
+    terms in sorted order, their scales, the default pose, the action scale, physics rate, decimation, and
+    the clip's [motion] table); None when the metadata is not a motion-tracking one."""
+    try:
+        ec = json.loads(meta.get("experiment_config", "null"))
+        group = ec["observation"]["groups"]["actor_obs"]
+        terms, robot = group["terms"], ec["robot"]
+    except (json.JSONDecodeError, KeyError, TypeError):
+        return None
+    if "motion_command" not in terms:
+        return None
+    unknown = sorted(set(terms) - set(HOLOSOMA_WBT_TERMS))
+    if unknown:
+        raise CmrError(f"{where}: holosoma observation term '{unknown[0]}' has no cmr-deploy equivalent")
+    if group.get("history_length", 1) != 1:
+        raise CmrError(f"{where}: holosoma history_length {group['history_length']}: expected 1 (no history)")
+    joints, kp = raw["joint_names"], raw["kp"]
+    try:
+        ctl, sim = robot["control"], ec["simulator"]["config"]["sim"]
+        default = [float(robot["init_state"]["default_joint_angles"][j]) for j in joints]
+        effort = dict(zip(robot["dof_names"], robot["dof_effort_limit_list"], strict=True))
+        if "action_scale" in meta:
+            scale, rule = _json_list(meta, "action_scale", where), "the model's action_scale metadata"
+        elif ctl.get("action_scales_by_effort_limit_over_p_gain"):  # holosoma_inference's legacy table
+            scale = [ctl["action_scale"] * effort[j] / k for j, k in zip(joints, kp, strict=True)]
+            rule = f"{ctl['action_scale']:g} x effort / kp per joint (the training config's rule; no action_scale)"
+        else:
+            scale, rule = float(ctl["action_scale"]), "the training config's action_scale"
+        ref = ec["command"]["setup_terms"]["motion_command"]["params"]["motion_config"]["body_name_ref"][0]
+        fields = {"default_pos": default, "action_scale": scale, "sim_dt": 1.0 / float(sim["fps"]),
+                  "decimation": int(sim["control_decimation"]),
+                  "action_clip": float(ctl["action_clip_value"]) if ctl.get("clip_actions") else None}
+    except (KeyError, TypeError, ValueError, ZeroDivisionError) as e:
+        raise CmrError(f"{where}: holosoma experiment_config lacks what a motion policy needs ({e!r})") from None
+    order = sorted(terms)  # holosoma's concatenation order (managers/observation/manager.py)
+    return {**raw, **fields, "obs_input": "obs", "action_output": "actions",
+            "terms": [{"name": HOLOSOMA_WBT_TERMS[t], "scale": float(terms[t].get("scale", 1.0))} for t in order],
+            "motion": {"anchor_body": ref, "action_scale_rule": rule}}
 
 
 def merged_contract_fields(meta: dict[str, str], given: dict | None, where: str) -> tuple[dict, str | None]:

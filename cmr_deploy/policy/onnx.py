@@ -112,6 +112,7 @@ class OnnxPolicy:
         self.metadata = dict(meta)
         contract.validate_io(inputs, outputs)
         extra = set(inputs) - {contract.obs_input} - {r.input for r in contract.recurrent}
+        extra -= {contract.motion.time_input} if contract.motion else set()
         if extra:
             raise CmrError(f"policy file {path}: input '{sorted(extra)[0]}' is not described by the contract")
         self.latent_dim = outputs[contract.latent_output][-1] if contract.latent_output else 0

@@ -81,6 +81,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     returns the result. `echo(message, err=False)` prints (click.echo's signature)."""
     from cmr_deploy.evaluate.provenance import unpinned
 
+    clip_seconds = o.duration  # a motion clip plays whole unless --duration is given
     o = with_run_defaults(o)
     for line in unpinned():  # the verdict depends on these: say so before it is given
         echo(f"warning: {line}: episodes differ from those the shipped baselines were measured on", err=True)
@@ -123,6 +124,10 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     policies = [
         OnnxPolicy(p, contract, contract_source=o.contract_path and str(o.contract_path)) for p in o.policy_paths
     ]
+    if any(p.contract.motion for p in policies):
+        from cmr_deploy.study.motion_run import run_clip
+
+        return run_clip(o, policies, clip_seconds, echo)
     if o.do_probe:  # before any episode runs: a noise that perturbs nothing a policy observes measures nothing
         _check_probe(policies, noises)
     commands = ranges_for({"vx": o.vx, "vy": o.vy, "yaw": o.yaw}, [p.contract for p in policies])

@@ -33,6 +33,9 @@ def motor_indices(names: list[str], where: str) -> np.ndarray:
 def check_sources(contract: PolicyContract, height_map: str | None) -> None:
     """Every term the policy reads has a source on the robot, or a one-line refusal naming it."""
     names = {t.name for t in contract.terms} | {t.name for t in (contract.history.terms if contract.history else [])}
+    if contract.motion is not None:
+        raise CmrError("a motion-tracking policy (a clip, its reference from the model's time input): cmr-deploy "
+                       "does not play clips on the robot yet; play it in cmr-sim2sim (docs/motion.md)")
     if "base_lin_vel" in names:
         raise CmrError("contract term 'base_lin_vel': the robot does not measure the base's linear velocity "
                        "(no estimator here); this policy cannot run on the robot")

@@ -1,0 +1,129 @@
+"""A motion-tracking policy playing its clip in the simulator (`policy.motion.Clip`), as holosoma_inference's
+sim-to-sim flow runs it: the robot stands at the default pose, the policy starts with the clip's clock
+pinned at frame 0 for `hold_s` (it brings the robot to the clip's first pose), then the clock advances one
+frame per control period. Each step observes the reference the previous call returned (the one-tick lag
+of holosoma's wbt policy); the reference anchor is re-headed to the robot's heading at the start (yaw
+only). An episode ends at the clip's end (or after `seconds` of it), or at a fall (`G1Env.fallen`).
+
+Metrics per episode: completed; success (completed, the anchor's height within SUCCESS_HEIGHT_M of the
+reference's throughout); mean |q - q_ref| (rad) and |dq - dq_ref| (rad/s); the anchor's height error
+(mean, max, m), horizontal drift from the re-headed reference path (mean, max, m) and orientation error
+(mean, rad); the joints' mean mechanical power sum |tau dq| (W). MPJPE needs the reference's bodies, which
+a model that outputs only its anchor does not give: None, with the reason."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.policy.motion import Clip, ref_ori_b, rot_z, yaw_of
+from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.terrain import make_terrain
+
+SUCCESS_HEIGHT_M = 0.25  # the anchor's height error a successful episode stays within (issue #60)
+
+
+@dataclass
+class ClipRun:
+    """What a clip's evaluation plays: episodes, seed, the seconds of the clip (None: all of it), the hold
+    at frame 0 (s), the start's jitter (heading rad, joints rad, uniform +-)."""
+
+    episodes: int = 8
+    seed: int = 0
+    seconds: float | None = None
+    hold_s: float = 2.0
+    yaw_jitter: float = 0.1
+    joint_jitter: float = 0.05
+
+
+def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
+    """Every episode's metrics and their summary, for one motion policy on flat ground."""
+    c = policy.contract
+    clip = Clip(policy.session, c, str(policy.path))
+    frames = clip.frames if run.seconds is None else min(clip.frames, max(1, int(round(run.seconds / c.control_dt))))
+    env = G1Env(c, make_terrain("flat", 0.0, seed=run.seed), EnvConfig(robot=robot) if robot else EnvConfig())
+    anchor = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, c.motion.anchor_body)
+    if anchor < 0:
+        raise CmrError(f"{policy.path}: motion anchor body '{c.motion.anchor_body}' is not in the robot file")
+    rows = [_episode(env, clip, anchor, frames, run, run.seed + i, i) for i in range(run.episodes)]
+    return {"frames": frames, "clip_frames": clip.frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
+            "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None}
+
+
+def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, seed: int, index: int) -> dict:
+    """One episode from standing: hold frame 0, then `frames` frames; its metrics."""
+    c, d = env.contract, env.data
+    rng = np.random.default_rng(seed)
+    env.reset(0, heading=float(rng.uniform(-run.yaw_jitter, run.yaw_jitter)),
+              joint_offsets=rng.uniform(-run.joint_jitter, run.joint_jitter, env.n_joints))
+    act = np.zeros((1, env.n_actions), np.float32)
+    _, ref = clip.step(np.zeros(c.obs_dim, np.float32), 0)
+    yaw_off = yaw_of(d.xmat[anchor].reshape(3, 3)) - yaw_of(ref["anchor_rot"])  # yaw_robot0 - yaw_ref0
+    p_rob0, p_ref0 = d.xpos[anchor].copy(), ref["anchor_pos"]
+    hold = int(round(run.hold_s / c.control_dt))
+    err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power")}
+    fell = None
+    for k in range(hold + frames):
+        R = d.xmat[anchor].reshape(3, 3)
+        values = env.sense(np.zeros((1, 3)))
+        values["motion_command"] = np.concatenate([ref["joint_pos"], ref["joint_vel"]])[None, :]
+        values["motion_ref_ori_b"] = ref_ori_b(R, ref["anchor_rot"], yaw_off)[None, :]
+        obs = env.obs_builder.build(env.perceive(values, None))
+        if k > hold:  # the robot against the frame it was shown
+            _track(env, d, anchor, ref, yaw_off, p_rob0, p_ref0, err)
+        a, ref = clip.step(obs[0], max(0, k - hold))
+        act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)
+        env.step(act)
+        if env.fallen()[0]:
+            fell = max(0, k - hold)
+            break
+    return _metrics(err, fell, seed, index)
+
+
+def _track(env, d, anchor, ref, yaw_off, p_rob0, p_ref0, err) -> None:
+    """This step's tracking errors, appended to `err`."""
+    q, dq = env.qpos[0, env._qpos], env.joint_vel[0]
+    err["q"].append(float(np.abs(q - ref["joint_pos"]).mean()))
+    err["dq"].append(float(np.abs(dq - ref["joint_vel"]).mean()))
+    path = rot_z(yaw_off) @ (ref["anchor_pos"] - p_ref0)  # the clip's anchor path, re-headed, from its start
+    e = d.xpos[anchor] - p_rob0 - path
+    err["z"].append(abs(float(e[2])))
+    err["xy"].append(float(np.hypot(e[0], e[1])))
+    rel = d.xmat[anchor].reshape(3, 3).T @ rot_z(yaw_off) @ ref["anchor_rot"]
+    err["ori"].append(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1.0) / 2.0))))  # the rotation's angle
+    err["power"].append(float(np.abs(env.joint_torque[0] * dq).sum()))
+
+
+def _metrics(err: dict, fell: int | None, seed: int, index: int) -> dict:
+    mean = lambda k: float(np.mean(err[k])) if err[k] else None  # noqa: E731
+    top = lambda k: float(np.max(err[k])) if err[k] else None  # noqa: E731
+    completed = fell is None
+    return {"index": index, "seed": seed, "completed": completed, "fell_at_frame": fell,
+            "success": bool(completed and (top("z") or 0.0) <= SUCCESS_HEIGHT_M),
+            "joint_pos_error_rad": mean("q"), "joint_vel_error_rad_s": mean("dq"),
+            "anchor_height_error_m": {"mean": mean("z"), "max": top("z")},
+            "anchor_xy_error_m": {"mean": mean("xy"), "max": top("xy")},
+            "anchor_orientation_error_rad": mean("ori"), "joint_power_w": mean("power"),
+            "mpjpe_m": None, "mpjpe_m_null_reason": "the model gives its anchor's reference only, no other body"}
+
+
+def _summary(rows: list[dict]) -> dict:
+    """Counts, and the mean over episodes of each figure (with its standard error)."""
+    def stat(get) -> dict:
+        v = np.array([x for x in map(get, rows) if x is not None], float)
+        if v.size == 0:
+            return {"mean": None, "se": None}
+        return {"mean": float(v.mean()), "se": float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else 0.0}
+
+    return {"episodes": len(rows), "completed": sum(r["completed"] for r in rows),
+            "success": sum(r["success"] for r in rows),
+            "joint_pos_error_rad": stat(lambda r: r["joint_pos_error_rad"]),
+            "anchor_height_error_m": stat(lambda r: r["anchor_height_error_m"]["max"]),
+            "anchor_xy_error_m": stat(lambda r: r["anchor_xy_error_m"]["mean"]),
+            "anchor_orientation_error_rad": stat(lambda r: r["anchor_orientation_error_rad"]),
+            "joint_power_w": stat(lambda r: r["joint_power_w"])}

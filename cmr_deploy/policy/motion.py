@@ -1,0 +1,86 @@
+"""A motion-tracking policy's clip (`contract.Motion`): the model gives the reference at each frame through
+its time input, and the policy observes it (`motion_command`: the reference joints; `motion_ref_ori_b`: the
+reference anchor's orientation seen from the robot's). Frames: world z up; rotations as 3x3 matrices,
+body to world; yaw about world z. The same functions serve the simulator and, later, the robot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cmr_deploy.core.contract import PolicyContract
+from cmr_deploy.core.errors import CmrError
+
+
+def rot6(R: np.ndarray) -> np.ndarray:
+    """[R00, R01, R10, R11, R20, R21]: the first two columns row by row (holosoma's, BeyondMimic's and
+    unitree_rl_lab's 6-D orientation)."""
+    return np.asarray(R)[..., :, :2].reshape(*np.shape(R)[:-2], 6)
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """rad: the heading of a rotation's x axis about world z."""
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quat_matrix(q: np.ndarray, order: str) -> np.ndarray:
+    """The rotation of a unit quaternion given as w x y z ("wxyz") or x y z w ("xyzw")."""
+    w, x, y, z = (q[0], q[1], q[2], q[3]) if order == "wxyz" else (q[3], q[0], q[1], q[2])
+    n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def ref_ori_b(R_robot: np.ndarray, R_ref: np.ndarray, yaw_offset: float) -> np.ndarray:
+    """motion_ref_ori_b: rot6(R_robot^T Rz(yaw_offset) R_ref), the reference anchor re-headed so that the
+    clip's start heading is the robot's at the start (yaw_offset = yaw_robot0 - yaw_ref0), seen from the
+    robot's anchor."""
+    return rot6(R_robot.T @ rot_z(yaw_offset) @ R_ref)
+
+
+class Clip:
+    """The clip of a motion policy's model: `step(obs, frame)` runs the model at `frame` and returns its
+    action and reference (joint_pos, joint_vel: action-joint order; anchor_pos m; anchor_rot 3x3, the
+    clip's world frame). `frames`: the clip's length, where the model's reference stops changing."""
+
+    def __init__(self, session, contract: PolicyContract, where: str):
+        if contract.motion is None:
+            raise CmrError(f"{where}: not a motion-tracking policy (its contract has no [motion] table)")
+        self.session, self.c, self.m = session, contract, contract.motion
+        self._obs = np.zeros((1, contract.obs_dim), np.float32)
+        self._t = np.zeros((1, 1), np.float32)
+        m = self.m
+        self._names = [contract.action_output, m.joint_pos_output, m.joint_vel_output, m.anchor_pos_output,
+                       m.anchor_quat_output]
+        self.frames = self._length()
+
+    def step(self, obs: np.ndarray, frame: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        self._obs[0] = obs
+        self._t[0, 0] = frame
+        a, jp, jv, pos, quat = self.session.run(self._names, {self.c.obs_input: self._obs, self.m.time_input: self._t})
+        return a[0], {"joint_pos": jp[0].astype(float), "joint_vel": jv[0].astype(float),
+                      "anchor_pos": pos[0].astype(float), "anchor_rot": quat_matrix(quat[0], self.m.quat_order)}
+
+    def _length(self) -> int:
+        """The first frame from which the reference no longer changes (the model clamps its clock), + 1;
+        found by bisection, as the reference of a clip's last frame repeats beyond it."""
+        def ref(k: int) -> np.ndarray:
+            _, r = self.step(self._obs[0], k)
+            return np.concatenate([r["joint_pos"], r["anchor_pos"]])
+
+        end = ref(2**24)
+        lo, hi = 0, 2**24  # ref(hi) == end; find the least such frame
+        if np.array_equal(ref(0), end):
+            raise CmrError("motion policy: its reference does not change with its time input: no clip to play")
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if np.array_equal(ref(mid), end) else (mid, hi)
+        return hi + 1

@@ -1,0 +1,51 @@
+"""cmr-sim2sim on a motion-tracking policy (`evaluate.motion`): the clip played `--episodes` times from
+`--seed` on flat ground without noise, its metrics printed and, with --metrics-out, written as strict JSON.
+What this first version does not do with a clip (another terrain, noise, the reality-gap axes, a campaign,
+recordings, the window, the probe) is refused in one line, naming the option, before anything runs."""
+
+from __future__ import annotations
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.fileio import atomic_write_json
+from cmr_deploy.evaluate.motion import ClipRun, play
+from cmr_deploy.evaluate.provenance import versions
+from cmr_deploy.policy.onnx import OnnxPolicy
+
+
+def _refuse(o) -> None:
+    """The first option given that a clip's run does not take, in one line."""
+    given = [("a second --policy", len(o.policy_paths) > 1), ("--terrain", tuple(o.terrains) != ("flat",)),
+             ("--difficulty", tuple(o.difficulties) != (0.5,)), ("--noise-case", bool(o.noise_cases)),
+             ("--noise-alpha", o.noise_alpha is not None), ("--perturb", bool(o.perturb)), ("--sweep", bool(o.sweeps)),
+             ("--seeds", o.seeds > 1), ("--workers", o.workers > 1), ("--executor ray", o.executor == "ray"),
+             ("--rrd", o.rrd is not None), ("--spawn", o.spawn), ("--connect", o.connect_addr is not None),
+             ("--web", o.web_port is not None), ("--viewer", o.viewer), ("--replay", o.replay is not None),
+             ("--probe", o.do_probe), ("--commands", o.mode != "random")]
+    bad = next((name for name, on in given if on), None)
+    if bad:
+        raise CmrError(f"{bad}: not with a motion-tracking policy yet (its clip plays on flat ground without noise; "
+                       "docs/motion.md)")
+
+
+def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict:
+    """Play the one motion policy's clip; print and write what it gives."""
+    _refuse(o)
+    pol = policies[0]
+    res = play(pol, ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds), robot=o.robot)
+    s = res["summary"]
+    c = pol.contract
+    echo(f"{pol.path.name}: a motion clip of {res['clip_frames']} frames ({res['clip_frames'] * c.control_dt:.1f} s), "
+         f"{res['frames']} played after a {res['hold_s']:g} s hold at its first frame; action scale: "
+         f"{res['action_scale_rule'] or 'the contract'}")
+    for r in res["episodes"]:
+        end = "completed" if r["completed"] else f"fell at frame {r['fell_at_frame']}"
+        echo(f"episode {r['index']} (seed {r['seed']}): {end}; joints {r['joint_pos_error_rad']:.3f} rad off, "
+             f"anchor height {r['anchor_height_error_m']['max']:.3f} m off at most, drift "
+             f"{r['anchor_xy_error_m']['mean']:.2f} m, orientation {r['anchor_orientation_error_rad']:.3f} rad")
+    echo(f"success {s['success']} of {s['episodes']} (completed, anchor height within 0.25 m); completed "
+         f"{s['completed']} of {s['episodes']}")
+    out = {"kind": "motion", "policy": pol.path.name, "framework": pol.framework, **res, "versions": versions()}
+    if o.metrics_out:
+        atomic_write_json(o.metrics_out, out)
+        echo(f"metrics written to {o.metrics_out}")
+    return out

@@ -1,0 +1,119 @@
+"""Motion-tracking policies (issue #60): holosoma's PPO dancing policy (../shared/motion, the
+holosoma-inference 0.1.3 wheel's) read from its own metadata, its clip found in the model, played in the
+simulator; what a clip's run does not take refused in one line."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from support import SHARED, need
+from support.helpers import assert_refused, invoke
+
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.policy.motion import quat_matrix, ref_ori_b, rot6, rot_z
+
+DANCE = SHARED / "motion" / "ppo_g1_29dof_dancing.onnx"
+
+
+@pytest.fixture(scope="module")
+def dance():
+    need(DANCE.is_file(), "../shared/motion/ppo_g1_29dof_dancing.onnx is absent")
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    return OnnxPolicy(DANCE)
+
+
+def test_the_dance_reads_from_its_own_metadata(dance):
+    """holosoma's terms in its concatenation order (sorted by name), 154 wide, the per-joint action scale
+    0.25 effort / kp (no action_scale in the metadata: the rule is recorded), 200 Hz physics, decimation 4."""
+    c = dance.contract
+    assert dance.framework == "Holosoma WBT" and c.obs_dim == 154
+    assert [t.name for t in c.terms] == ["last_action", "base_ang_vel", "dof_pos", "dof_vel", "motion_command",
+                                         "motion_ref_ori_b"]
+    assert c.term_slices()["motion_ref_ori_b"] == (148, 154) and c.term_slices()["motion_command"] == (90, 148)
+    knee = c.joint_names.index("left_knee_joint")
+    assert c.action_scale[knee] == pytest.approx(0.25 * 139.0 / c.kp[knee])
+    assert "effort / kp" in c.motion.action_scale_rule
+    assert (c.sim_dt, c.decimation, c.action_clip, c.motion.anchor_body) == (0.005, 4, 100.0, "torso_link")
+    assert c.default_pos[knee] == pytest.approx(0.669)
+
+
+def test_the_clip_is_the_models_and_its_frames_are_counted(dance):
+    """The model clamps its clock: 6574 frames (0 ... 6573), the reference changing up to the last."""
+    from cmr_deploy.policy.motion import Clip
+
+    clip = Clip(dance.session, dance.contract, "dance")
+    assert clip.frames == 6574
+    obs = np.zeros(154, np.float32)
+    last, before = clip.step(obs, 6573)[1], clip.step(obs, 6572)[1]
+    assert np.array_equal(clip.step(obs, 9000)[1]["joint_pos"], last["joint_pos"])
+    assert not np.array_equal(before["joint_pos"], last["joint_pos"])
+
+
+@settings(max_examples=50, deadline=None)
+@given(robot_yaw=st.floats(-math.pi, math.pi), ref_yaw=st.floats(-math.pi, math.pi), tilt=st.floats(-0.5, 0.5))
+def test_the_reference_seen_from_a_robot_on_it_is_the_identity(robot_yaw, ref_yaw, tilt):
+    """A robot whose anchor is the re-headed reference (started at robot_yaw, the clip at ref_yaw) sees
+    rot6(I) = [1, 0, 1, 0, 0, 0] row by row ([R00, R01, R10, R11, R20, R21] = [1, 0, 0, 1, 0, 0])."""
+    lean = quat_matrix(np.array([math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0]), "wxyz")
+    R_ref = rot_z(ref_yaw) @ lean
+    R_robot = rot_z(robot_yaw - ref_yaw) @ R_ref
+    np.testing.assert_allclose(ref_ori_b(R_robot, R_ref, robot_yaw - ref_yaw), [1, 0, 0, 1, 0, 0], atol=1e-12)
+    assert rot6(np.eye(3)).tolist() == [1, 0, 0, 1, 0, 0]
+    np.testing.assert_allclose(quat_matrix(np.array([0.0, 0.0, math.sin(0.3), math.cos(0.3)]), "xyzw"), rot_z(0.6),
+                               atol=1e-12)
+
+
+def test_a_motion_output_of_the_wrong_width_is_refused(dance):
+    """A 154-wide policy whose reference joints are 28 wide (one joint short): one line, before any run."""
+    ins = {"obs": [1, 154], "time_step": [1, 1]}
+    outs = {"actions": [1, 29], "joint_pos": [1, 28], "joint_vel": [1, 29], "ref_pos_xyz": [1, 3],
+            "ref_quat_xyzw": [1, 4]}
+    with pytest.raises(CmrError, match="motion output 'joint_pos' has width 28, expected 29"):
+        dance.contract.validate_io(ins, outs)
+    with pytest.raises(CmrError, match="motion time input 'time_step' not in model inputs"):
+        dance.contract.validate_io({"obs": [1, 154]}, outs)
+
+
+def test_a_short_play_of_the_clip_stands_and_tracks(dance):
+    """3 s of the clip after the hold, one episode: completed, the joints nearer the clip than the clip is to
+    the default pose, every metric a number (MPJPE None with its reason: no body but the anchor)."""
+    from cmr_deploy.evaluate.motion import ClipRun, play
+
+    r = play(dance, ClipRun(episodes=1, seed=3, seconds=3.0))
+    e = r["episodes"][0]
+    assert r["frames"] == 150 and e["completed"] and e["success"]
+    assert e["joint_pos_error_rad"] < 0.2 and e["anchor_height_error_m"]["max"] < 0.25
+    assert e["mpjpe_m"] is None and e["mpjpe_m_null_reason"]
+
+
+def test_cmr_sim2sim_plays_the_clip_and_refuses_what_it_does_not_take(dance, tmp_path):
+    from cmr_deploy.cli.sim2sim import main
+
+    out = tmp_path / "m.json"
+    r = invoke(main, ["--policy", DANCE, "--episodes", 1, "--duration", 1, "--metrics-out", out])
+    assert r.exit_code == 0, r.output
+    assert "success 1 of 1" in r.output and out.is_file()
+    assert_refused(invoke(main, ["--policy", DANCE, "--terrain", "stairs_up"]), "--terrain", "motion-tracking")
+    assert_refused(invoke(main, ["--policy", DANCE, "--noise-case", "III"]), "--noise-case")
+
+
+def test_cmr_deploy_refuses_a_clip_in_one_line(dance):
+    from cmr_deploy.real.runtime.state import check_sources
+
+    with pytest.raises(CmrError, match="does not play clips on the robot yet"):
+        check_sources(dance.contract, None)
+
+
+@pytest.mark.slow  # the whole clip (131.5 s) eight times, ~15 s
+def test_the_dance_completes_its_clip(dance):
+    """Issue #60's bar: the whole clip on flat ground without noise, at least 7 of 8 episodes successful
+    (seeds 0-7, cmr-sim2sim's default; experiments/motion_tracking measured seeds 601-608)."""
+    from cmr_deploy.evaluate.motion import ClipRun, play
+
+    r = play(dance, ClipRun(episodes=8, seed=0))
+    assert r["frames"] == 6574 and r["summary"]["success"] >= 7, r["summary"]
