@@ -48,6 +48,21 @@ def as_robot(p: subprocess.Popen) -> subprocess.Popen:
     return p
 
 
+STARVED = "stale state: no new LowState tick for"  # cmr-deploy's watchdog on an emulator that missed 50 ms
+
+
+def unless_starved(rehearsal, tries: int = 2):
+    """`rehearsal()` (a fresh emulator and cmr-deploy against it, returning (CompletedProcess, ...)) run
+    again when cmr-deploy ended on the watchdog because the emulator, sharing two loaded cores with the
+    suite, sent no LowState for 50 ms: that run says nothing of what the test asks (the watchdog did its
+    job; tests/real/rehearsals/test_dds.py tests it), so it runs once more; `tries` such runs fail."""
+    for _ in range(tries):
+        out = rehearsal()
+        if STARVED not in out[0].stderr:
+            return out
+    return out
+
+
 def _defaults(args) -> list[str]:
     """--wait 30 unless the test gives --wait: a loaded CI machine starts the emulator's process slowly."""
     return ["--wait", "30"] if "--wait" not in set(map(str, args)) else []

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 from support import ROOT
-from support.dds import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop
+from support.dds import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop, unless_starved
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
@@ -24,6 +24,10 @@ FAULTS = {  # the LowState as the vendor's type decodes it (the listener's frame
 
 
 def _run(fault: str, at: float, *args, band_s: float = 3.5):
+    return unless_starved(lambda: _once(fault, at, *args, band_s=band_s))
+
+
+def _once(fault: str, at: float, *args, band_s: float = 3.5):
     """The emulator with `fault` from `at` s after its start, cmr-deploy --arm against it, and the test's
     listeners on both topics: (cmr-deploy's result, LowState frames, LowCmd frames)."""
     d = domain()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import ROOT
-from support.dds import WireListener, arrays, deploy, domain, emulator, stop
+from support.dds import WireListener, arrays, deploy, domain, emulator, stop, unless_starved
 
 from cmr_deploy.core.g1_variants import VARIANTS
 from cmr_deploy.real.dds import wire
@@ -17,6 +17,10 @@ CMR29, CMR12 = ROOT / "export" / "cmr_g1_29dof.onnx", ROOT / "export" / "cmr_g1_
 
 
 def _run(mm: int, policy, tmp_path):
+    return unless_starved(lambda: _once(mm, policy, tmp_path))
+
+
+def _once(mm: int, policy, tmp_path):
     d = domain()
     cmds = WireListener(d, wire.CMD_TOPIC)
     p = emulator(d, "--mode-machine", mm, duration=30)
