@@ -65,6 +65,7 @@ def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, see
     _, ref = clip.step(np.zeros(c.obs_dim, np.float32), 0)
     yaw_off = yaw_of(d.xmat[anchor].reshape(3, 3)) - yaw_of(ref["anchor_rot"])  # yaw_robot0 - yaw_ref0
     p_rob0, p_ref0 = d.xpos[anchor].copy(), ref["anchor_pos"]
+    head = rot_z(yaw_off)  # the clip re-headed onto the robot's start heading
     hold = int(round(run.hold_s / c.control_dt))
     err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power")}
     fell = None
@@ -75,7 +76,7 @@ def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, see
         values["motion_ref_ori_b"] = ref_ori_b(R, ref["anchor_rot"], yaw_off)[None, :]
         obs = env.obs_builder.build(env.perceive(values, None))
         if k > hold:  # the robot against the frame it was shown
-            _track(env, d, anchor, ref, yaw_off, p_rob0, p_ref0, err)
+            _track(env, R, head, ref, d.xpos[anchor], p_rob0, p_ref0, err)
         a, ref = clip.step(obs[0], max(0, k - hold))
         act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)
         env.step(act)
@@ -85,16 +86,16 @@ def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, see
     return _metrics(err, fell, seed, index)
 
 
-def _track(env, d, anchor, ref, yaw_off, p_rob0, p_ref0, err) -> None:
-    """This step's tracking errors, appended to `err`."""
+def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_rob0, p_ref0, err: dict) -> None:
+    """This step's tracking errors, appended to `err`: the robot's anchor at (pos, R), the clip's re-headed
+    by `head`."""
     q, dq = env.qpos[0, env._qpos], env.joint_vel[0]
     err["q"].append(float(np.abs(q - ref["joint_pos"]).mean()))
     err["dq"].append(float(np.abs(dq - ref["joint_vel"]).mean()))
-    path = rot_z(yaw_off) @ (ref["anchor_pos"] - p_ref0)  # the clip's anchor path, re-headed, from its start
-    e = d.xpos[anchor] - p_rob0 - path
+    e = pos - p_rob0 - head @ (ref["anchor_pos"] - p_ref0)  # from the clip's anchor path, from its start
     err["z"].append(abs(float(e[2])))
     err["xy"].append(float(np.hypot(e[0], e[1])))
-    rel = d.xmat[anchor].reshape(3, 3).T @ rot_z(yaw_off) @ ref["anchor_rot"]
+    rel = R.T @ head @ ref["anchor_rot"]
     err["ori"].append(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1.0) / 2.0))))  # the rotation's angle
     err["power"].append(float(np.abs(env.joint_torque[0] * dq).sum()))
 

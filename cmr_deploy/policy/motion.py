@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from cmr_deploy.core import rotation
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 
@@ -20,8 +21,8 @@ def rot6(R: np.ndarray) -> np.ndarray:
 
 
 def yaw_of(R: np.ndarray) -> float:
-    """rad: the heading of a rotation's x axis about world z."""
-    return math.atan2(R[1, 0], R[0, 0])
+    """rad: the heading of a rotation's x axis about world z (`core.rotation.yaw_of`, for one)."""
+    return float(rotation.yaw_of(np.asarray(R)[None])[0])
 
 
 def rot_z(a: float) -> np.ndarray:
@@ -30,13 +31,9 @@ def rot_z(a: float) -> np.ndarray:
 
 
 def quat_matrix(q: np.ndarray, order: str) -> np.ndarray:
-    """The rotation of a unit quaternion given as w x y z ("wxyz") or x y z w ("xyzw")."""
-    w, x, y, z = (q[0], q[1], q[2], q[3]) if order == "wxyz" else (q[3], q[0], q[1], q[2])
-    n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    """The rotation of a quaternion given as w x y z ("wxyz") or x y z w ("xyzw"), normalised first."""
+    w = np.array([q[0], q[1], q[2], q[3]] if order == "wxyz" else [q[3], q[0], q[1], q[2]], float)
+    return rotation.quats_to_mats((w / (np.linalg.norm(w) or 1.0))[None])[0]
 
 
 def ref_ori_b(R_robot: np.ndarray, R_ref: np.ndarray, yaw_offset: float) -> np.ndarray:

@@ -11,29 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def yaw_of(rot: np.ndarray) -> np.ndarray:
-    """(n,) heading angles (rad) of (n, 3, 3) body -> world rotations: atan2 of their x axes in the world plane."""
-    return np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+from cmr_deploy.core.rotation import quats_to_mats, yaw_of  # noqa: F401 - re-exported for the sensors' callers
 
 
 def roll_pitch_of(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(n,) roll and pitch (rad, ZYX Euler) of (n, 3, 3) body -> world rotations."""
     s = np.minimum(-rot[:, 2, 0], 1.0)  # sin(pitch), clipped into [-1, 1] against rounding
     return np.arctan2(rot[:, 2, 1], rot[:, 2, 2]), np.arcsin(np.maximum(s, -1.0, out=s))
-
-
-def quats_to_mats(quat: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotation matrices (body -> world) of (N, 4) unit quaternions (w, x, y, z)."""
-    w, x, y, z = quat.T
-    return np.stack(
-        (
-            np.stack((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)), axis=-1),
-            np.stack((2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)), axis=-1),
-            np.stack((2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)), axis=-1),
-        ),
-        axis=1,
-    )
 
 
 def to_body(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
