@@ -40,13 +40,21 @@ def test_each_shipped_export_stands_60_s_armed_at_a_zero_command(name):
         state.stop()
         cmd.stop()
     assert r.returncode == 0, r.stderr[-2000:]
-    cmds = cmd.frames()
-    stiff = [t for t, c in cmds if is_stiff(c)]
-    assert stiff, "no frame held a pose"
+    timing = "; ".join(ln for ln in r.stdout.splitlines() if "missed ticks" in ln or "LowCmd sent" in ln)
+    sent = np.asarray(cmd.sent, np.int64)  # the writer's clock: the listener's own scheduling adds nothing
+    stiff = np.sort(sent[[is_stiff(c) for _, c in cmd.frames()]])
+    assert stiff.size, "no frame held a pose"
     # the policy's 60 s are the last of the stiff frames (ramp and hold come before them, at 2 ms a frame)
-    policy_from = stiff[-1] - int(POLICY_S * 1e9)
-    n_policy = sum(policy_from <= t <= stiff[-1] for t in stiff)
-    assert n_policy >= 0.95 * POLICY_S * 500, f"{n_policy} stiff frames in the policy's {POLICY_S:.0f} s"
-    leans = [tilt(m.imu_state.quaternion) for t, m in state.frames() if policy_from <= t <= stiff[-1]]
+    window = stiff[stiff >= stiff[-1] - int(POLICY_S * 1e9)]
+    gap_ms = float(np.diff(window).max()) / 1e6
+    # what the robot sees: a pose at least every watchdog period (50 ms; a loop stalled longer latches damping),
+    # and nearly every 2 ms tick; ticks a loaded machine made the loop skip are counted in its summary (timing is
+    # tools/bench/bench_deploy.py's to measure, not this test's), so the share asked of the wire is 90 %
+    assert gap_ms < 50.0, f"{gap_ms:.1f} ms without a frame in the policy's {POLICY_S:.0f} s ({timing})"
+    n = window.size
+    assert n >= 0.9 * POLICY_S * 500, f"{n} stiff frames in the policy's {POLICY_S:.0f} s ({timing})"
+    # the emulator's LowStates in that window, by its own writer's clock (the same host's realtime clock)
+    taken = zip(state.sent, state.frames())
+    leans = [tilt(m.imu_state.quaternion) for s, (_, m) in taken if window[0] <= s <= window[-1]]
     assert len(leans) >= 0.9 * POLICY_S * 500, f"{len(leans)} LowState samples taken in {POLICY_S:.0f} s"
     assert max(leans) < TILT_MAX, f"{name} leaned {max(leans):.2f} rad (a fall) while armed at a zero command"
