@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.policy.motion import Clip, ref_ori_b, rot_z, yaw_of
+from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.terrain import make_terrain
@@ -56,32 +56,35 @@ def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
 
 
 def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, seed: int, index: int) -> dict:
-    """One episode from standing: hold frame 0, then `frames` frames; its metrics."""
+    """One episode from standing: hold frame 0, then `frames` frames; its metrics. The policy sees its anchor
+    as the robot does (`anchor_rotation`: the pelvis's rotation and the waist joints); the metrics use the
+    simulator's own anchor."""
     c, d = env.contract, env.data
     rng = np.random.default_rng(seed)
     env.reset(0, heading=float(rng.uniform(-run.yaw_jitter, run.yaw_jitter)),
               joint_offsets=rng.uniform(-run.joint_jitter, run.joint_jitter, env.n_joints))
     act = np.zeros((1, env.n_actions), np.float32)
-    _, ref = clip.step(np.zeros(c.obs_dim, np.float32), 0)
-    yaw_off = yaw_of(d.xmat[anchor].reshape(3, 3)) - yaw_of(ref["anchor_rot"])  # yaw_robot0 - yaw_ref0
-    p_rob0, p_ref0 = d.xpos[anchor].copy(), ref["anchor_pos"]
-    head = rot_z(yaw_off)  # the clip re-headed onto the robot's start heading
     hold = int(round(run.hold_s / c.control_dt))
+    play = Playback(clip, frames, hold)
+    waist = [c.joint_names.index(j) for j in WAIST] if c.motion.anchor_body == "torso_link" else None
+    p_rob0, p_ref0 = d.xpos[anchor].copy(), play.ref0["anchor_pos"]
     err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power")}
     fell = None
-    for k in range(hold + frames):
-        R = d.xmat[anchor].reshape(3, 3)
-        values = env.sense(np.zeros((1, 3)))
-        values["motion_command"] = np.concatenate([ref["joint_pos"], ref["joint_vel"]])[None, :]
-        values["motion_ref_ori_b"] = ref_ori_b(R, ref["anchor_rot"], yaw_off)[None, :]
+    while not play.done:
+        mujoco.mj_kinematics(env.model, d)  # the bodies at this instant's qpos (mj_step leaves them a substep old)
+        q = env.qpos[0, env._qpos]
+        seen = anchor_rotation(c.motion.anchor_body, env.base.rot[0], None if waist is None else q[waist])
+        values = {**env.sense(np.zeros((1, 3))), **play.terms(seen)}
         obs = env.obs_builder.build(env.perceive(values, None))
-        if k > hold:  # the robot against the frame it was shown
-            _track(env, R, head, ref, d.xpos[anchor], p_rob0, p_ref0, err)
-        a, ref = clip.step(obs[0], max(0, k - hold))
+        if play.k > hold:  # the robot against the frame it was shown
+            _track(env, d.xmat[anchor].reshape(3, 3), rot_z(play.yaw_offset), play.ref, d.xpos[anchor], p_rob0,
+                   p_ref0, err)
+        frame = play.frame
+        a = play.act(obs[0])
         act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)
         env.step(act)
         if env.fallen()[0]:
-            fell = max(0, k - hold)
+            fell = frame
             break
     return _metrics(err, fell, seed, index)
 

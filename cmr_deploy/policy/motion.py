@@ -1,7 +1,9 @@
 """A motion-tracking policy's clip (`contract.Motion`): the model gives the reference at each frame through
 its time input, and the policy observes it (`motion_command`: the reference joints; `motion_ref_ori_b`: the
 reference anchor's orientation seen from the robot's). Frames: world z up; rotations as 3x3 matrices,
-body to world; yaw about world z. The same functions serve the simulator and, later, the robot."""
+body to world; yaw about world z. The same playback (`Playback`: the hold at frame 0, the one-tick lag, the
+re-heading) and the same anchor orientation (`anchor_rotation`: from the pelvis IMU and the waist joints,
+as the robot has it) serve the simulator and the robot."""
 
 from __future__ import annotations
 
@@ -43,6 +45,25 @@ def ref_ori_b(R_robot: np.ndarray, R_ref: np.ndarray, yaw_offset: float) -> np.n
     return rot6(R_robot.T @ rot_z(yaw_offset) @ R_ref)
 
 
+WAIST = ("waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint")  # pelvis -> torso_link, axes z, x, y
+
+
+def anchor_rotation(anchor: str, R_pelvis: np.ndarray, waist: np.ndarray | None = None) -> np.ndarray:
+    """The anchor body's rotation (body -> world) as the robot has it: the pelvis IMU's for the pelvis;
+    for torso_link, R_pelvis Rz(yaw) Rx(roll) Ry(pitch) of the waist joints' q (rad, in WAIST's order), the
+    G1's chain (its joint origins carry no rotation; holosoma and unitree_rl_lab compute it so)."""
+    if anchor == "pelvis":
+        return np.asarray(R_pelvis, float)
+    if anchor != "torso_link":
+        raise CmrError(f"motion anchor body '{anchor}': expected pelvis or torso_link (the bodies the robot's IMU "
+                       "and waist joints give)")
+    y, r, p = (float(v) for v in waist)
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    return np.asarray(R_pelvis, float) @ rot_z(y) @ Rx @ Ry
+
+
 class Clip:
     """The clip of a motion policy's model: `step(obs, frame)` runs the model at `frame` and returns its
     action and reference (joint_pos, joint_vel: action-joint order; anchor_pos m; anchor_rot 3x3, the
@@ -81,3 +102,41 @@ class Clip:
             mid = (lo + hi) // 2
             lo, hi = (lo, mid) if np.array_equal(ref(mid), end) else (mid, hi)
         return hi + 1
+
+
+class Playback:
+    """One playing of a clip, the same in the simulator and on the robot: `hold` policy steps with the
+    clip's clock pinned at frame 0 (the policy brings the robot to the clip's first pose), then one frame
+    per step for `frames` frames. Each step observes the reference the previous call returned (holosoma's
+    one-tick lag); the reference anchor is re-headed onto the robot's heading at the first step (yaw only,
+    as motion_tracking_controller does)."""
+
+    def __init__(self, clip: Clip, frames: int, hold: int):
+        self.clip, self.frames, self.hold = clip, frames, hold
+        self.k, self.yaw_offset = 0, None
+        _, self.ref = clip.step(np.zeros(clip.c.obs_dim, np.float32), 0)
+        self.ref0 = self.ref
+
+    @property
+    def frame(self) -> int:
+        """The clip's frame the next `act` asks the model for."""
+        return max(0, self.k - self.hold)
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.hold + self.frames
+
+    def terms(self, R_anchor: np.ndarray) -> dict[str, np.ndarray]:
+        """The motion terms (batch of one) for a robot whose anchor is at R_anchor; the first call fixes the
+        re-heading (yaw_offset = yaw_robot0 - yaw_ref0)."""
+        if self.yaw_offset is None:
+            self.yaw_offset = yaw_of(R_anchor) - yaw_of(self.ref0["anchor_rot"])
+        r = self.ref
+        return {"motion_command": np.concatenate([r["joint_pos"], r["joint_vel"]])[None, :],
+                "motion_ref_ori_b": ref_ori_b(R_anchor, r["anchor_rot"], self.yaw_offset)[None, :]}
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The model at this step's frame: its action; the reference it returns is the next step's."""
+        a, self.ref = self.clip.step(obs, self.frame)
+        self.k += 1
+        return a

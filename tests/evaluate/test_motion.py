@@ -68,6 +68,32 @@ def test_the_reference_seen_from_a_robot_on_it_is_the_identity(robot_yaw, ref_ya
                                atol=1e-12)
 
 
+def test_the_torso_the_robot_computes_is_the_models(dance):
+    """anchor_rotation (the pelvis IMU's rotation and the waist joints, as the robot has them) equals MuJoCo's
+    own torso_link frame in the robot file, at random poses; an anchor the robot cannot compute is refused."""
+    import mujoco
+
+    from cmr_deploy.policy.motion import WAIST, anchor_rotation
+    from cmr_deploy.sim.env import G1Env
+    from cmr_deploy.sim.terrain import make_terrain
+
+    c = dance.contract
+    env = G1Env(c, make_terrain("flat", 0.0, seed=0))
+    m, d = env.model, env.data
+    torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso_link")
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        env.reset(0, heading=float(rng.uniform(-3, 3)), joint_offsets=rng.uniform(-0.5, 0.5, env.n_joints))
+        d.qpos[3:7] = rng.normal(size=4)  # any pelvis attitude (normalised below)
+        d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+        mujoco.mj_kinematics(m, d)
+        waist = [d.qpos[m.jnt_qposadr[m.joint(j).id]] for j in WAIST]
+        R = anchor_rotation("torso_link", d.xmat[m.body("pelvis").id].reshape(3, 3), np.array(waist))
+        assert np.abs(R - d.xmat[torso].reshape(3, 3)).max() < 1e-9
+    with pytest.raises(CmrError, match="expected pelvis or torso_link"):
+        anchor_rotation("left_hand", np.eye(3), None)
+
+
 def test_a_motion_output_of_the_wrong_width_is_refused(dance):
     """A 154-wide policy whose reference joints are 28 wide (one joint short): one line, before any run."""
     ins = {"obs": [1, 154], "time_step": [1, 1]}
