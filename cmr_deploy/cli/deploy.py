@@ -48,7 +48,8 @@ from cmr_deploy.real.runtime.config import LOG, DeployConfig
 @config_options(DeployConfig)
 @one_line_errors
 def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log, **given):
-    """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy -> damping, every frame checked."""
+    """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy (a motion clip: -> clip_end)
+    -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
     from cmr_deploy.core.options import check_ranges
     from cmr_deploy.real.runtime.session import run
@@ -68,8 +69,9 @@ def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log,
     if excite is not None and not out["completed"]:
         click.echo(f"excitation ended in damping before its end: {out['latched']}", err=True)
         sys.exit(3)
-    if cfg.arm and cfg.duration and not out["completed"]:  # an unattended run that ended in damping early
-        click.echo(f"run ended in damping before --duration: {out['latched']}", err=True)
+    if cfg.arm and (cfg.duration or "clip_frames" in out) and not out["completed"]:  # unattended, damped early
+        end = "the clip's end" if "clip_frames" in out else "--duration"
+        click.echo(f"run ended in damping before {end}: {out['latched']}", err=True)
         sys.exit(3)
 
 

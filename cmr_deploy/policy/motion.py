@@ -119,8 +119,8 @@ class Playback:
 
     @property
     def frame(self) -> int:
-        """The clip's frame the next `act` asks the model for."""
-        return max(0, self.k - self.hold)
+        """The clip's frame the next `act` asks the model for (its last once the clip has played)."""
+        return min(max(0, self.k - self.hold), self.frames - 1)
 
     @property
     def done(self) -> bool:

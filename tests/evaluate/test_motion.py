@@ -128,11 +128,53 @@ def test_cmr_sim2sim_plays_the_clip_and_refuses_what_it_does_not_take(dance, tmp
     assert_refused(invoke(main, ["--policy", DANCE, "--noise-case", "III"]), "--noise-case")
 
 
-def test_cmr_deploy_refuses_a_clip_in_one_line(dance):
-    from cmr_deploy.real.runtime.state import check_sources
+def test_the_robot_observes_the_clip_as_the_simulator_does(dance):
+    """cmr-deploy's clip (`fsm.clip.ClipSource`) takes the motion terms from a LowState (the pelvis IMU's
+    quaternion, the waist motors' q) equal to the simulator's (`Playback.terms` of MuJoCo's own torso
+    frame) at random poses; its first pose is the clip's frame 0; past the clip's end it asks for the last
+    frame. A policy without a [motion] table reading a clip's term is refused in one line."""
+    import dataclasses
 
-    with pytest.raises(CmrError, match="does not play clips on the robot yet"):
-        check_sources(dance.contract, None)
+    import mujoco
+
+    from cmr_deploy.core.g1 import MOTOR_INDEX
+    from cmr_deploy.policy.motion import Playback
+    from cmr_deploy.real.dds import wire
+    from cmr_deploy.real.runtime.fsm.clip import ClipSource
+    from cmr_deploy.real.runtime.state import check_sources
+    from cmr_deploy.sim.env import G1Env
+    from cmr_deploy.sim.terrain import make_terrain
+
+    c = dance.contract
+    check_sources(c, None)
+    with pytest.raises(CmrError, match="contract term 'motion_command': no source on the robot"):
+        check_sources(dataclasses.replace(c, motion=None), None)
+    src = ClipSource(dance.session, c, "dance", 1.0, 0.2)  # 1 s of the clip (50 frames), 0.2 s at frame 0
+    assert (src.frames, src.hold) == (50, 10)
+    np.testing.assert_array_equal(src.first_pose(np.zeros(29))[[MOTOR_INDEX[j] for j in c.action_joints]],
+                                  src.play.ref0["joint_pos"])
+    env = G1Env(c, make_terrain("flat", 0.0, seed=0))
+    m, d = env.model, env.data
+    rng = np.random.default_rng(5)
+    sim = Playback(src.clip, 50, 10)
+    for _ in range(5):
+        env.reset(0, heading=float(rng.uniform(-3, 3)), joint_offsets=rng.uniform(-0.5, 0.5, env.n_joints))
+        mujoco.mj_kinematics(m, d)
+        rec = wire.new_state()
+        rec["imu_state"]["quaternion"] = d.qpos[3:7]
+        for j in c.joint_names:
+            rec["motor_state"]["q"][MOTOR_INDEX[j]] = d.qpos[m.jnt_qposadr[m.joint(j).id]]
+        got = src.terms(rec)
+        want = sim.terms(d.xmat[m.body("torso_link").id].reshape(3, 3))
+        for name in want:
+            np.testing.assert_allclose(got[name], want[name], atol=2e-6)  # the LowState's float32
+        obs = np.zeros(c.obs_dim, np.float32)
+        src.act(obs), sim.act(obs)
+    while not src.done:
+        src.act(np.zeros(c.obs_dim, np.float32))
+    assert src.frame == 49
+    src.act(np.zeros(c.obs_dim, np.float32))
+    assert src.frame == 49 and src.done
 
 
 @pytest.mark.slow  # the whole clip (131.5 s) eight times, ~15 s

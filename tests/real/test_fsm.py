@@ -21,7 +21,8 @@ tick = st.fixed_dictionaries({
 })
 timings = st.builds(Timing, arm=st.booleans(), damping_s=st.sampled_from([0.0, 0.5, 1.0]),
                     ramp_s=st.sampled_from([0.1, 2.0]), hold_s=st.sampled_from([0.0, 1.0]),
-                    active=st.sampled_from([Mode.POLICY, Mode.EXCITE]))
+                    active=st.sampled_from([Mode.POLICY, Mode.EXCITE]), end=st.sampled_from([None, Mode.CLIP_END]),
+                    end_s=st.sampled_from([0.0, 0.5, 2.0]))
 
 
 def run(timing: Timing, ticks: list[dict]):
@@ -51,6 +52,8 @@ def test_no_stiff_state_without_arming_an_upright_still_robot(timing, ticks):
             assert armed
         if after == timing.active and before.mode != after:  # the active state only from hold
             assert before.mode == Mode.HOLD
+        if after == Mode.CLIP_END and before.mode != after:  # a clip's end only from its playing, run to its end
+            assert before.mode == timing.active and x.done and timing.end == Mode.CLIP_END
 
 
 @settings(max_examples=400, deadline=None)
@@ -98,6 +101,35 @@ def test_the_unattended_sequence_in_milliseconds():
                     (7.0, "damping", "--duration 3 s of policy done"),
                     (8.0, "exit", "--duration 3 s of policy done")]
     assert m.completed
+
+
+def test_a_clip_ends_held_then_damps_completed_unless_a_fault_comes_first():
+    """A motion clip (--arm): policy until its last frame, clip_end for end_s, then damping latched as
+    completed and the exit; a fall in clip_end latches damping there, not completed."""
+    t = Timing(arm=True, end=Mode.CLIP_END, end_s=2.0, pose="the clip's first frame")
+
+    def play(fault_at: float | None):
+        m, seen = Machine(), []
+        for ms in range(0, 12000, 2):
+            now = ms / 1000.0
+            done = "the clip's 150 frames played" if m.mode == Mode.POLICY and m.elapsed(now) >= 3.0 else None
+            fault = "fall: tilt 1.2 rad" if fault_at is not None and now >= fault_at else None
+            s = step(m, Inputs(now, done=done, fault=fault), t)
+            seen += [(round(now, 3), s.machine.mode.value, s.why)] if s.why else []
+            if s.exit:
+                return seen + [(round(now, 3), "exit", s.exit)], m
+            m = s.machine
+        raise AssertionError("no exit")
+
+    seen, m = play(None)
+    assert seen[2:] == [(3.0, "hold", "--arm: at the clip's first frame"), (4.0, "policy", "--arm: hold done"),
+                        (7.0, "clip_end", "the clip's 150 frames played"),
+                        (9.0, "damping", "the clip played, its end held 2 s"),
+                        (10.0, "exit", "the clip played, its end held 2 s")]
+    assert m.completed
+    seen, m = play(8.0)
+    assert seen[-2:] == [(8.0, "damping", "fall: tilt 1.2 rad"), (9.0, "exit", "fall: tilt 1.2 rad")]
+    assert not m.completed
 
 
 def test_arming_waits_for_a_moving_robot_then_refuses():

@@ -41,26 +41,30 @@ struct LowCmd_ { uint8 mode_pr; uint8 mode_machine; MotorCmd_ motor_cmd[35]; uin
 }; }; };
 module cmr_deploy { module msg { module dds_ {
 struct HeightMap_ { uint32 tick; float spacing; uint16 rows; uint16 cols; sequence<float> heights; };
-struct PolicyStep_ { uint32 tick; sequence<float> observation; sequence<float> action; };
+struct PolicyStep_ { uint32 tick; int32 frame; sequence<float> observation; sequence<float> action; };
 }; }; };
 """
-POLICY_TOPIC = "cmr/policy"  # each policy step: the LowState tick it acted on, its observation and action
+# each policy step: the LowState tick it acted on, the motion clip's frame it asked for (-1: no clip), its
+# observation and action
+POLICY_TOPIC = "cmr/policy"
 
 
-def policy_step_cdr(tick: int, obs: np.ndarray, action: np.ndarray) -> bytes:
-    """PolicyStep_ as CDR (little endian, encapsulation 0x0001): uint32 tick, then each sequence as its
-    uint32 length and float32 values (every field 4-byte aligned: no padding)."""
+def policy_step_cdr(tick: int, obs: np.ndarray, action: np.ndarray, frame: int = -1) -> bytes:
+    """PolicyStep_ as CDR (little endian, encapsulation 0x0001): uint32 tick, int32 frame, then each sequence
+    as its uint32 length and float32 values (every field 4-byte aligned: no padding)."""
     o, a = np.asarray(obs, "<f4").ravel(), np.asarray(action, "<f4").ravel()
-    head = np.array([tick & 0xFFFFFFFF, o.size], "<u4").tobytes()
+    head = np.array([tick & 0xFFFFFFFF], "<u4").tobytes() + np.array([frame], "<i4").tobytes()
+    head += np.array([o.size], "<u4").tobytes()
     return b"\x00\x01\x00\x00" + head + o.tobytes() + np.array([a.size], "<u4").tobytes() + a.tobytes()
 
 
-def policy_step_from_cdr(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
-    """(tick, observation, action) of a PolicyStep_'s CDR bytes."""
-    tick, n = np.frombuffer(data, "<u4", 2, 4)
-    obs = np.frombuffer(data, "<f4", int(n), 12)
-    m = int(np.frombuffer(data, "<u4", 1, 12 + 4 * int(n))[0])
-    return int(tick), obs.copy(), np.frombuffer(data, "<f4", m, 16 + 4 * int(n)).copy()
+def policy_step_from_cdr(data: bytes) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """(tick, frame, observation, action) of a PolicyStep_'s CDR bytes."""
+    tick = int(np.frombuffer(data, "<u4", 1, 4)[0])
+    frame, n = int(np.frombuffer(data, "<i4", 1, 8)[0]), int(np.frombuffer(data, "<u4", 1, 12)[0])
+    obs = np.frombuffer(data, "<f4", n, 16)
+    m = int(np.frombuffer(data, "<u4", 1, 16 + 4 * n)[0])
+    return tick, frame, obs.copy(), np.frombuffer(data, "<f4", m, 20 + 4 * n).copy()
 
 
 TOPICS = ("rt/lowstate", "rt/lowcmd", "events", "rt/heightmap", POLICY_TOPIC)  # a frame's channel: its index here
@@ -143,8 +147,8 @@ class RunLog:
     def heightmap(self, data: bytes, t_ns: int) -> None:
         self.message(3, data, t_ns)
 
-    def policy_step(self, tick: int, obs: np.ndarray, action: np.ndarray) -> None:
-        self.message(4, policy_step_cdr(tick, obs, action), time.monotonic_ns())
+    def policy_step(self, tick: int, obs: np.ndarray, action: np.ndarray, frame: int = -1) -> None:
+        self.message(4, policy_step_cdr(tick, obs, action, frame), time.monotonic_ns())
 
     def event(self, t_ns: int | None = None, **fields) -> None:
         t = time.monotonic_ns() if t_ns is None else t_ns

@@ -25,10 +25,18 @@ class DeployConfig:
                        "tests).")
     wait_s: float = option(5.0, "s to wait for the first LowState.", lo=0.0, hi=3600.0, lo_open=True, flag="--wait")
     damping_s: float = 1.0
-    ramp_s: float = option(2.0, "s from the measured to the default pose.", lo=0.1, hi=60.0, flag="--ramp")
-    hold_s: float = option(1.0, "With --arm: s at the default pose.", lo=0.0, hi=3600.0, flag="--hold")
-    duration: float = option(0.0, "With --arm: s of policy, then damping (0: until stopped).", lo=0.0,
-                             hi=7 * 24 * 3600.0)
+    ramp_s: float = option(2.0, "s from the measured to the default pose (a motion clip: to its first frame).",
+                           lo=0.1, hi=60.0, flag="--ramp")
+    hold_s: float = option(1.0, "With --arm: s at the default pose (a clip: its first frame).", lo=0.0, hi=3600.0,
+                           flag="--hold")
+    duration: float = option(0.0, "With --arm: s of policy, then damping (0: until stopped); a motion clip: s of "
+                             "the clip played (0: all of it), with or without --arm.", lo=0.0, hi=7 * 24 * 3600.0)
+    clip_hold_s: float = option(1.0, "A motion clip: s the policy holds the clip's first frame before it plays.",
+                                lo=0.0, hi=60.0, flag="--clip-hold")
+    clip_end: str = option("hold", "A motion clip's end: hold (the policy tracks its last frame) or stand (a ramp "
+                           "to the contract's default pose), for --clip-end-s, then damping.",
+                           choices=("hold", "stand"))
+    clip_end_s: float = option(2.0, "s of --clip-end before damping.", lo=0.0, hi=60.0)
     commands: Path | None = None
     height_map: str | None = None  # "topic" (rt/heightmap), "flat" or "flat:PELVIS_HEIGHT_M"
     map_timeout_ms: float = option(250.0, "With --height-map topic: no new map for this long in the policy state: "

@@ -35,7 +35,11 @@ class Loop:
     def __init__(self, s, watch, writer, cmd: np.ndarray):
         self.cfg, self.echo, self.s, self.watch, self.writer, self.cmd = s.cfg, s.echo, s, watch, writer, cmd
         self.driver, self.limits, self.timing, self.log, self.stats = s.driver, s.limits, s.timing, s.log, s.stats
-        self.sticks_script = s.contract is not None and s.driver.commands.script is not None
+        clip = s.contract is not None and s.driver.clip is not None
+        # the remote's sticks drive the policy (a walker without a command script)
+        self.sticks_drive = s.contract is not None and s.driver.commands.script is None and not clip
+        # the states the policy steps in: a clip's end held by the policy too
+        self.policy_modes = {Mode.POLICY} | ({Mode.CLIP_END} if clip and s.cfg.clip_end == "hold" else set())
         self._zeros = np.zeros(len(G1_MOTORS))  # no velocity target, no feed-forward torque
         self.m = Machine()
         self.last_q, self.t_sent, self.ticker = None, None, None
@@ -77,12 +81,14 @@ class Loop:
         elif mode in (Mode.POLICY, Mode.EXCITE):
             self.driver.enter(now)
             self.next_policy, self.last_policy = now, None
+        elif mode == Mode.CLIP_END:  # --clip-end stand ramps from the policy's last targets
+            self.end_from = self.driver.target_q.copy()
 
     def _inputs(self, now: float, fresh: bool, stall: str | None, stop: dict) -> Inputs:
         m, w = self.m, self.watch
         fault = stall or w.stale(now)
         if fault is None and fresh and m.latched is None:
-            fault = w.alarm(m.mode, m.mode == Mode.POLICY and self.s.contract is not None and not self.sticks_script)
+            fault = w.alarm(m.mode, m.mode == Mode.POLICY and self.sticks_drive)
         pressed = frozenset() if self.cfg.arm else frozenset(w.pressed() | self.s.keys.pressed())
         refusal = w.refusal() if m.mode == Mode.DAMPING and m.latched is None else None
         done = self.driver.done(now) if m.mode == self.timing.active else None
@@ -96,9 +102,11 @@ class Loop:
         if m.mode == Mode.EXCITE:
             return self.driver.frame(now, self.log, self._zeros)
         if m.mode == Mode.RAMP:
-            q = ramp.target(self.ramp_from, s.default_q, m.elapsed(now), self.cfg.ramp_s)
+            q = ramp.target(self.ramp_from, s.pose_q, m.elapsed(now), self.cfg.ramp_s)
+        elif m.mode == Mode.CLIP_END and m.mode not in self.policy_modes:  # --clip-end stand
+            q = ramp.target(self.end_from, s.default_q, m.elapsed(now), self.cfg.clip_end_s)
         else:
-            q = self.driver.target_q if m.mode == Mode.POLICY else s.default_q
+            q = self.driver.target_q if m.mode in self.policy_modes else s.pose_q
         return {"q": q, "dq": self._zeros, "kp": s.kp, "kd": s.kd, "tau": self._zeros}
 
     def _send(self, frame: dict[str, np.ndarray], now: float) -> None:
@@ -137,7 +145,7 @@ class Loop:
             now = time.monotonic()
             stall = _stalled(now - self.t_sent, cfg) if (now - self.t_sent) * 1000.0 > cfg.watchdog_ms else None
             fresh |= self.watch.intake(states)
-            due = self.m.mode == Mode.POLICY and self.m.latched is None and now >= self.next_policy - TICK / 2
+            due = self.m.mode in self.policy_modes and self.m.latched is None and now >= self.next_policy - TICK / 2
             if due and not fresh:  # act on a state as it arrives, not on one up to a tick old
                 t_wait = now + FRESH_WAIT
                 while not fresh and time.monotonic() < t_wait:
@@ -146,7 +154,7 @@ class Loop:
                 now = time.monotonic()
             if self.apply(fsm.step(self.m, self._inputs(now, fresh, stall, stop), self.timing), now):
                 return
-            stepped = due and self.m.mode == Mode.POLICY and self.m.latched is None
+            stepped = due and self.m.mode in self.policy_modes and self.m.latched is None
             if stepped:
                 self._policy_tick(now)
             self._send(self._frame(now), now)

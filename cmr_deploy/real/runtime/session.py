@@ -43,9 +43,10 @@ class Session:
 
             self.driver = PolicyDriver(cfg, TICK, self.default_q, self.kp, self.kd)
             self.contract = self.driver.contract
+            self.pose_q = self.driver.pose_q  # where ramp and hold go: the default pose or a clip's first frame
         else:
             self.default_q[:] = stand_pose()
-            self.contract = None
+            self.contract, self.pose_q = None, self.default_q
         self.limits = safety.Limits.from_joints(joints, cfg.margin, cfg.slew, cfg.kp_max_scale * self.kp,
                                                 cfg.kp_max_scale * self.kd)
         if cfg.excite is not None:
@@ -55,7 +56,10 @@ class Session:
             ex = excite.for_limits(joints, self.limits.q_lo, self.limits.q_hi, tuple(cfg.excite))
             self.driver = ExciteDriver(ex, TICK, echo)
         active = Mode.EXCITE if cfg.excite is not None else Mode.POLICY  # the state hold leads to
-        self.timing = fsm.Timing(cfg.arm, cfg.damping_s, cfg.ramp_s, cfg.hold_s, cfg.exit_damping_s, active=active)
+        clip = cfg.excite is None and self.driver.clip is not None
+        self.timing = fsm.Timing(cfg.arm, cfg.damping_s, cfg.ramp_s, cfg.hold_s, cfg.exit_damping_s, active=active,
+                                 end=Mode.CLIP_END if clip else None, end_s=cfg.clip_end_s,
+                                 pose="the clip's first frame" if clip else "the default pose")
         self.log = self.log_states = self.loop = None
         self.stats = {"overruns": 0, "states_received": 0, "crc_bad": 0, "tick_repeats": 0, "tick_gaps": 0,
                       "frames_sent": 0, "damped_frames": 0, "malformed": 0, "policy_missed": 0}
@@ -160,6 +164,7 @@ class Session:
             "stalls": len(stalls),
             "stall_max_ms": round(max(stalls, default=0.0) * 1000.0, 3),
             "policy_steps": len(lp.latency),
+            **({"clip_frames": self.driver.clip.frames} if self.contract and self.driver.clip else {}),
             **({"maps_used": self.driver.maps_used} if self.contract and self.driver.maps is not None else {}),
             "latched": lp.m.latched,
             "completed": lp.m.completed,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cmr_deploy.core.contract import PolicyContract
+from cmr_deploy.core.contract import MOTION_TERMS, PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import MOTOR_INDEX
 from cmr_deploy.policy.observation import height_map_values
@@ -33,16 +33,14 @@ def motor_indices(names: list[str], where: str) -> np.ndarray:
 def check_sources(contract: PolicyContract, height_map: str | None) -> None:
     """Every term the policy reads has a source on the robot, or a one-line refusal naming it."""
     names = {t.name for t in contract.terms} | {t.name for t in (contract.history.terms if contract.history else [])}
-    if contract.motion is not None:
-        raise CmrError("a motion-tracking policy (a clip, its reference from the model's time input): cmr-deploy "
-                       "does not play clips on the robot yet; play it in cmr-sim2sim (docs/motion.md)")
     if "base_lin_vel" in names:
         raise CmrError("contract term 'base_lin_vel': the robot does not measure the base's linear velocity "
                        "(no estimator here); this policy cannot run on the robot")
     if "height_map" in names and height_map is None:
         raise CmrError("contract term 'height_map': give its source, --height-map topic (rt/heightmap, "
                        "from a mapping stack or the emulator) or flat[:PELVIS_HEIGHT] (flat ground)")
-    unknown = sorted(names - MEASURED - {"height_map"})
+    clip = set(MOTION_TERMS) if contract.motion is not None else set()  # a clip's reference (`fsm.clip.ClipSource`)
+    unknown = sorted(names - MEASURED - clip - {"height_map"})
     if unknown:
         raise CmrError(f"contract term '{unknown[0]}': no source on the robot")
 

@@ -37,8 +37,9 @@ def test_the_log_holds_every_lowstate_and_each_policy_step(tmp_path):
     steps = rec[POLICY_TOPIC]
     c = OnnxPolicy(CMR).contract
     assert len(steps) > 50  # 50 Hz for up to 2 s of policy
-    for _, (tick, obs, action) in steps[:: len(steps) // 5]:
-        assert tick in logged and obs.shape == (c.obs_dim,) and action.shape == (len(c.action_joints),)
+    for _, (tick, frame, obs, action) in steps[:: len(steps) // 5]:
+        assert tick in logged and frame == -1  # a walker: no clip
+        assert obs.shape == (c.obs_dim,) and action.shape == (len(c.action_joints),)
         assert np.isfinite(obs).all() and np.isfinite(action).all()
 
 

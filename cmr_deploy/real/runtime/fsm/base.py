@@ -16,9 +16,11 @@ class Mode(str, Enum):  # noqa: UP042 - StrEnum is 3.11's; the runtime runs on 3
     HOLD = "hold"  # the default pose held at the contract's gains
     POLICY = "policy"  # the policy's targets
     EXCITE = "excite"  # the excitation run's targets (cmr-identify), instead of a policy
+    CLIP_END = "clip_end"  # a motion clip played: its last frame held by the policy, or a ramp to the stand
 
 
-STIFF = frozenset({Mode.RAMP, Mode.HOLD, Mode.POLICY, Mode.EXCITE})  # the states whose frames hold a pose (kp > 0)
+# the states whose frames hold a pose (kp > 0)
+STIFF = frozenset({Mode.RAMP, Mode.HOLD, Mode.POLICY, Mode.EXCITE, Mode.CLIP_END})
 SETTLE_S = 3.0  # s more of damping --arm gives a robot still moving before it refuses to arm
 
 
@@ -33,6 +35,9 @@ class Timing:
     exit_damping_s: float = 1.0
     settle_s: float = SETTLE_S
     active: Mode = Mode.POLICY  # the state hold leads to
+    end: Mode | None = None  # the state the active state's end leads to (None: damping, latched as completed)
+    end_s: float = 0.0  # s in `end`, then damping latched as completed
+    pose: str = "the default pose"  # where ramp and hold bring the robot (a motion clip: its first frame)
 
 
 @dataclass(frozen=True)
@@ -77,3 +82,4 @@ class Change:
     notice: str | None = None
     latch: str | None = None
     refused: str | None = None  # the refusal now printed (`Machine.refused`)
+    completed: bool = False  # the latch ends a run that ran its course

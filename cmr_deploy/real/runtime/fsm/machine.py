@@ -7,18 +7,20 @@ rule is here or in its state's own file (as unitree_rl_lab's deploy keeps one FS
 - latched damping has no way out but the run's end;
 - a fault (stale state, a stall, a health alarm, a fall, a non-finite value) latches damping at once,
   from any state; with --arm the run then ends after exit_damping_s;
-- the active state's end (--duration, the excitation's end) latches damping as completed; B latches it;
-- then the state's own rule (waiting, damping, ramp, hold; policy and excite have none of their own).
+- the active state's end (--duration, the excitation's end, a clip's last frame) latches damping as
+  completed, or leads to the run's end state (a clip's: clip_end); B latches it;
+- then the state's own rule (waiting, damping, ramp, hold, clip_end; policy and excite have none of their own).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from cmr_deploy.real.runtime.fsm import damping, hold, ramp, waiting
+from cmr_deploy.real.runtime.fsm import clip_end, damping, hold, ramp, waiting
 from cmr_deploy.real.runtime.fsm.base import Change, Inputs, Machine, Mode, Timing
 
-RULES = {Mode.WAITING: waiting.rule, Mode.DAMPING: damping.rule, Mode.RAMP: ramp.rule, Mode.HOLD: hold.rule}
+RULES = {Mode.WAITING: waiting.rule, Mode.DAMPING: damping.rule, Mode.RAMP: ramp.rule, Mode.HOLD: hold.rule,
+         Mode.CLIP_END: clip_end.rule}
 
 
 @dataclass(frozen=True)
@@ -54,13 +56,15 @@ def step(m: Machine, x: Inputs, t: Timing) -> Step:
     if x.fault:
         return _latch(m, x.fault, x.now, t)
     if x.done and m.mode == t.active:
-        return _latch(m, x.done, x.now, t, completed=True)
+        if t.end is None:
+            return _latch(m, x.done, x.now, t, completed=True)
+        return Step(m.enter(t.end, x.now), x.done)
     if "B" in x.pressed and not t.arm:
         return _latch(m, "B pressed", x.now, t)
     rule = RULES.get(m.mode)
     c = rule(m, x, t) if rule else Change()
     if c.latch:
-        return _latch(m, c.latch, x.now, t)
+        return _latch(m, c.latch, x.now, t, completed=c.completed)
     m2 = replace(m, refused=c.refused) if c.refused is not None else m
     if c.to is not None and c.to != m.mode:
         return Step(m2.enter(c.to, x.now), c.why, c.notice)

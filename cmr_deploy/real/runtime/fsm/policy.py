@@ -1,7 +1,8 @@
 """policy: the contract's observation from the newest LowState (the one `ObservationBuilder`, fed by
 `state.StateSource`), one ONNX call, target = offset + scale * clip(action) per action motor, at the
-contract's control period by the clock. A non-finite action, a height map that does not fit or is stale:
-a fault (the machine latches damping)."""
+contract's control period by the clock; a motion clip's policy also observes its clip's reference
+(`clip.ClipSource`). A non-finite action, a height map that does not fit or is stale: a fault (the machine
+latches damping)."""
 
 from __future__ import annotations
 
@@ -58,11 +59,18 @@ class PolicyDriver:
         sel = [index[j] for j in c.action_joints]
         self.offset = np.asarray(c.default_pos)[sel] if c.action_offset is None else np.asarray(c.action_offset)
         self.scale = np.broadcast_to(np.asarray(c.action_scale, float), (len(sel),))
-        self.clip = np.inf if c.action_clip is None else float(c.action_clip)
+        self.bound = np.inf if c.action_clip is None else float(c.action_clip)
         self.last_action = np.zeros(len(sel))
         self.target_q = default_q.copy()
         self.t_start = 0.0
         self.maps = self.map_seen = None
+        self.clip = None
+        if c.motion is not None:
+            from cmr_deploy.real.runtime.fsm.clip import ClipSource
+
+            self.clip = ClipSource(self.policy.session, c, str(cfg.policy), cfg.duration, cfg.clip_hold_s)
+        # the pose ramp and hold bring the robot to: the default pose, or a clip's first frame
+        self.pose_q = self.clip.first_pose(default_q) if self.clip else default_q
 
     def enter(self, now: float) -> None:
         """A fresh start: the history, the gait clock, the recurrent state and the last action zeroed."""
@@ -71,11 +79,15 @@ class PolicyDriver:
             self.clock.reset()
         self.policy.reset()
         self.last_action[:] = 0.0
-        self.target_q = self.default_q.copy()
+        self.target_q = self.pose_q.copy()
         self.t_start = now
+        if self.clip:
+            self.clip.restart()
 
     def done(self, now: float) -> str | None:
-        """--arm --duration: the reason the policy's run is complete, once it is."""
+        """--arm --duration, or a clip's last frame played: the reason the policy's run is complete, once it is."""
+        if self.clip:
+            return f"the clip's {self.clip.frames} frames played" if self.clip.done else None
         d = self.cfg.duration
         return f"--duration {d:g} s of policy done" if self.cfg.arm and d and now - self.t_start >= d else None
 
@@ -106,17 +118,20 @@ class PolicyDriver:
         cmd = self.commands.update(now - self.t_start, wire.read_remote(rec["wireless_remote"]))
         phase = self.clock.sin_cos(cmd[None]) if self.clock else None
         values = self.source.values(rec, cmd, self.last_action, phase)
+        frame = -1
+        if self.clip:
+            values.update(self.clip.terms(rec))
+            frame = self.clip.frame
         self.builder.build(values, out=self.policy.input)
-        action, _ = self.policy.run()
-        a = action[0]
-        if log is not None:  # the step's observation and action, as the policy saw and gave them
-            log.policy_step(int(rec["tick"]), self.policy.input[0], a)
+        a = self.clip.act(self.policy.input[0]) if self.clip else self.policy.run()[0][0]
+        if log is not None:  # the step's observation and action, as the policy saw and gave them, and its frame
+            log.policy_step(int(rec["tick"]), self.policy.input[0], a, frame)
         if not np.isfinite(a).all():
             return "the policy's action is not finite"
         self.last_action = a.astype(float)
         if self.clock:
             self.clock.advance()
         q = self.default_q.copy()
-        q[self.action_motors] = self.offset + self.scale * np.clip(a, -self.clip, self.clip)  # offset + s clip(a)
+        q[self.action_motors] = self.offset + self.scale * np.clip(a, -self.bound, self.bound)  # offset + s clip(a)
         self.target_q = q
         return None

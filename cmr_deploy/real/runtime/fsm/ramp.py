@@ -1,4 +1,5 @@
-"""ramp: from the pose measured on entry to the default pose, linearly in time over ramp_s; then hold."""
+"""ramp: from the pose measured on entry to the default pose (a motion clip: its first frame), linearly in
+time over ramp_s; then hold."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from cmr_deploy.real.runtime.fsm.base import Change, Inputs, Machine, Mode, Timi
 def rule(m: Machine, x: Inputs, t: Timing) -> Change:
     if m.elapsed(x.now) < t.ramp_s:
         return Change()
-    return Change(Mode.HOLD, "--arm: at the default pose" if t.arm else "at the default pose")
+    return Change(Mode.HOLD, f"--arm: at {t.pose}" if t.arm else f"at {t.pose}")
 
 
 def target(start: np.ndarray, goal: np.ndarray, elapsed: float, ramp_s: float) -> np.ndarray:
