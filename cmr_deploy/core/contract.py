@@ -42,8 +42,9 @@ FIXED_TERM_DIMS = {
 JOINT_TERMS = ("dof_pos", "dof_vel")  # one value per obs joint
 PHASE_TERMS = ("sin_phase", "cos_phase")  # one value per gait phase
 # a motion clip's reference (`Motion`): the clip's joint positions (absolute rad) and velocities, one pair
-# per action joint; the reference anchor's orientation seen from the robot's anchor, rot6 (6 values)
-MOTION_TERMS = {"motion_command": None, "motion_ref_ori_b": 6}
+# per action joint; the reference anchor's orientation seen from the robot's anchor, rot6 (6 values); the
+# reference anchor's position seen from the robot's anchor (m, its frame: needs the base's position)
+MOTION_TERMS = {"motion_command": None, "motion_ref_ori_b": 6, "motion_anchor_pos_b": 3}
 TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history", *MOTION_TERMS)
 QUAT_ORDERS = ("wxyz", "xyzw")
 HISTORY_LAYOUTS = ("term_major", "frame_major")
@@ -115,7 +116,12 @@ class Motion:
     anchor_quat_output: str = "ref_quat_xyzw"
     quat_order: str = "xyzw"
     anchor_body: str = "torso_link"  # the robot's body whose frame the reference anchor is compared with
+    # the anchor's row in the anchor outputs when they hold every tracked body ([1, B, 3], [1, B, 4]:
+    # BeyondMimic's body_pos_w, body_quat_w); -1: they hold the anchor alone ([1, 3], [1, 4])
+    anchor_index: int = -1
+    body_names: list[str] = field(default_factory=list)  # the bodies' rows (anchor_index >= 0): for MPJPE
     action_scale_rule: str = ""  # where the action scale came from, when not from the model's metadata
+    timing_rule: str = ""  # where sim_dt and decimation came from, when not from the model's metadata
 
 
 @dataclass
@@ -314,6 +320,10 @@ class PolicyContract:
             for key in ("time_input", "joint_pos_output", "joint_vel_output", "anchor_pos_output",
                         "anchor_quat_output", "anchor_body"):
                 checks.string(f"{f}motion.{key}", getattr(mo, key))
+            checks.integer(f"{f}motion.anchor_index", mo.anchor_index, -1, 1000)
+            if mo.body_names and (mo.anchor_index < 0 or mo.body_names[mo.anchor_index] != mo.anchor_body):
+                raise CmrError(f"contract: motion.body_names row {mo.anchor_index} is not the anchor "
+                               f"'{mo.anchor_body}'")
             if mo.quat_order not in QUAT_ORDERS:
                 raise CmrError(f"contract: motion.quat_order must be one of {', '.join(QUAT_ORDERS)}, "
                                f"found {mo.quat_order!r}")
@@ -409,6 +419,13 @@ class PolicyContract:
             got = table[name][-1] if table[name] else 1
             if isinstance(got, int) and got != width:
                 raise CmrError(f"contract: motion {kind} '{name}' has width {got}, expected {width}")
+        for name in (mo.anchor_pos_output, mo.anchor_quat_output):  # one body, or a row per tracked body
+            shape, rows = outputs[name], 3 if mo.anchor_index >= 0 else 2
+            bodies = shape[1] if len(shape) == 3 else None
+            if len(shape) != rows or (isinstance(bodies, int) and bodies <= mo.anchor_index):
+                what = f"[1, B, {shape[-1]}] with B > {mo.anchor_index}" if rows == 3 else f"[1, {shape[-1]}]"
+                raise CmrError(f"contract: motion output '{name}' has shape {shape}, expected {what} "
+                               f"(motion.anchor_index {mo.anchor_index})")
 
 
 # ---------------------------------------------------------------------- parsing

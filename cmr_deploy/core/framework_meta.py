@@ -7,6 +7,11 @@
   `default_joint_pos`, `action_scale` (comma-separated lists or a number), `observation_names`
   (the policy's observation terms, in order), `command_names`. It says nothing of the control rate
   or of observation scales and history.
+- BeyondMimic (whole_body_tracking's `attach_onnx_metadata`, mjlab's tracking task): mjlab's keys (lists
+  as comma-separated strings, numbers with 3 decimals, Isaac Lab's joint order) and `anchor_body_name`,
+  `body_names`, `observation_history_lengths`; the observation terms in their declared order; the clip in
+  the model (`time_step` in; `joint_pos`, `joint_vel`, and `body_pos_w`, `body_quat_w` (w x y z) with a
+  row per tracked body out). Its rate is whole_body_tracking's task's, 50 Hz, which the metadata omits.
 
 What a framework's metadata lacks comes from `--contract FILE.toml`, which may then hold only those
 keys (its keys win over the metadata's); what neither gives is named in one error line.
@@ -75,6 +80,8 @@ def from_metadata(meta: dict[str, str], where: str) -> tuple[str, dict] | None:
         if "action_scale" in meta:
             scale = _csv(meta, "action_scale", True, where)
             raw["action_scale"] = scale[0] if len(scale) == 1 else scale
+        if "observation_names" in meta and _is_tracking(_csv(meta, "observation_names", False, where)):
+            return "BeyondMimic", _beyondmimic(meta, raw, where)
         if "observation_names" in meta:
             names = _csv(meta, "observation_names", False, where)
             unknown = [n for n in names if n not in MJLAB_TERMS]
@@ -86,6 +93,45 @@ def from_metadata(meta: dict[str, str], where: str) -> tuple[str, dict] | None:
             raw["terms"] = [{"name": MJLAB_TERMS[n]} for n in names]
         return "mjlab", raw
     return None
+
+
+# BeyondMimic's tracking terms -> cmr-deploy's (motion_tracking_controller takes holosoma's spellings too)
+BEYONDMIMIC_TERMS = {**MJLAB_TERMS, "command": "motion_command", "motion_anchor_pos_b": "motion_anchor_pos_b",
+                     "motion_ref_pos_b": "motion_anchor_pos_b", "motion_anchor_ori_b": "motion_ref_ori_b",
+                     "motion_ref_ori_b": "motion_ref_ori_b"}
+# whole_body_tracking's tracking task (tracking_env_cfg.py: sim dt 0.005 s, decimation 4), every G1 task's
+BEYONDMIMIC_RATE = {"sim_dt": 0.005, "decimation": 4}
+
+
+def _is_tracking(names: list[str]) -> bool:
+    return any(n in ("motion_anchor_ori_b", "motion_ref_ori_b") for n in names)
+
+
+def _beyondmimic(meta: dict[str, str], raw: dict, where: str) -> dict:
+    """A BeyondMimic tracking policy's whole contract: the terms in their order, the clip's [motion] table
+    (its anchor's row among `body_names`), 50 Hz unless --contract says otherwise."""
+    names = _csv(meta, "observation_names", False, where)
+    unknown = [n for n in names if n not in BEYONDMIMIC_TERMS]
+    if unknown:
+        raise CmrError(f"{where}: BeyondMimic observation term '{unknown[0]}' has no cmr-deploy equivalent")
+    if "observation_history_lengths" in meta:
+        longer = [n for n, h in zip(names, _csv(meta, "observation_history_lengths", True, where)) if h != 1]
+        if longer:
+            raise CmrError(f"{where}: BeyondMimic term '{longer[0]}' has a history: expected 1 (none)")
+    if "anchor_body_name" not in meta or "body_names" not in meta:
+        key = "anchor_body_name" if "anchor_body_name" not in meta else "body_names"
+        raise CmrError(f"{where}: BeyondMimic metadata lacks '{key}' (an older export): re-export the policy with "
+                       "whole_body_tracking's current exporter")
+    anchor, bodies = meta["anchor_body_name"].strip(), _csv(meta, "body_names", False, where)
+    if anchor not in bodies:
+        raise CmrError(f"{where}: BeyondMimic anchor_body_name '{anchor}' is not one of its body_names")
+    rule = "whole_body_tracking's tracking task (sim dt 0.005 s, decimation 4: 50 Hz; its metadata has no rate)"
+    return {**raw, **BEYONDMIMIC_RATE, "obs_input": "obs", "action_output": "actions",
+            "terms": [{"name": BEYONDMIMIC_TERMS[n]} for n in names],
+            "motion": {"anchor_body": anchor, "anchor_index": bodies.index(anchor), "body_names": bodies,
+                       "anchor_pos_output": "body_pos_w",
+                       "anchor_quat_output": "body_quat_w", "quat_order": "wxyz", "timing_rule": rule,
+                       "action_scale_rule": "the model's action_scale metadata"}}
 
 
 # holosoma's whole-body-tracking observation terms -> cmr-deploy's (holosoma concatenates them sorted by name)
@@ -146,6 +192,8 @@ def merged_contract_fields(meta: dict[str, str], given: dict | None, where: str)
         return given, None
     framework, base = found
     raw = {**base, **(given or {})}
+    if given and ("sim_dt" in given or "decimation" in given) and isinstance(raw.get("motion"), dict):
+        raw["motion"] = {**raw["motion"], "timing_rule": ""}  # the rate is --contract's, not the framework's
     missing = [k for k in REQUIRED if k not in raw]
     if missing:
         raise CmrError(

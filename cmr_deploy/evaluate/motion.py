@@ -8,8 +8,10 @@ only). An episode ends at the clip's end (or after `seconds` of it), or at a fal
 Metrics per episode: completed; success (completed, the anchor's height within SUCCESS_HEIGHT_M of the
 reference's throughout); mean |q - q_ref| (rad) and |dq - dq_ref| (rad/s); the anchor's height error
 (mean, max, m), horizontal drift from the re-headed reference path (mean, max, m) and orientation error
-(mean, rad); the joints' mean mechanical power sum |tau dq| (W). MPJPE needs the reference's bodies, which
-a model that outputs only its anchor does not give: None, with the reason."""
+(mean, rad); the joints' mean mechanical power sum |tau dq| (W); MPJPE (m, mean over the tracked bodies
+and steps of each body's distance from its reference): global (the clip re-headed and started where the
+robot's anchor started, as for the drift) and root-relative (each body from the anchor, the clip's
+re-headed). A model that outputs only its anchor gives no other body: MPJPE None, with the reason."""
 
 from __future__ import annotations
 
@@ -50,16 +52,23 @@ def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
     anchor = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, c.motion.anchor_body)
     if anchor < 0:
         raise CmrError(f"{policy.path}: motion anchor body '{c.motion.anchor_body}' is not in the robot file")
-    rows = [_episode(env, clip, anchor, frames, run, run.seed + i, i) for i in range(run.episodes)]
+    bodies = [mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in c.motion.body_names]
+    if -1 in bodies:
+        missing = c.motion.body_names[bodies.index(-1)]
+        raise CmrError(f"{policy.path}: motion body '{missing}' (of body_names) is not in the robot file")
+    ids = (anchor, np.array(bodies, int) if bodies else None)
+    rows = [_episode(env, clip, ids, frames, run, run.seed + i, i) for i in range(run.episodes)]
     return {"frames": frames, "clip_frames": clip.frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
-            "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None}
+            "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
+            "timing_rule": c.motion.timing_rule or None}
 
 
-def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, seed: int, index: int) -> dict:
+def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed: int, index: int) -> dict:
     """One episode from standing: hold frame 0, then `frames` frames; its metrics. The policy sees its anchor
     as the robot does (`anchor_rotation`: the pelvis's rotation and the waist joints); the metrics use the
     simulator's own anchor."""
     c, d = env.contract, env.data
+    anchor, bodies = ids  # MuJoCo body ids: the anchor, the tracked bodies (None: the model gives none)
     rng = np.random.default_rng(seed)
     env.reset(0, heading=float(rng.uniform(-run.yaw_jitter, run.yaw_jitter)),
               joint_offsets=rng.uniform(-run.joint_jitter, run.joint_jitter, env.n_joints))
@@ -67,18 +76,21 @@ def _episode(env: G1Env, clip: Clip, anchor: int, frames: int, run: ClipRun, see
     hold = int(round(run.hold_s / c.control_dt))
     play = Playback(clip, frames, hold)
     waist = [c.joint_names.index(j) for j in WAIST] if c.motion.anchor_body == "torso_link" else None
+    knows_pos = "motion_anchor_pos_b" in {t.name for t in c.terms}  # trained with the base's position estimated
     p_rob0, p_ref0 = d.xpos[anchor].copy(), play.ref0["anchor_pos"]
-    err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power")}
+    err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power", "mpjpe", "mpjpe_rel")}
     fell = None
     while not play.done:
         mujoco.mj_kinematics(env.model, d)  # the bodies at this instant's qpos (mj_step leaves them a substep old)
         q = env.qpos[0, env._qpos]
         seen = anchor_rotation(c.motion.anchor_body, env.base.rot[0], None if waist is None else q[waist])
-        values = {**env.sense(np.zeros((1, 3))), **play.terms(seen)}
+        values = {**env.sense(np.zeros((1, 3))), **play.terms(seen, d.xpos[anchor] if knows_pos else None)}
         obs = env.obs_builder.build(env.perceive(values, None))
         if play.k > hold:  # the robot against the frame it was shown
             _track(env, d.xmat[anchor].reshape(3, 3), rot_z(play.yaw_offset), play.ref, d.xpos[anchor], p_rob0,
                    p_ref0, err)
+            if bodies is not None:
+                _bodies(d.xpos[bodies], d.xpos[anchor], rot_z(play.yaw_offset), play.ref, p_rob0, p_ref0, err)
         frame = play.frame
         a = play.act(obs[0])
         act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)
@@ -103,6 +115,14 @@ def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_r
     err["power"].append(float(np.abs(env.joint_torque[0] * dq).sum()))
 
 
+def _bodies(x: np.ndarray, x_anchor, head: np.ndarray, ref: dict, p_rob0, p_ref0, err: dict) -> None:
+    """This step's MPJPE, global and root-relative, appended to `err`: the tracked bodies at x (B, 3)."""
+    r = ref["bodies_pos"]
+    err["mpjpe"].append(float(np.linalg.norm(x - p_rob0 - (r - p_ref0) @ head.T, axis=1).mean()))
+    rel = (x - x_anchor) - (r - ref["anchor_pos"]) @ head.T  # each body from the anchor, the clip's re-headed
+    err["mpjpe_rel"].append(float(np.linalg.norm(rel, axis=1).mean()))
+
+
 def _metrics(err: dict, fell: int | None, seed: int, index: int) -> dict:
     mean = lambda k: float(np.mean(err[k])) if err[k] else None  # noqa: E731
     top = lambda k: float(np.max(err[k])) if err[k] else None  # noqa: E731
@@ -113,7 +133,13 @@ def _metrics(err: dict, fell: int | None, seed: int, index: int) -> dict:
             "anchor_height_error_m": {"mean": mean("z"), "max": top("z")},
             "anchor_xy_error_m": {"mean": mean("xy"), "max": top("xy")},
             "anchor_orientation_error_rad": mean("ori"), "joint_power_w": mean("power"),
-            "mpjpe_m": None, "mpjpe_m_null_reason": "the model gives its anchor's reference only, no other body"}
+            **_mpjpe(err, mean)}
+
+
+def _mpjpe(err: dict, mean) -> dict:
+    if not err["mpjpe"]:
+        return {"mpjpe_m": None, "mpjpe_m_null_reason": "the model gives its anchor's reference only, no other body"}
+    return {"mpjpe_m": {"global": mean("mpjpe"), "root_relative": mean("mpjpe_rel")}}
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -130,4 +156,6 @@ def _summary(rows: list[dict]) -> dict:
             "anchor_height_error_m": stat(lambda r: r["anchor_height_error_m"]["max"]),
             "anchor_xy_error_m": stat(lambda r: r["anchor_xy_error_m"]["mean"]),
             "anchor_orientation_error_rad": stat(lambda r: r["anchor_orientation_error_rad"]),
-            "joint_power_w": stat(lambda r: r["joint_power_w"])}
+            "joint_power_w": stat(lambda r: r["joint_power_w"]),
+            "mpjpe_m": stat(lambda r: (r["mpjpe_m"] or {}).get("global")),
+            "mpjpe_root_relative_m": stat(lambda r: (r["mpjpe_m"] or {}).get("root_relative"))}

@@ -45,6 +45,14 @@ def ref_ori_b(R_robot: np.ndarray, R_ref: np.ndarray, yaw_offset: float) -> np.n
     return rot6(R_robot.T @ rot_z(yaw_offset) @ R_ref)
 
 
+def ref_pos_b(R_robot: np.ndarray, p_robot: np.ndarray, p_robot0: np.ndarray, d_ref: np.ndarray,
+              yaw_offset: float) -> np.ndarray:
+    """motion_anchor_pos_b (m, the robot anchor's frame): R_robot^T (p_robot0 + Rz(yaw_offset) d_ref - p_robot),
+    the reference anchor's path since the start (d_ref) re-headed and started where the robot's anchor
+    started (motion_tracking_controller's alignment: x, y and z), seen from the robot's anchor."""
+    return R_robot.T @ (p_robot0 + rot_z(yaw_offset) @ d_ref - p_robot)
+
+
 WAIST = ("waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint")  # pelvis -> torso_link, axes z, x, y
 
 
@@ -81,11 +89,16 @@ class Clip:
         self.frames = self._length()
 
     def step(self, obs: np.ndarray, frame: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The action and the reference at `frame`; with the model's bodies (`bodies_pos`, (B, 3)) where
+        it gives them."""
         self._obs[0] = obs
         self._t[0, 0] = frame
         a, jp, jv, pos, quat = self.session.run(self._names, {self.c.obs_input: self._obs, self.m.time_input: self._t})
-        return a[0], {"joint_pos": jp[0].astype(float), "joint_vel": jv[0].astype(float),
-                      "anchor_pos": pos[0].astype(float), "anchor_rot": quat_matrix(quat[0], self.m.quat_order)}
+        i = self.m.anchor_index
+        bodies = {"bodies_pos": pos[0].astype(float)} if i >= 0 else {}  # every tracked body's, m (world)
+        pos, quat = (pos[0], quat[0]) if i < 0 else (pos[0, i], quat[0, i])  # the anchor's row of every body
+        return a[0], {"joint_pos": jp[0].astype(float), "joint_vel": jv[0].astype(float), **bodies,
+                      "anchor_pos": pos.astype(float), "anchor_rot": quat_matrix(quat, self.m.quat_order)}
 
     def _length(self) -> int:
         """The first frame from which the reference no longer changes (the model clamps its clock), + 1;
@@ -113,7 +126,7 @@ class Playback:
 
     def __init__(self, clip: Clip, frames: int, hold: int):
         self.clip, self.frames, self.hold = clip, frames, hold
-        self.k, self.yaw_offset = 0, None
+        self.k, self.yaw_offset, self.p0 = 0, None, None
         _, self.ref = clip.step(np.zeros(clip.c.obs_dim, np.float32), 0)
         self.ref0 = self.ref
 
@@ -126,14 +139,20 @@ class Playback:
     def done(self) -> bool:
         return self.k >= self.hold + self.frames
 
-    def terms(self, R_anchor: np.ndarray) -> dict[str, np.ndarray]:
-        """The motion terms (batch of one) for a robot whose anchor is at R_anchor; the first call fixes the
-        re-heading (yaw_offset = yaw_robot0 - yaw_ref0)."""
+    def terms(self, R_anchor: np.ndarray, p_anchor: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The motion terms (batch of one) for a robot whose anchor is at R_anchor (and p_anchor, m, world:
+        where the robot knows it, for motion_anchor_pos_b); the first call fixes the re-heading (yaw_offset =
+        yaw_robot0 - yaw_ref0) and the start (p0: the robot's anchor then)."""
         if self.yaw_offset is None:
             self.yaw_offset = yaw_of(R_anchor) - yaw_of(self.ref0["anchor_rot"])
+            self.p0 = None if p_anchor is None else np.array(p_anchor, float)
         r = self.ref
-        return {"motion_command": np.concatenate([r["joint_pos"], r["joint_vel"]])[None, :],
-                "motion_ref_ori_b": ref_ori_b(R_anchor, r["anchor_rot"], self.yaw_offset)[None, :]}
+        out = {"motion_command": np.concatenate([r["joint_pos"], r["joint_vel"]])[None, :],
+               "motion_ref_ori_b": ref_ori_b(R_anchor, r["anchor_rot"], self.yaw_offset)[None, :]}
+        if p_anchor is not None:
+            d_ref = r["anchor_pos"] - self.ref0["anchor_pos"]
+            out["motion_anchor_pos_b"] = ref_pos_b(R_anchor, p_anchor, self.p0, d_ref, self.yaw_offset)[None, :]
+        return out
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The model at this step's frame: its action; the reference it returns is the next step's."""

@@ -27,6 +27,20 @@ def _refuse(o) -> None:
                        "docs/motion.md)")
 
 
+def _num(v, fmt: str) -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def _tracking(r: dict) -> str:
+    """An episode's tracking figures in one line ("-" where it fell before the clip started)."""
+    mp = r["mpjpe_m"]
+    bodies = f", MPJPE {_num(mp['global'], '.3f')} m ({_num(mp['root_relative'], '.3f')} from the anchor)" if mp else ""
+    return (f"joints {_num(r['joint_pos_error_rad'], '.3f')} rad off, anchor height "
+            f"{_num(r['anchor_height_error_m']['max'], '.3f')} m off at most, drift "
+            f"{_num(r['anchor_xy_error_m']['mean'], '.2f')} m, orientation "
+            f"{_num(r['anchor_orientation_error_rad'], '.3f')} rad{bodies}")
+
+
 def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict:
     """Play the one motion policy's clip; print and write what it gives."""
     _refuse(o)
@@ -34,14 +48,13 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     res = play(pol, ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds), robot=o.robot)
     s = res["summary"]
     c = pol.contract
-    echo(f"{pol.path.name}: a motion clip of {res['clip_frames']} frames ({res['clip_frames'] * c.control_dt:.1f} s), "
-         f"{res['frames']} played after a {res['hold_s']:g} s hold at its first frame; action scale: "
-         f"{res['action_scale_rule'] or 'the contract'}")
+    echo(f"{pol.path.name} ({pol.framework}): a motion clip of {res['clip_frames']} frames "
+         f"({res['clip_frames'] * c.control_dt:.1f} s), {res['frames']} played after a {res['hold_s']:g} s hold at "
+         f"its first frame; action scale: {res['action_scale_rule'] or 'the contract'}; rate: "
+         f"{res['timing_rule'] or 'the contract'}")
     for r in res["episodes"]:
         end = "completed" if r["completed"] else f"fell at frame {r['fell_at_frame']}"
-        echo(f"episode {r['index']} (seed {r['seed']}): {end}; joints {r['joint_pos_error_rad']:.3f} rad off, "
-             f"anchor height {r['anchor_height_error_m']['max']:.3f} m off at most, drift "
-             f"{r['anchor_xy_error_m']['mean']:.2f} m, orientation {r['anchor_orientation_error_rad']:.3f} rad")
+        echo(f"episode {r['index']} (seed {r['seed']}): {end}; {_tracking(r)}")
     echo(f"success {s['success']} of {s['episodes']} (completed, anchor height within 0.25 m); completed "
          f"{s['completed']} of {s['episodes']}")
     out = {"kind": "motion", "policy": pol.path.name, "framework": pol.framework, **res, "versions": versions()}

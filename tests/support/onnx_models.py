@@ -96,3 +96,99 @@ def nan_on_command_policy(path: Path, contract: PolicyContract, vx_above: float)
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
+
+
+# Isaac Lab's articulation order for the G1 29-DOF (unitree_rl_lab's joint_ids_map; BeyondMimic's metadata)
+ISAAC_ORDER = [f"{s}_{j}_joint" for trio in (("hip_pitch", "waist_yaw"), ("hip_roll", "waist_roll"),
+                                              ("hip_yaw", "waist_pitch")) for s, j in
+               (("left", trio[0]), ("right", trio[0]), ("waist", trio[1][6:]))]
+ISAAC_ORDER += [f"{s}_{j}_joint" for pair in (("knee", "shoulder_pitch"), ("ankle_pitch", "shoulder_roll"),
+                                              ("ankle_roll", "shoulder_yaw")) for j in pair for s in ("left", "right")]
+ISAAC_ORDER += [f"{s}_{j}_joint" for j in ("elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")
+                for s in ("left", "right")]
+TRACKED = ["pelvis", "left_hip_roll_link", "left_knee_link", "left_ankle_roll_link", "right_hip_roll_link",
+           "right_knee_link", "right_ankle_roll_link", "torso_link", "left_shoulder_roll_link", "left_elbow_link",
+           "left_wrist_yaw_link", "right_shoulder_roll_link", "right_elbow_link", "right_wrist_yaw_link"]
+BM_TERMS_160 = ["command", "motion_anchor_pos_b", "motion_anchor_ori_b", "base_lin_vel", "base_ang_vel",
+                "joint_pos", "joint_vel", "actions"]
+BM_TERMS_154 = [t for t in BM_TERMS_160 if t not in ("motion_anchor_pos_b", "base_lin_vel")]
+
+
+def _csv3(values) -> str:
+    """whole_body_tracking's list_to_csv_str: numbers with 3 decimals, strings as they are, comma-separated."""
+    return ",".join(f"{v:.3f}" if isinstance(v, int | float) else str(v) for v in values)
+
+
+def beyondmimic_policy(path: Path, frames: int = 150, state_estimation: bool = False, tracks: bool = True,
+                       obs_width: int | None = None, drop: tuple[str, ...] = ()) -> Path:
+    """A policy in whole_body_tracking's exported format (utils/exporter.py): inputs obs [1, 160 or 154]
+    and time_step [1, 1]; outputs actions, joint_pos, joint_vel [1, 29] and body_pos_w, body_quat_w (w x y z),
+    body_lin_vel_w, body_ang_vel_w [1, 14, *] at min(time_step, frames - 1); metadata as 3-decimal CSV
+    strings in Isaac Lab's joint order. The clip: the G1 standing, its arms swinging (0.4 rad at 0.5 Hz),
+    its bodies from MuJoCo's kinematics of the project's G1. `tracks`: the action is the clip's joint target,
+    (command - default) / scale, read from the observation's first term (else zero); `obs_width` declares
+    another input width than the terms'; `drop` removes metadata keys."""
+    import mujoco
+
+    from cmr_deploy.core.g1 import G1_MOTORS
+    from cmr_deploy.core.robot_file import DEFAULT_ROBOT
+    from cmr_deploy.core.robot_limits import joint_limits
+
+    names, n = ISAAC_ORDER, len(ISAAC_ORDER)
+    effort = dict(zip(G1_MOTORS, joint_limits().effort, strict=True))
+    pose = {"hip_pitch": -0.312, "knee": 0.669, "ankle_pitch": -0.363, "shoulder_pitch": 0.2, "elbow": 0.6}
+    default = np.array([next((v for k, v in pose.items() if f"_{k}_" in j), 0.0) for j in names])  # BeyondMimic's
+    kp = np.array([350.0 if "hip" in j or "knee" in j or "waist" in j else 300.0 if "ankle" in j else 40.0
+                   for j in names])
+    kd = np.where(kp > 50, 10.0, 2.0)
+    scale = np.array([round(0.25 * effort[j] / k, 3) for j, k in zip(names, kp, strict=True)])
+    t = np.arange(frames) * 0.02
+    q = np.repeat(default[None], frames, 0)
+    for j, sign in (("left_shoulder_roll_joint", 1.0), ("right_shoulder_roll_joint", -1.0)):
+        q[:, names.index(j)] += sign * 0.4 * (1 - np.cos(2 * np.pi * 0.5 * t)) / 2
+    dq = np.gradient(q, 0.02, axis=0)
+    m = mujoco.MjModel.from_xml_path(str(DEFAULT_ROBOT))
+    d = mujoco.MjData(m)
+    ids = [m.body(b).id for b in TRACKED]
+    pos, quat = np.zeros((frames, len(TRACKED), 3)), np.zeros((frames, len(TRACKED), 4))
+    for k in range(frames):
+        d.qpos[:7] = [0.0, 0.0, 0.793, 1.0, 0.0, 0.0, 0.0]
+        for i, j in enumerate(names):
+            d.qpos[m.jnt_qposadr[m.joint(j).id]] = q[k, i]
+        mujoco.mj_kinematics(m, d)
+        pos[k], quat[k] = d.xpos[ids], d.xquat[ids]
+    terms = BM_TERMS_160 if state_estimation else BM_TERMS_154
+    width = obs_width or (58 + 6 + 3 + 29 + 29 + 29 + (6 if state_estimation else 0))
+    w = np.zeros((width, n), np.float32)
+    bias = np.zeros(n, np.float32)
+    if tracks:  # the command's first 29 values are the clip's joint positions: a = (q_ref - default) / scale
+        w[np.arange(n), np.arange(n)] = 1.0 / scale
+        bias[:] = -default / scale
+    f32 = np.float32
+    inits = [numpy_helper.from_array(w, "W"), numpy_helper.from_array(bias, "b"),
+             numpy_helper.from_array(np.array(frames - 1, np.int64), "last"),
+             numpy_helper.from_array(np.array([-1], np.int64), "minus_one")]
+    tables = {"joint_pos": q, "joint_vel": dq, "body_pos_w": pos, "body_quat_w": quat,
+              "body_lin_vel_w": np.zeros_like(pos), "body_ang_vel_w": np.zeros_like(pos)}
+    inits += [numpy_helper.from_array(v.astype(f32), f"T_{k}") for k, v in tables.items()]
+    nodes = [helper.make_node("MatMul", ["obs", "W"], ["a0"]), helper.make_node("Add", ["a0", "b"], ["actions"]),
+             helper.make_node("Cast", ["time_step"], ["ts"], to=TensorProto.INT64),
+             helper.make_node("Squeeze", ["ts", "minus_one"], ["ts1"]),  # time_step.long().squeeze(-1)
+             helper.make_node("Min", ["ts1", "last"], ["idx"])]
+    nodes += [helper.make_node("Gather", [f"T_{k}", "idx"], [k], axis=0) for k in tables]
+    outs = [helper.make_tensor_value_info("actions", TensorProto.FLOAT, [1, n])]
+    outs += [helper.make_tensor_value_info(k, TensorProto.FLOAT, [1, *v.shape[1:]]) for k, v in tables.items()]
+    ins = [helper.make_tensor_value_info("obs", TensorProto.FLOAT, [1, width]),
+           helper.make_tensor_value_info("time_step", TensorProto.FLOAT, [1, 1])]
+    graph = helper.make_graph(nodes, "beyondmimic", ins, outs, inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    meta = {"run_path": "lab/tracking/run", "joint_names": _csv3(names), "joint_stiffness": _csv3(kp.tolist()),
+            "joint_damping": _csv3(kd.tolist()), "default_joint_pos": _csv3(default.tolist()),
+            "command_names": "motion", "observation_names": _csv3(terms),
+            "observation_history_lengths": _csv3([1] * len(terms)), "action_scale": _csv3(scale.tolist()),
+            "anchor_body_name": "torso_link", "body_names": _csv3(TRACKED)}
+    helper.set_model_props(model, {k: v for k, v in meta.items() if k not in drop})
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path

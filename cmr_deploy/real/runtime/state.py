@@ -33,6 +33,10 @@ def motor_indices(names: list[str], where: str) -> np.ndarray:
 def check_sources(contract: PolicyContract, height_map: str | None) -> None:
     """Every term the policy reads has a source on the robot, or a one-line refusal naming it."""
     names = {t.name for t in contract.terms} | {t.name for t in (contract.history.terms if contract.history else [])}
+    if "motion_anchor_pos_b" in names:
+        raise CmrError("contract term 'motion_anchor_pos_b': the robot does not measure its anchor's position (no "
+                       "state estimator here); export the policy without state estimation (BeyondMimic's "
+                       "Wo-State-Estimation task, 154 wide)")
     if "base_lin_vel" in names:
         raise CmrError("contract term 'base_lin_vel': the robot does not measure the base's linear velocity "
                        "(no estimator here); this policy cannot run on the robot")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import SHARED, need
-from support.dds import WireListener, arrays, deploy, domain, emulator, is_stiff, read_log, stop
+from support.dds import WireListener, arrays, deploy, domain, emulator, is_stiff, read_log, stop, unless_starved
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
@@ -73,8 +73,8 @@ def test_a_short_clip_ramps_to_its_first_frame_plays_its_frames_and_ends_as_aske
     targets reach the contract's default pose (stand); then damping and exit 0."""
     policy, clip = dance
     c = policy.contract
-    r, log, cmd, _ = play(tmp_path, "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--clip-hold", 0.5,
-                          "--clip-end", end, "--clip-end-s", 0.5, seconds=10)
+    r, log, cmd, _ = unless_starved(lambda: play(tmp_path, "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--clip-hold",
+                                                 0.5, "--clip-end", end, "--clip-end-s", 0.5, seconds=10))
     assert r.returncode == 0, r.stderr[-2000:]
     assert "state policy -> clip_end (the clip's 100 frames played)" in r.stderr
     assert "state ramp -> hold (--arm: at the clip's first frame)" in r.stderr
@@ -120,3 +120,37 @@ def test_the_whole_clip_plays_on_the_emulator_without_a_fall(tmp_path, dance):
     err = float(np.abs(q - ref).mean())
     still = float(np.abs(reference(clip, 0) - ref).mean())
     assert err < 0.5 * still, f"joints {err:.3f} rad from the clip on the wire; standing still: {still:.3f}"
+
+
+def test_a_beyondmimic_clip_drives_its_joints_by_name(tmp_path):
+    """A BeyondMimic export (154 wide, Isaac Lab's joint order in its metadata; the policy commands the
+    clip's joints: shoulders rolling out 0.4 rad at 0.5 Hz) for 2 s: exit 0, and on the wire the swing is on
+    the SDK's shoulder_roll motors, every other motor held at its default (joints bound by name)."""
+    from support.onnx_models import beyondmimic_policy
+
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    policy = beyondmimic_policy(tmp_path / "bm154.onnx")
+    c = OnnxPolicy(policy).contract
+
+    def rehearsal():
+        d = domain()
+        cmd = WireListener(d, wire.CMD_TOPIC)
+        p = emulator(d, "--terrain", "flat", duration=40)
+        try:
+            return deploy(d, "--policy", policy, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5,
+                          "--clip-hold", 0.2, "--clip-end-s", 0.2), cmd
+        finally:
+            stop(p)
+            cmd.stop()
+
+    r, cmd = unless_starved(rehearsal)
+    assert r.returncode == 0, r.stderr[-2000:]
+    q = np.array([arrays(m)["q"] for _, m in cmd.frames() if is_stiff(m)])
+    default = np.zeros(len(G1_MOTORS))
+    default[[G1_MOTORS.index(j) for j in c.joint_names]] = c.default_pos
+    swing = {G1_MOTORS.index("left_shoulder_roll_joint"): 1.0, G1_MOTORS.index("right_shoulder_roll_joint"): -1.0}
+    for m, sign in swing.items():
+        assert (sign * (q[:, m] - default[m])).max() > 0.3, G1_MOTORS[m]
+    others = [m for m in range(len(G1_MOTORS)) if m not in swing]
+    assert np.abs(q[-200:, others] - default[others]).max() < 1e-3

@@ -1,0 +1,75 @@
+"""BeyondMimic's exported format (issue #60, item 1): policies built here as whole_body_tracking's exporter
+writes them (tests/support/onnx_models.beyondmimic_policy: 3-decimal CSV metadata in Isaac Lab's joint
+order, the clip in the model with a row per tracked body), read from their own metadata, played in the
+simulator with MPJPE, and their bad inputs refused in one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from support.helpers import assert_refused, invoke
+from support.onnx_models import ISAAC_ORDER, TRACKED, beyondmimic_policy
+
+from cmr_deploy.core.errors import CmrError
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bm")
+    return {"154": beyondmimic_policy(d / "bm154.onnx"), "zero": beyondmimic_policy(d / "zero.onnx", tracks=False),
+            "160": beyondmimic_policy(d / "bm160.onnx", state_estimation=True)}
+
+
+def test_both_widths_read_from_their_own_metadata(files):
+    """The terms in their declared order (the 160's two state-estimation terms at 58 and 67), the joints in
+    the metadata's Isaac Lab order, its 3-decimal gains and scales, the anchor's row among the bodies."""
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    p154, p160 = OnnxPolicy(files["154"]), OnnxPolicy(files["160"])
+    assert (p154.framework, p154.contract.obs_dim, p160.contract.obs_dim) == ("BeyondMimic", 154, 160)
+    assert [t.name for t in p154.contract.terms] == ["motion_command", "motion_ref_ori_b", "base_ang_vel", "dof_pos",
+                                                     "dof_vel", "last_action"]
+    sl = p160.contract.term_slices()
+    assert (sl["motion_anchor_pos_b"], sl["base_lin_vel"], sl["last_action"]) == ((58, 61), (67, 70), (131, 160))
+    c = p154.contract
+    assert c.joint_names == ISAAC_ORDER and c.action_joints == ISAAC_ORDER
+    knee = c.joint_names.index("left_knee_joint")
+    assert (c.kp[knee], c.default_pos[knee], c.control_dt) == (350.0, 0.669, 0.02)
+    mo = c.motion
+    assert (mo.anchor_body, mo.anchor_index, mo.quat_order, mo.body_names) == ("torso_link", 7, "wxyz", TRACKED)
+    assert "50 Hz" in mo.timing_rule
+
+
+def test_the_clip_plays_with_mpjpe_and_a_policy_that_tracks_beats_one_that_does_not(files):
+    """Both widths play 1 s of the clip after the hold (the 160 with the simulator's own anchor position);
+    the tracking policy's MPJPE (global and from the anchor) and joint error are below the zero-action
+    policy's on the same seeds, and 3 decimals of the policy's own gains stand it up."""
+    from cmr_deploy.evaluate.motion import ClipRun, play
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    run = ClipRun(episodes=3, seed=40, seconds=1.0)
+    got = {k: play(OnnxPolicy(files[k]), run) for k in ("154", "160", "zero")}
+    for r in got.values():
+        assert r["summary"]["completed"] == 3 and r["frames"] == 50
+    s, z = got["154"]["summary"], got["zero"]["summary"]
+    for key in ("mpjpe_m", "mpjpe_root_relative_m", "joint_pos_error_rad"):
+        assert 0 < s[key]["mean"] < z[key]["mean"], (key, s[key], z[key])
+    e = got["160"]["episodes"][0]
+    assert set(e["mpjpe_m"]) == {"global", "root_relative"} and np.isfinite(e["mpjpe_m"]["global"])
+
+
+def test_bad_files_are_refused_in_one_line(tmp_path, files):
+    """A model 154 wide whose metadata lists the 160's terms (unitree_rl_mjlab #23: silent garbage
+    elsewhere); an export without anchor_body_name (motion_tracking_controller #25); cmr-deploy on the 160
+    (the robot has no anchor position), while the 154 has a source for every term."""
+    from cmr_deploy.cli.sim2sim import main
+    from cmr_deploy.policy.onnx import OnnxPolicy
+    from cmr_deploy.real.runtime.state import check_sources
+
+    wrong = beyondmimic_policy(tmp_path / "wrong.onnx", state_estimation=True, obs_width=154)
+    assert_refused(invoke(main, ["--policy", wrong, "--duration", 1]), "160", "154")
+    old = beyondmimic_policy(tmp_path / "old.onnx", drop=("anchor_body_name",))
+    assert_refused(invoke(main, ["--policy", old, "--duration", 1]), "anchor_body_name")
+    check_sources(OnnxPolicy(files["154"]).contract, None)
+    with pytest.raises(CmrError, match="motion_anchor_pos_b.*154 wide"):
+        check_sources(OnnxPolicy(files["160"]).contract, None)
