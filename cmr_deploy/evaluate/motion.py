@@ -1,8 +1,9 @@
 """A motion-tracking policy playing its clip in the simulator (`policy.motion.Clip`), as holosoma_inference's
-sim-to-sim flow runs it: the robot stands at the default pose, the policy starts with the clip's clock
-pinned at frame 0 for `hold_s` (it brings the robot to the clip's first pose), then the clock advances one
-frame per control period. Each step observes the reference the previous call returned (the one-tick lag
-of holosoma's wbt policy); the reference anchor is re-headed to the robot's heading at the start (yaw
+sim-to-sim flow runs it, on a terrain, under a noise case and the reality-gap axes (pushes, IMU biases,
+gains, latency: `sim.perturb`) where given: the robot stands at the default pose, the policy starts with
+the clip's clock pinned at frame 0 for `hold_s` (it brings the robot to the clip's first pose), then the
+clock advances one frame per control period. Each step observes the reference the previous call returned
+(the one-tick lag of holosoma's wbt policy); the reference anchor is re-headed to the robot's heading at the start (yaw
 only). An episode ends at the clip's end (or after `seconds` of it), or at a fall (`G1Env.fallen`).
 
 Metrics per episode: completed; success (completed, the anchor's height within SUCCESS_HEIGHT_M of the
@@ -16,15 +17,18 @@ re-headed). A model that outputs only its anchor gives no other body: MPJPE None
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate.episodes import episode_rngs
 from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
+from cmr_deploy.sim.noise import NoiseConfig
+from cmr_deploy.sim.perturb import Perturbation
 from cmr_deploy.sim.terrain import make_terrain
 
 SUCCESS_HEIGHT_M = 0.25  # the anchor's height error a successful episode stays within (issue #60)
@@ -33,7 +37,8 @@ SUCCESS_HEIGHT_M = 0.25  # the anchor's height error a successful episode stays 
 @dataclass
 class ClipRun:
     """What a clip's evaluation plays: episodes, seed, the seconds of the clip (None: all of it), the hold
-    at frame 0 (s), the start's jitter (heading rad, joints rad, uniform +-)."""
+    at frame 0 (s), the start's jitter (heading rad, joints rad, uniform +-), the terrain and its
+    difficulty, the observation noise (None: exact) and the reality-gap axes."""
 
     episodes: int = 8
     seed: int = 0
@@ -41,14 +46,19 @@ class ClipRun:
     hold_s: float = 2.0
     yaw_jitter: float = 0.1
     joint_jitter: float = 0.05
+    terrain: str = "flat"
+    difficulty: float = 0.5
+    noise: NoiseConfig | None = None
+    perturb: Perturbation = field(default_factory=Perturbation)
 
 
 def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
-    """Every episode's metrics and their summary, for one motion policy on flat ground."""
+    """Every episode's metrics and their summary, for one motion policy."""
     c = policy.contract
     clip = Clip(policy.session, c, str(policy.path))
     frames = clip.frames if run.seconds is None else min(clip.frames, max(1, int(round(run.seconds / c.control_dt))))
-    env = G1Env(c, make_terrain("flat", 0.0, seed=run.seed), EnvConfig(robot=robot) if robot else EnvConfig())
+    env_cfg = EnvConfig(robot=robot, perturb=run.perturb) if robot else EnvConfig(perturb=run.perturb)
+    env = G1Env(c, make_terrain(run.terrain, run.difficulty, seed=run.seed), env_cfg, run.noise)
     anchor = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, c.motion.anchor_body)
     if anchor < 0:
         raise CmrError(f"{policy.path}: motion anchor body '{c.motion.anchor_body}' is not in the robot file")
@@ -60,7 +70,8 @@ def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
     rows = [_episode(env, clip, ids, frames, run, run.seed + i, i) for i in range(run.episodes)]
     return {"frames": frames, "clip_frames": clip.frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
             "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
-            "timing_rule": c.motion.timing_rule or None}
+            "timing_rule": c.motion.timing_rule or None, "terrain": {"name": run.terrain, "difficulty": run.difficulty},
+            "noise": asdict(run.noise) if run.noise else None, "perturb": asdict(run.perturb)}
 
 
 def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed: int, index: int) -> dict:
@@ -72,6 +83,9 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
     rng = np.random.default_rng(seed)
     env.reset(0, heading=float(rng.uniform(-run.yaw_jitter, run.yaw_jitter)),
               joint_offsets=rng.uniform(-run.joint_jitter, run.joint_jitter, env.n_joints))
+    streams = episode_rngs(seed, index)  # the noise's and the perturbation's, as a walker's episode has them
+    env.perturb_episode(0, streams["perturb"])
+    noise = [streams["noise"]] if run.noise is not None else None
     act = np.zeros((1, env.n_actions), np.float32)
     hold = int(round(run.hold_s / c.control_dt))
     play = Playback(clip, frames, hold)
@@ -85,7 +99,7 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
         q = env.qpos[0, env._qpos]
         seen = anchor_rotation(c.motion.anchor_body, env.base.rot[0], None if waist is None else q[waist])
         values = {**env.sense(np.zeros((1, 3))), **play.terms(seen, d.xpos[anchor] if knows_pos else None)}
-        obs = env.obs_builder.build(env.perceive(values, None))
+        obs = env.obs_builder.build(env.perceive(values, noise))
         if play.k > hold:  # the robot against the frame it was shown
             _track(env, d.xmat[anchor].reshape(3, 3), rot_z(play.yaw_offset), play.ref, d.xpos[anchor], p_rob0,
                    p_ref0, err)

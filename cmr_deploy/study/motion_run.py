@@ -1,7 +1,8 @@
 """cmr-sim2sim on a motion-tracking policy (`evaluate.motion`): the clip played `--episodes` times from
-`--seed` on flat ground without noise, its metrics printed and, with --metrics-out, written as strict JSON.
-What this first version does not do with a clip (another terrain, noise, the reality-gap axes, a campaign,
-recordings, the window, the probe) is refused in one line, naming the option, before anything runs."""
+`--seed` on one terrain, under one noise case (or none) and the reality-gap axes given (`--perturb`: pushes,
+IMU biases, gains, latency), its metrics printed and, with --metrics-out, written as strict JSON. What a
+clip's run does not do yet (several terrains or noise cases, a sweep, a campaign, recordings, the window,
+the probe) is refused in one line, naming the option, before anything runs."""
 
 from __future__ import annotations
 
@@ -10,21 +11,23 @@ from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.evaluate.motion import ClipRun, play
 from cmr_deploy.evaluate.provenance import versions
 from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.perturb import Perturbation
+from cmr_deploy.study.sim2sim_run import noises_for
 
 
 def _refuse(o) -> None:
     """The first option given that a clip's run does not take, in one line."""
-    given = [("a second --policy", len(o.policy_paths) > 1), ("--terrain", tuple(o.terrains) != ("flat",)),
-             ("--difficulty", tuple(o.difficulties) != (0.5,)), ("--noise-case", bool(o.noise_cases)),
-             ("--noise-alpha", o.noise_alpha is not None), ("--perturb", bool(o.perturb)), ("--sweep", bool(o.sweeps)),
+    given = [("a second --policy", len(o.policy_paths) > 1), ("a second --terrain", len(o.terrains) > 1),
+             ("a second --difficulty", len(o.difficulties) > 1), ("a second --noise-case", len(o.noise_cases) > 1),
+             ("--sweep", bool(o.sweeps)),
              ("--seeds", o.seeds > 1), ("--workers", o.workers > 1), ("--executor ray", o.executor == "ray"),
              ("--rrd", o.rrd is not None), ("--spawn", o.spawn), ("--connect", o.connect_addr is not None),
              ("--web", o.web_port is not None), ("--viewer", o.viewer), ("--replay", o.replay is not None),
              ("--probe", o.do_probe), ("--commands", o.mode != "random")]
     bad = next((name for name, on in given if on), None)
     if bad:
-        raise CmrError(f"{bad}: not with a motion-tracking policy yet (its clip plays on flat ground without noise; "
-                       "docs/motion.md)")
+        raise CmrError(f"{bad}: not with a motion-tracking policy yet (its clip plays on one terrain under one noise "
+                       "case; docs/motion.md)")
 
 
 def _num(v, fmt: str) -> str:
@@ -45,9 +48,16 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     """Play the one motion policy's clip; print and write what it gives."""
     _refuse(o)
     pol = policies[0]
-    res = play(pol, ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds), robot=o.robot)
+    noise = noises_for(o)[0]
+    run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=o.terrains[0],
+                  difficulty=o.difficulties[0], noise=noise if noise.case or noise.alpha_proprio else None,
+                  perturb=Perturbation.parse(o.perturb))
+    res = play(pol, run, robot=o.robot)
     s = res["summary"]
     c = pol.contract
+    where = f"{run.terrain} (difficulty {run.difficulty:g}), noise {noise.case or noise.alpha_proprio or 'none'}"
+    where += "".join(f", {k}={v:g}" for k, v in run.perturb.changed().items())
+    echo(f"{where}")
     echo(f"{pol.path.name} ({pol.framework}): a motion clip of {res['clip_frames']} frames "
          f"({res['clip_frames'] * c.control_dt:.1f} s), {res['frames']} played after a {res['hold_s']:g} s hold at "
          f"its first frame; action scale: {res['action_scale_rule'] or 'the contract'}; rate: "

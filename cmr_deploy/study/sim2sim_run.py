@@ -91,7 +91,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         note = lambda m: echo(m, err=True)  # noqa: E731
         o = dataclasses.replace(o, episodes=smoke.cap(o.episodes, smoke.SMOKE_EPISODES, "--episodes", note),
                                 duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))
-    noises = _noises(o)
+    noises = noises_for(o)
     checks.integer("--seeds", o.seeds, 1, 10_000)
     checks.integer("--workers", o.workers, 1, 1024)
     if o.ray_address is not None and o.executor != "ray":
@@ -158,7 +158,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     return result
 
 
-def _noises(o: Sim2simOptions) -> list[NoiseConfig]:
+def noises_for(o: Sim2simOptions) -> list[NoiseConfig]:
     """The noise cases of --noise-case, or --noise-alpha's one, or none."""
     if o.noise_cases and o.noise_alpha is not None:
         raise CmrError("give either --noise-case or --noise-alpha, not both")

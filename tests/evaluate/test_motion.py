@@ -124,8 +124,30 @@ def test_cmr_sim2sim_plays_the_clip_and_refuses_what_it_does_not_take(dance, tmp
     r = invoke(main, ["--policy", DANCE, "--episodes", 1, "--duration", 1, "--metrics-out", out])
     assert r.exit_code == 0, r.output
     assert "success 1 of 1" in r.output and out.is_file()
-    assert_refused(invoke(main, ["--policy", DANCE, "--terrain", "stairs_up"]), "--terrain", "motion-tracking")
-    assert_refused(invoke(main, ["--policy", DANCE, "--noise-case", "III"]), "--noise-case")
+    two = ["--terrain", "flat", "--terrain", "uneven"]
+    assert_refused(invoke(main, ["--policy", DANCE, *two]), "a second --terrain", "motion-tracking")
+    assert_refused(invoke(main, ["--policy", DANCE, "--noise-case", "II", "--noise-case", "III"]), "--noise-case")
+    assert_refused(invoke(main, ["--policy", DANCE, "--probe"]), "--probe")
+
+
+def test_a_clip_plays_under_noise_pushes_and_on_rough_ground(dance):
+    """The noise case reaches what the policy observes (its observation differs from the exact run's on
+    the same seed), pushes move the robot, the terrain is the one asked; the run records all three."""
+    from cmr_deploy.evaluate.motion import ClipRun, play
+    from cmr_deploy.sim.noise import NoiseConfig
+    from cmr_deploy.sim.perturb import Perturbation
+
+    base = dict(episodes=1, seed=21, seconds=2.0)
+    exact = play(dance, ClipRun(**base))
+    noisy = play(dance, ClipRun(**base, noise=NoiseConfig.from_case("V")))
+    pushed = play(dance, ClipRun(**base, perturb=Perturbation(push_mps=1.0, push_interval_s=1.0)))
+    rough = play(dance, ClipRun(**base, terrain="uneven", difficulty=1.0))
+    key = lambda r: r["episodes"][0]["joint_pos_error_rad"]  # noqa: E731
+    assert key(noisy) != key(exact) and key(pushed) != key(exact) and key(rough) != key(exact)
+    drift = lambda r: r["episodes"][0]["anchor_xy_error_m"]["mean"]  # noqa: E731
+    assert drift(pushed) > drift(exact)
+    assert noisy["noise"]["case"] == "V" and pushed["perturb"]["push_mps"] == 1.0
+    assert rough["terrain"] == {"name": "uneven", "difficulty": 1.0}
 
 
 def test_the_robot_observes_the_clip_as_the_simulator_does(dance):
