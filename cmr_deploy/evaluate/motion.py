@@ -52,8 +52,8 @@ class ClipRun:
     perturb: Perturbation = field(default_factory=Perturbation)
 
 
-def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
-    """Every episode's metrics and their summary, for one motion policy."""
+def setup(policy: OnnxPolicy, run: ClipRun, robot=None) -> tuple:
+    """What a clip's episodes share: (env, clip, MuJoCo ids of the anchor and the tracked bodies, frames)."""
     c = policy.contract
     clip = Clip(policy.session, c, str(policy.path))
     frames = clip.frames if run.seconds is None else min(clip.frames, max(1, int(round(run.seconds / c.control_dt))))
@@ -66,9 +66,21 @@ def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
     if -1 in bodies:
         missing = c.motion.body_names[bodies.index(-1)]
         raise CmrError(f"{policy.path}: motion body '{missing}' (of body_names) is not in the robot file")
-    ids = (anchor, np.array(bodies, int) if bodies else None)
-    rows = [_episode(env, clip, ids, frames, run, run.seed + i, i) for i in range(run.episodes)]
-    return {"frames": frames, "clip_frames": clip.frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
+    return env, clip, (anchor, np.array(bodies, int) if bodies else None), frames
+
+
+def episode(shared: tuple, run: ClipRun, index: int) -> dict:
+    """Episode `index` of a run (its seed run.seed + index): the same in cmr-sim2sim and in a campaign job."""
+    env, clip, ids, frames = shared
+    return _episode(env, clip, ids, frames, run, run.seed + index, index)
+
+
+def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
+    """Every episode's metrics and their summary, for one motion policy."""
+    c = policy.contract
+    shared = setup(policy, run, robot)
+    rows = [episode(shared, run, i) for i in range(run.episodes)]
+    return {"frames": shared[3], "clip_frames": shared[1].frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
             "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
             "timing_rule": c.motion.timing_rule or None, "terrain": {"name": run.terrain, "difficulty": run.difficulty},
             "noise": asdict(run.noise) if run.noise else None, "perturb": asdict(run.perturb)}
@@ -97,7 +109,7 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
     while not play.done:
         mujoco.mj_kinematics(env.model, d)  # the bodies at this instant's qpos (mj_step leaves them a substep old)
         q = env.qpos[0, env._qpos]
-        seen = anchor_rotation(c.motion.anchor_body, env.base.rot[0], None if waist is None else q[waist])
+        seen = anchor_rotation(c.motion.anchor_body, env.imu_rot()[0], None if waist is None else q[waist])
         values = {**env.sense(np.zeros((1, 3))), **play.terms(seen, d.xpos[anchor] if knows_pos else None)}
         obs = env.obs_builder.build(env.perceive(values, noise))
         if play.k > hold:  # the robot against the frame it was shown

@@ -291,6 +291,11 @@ class G1Env:
             hist.popleft()
         return {**values, **hist[0]}
 
+    def imu_rot(self) -> np.ndarray:
+        """(n, 3, 3) the pelvis's rotation (body -> world) as its IMU reads it: R R_err with the episode's
+        attitude error (`perturb_episode`), the one projected_gravity is seen through."""
+        return self.base.rot @ self._att_bias if self._biased else self.base.rot
+
     def perceive(self, values: dict[str, np.ndarray], rngs: list[np.random.Generator] | None) -> dict[str, np.ndarray]:
         """A noisy copy of `values` (instance i's noise drawn from rngs[i]; none without rngs), with
         the height map. The clean and noisy terrain scans of the last call are kept in `scan_clean` /

@@ -226,3 +226,28 @@ def test_the_page_and_the_baseline_findings_use_those_words():
     assert page._margin(c) == "fails at every level tried, from 0"
     assert compare._fmt_margin(c) == "fails at every level tried, from 0"
     assert page._margin({"name": "tracking flat, noise I"}) == "-"  # one level: no margin
+
+
+def test_a_motion_policy_gets_the_clip_battery_end_to_end(tmp_path):
+    """A clip's verdict at a smoke run's size (a BeyondMimic export built here): the clip under the noise
+    cases and along the axes asked, no walker's traverse or start check, what was played and what its
+    tracking error is in the JSON; a walker as its --baseline is one line, nothing written."""
+    from support.onnx_models import beyondmimic_policy
+
+    from cmr_deploy.study.verdict.battery import clip_battery
+
+    policy = beyondmimic_policy(tmp_path / "bm.onnx")
+    out = tmp_path / "v"
+    r = run_verdict("--policy", policy, "-o", out, "--quick", "--axes", "push_mps", env=SMOKE)
+    assert r.returncode == 0, r.stderr
+    v = json.loads((out / "verdict.json").read_text())
+    names = [c["name"] for c in v["checks"]]
+    assert names == ["clip, noise I", "clip, noise III", "clip, noise V", "push_mps (high)"]
+    assert v["motion"]["clip_frames"] == 150 and v["motion"]["played_s"] == 2.0  # a smoke run's 2 s
+    assert "joint error" in v["motion"]["tracking_error"]
+    assert all(lv["episodes"] for c in v["checks"] for lv in c["levels"])
+    page = (out / "verdict.html").read_text()
+    assert "A motion clip: its first 2 s of 3 s" in page and " rad (reference" in page
+    assert {c.kind for c in clip_battery()} == {"tracking", "axis"}
+    r = run_verdict("--policy", policy, "-o", tmp_path / "w", "--quick", "--baseline", SHIPPED, env=SMOKE)
+    assert r.returncode == 2 and "a walker" in r.stderr and not (tmp_path / "w").exists()

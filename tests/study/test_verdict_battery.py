@@ -133,3 +133,22 @@ def test_the_full_battery_runs_end_to_end_at_a_smoke_runs_size(tmp_path):
     sides = sum(1 for low, high in AXES.values() for levels in (low, high) if levels)
     assert len(names) == 3 * len(NOISES) + len(FORWARD_TERRAINS) + sides + len(START_MODES)
     assert all(c["episodes"] > 0 for c in v["checks"]) and not v["budget_spent"] and v["provenance"]["smoke"]
+
+
+def test_the_dance_gets_a_decided_clip_verdict_with_margins(tmp_path):
+    """holosoma's PPO dance (../shared/motion), the quick clip battery within 4 minutes: every check decided;
+    the clip without noise's neighbour, noise I, passes; the action latency's edge is found inside its grid
+    (a dance that tolerated any latency, or none, would say the battery measures nothing)."""
+    from support import SHARED, need
+
+    dance = SHARED / "motion" / "ppo_g1_29dof_dancing.onnx"
+    need(dance.is_file(), "../shared/motion/ppo_g1_29dof_dancing.onnx is absent")
+    out = tmp_path / "v"
+    r = run_verdict("--policy", dance, "-o", out, "--quick", "--budget-min", 4)
+    assert r.returncode == 0, r.stderr
+    v = json.loads((out / "verdict.json").read_text())
+    checks = {c["name"]: c for c in v["checks"]}
+    assert v["summary"]["not decided"] == 0 and checks["clip, noise I"]["verdict"] == "pass"
+    m = checks["action_latency_ms (high)"]["margin"]
+    assert m["passes_to"] is not None and m["fails_from"] is not None, m
+    assert v["motion"]["played_s"] == 10.0

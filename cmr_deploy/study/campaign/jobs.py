@@ -13,6 +13,7 @@ from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 NEUTRAL = Perturbation()
+CLIP = "clip"  # a job's mode for a motion policy: its clip played (evaluate.motion)
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class Job:
     duration: float
     resample: float
     commands: CommandRanges = field(default_factory=CommandRanges)
-    mode: str = "random"
+    mode: str = "random"  # a walker's commands, or "clip": a motion policy's clip, its first `duration` s
     forward_speed: float = 0.5
     stand_share: float = 0.0  # random mode: the share of zero-command draws
     rrd_part: str | None = None  # record this episode into this .rrd part (see record_campaign)
@@ -53,7 +54,7 @@ class Job:
     @property
     def batch_key(self) -> tuple | None:
         """Jobs with the same key can share one batched environment (None: this one runs alone)."""
-        if self.rrd_part:
+        if self.rrd_part or self.mode == CLIP:
             return None
         return (self.policy, self.contract, self.robot, self.run_config())
 
@@ -102,6 +103,7 @@ class Lru:
 _POLICIES = Lru(4)  # (policy, contract) -> OnnxPolicy
 _ENVS = Lru(8)  # (policy, contract, robot, terrain, difficulty, seed, noise, perturb, batch size) -> G1Env
 _FILES = Lru(64)  # ("file", path) -> sha256 of its bytes on this node (Ray)
+_CLIPS = Lru(4)  # a motion policy's (env, clip, ids, frames) per setting (evaluate.motion.setup)
 
 
 def _policy(job: Job):
@@ -138,10 +140,41 @@ def _row(job: Job, r) -> dict:
     }
 
 
+def clip_run(job: Job):
+    """The clip run a job's setting describes (evaluate.motion.ClipRun): its first job.duration s."""
+    from cmr_deploy.evaluate.motion import ClipRun
+
+    noise = job.noise if job.noise.case or job.noise.alpha_proprio else None
+    return ClipRun(episodes=1, seed=job.seed, seconds=job.duration, terrain=job.terrain, difficulty=job.difficulty,
+                   noise=noise, perturb=job.perturb)
+
+
+def _clip_row(job: Job) -> dict:
+    """A clip's episode as a campaign row: fall_rate 1 for a fall, the clip's joint error (rad) as its
+    tracking error (`tracking_error_lin`, the field the verdict's rule reads), seconds played, power."""
+    from cmr_deploy.evaluate import motion
+
+    policy, run = _policy(job), clip_run(job)
+    key = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, job.perturb,
+           job.duration)
+    shared = _CLIPS.get(key, lambda: motion.setup(policy, run, Path(job.robot) if job.robot else None))
+    m = motion.episode(shared, run, job.episode)
+    frames, dt = shared[3], policy.contract.control_dt
+    played = frames if m["fell_at_frame"] is None else m["fell_at_frame"]
+    err = m["joint_pos_error_rad"]
+    return {"policy": Path(job.policy).stem, "terrain": job.terrain, "difficulty": job.difficulty,
+            "noise": job.noise.label, "commands": CLIP, "seed": job.seed, "episode": job.episode,
+            "fall_rate": 0.0 if m["completed"] else 1.0, "tracking_error_lin": float("nan") if err is None else err,
+            "episode_length": run.hold_s + played * dt, "success": float(m["success"]), "distance": 0.0,
+            "joint_power": m["joint_power_w"] or 0.0, "clip": m, "failure": None if m["completed"] else "fall"}
+
+
 def run_job(job: Job) -> dict:
     """One episode; environments and sessions are cached per process."""
     from cmr_deploy.evaluate.episodes import run_episode
 
+    if job.mode == CLIP:
+        return _clip_row(job)
     policy = _policy(job)
     rec, tag = None, None
     if job.rrd_part:

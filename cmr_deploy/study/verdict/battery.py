@@ -14,6 +14,11 @@ Checks (each a grid of levels ordered away from the nominal, and the level it is
   the base's net planar displacement over the episode / its length; joint power reported), stopping
   from the range's fastest forward command, turning in place both ways, and command steps (zero and a
   draw in turn); each fails an episode that falls.
+
+A motion-tracking policy's battery (`clip_battery`) plays its clip (its first `Plan.duration` s, after the
+hold at frame 0) instead of commands: tracking under noise cases I-V on flat ground against the clip
+without noise (its tracking error the clip's joint error, rad), the same reality-gap axes and levels,
+and the second model; no traverses or start checks, which are a walker's.
 """
 
 from __future__ import annotations
@@ -142,6 +147,23 @@ def battery(quick: bool = False, second_robot: bool = False, axes: tuple[str, ..
     if second_robot:
         s = replace(base, second_robot=True)
         checks.append(Check("second robot model", "model", "robot model", ("second",), "second", (s,), base))
+    return checks
+
+
+def clip_battery(quick: bool = False, second_robot: bool = False, axes: tuple[str, ...] | None = None) -> list[Check]:
+    """A motion policy's checks: the clip under the noise cases, along the axes, on the second model."""
+    from cmr_deploy.study.campaign.jobs import CLIP
+
+    ref = Setting(noise="none", mode=CLIP)
+    checks = [Check(f"clip, noise {n}", "tracking", "noise", (n,), n, (replace(ref, noise=n),), ref)
+              for n in (QUICK_NOISES if quick else NOISES)]
+    walker = battery(quick, second_robot, axes)
+    base = Setting(mode=CLIP)
+    for c in walker:
+        if c.kind == "axis":
+            checks.append(replace(c, settings=tuple(replace(s, mode=CLIP) for s in c.settings), reference=base))
+        elif c.kind == "model":
+            checks.append(replace(c, settings=(replace(base, second_robot=True),), reference=base))
     return checks
 
 

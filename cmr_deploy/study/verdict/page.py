@@ -89,13 +89,13 @@ def _margin(c: dict) -> str:
     return margin_words(c) if c.get("margin") else "-"
 
 
-def _at_required(c: dict) -> str:
-    """Falls and tracking at the required level, beside the reference's."""
+def _at_required(c: dict, unit: str = "m/s") -> str:
+    """Falls and tracking at the required level, beside the reference's (a clip's tracking: rad of joint error)."""
     x = next((x for x in c["levels"] if x["level"] == c["required"]), None)
     if x is None:
         return "not run"
     what = {"forward": "failed traverses", "start": "failed episodes"}.get(c["kind"], "falls")
-    out = f"{what} {x['failures']}/{x['episodes']}, tracking {x['tracking_error_lin']:.3f} m/s"
+    out = f"{what} {x['failures']}/{x['episodes']}, tracking {x['tracking_error_lin']:.3f} {unit}"
     if c["kind"] == "start":  # the first seconds of a run: the base's drift and the joints' power too
         out += f", drift {x['drift']:.3f} m/s, joint power {x['joint_power']:.1f} W"
     r = c.get("reference_stats")
@@ -103,14 +103,17 @@ def _at_required(c: dict) -> str:
 
 
 def write_html(v: dict, out: Path) -> Path:
-    s = v["summary"]
+    s, clip = v["summary"], v.get("motion")
+    unit = "rad" if clip else "m/s"
+    played = (f"<p>A motion clip: its first {clip['played_s']:g} s of {clip['clip_s']:g} s played after its hold at "
+              f"frame 0; tracking is {html.escape(clip['tracking_error'])}.</p>") if clip else ""
     head = (f"<h1>Verdict: {html.escape(v['policy']['name'])}</h1><p style='font-size:1.3em'><b>{s[PASS]} pass, "
             f"{s[FAIL]} fail, {s[OPEN]} not decided</b> of {s['checks']} checks, on {v['episodes']} episodes "
             f"({v['wall_s']:.0f} s; budget {v['plan']['budget_s']:.0f} s"
-            f"{', spent before every check was decided' if v['budget_spent'] else ''}).</p>")
+            f"{', spent before every check was decided' if v['budget_spent'] else ''}).</p>{played}")
     rows = "".join(
         "<tr>" + _td(c["name"]) + _verdict_cell(c["verdict"]) + _td(f"{c['required']}") + _td(c["setting"])
-        + _td(_at_required(c)) + _td(c["episodes"]) + _td(_margin(c)) + _td(c.get("why_open", "")) + "</tr>"
+        + _td(_at_required(c, unit)) + _td(c["episodes"]) + _td(_margin(c)) + _td(c.get("why_open", "")) + "</tr>"
         for c in v["checks"]
     )
     table = ("<table border=1 cellpadding=3 style='border-collapse:collapse'><tr><th>check</th><th>verdict</th>"

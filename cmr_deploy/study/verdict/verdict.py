@@ -13,7 +13,7 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import AtomicOutput, sha256_file, strict_json
 from cmr_deploy.core.portable import portable_path
 from cmr_deploy.study.verdict import compare, page
-from cmr_deploy.study.verdict.battery import AXES, Plan, battery
+from cmr_deploy.study.verdict.battery import AXES, Plan, battery, clip_battery
 from cmr_deploy.study.verdict.rule import FAIL, OPEN, PASS
 from cmr_deploy.study.verdict.run import Runner, run_battery
 
@@ -118,7 +118,10 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
         raise CmrError("--baseline-contract needs --baseline POLICY")
     for line in unpinned():
         echo(f"warning: {line}: the verdict's episodes differ from a pinned install's", err=True)
-    chosen = battery(o.quick, o.second_robot is not None, o.axes)
+    clip = policy.contract.motion is not None
+    chosen = (clip_battery if clip else battery)(o.quick, o.second_robot is not None, o.axes)
+    if clip and o.baseline is not None and base_policy is not None and base_policy.contract.motion is None:
+        raise CmrError(f"--baseline {o.baseline}: a walker; the policy plays a motion clip: give another clip's policy")
     commands = ranges_for({}, [policy.contract])
     runner = Runner(o.policy, o.contract, o.second_robot, commands, plan, max_duration)
     echo(f"{o.policy.name}: {len(chosen)} checks, budget {plan.budget_s:.0f} s", err=True)
@@ -128,6 +131,8 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
             "second_robot": robot_provenance(o.second_robot) if o.second_robot else None,
             "seed": plan.seed, "workers": plan.workers}
     v = _verdict(o.policy, o.contract, policy.contract, plan, result, prov)
+    if clip:
+        v["motion"] = clip_summary(policy, plan, max_duration)
     if identified is not None:
         v["identified"] = placements(identified, v["checks"])
     code = 0
@@ -147,6 +152,17 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
         code = EXIT_WORSE if decided else 0
     _write(o, v, runner, chosen, base_verdict if base_policy is not None else None)
     return v, code
+
+
+def clip_summary(policy, plan: Plan, max_duration: float | None) -> dict:
+    """What a motion policy's episodes played, and what their tracking error is."""
+    from cmr_deploy.policy.motion import Clip
+
+    frames, dt = Clip(policy.session, policy.contract, str(policy.path)).frames, policy.contract.control_dt
+    seconds = min(plan.duration, max_duration or plan.duration, frames * dt)
+    return {"clip_frames": frames, "clip_s": round(frames * dt, 3), "played_s": seconds,
+            "tracking_error": "the clip's joint error: mean |q - q_ref| over its joints and steps, rad (in the "
+                              "levels' tracking_error_lin field)"}
 
 
 def _verdict(path: Path, contract_path, contract, plan: Plan, result: dict, prov: dict) -> dict:
@@ -203,7 +219,7 @@ def _write(o: VerdictOptions, v: dict, runner: Runner, chosen: list, baseline: d
         by_name = {c.name: c for c in chosen}
         jobs, recs = [], []
         for c in v["checks"]:
-            w = _worst(c) if o.record and c["verdict"] == FAIL else None
+            w = _worst(c) if o.record and c["verdict"] == FAIL and "motion" not in v else None
             if w is None:
                 continue
             level, row = w
