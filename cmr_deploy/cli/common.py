@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from pathlib import Path
 
 import click
 
@@ -33,6 +34,14 @@ def robot_value(ctx, param, value):
     from cmr_deploy.core.robot_file import robot_file
 
     return robot_file(value) if value is not None else None
+
+
+def motion_file_options(fn):
+    """--motion and --motion-fps: a mimic policy's clip from a motion CSV (policy.motion_file), for every
+    command that plays a clip."""
+    fn = click.option("--motion-fps", type=float, help="The motion CSV's frames per second (it states none).")(fn)
+    return click.option("--motion", type=click.Path(path_type=Path), help="A mimic policy's clip: a motion CSV "
+                        "(root x y z, quaternion x y z w, the 29 joints in SDK order; one row per frame).")(fn)
 
 
 def command(**kw):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, config_options, one_line_errors
+from cmr_deploy.cli.common import command, config_options, motion_file_options, one_line_errors
 from cmr_deploy.real.runtime.config import LOG, DeployConfig
 
 
@@ -45,9 +45,10 @@ from cmr_deploy.real.runtime.config import LOG, DeployConfig
     show_default=True,
     help="MCAP log of every LowState and LowCmd, each policy step and each state change.",
 )
+@motion_file_options
 @config_options(DeployConfig)
 @one_line_errors
-def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log, **given):
+def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log, motion, motion_fps, **given):
     """Drive a G1 with an ONNX policy: waiting -> damping -> ramp -> hold -> policy (a motion clip: -> clip_end)
     -> damping, every frame checked."""
     from cmr_deploy.core import checks, smoke
@@ -58,9 +59,9 @@ def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log,
         from cmr_deploy.core.errors import CmrError
 
         raise CmrError("give --policy FILE.onnx (a policy run) or --excite GROUPS (the excitation run), not both")
-    groups = _groups(excite, contract, commands, height_map) if excite is not None else None
+    groups = _groups(excite, contract, commands, height_map, motion) if excite is not None else None
     cfg = DeployConfig(policy=policy, excite=groups, contract=contract, commands=commands, height_map=height_map,
-                       mode_machine=mode_machine, cpu=cpu, log=log,
+                       mode_machine=mode_machine, cpu=cpu, log=log, motion=motion, motion_fps=motion_fps,
                        **{k: v for k, v in given.items() if v is not None})
     check_ranges(cfg)
     cfg.duration = smoke.cap(cfg.duration, smoke.SMOKE_SECONDS, "--duration", lambda m: click.echo(m, err=True))
@@ -75,7 +76,7 @@ def main(policy, excite, contract, commands, height_map, mode_machine, cpu, log,
         sys.exit(3)
 
 
-def _groups(excite: str, contract, commands, height_map) -> tuple[str, ...]:
+def _groups(excite: str, contract, commands, height_map, motion) -> tuple[str, ...]:
     """--excite's joint groups; a policy's option beside it is refused in one line."""
     from cmr_deploy.core.errors import CmrError
     from cmr_deploy.real.runtime.excite import GROUPS
@@ -84,7 +85,8 @@ def _groups(excite: str, contract, commands, height_map) -> tuple[str, ...]:
     bad = [g for g in groups if g not in GROUPS]
     if bad or not groups:
         raise CmrError(f"--excite {excite}: unknown group '{bad[0] if bad else ''}' (all, or of {', '.join(GROUPS)})")
-    for opt, v in (("--contract", contract), ("--commands", commands), ("--height-map", height_map)):
+    for opt, v in (("--contract", contract), ("--commands", commands), ("--height-map", height_map),
+                   ("--motion", motion)):
         if v is not None:
             raise CmrError(f"{opt}: a policy's option, the excitation run (--excite) takes none")
     return groups

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, config_options, one_line_errors, robot_value
+from cmr_deploy.cli.common import command, config_options, motion_file_options, one_line_errors, robot_value
 from cmr_deploy.evaluate.episodes import RunConfig
 
 
@@ -148,6 +148,7 @@ from cmr_deploy.evaluate.episodes import RunConfig
     is_flag=True,
     help="With --web: listen on every network interface (default: loopback only; see docs for an SSH tunnel).",
 )
+@motion_file_options
 @config_options(RunConfig)  # --episodes, --duration, --resample, --seed, --stand-share, --forward-speed
 @one_line_errors
 def main(**options) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cmr_deploy.cli.common import command, one_line_errors, robot_value
+from cmr_deploy.cli.common import command, motion_file_options, one_line_errors, robot_value
 
 
 @command(name="cmr-verdict")
@@ -34,9 +34,10 @@ from cmr_deploy.cli.common import command, one_line_errors, robot_value
 @click.option("--workers", default=2, show_default=True, type=int, help="Processes.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Terrains and episode draws.")
 @click.option("--no-recording", is_flag=True, help="Do not record the failed checks' worst episodes (worst.rrd).")
+@motion_file_options
 @one_line_errors
 def main(policy, contract, out, quick, budget_min, second_robot, axes, identified, baseline, baseline_contract,
-         workers, seed, no_recording):
+         workers, seed, no_recording, motion, motion_fps):
     """Run the standard battery on POLICY and write OUT/verdict.html, verdict.json, margins.png, worst.rrd.
     Exit 0 when written (1 with --baseline when a check's verdict or margin got worse; 2 for bad input)."""
     from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
@@ -45,7 +46,7 @@ def main(policy, contract, out, quick, budget_min, second_robot, axes, identifie
                        budget_min=budget_min, workers=workers, seed=seed,
                        axes=None if axes is None else tuple(a.strip() for a in axes.split(",") if a.strip()),
                        identified=identified, baseline=baseline, baseline_contract=baseline_contract,
-                       record=not no_recording)
+                       record=not no_recording, motion=motion, motion_fps=motion_fps)
     v, code = run_verdict(o, echo=lambda m, err=False: click.echo(m, err=err))
     s = v["summary"]
     click.echo(f"{s['pass']} pass, {s['fail']} fail, {s['not decided']} not decided of {s['checks']} checks "

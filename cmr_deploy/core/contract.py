@@ -47,6 +47,7 @@ PHASE_TERMS = ("sin_phase", "cos_phase")  # one value per gait phase
 MOTION_TERMS = {"motion_command": None, "motion_ref_ori_b": 6, "motion_anchor_pos_b": 3}
 TERM_NAMES = (*FIXED_TERM_DIMS, *JOINT_TERMS, "last_action", *PHASE_TERMS, "height_map", "history", *MOTION_TERMS)
 QUAT_ORDERS = ("wxyz", "xyzw")
+MOTION_SOURCES = ("model", "file")  # a clip's reference: the model's outputs, or a motion file (policy.motion_file)
 HISTORY_LAYOUTS = ("term_major", "frame_major")
 MIN_SIM_DT = 1e-4  # s
 MIN_CONTROL_DT, MAX_CONTROL_DT = 0.001, 0.05  # s: a 1000 Hz to 20 Hz policy
@@ -109,6 +110,7 @@ class Motion:
     the anchor body's position (m) and orientation (quaternion in `quat_order`) in the clip's world frame.
     The clip's length is the model's (`policy.motion`: where its reference stops changing)."""
 
+    source: str = "model"  # where the reference comes from: the model (through time_input) or a motion file
     time_input: str = "time_step"
     joint_pos_output: str = "joint_pos"
     joint_vel_output: str = "joint_vel"
@@ -321,6 +323,9 @@ class PolicyContract:
                         "anchor_quat_output", "anchor_body"):
                 checks.string(f"{f}motion.{key}", getattr(mo, key))
             checks.integer(f"{f}motion.anchor_index", mo.anchor_index, -1, 1000)
+            if mo.source not in MOTION_SOURCES:
+                raise CmrError(f"contract: motion.source must be one of {', '.join(MOTION_SOURCES)}, "
+                               f"found {mo.source!r}")
             if mo.body_names and (mo.anchor_index < 0 or mo.body_names[mo.anchor_index] != mo.anchor_body):
                 raise CmrError(f"contract: motion.body_names row {mo.anchor_index} is not the anchor "
                                f"'{mo.anchor_body}'")
@@ -391,7 +396,7 @@ class PolicyContract:
             )
         if self.latent_output and self.latent_output not in outputs:
             raise CmrError(f"contract: latent output '{self.latent_output}' not in model outputs {sorted(outputs)}")
-        if self.motion is not None:
+        if self.motion is not None and self.motion.source == "model":
             self._validate_motion_io(inputs, outputs)
         for r in self.recurrent:
             for kind, name, table in (("input", r.input, inputs), ("output", r.output, outputs)):

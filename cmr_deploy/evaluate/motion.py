@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -25,6 +26,7 @@ import numpy as np
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate.episodes import episode_rngs
 from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
+from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.noise import NoiseConfig
@@ -50,12 +52,14 @@ class ClipRun:
     difficulty: float = 0.5
     noise: NoiseConfig | None = None
     perturb: Perturbation = field(default_factory=Perturbation)
+    motion: Path | None = None  # a mimic policy's motion CSV (policy.motion_file), and its rate
+    motion_fps: float | None = None
 
 
 def setup(policy: OnnxPolicy, run: ClipRun, robot=None) -> tuple:
     """What a clip's episodes share: (env, clip, MuJoCo ids of the anchor and the tracked bodies, frames)."""
     c = policy.contract
-    clip = Clip(policy.session, c, str(policy.path))
+    clip = clip_for(policy.session, c, str(policy.path), run.motion, run.motion_fps)
     frames = clip.frames if run.seconds is None else min(clip.frames, max(1, int(round(run.seconds / c.control_dt))))
     env_cfg = EnvConfig(robot=robot, perturb=run.perturb) if robot else EnvConfig(perturb=run.perturb)
     env = G1Env(c, make_terrain(run.terrain, run.difficulty, seed=run.seed), env_cfg, run.noise)

@@ -51,14 +51,14 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     noise = noises_for(o)[0]
     run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=o.terrains[0],
                   difficulty=o.difficulties[0], noise=noise if noise.case or noise.alpha_proprio else None,
-                  perturb=Perturbation.parse(o.perturb))
+                  perturb=Perturbation.parse(o.perturb), motion=o.motion, motion_fps=o.motion_fps)
     res = play(pol, run, robot=o.robot)
     s = res["summary"]
     c = pol.contract
     where = f"{run.terrain} (difficulty {run.difficulty:g}), noise {noise.case or noise.alpha_proprio or 'none'}"
     where += "".join(f", {k}={v:g}" for k, v in run.perturb.changed().items())
     echo(f"{where}")
-    echo(f"{pol.path.name} ({pol.framework}): a motion clip of {res['clip_frames']} frames "
+    echo(f"{pol.path.name} ({pol.framework or 'its --contract'}): a motion clip of {res['clip_frames']} frames "
          f"({res['clip_frames'] * c.control_dt:.1f} s), {res['frames']} played after a {res['hold_s']:g} s hold at "
          f"its first frame; action scale: {res['action_scale_rule'] or 'the contract'}; rate: "
          f"{res['timing_rule'] or 'the contract'}")

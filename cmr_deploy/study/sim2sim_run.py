@@ -66,6 +66,8 @@ class Sim2simOptions:
     speed: float = 1.0  # with viewer: real time x this
     replay: Path | None = None  # a --viewer run's results file: its driven episodes again, headless
     gamepad: str | None = None  # with viewer: this joystick device (else the first /dev/input/js*, if any)
+    motion: Path | None = None  # a mimic policy's clip: a motion CSV (policy.motion_file)
+    motion_fps: float | None = None
 
 
 def with_run_defaults(o: Sim2simOptions) -> Sim2simOptions:
@@ -74,6 +76,18 @@ def with_run_defaults(o: Sim2simOptions) -> Sim2simOptions:
 
     d = RunConfig()
     return replace(o, **{f.name: getattr(d, f.name) for f, _ in options(RunConfig) if getattr(o, f.name) is None})
+
+
+def _check_outputs(o: Sim2simOptions) -> None:
+    """The files and servers a run writes to: writable, one of each, --web's port in range."""
+    checks.output_file("--metrics-out", o.metrics_out)
+    checks.output_file("--rrd", o.rrd)
+    if o.web_port is not None:
+        checks.integer("--web", o.web_port, 1, 65535)
+    elif o.bind_all:
+        raise CmrError("--bind-all opens --web's servers to the network: give --web PORT with it")
+    if o.metrics_out and o.metrics_out.suffix.lower() == ".csv":
+        raise CmrError(f"--metrics-out {o.metrics_out}: give the JSON path; the CSV is written beside it")
 
 
 def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
@@ -112,14 +126,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     for c in cfgs:
         c.check()
     checks.integer("--seed", o.seed + o.seeds - 1, 0, 2**63 - 1)
-    checks.output_file("--metrics-out", o.metrics_out)
-    checks.output_file("--rrd", o.rrd)
-    if o.web_port is not None:
-        checks.integer("--web", o.web_port, 1, 65535)
-    elif o.bind_all:
-        raise CmrError("--bind-all opens --web's servers to the network: give --web PORT with it")
-    if o.metrics_out and o.metrics_out.suffix.lower() == ".csv":
-        raise CmrError(f"--metrics-out {o.metrics_out}: give the JSON path; the CSV is written beside it")
+    _check_outputs(o)
     contract = read_contract_file(o.contract_path) if o.contract_path else None  # with the policy's metadata
     policies = [
         OnnxPolicy(p, contract, contract_source=o.contract_path and str(o.contract_path)) for p in o.policy_paths
@@ -128,6 +135,8 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         from cmr_deploy.study.motion_run import run_clip
 
         return run_clip(o, policies, clip_seconds, echo)
+    if o.motion is not None:
+        raise CmrError(f"--motion {o.motion}: {policies[0].path.name} is not a motion-tracking policy")
     if o.do_probe:  # before any episode runs: a noise that perturbs nothing a policy observes measures nothing
         _check_probe(policies, noises)
     commands = ranges_for({"vx": o.vx, "vy": o.vy, "yaw": o.yaw}, [p.contract for p in policies])

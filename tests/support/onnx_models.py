@@ -192,3 +192,53 @@ def beyondmimic_policy(path: Path, frames: int = 150, state_estimation: bool = F
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
+
+
+def mimic_policy(folder: Path, seconds: float = 3.0, fps: float = 60.0) -> tuple[Path, Path, Path]:
+    """A unitree_rl_lab mimic policy as its exporter and deploy keep one (State_Mimic): a plain ONNX (obs
+    [1, 154] -> actions, the BeyondMimic Wo-State-Estimation terms), its params/deploy.yaml (the 29-DOF form of
+    the 23-DOF dance_102's: motion_command and motion_anchor_ori_b with command_name motion, commands {}),
+    and a motion CSV at `fps` (root x y z, quaternion x y z w, the joints in SDK order): the G1 standing, its
+    shoulders rolling out 0.4 rad at 0.5 Hz. The action is the clip's joint target, read from the
+    observation's motion_command. (onnx, deploy.yaml, csv)."""
+    import yaml
+
+    from cmr_deploy.core.g1 import G1_MOTORS
+
+    folder.mkdir(parents=True, exist_ok=True)
+    names, n = ISAAC_ORDER, len(ISAAC_ORDER)
+    ids = [G1_MOTORS.index(j) for j in names]
+    pose = {"hip_pitch": -0.312, "knee": 0.669, "ankle_pitch": -0.363, "shoulder_pitch": 0.2, "elbow": 0.6}
+    default = np.array([next((v for k, v in pose.items() if f"_{k}_" in j), 0.0) for j in names])
+    kp = np.array([350.0 if "hip" in j or "knee" in j or "waist" in j else 300.0 if "ankle" in j else 40.0
+                   for j in names])
+    kd = np.where(kp > 50, 10.0, 2.0)
+    scale = np.where(kp > 50, 0.25, 0.5)
+    w = np.zeros((154, n), np.float32)
+    w[np.arange(n), np.arange(n)] = 1.0 / scale
+    inits = [numpy_helper.from_array(w, "W"), numpy_helper.from_array((-default / scale).astype(np.float32), "b")]
+    nodes = [helper.make_node("MatMul", ["obs", "W"], ["a0"]), helper.make_node("Add", ["a0", "b"], ["actions"])]
+    graph = helper.make_graph(nodes, "mimic", [helper.make_tensor_value_info("obs", TensorProto.FLOAT, [1, 154])],
+                              [helper.make_tensor_value_info("actions", TensorProto.FLOAT, [1, n])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.checker.check_model(model)
+    onnx.save(model, str(folder / "policy.onnx"))
+    sdk = lambda v: [float(v[ids.index(m)]) for m in range(n)]  # noqa: E731 - policy order -> SDK order
+    ones = lambda k: [1.0] * k  # noqa: E731
+    term = lambda k, params=None: {"params": params or {}, "clip": None, "scale": ones(k), "history_length": 1}  # noqa: E731
+    cfg = {"joint_ids_map": ids, "step_dt": 0.02, "stiffness": sdk(kp), "damping": sdk(kd),
+           "default_joint_pos": default.tolist(), "commands": {},
+           "actions": {"JointPositionAction": {"clip": None, "joint_names": [".*"], "scale": scale.tolist(),
+                                               "offset": default.tolist(), "joint_ids": None}},
+           "observations": {"motion_command": term(2 * n, {"command_name": "motion"}),
+                            "motion_anchor_ori_b": term(6, {"command_name": "motion"}), "base_ang_vel": term(3),
+                            "joint_pos_rel": term(n), "joint_vel_rel": term(n), "last_action": term(n)}}
+    (folder / "deploy.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))  # the terms in their order
+    t = np.arange(int(seconds * fps) + 1) / fps
+    q = np.repeat(np.array(sdk(default))[None], t.size, 0)
+    for j, sign in (("left_shoulder_roll_joint", 1.0), ("right_shoulder_roll_joint", -1.0)):
+        q[:, G1_MOTORS.index(j)] += sign * 0.4 * (1 - np.cos(2 * np.pi * 0.5 * t)) / 2
+    root = np.tile([0.0, 0.0, 0.793, 0.0, 0.0, 0.0, 1.0], (t.size, 1))
+    np.savetxt(folder / "motion.csv", np.hstack([root, q]), delimiter=",", fmt="%.6f")
+    return folder / "policy.onnx", folder / "deploy.yaml", folder / "motion.csv"

@@ -16,6 +16,9 @@ What the file holds and how it maps (the C++ deploy's reading, `ObservationManag
   before the scale), `history_length` (Isaac Lab's per-term circular buffer: term-major, oldest
   frame first, filled with the first frame at reset - the contract's term_major history with
   newest_first false). All terms share one history length, or the file is refused.
+- A mimic policy's (its deploy's State_Mimic): the terms `motion_command` and `motion_anchor_ori_b`
+  (params command_name: motion), `commands: {}`; the ONNX is a plain policy, the clip a motion CSV
+  given at run time (`--motion`, policy.motion_file), the anchor torso_link (the mimic tasks').
 """
 
 from __future__ import annotations
@@ -54,7 +57,10 @@ TERMS = {
     "joint_pos_rel": ("dof_pos", {}),
     "joint_vel_rel": ("dof_vel", {}),
     "last_action": ("last_action", {}),
+    "motion_command": ("motion_command", {"command_name": "motion"}),
+    "motion_anchor_ori_b": ("motion_ref_ori_b", {"command_name": "motion"}),
 }
+MIMIC_ANCHOR = "torso_link"  # unitree_rl_lab's mimic tasks (tasks/mimic/.../tracking_env_cfg.py)
 GAIT_PHASE = "gait_phase"  # [sin, cos] of one phase, period from params (unitree_rl_lab's deploy)
 
 
@@ -87,7 +93,7 @@ def _action(cfg: dict, joints: list[str], default: list[float], out: Built, w: s
     refuse_unknown(a, ACTION_KEYS, wa)
     ids = a.get("joint_ids", ALL)
     pats = a.get("joint_names", [".*"])
-    if ids == ALL:
+    if ids == ALL or ids is None:  # the whole range (a mimic deploy.yaml writes null)
         if not isinstance(pats, list) or not all(isinstance(p, str) for p in pats):
             raise CmrError(f"{wa}: joint_names must be a list of patterns, found {pats!r}")
         sel = [j for j in joints if any(re.fullmatch(p, j) for p in pats)]
@@ -151,7 +157,8 @@ def _observations(cfg: dict, n_obs_joints: int, out: Built, w: str) -> None:
                 if allowed.get(k) != v:
                     raise CmrError(f"{wt}: params.{k} = {v!r} is not supported")
             parts = [term]
-            dim = {"dof_pos": n_obs_joints, "dof_vel": n_obs_joints, "last_action": None}.get(term, 3)
+            dim = {"dof_pos": n_obs_joints, "dof_vel": n_obs_joints, "last_action": None,
+                   "motion_command": 2 * n_obs_joints, "motion_ref_ori_b": 6}.get(term, 3)
         scale = numbers(t, "scale", wt)
         if dim is not None and len(scale) != dim:
             raise CmrError(f"{wt}: scale has {len(scale)} values, expected {dim}")
@@ -222,12 +229,16 @@ def build(cfg: dict, where: str) -> Built:
     _commands(cfg, out, w)
     _action(cfg, joints, default, out, w)
     _observations(cfg, n, out, w)
+    names = {t["name"] for t in out.table.get("terms", [])}
+    if names & {"motion_command", "motion_ref_ori_b"}:
+        out.set("motion", {"source": "file", "anchor_body": MIMIC_ANCHOR},
+                "a mimic policy: the clip from a motion CSV (--motion), the mimic tasks' anchor torso_link")
     return out
 
 
 def _commands(cfg: dict, out: Built, w: str) -> None:
     cmds = cfg.get("commands")
-    if cmds is None:
+    if cmds is None or cmds == {}:  # a mimic policy's: its command is the clip
         return
     if not isinstance(cmds, dict) or list(cmds) != ["base_velocity"]:
         raise CmrError(f"{w}: commands must hold base_velocity only, found {cmds!r}")

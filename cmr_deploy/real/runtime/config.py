@@ -64,6 +64,8 @@ class DeployConfig:
     cpu: int | None = None  # pin the loop to this CPU
     robot: Path | None = None  # the MJCF whose joint ranges bound the targets (default: the project's G1)
     excite: tuple[str, ...] | None = None  # joint groups: the excitation run (real.runtime.excite) instead of a policy
+    motion: Path | None = None  # a mimic policy's clip: a motion CSV (policy.motion_file), and its rate
+    motion_fps: float | None = None
 
 
 def height_map_source(text: str | None) -> tuple[str | None, float]:

@@ -36,6 +36,8 @@ class Job:
     recording_id: str | None = None
     record_index: int = 0  # its entity root in the recording: episodes/<record_index>
     perturb: Perturbation = Perturbation()  # the reality-gap axes of this run (sim.perturb)
+    motion: str | None = None  # a mimic policy's motion CSV (mode clip), and its rate
+    motion_fps: float | None = None
 
     @property
     def label(self) -> str:
@@ -146,7 +148,8 @@ def clip_run(job: Job):
 
     noise = job.noise if job.noise.case or job.noise.alpha_proprio else None
     return ClipRun(episodes=1, seed=job.seed, seconds=job.duration, terrain=job.terrain, difficulty=job.difficulty,
-                   noise=noise, perturb=job.perturb)
+                   noise=noise, perturb=job.perturb, motion=Path(job.motion) if job.motion else None,
+                   motion_fps=job.motion_fps)
 
 
 def _clip_row(job: Job) -> dict:

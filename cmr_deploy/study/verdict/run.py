@@ -26,8 +26,9 @@ class Runner:
     """Episodes per setting, run on demand as campaign jobs, kept for every check that names the setting."""
 
     def __init__(self, policy: Path, contract: Path | None, second_robot: Path | None, commands, plan: Plan,
-                 max_duration: float | None = None):
+                 max_duration: float | None = None, motion: tuple[Path | None, float | None] = (None, None)):
         self.policy, self.contract, self.second_robot = policy, contract, second_robot
+        self.motion = motion  # a mimic policy's motion CSV and its rate
         self.commands, self.plan, self.max_duration = commands, plan, max_duration
         self.rows: dict[Setting, list[dict]] = {}
         self.sim_s = 0.0  # simulated seconds run
@@ -43,7 +44,8 @@ class Runner:
         return campaign.Job(policy=str(self.policy), contract=str(self.contract) if self.contract else None,
                             robot=robot, terrain=s.terrain, difficulty=s.difficulty, noise=_noise(s.noise),
                             seed=self.plan.seed, episode=episode, duration=duration, resample=4.0,
-                            commands=self.commands, mode=s.mode, perturb=s.perturb)
+                            commands=self.commands, mode=s.mode, perturb=s.perturb,
+                            motion=str(self.motion[0]) if self.motion[0] else None, motion_fps=self.motion[1])
 
     def seconds_per_episode(self, s: Setting) -> float:
         """Wall seconds an episode of this setting is expected to take (from the rounds so far)."""

@@ -36,6 +36,8 @@ class VerdictOptions:
     baseline: Path | None = None
     baseline_contract: Path | None = None
     record: bool = True
+    motion: Path | None = None  # a mimic policy's motion CSV, and its rate
+    motion_fps: float | None = None
 
 
 def _load_policy(path: Path, contract: Path | None, what: str):
@@ -123,7 +125,13 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     if clip and o.baseline is not None and base_policy is not None and base_policy.contract.motion is None:
         raise CmrError(f"--baseline {o.baseline}: a walker; the policy plays a motion clip: give another clip's policy")
     commands = ranges_for({}, [policy.contract])
-    runner = Runner(o.policy, o.contract, o.second_robot, commands, plan, max_duration)
+    if clip:
+        from cmr_deploy.policy.motion_file import clip_for
+
+        clip_for(policy.session, policy.contract, str(o.policy), o.motion, o.motion_fps)  # one line before any run
+    elif o.motion is not None:
+        raise CmrError(f"--motion {o.motion}: {o.policy.name} is not a motion-tracking policy")
+    runner = Runner(o.policy, o.contract, o.second_robot, commands, plan, max_duration, (o.motion, o.motion_fps))
     echo(f"{o.policy.name}: {len(chosen)} checks, budget {plan.budget_s:.0f} s", err=True)
     result = run_battery(runner, chosen, echo=lambda m: echo(m, err=True))
     prov = {"versions": versions(), "git_commit": git_commit(), "unpinned": unpinned(), "smoke": smoke.active(),
@@ -132,7 +140,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
             "seed": plan.seed, "workers": plan.workers}
     v = _verdict(o.policy, o.contract, policy.contract, plan, result, prov)
     if clip:
-        v["motion"] = clip_summary(policy, plan, max_duration)
+        v["motion"] = clip_summary(policy, plan, max_duration, o)
     if identified is not None:
         v["identified"] = placements(identified, v["checks"])
     code = 0
@@ -154,13 +162,15 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     return v, code
 
 
-def clip_summary(policy, plan: Plan, max_duration: float | None) -> dict:
+def clip_summary(policy, plan: Plan, max_duration: float | None, o: VerdictOptions) -> dict:
     """What a motion policy's episodes played, and what their tracking error is."""
-    from cmr_deploy.policy.motion import Clip
+    from cmr_deploy.policy.motion_file import clip_for
 
-    frames, dt = Clip(policy.session, policy.contract, str(policy.path)).frames, policy.contract.control_dt
+    frames = clip_for(policy.session, policy.contract, str(policy.path), o.motion, o.motion_fps).frames
+    dt = policy.contract.control_dt
     seconds = min(plan.duration, max_duration or plan.duration, frames * dt)
     return {"clip_frames": frames, "clip_s": round(frames * dt, 3), "played_s": seconds,
+            "motion_file": portable_path(o.motion) if o.motion else None,
             "tracking_error": "the clip's joint error: mean |q - q_ref| over its joints and steps, rad (in the "
                               "levels' tracking_error_lin field)"}
 

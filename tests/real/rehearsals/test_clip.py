@@ -122,23 +122,31 @@ def test_the_whole_clip_plays_on_the_emulator_without_a_fall(tmp_path, dance):
     assert err < 0.5 * still, f"joints {err:.3f} rad from the clip on the wire; standing still: {still:.3f}"
 
 
-def test_a_beyondmimic_clip_drives_its_joints_by_name(tmp_path):
-    """A BeyondMimic export (154 wide, Isaac Lab's joint order in its metadata; the policy commands the
-    clip's joints: shoulders rolling out 0.4 rad at 0.5 Hz) for 2 s: exit 0, and on the wire the swing is on
-    the SDK's shoulder_roll motors, every other motor held at its default (joints bound by name)."""
-    from support.onnx_models import beyondmimic_policy
+@pytest.mark.parametrize("fmt", ["beyondmimic", "unitree_rl_lab"])
+def test_an_exported_clip_drives_its_joints_by_name(tmp_path, fmt):
+    """A BeyondMimic export (154 wide, Isaac Lab's joint order in its metadata, the clip in the model) and
+    a unitree_rl_lab mimic policy (a plain ONNX, its deploy.yaml, a 60 fps motion CSV in SDK order), each
+    commanding the clip's joints (shoulders rolling out 0.4 rad at 0.5 Hz), for 2 s: exit 0, and on the wire
+    the swing is on the SDK's shoulder_roll motors, every other motor held at its default (joints by name)."""
+    from support.onnx_models import beyondmimic_policy, mimic_policy
 
+    from cmr_deploy.core.frameworks.source import read_contract_file
     from cmr_deploy.policy.onnx import OnnxPolicy
 
-    policy = beyondmimic_policy(tmp_path / "bm154.onnx")
-    c = OnnxPolicy(policy).contract
+    if fmt == "beyondmimic":
+        policy, extra = beyondmimic_policy(tmp_path / "bm154.onnx"), []
+        c = OnnxPolicy(policy).contract
+    else:
+        policy, yaml_file, csv = mimic_policy(tmp_path / "mimic")
+        extra = ["--contract", yaml_file, "--motion", csv, "--motion-fps", 60]
+        c = OnnxPolicy(policy, read_contract_file(yaml_file)).contract
 
     def rehearsal():
         d = domain()
         cmd = WireListener(d, wire.CMD_TOPIC)
         p = emulator(d, "--terrain", "flat", duration=40)
         try:
-            return deploy(d, "--policy", policy, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5,
+            return deploy(d, "--policy", policy, *extra, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5,
                           "--clip-hold", 0.2, "--clip-end-s", 0.2), cmd
         finally:
             stop(p)

@@ -1,4 +1,5 @@
-"""A motion clip on the robot (`policy.motion`: the same playback as cmr-sim2sim's): its first frame's pose,
+"""A motion clip on the robot (`policy.motion`: the same playback as cmr-sim2sim's; the model's clip or a mimic
+policy's motion CSV, `policy.motion_file`): its first frame's pose,
 where ramp and hold bring the robot; in the policy state the clip's first frame held for --clip-hold s, then
 a frame per control period for the clip (or --duration's seconds of it); the motion terms from the LowState
 (the anchor from the pelvis IMU's quaternion and the waist joints' q); the clip's frame of each step."""
@@ -10,15 +11,17 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.rotation import quats_to_mats
-from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation
+from cmr_deploy.policy.motion import WAIST, Playback, anchor_rotation
+from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.real.runtime.state import motor_indices
 
 
 class ClipSource:
     """The clip of one motion policy (`session`: its ONNX session) played from its first frame."""
 
-    def __init__(self, session, c: PolicyContract, where: str, seconds: float, hold_s: float):
-        self.clip = Clip(session, c, where)
+    def __init__(self, session, c: PolicyContract, where: str, seconds: float, hold_s: float, motion=None,
+                 motion_fps: float | None = None):
+        self.clip = clip_for(session, c, where, motion, motion_fps)
         self.anchor = c.motion.anchor_body
         anchor_rotation(self.anchor, np.eye(3), np.zeros(3))  # one line now for an anchor the robot cannot compute
         self.waist = motor_indices(list(WAIST), "the waist") if self.anchor == "torso_link" else None

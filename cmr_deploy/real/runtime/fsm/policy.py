@@ -68,7 +68,10 @@ class PolicyDriver:
         if c.motion is not None:
             from cmr_deploy.real.runtime.fsm.clip import ClipSource
 
-            self.clip = ClipSource(self.policy.session, c, str(cfg.policy), cfg.duration, cfg.clip_hold_s)
+            self.clip = ClipSource(self.policy.session, c, str(cfg.policy), cfg.duration, cfg.clip_hold_s,
+                                   cfg.motion, cfg.motion_fps)
+        elif cfg.motion is not None:
+            raise CmrError(f"--motion {cfg.motion}: {cfg.policy} is not a motion-tracking policy")
         # the pose ramp and hold bring the robot to: the default pose, or a clip's first frame
         self.pose_q = self.clip.first_pose(default_q) if self.clip else default_q
 

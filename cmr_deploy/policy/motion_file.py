@@ -1,0 +1,92 @@
+"""A clip read from a motion file, for a policy whose model holds no clip (unitree_rl_lab's mimic: its
+deploy's State_Mimic reads a CSV). The CSV as unitree_rl_lab's and BeyondMimic's tools write it: one row
+per frame, no header, comma-separated: the root (pelvis) position (m, world), its quaternion x, y, z, w,
+then the G1's 29 joint angles in the SDK's motor order (rad); its rate is not in the file (`fps`, given).
+
+The reference at control period dt is the CSV's at t = k dt, linearly interpolated between its rows (the
+quaternion normalised after), as State_Mimic samples it; joint velocities are forward differences (the
+last repeated), as State_Mimic computes them. The anchor's orientation is the robot's rule applied to the
+clip (`motion.anchor_rotation` of the root's and the clip's waist joints); its position is the root's (the
+metrics use its displacement from the start, which the waist's few centimetres barely change)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cmr_deploy.core.contract import PolicyContract
+from cmr_deploy.core.errors import CmrError
+from cmr_deploy.core.g1 import G1_MOTORS, MOTOR_INDEX
+from cmr_deploy.core.rotation import quats_to_mats
+from cmr_deploy.policy.motion import WAIST, Clip, anchor_rotation
+
+COLUMNS = 7 + len(G1_MOTORS)  # root position 3, root quaternion 4 (x y z w), the motors' angles
+
+
+def read_csv(path: Path, fps: float | None) -> np.ndarray:
+    """(N, COLUMNS) the file's rows; one line for a file that is not one."""
+    if fps is None or not np.isfinite(fps) or fps <= 0:
+        raise CmrError(f"--motion {path}: give its rate, --motion-fps FPS (a motion CSV has none: unitree_rl_lab's "
+                       "config.yaml says 60, BeyondMimic's CSVs are 30)")
+    try:
+        rows = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as e:
+        raise CmrError(f"--motion {path}: not a motion CSV of numbers ({type(e).__name__})") from None
+    if rows.shape[1] != COLUMNS:
+        raise CmrError(f"--motion {path}: {rows.shape[1]} columns, expected {COLUMNS} (root x y z, quaternion "
+                       f"x y z w, the {len(G1_MOTORS)} joints in the SDK's order)")
+    if rows.shape[0] < 2 or not np.isfinite(rows).all():
+        raise CmrError(f"--motion {path}: {rows.shape[0]} rows{' with non-finite values' if rows.shape[0] >= 2 else ''}"
+                       ": expected at least 2 frames of finite numbers")
+    return rows
+
+
+class FileClip:
+    """The clip of a plain policy (obs -> action) from a motion CSV, with `Clip`'s interface: `frames` at
+    the contract's control period, `step(obs, frame)` -> (action, reference)."""
+
+    def __init__(self, session, c: PolicyContract, path: Path, fps: float | None):
+        rows = read_csv(Path(path), fps)
+        dt, n = c.control_dt, rows.shape[0]
+        self.session, self.c, self.m = session, c, c.motion
+        self.frames = int(np.floor((n - 1) / fps / dt + 1e-9)) + 1
+        u = np.minimum(np.arange(self.frames) * dt * fps, n - 1)  # each frame's row, fractional
+        i = np.minimum(u.astype(int), n - 2)
+        a = (u - i)[:, None]
+        at = rows[i] * (1 - a) + rows[i + 1] * a  # linear between rows, as State_Mimic samples them
+        vel = np.diff(rows[:, 7:], axis=0, append=rows[-1:, 7:]) * fps  # forward differences, the last repeated
+        vel[-1] = vel[-2]
+        motors = [MOTOR_INDEX[j] for j in c.action_joints]
+        self._q = at[:, 7:][:, motors]
+        self._dq = (vel[i] * (1 - a) + vel[i + 1] * a)[:, motors]
+        quat = at[:, 3:7] / np.linalg.norm(at[:, 3:7], axis=1, keepdims=True)
+        root = quats_to_mats(quat[:, [3, 0, 1, 2]])  # x y z w -> w x y z
+        waist = at[:, 7:][:, [MOTOR_INDEX[j] for j in WAIST]]
+        self._rot = np.stack([anchor_rotation(self.m.anchor_body, r, w) for r, w in zip(root, waist)])
+        self._pos = at[:, :3]
+        self._names = [c.action_output]
+        self._obs = np.zeros((1, c.obs_dim), np.float32)
+
+    def step(self, obs: np.ndarray, frame: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The policy's action on `obs`, and the clip's reference at `frame` (its last beyond the clip)."""
+        self._obs[0] = obs
+        (a,) = self.session.run(self._names, {self.c.obs_input: self._obs})
+        k = min(max(int(frame), 0), self.frames - 1)
+        return a[0], {"joint_pos": self._q[k], "joint_vel": self._dq[k], "anchor_pos": self._pos[k],
+                      "anchor_rot": self._rot[k]}
+
+
+def clip_for(session, c: PolicyContract, where: str, motion: Path | None = None, fps: float | None = None):
+    """A motion policy's clip: the model's (`Clip`) or its motion file's (`FileClip`); one line when the
+    file is missing, or given for a model that holds its own clip."""
+    if c.motion is None:
+        raise CmrError(f"{where}: not a motion-tracking policy (its contract has no [motion] table)")
+    if c.motion.source == "file":
+        if motion is None:
+            raise CmrError(f"{where}: a mimic policy reads its clip from a motion file: give --motion FILE.csv "
+                           "(and --motion-fps)")
+        return FileClip(session, c, motion, fps)
+    if motion is not None:
+        raise CmrError(f"--motion {motion}: {where} holds its own clip (its time input); give no motion file")
+    return Clip(session, c, where)
