@@ -73,24 +73,34 @@ def setup(policy: OnnxPolicy, run: ClipRun, robot=None) -> tuple:
     return env, clip, (anchor, np.array(bodies, int) if bodies else None), frames
 
 
-def episode(shared: tuple, run: ClipRun, index: int) -> dict:
-    """Episode `index` of a run (its seed run.seed + index): the same in cmr-sim2sim and in a campaign job."""
+def episode(shared: tuple, run: ClipRun, index: int, recorder=None) -> dict:
+    """Episode `index` of a run (its seed run.seed + index): the same in cmr-sim2sim and in a campaign job;
+    with a `recorder` (evaluate.record.RerunRecorder), recorded with its reference robot."""
     env, clip, ids, frames = shared
-    return _episode(env, clip, ids, frames, run, run.seed + index, index)
+    trace = None
+    if recorder is not None:
+        from cmr_deploy.evaluate.record_clip import ClipTrace
+
+        trace = ClipTrace(env, ids[0])
+    out = _episode(env, clip, ids, frames, run, run.seed + index, index, trace)
+    if trace is not None:
+        trace.send(recorder, index, f"episode {index} (seed {run.seed + index})")
+    return out
 
 
-def play(policy: OnnxPolicy, run: ClipRun, robot=None) -> dict:
-    """Every episode's metrics and their summary, for one motion policy."""
+def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None) -> dict:
+    """Every episode's metrics and their summary, for one motion policy (recorded with a `recorder`)."""
     c = policy.contract
     shared = setup(policy, run, robot)
-    rows = [episode(shared, run, i) for i in range(run.episodes)]
+    rows = [episode(shared, run, i, recorder) for i in range(run.episodes)]
     return {"frames": shared[3], "clip_frames": shared[1].frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
             "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
             "timing_rule": c.motion.timing_rule or None, "terrain": {"name": run.terrain, "difficulty": run.difficulty},
             "noise": asdict(run.noise) if run.noise else None, "perturb": asdict(run.perturb)}
 
 
-def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed: int, index: int) -> dict:
+def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed: int, index: int,
+             trace=None) -> dict:
     """One episode from standing: hold frame 0, then `frames` frames; its metrics. The policy sees its anchor
     as the robot does (`anchor_rotation`: the pelvis's rotation and the waist joints); the metrics use the
     simulator's own anchor."""
@@ -121,6 +131,8 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
                    p_ref0, err)
             if bodies is not None:
                 _bodies(d.xpos[bodies], d.xpos[anchor], rot_z(play.yaw_offset), play.ref, p_rob0, p_ref0, err)
+        if trace is not None:
+            trace.step(play.ref, rot_z(play.yaw_offset), p_rob0, p_ref0)
         frame = play.frame
         a = play.act(obs[0])
         act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)

@@ -56,9 +56,11 @@ def _color(rgba: np.ndarray) -> np.ndarray:
     return (np.clip(rgba, 0, 1) * 255).astype(np.uint8)
 
 
-def geom_archetype(m: mujoco.MjModel, g: int):
-    """The Rerun archetype drawing geom `g` in its own frame (None for types without a shape here)."""
-    t, size, col = m.geom_type[g], m.geom_size[g], _color(m.geom_rgba[g])
+def geom_archetype(m: mujoco.MjModel, g: int, alpha: float | None = None):
+    """The Rerun archetype drawing geom `g` in its own frame (None for types without a shape here); `alpha`
+    replaces its opacity (a translucent copy: a clip's reference robot)."""
+    rgba = m.geom_rgba[g] if alpha is None else np.array([*m.geom_rgba[g][:3], alpha])
+    t, size, col = m.geom_type[g], m.geom_size[g], _color(rgba)
     solid = rr.components.FillMode.Solid
     if t == mujoco.mjtGeom.mjGEOM_BOX:
         return rr.Boxes3D(half_sizes=[size], colors=[col], fill_mode=solid)
@@ -123,7 +125,7 @@ def episode_layout(tab: EpisodeTab) -> rrb.Horizontal:
             rrb.Spatial3DView(
                 name="robot",
                 origin="/",
-                contents=[f"{tab.terrain}/**", f"{ep}/bodies/**", f"{ep}/height_map/**"],
+                contents=[f"{tab.terrain}/**", f"{ep}/bodies/**", f"{ep}/reference/**", f"{ep}/height_map/**"],
                 eye_controls=rrb.EyeControls3D(
                     kind=rrb.components.Eye3DKind.Orbital,
                     position=CAMERA_OFFSET,
@@ -233,21 +235,50 @@ class RerunRecorder:
                 continue
             self._log_geom(f"{path}/{m.geom(g).name or f'geom{g}'}", m, g)
 
-    def _log_robot(self, env, root: str) -> None:
+    def _log_robot(self, env, root: str, alpha: float | None = None) -> None:
         m = env.model
         self.rec.log(f"{root}/bodies/{BASE_BODY}/{TRACK}", rr.Points3D([[0.0, 0.0, 0.0]], radii=[0.001]), static=True)
         for g in range(m.ngeom):
             b = m.geom_bodyid[g]
             if b == 0:
                 continue
-            self._log_geom(f"{root}/bodies/{m.body(b).name}/{m.geom(g).name or f'geom{g}'}", m, g)
+            self._log_geom(f"{root}/bodies/{m.body(b).name}/{m.geom(g).name or f'geom{g}'}", m, g, alpha)
 
-    def _log_geom(self, path: str, m: mujoco.MjModel, g: int) -> None:
+    def _log_geom(self, path: str, m: mujoco.MjModel, g: int, alpha: float | None = None) -> None:
         """Geom `g`, static, at its pose in its body's frame (types without a shape are skipped)."""
-        arch = geom_archetype(m, g)
+        arch = geom_archetype(m, g, alpha)
         if arch is not None:
             self.rec.log(path, rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g])), static=True)
             self.rec.log(path, arch, static=True)
+
+    # ------------------------------------------------------------------ a motion clip's episodes
+    def clip_episode(self, index: int, env, label: str, poses: dict[str, np.ndarray], scalars: dict[str, np.ndarray],
+                     ghost_alpha: float = 0.35) -> None:
+        """A clip's episode at once (evaluate.record_clip): `poses` root -> (T, nbody, 7) body poses (x y z,
+        w x y z) for the robot (root "") and its reference ("reference", drawn translucent); `scalars`
+        name -> (T,) per-step figures under metrics/; a tab named `label`."""
+        root = f"episodes/{index:03d}"
+        self.log_terrain(env)
+        self.tabs.append(EpisodeTab(root, label, "world/terrain"))
+        self._blueprint_now()
+        m, send = env.model, self.rec.send_columns
+        n = len(next(iter(scalars.values())))
+        self.rec.set_time("step", sequence=0)
+        self.rec.set_time("sim_time", duration=0.0)
+        self.rec.log("events", rr.TextLog(f"{label} starts", level="INFO"))
+        idx = [rr.TimeColumn("step", sequence=np.arange(n)),
+               rr.TimeColumn("sim_time", duration=np.arange(n) * env.dt)]
+        for sub, pose in poses.items():
+            at = f"{root}/{sub}" if sub else root
+            self._log_robot(env, at, ghost_alpha if sub else None)
+            for b in range(1, m.nbody):
+                send(f"{at}/bodies/{m.body(b).name}", indexes=idx,
+                     columns=rr.Transform3D.columns(translation=pose[:n, b, :3], quaternion=_xyzw(pose[:n, b, 3:])))
+        for k, v in scalars.items():
+            send(f"{root}/metrics/{k}", indexes=idx, columns=rr.Scalars.columns(scalars=v))
+        self.rec.set_time("step", sequence=max(n - 1, 0))  # the step timeline is the recording's own
+        self.rec.set_time("sim_time", duration=max(n - 1, 0) * env.dt)
+        self.rec.log("events", rr.TextLog(f"{label} ends after {n} steps (its reference beside it)", level="INFO"))
 
     # ------------------------------------------------------------------ episodes
     def begin_episode(

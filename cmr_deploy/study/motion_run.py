@@ -21,7 +21,7 @@ def _refuse(o) -> None:
              ("a second --difficulty", len(o.difficulties) > 1), ("a second --noise-case", len(o.noise_cases) > 1),
              ("--sweep", bool(o.sweeps)),
              ("--seeds", o.seeds > 1), ("--workers", o.workers > 1), ("--executor ray", o.executor == "ray"),
-             ("--rrd", o.rrd is not None), ("--spawn", o.spawn), ("--connect", o.connect_addr is not None),
+             ("--spawn", o.spawn), ("--connect", o.connect_addr is not None),
              ("--web", o.web_port is not None), ("--viewer", o.viewer), ("--replay", o.replay is not None),
              ("--probe", o.do_probe), ("--commands", o.mode != "random")]
     bad = next((name for name, on in given if on), None)
@@ -52,7 +52,18 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=o.terrains[0],
                   difficulty=o.difficulties[0], noise=noise if noise.case or noise.alpha_proprio else None,
                   perturb=Perturbation.parse(o.perturb), motion=o.motion, motion_fps=o.motion_fps)
-    res = play(pol, run, robot=o.robot)
+    rec = None
+    if o.rrd is not None:
+        from cmr_deploy.core import checks
+        from cmr_deploy.evaluate.record import RerunRecorder
+
+        checks.output_file("--rrd", o.rrd)
+        rec = RerunRecorder(rrd=o.rrd)
+    try:
+        res = play(pol, run, robot=o.robot, recorder=rec)
+    finally:
+        if rec is not None:
+            rec.close()
     s = res["summary"]
     c = pol.contract
     where = f"{run.terrain} (difficulty {run.difficulty:g}), noise {noise.case or noise.alpha_proprio or 'none'}"
@@ -71,4 +82,6 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     if o.metrics_out:
         atomic_write_json(o.metrics_out, out)
         echo(f"metrics written to {o.metrics_out}")
+    if o.rrd is not None:
+        echo(f"recording written to {o.rrd} (the robot, and its reference beside it, translucent)")
     return out

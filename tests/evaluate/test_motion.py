@@ -207,3 +207,41 @@ def test_the_dance_completes_its_clip(dance):
 
     r = play(dance, ClipRun(episodes=8, seed=0))
     assert r["frames"] == 6574 and r["summary"]["success"] >= 7, r["summary"]
+
+
+def test_a_recorded_clip_holds_the_robot_and_its_reference_beside_it(dance, tmp_path):
+    """cmr-sim2sim --rrd on a clip: each episode's robot bodies and its reference's, a pose per policy step,
+    read back with Rerun's reader; the reference robot's anchor is the re-headed clip's, REFERENCE_BESIDE
+    m to the left of the robot's start, at the clip's joints (the robot file's kinematics placing it)."""
+    import collections
+
+    import mujoco
+    from rerun.chunk import RrdReader
+
+    from cmr_deploy.cli.sim2sim import main
+    from cmr_deploy.evaluate import motion
+    from cmr_deploy.evaluate.record_clip import REFERENCE_BESIDE, ClipTrace
+    from cmr_deploy.policy.motion import rot_z
+
+    out = tmp_path / "clip.rrd"
+    r = invoke(main, ["--policy", DANCE, "--episodes", 2, "--duration", 1, "--rrd", out])
+    assert r.exit_code == 0, r.output
+    rows = collections.Counter()
+    for c in RrdReader(str(out)).store().stream():
+        if not c.is_static:
+            rows[c.entity_path] += c.num_rows
+    for ep in ("000", "001"):
+        for sub in ("bodies/torso_link", "reference/bodies/torso_link", "metrics/tracking_error"):
+            assert rows[f"/episodes/{ep}/{sub}"] == 150, (ep, sub)  # 2 s hold + 1 s of clip at 50 Hz
+    run = motion.ClipRun(episodes=1, seed=4, seconds=0.2)
+    env, clip, ids, _ = motion.setup(dance, run)
+    env.reset(0)
+    trace = ClipTrace(env, ids[0])
+    _, ref = clip.step(np.zeros(dance.contract.obs_dim, np.float32), 1200)
+    head, p_rob0 = rot_z(0.7), np.array([0.3, -0.2, 1.05])
+    trace.step(ref, head, p_rob0, ref["anchor_pos"])  # the clip's frame 1200, started where the robot is
+    g, torso = trace.ghost, ids[0]
+    assert np.allclose(g.xmat[torso].reshape(3, 3), head @ ref["anchor_rot"], atol=1e-9)
+    assert np.allclose(g.xpos[torso], p_rob0 + head @ [0.0, REFERENCE_BESIDE, 0.0], atol=1e-9)
+    adr = [env.model.jnt_qposadr[env.model.joint(j).id] for j in dance.contract.action_joints]
+    assert np.allclose(g.qpos[adr], ref["joint_pos"]) and mujoco.mj_name2id(env.model, 1, "torso_link") == torso
