@@ -96,7 +96,8 @@ def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None) -> dict:
     return {"frames": shared[3], "clip_frames": shared[1].frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
             "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
             "timing_rule": c.motion.timing_rule or None, "terrain": {"name": run.terrain, "difficulty": run.difficulty},
-            "noise": asdict(run.noise) if run.noise else None, "perturb": asdict(run.perturb)}
+            "noise": asdict(run.noise) if run.noise else None, "perturb": asdict(run.perturb),
+            "perturb_changed": run.perturb.changed()}
 
 
 def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed: int, index: int,

@@ -228,3 +228,32 @@ def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
     with pytest.raises(CmrError, match="a figure failed"):
         report([res], tmp_path / "rep2")
     assert not (tmp_path / "rep2").exists() and not list(tmp_path.glob(".rep2.*"))
+
+
+def test_clip_results_make_the_clips_table_and_a_bad_one_is_one_line(tmp_path):
+    """Two clip runs (a BeyondMimic export built here, without noise and under noise III with pushes) give
+    clips.md, a row each with its setting and the figures cmr-sim2sim wrote; a motion results file
+    without its summary is one line, exit 2, and no report."""
+    from support.helpers import assert_refused, invoke
+    from support.onnx_models import beyondmimic_policy
+
+    from cmr_deploy.cli.report import main
+    from cmr_deploy.cli.sim2sim import main as sim2sim
+
+    bm = beyondmimic_policy(tmp_path / "bm.onnx")
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert invoke(sim2sim, ["--policy", bm, "--episodes", 2, "--duration", 1, "--metrics-out", a]).exit_code == 0
+    r = invoke(sim2sim, ["--policy", bm, "--episodes", 2, "--duration", 1, "--noise-case", "III", "--perturb",
+                         "push_mps=0.5", "--perturb", "push_interval_s=1", "--metrics-out", b])
+    assert r.exit_code == 0, r.output
+    paths = report([a, b], tmp_path / "rep")
+    md = (tmp_path / "rep" / "clips.md").read_text()
+    assert [p.name for p in paths] == ["clips.md"]
+    rows = [ln for ln in md.splitlines() if ln.startswith("| bm.onnx")]
+    assert len(rows) == 2 and "noise III, push_mps=0.5, push_interval_s=1" in rows[1] and "BeyondMimic" in rows[0]
+    got = json.loads(a.read_text())["summary"]
+    assert f"{got['joint_pos_error_rad']['mean']:.3f} ± {got['joint_pos_error_rad']['se']:.3f}" in rows[0]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({k: v for k, v in json.loads(a.read_text()).items() if k != "summary"}))
+    assert_refused(invoke(main, [a, bad, "-o", tmp_path / "rep2"]), "summary")
+    assert not (tmp_path / "rep2").exists()

@@ -9,6 +9,7 @@ from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.core.fileio import atomic_write_bytes, atomic_write_text
 from cmr_deploy.evaluate.provenance import contract_file
 from cmr_deploy.evaluate.results import as_campaign
+from cmr_deploy.study.report import clips
 from cmr_deploy.study.report.envelope import envelope_outputs
 from cmr_deploy.study.report.figures import (
     _plt,
@@ -35,7 +36,7 @@ def load(paths) -> dict:
     from cmr_deploy.evaluate.schema import validate
 
     paths = [paths] if isinstance(paths, str | Path) else list(paths)
-    merged: dict = {"runs": [], "probe": []}
+    merged: dict = {"runs": [], "probe": [], "clips": []}
     for path in map(Path, paths):
         if not path.is_file():
             raise CmrError(f"results file not found: {path}")
@@ -43,6 +44,9 @@ def load(paths) -> dict:
             res = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise CmrError(f"results file {path}: not valid JSON ({one_line(e, 120)})") from None
+        if isinstance(res, dict) and res.get("kind") == clips.KIND:  # a motion clip's (cmr-sim2sim on a clip)
+            merged["clips"].append(clips.check(res, f"results file {path}"))
+            continue
         validate(res, f"results file {path}")
         c = as_campaign(res)
         model = robot_label(c["provenance"].get("robot"))
@@ -118,4 +122,5 @@ def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
             written.append(fig)
     written += impulse_outputs(res.get("probe", []), out)
     written += envelope_outputs(res["runs"], out)
-    return written
+    table_of_clips = clips.write(res.get("clips", []), out)
+    return written + ([table_of_clips] if table_of_clips else [])
