@@ -73,26 +73,33 @@ def setup(policy: OnnxPolicy, run: ClipRun, robot=None) -> tuple:
     return env, clip, (anchor, np.array(bodies, int) if bodies else None), frames
 
 
-def episode(shared: tuple, run: ClipRun, index: int, recorder=None) -> dict:
+def episode(shared: tuple, run: ClipRun, index: int, recorder=None, trace=None) -> dict:
     """Episode `index` of a run (its seed run.seed + index): the same in cmr-sim2sim and in a campaign job;
-    with a `recorder` (evaluate.record.RerunRecorder), recorded with its reference robot."""
+    with a `recorder` (evaluate.record.RerunRecorder), recorded with its reference robot; `trace` (a
+    record_clip.ClipTrace) sees each step (the window's)."""
     env, clip, ids, frames = shared
-    trace = None
-    if recorder is not None:
+    if recorder is not None and trace is None:
         from cmr_deploy.evaluate.record_clip import ClipTrace
 
         trace = ClipTrace(env, ids[0])
     out = _episode(env, clip, ids, frames, run, run.seed + index, index, trace)
-    if trace is not None:
+    if recorder is not None:
         trace.send(recorder, index, f"episode {index} (seed {run.seed + index})")
     return out
 
 
-def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None) -> dict:
-    """Every episode's metrics and their summary, for one motion policy (recorded with a `recorder`)."""
+def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None, watch_speed: float | None = None,
+         echo=print) -> dict:
+    """Every episode's metrics and their summary, for one motion policy (recorded with a `recorder`; in
+    MuJoCo's window at real time x `watch_speed` when given)."""
     c = policy.contract
     shared = setup(policy, run, robot)
-    rows = [episode(shared, run, i, recorder) for i in range(run.episodes)]
+    if watch_speed is not None:
+        from cmr_deploy.evaluate.viewer_clip import watch
+
+        rows = watch(policy, run, shared, watch_speed, echo)
+    else:
+        rows = [episode(shared, run, i, recorder) for i in range(run.episodes)]
     return {"frames": shared[3], "clip_frames": shared[1].frames, "control_dt": c.control_dt, "hold_s": run.hold_s,
             "episodes": rows, "summary": _summary(rows), "action_scale_rule": c.motion.action_scale_rule or None,
             "timing_rule": c.motion.timing_rule or None, "terrain": {"name": run.terrain, "difficulty": run.difficulty},

@@ -22,7 +22,8 @@ def _refuse(o) -> None:
              ("--sweep", bool(o.sweeps)),
              ("--seeds", o.seeds > 1), ("--workers", o.workers > 1), ("--executor ray", o.executor == "ray"),
              ("--spawn", o.spawn), ("--connect", o.connect_addr is not None),
-             ("--web", o.web_port is not None), ("--viewer", o.viewer), ("--replay", o.replay is not None),
+             ("--web", o.web_port is not None), ("--viewer with --rrd", o.viewer and o.rrd is not None),
+             ("--replay", o.replay is not None),
              ("--probe", o.do_probe), ("--commands", o.mode != "random")]
     bad = next((name for name, on in given if on), None)
     if bad:
@@ -60,7 +61,7 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
         checks.output_file("--rrd", o.rrd)
         rec = RerunRecorder(rrd=o.rrd)
     try:
-        res = play(pol, run, robot=o.robot, recorder=rec)
+        res = play(pol, run, robot=o.robot, recorder=rec, watch_speed=o.speed if o.viewer else None, echo=echo)
     finally:
         if rec is not None:
             rec.close()

@@ -153,3 +153,43 @@ def test_bad_replays_and_mixed_options_are_refused(tmp_path):
     assert_refused(invoke(sim2sim, ["--policy", CMR, "--replay", ok, "--terrain", "flat", "--terrain", "uneven"]),
                    "one policy on one terrain")
     assert_refused(invoke(sim2sim, ["--policy", CMR, "--replay", ok, "--commands", "stand"]), "a person's")
+
+
+@pytest.mark.slow  # a real window under Xvfb, about 10 s
+def test_a_clip_plays_in_the_window_with_its_reference_and_the_same_metrics(display, tmp_path):
+    """A motion clip (a BeyondMimic export built here) in MuJoCo's window: exit 0; the window shows two
+    robots (the screenshot's robot-coloured pixels in two columns apart: the robot and its translucent
+    reference 1 m beside it); and its episode's metrics are those of the same episode without a window."""
+    from support.onnx_models import beyondmimic_policy
+
+    policy = beyondmimic_policy(tmp_path / "bm.onnx", frames=250)
+    watched, headless = tmp_path / "watched.json", tmp_path / "headless.json"
+    args = ["--policy", policy, "--episodes", "1", "--duration", "3", "--seed", "5"]
+    run = subprocess.Popen([*SIM2SIM, *map(str, args), "--viewer", "--metrics-out", watched],
+                           env={**os.environ, "DISPLAY": display}, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        window(display)
+        shots = []
+        for _ in range(4):  # the clip's hold and its first seconds (a loaded machine draws late)
+            time.sleep(0.8)
+            shots.append(screenshot(display).astype(int))
+        out, err = run.communicate(timeout=120)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, err[-2000:]
+    r = invoke(__import__("cmr_deploy.cli.sim2sim", fromlist=["main"]).main, [*args, "--metrics-out", headless])
+    assert r.exit_code == 0, r.output
+    a, b = (json.loads(p.read_text())["episodes"][0] for p in (watched, headless))
+    assert a == b
+    # below the on-screen text, the robots are the light pixels over the dark floor: the columns holding
+    # them form two groups (the robot and its reference 1 m beside it), not one
+    def groups(shot) -> int:
+        h = shot.shape[0]
+        light = shot[int(0.15 * h) : int(0.7 * h)].mean(-1) > 60
+        cols = np.flatnonzero(light.sum(0) > 10)
+        return 1 + int((np.diff(cols) > 15).sum()) if cols.size else 0
+
+    seen = [groups(s) for s in shots]
+    assert max(seen) >= 2, f"robot-like column groups in the window's screenshots: {seen}"
