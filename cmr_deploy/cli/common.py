@@ -39,9 +39,11 @@ def robot_value(ctx, param, value):
 def motion_file_options(fn):
     """--motion and --motion-fps: a mimic policy's clip from a motion CSV (policy.motion_file), for every
     command that plays a clip."""
-    fn = click.option("--motion-fps", type=float, help="The motion CSV's frames per second (it states none).")(fn)
+    fn = click.option("--motion-fps", type=float, help="The motion CSV's frames per second (it states none; an "
+                      "npz states its own).")(fn)
     return click.option("--motion", type=click.Path(path_type=Path), help="A mimic policy's clip: a motion CSV "
-                        "(root x y z, quaternion x y z w, the 29 joints in SDK order; one row per frame).")(fn)
+                        "(root x y z, quaternion x y z w, the 29 joints in SDK order; a row per frame) or "
+                        "BeyondMimic's npz.")(fn)
 
 
 def command(**kw):

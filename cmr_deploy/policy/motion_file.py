@@ -1,7 +1,11 @@
 """A clip read from a motion file, for a policy whose model holds no clip (unitree_rl_lab's mimic: its
-deploy's State_Mimic reads a CSV). The CSV as unitree_rl_lab's and BeyondMimic's tools write it: one row
-per frame, no header, comma-separated: the root (pelvis) position (m, world), its quaternion x, y, z, w,
-then the G1's 29 joint angles in the SDK's motor order (rad); its rate is not in the file (`fps`, given).
+deploy's State_Mimic reads a CSV). Two formats:
+- the CSV as unitree_rl_lab's and BeyondMimic's tools write it: one row per frame, no header,
+  comma-separated: the root (pelvis) position (m, world), its quaternion x, y, z, w, then the G1's 29 joint
+  angles in the SDK's motor order (rad); its rate is not in the file (`fps`, given);
+- BeyondMimic's npz (scripts/csv_to_npz.py): `fps`, `joint_pos` and `joint_vel` (frames x joints, the
+  articulation's joint order, which its policies' joint order is), `body_pos_w`, `body_quat_w` (w x y z;
+  frames x bodies, the articulation's bodies, its root first: the root is row 0; the file names none).
 
 The reference at control period dt is the CSV's at t = k dt, linearly interpolated between its rows (the
 quaternion normalised after), as State_Mimic samples it; joint velocities are forward differences (the
@@ -24,6 +28,43 @@ from cmr_deploy.policy.motion import WAIST, Clip, anchor_rotation
 COLUMNS = 7 + len(G1_MOTORS)  # root position 3, root quaternion 4 (x y z w), the motors' angles
 
 
+NPZ_KEYS = ("fps", "joint_pos", "joint_vel", "body_pos_w", "body_quat_w")
+
+
+def read_npz(path: Path, c: PolicyContract, fps: float | None) -> tuple[float, np.ndarray, np.ndarray]:
+    """(fps, (N, COLUMNS) rows as the CSV's, (N, joints) velocities in the policy's order) of a BeyondMimic
+    npz; one line for a file that is not one, or whose joints do not fit the policy."""
+    try:
+        with np.load(path) as z:
+            got = {k: np.asarray(z[k], float) for k in NPZ_KEYS if k in z.files}
+    except (OSError, ValueError) as e:
+        raise CmrError(f"--motion {path}: not an npz ({type(e).__name__})") from None
+    missing = [k for k in NPZ_KEYS if k not in got]
+    if missing:
+        raise CmrError(f"--motion {path}: an npz without '{missing[0]}' (BeyondMimic's has {', '.join(NPZ_KEYS)})")
+    rate = float(got["fps"].ravel()[0])
+    if fps is not None and abs(fps - rate) > 1e-9:
+        raise CmrError(f"--motion-fps {fps:g}: the npz says its rate is {rate:g}")
+    q, n = got["joint_pos"], len(c.action_joints)
+    if q.ndim != 2 or q.shape[1] != n or got["joint_vel"].shape != q.shape:
+        raise CmrError(f"--motion {path}: joint_pos {list(q.shape)}, expected [frames, {n}] (the policy's joints)")
+    pos, quat = got["body_pos_w"], got["body_quat_w"]
+    if pos.shape[:1] != q.shape[:1] or pos.ndim != 3 or quat.shape[:2] != pos.shape[:2] or quat.shape[2] != 4:
+        raise CmrError(f"--motion {path}: body_pos_w {list(pos.shape)} and body_quat_w {list(quat.shape)} do "
+                       f"not hold {q.shape[0]} frames of bodies (x y z; w x y z)")
+    rows = np.zeros((q.shape[0], COLUMNS))
+    rows[:, :3], rows[:, 3:6], rows[:, 6] = pos[:, 0], quat[:, 0, 1:], quat[:, 0, 0]  # w x y z -> x y z w
+    rows[:, 7:][:, [MOTOR_INDEX[j] for j in c.action_joints]] = q
+    return rate, _checked(rows, path), got["joint_vel"]
+
+
+def _checked(rows: np.ndarray, path) -> np.ndarray:
+    if rows.shape[0] < 2 or not np.isfinite(rows).all():
+        raise CmrError(f"--motion {path}: {rows.shape[0]} rows{' with non-finite values' if rows.shape[0] >= 2 else ''}"
+                       ": expected at least 2 frames of finite numbers")
+    return rows
+
+
 def read_csv(path: Path, fps: float | None) -> np.ndarray:
     """(N, COLUMNS) the file's rows; one line for a file that is not one."""
     if fps is None or not np.isfinite(fps) or fps <= 0:
@@ -36,10 +77,7 @@ def read_csv(path: Path, fps: float | None) -> np.ndarray:
     if rows.shape[1] != COLUMNS:
         raise CmrError(f"--motion {path}: {rows.shape[1]} columns, expected {COLUMNS} (root x y z, quaternion "
                        f"x y z w, the {len(G1_MOTORS)} joints in the SDK's order)")
-    if rows.shape[0] < 2 or not np.isfinite(rows).all():
-        raise CmrError(f"--motion {path}: {rows.shape[0]} rows{' with non-finite values' if rows.shape[0] >= 2 else ''}"
-                       ": expected at least 2 frames of finite numbers")
-    return rows
+    return _checked(rows, path)
 
 
 class FileClip:
@@ -47,7 +85,11 @@ class FileClip:
     the contract's control period, `step(obs, frame)` -> (action, reference)."""
 
     def __init__(self, session, c: PolicyContract, path: Path, fps: float | None):
-        rows = read_csv(Path(path), fps)
+        vel_given = None
+        if Path(path).suffix.lower() == ".npz":
+            fps, rows, vel_given = read_npz(Path(path), c, fps)
+        else:
+            rows = read_csv(Path(path), fps)
         dt, n = c.control_dt, rows.shape[0]
         self.session, self.c, self.m = session, c, c.motion
         self.frames = int(np.floor((n - 1) / fps / dt + 1e-9)) + 1
@@ -60,6 +102,8 @@ class FileClip:
         motors = [MOTOR_INDEX[j] for j in c.action_joints]
         self._q = at[:, 7:][:, motors]
         self._dq = (vel[i] * (1 - a) + vel[i + 1] * a)[:, motors]
+        if vel_given is not None:  # the npz's own velocities (Isaac Sim's replay), interpolated alike
+            self._dq = vel_given[i] * (1 - a) + vel_given[i + 1] * a
         quat = at[:, 3:7] / np.linalg.norm(at[:, 3:7], axis=1, keepdims=True)
         root = quats_to_mats(quat[:, [3, 0, 1, 2]])  # x y z w -> w x y z
         waist = at[:, 7:][:, [MOTOR_INDEX[j] for j in WAIST]]

@@ -95,3 +95,41 @@ def test_the_clip_plays_and_bad_motion_files_are_one_line(mimic, tmp_path):
         from cmr_deploy.policy.motion_file import read_csv
 
         read_csv(bad, 60.0)
+
+
+def test_beyondmimics_npz_gives_the_csvs_clip_and_its_bad_forms_are_one_line(mimic, tmp_path):
+    """The same clip as BeyondMimic's npz (its fps, the policy's joint order, the root as body 0 in w x y z,
+    its own velocities): the same frames, joints, velocities and anchor as from the CSV; an npz without a
+    key, with another number of joints, or beside a --motion-fps it contradicts: one line each."""
+    from cmr_deploy.policy.motion_file import FileClip
+
+    policy, _, csv = mimic
+    c = policy.contract
+    rows = np.loadtxt(csv, delimiter=",")
+    sdk = [G1_MOTORS.index(j) for j in c.action_joints]
+    q = rows[:, 7:][:, sdk]
+    dq = np.diff(q, axis=0, append=q[-1:]) * 60.0
+    dq[-1] = dq[-2]
+    bodies = np.zeros((len(rows), 3, 3))
+    bodies[:, 0] = rows[:, :3]
+    quats = np.zeros((len(rows), 3, 4))
+    quats[:, :, 0] = 1.0
+    quats[:, 0] = rows[:, [6, 3, 4, 5]]  # x y z w -> w x y z
+    npz = tmp_path / "clip.npz"
+    np.savez(npz, fps=np.array([60.0]), joint_pos=q, joint_vel=dq, body_pos_w=bodies, body_quat_w=quats)
+    a, b = FileClip(policy.session, c, csv, 60.0), FileClip(policy.session, c, npz, None)
+    obs = np.zeros(c.obs_dim, np.float32)
+    assert a.frames == b.frames == 151
+    for k in (0, 40, 150):
+        ra, rb = a.step(obs, k)[1], b.step(obs, k)[1]
+        for key in ("joint_pos", "joint_vel", "anchor_pos", "anchor_rot"):
+            np.testing.assert_allclose(ra[key], rb[key], atol=1e-9)
+    np.savez(tmp_path / "nofps.npz", joint_pos=q, joint_vel=dq, body_pos_w=bodies, body_quat_w=quats)
+    with pytest.raises(CmrError, match="without 'fps'"):
+        FileClip(policy.session, c, tmp_path / "nofps.npz", None)
+    np.savez(tmp_path / "narrow.npz", fps=60.0, joint_pos=q[:, :20], joint_vel=dq[:, :20], body_pos_w=bodies,
+             body_quat_w=quats)
+    with pytest.raises(CmrError, match=r"expected \[frames, 29\]"):
+        FileClip(policy.session, c, tmp_path / "narrow.npz", None)
+    with pytest.raises(CmrError, match="the npz says its rate is 60"):
+        FileClip(policy.session, c, npz, 30.0)
