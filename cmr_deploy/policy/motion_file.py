@@ -6,6 +6,9 @@ deploy's State_Mimic reads a CSV). Two formats:
 - BeyondMimic's npz (scripts/csv_to_npz.py): `fps`, `joint_pos` and `joint_vel` (frames x joints, the
   articulation's joint order, which its policies' joint order is), `body_pos_w`, `body_quat_w` (w x y z;
   frames x bodies, the articulation's bodies, its root first: the root is row 0; the file names none).
+  With `joint_names` and `body_names` (holosoma's whole-body-tracking npz, as a public converter writes
+  it: not checked against holosoma's own code), the joints are bound by name and the anchor body's own
+  rows give the reference anchor.
 
 The reference at control period dt is the CSV's at t = k dt, linearly interpolated between its rows (the
 quaternion normalised after), as State_Mimic samples it; joint velocities are forward differences (the
@@ -31,12 +34,14 @@ COLUMNS = 7 + len(G1_MOTORS)  # root position 3, root quaternion 4 (x y z w), th
 NPZ_KEYS = ("fps", "joint_pos", "joint_vel", "body_pos_w", "body_quat_w")
 
 
-def read_npz(path: Path, c: PolicyContract, fps: float | None) -> tuple[float, np.ndarray, np.ndarray]:
-    """(fps, (N, COLUMNS) rows as the CSV's, (N, joints) velocities in the policy's order) of a BeyondMimic
-    npz; one line for a file that is not one, or whose joints do not fit the policy."""
+def read_npz(path: Path, c: PolicyContract, fps: float | None) -> tuple[float, np.ndarray, np.ndarray, tuple | None]:
+    """(fps, (N, COLUMNS) rows as the CSV's, (N, joints) velocities in the policy's order, the anchor body's
+    (positions, w x y z quaternions) where the file names its bodies, else None) of a BeyondMimic npz; one
+    line for a file that is not one, or whose joints do not fit the policy."""
     try:
         with np.load(path) as z:
             got = {k: np.asarray(z[k], float) for k in NPZ_KEYS if k in z.files}
+            names = {k: [str(x) for x in z[k]] for k in ("joint_names", "body_names") if k in z.files}
     except (OSError, ValueError) as e:
         raise CmrError(f"--motion {path}: not an npz ({type(e).__name__})") from None
     missing = [k for k in NPZ_KEYS if k not in got]
@@ -45,17 +50,31 @@ def read_npz(path: Path, c: PolicyContract, fps: float | None) -> tuple[float, n
     rate = float(got["fps"].ravel()[0])
     if fps is not None and abs(fps - rate) > 1e-9:
         raise CmrError(f"--motion-fps {fps:g}: the npz says its rate is {rate:g}")
-    q, n = got["joint_pos"], len(c.action_joints)
-    if q.ndim != 2 or q.shape[1] != n or got["joint_vel"].shape != q.shape:
+    q, dq, n = got["joint_pos"], got["joint_vel"], len(c.action_joints)
+    if "joint_names" in names:  # bound by name
+        missing = [j for j in c.action_joints if j not in names["joint_names"]]
+        if missing or q.ndim != 2 or q.shape[1] != len(names["joint_names"]):
+            count = len(names["joint_names"])
+            why = f"no joint '{missing[0]}'" if missing else f"joint_pos {list(q.shape)} for {count} joint_names"
+            raise CmrError(f"--motion {path}: {why} (its joint_names)")
+        order = [names["joint_names"].index(j) for j in c.action_joints]
+        q, dq = q[:, order], dq[:, order]
+    if q.ndim != 2 or q.shape[1] != n or dq.shape != q.shape:
         raise CmrError(f"--motion {path}: joint_pos {list(q.shape)}, expected [frames, {n}] (the policy's joints)")
     pos, quat = got["body_pos_w"], got["body_quat_w"]
     if pos.shape[:1] != q.shape[:1] or pos.ndim != 3 or quat.shape[:2] != pos.shape[:2] or quat.shape[2] != 4:
         raise CmrError(f"--motion {path}: body_pos_w {list(pos.shape)} and body_quat_w {list(quat.shape)} do "
                        f"not hold {q.shape[0]} frames of bodies (x y z; w x y z)")
+    bodies = names.get("body_names")
+    if bodies is not None and len(bodies) != pos.shape[1]:
+        raise CmrError(f"--motion {path}: {len(bodies)} body_names for {pos.shape[1]} bodies")
+    root = bodies.index("pelvis") if bodies and "pelvis" in bodies else 0
     rows = np.zeros((q.shape[0], COLUMNS))
-    rows[:, :3], rows[:, 3:6], rows[:, 6] = pos[:, 0], quat[:, 0, 1:], quat[:, 0, 0]  # w x y z -> x y z w
+    rows[:, :3], rows[:, 3:6], rows[:, 6] = pos[:, root], quat[:, root, 1:], quat[:, root, 0]  # -> x y z w
     rows[:, 7:][:, [MOTOR_INDEX[j] for j in c.action_joints]] = q
-    return rate, _checked(rows, path), got["joint_vel"]
+    a = bodies.index(c.motion.anchor_body) if bodies and c.motion.anchor_body in bodies else None
+    anchor = None if a is None else (pos[:, a], quat[:, a])
+    return rate, _checked(rows, path), dq, anchor
 
 
 def _checked(rows: np.ndarray, path) -> np.ndarray:
@@ -85,9 +104,9 @@ class FileClip:
     the contract's control period, `step(obs, frame)` -> (action, reference)."""
 
     def __init__(self, session, c: PolicyContract, path: Path, fps: float | None):
-        vel_given = None
+        vel_given = anchor = None
         if Path(path).suffix.lower() == ".npz":
-            fps, rows, vel_given = read_npz(Path(path), c, fps)
+            fps, rows, vel_given, anchor = read_npz(Path(path), c, fps)
         else:
             rows = read_csv(Path(path), fps)
         dt, n = c.control_dt, rows.shape[0]
@@ -109,6 +128,9 @@ class FileClip:
         waist = at[:, 7:][:, [MOTOR_INDEX[j] for j in WAIST]]
         self._rot = np.stack([anchor_rotation(self.m.anchor_body, r, w) for r, w in zip(root, waist)])
         self._pos = at[:, :3]
+        if anchor is not None:  # the file's own anchor body, interpolated alike
+            p_a, q_a = (x[i] * (1 - a) + x[i + 1] * a for x in anchor)
+            self._pos, self._rot = p_a, quats_to_mats(q_a / np.linalg.norm(q_a, axis=1, keepdims=True))
         self._names = [c.action_output]
         self._obs = np.zeros((1, c.obs_dim), np.float32)
 

@@ -133,3 +133,31 @@ def test_beyondmimics_npz_gives_the_csvs_clip_and_its_bad_forms_are_one_line(mim
         FileClip(policy.session, c, tmp_path / "narrow.npz", None)
     with pytest.raises(CmrError, match="the npz says its rate is 60"):
         FileClip(policy.session, c, npz, 30.0)
+
+
+def test_an_npz_that_names_its_joints_and_bodies_binds_them_by_name(mimic, tmp_path):
+    """holosoma's whole-body-tracking npz (BeyondMimic's keys with joint_names and body_names): joints in
+    the SDK's order bound by name to the policy's, and the anchor from the file's own torso_link rows."""
+    from cmr_deploy.policy.motion_file import FileClip
+
+    policy, _, csv = mimic
+    c = policy.contract
+    rows = np.loadtxt(csv, delimiter=",")
+    q = rows[:, 7:]  # the SDK's order, named
+    dq = np.gradient(q, 1 / 60.0, axis=0)
+    names = ["pelvis", "torso_link"]
+    pos = np.stack([rows[:, :3], rows[:, :3] + [0.0, 0.0, 0.05]], axis=1)
+    yaw = 0.3
+    quat = np.zeros((len(rows), 2, 4))
+    quat[:, 0] = rows[:, [6, 3, 4, 5]]
+    quat[:, 1] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]  # the torso yawed 0.3 rad
+    npz = tmp_path / "holosoma.npz"
+    np.savez(npz, fps=np.array([60.0]), joint_pos=q, joint_vel=dq, body_pos_w=pos, body_quat_w=quat,
+             joint_names=np.array(G1_MOTORS), body_names=np.array(names))
+    a, b = FileClip(policy.session, c, csv, 60.0), FileClip(policy.session, c, npz, None)
+    obs = np.zeros(c.obs_dim, np.float32)
+    ra, rb = a.step(obs, 40)[1], b.step(obs, 40)[1]
+    np.testing.assert_allclose(ra["joint_pos"], rb["joint_pos"], atol=1e-12)
+    assert np.arctan2(rb["anchor_rot"][1, 0], rb["anchor_rot"][0, 0]) == pytest.approx(yaw)
+    assert rb["anchor_pos"][2] == pytest.approx(ra["anchor_pos"][2] + 0.05)
+    assert c.action_joints != list(G1_MOTORS)  # the binding by name did something
