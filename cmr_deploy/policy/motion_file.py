@@ -6,9 +6,11 @@ deploy's State_Mimic reads a CSV). Two formats:
 - BeyondMimic's npz (scripts/csv_to_npz.py): `fps`, `joint_pos` and `joint_vel` (frames x joints, the
   articulation's joint order, which its policies' joint order is), `body_pos_w`, `body_quat_w` (w x y z;
   frames x bodies, the articulation's bodies, its root first: the root is row 0; the file names none).
-  With `joint_names` and `body_names` (holosoma's whole-body-tracking npz, as a public converter writes
-  it: not checked against holosoma's own code), the joints are bound by name and the anchor body's own
-  rows give the reference anchor.
+  With `joint_names` and `body_names` (holosoma's whole-body-tracking npz, as its retargeting's
+  convert_data_format_mj.py writes it and its MotionLoader reads it: `joint_pos` and `joint_vel` MuJoCo's
+  qpos and qvel, the free joint's 7 and 6 columns first, which are dropped; `body_names` every MuJoCo
+  body, `world` first), the joints are bound by name, the root is the `pelvis` body's rows and the anchor
+  body's own rows give the reference anchor.
 
 The reference at control period dt is the CSV's at t = k dt, linearly interpolated between its rows (the
 quaternion normalised after), as State_Mimic samples it; joint velocities are forward differences (the
@@ -52,10 +54,12 @@ def read_npz(path: Path, c: PolicyContract, fps: float | None) -> tuple[float, n
         raise CmrError(f"--motion-fps {fps:g}: the npz says its rate is {rate:g}")
     q, dq, n = got["joint_pos"], got["joint_vel"], len(c.action_joints)
     if "joint_names" in names:  # bound by name
+        nj = len(names["joint_names"])
+        if q.ndim == dq.ndim == 2 and (q.shape[1], dq.shape[1]) == (nj + 7, nj + 6):  # holosoma's qpos and qvel
+            q, dq = q[:, 7:], dq[:, 6:]  # the free joint's position, w x y z quaternion and velocities dropped
         missing = [j for j in c.action_joints if j not in names["joint_names"]]
-        if missing or q.ndim != 2 or q.shape[1] != len(names["joint_names"]):
-            count = len(names["joint_names"])
-            why = f"no joint '{missing[0]}'" if missing else f"joint_pos {list(q.shape)} for {count} joint_names"
+        if missing or q.ndim != 2 or q.shape[1] != nj:
+            why = f"no joint '{missing[0]}'" if missing else f"joint_pos {list(q.shape)} for {nj} joint_names"
             raise CmrError(f"--motion {path}: {why} (its joint_names)")
         order = [names["joint_names"].index(j) for j in c.action_joints]
         q, dq = q[:, order], dq[:, order]

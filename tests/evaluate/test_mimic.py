@@ -135,15 +135,19 @@ def test_beyondmimics_npz_gives_the_csvs_clip_and_its_bad_forms_are_one_line(mim
         FileClip(policy.session, c, npz, 30.0)
 
 
-def test_an_npz_that_names_its_joints_and_bodies_binds_them_by_name(mimic, tmp_path):
-    """holosoma's whole-body-tracking npz (BeyondMimic's keys with joint_names and body_names): joints in
-    the SDK's order bound by name to the policy's, and the anchor from the file's own torso_link rows."""
+@pytest.mark.parametrize("layout", ["joints", "qpos"])
+def test_an_npz_that_names_its_joints_and_bodies_binds_them_by_name(mimic, tmp_path, layout):
+    """An npz naming its joints and bodies, its joints in an order of their own (reversed here): bound by
+    name to the policy's, the anchor from the file's own torso_link rows. `qpos`: holosoma's layout (its
+    convert_data_format_mj.py, read by its MotionLoader): joint_pos and joint_vel MuJoCo's qpos and qvel,
+    the free joint first (position, w x y z; 6 velocities), body_names every body with `world` first."""
     from cmr_deploy.policy.motion_file import FileClip
 
     policy, _, csv = mimic
     c = policy.contract
     rows = np.loadtxt(csv, delimiter=",")
-    q = rows[:, 7:]  # the SDK's order, named
+    order = list(range(len(G1_MOTORS)))[::-1]
+    q = rows[:, 7:][:, order]  # the SDK's joints, reversed and named
     dq = np.gradient(q, 1 / 60.0, axis=0)
     names = ["pelvis", "torso_link"]
     pos = np.stack([rows[:, :3], rows[:, :3] + [0.0, 0.0, 0.05]], axis=1)
@@ -151,13 +155,20 @@ def test_an_npz_that_names_its_joints_and_bodies_binds_them_by_name(mimic, tmp_p
     quat = np.zeros((len(rows), 2, 4))
     quat[:, 0] = rows[:, [6, 3, 4, 5]]
     quat[:, 1] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]  # the torso yawed 0.3 rad
-    npz = tmp_path / "holosoma.npz"
+    if layout == "qpos":
+        q = np.concatenate([rows[:, :3], quat[:, 0], q], axis=1)
+        dq = np.concatenate([np.full((len(rows), 6), 9.0), dq], axis=1)  # root velocities: not the joints'
+        names = ["world", *names]
+        pos = np.concatenate([np.zeros((len(rows), 1, 3)), pos], axis=1)
+        quat = np.concatenate([np.tile([1.0, 0.0, 0.0, 0.0], (len(rows), 1, 1)), quat], axis=1)
+    npz = tmp_path / "named.npz"
     np.savez(npz, fps=np.array([60.0]), joint_pos=q, joint_vel=dq, body_pos_w=pos, body_quat_w=quat,
-             joint_names=np.array(G1_MOTORS), body_names=np.array(names))
+             joint_names=np.array([G1_MOTORS[i] for i in order]), body_names=np.array(names))
     a, b = FileClip(policy.session, c, csv, 60.0), FileClip(policy.session, c, npz, None)
     obs = np.zeros(c.obs_dim, np.float32)
     ra, rb = a.step(obs, 40)[1], b.step(obs, 40)[1]
     np.testing.assert_allclose(ra["joint_pos"], rb["joint_pos"], atol=1e-12)
+    assert np.abs(rb["joint_vel"]).max() < 9.0  # the joints' own velocities, none of the root's
     assert np.arctan2(rb["anchor_rot"][1, 0], rb["anchor_rot"][0, 0]) == pytest.approx(yaw)
     assert rb["anchor_pos"][2] == pytest.approx(ra["anchor_pos"][2] + 0.05)
     assert c.action_joints != list(G1_MOTORS)  # the binding by name did something
