@@ -210,7 +210,8 @@ def test_3d_view_holds_no_2d_entities_and_follows_the_pelvis():
     lay = episode_layout(EpisodeTab("episodes/003", "cmr / flat / I / ep 3", "world/flat_d0p5_s0"))
     three_d = [v for v in views(lay) if isinstance(v, rrb.Spatial3DView)]
     assert len(three_d) == 1
-    assert all(c.startswith(("world/flat_d0p5_s0/", "episodes/003/bodies/", "episodes/003/height_map/"))
+    assert all(c.startswith(("world/flat_d0p5_s0/", "episodes/003/bodies/", "episodes/003/reference/",
+                             "episodes/003/height_map/"))
                for c in three_d[0].contents)
     assert f"/episodes/003/bodies/pelvis/{TRACK}" in str(three_d[0].properties)
     names = [v.name for v in views(lay) if isinstance(v, rrb.TimeSeriesView)]

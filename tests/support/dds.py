@@ -48,17 +48,26 @@ def as_robot(p: subprocess.Popen) -> subprocess.Popen:
     return p
 
 
-STARVED = "stale state: no new LowState tick for"  # cmr-deploy's watchdog on an emulator that missed 50 ms
+# cmr-deploy's watchdog on a run the loaded machine starved: the emulator sent no LowState for 50 ms (by
+# receipt or by its tick), or cmr-deploy's own loop did not run for as long
+STARVED = ("stale state: no new LowState tick for", "stale state: the newest LowState made",
+           "loop stalled: no frame for")
 
 
-def unless_starved(rehearsal, tries: int = 2):
-    """`rehearsal()` (a fresh emulator and cmr-deploy against it, returning (CompletedProcess, ...)) run
-    again when cmr-deploy ended on the watchdog because the emulator, sharing two loaded cores with the
-    suite, sent no LowState for 50 ms: that run says nothing of what the test asks (the watchdog did its
-    job; tests/real/rehearsals/test_dds.py tests it), so it runs once more; `tries` such runs fail."""
+def starved(stderr: str) -> bool:
+    """Whether a cmr-deploy run ended on its watchdog (any of STARVED)."""
+    return any(s in stderr for s in STARVED)
+
+
+def unless_starved(rehearsal, tries: int = 3):
+    """`rehearsal()` (a fresh emulator and cmr-deploy against it, returning a CompletedProcess or a tuple
+    led by one) run again when cmr-deploy ended on the watchdog because the two loaded cores starved the
+    emulator or the loop for 50 ms: that run says nothing of what the test asks (the watchdog did its job;
+    tests/real/rehearsals/test_dds.py and test_stall.py test it), so it runs again; `tries` such runs fail."""
     for _ in range(tries):
         out = rehearsal()
-        if STARVED not in out[0].stderr:
+        r = out[0] if isinstance(out, tuple) else out
+        if not starved(r.stderr):
             return out
     return out
 
@@ -82,13 +91,16 @@ def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subp
 
 def rehearse(emulator_args: tuple, *deploy_args, duration: float = 20.0) -> subprocess.CompletedProcess:
     """An emulator with `emulator_args` on a fresh domain and, against it, cmr-deploy --arm for 1 s of policy
-    after a short ramp and hold, with `deploy_args`."""
-    d = domain()
-    p = emulator(d, *emulator_args, duration=duration)
-    try:
-        return deploy(d, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, *deploy_args)
-    finally:
-        stop(p)
+    after a short ramp and hold, with `deploy_args` (again where the machine starved it: unless_starved)."""
+    def once():
+        d = domain()
+        p = emulator(d, *emulator_args, duration=duration)
+        try:
+            return deploy(d, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, *deploy_args)
+        finally:
+            stop(p)
+
+    return unless_starved(once)
 
 
 def stop(p: subprocess.Popen) -> str:

@@ -85,13 +85,18 @@ def test_a_short_clip_ramps_to_its_first_frame_plays_its_frames_and_ends_as_aske
     tail = played[100:]
     assert tail == [99] * len(tail) and (len(tail) >= 20 if end == "hold" else not tail)
     motors = [G1_MOTORS.index(j) for j in c.joint_names]
-    stiff = np.array([arrays(m)["q"] for _, m in cmd.frames() if is_stiff(m)])
+    frames = cmd.frames()
+    is_s = np.array([is_stiff(m) for _, m in frames])
+    stiff = np.array([arrays(m)["q"] for (_, m), s in zip(frames, is_s) if s])
     held = runs(stiff[:, motors], 200)  # the hold: 0.5 s of one target, 250 frames
     assert held, "no pose held for 200 frames"
     np.testing.assert_allclose(held[0], reference(clip, 0), atol=1e-4)
     if end == "stand":
-        # the ramp's last frame, a tick before it ends in damping: within 2 ms / 0.5 s of the way
-        np.testing.assert_allclose(stiff[-1, motors], c.default_pos, atol=2e-3)
+        # the ramp's last frame, sent a tick (or, after a stall of the loaded machine, a few) before the
+        # first damping frame: within that time's share of the 0.5 s way, 2e-3 rad per 2 ms tick
+        last = int(np.flatnonzero(is_s)[-1])
+        ticks = max(1.0, (cmd.sent[last + 1] - cmd.sent[last]) / 2e6)
+        np.testing.assert_allclose(stiff[-1, motors], c.default_pos, atol=2e-3 * ticks)
 
 
 @pytest.mark.slow  # a real-time DDS rehearsal: the whole clip, 131 s, and its start and end

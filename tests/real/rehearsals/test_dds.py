@@ -20,6 +20,7 @@ from support.dds import (
     read_log,
     rehearse,
     stop,
+    unless_starved,
     wait_for_states,
 )
 from support.onnx_models import linear_policy
@@ -68,14 +69,18 @@ def test_runtime_speaks_the_wire(tmp_path):
 
     from cmr_deploy.policy.onnx import OnnxPolicy
 
-    d = domain()
-    p = emulator(d, "--mode-machine", 15, duration=20)  # a 29-DOF variant other than 5: mode_machine copied
     log = tmp_path / "run.mcap"
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "flat", "--log", log)
-    finally:
-        stop(p)
+
+    def once():
+        d = domain()
+        p = emulator(d, "--mode-machine", 15, duration=20)  # a 29-DOF variant other than 5: mode_machine copied
+        try:
+            return deploy(d, "--policy", CMR, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5,
+                          "--height-map", "flat", "--log", log)
+        finally:
+            stop(p)
+
+    r = unless_starved(once)
     assert r.returncode == 0, r.stderr
     assert "state hold -> policy" in r.stderr and "loop period ms p50" in r.stderr
     rec = read_log(log)

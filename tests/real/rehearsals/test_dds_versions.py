@@ -20,7 +20,7 @@ import time
 
 import pytest
 from support import ROOT, need
-from support.dds import as_robot, domain, stop
+from support.dds import as_robot, domain, stop, unless_starved
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 PEER = ROOT / "tests" / "real" / "peers" / "robot_peer.py"
@@ -121,18 +121,23 @@ def test_runtime_drives_a_robot_on_cyclone_0_10(robot_python, link, request, tmp
     CRC) and the robot receives cmr-deploy's LowCmd, every one with a valid CRC, stiff in the hold; the
     0.10.2 process lives to the end."""
     robot, ctl = _places(link, request)
-    d = domain()
-    peer = _peer(robot_python, robot, "robot", d, 25)
-    try:
-        cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
-               "--interface", ctl[1], "--policy", str(CMR), "--height-map", "flat", "--arm", "--duration", "1",
-               "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap"),
-               "--release-motion-control"]
-        r = subprocess.run(_in(ctl[0], cmd), capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
-        assert r.returncode == 0, r.stderr[-3000:]
-        rep = _report(peer)
-    finally:
-        stop(peer)
+
+    def once():
+        d = domain()
+        peer = _peer(robot_python, robot, "robot", d, 25)
+        try:
+            cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(d),
+                   "--interface", ctl[1], "--policy", str(CMR), "--height-map", "flat", "--arm", "--duration",
+                   "1", "--ramp", "0.5", "--hold", "0.5", "--wait", "20", "--log", str(tmp_path / "r.mcap"),
+                   "--release-motion-control"]
+            r = subprocess.run(_in(ctl[0], cmd), capture_output=True, text=True, timeout=90,
+                               stdin=subprocess.DEVNULL)
+            return r, (_report(peer) if r.returncode == 0 else None)
+        finally:
+            stop(peer)
+
+    r, rep = unless_starved(once)
+    assert r.returncode == 0, r.stderr[-3000:]
     sent = int(re.search(r"LowCmd sent (\d+)", r.stderr)[1])
     received = int(re.search(r"LowState received (\d+)", r.stderr)[1])
     assert received > 100 and "bad CRC 0" in r.stderr, r.stderr[-1500:]

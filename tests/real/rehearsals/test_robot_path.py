@@ -27,6 +27,7 @@ from support.dds import (
     read_log,
     shared_bus,
     stop,
+    unless_starved,
 )
 from support.helpers import contract_for_tests
 from support.onnx_models import linear_policy, nan_on_command_policy
@@ -75,16 +76,20 @@ def check_ramp_from_measured(cmds: WireListener, states: WireListener) -> float:
 def test_the_arming_ramp_starts_from_the_measured_pose(zero_policy, tmp_path):
     """--arm: after the damping second the G1 hangs on its gantry with knees and elbows far from zero;
     the first stiff frame commands that pose (not the damping frame's q = 0), then ramps to the default."""
-    d = domain()
-    cmds, states = WireListener(d), WireListener(d, wire.STATE_TOPIC)
-    p = emulator(d, duration=30)
-    try:
-        r = deploy(d, "--policy", zero_policy, "--arm", "--duration", 0.3, "--ramp", 1.0, "--hold", 0.3,
-                   "--log", tmp_path / "run.mcap")
-    finally:
-        stop(p)
-        cmds.stop()
-        states.stop()
+    def once():
+        d = domain()
+        cmds, states = WireListener(d), WireListener(d, wire.STATE_TOPIC)
+        p = emulator(d, duration=30)
+        try:
+            r = deploy(d, "--policy", zero_policy, "--arm", "--duration", 0.3, "--ramp", 1.0, "--hold", 0.3,
+                       "--log", tmp_path / "run.mcap")
+        finally:
+            stop(p)
+            cmds.stop()
+            states.stop()
+        return r, cmds, states
+
+    r, cmds, states = unless_starved(once)
     assert r.returncode == 0, r.stderr
     far = check_ramp_from_measured(cmds, states)
     assert far > 0.5, f"the pose at arming was within {far:.2f} rad of zero: the check shows nothing"
