@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import ROOT
-from support.dds import WireListener, deploy, domain, emulator, read_log, stop
+from support.dds import WireListener, deploy, domain, emulator, read_log, stop, unless_starved
 
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.real.dds import wire
@@ -17,16 +17,21 @@ CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 
 
 def test_the_log_holds_every_lowstate_and_each_policy_step(tmp_path):
-    d = domain()
-    sent = WireListener(d, wire.STATE_TOPIC)
-    p = emulator(d, duration=30)
     log = tmp_path / "run.mcap"
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--height-map",
-                   "flat", "--log", log)
-    finally:
-        stop(p)
-        sent.stop()
+
+    def once():
+        d = domain()
+        sent = WireListener(d, wire.STATE_TOPIC)
+        p = emulator(d, duration=30)
+        try:
+            r = deploy(d, "--policy", CMR, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--height-map",
+                       "flat", "--log", log)
+        finally:
+            stop(p)
+            sent.stop()
+        return r, sent
+
+    r, sent = unless_starved(once)
     assert r.returncode == 0, r.stderr
     rec = read_log(log)
     logged = {int(s["tick"]) for _, s in rec["rt/lowstate"]}

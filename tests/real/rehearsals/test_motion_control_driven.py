@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 from support import ROOT
-from support.dds import WireListener, deploy, domain, emulator, stop
+from support.dds import WireListener, deploy, domain, emulator, stop, unless_starved
 
 from cmr_deploy.real.dds import wire
 
@@ -32,14 +32,18 @@ def test_cmr_deploy_refuses_an_active_motion_control_and_sends_nothing(tmp_path)
 
 
 def test_cmr_deploy_releases_the_motion_control_before_its_first_frame(tmp_path):
-    d = domain()
-    cmds = WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, duration=40)
-    try:
-        r = deploy(d, *RUN, "--log", tmp_path / "r.mcap")
-    finally:
-        err = stop(p)
-        cmds.stop()
+    def once():
+        d = domain()
+        cmds = WireListener(d, wire.CMD_TOPIC)
+        p = emulator(d, duration=40)
+        try:
+            r = deploy(d, *RUN, "--log", tmp_path / "r.mcap")
+        finally:
+            err = stop(p)
+            cmds.stop()
+        return r, err, cmds
+
+    r, err, cmds = unless_starved(once)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "releasing the robot's motion control (mode 'ai')" in r.stderr and "released" in r.stderr
     # every frame came after the release: the emulator overrode none and applied them all
