@@ -41,7 +41,7 @@ def test_the_log_holds_every_message_and_marks_missing_ticks(tmp_path):
     assert len(r.states) == len(r.cmds) == 600 and not r.truncated
     gap = [e for e in r.events if e["kind"] == "log_gap"]
     assert len(gap) == 1 and (gap[0]["after_tick"], gap[0]["tick"]) == (598, 620)
-    assert not list(tmp_path.glob(".*.tmp"))
+    assert not list(tmp_path.glob(".*.partial"))
 
 
 def test_a_writer_that_falls_behind_costs_drops_counted_and_said_never_a_wait(tmp_path):
@@ -106,5 +106,8 @@ def test_a_log_that_cannot_be_opened_is_one_line(tmp_path):
 
     from cmr_deploy.core.errors import CmrError
 
+    (tmp_path / "a_file").write_text("")
     with pytest.raises(CmrError, match=r"--log .*run.mcap: the log's writer could not start"):
-        RunLog(tmp_path / "missing" / "run.mcap")
+        RunLog(tmp_path / "a_file" / "run.mcap")  # its folder is a file (a missing folder is made)
+    log = RunLog(tmp_path / "missing" / "run.mcap", block=True)
+    assert log.close()["complete"] and (tmp_path / "missing" / "run.mcap").is_file()

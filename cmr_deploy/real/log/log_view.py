@@ -21,6 +21,7 @@ import numpy as np
 import rerun as rr
 
 from cmr_deploy.core.errors import CmrError, one_line
+from cmr_deploy.core.fileio import AtomicOutput
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.evaluate.record import _xyzw, geom_archetype
 from cmr_deploy.real.log.logread import RunLogData
@@ -43,7 +44,7 @@ def to_rrd(log: RunLogData, out: Path, robot: Path) -> Path:
     if missing:
         raise CmrError(f"robot file {robot}: no joint '{missing[0]}' for the log's motor of that name")
     free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-    s, c = log.states, log.cmds
+    s = log.states
     t0 = float(s.t[0])
     t = np.arange(t0, float(s.t[-1]), 1.0 / RATE)
     q = np.stack([np.interp(t, s.t, s["q"][:, i]) for i in range(len(G1_MOTORS))], axis=1)
@@ -60,8 +61,15 @@ def to_rrd(log: RunLogData, out: Path, robot: Path) -> Path:
         d.qpos[m.jnt_qposadr[jid]] = q[i]
         mujoco.mj_kinematics(m, d)
         xpos[i], xquat[i] = d.xpos, d.xquat
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.partial")
+    with AtomicOutput(out) as tmp:  # renamed onto `out` once the footer is written
+        _record(tmp, m, log, t, q, xpos, xquat)
+    return out
+
+
+def _record(tmp: Path, m, log: RunLogData, t: np.ndarray, q: np.ndarray, xpos: np.ndarray, xquat: np.ndarray):
+    """The recording of the sampled poses and series, written to `tmp`."""
+    s, c = log.states, log.cmds
+    t0 = float(s.t[0])
     import rerun.blueprint as rrb
 
     rec = rr.RecordingStream("cmr-deploy-log")
@@ -100,5 +108,3 @@ def to_rrd(log: RunLogData, out: Path, robot: Path) -> Path:
         rec.log("events", rr.TextLog(text, level=rr.TextLogLevel.WARN if e.get("state") == "damping" else "INFO"))
     rec.flush()
     rec.disconnect()  # finishes the file (its footer)
-    tmp.replace(out)
-    return out

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from mcap.writer import Writer
 
+from cmr_deploy.core.fileio import AtomicOutput
 from cmr_deploy.real.log.writer import HEADER, IDL, SCHEMAS, TOPICS
 
 CHUNK = 256 * 1024  # bytes of messages per MCAP chunk: a full disk loses at most the chunk being written
@@ -26,7 +27,8 @@ MAX_GAP_EVENTS = 1000  # beyond it gaps are only counted
 
 class McapOut:
     def __init__(self, path: Path):
-        self.path, self.tmp = path, path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        self.out = AtomicOutput(path)  # renamed in finish(), whole or cut: a cut log reads to its last chunk
+        self.path, self.tmp = path, self.out.tmp
         self.f = open(self.tmp, "wb")  # noqa: SIM115 - closed in finish()
         self.w = Writer(self.f, chunk_size=CHUNK)
         self.w.start(profile="", library="cmr-deploy")
@@ -74,7 +76,7 @@ class McapOut:
             self.f.close()
         except OSError as e:
             self.error = self.error or f"{type(e).__name__}: {e.strerror or e}"
-        os.replace(self.tmp, self.path)
+        self.out.commit()
         return {"complete": self.error is None, "error": self.error, "written": self.written,
                 "lowstate_gaps": self.gaps, "lowstate_gap_ms": self.missing_ms}
 
