@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from support import ROOT
 
 from cmr_deploy.core.fileio import atomic_write_json, finite, strict_json
 
@@ -82,3 +83,23 @@ def test_an_atomic_output_is_renamed_into_place_when_complete_and_removed_when_n
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755  # not mkdtemp's 0700
     atomic_write_text(tmp_path / "t.md", "é\n")
     assert (tmp_path / "t.md").read_bytes() == "é\n".encode()
+
+
+def test_every_committed_json_file_is_strict_json():
+    """The results, benchmarks and experiments committed with the project (written before the writers were
+    strict, or by a benchmark) hold no NaN or Infinity token: a strict parser reads each."""
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files", "*.json"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    assert len(files) > 20
+    def refuse(token):
+        raise ValueError(f"a {token} token")
+
+    bad = []
+    for f in files:
+        try:
+            json.loads((ROOT / f).read_text(), parse_constant=refuse)
+        except ValueError as e:
+            bad.append(f"{f}: {e}")
+    assert not bad, bad

@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from cmr_deploy.core.fileio import atomic_write_json
+
 ROOT = Path(__file__).resolve().parents[2]
 UNBOUNDED = 10**9
 
@@ -84,8 +86,7 @@ def main() -> None:
         "run": f"nice -n 10 python tools/bench/bench_campaign_memory.py --jobs {a.jobs} --duration {a.duration:g}",
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
     }
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(out, indent=1) + "\n")
+    atomic_write_json(a.out, out)  # strict JSON: a NaN as null with its reason
     print(f"peak RSS bounded {cases[0]['peak_rss_mib']} MiB, unbounded {cases[1]['peak_rss_mib']} MiB -> {a.out}")
 
 

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.core.fileio import atomic_write_json
+
 ROOT = Path(__file__).resolve().parents[2]
 RECEIVER = r"""
 import os, sys, time, json
@@ -215,8 +217,8 @@ def main() -> None:
     summary = {f"busy {b}, rt_priority {p}": _median(table, b, p) for b in (0, 2, 4) for p in (50, 0)}
     for k, v in summary.items():
         print(k, json.dumps(v), flush=True)
-    Path(a.out).write_text(json.dumps({"seconds": a.seconds, "repeats": a.repeats, "cores": os.cpu_count(),
-                                       "medians": summary, "runs": table, "stops": stops}, indent=2))
+    atomic_write_json(a.out, {"seconds": a.seconds, "repeats": a.repeats, "cores": os.cpu_count(),
+                              "medians": summary, "runs": table, "stops": stops})  # strict: NaN as null, why
 
 
 def _median(table: list[dict], busy: int, prio: int) -> dict:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
 from cmr_deploy.real.emulator.robot import EmulatorConfig
 from cmr_deploy.real.identification import identify
@@ -68,8 +69,7 @@ def main() -> None:
                       "draws": len(rows), "tolerance": identify.TOLERANCE[k]}
     fit = np.array([r["fit_s"] for r in rows])
     result = {"draws": rows, "summary": summary, "fit_s": {"median": float(np.median(fit)), "max": float(fit.max())}}
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(result, indent=1))
+    atomic_write_json(a.out, result)  # strict JSON: a NaN as null with its reason
     print(f"fit s median {np.median(fit):.0f} max {fit.max():.0f}")
     for k, v in summary.items():
         print(f"{k:22s} max error {v['max_error']:.3g} median {v['median_error']:.3g}; interval held "
