@@ -10,7 +10,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from support import IN_CI, REFERENCE_G1, ROOT, SHARED, TEACHER_ONNX, TEACHER_TOML, need
+from support import IN_CI, REFERENCE_G1, ROOT, SHARED, SUITE, TEACHER_ONNX, TEACHER_TOML, need
 
 # every process this run starts inherits this mark (grandchildren reparented to init included), so the
 # session's end can find the ones left running by reading /proc/*/environ
@@ -54,6 +54,12 @@ def pytest_configure(config):
         missing = _required()
         if missing:
             raise pytest.UsageError("CI=true but the suite's prerequisites are missing: " + "; ".join(missing))
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects: the whole collection's default and slow counts
+def pytest_collection_modifyitems(config, items):
+    slow = sum(1 for i in items if i.get_closest_marker("slow"))
+    config.stash[SUITE] = (len(items) - slow, slow, {i.path for i in items})
 
 
 _SKIPPED: list[str] = []

@@ -168,3 +168,16 @@ def test_cli_terrain_noise_flags(zero_policy, tmp_path):
     _assert_one_line_error(run_cli("--policy", zero_policy, "--noise-case", "I", "--noise-alpha", 1), "not both")
     _assert_one_line_error(run_cli("--policy", zero_policy, "--terrain", "lava"), "unknown terrain 'lava'")
     _assert_one_line_error(run_cli("--policy", zero_policy, "--difficulty", 2), "--difficulty")
+
+
+def test_the_logs_default_has_one_source():
+    """Issue #61: cmr-deploy's --log default and DeployConfig's are one declaration (config.LOG); before,
+    DeployConfig said None while the command wrote ./cmr-deploy.mcap."""
+    import dataclasses
+
+    from cmr_deploy.cli.deploy import main
+    from cmr_deploy.real.runtime.config import LOG, DeployConfig
+
+    option = next(p for p in main.params if p.name == "log")
+    field = next(f for f in dataclasses.fields(DeployConfig) if f.name == "log")
+    assert option.default is LOG and field.default is LOG

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+SUITE = pytest.StashKey[tuple]()  # (default tests, slow tests, their files) the run collected (conftest)
 SHARED = (ROOT / ".." / "shared").resolve()
 TEACHER_ONNX = SHARED / "teachers" / "ppo_g1_29dof.onnx"
 TEACHER_TOML = ROOT / "examples" / "contracts" / "holosoma_ppo_g1_29dof.toml"
