@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, one_line_errors
+from cmr_deploy.evaluate.episodes import RunConfig  # --policy's episodes: cmr-sim2sim's defaults (declared there)
 
 
 @command(name="cmr-identify")
@@ -26,7 +27,9 @@ from cmr_deploy.cli.common import command, one_line_errors
     "--policy", type=click.Path(path_type=Path), help="Also run this policy on the nominal and the identified model."
 )
 @click.option("--contract", type=click.Path(path_type=Path), help="--policy's contract (as cmr-sim2sim).")
-@click.option("--episodes", default=8, show_default=True, type=int, help="--policy: paired episodes per model.")
+@click.option(
+    "--episodes", default=RunConfig.episodes, show_default=True, type=int, help="--policy: paired episodes per model."
+)
 @click.option("--no-report", is_flag=True, help="Skip the figures and report.html (identified.json and the MJCF only).")
 @one_line_errors
 def main(log, out, rrd, robot, mode_machine, envelopes, policy, contract, episodes, no_report):
@@ -165,7 +168,7 @@ def _write(tmp: Path, summary: dict, robot_path: Path, replay, wins, fitted, run
         wire_axes = Perturbation.parse(summary["perturb_with_mjcf"])
         n = smoke.cap(episodes, smoke.SMOKE_EPISODES, "--episodes", lambda m: click.echo(m, err=True))
         b = gap.policy_beside(policy, contract, tmp / "identified.xml", wire_axes, n,
-                              smoke.cap(20.0, smoke.SMOKE_SECONDS, "", lambda m: None), 0)
+                              smoke.cap(RunConfig.duration, smoke.SMOKE_SECONDS, "", lambda m: None), RunConfig.seed)
         summary["policy"] = {"file": portable_path(str(policy)), **b}
         (tmp / "policy.md").write_text(gap.beside_markdown(b))
     (tmp / "identified.json").write_text(strict_json(summary, indent=1))

@@ -8,6 +8,14 @@ import click
 
 from cmr_deploy.cli.common import command, config_options, motion_file_options, one_line_errors, robot_value
 from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.policy.commands import CommandRanges
+from cmr_deploy.study.sim2sim_run import Sim2simOptions
+
+
+def _range_help(what: str, unit: str, default: tuple[float, float]) -> str:
+    """--vx/--vy/--yaw's help, naming CommandRanges' default (the hand-written options' defaults are
+    Sim2simOptions' fields: each declared once, there or on RunConfig)."""
+    return f"Range of {what} commands, {unit} [the contract's commands, else {default[0]} {default[1]}]."
 
 
 @command(name="cmr-sim2sim")
@@ -33,17 +41,17 @@ from cmr_deploy.evaluate.episodes import RunConfig
     help="G1 MJCF file, or a shipped model by name: g1_29dof (the default), g1_23dof, g1_29dof_lock_waist "
     "(the variants' models, docs/robot.md).",
 )
-@click.option("--seeds", default=1, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1.")
-@click.option("--vx", nargs=2, type=float, help="Range of vx commands, m/s [the contract's commands, else -0.5 1.0].")
-@click.option("--vy", nargs=2, type=float, help="Range of vy commands, m/s [the contract's commands, else -0.3 0.3].")
 @click.option(
-    "--yaw", nargs=2, type=float, help="Range of yaw-rate commands, rad/s [the contract's commands, else -0.5 0.5]."
+    "--seeds", default=Sim2simOptions.seeds, show_default=True, type=int, help="Campaign: seeds seed .. seed + N - 1."
 )
+@click.option("--vx", nargs=2, type=float, help=_range_help("vx", "m/s", CommandRanges.vx))
+@click.option("--vy", nargs=2, type=float, help=_range_help("vy", "m/s", CommandRanges.vy))
+@click.option("--yaw", nargs=2, type=float, help=_range_help("yaw-rate", "rad/s", CommandRanges.yaw))
 @click.option(
     "--terrain",
     "terrains",
     multiple=True,
-    default=("flat",),
+    default=Sim2simOptions.terrains,
     show_default=True,
     help="flat, uneven, slope, stairs_up, stairs_down, stepping_stones, balance_beam (or I..VI); repeatable.",
 )
@@ -52,14 +60,14 @@ from cmr_deploy.evaluate.episodes import RunConfig
     "difficulties",
     multiple=True,
     type=float,
-    default=(0.5,),
+    default=Sim2simOptions.difficulties,
     show_default=True,
     help="Terrain difficulty in [0, 1]; repeatable (a campaign sweeps them).",
 )
 @click.option(
     "--commands",
     "mode",
-    default="random",
+    default=Sim2simOptions.mode,
     show_default=True,
     help="random: uniform draws from --vx/--vy/--yaw every --resample s; forward: --forward-speed straight "
     "ahead along the traverse direction with a heading hold; stand: zero throughout; stop: the fastest --vx "
@@ -74,9 +82,13 @@ from cmr_deploy.evaluate.episodes import RunConfig
     help="The paper's noise cases; repeatable.",
 )
 @click.option("--noise-alpha", type=float, help="Custom noise level alpha (with --noise-on).")
-@click.option("--noise-on", default="proprio,percept", show_default=True, help="Channels for --noise-alpha.")
-@click.option("--workers", default=1, show_default=True, type=int, help="Campaign: processes (>= 1).")
-@click.option("--executor", type=click.Choice(["process", "ray"]), default="process", show_default=True)
+@click.option("--noise-on", default=Sim2simOptions.noise_on, show_default=True, help="Channels for --noise-alpha.")
+@click.option(
+    "--workers", default=Sim2simOptions.workers, show_default=True, type=int, help="Campaign: processes (>= 1)."
+)
+@click.option(
+    "--executor", type=click.Choice(["process", "ray"]), default=Sim2simOptions.executor, show_default=True
+)
 @click.option("--ray-address", help="With --executor ray: join this Ray cluster (e.g. auto, or HOST:6379).")
 @click.option(
     "--metrics-out",
@@ -116,7 +128,9 @@ from cmr_deploy.evaluate.episodes import RunConfig
     "Left/Right yaw rate, comma/period vy, Space zero; clamped to the command ranges), K pushes, P pauses, N "
     "steps, Backspace starts the next episode; --metrics-out records the commands given (docs/sim2sim.md).",
 )
-@click.option("--speed", default=1.0, show_default=True, type=float, help="With --viewer: real time x this.")
+@click.option(
+    "--speed", default=Sim2simOptions.speed, show_default=True, type=float, help="With --viewer: real time x this."
+)
 @click.option(
     "--gamepad",
     help="With --viewer: the joystick device to drive with (Linux's /dev/input/jsN; default: the first there, "
@@ -153,6 +167,6 @@ from cmr_deploy.evaluate.episodes import RunConfig
 @one_line_errors
 def main(**options) -> None:
     """Drive the G1 in MuJoCo with ONNX policies under random or forward velocity commands and report metrics."""
-    from cmr_deploy.study.sim2sim_run import Sim2simOptions, run_sim2sim
+    from cmr_deploy.study.sim2sim_run import run_sim2sim
 
     run_sim2sim(Sim2simOptions(**options), echo=click.echo)

@@ -8,6 +8,11 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, motion_file_options, one_line_errors, robot_value
+from cmr_deploy.study.verdict.battery import Plan
+from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
+
+# the budget's defaults in minutes, from the battery's plans (declared there once)
+BUDGET_MIN, QUICK_BUDGET_MIN = Plan.budget_s / 60.0, Plan.quick().budget_s / 60.0
 
 
 @command(name="cmr-verdict")
@@ -18,8 +23,10 @@ from cmr_deploy.cli.common import command, motion_file_options, one_line_errors,
     help="Its contract (TOML, unitree_rl_lab deploy.yaml, unitree_rl_gym config), else the ONNX metadata.",
 )
 @click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="Report folder (must not exist).")
-@click.option("--quick", is_flag=True, help="A smaller battery (noise I, III, V; two traverses; six axes), <= 2 min.")
-@click.option("--budget-min", type=float, help="Wall-clock budget in minutes (default 10, --quick 2).")
+@click.option("--quick", is_flag=True,
+              help=f"A smaller battery (noise I, III, V; two traverses; six axes), <= {QUICK_BUDGET_MIN:g} min.")
+@click.option("--budget-min", type=float,
+              help=f"Wall-clock budget in minutes (default {BUDGET_MIN:g}, --quick {QUICK_BUDGET_MIN:g}).")
 @click.option("--second-robot", type=click.Path(path_type=Path), callback=robot_value,
               help="A second robot model to check on: an MJCF, or a shipped model by name (g1_23dof, "
               "g1_29dof_lock_waist).")
@@ -31,8 +38,8 @@ from cmr_deploy.cli.common import command, motion_file_options, one_line_errors,
     help="Another policy (ONNX) or an earlier verdict.json: what got worse (exit 1: a verdict or margin).",
 )
 @click.option("--baseline-contract", type=click.Path(path_type=Path), help="The baseline policy's contract.")
-@click.option("--workers", default=2, show_default=True, type=int, help="Processes.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Terrains and episode draws.")
+@click.option("--workers", default=VerdictOptions.workers, show_default=True, type=int, help="Processes.")
+@click.option("--seed", default=VerdictOptions.seed, show_default=True, type=int, help="Terrains and episode draws.")
 @click.option("--no-recording", is_flag=True, help="Do not record the failed checks' worst episodes (worst.rrd).")
 @motion_file_options
 @one_line_errors
@@ -40,8 +47,6 @@ def main(policy, contract, out, quick, budget_min, second_robot, axes, identifie
          workers, seed, no_recording, motion, motion_fps):
     """Run the standard battery on POLICY and write OUT/verdict.html, verdict.json, margins.png, worst.rrd.
     Exit 0 when written (1 with --baseline when a check's verdict or margin got worse; 2 for bad input)."""
-    from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
-
     o = VerdictOptions(policy=policy, out=out, contract=contract, second_robot=second_robot, quick=quick,
                        budget_min=budget_min, workers=workers, seed=seed,
                        axes=None if axes is None else tuple(a.strip() for a in axes.split(",") if a.strip()),

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.episodes import episode_rngs
+from cmr_deploy.evaluate.episodes import RunConfig, episode_rngs
 from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
 from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.policy.onnx import OnnxPolicy
@@ -40,16 +40,17 @@ SUCCESS_HEIGHT_M = 0.25  # the anchor's height error a successful episode stays 
 class ClipRun:
     """What a clip's evaluation plays: episodes, seed, the seconds of the clip (None: all of it), the hold
     at frame 0 (s), the start's jitter (heading rad, joints rad, uniform +-), the terrain and its
-    difficulty, the observation noise (None: exact) and the reality-gap axes."""
+    difficulty, the observation noise (None: exact) and the reality-gap axes. What a walker's run has too
+    defaults to RunConfig's (declared there once)."""
 
-    episodes: int = 8
-    seed: int = 0
+    episodes: int = RunConfig.episodes
+    seed: int = RunConfig.seed
     seconds: float | None = None
     hold_s: float = 2.0
-    yaw_jitter: float = 0.1
-    joint_jitter: float = 0.05
-    terrain: str = "flat"
-    difficulty: float = 0.5
+    yaw_jitter: float = RunConfig.spawn_yaw_jitter
+    joint_jitter: float = RunConfig.spawn_joint_jitter
+    terrain: str = RunConfig.terrain
+    difficulty: float = RunConfig.difficulty
     noise: NoiseConfig | None = None
     perturb: Perturbation = field(default_factory=Perturbation)
     motion: Path | None = None  # a mimic policy's motion CSV (policy.motion_file), and its rate

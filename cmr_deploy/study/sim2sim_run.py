@@ -28,7 +28,9 @@ def _echo(message: str, err: bool = False) -> None:
 
 @dataclass(frozen=True)
 class Sim2simOptions:
-    """cmr-sim2sim's options as given (units and meanings in its --help); checked by `run_sim2sim`."""
+    """cmr-sim2sim's options as given (units and meanings in its --help); checked by `run_sim2sim`. Each
+    default is declared once: here, or on the RunConfig field the option sets (cmr-sim2sim's hand-written
+    options read theirs from these fields)."""
 
     policy_paths: tuple[Path, ...] = ()
     contract_path: Path | None = None
@@ -42,9 +44,9 @@ class Sim2simOptions:
     vx: tuple[float, float] | None = None  # None: the contract's commands, else CommandRanges' default
     vy: tuple[float, float] | None = None
     yaw: tuple[float, float] | None = None
-    terrains: tuple[str, ...] = ("flat",)
-    difficulties: tuple[float, ...] = (0.5,)
-    mode: str = "random"
+    terrains: tuple[str, ...] = (RunConfig.terrain,)
+    difficulties: tuple[float, ...] = (RunConfig.difficulty,)
+    mode: str = RunConfig.mode
     forward_speed: float | None = None
     stand_share: float | None = None
     noise_cases: tuple[str, ...] = ()

@@ -29,9 +29,9 @@ class Job:
     duration: float
     resample: float
     commands: CommandRanges = field(default_factory=CommandRanges)
-    mode: str = "random"  # a walker's commands, or "clip": a motion policy's clip, its first `duration` s
-    forward_speed: float = 0.5
-    stand_share: float = 0.0  # random mode: the share of zero-command draws
+    mode: str = RunConfig.mode  # a walker's commands, or "clip": a motion policy's clip, its first `duration` s
+    forward_speed: float = RunConfig.forward_speed
+    stand_share: float = RunConfig.stand_share  # random mode: the share of zero-command draws
     rrd_part: str | None = None  # record this episode into this .rrd part (see record_campaign)
     recording_id: str | None = None
     record_index: int = 0  # its entity root in the recording: episodes/<record_index>

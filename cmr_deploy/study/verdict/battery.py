@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate.episodes import RunConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 TRACK_TERRAINS = ("flat", "uneven", "slope")
@@ -169,7 +170,8 @@ def clip_battery(quick: bool = False, second_robot: bool = False, axes: tuple[st
 
 @dataclass
 class Plan:
-    """How many episodes a level gets and what the whole battery may cost."""
+    """How many episodes a level gets and what the whole battery may cost. workers and seed are
+    cmr-verdict's --workers and --seed (their defaults declared here once)."""
 
     batch: int = 16  # episodes added to an undecided level at a time
     cap: int = 48  # at most this many per level; still undecided there: "not decided"
@@ -178,7 +180,7 @@ class Plan:
     workers: int = 2
     seed: int = 0  # terrains and every episode's draws (the same for every policy: paired episodes)
     reference_episodes: int = 48  # every reference runs this many up front (its tracking mean and se)
-    duration: float = 20.0  # s per tracking and axis episode (commands redrawn every 4 s), as cmr-sim2sim's
+    duration: float = RunConfig.duration  # s per tracking and axis episode (commands redrawn every RunConfig.resample)
 
     @classmethod
     def quick(cls, **kw) -> Plan:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from cmr_deploy.evaluate.episodes import RunConfig
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study import campaign
 from cmr_deploy.study.verdict import rule
@@ -43,7 +44,7 @@ class Runner:
         robot = str(self.second_robot) if s.second_robot else None
         return campaign.Job(policy=str(self.policy), contract=str(self.contract) if self.contract else None,
                             robot=robot, terrain=s.terrain, difficulty=s.difficulty, noise=_noise(s.noise),
-                            seed=self.plan.seed, episode=episode, duration=duration, resample=4.0,
+                            seed=self.plan.seed, episode=episode, duration=duration, resample=RunConfig.resample,
                             commands=self.commands, mode=s.mode, perturb=s.perturb,
                             motion=str(self.motion[0]) if self.motion[0] else None, motion_fps=self.motion[1])
 

@@ -29,8 +29,8 @@ class VerdictOptions:
     second_robot: Path | None = None
     quick: bool = False
     budget_min: float | None = None
-    workers: int = 2
-    seed: int = 0
+    workers: int = Plan.workers  # the battery's (declared there once)
+    seed: int = Plan.seed
     axes: tuple[str, ...] | None = None
     identified: Path | None = None
     baseline: Path | None = None
