@@ -4,15 +4,18 @@ gains, latency: `sim.perturb`) where given: the robot stands at the default pose
 the clip's clock pinned at frame 0 for `hold_s` (it brings the robot to the clip's first pose), then the
 clock advances one frame per control period. Each step observes the reference the previous call returned
 (the one-tick lag of holosoma's wbt policy); the reference anchor is re-headed to the robot's heading at the start (yaw
-only). An episode ends at the clip's end (or after `seconds` of it), or at a fall (`G1Env.fallen`).
+only). An episode ends at the clip's end (or after `seconds` of it), at a fall (`G1Env.fallen`), or where
+the policy's own training rule ends an episode that lost the clip (`clip_termination`: Isaac Lab's tracking
+terminations, or holosoma's).
 
-Metrics per episode: completed; success (completed, the anchor's height within SUCCESS_HEIGHT_M of the
-reference's throughout); mean |q - q_ref| (rad) and |dq - dq_ref| (rad/s); the anchor's height error
-(mean, max, m), horizontal drift from the re-headed reference path (mean, max, m) and orientation error
-(mean, rad); the joints' mean mechanical power sum |tau dq| (W); MPJPE (m, mean over the tracked bodies
-and steps of each body's distance from its reference): global (the clip re-headed and started where the
-robot's anchor started, as for the drift) and root-relative (each body from the anchor, the clip's
-re-headed). A model that outputs only its anchor gives no other body: MPJPE None, with the reason."""
+Metrics per episode: completed (played to its end), how it ended and at which frame; success (completed, the
+anchor's height within SUCCESS_HEIGHT_M of the reference's throughout); mean |q - q_ref| (rad) and
+|dq - dq_ref| (rad/s); the anchor's height error (mean, max, m), horizontal drift from the re-headed reference
+path (mean, max, m) and orientation error (mean, rad); the joints' mean mechanical power sum |tau dq| (W);
+MPJPE (m, mean over the tracked bodies and steps of each body's distance from its reference): global (the
+clip re-headed and started where the robot's anchor started, as for the drift) and root-relative (each body
+from the anchor, the clip's re-headed). A model that outputs only its anchor gives no other body: MPJPE
+None, with the reason."""
 
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
+from cmr_deploy.evaluate import clip_termination
 from cmr_deploy.evaluate.episodes import RunConfig, episode_rngs
 from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
 from cmr_deploy.policy.motion_file import clip_for
@@ -71,7 +75,9 @@ def setup(policy: OnnxPolicy, run: ClipRun, robot=None) -> tuple:
     if -1 in bodies:
         missing = c.motion.body_names[bodies.index(-1)]
         raise CmrError(f"{policy.path}: motion body '{missing}' (of body_names) is not in the robot file")
-    return env, clip, (anchor, np.array(bodies, int) if bodies else None), frames
+    ends = [i for i, b in enumerate(c.motion.body_names) if b in clip_termination.END_BODIES]
+    rule = clip_termination.rule_for(policy.framework)
+    return env, clip, (anchor, np.array(bodies, int) if bodies else None, np.array(ends, int), rule), frames
 
 
 def episode(shared: tuple, run: ClipRun, index: int, recorder=None, trace=None) -> dict:
@@ -114,7 +120,9 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
     as the robot does (`anchor_rotation`: the pelvis's rotation and the waist joints); the metrics use the
     simulator's own anchor."""
     c, d = env.contract, env.data
-    anchor, bodies = ids  # MuJoCo body ids: the anchor, the tracked bodies (None: the model gives none)
+    # MuJoCo body ids: the anchor, the tracked bodies (None: the model gives none); the end bodies' rows among
+    # them; the policy's termination rule
+    anchor, bodies, ends, rule = ids
     rng = np.random.default_rng(seed)
     env.reset(0, heading=float(rng.uniform(-run.yaw_jitter, run.yaw_jitter)),
               joint_offsets=rng.uniform(-run.joint_jitter, run.joint_jitter, env.n_joints))
@@ -128,7 +136,7 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
     knows_pos = "motion_anchor_pos_b" in {t.name for t in c.terms}  # trained with the base's position estimated
     p_rob0, p_ref0 = d.xpos[anchor].copy(), play.ref0["anchor_pos"]
     err = {k: [] for k in ("q", "dq", "z", "xy", "ori", "power", "mpjpe", "mpjpe_rel")}
-    fell = None
+    fell = lost = None
     while not play.done:
         mujoco.mj_kinematics(env.model, d)  # the bodies at this instant's qpos (mj_step leaves them a substep old)
         q = env.qpos[0, env._qpos]
@@ -136,10 +144,18 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
         values = {**env.sense(np.zeros((1, 3))), **play.terms(seen, d.xpos[anchor] if knows_pos else None)}
         obs = env.obs_builder.build(env.perceive(values, noise))
         if play.k > hold:  # the robot against the frame it was shown
-            _track(env, d.xmat[anchor].reshape(3, 3), rot_z(play.yaw_offset), play.ref, d.xpos[anchor], p_rob0,
-                   p_ref0, err)
+            head, R = rot_z(play.yaw_offset), d.xmat[anchor].reshape(3, 3)
+            e = _track(env, R, head, play.ref, d.xpos[anchor], p_rob0, p_ref0, err)
+            end_err = None
             if bodies is not None:
-                _bodies(d.xpos[bodies], d.xpos[anchor], rot_z(play.yaw_offset), play.ref, p_rob0, p_ref0, err)
+                _bodies(d.xpos[bodies], d.xpos[anchor], head, play.ref, p_rob0, p_ref0, err)
+                ref = play.ref
+                end_err = clip_termination.end_errors(d.xpos[bodies[ends]], d.xpos[anchor], ref["bodies_pos"][ends],
+                                                      ref["anchor_pos"], head, p_rob0[2] - p_ref0[2])
+            lost = clip_termination.lost(rule, e[2], R, head @ play.ref["anchor_rot"], end_err)
+            if lost:
+                lost = (play.frame, lost)
+                break
         if trace is not None:
             trace.step(play.ref, rot_z(play.yaw_offset), p_rob0, p_ref0)
         frame = play.frame
@@ -149,12 +165,12 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
         if env.fallen()[0]:
             fell = frame
             break
-    return _metrics(err, fell, seed, index)
+    return _metrics(err, fell, lost, seed, index)
 
 
-def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_rob0, p_ref0, err: dict) -> None:
+def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_rob0, p_ref0, err: dict):
     """This step's tracking errors, appended to `err`: the robot's anchor at (pos, R), the clip's re-headed
-    by `head`."""
+    by `head`; the anchor's position error (3,), m."""
     q, dq = env.qpos[0, env._qpos], env.joint_vel[0]
     err["q"].append(float(np.abs(q - ref["joint_pos"]).mean()))
     err["dq"].append(float(np.abs(dq - ref["joint_vel"]).mean()))
@@ -164,6 +180,7 @@ def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_r
     rel = R.T @ head @ ref["anchor_rot"]
     err["ori"].append(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1.0) / 2.0))))  # the rotation's angle
     err["power"].append(float(np.abs(env.joint_torque[0] * dq).sum()))
+    return e
 
 
 def _bodies(x: np.ndarray, x_anchor, head: np.ndarray, ref: dict, p_rob0, p_ref0, err: dict) -> None:
@@ -174,11 +191,13 @@ def _bodies(x: np.ndarray, x_anchor, head: np.ndarray, ref: dict, p_rob0, p_ref0
     err["mpjpe_rel"].append(float(np.linalg.norm(rel, axis=1).mean()))
 
 
-def _metrics(err: dict, fell: int | None, seed: int, index: int) -> dict:
+def _metrics(err: dict, fell: int | None, lost: tuple | None, seed: int, index: int) -> dict:
     mean = lambda k: float(np.mean(err[k])) if err[k] else None  # noqa: E731
     top = lambda k: float(np.max(err[k])) if err[k] else None  # noqa: E731
-    completed = fell is None
-    return {"index": index, "seed": seed, "completed": completed, "fell_at_frame": fell,
+    completed = fell is None and lost is None
+    ended = "clip end" if completed else ("fall" if fell is not None else lost[1])
+    return {"index": index, "seed": seed, "completed": completed, "ended": ended,
+            "ended_at_frame": None if completed else (fell if fell is not None else lost[0]), "fell_at_frame": fell,
             "success": bool(completed and (top("z") or 0.0) <= SUCCESS_HEIGHT_M),
             "joint_pos_error_rad": mean("q"), "joint_vel_error_rad_s": mean("dq"),
             "anchor_height_error_m": {"mean": mean("z"), "max": top("z")},

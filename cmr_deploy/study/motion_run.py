@@ -75,7 +75,7 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
          f"its first frame; action scale: {res['action_scale_rule'] or 'the contract'}; rate: "
          f"{res['timing_rule'] or 'the contract'}")
     for r in res["episodes"]:
-        end = "completed" if r["completed"] else f"fell at frame {r['fell_at_frame']}"
+        end = "completed" if r["completed"] else f"{r['ended']} at frame {r['ended_at_frame']}"
         echo(f"episode {r['index']} (seed {r['seed']}): {end}; {_tracking(r)}")
     echo(f"success {s['success']} of {s['episodes']} (completed, anchor height within 0.25 m); completed "
          f"{s['completed']} of {s['episodes']}")

@@ -58,6 +58,23 @@ def test_the_clip_plays_with_mpjpe_and_a_policy_that_tracks_beats_one_that_does_
     assert set(e["mpjpe_m"]) == {"global", "root_relative"} and np.isfinite(e["mpjpe_m"]["global"])
 
 
+def test_a_clip_the_robot_cannot_follow_ends_by_the_policys_own_termination_rule(tmp_path, files):
+    """A clip whose bodies rise 0.6 m over its 3 s (no standing robot follows): the episode ends where
+    Isaac Lab's tracking rule ends it, the anchor's (or, as they rise alike, an ankle's) height 0.25 m off
+    (about 1.25 s in, frame ~62), not completed and not a fall; the same clip without the rise plays to
+    its end."""
+    from cmr_deploy.evaluate.motion import ClipRun, play
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    run = ClipRun(episodes=1, seed=43)
+    e = play(OnnxPolicy(beyondmimic_policy(tmp_path / "rise.onnx", rise=0.6)), run)["episodes"][0]
+    assert not e["completed"] and e["fell_at_frame"] is None, e
+    assert e["ended"].startswith("tracking lost: ") and "0.25 m, Isaac Lab's tracking terminations" in e["ended"]
+    assert 55 <= e["ended_at_frame"] <= 70, e["ended_at_frame"]
+    flat = play(OnnxPolicy(files["154"]), run)["episodes"][0]
+    assert flat["completed"] and flat["ended"] == "clip end" and flat["ended_at_frame"] is None
+
+
 def test_bad_files_are_refused_in_one_line(tmp_path, files):
     """A model 154 wide whose metadata lists the 160's terms (unitree_rl_mjlab #23: silent garbage
     elsewhere); an export without anchor_body_name (motion_tracking_controller #25); cmr-deploy on the 160

@@ -120,14 +120,15 @@ def _csv3(values) -> str:
 
 
 def beyondmimic_policy(path: Path, frames: int = 150, state_estimation: bool = False, tracks: bool = True,
-                       obs_width: int | None = None, drop: tuple[str, ...] = ()) -> Path:
+                       obs_width: int | None = None, drop: tuple[str, ...] = (), rise: float = 0.0) -> Path:
     """A policy in whole_body_tracking's exported format (utils/exporter.py): inputs obs [1, 160 or 154]
     and time_step [1, 1]; outputs actions, joint_pos, joint_vel [1, 29] and body_pos_w, body_quat_w (w x y z),
     body_lin_vel_w, body_ang_vel_w [1, 14, *] at min(time_step, frames - 1); metadata as 3-decimal CSV
     strings in Isaac Lab's joint order. The clip: the G1 standing, its arms swinging (0.4 rad at 0.5 Hz),
     its bodies from MuJoCo's kinematics of the project's G1. `tracks`: the action is the clip's joint target,
     (command - default) / scale, read from the observation's first term (else zero); `obs_width` declares
-    another input width than the terms'; `drop` removes metadata keys."""
+    another input width than the terms'; `drop` removes metadata keys; `rise` m: every body of the clip rises
+    by this much over the clip (a reference no robot standing on the ground follows)."""
     import mujoco
 
     from cmr_deploy.core.g1 import G1_MOTORS
@@ -157,6 +158,7 @@ def beyondmimic_policy(path: Path, frames: int = 150, state_estimation: bool = F
             d.qpos[m.jnt_qposadr[m.joint(j).id]] = q[k, i]
         mujoco.mj_kinematics(m, d)
         pos[k], quat[k] = d.xpos[ids], d.xquat[ids]
+        pos[k, :, 2] += rise * k / max(frames - 1, 1)
     terms = BM_TERMS_160 if state_estimation else BM_TERMS_154
     width = obs_width or (58 + 6 + 3 + 29 + 29 + 29 + (6 if state_estimation else 0))
     w = np.zeros((width, n), np.float32)

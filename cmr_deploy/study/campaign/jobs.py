@@ -163,13 +163,14 @@ def _clip_row(job: Job) -> dict:
     shared = _CLIPS.get(key, lambda: motion.setup(policy, run, Path(job.robot) if job.robot else None))
     m = motion.episode(shared, run, job.episode)
     frames, dt = shared[3], policy.contract.control_dt
-    played = frames if m["fell_at_frame"] is None else m["fell_at_frame"]
+    played = frames if m["ended_at_frame"] is None else m["ended_at_frame"]
     err = m["joint_pos_error_rad"]
     return {"policy": Path(job.policy).stem, "terrain": job.terrain, "difficulty": job.difficulty,
             "noise": job.noise.label, "commands": CLIP, "seed": job.seed, "episode": job.episode,
             "fall_rate": 0.0 if m["completed"] else 1.0, "tracking_error_lin": float("nan") if err is None else err,
             "episode_length": run.hold_s + played * dt, "success": float(m["success"]), "distance": 0.0,
-            "joint_power": m["joint_power_w"] or 0.0, "clip": m, "failure": None if m["completed"] else "fall"}
+            "joint_power": m["joint_power_w"] or 0.0, "clip": m,
+            "failure": None if m["completed"] else ("fall" if m["ended"] == "fall" else "tracking lost")}
 
 
 def run_job(job: Job) -> dict:

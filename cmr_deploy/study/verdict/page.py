@@ -95,6 +95,7 @@ def _at_required(c: dict, unit: str = "m/s") -> str:
     if x is None:
         return "not run"
     what = {"forward": "failed traverses", "start": "failed episodes"}.get(c["kind"], "falls")
+    what = "falls or lost clips" if unit == "rad" else what  # a clip's: its policy's termination rule too
     out = f"{what} {x['failures']}/{x['episodes']}, tracking {x['tracking_error_lin']:.3f} {unit}"
     if c["kind"] == "start":  # the first seconds of a run: the base's drift and the joints' power too
         out += f", drift {x['drift']:.3f} m/s, joint power {x['joint_power']:.1f} W"
