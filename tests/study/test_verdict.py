@@ -251,3 +251,9 @@ def test_a_motion_policy_gets_the_clip_battery_end_to_end(tmp_path):
     assert {c.kind for c in clip_battery()} == {"tracking", "axis"}
     r = run_verdict("--policy", policy, "-o", tmp_path / "w", "--quick", "--baseline", SHIPPED, env=SMOKE)
     assert r.returncode == 2 and "a walker" in r.stderr and not (tmp_path / "w").exists()
+    other = beyondmimic_policy(tmp_path / "zero.onnx", tracks=False)  # a clip's baseline: another clip policy
+    r = run_verdict("--policy", policy, "--baseline", other, "-o", tmp_path / "b", "--quick", "--axes", "push_mps",
+                    env=SMOKE)
+    assert r.returncode == 0 and "against zero: " in r.stdout, r.stderr
+    b = json.loads((tmp_path / "b" / "baseline.json").read_text())
+    assert b and (tmp_path / "b" / "verdict.html").read_text().count("zero") >= 1
