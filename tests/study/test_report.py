@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from support import ROOT
 from support.helpers import perceptive_contract, run_cli
 from support.onnx_models import linear_policy
 
@@ -257,3 +260,17 @@ def test_clip_results_make_the_clips_table_and_a_bad_one_is_one_line(tmp_path):
     bad.write_text(json.dumps({k: v for k, v in json.loads(a.read_text()).items() if k != "summary"}))
     assert_refused(invoke(main, [a, bad, "-o", tmp_path / "rep2"]), "summary")
     assert not (tmp_path / "rep2").exists()
+
+
+def test_the_tsnes_trajectories_run_under_the_noise_case_asked(tmp_path):
+    """cmr-report --tsne-noise: the t-SNE's latents come from trajectories under that case (the paper's
+    figure is under noise); the same seed under case I and case V gives other latents; an unknown case is
+    refused before anything is written."""
+    from cmr_deploy.study.report.figures import latent_trajectories
+
+    cmr = str(ROOT / "export" / "cmr_g1_29dof.onnx")
+    a, b = (latent_trajectories(cmr, 1, duration=0.3, noise=c)[0] for c in ("I", "V"))
+    assert a.shape == b.shape and not np.allclose(a, b)
+    r = subprocess.run([sys.executable, "-c", "from cmr_deploy.cli.report import main; main()", "x.json",
+                        "--tsne-noise", "VI", "-o", str(tmp_path / "r")], capture_output=True, text=True)
+    assert r.returncode == 2 and "VI" in r.stderr and not (tmp_path / "r").exists()

@@ -59,7 +59,7 @@ def load(paths) -> dict:
     return merged
 
 
-def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[Path]:
+def report(results_paths, out: str | Path, tsne_trajectories: int = 5, tsne_noise: str = "I") -> list[Path]:
     """Write every table and figure the results support into `out`; return their paths. Every input
     file is validated first: nothing is created when one is bad."""
     import tempfile
@@ -74,7 +74,7 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
     # everything written beside first, then each file written into `out` atomically: a failure leaves no
     # half-written report
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=parent) as staged:
-        written = _write(res, Path(staged), tsne_trajectories)
+        written = _write(res, Path(staged), tsne_trajectories, tsne_noise)
         out.mkdir(exist_ok=True)
         final = []
         for p in written:
@@ -84,7 +84,7 @@ def report(results_paths, out: str | Path, tsne_trajectories: int = 5) -> list[P
         return final
 
 
-def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
+def _write(res: dict, out: Path, tsne_trajectories: int, tsne_noise: str = "I") -> list[Path]:
     runs = [r for r in res["runs"] if r["commands"] == "random"]
     written = []
     case_i = [r for r in runs if r["noise"] == "I"]
@@ -115,7 +115,7 @@ def _write(res: dict, out: Path, tsne_trajectories: int) -> list[Path]:
         success_plot(res["runs"], out),
         progress_bars(res["runs"], out),
         radar(runs, "III", out),
-        tsne(runs, out, tsne_trajectories) if tsne_trajectories else None,
+        tsne(runs, out, tsne_trajectories, tsne_noise) if tsne_trajectories else None,
         deviation_plot(res.get("probe", []), out),
     ):
         if fig is not None:

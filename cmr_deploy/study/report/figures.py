@@ -76,13 +76,13 @@ def _policy(path: str, contract: str | None):
 
 
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0,
-                        contract: str | None = None) -> list[np.ndarray]:
-    """Latents along `n` trajectories under noise case I on uneven terrain."""
+                        contract: str | None = None, noise: str = "I") -> list[np.ndarray]:
+    """Latents along `n` trajectories under noise case `noise` on uneven terrain."""
     from cmr_deploy.evaluate.episodes import RunConfig, make_env, run_episode
     from cmr_deploy.sim.noise import NoiseConfig
 
     pol = _policy(policy_path, contract)
-    cfg = RunConfig(episodes=n, duration=duration, seed=seed, terrain="uneven", noise=NoiseConfig.from_case("I"))
+    cfg = RunConfig(episodes=n, duration=duration, seed=seed, terrain="uneven", noise=NoiseConfig.from_case(noise))
     env = make_env(pol.contract, cfg)
     out = []
     for i in range(n):
@@ -92,7 +92,9 @@ def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, se
     return out
 
 
-def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
+def tsne(runs: list[dict], out: Path, n: int = 5, noise: str = "I") -> Path | None:
+    """latent_tsne.png: each latent policy's latents along `n` trajectories (uneven ground, noise case
+    `noise`), embedded by t-SNE, one panel per method."""
     plt = _plt()
     try:
         from sklearn.manifold import TSNE
@@ -115,7 +117,7 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
         return None
     fig, axes = plt.subplots(1, len(paths), figsize=(4.5 * len(paths), 4), squeeze=False)
     for ax, (me, (p, c)) in zip(axes[0], sorted(paths.items())):
-        trajs = latent_trajectories(p, n, contract=c)
+        trajs = latent_trajectories(p, n, contract=c, noise=noise)
         z = np.concatenate(trajs)
         perplexity = float(min(30, max(2, len(z) - 1)))
         emb = TSNE(n_components=2, perplexity=perplexity, random_state=0, init="pca").fit_transform(z)
@@ -123,7 +125,7 @@ def tsne(runs: list[dict], out: Path, n: int = 5) -> Path | None:
         for k, tr in enumerate(trajs):
             ax.plot(emb[i : i + len(tr), 0], emb[i : i + len(tr), 1], ".-", ms=2, lw=0.5, label=f"traj {k}")
             i += len(tr)
-        ax.set_title(f"{me}: latent t-SNE, noise case I")
+        ax.set_title(f"{me}: latent t-SNE, noise case {noise}")
         ax.set_xticks([])
         ax.set_yticks([])
     axes[0][0].legend(fontsize=7)
