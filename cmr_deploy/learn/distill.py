@@ -17,9 +17,9 @@ This file holds the algorithm's configuration and losses; the loop is `distill_r
        him   MSE(v_hat, v_true) + InfoNCE(z_t, target(s_t+1))
        lcp   gp_weight * E[|| d log pi(a_teacher | s) / ds ||^2] (action std fixed)
        naive nothing
-  With a memory (`memory` > 0: a GRU in the student, any method), the imitation is over windows of two
+  With a memory (`memory` > 0: a GRU in the student, any method), the imitation is over sequences of two
   consecutive rollout chunks of one environment (2 x steps control steps) from the GRU state stored
-  at the window's start: the first chunk re-warms that state (it was computed by older weights), the
+  at the sequence's start: the first chunk re-warms that state (it was computed by older weights), the
   loss is taken over the second; the pair terms as above (`sequence_terms`).
 """
 
@@ -117,22 +117,22 @@ def encoder_terms(
 
 
 def sequence_terms(model: ActorCritic, b: dict[str, torch.Tensor], cfg: TrainConfig) -> dict[str, torch.Tensor]:
-    """The loss terms for a student with memory. b["win"] is a window minibatch: s (T, B, D), a (T, B, A),
+    """The loss terms for a student with memory. b["seq"] is a sequence minibatch: s (T, B, D), a (T, B, A),
     done (T, B), h0 (B, 1, H), T = 2 x steps; the first `steps` steps warm the GRU state, the imitation
     (and LCP's penalty) are over the rest. The pair terms of CMR and HIM involve only their encoders
     (no memory), so they are taken, as without memory, over b's uniformly drawn (s_t, s_t+1) pairs:
-    pairs from windows would set near-identical states of one trajectory as each other's negatives."""
-    w, win = cfg.steps, b["win"]
-    s = win["s"]
+    pairs from sequences would set near-identical states of one trajectory as each other's negatives."""
+    w, seq = cfg.steps, b["seq"]
+    s = seq["s"]
     if cfg.method == "lcp":
         s = s.clone().requires_grad_(True)
-    starts = torch.zeros_like(win["done"])
-    starts[1:] = win["done"][:-1]  # a step after an episode's last starts from zero state
-    mean, _ = model.act_sequence(s, win["h0"], starts)
-    terms = {"imitation": imitation(mean[w:], win["a"][w:], cfg.hard_weight)}
+    starts = torch.zeros_like(seq["done"])
+    starts[1:] = seq["done"][:-1]  # a step after an episode's last starts from zero state
+    mean, _ = model.act_sequence(s, seq["h0"], starts)
+    terms = {"imitation": imitation(mean[w:], seq["a"][w:], cfg.hard_weight)}
     if cfg.method in ("cmr", "him"):
         terms.update(encoder_terms(model, b, cfg, model.encode(b["s"])))
-    elif cfg.method == "lcp":  # the gradient with respect to every observation of the window
+    elif cfg.method == "lcp":  # the gradient with respect to every observation of the sequence
         std = model.log_std.detach().exp()
         terms["gradient_penalty"] = cfg.gp_weight * policy_gradient_penalty(mean[w:], s, std)
     return terms
@@ -148,7 +148,7 @@ def learner_compiled(choice: str, method: str, memory: int = 0) -> bool:
     """Whether the learner's loss graph goes through torch.compile (TrainConfig.compile): "auto"
     where inductor finds a C++ compiler, and not for LCP (its penalty differentiates the graph
     twice: "torch.compile with aot_autograd does not currently support double backward") nor a
-    student with memory (its window's step-by-step unroll was not tried compiled)."""
+    student with memory (its sequence's step-by-step unroll was not tried compiled)."""
     if choice not in ("auto", "on", "off"):
         raise CmrError(f"--compile must be auto, on or off, found '{choice}'")
     compiler = shutil.which(os.environ.get("CXX", "g++")) or shutil.which("clang++")

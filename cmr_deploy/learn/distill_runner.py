@@ -31,7 +31,7 @@ from cmr_deploy.learn.distill_rollout import Collector, worker_collector
 from cmr_deploy.learn.layout import check_layout, layout, proportional
 from cmr_deploy.learn.nn import checkpoint
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig
-from cmr_deploy.learn.storage import ChunkBuffer, Minibatch, Windows
+from cmr_deploy.learn.storage import ChunkBuffer, Minibatch, Sequences
 from cmr_deploy.learn.student_contract import cmr_observation
 from cmr_deploy.learn.teacher import teacher_contract
 
@@ -92,8 +92,9 @@ class DaggerRun:
         cap = max(2, cfg.buffer_samples // (T * cfg.envs))  # chunks per buffer: the same span of iterations in each
         self.buffers = [ChunkBuffer(cap, T, n, D, A, cfg.memory) for n in sizes]
         self.minibatch = Minibatch(proportional(cfg.batch, sizes), D, A)  # rows per buffer, by its environments
-        # with a memory, the imitation's windows of 2 x T steps, T of them with losses: cfg.batch rows
-        self.windows = Windows(proportional(max(1, cfg.batch // T), sizes), T, D, A, cfg.memory) if cfg.memory else None
+        # with a memory, the imitation's sequences of 2 x T steps, T of them with losses: cfg.batch rows
+        rows = proportional(max(1, cfg.batch // T), sizes)
+        self.sequences = Sequences(rows, T, D, A, cfg.memory) if cfg.memory else None
         self.rng = np.random.default_rng(cfg.seed)
         # pipelined, the learner shares the cores with the workers: one thread, no oversubscription
         torch.set_num_threads(1 if cfg.pipeline else max(1, os.cpu_count() or 1))
@@ -101,7 +102,7 @@ class DaggerRun:
         self.loss_terms = learner_terms(model, cfg, self.bf16, self.compiled)
         self.pending = False  # a rollout requested from the workers and not yet received
         self.recent = {k: deque(maxlen=20) for k in ("worker", "local", "update")}  # keep_up's estimates: medians
-        self.window: list[tuple[int, int]] = []  # (falls, episodes) per iteration
+        self.recent: list[tuple[int, int]] = []  # (falls, episodes) per iteration
         self.last_log: dict = {}
 
     def request(self, k: int) -> None:
@@ -143,15 +144,15 @@ class DaggerRun:
         est = {k: float(np.median(v)) for k, v in recent.items()} if keep_up else {}
         self.model.train()
         logs = []
-        ready = not cfg.memory or min(b.n for b in self.buffers) >= 2  # a window needs two chunks
+        ready = not cfg.memory or min(b.n for b in self.buffers) >= 2  # a sequence needs two chunks
         for u in range(cfg.updates if ready else 0):
             elapsed = time.perf_counter() - t_sent
             if keep_up and u and not another_update(elapsed, est["update"], est["worker"], est["local"]):
                 break
             t_u = time.perf_counter()
             batch = self.minibatch.fill(self.buffers, self.rng)  # over the last one's arrays: its backward is done
-            if self.windows is not None:
-                batch = {**batch, "win": self.windows.fill(self.buffers, self.rng)}
+            if self.sequences is not None:
+                batch = {**batch, "seq": self.sequences.fill(self.buffers, self.rng)}
             terms = self.loss_terms(batch)
             self.opt.zero_grad()
             loss_of(terms).backward()
@@ -164,8 +165,8 @@ class DaggerRun:
     def log(self, it: int, results: list[dict], logs: list[dict], times: dict) -> None:
         """The iteration's losses, falls, tracking and throughput: the progress line and its history."""
         cfg = self.cfg
-        self.window.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
-        falls, eps = (sum(x) for x in zip(*self.window[-50:]))  # over the last 50 iterations
+        self.recent.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
+        falls, eps = (sum(x) for x in zip(*self.recent[-50:]))  # over the last 50 iterations
         last = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in (logs[0] if logs else ())}
         last.update(
             beta=beta_at(it, cfg),

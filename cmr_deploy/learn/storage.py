@@ -57,8 +57,8 @@ class ChunkBuffer:
         np.take(self.a_t.reshape(-1, self.a_t.shape[-1]), i, axis=0, out=out["a"])
         np.take(self.v.reshape(-1, 3), i, axis=0, out=out["v"])
 
-    def sample_windows_into(self, rng: np.random.Generator, out: dict[str, np.ndarray]) -> None:
-        """Fill `out`'s arrays (axis 1 = its share of a window minibatch) with windows of two consecutive
+    def sample_sequences_into(self, rng: np.random.Generator, out: dict[str, np.ndarray]) -> None:
+        """Fill `out`'s arrays (axis 1 = its share of a sequence minibatch) with sequences of two consecutive
         chunks of one environment: s, a, done (2T, b, .) and h0 (b, 1, H), the GRU state at the first
         chunk's start."""
         if self.n < 2:
@@ -74,8 +74,8 @@ class ChunkBuffer:
         out["h0"][:] = self.h0[first, e]
 
 
-class Windows:
-    """One window minibatch's arrays (time, batch, .), filled in place from the buffers (each its share
+class Sequences:
+    """One sequence minibatch's arrays (time, batch, .), filled in place from the buffers (each its share
     of the batch axis) and seen by torch without a copy."""
 
     def __init__(self, shares: list[int], T: int, D: int, A: int, H: int):
@@ -90,7 +90,7 @@ class Windows:
 
     def fill(self, buffers: list[ChunkBuffer], rng: np.random.Generator) -> dict[str, torch.Tensor]:
         for buf, part in zip(buffers, self.parts):
-            buf.sample_windows_into(rng, part)
+            buf.sample_sequences_into(rng, part)
         return self.tensors
 
 

@@ -1,5 +1,5 @@
 """Students with memory (`cmr-train --memory H`): a GRU stepped once per policy step, its state zeroed
-with each episode. What the learner unrolls over a buffered window is what the rollout did, the
+with each episode. What the learner unrolls over a buffered sequence is what the rollout did, the
 export steps it as the runtime feeds it back, and a feed-forward student widened to it acts as before."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from test_recurrent_teacher import lstm_teacher  # noqa: E402,F401  (the fixture
 from cmr_deploy.core import contract as C  # noqa: E402
 from cmr_deploy.learn.config import DEFAULT_TEACHER_CONTRACT, TrainConfig  # noqa: E402
 from cmr_deploy.learn.nn.models import ActorCritic, ArchConfig, RecurrentStudent  # noqa: E402
-from cmr_deploy.learn.storage import ChunkBuffer, Windows  # noqa: E402
+from cmr_deploy.learn.storage import ChunkBuffer, Sequences  # noqa: E402
 from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402
 
 STUDENT = cmr_observation(C.load_toml(DEFAULT_TEACHER_CONTRACT), history=6)
@@ -36,7 +36,7 @@ def test_the_memory_steps_on_the_proprioceptive_frame_only(method):
     assert ArchConfig.from_contract(method, STUDENT).memory_in == []  # no memory, as before
 
 
-def test_a_window_unrolled_equals_the_steps_with_resets():
+def test_a_sequence_unrolled_equals_the_steps_with_resets():
     """act_sequence (the learner's unroll) = memory_step then act_mean per step, the state zeroed
     before each episode's first step, and = the export's module stepped with its state fed back."""
     model = _model("cmr", 8)
@@ -76,7 +76,7 @@ def test_a_feed_forward_student_widened_to_a_memory_acts_as_before(method, tmp_p
     assert not torch.equal(mem.memory.weight_ih_l0, torch.zeros_like(mem.memory.weight_ih_l0))  # GRU initialised
 
 
-def test_windows_are_two_consecutive_chunks_of_one_environment():
+def test_sequences_are_two_consecutive_chunks_of_one_environment():
     T, E, D, A, H = 3, 4, 2, 1, 2
     buf = ChunkBuffer(3, T, E, D, A, H)
     for c in range(5):  # a ring of 3: chunks 2, 3, 4 remain, 4 the newest (no successor)
@@ -84,8 +84,8 @@ def test_windows_are_two_consecutive_chunks_of_one_environment():
         buf.add({"s_a": np.repeat(val[..., None], D, -1), "s_b": np.zeros((T, E, D)), "a_t": val[..., None],
                  "v": np.zeros((T, E, 3)), "done": np.zeros((T, E), bool),
                  "h0": np.repeat((c * 100 + np.arange(E))[:, None, None], H, -1)})
-    win = Windows([64], T, D, A, H)
-    b = {k: v.numpy() for k, v in win.fill([buf], np.random.default_rng(0)).items()}
+    seqs = Sequences([64], T, D, A, H)
+    b = {k: v.numpy() for k, v in seqs.fill([buf], np.random.default_rng(0)).items()}
     first, env = b["a"][0, :, 0] // 100, b["a"][0, :, 0] % 10
     assert set(first.astype(int)) == {2, 3}
     steps = np.arange(2 * T)
