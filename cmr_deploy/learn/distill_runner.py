@@ -102,7 +102,7 @@ class DaggerRun:
         self.loss_terms = learner_terms(model, cfg, self.bf16, self.compiled)
         self.pending = False  # a rollout requested from the workers and not yet received
         self.recent = {k: deque(maxlen=20) for k in ("worker", "local", "update")}  # keep_up's estimates: medians
-        self.recent: list[tuple[int, int]] = []  # (falls, episodes) per iteration
+        self.falls_seen: list[tuple[int, int]] = []  # (falls, episodes) per iteration
         self.last_log: dict = {}
 
     def request(self, k: int) -> None:
@@ -165,8 +165,8 @@ class DaggerRun:
     def log(self, it: int, results: list[dict], logs: list[dict], times: dict) -> None:
         """The iteration's losses, falls, tracking and throughput: the progress line and its history."""
         cfg = self.cfg
-        self.recent.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
-        falls, eps = (sum(x) for x in zip(*self.recent[-50:]))  # over the last 50 iterations
+        self.falls_seen.append((sum(r["falls"] for r in results), sum(r["episodes"] for r in results)))
+        falls, eps = (sum(x) for x in zip(*self.falls_seen[-50:]))  # over the last 50 iterations
         last = {k: float(np.mean([float(lg[k].detach()) for lg in logs])) for k in (logs[0] if logs else ())}
         last.update(
             beta=beta_at(it, cfg),
