@@ -77,14 +77,16 @@ def _defaults(args) -> list[str]:
     return ["--wait", "30"] if "--wait" not in set(map(str, args)) else []
 
 
-def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True) -> subprocess.CompletedProcess:
+def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True,
+           prelude: str = "") -> subprocess.CompletedProcess:
     """cmr-deploy on domain `dom`; it waits up to 30 s for the emulator's first LowState (a loaded CI
     machine starts the emulator's process slowly) unless the test gives --wait itself; with `release`, it
-    releases the emulator's motion control (active at its start, as on a G1) as a user would."""
+    releases the emulator's motion control (active at its start, as on a G1) as a user would; `prelude`:
+    Python run in cmr-deploy's process before it starts (a test's stand-in for a slow machine)."""
     wait = _defaults(args) + (["--release-motion-control"] if release else [])
     if "--log" not in map(str, args):  # never the default ./cmr-deploy.mcap inside the checkout
         wait += ["--log", str(Path(tempfile.mkdtemp(prefix="cmr-deploy-test-")) / "run.mcap")]
-    cmd = [sys.executable, "-c", "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
+    cmd = [sys.executable, "-c", prelude + "from cmr_deploy.cli.deploy import main; main()", "--domain", str(dom),
            *wait, *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
 

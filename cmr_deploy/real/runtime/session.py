@@ -97,8 +97,6 @@ class Session:
         try:
             self._start(states, switcher, others, bus)
             try:
-                gc.collect()
-                gc.freeze()  # the start-up's objects (model, session, modules) out of the collector's walks
                 self.loop.run(states, stop)
             except BaseException as e:  # any way out of the loop ends in damping frames
                 self.loop.fault(f"error: {type(e).__name__}", time.monotonic())
@@ -135,6 +133,10 @@ class Session:
             raise CmrError(f"another writer publishes rt/lowcmd on {cfg.interface}, domain {cfg.domain}: "
                            "release the robot's own controller (or stop the other program) first")
         self.loop = Loop(self, watch, bus.writer(wire.CMD_TOPIC), cmd)
+        # the start-up's objects (model, session, modules, the loop) out of the collector's walks, before the
+        # watchdog's clock starts: this full collection takes 30 ms on an idle two-core machine, over 50 loaded
+        gc.collect()
+        gc.freeze()
         self.loop.start(time.monotonic())  # the watchdog's stall counts from here
 
     def _close(self, states, old: dict) -> None:

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 from support import ROOT
-from support.dds import Live, WireListener, domain, emulator, is_damping, stop
+from support.dds import Live, WireListener, deploy, domain, emulator, is_damping, stop
 
 CMR = ROOT / "export" / "cmr_g1_29dof.onnx"
 BURST_NS = 500_000  # no two frames closer than 0.5 ms (500 Hz: 2 ms apart)
@@ -73,3 +73,19 @@ def test_a_short_stall_is_one_counted_miss_and_the_run_goes_on(tmp_path):
     line = next(ln for ln in err.splitlines() if "missed ticks" in ln)
     stalls = int(line.split(" in ")[1].split()[0])
     assert stalls >= 1, line
+
+
+def test_the_start_ups_full_collection_comes_before_the_watchdogs_clock(tmp_path):
+    """cmr-deploy collects and freezes its start-up's objects once before its loop; on a loaded machine that
+    full collection takes over the 50 ms watchdog (seen in CI: "loop stalled: no frame for 55 ms" latched
+    on the first tick). Made 200 ms long here (gc.collect slowed in cmr-deploy's process): the run still
+    goes from damping to its end, exit 0, so the collection lies before the watchdog's clock starts."""
+    d = domain()
+    p = emulator(d, duration=30)
+    slow = "import gc, time; _c = gc.collect; gc.collect = lambda *a: (time.sleep(0.2), _c(*a))[1]; "
+    try:
+        r = deploy(d, "--policy", CMR, "--arm", "--duration", 0.5, "--ramp", 0.3, "--hold", 0.2, "--height-map",
+                   "flat", "--log", tmp_path / "run.mcap", prelude=slow)
+    finally:
+        stop(p)
+    assert r.returncode == 0 and "loop stalled" not in r.stderr, r.stderr[-1500:]
