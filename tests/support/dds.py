@@ -180,7 +180,18 @@ class Live:
                 time.sleep(0.2)
                 break
             time.sleep(0.02)
+        self.close()  # a failed wait leaves no process running
         raise AssertionError(f"cmr-deploy never printed {needle!r}:\n" + "".join(self.lines))
+
+    def close(self) -> None:
+        """SIGTERM (cmr-deploy damps and closes its log), then SIGKILL if it has not ended within 10 s."""
+        if self.p.poll() is None:
+            self.p.terminate()
+        try:
+            self.p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            self.p.wait()
 
     def finish(self, timeout: float = 30.0) -> tuple[int, str]:
         try:

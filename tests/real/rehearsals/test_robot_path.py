@@ -213,6 +213,8 @@ def test_keys_on_a_terminal_and_piped_input(zero_policy, tmp_path):
     finally:
         os.close(master)
         cmds.stop()
+        if "live" in locals():
+            live.close()  # whatever failed: no cmr-deploy left running (the emulator serves the piped part next)
     assert rc == 0 and "select pressed" in err, err
     assert [e["state"] for e in events(log)] == ["damping", "ramp", "hold", "policy", "damping"]
     after = damped_after(cmds, t_b)
