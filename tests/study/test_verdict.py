@@ -251,7 +251,16 @@ def test_a_motion_policy_gets_the_clip_battery_end_to_end(tmp_path):
     assert {c.kind for c in clip_battery()} == {"tracking", "axis"}
     r = run_verdict("--policy", policy, "-o", tmp_path / "w", "--quick", "--baseline", SHIPPED, env=SMOKE)
     assert r.returncode == 2 and "a walker" in r.stderr and not (tmp_path / "w").exists()
-    other = beyondmimic_policy(tmp_path / "zero.onnx", tracks=False)  # a clip's baseline: another clip policy
+
+
+@pytest.mark.slow  # a second clip battery at a smoke run's size, 10 s
+def test_a_clip_policys_baseline_is_another_clip_policy(tmp_path):
+    """Another clip policy as a clip's --baseline: the same battery run for it, baseline.json, the page's
+    comparison (issue #60, item 3)."""
+    from support.onnx_models import beyondmimic_policy
+
+    policy = beyondmimic_policy(tmp_path / "bm.onnx")
+    other = beyondmimic_policy(tmp_path / "zero.onnx", tracks=False)
     r = run_verdict("--policy", policy, "--baseline", other, "-o", tmp_path / "b", "--quick", "--axes", "push_mps",
                     env=SMOKE)
     assert r.returncode == 0 and "against zero: " in r.stdout, r.stderr
