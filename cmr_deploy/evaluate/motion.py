@@ -95,16 +95,13 @@ def episode(shared: tuple, run: ClipRun, index: int, recorder=None, trace=None) 
     return out
 
 
-def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None, watch_speed: float | None = None,
-         echo=print) -> dict:
-    """Every episode's metrics and their summary, for one motion policy (recorded with a `recorder`; in
-    MuJoCo's window at real time x `watch_speed` when given)."""
+def play(policy: OnnxPolicy, run: ClipRun, robot=None, recorder=None, episodes=None) -> dict:
+    """Every episode's metrics and their summary, for one motion policy (recorded with a `recorder`);
+    `episodes(shared)` plays them another way (the window's: `viewer_clip.watch`) and gives their rows."""
     c = policy.contract
     shared = setup(policy, run, robot)
-    if watch_speed is not None:
-        from cmr_deploy.evaluate.viewer_clip import watch
-
-        rows = watch(policy, run, shared, watch_speed, echo)
+    if episodes is not None:
+        rows = episodes(shared)
     else:
         rows = [episode(shared, run, i, recorder) for i in range(run.episodes)]
     return {"frames": shared[3], "clip_frames": shared[1].frames, "control_dt": c.control_dt, "hold_s": run.hold_s,

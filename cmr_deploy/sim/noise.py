@@ -81,6 +81,15 @@ class NoiseConfig:
             alpha_proprio=alpha if "proprio" in chans else 0.0, alpha_percept=alpha if "percept" in chans else 0.0
         )
 
+    @classmethod
+    def from_options(cls, cases: tuple[str, ...], alpha: float | None, on: str) -> list[NoiseConfig]:
+        """The noise cases of --noise-case, or --noise-alpha's one (on --noise-on's channels), or none."""
+        if cases and alpha is not None:
+            raise CmrError("give either --noise-case or --noise-alpha, not both")
+        if cases:
+            return [cls.from_case(c) for c in cases]
+        return [cls.custom(alpha, on)] if alpha is not None else [cls()]
+
     @property
     def label(self) -> str:
         if self.case:

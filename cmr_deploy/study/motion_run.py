@@ -6,13 +6,15 @@ the probe) is refused in one line, naming the option, before anything runs."""
 
 from __future__ import annotations
 
+from functools import partial
+
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.evaluate.motion import ClipRun, play
 from cmr_deploy.evaluate.provenance import versions
 from cmr_deploy.policy.onnx import OnnxPolicy
+from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.perturb import Perturbation
-from cmr_deploy.study.sim2sim_run import noises_for
 
 
 def _refuse(o) -> None:
@@ -49,7 +51,7 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
     """Play the one motion policy's clip; print and write what it gives."""
     _refuse(o)
     pol = policies[0]
-    noise = noises_for(o)[0]
+    noise = NoiseConfig.from_options(o.noise_cases, o.noise_alpha, o.noise_on)[0]
     run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=o.terrains[0],
                   difficulty=o.difficulties[0], noise=noise if noise.case or noise.alpha_proprio else None,
                   perturb=Perturbation.parse(o.perturb), motion=o.motion, motion_fps=o.motion_fps)
@@ -60,8 +62,13 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict
 
         checks.output_file("--rrd", o.rrd)
         rec = RerunRecorder(rrd=o.rrd)
+    window = None
+    if o.viewer:  # the episodes in MuJoCo's window, one after the other
+        from cmr_deploy.evaluate.viewer_clip import watch
+
+        window = partial(watch, pol, run, speed=o.speed, echo=echo)
     try:
-        res = play(pol, run, robot=o.robot, recorder=rec, watch_speed=o.speed if o.viewer else None, echo=echo)
+        res = play(pol, run, robot=o.robot, recorder=rec, episodes=window)
     finally:
         if rec is not None:
             rec.close()

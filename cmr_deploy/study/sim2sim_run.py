@@ -107,7 +107,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
         note = lambda m: echo(m, err=True)  # noqa: E731
         o = dataclasses.replace(o, episodes=smoke.cap(o.episodes, smoke.SMOKE_EPISODES, "--episodes", note),
                                 duration=smoke.cap(o.duration, smoke.SMOKE_SECONDS, "--duration", note))
-    noises = noises_for(o)
+    noises = NoiseConfig.from_options(o.noise_cases, o.noise_alpha, o.noise_on)
     checks.integer("--seeds", o.seeds, 1, 10_000)
     checks.integer("--workers", o.workers, 1, 1024)
     if o.ray_address is not None and o.executor != "ray":
@@ -167,17 +167,6 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     if o.rrd:
         echo(f"recording written to {o.rrd}")
     return result
-
-
-def noises_for(o: Sim2simOptions) -> list[NoiseConfig]:
-    """The noise cases of --noise-case, or --noise-alpha's one, or none."""
-    if o.noise_cases and o.noise_alpha is not None:
-        raise CmrError("give either --noise-case or --noise-alpha, not both")
-    if o.noise_cases:
-        return [NoiseConfig.from_case(c) for c in o.noise_cases]
-    if o.noise_alpha is not None:
-        return [NoiseConfig.custom(o.noise_alpha, o.noise_on)]
-    return [NoiseConfig()]
 
 
 def _check_probe(policies: list[OnnxPolicy], noises: list[NoiseConfig]) -> None:
