@@ -29,7 +29,7 @@ import numpy as np
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate import clip_termination
 from cmr_deploy.evaluate.episodes import RunConfig, episode_rngs
-from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, rot_z
+from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation
 from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
@@ -141,7 +141,7 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
         values = {**env.sense(np.zeros((1, 3))), **play.terms(seen, d.xpos[anchor] if knows_pos else None)}
         obs = env.obs_builder.build(env.perceive(values, noise))
         if play.k > hold:  # the robot against the frame it was shown
-            head, R = rot_z(play.yaw_offset), d.xmat[anchor].reshape(3, 3)
+            head, R = play.head, d.xmat[anchor].reshape(3, 3)
             e = _track(env, R, head, play.ref, d.xpos[anchor], p_rob0, p_ref0, err)
             end_err = None
             if bodies is not None:
@@ -154,7 +154,7 @@ def _episode(env: G1Env, clip: Clip, ids: tuple, frames: int, run: ClipRun, seed
                 lost = (play.frame, lost)
                 break
         if trace is not None:
-            trace.step(play.ref, rot_z(play.yaw_offset), p_rob0, p_ref0)
+            trace.step(play.ref, play.head, p_rob0, p_ref0)
         frame = play.frame
         a = play.act(obs[0])
         act[0] = a if c.action_clip is None else np.clip(a, -c.action_clip, c.action_clip)

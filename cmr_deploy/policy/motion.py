@@ -126,9 +126,12 @@ class Playback:
 
     def __init__(self, clip: Clip, frames: int, hold: int):
         self.clip, self.frames, self.hold = clip, frames, hold
-        self.k, self.yaw_offset, self.p0 = 0, None, None
-        _, self.ref = clip.step(np.zeros(clip.c.obs_dim, np.float32), 0)
-        self.ref0 = self.ref
+        _, self.ref0 = clip.step(np.zeros(clip.c.obs_dim, np.float32), 0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the clip's start, before its first step (the re-heading fixed again then); no model call."""
+        self.k, self.yaw_offset, self.head, self.p0, self.ref = 0, None, None, None, self.ref0
 
     @property
     def frame(self) -> int:
@@ -145,6 +148,7 @@ class Playback:
         yaw_robot0 - yaw_ref0) and the start (p0: the robot's anchor then)."""
         if self.yaw_offset is None:
             self.yaw_offset = yaw_of(R_anchor) - yaw_of(self.ref0["anchor_rot"])
+            self.head = rot_z(self.yaw_offset)  # the re-heading, as a rotation (the metrics' and recordings')
             self.p0 = None if p_anchor is None else np.array(p_anchor, float)
         r = self.ref
         out = {"motion_command": np.concatenate([r["joint_pos"], r["joint_vel"]])[None, :],

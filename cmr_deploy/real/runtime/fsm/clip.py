@@ -10,8 +10,7 @@ import numpy as np
 
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.core.rotation import quats_to_mats
-from cmr_deploy.policy.motion import WAIST, Playback, anchor_rotation
+from cmr_deploy.policy.motion import WAIST, Playback, anchor_rotation, quat_matrix
 from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.real.runtime.state import motor_indices
 
@@ -39,7 +38,7 @@ class ClipSource:
         return out
 
     def restart(self) -> None:
-        self.play = Playback(self.clip, self.frames, self.hold)
+        self.play.reset()  # no model call: this runs inside the loop's tick
 
     @property
     def frame(self) -> int:
@@ -52,8 +51,7 @@ class ClipSource:
 
     def terms(self, rec: np.ndarray) -> dict[str, np.ndarray]:
         """The motion terms of LowState `rec` (IMU quaternion w, x, y, z: pelvis to world)."""
-        w = np.asarray(rec["imu_state"]["quaternion"], float)
-        R = quats_to_mats((w / (np.linalg.norm(w) or 1.0))[None])[0]
+        R = quat_matrix(rec["imu_state"]["quaternion"], "wxyz")
         q = rec["motor_state"]["q"]
         return self.play.terms(anchor_rotation(self.anchor, R, None if self.waist is None else q[self.waist]))
 
