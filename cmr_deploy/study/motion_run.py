@@ -13,8 +13,6 @@ from cmr_deploy.core.fileio import atomic_write_json
 from cmr_deploy.evaluate.motion import ClipRun, play
 from cmr_deploy.evaluate.provenance import versions
 from cmr_deploy.policy.onnx import OnnxPolicy
-from cmr_deploy.sim.noise import NoiseConfig
-from cmr_deploy.sim.perturb import Perturbation
 
 
 def _refuse(o) -> None:
@@ -47,20 +45,18 @@ def _tracking(r: dict) -> str:
             f"{_num(r['anchor_orientation_error_rad'], '.3f')} rad{bodies}")
 
 
-def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, echo) -> dict:
-    """Play the one motion policy's clip; print and write what it gives."""
+def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, cfg, echo) -> dict:
+    """Play the one motion policy's clip on `cfg`'s terrain, noise and reality-gap axes (cmr-sim2sim's
+    options, read and checked by run_sim2sim); print and write what it gives."""
     _refuse(o)
-    pol = policies[0]
-    noise = NoiseConfig.from_options(o.noise_cases, o.noise_alpha, o.noise_on)[0]
-    run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=o.terrains[0],
-                  difficulty=o.difficulties[0], noise=noise if noise.case or noise.alpha_proprio else None,
-                  perturb=Perturbation.parse(o.perturb), motion=o.motion, motion_fps=o.motion_fps)
+    pol, noise = policies[0], cfg.noise
+    run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=cfg.terrain,
+                  difficulty=cfg.difficulty, noise=noise if noise.case or noise.alpha_proprio else None,
+                  perturb=cfg.perturb, motion=o.motion, motion_fps=o.motion_fps)
     rec = None
     if o.rrd is not None:
-        from cmr_deploy.core import checks
         from cmr_deploy.evaluate.record import RerunRecorder
 
-        checks.output_file("--rrd", o.rrd)
         rec = RerunRecorder(rrd=o.rrd)
     window = None
     if o.viewer:  # the episodes in MuJoCo's window, one after the other

@@ -136,7 +136,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     if any(p.contract.motion for p in policies):
         from cmr_deploy.study.motion_run import run_clip
 
-        return run_clip(o, policies, clip_seconds, echo)
+        return run_clip(o, policies, clip_seconds, cfgs[0], echo)
     if o.motion is not None:
         raise CmrError(f"--motion {o.motion}: {policies[0].path.name} is not a motion-tracking policy")
     if o.do_probe:  # before any episode runs: a noise that perturbs nothing a policy observes measures nothing
