@@ -326,7 +326,8 @@ class PolicyContract:
             if mo.source not in MOTION_SOURCES:
                 raise CmrError(f"contract: motion.source must be one of {', '.join(MOTION_SOURCES)}, "
                                f"found {mo.source!r}")
-            if mo.body_names and (mo.anchor_index < 0 or mo.body_names[mo.anchor_index] != mo.anchor_body):
+            if mo.body_names and not (0 <= mo.anchor_index < len(mo.body_names)
+                                      and mo.body_names[mo.anchor_index] == mo.anchor_body):
                 raise CmrError(f"contract: motion.body_names row {mo.anchor_index} is not the anchor "
                                f"'{mo.anchor_body}'")
             if mo.quat_order not in QUAT_ORDERS:

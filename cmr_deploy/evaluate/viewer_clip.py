@@ -71,5 +71,6 @@ def watch(policy, run, shared, speed: float = 1.0, echo=print) -> list[dict]:
                 break
             trace = WatchTrace(env, ids[0], v, speed, f"{policy.path.name}: episode {i} (seed {run.seed + i})")
             rows.append(motion.episode(shared, run, i, trace=trace))
-            echo(f"episode {i}: {'completed' if rows[-1]['completed'] else 'fell'} after {trace.n * env.dt:.1f} s")
+            echo(f"episode {i}: {'completed' if rows[-1]['completed'] else rows[-1]['ended']} after "
+                 f"{trace.n * env.dt:.1f} s")
     return rows

@@ -110,6 +110,7 @@ def run_sim2sim(o: Sim2simOptions, echo=_echo) -> dict:
     noises = NoiseConfig.from_options(o.noise_cases, o.noise_alpha, o.noise_on)
     checks.integer("--seeds", o.seeds, 1, 10_000)
     checks.integer("--workers", o.workers, 1, 1024)
+    checks.number("--speed", o.speed, 0.1, 10.0)  # the window's real time x this, a walker's or a clip's
     if o.ray_address is not None and o.executor != "ray":
         raise CmrError("--ray-address needs --executor ray")
     base = RunConfig(
@@ -248,7 +249,6 @@ def _driven_run(o: Sim2simOptions, policy: OnnxPolicy, cfg: RunConfig, campaign:
                        "no --probe)")
     if o.mode not in ("random", "driven"):
         raise CmrError(f"--commands {o.mode}: with --viewer or --replay the commands are a person's")
-    checks.number("--speed", o.speed, 0.1, 10.0)
     cfg = replace(cfg, mode="driven")
     env_cfg = EnvConfig(robot=o.robot) if o.robot else EnvConfig()
     runs = read_driven(read_json(o.replay, "--replay"), f"--replay {o.replay}") if o.replay else None

@@ -90,3 +90,18 @@ def test_bad_files_are_refused_in_one_line(tmp_path, files):
     check_sources(OnnxPolicy(files["154"]).contract, None)
     with pytest.raises(CmrError, match="motion_anchor_pos_b.*154 wide"):
         check_sources(OnnxPolicy(files["160"]).contract, None)
+
+
+def test_a_clips_window_speed_and_an_anchor_row_past_the_bodies_are_one_line(tmp_path, files):
+    """--viewer --speed 0 on a clip is refused as a walker's is (it divided by it); a contract whose
+    motion.anchor_index lies past its body_names is one line, not an IndexError."""
+    import dataclasses
+
+    from cmr_deploy.cli.sim2sim import main
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    assert_refused(invoke(main, ["--policy", files["154"], "--viewer", "--speed", "0"]), "--speed")
+    c = OnnxPolicy(files["154"]).contract
+    bad = dataclasses.replace(c, motion=dataclasses.replace(c.motion, anchor_index=len(c.motion.body_names)))
+    with pytest.raises(CmrError, match="motion.body_names row"):
+        bad.validate()
