@@ -39,6 +39,19 @@ def _texts(policy, env, driver: Driver, t: float, state: str) -> list:
     return [(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, left, right)]
 
 
+def wait_closed(timeout: float = 5.0) -> None:
+    """After a passive window's `with` block: wait for MuJoCo's viewer thread (a daemon) to end, so that it
+    does not tear down its GL context while the interpreter exits (under Xvfb that crashed the process
+    after its results were written: a segfault, or a corrupted heap, in 2 of 5 runs)."""
+    import threading
+
+    import mujoco.viewer
+
+    for t in threading.enumerate():
+        if getattr(t, "_target", None) is mujoco.viewer._launch_internal:
+            t.join(timeout)
+
+
 def follow(viewer, env) -> None:
     """The window's camera follows the pelvis, 3 m away, from the front left and a little above; a brighter
     headlight (the model's visual settings only: no physics reads them)."""
@@ -126,6 +139,7 @@ def drive(policy, cfg, env_cfg, recorder=None, speed: float = 1.0, echo=print, g
             v_end = env.base.heading_velocity()[0]
             echo(f"episode {k}: {driven[-1]['ended_by']} after {driver.k * env.dt:.1f} s, {len(driver.events)} events; "
                  "velocity at the end vx {:+.2f} vy {:+.2f} yaw {:+.2f}".format(*v_end))
+    wait_closed()
     if pad is not None:
         pad.close()
     if pacer.behind:

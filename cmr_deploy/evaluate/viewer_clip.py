@@ -12,7 +12,7 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError, one_line
 from cmr_deploy.evaluate.record_clip import ClipTrace
-from cmr_deploy.evaluate.viewer import FPS, follow, need_display
+from cmr_deploy.evaluate.viewer import FPS, follow, need_display, wait_closed
 
 GHOST_ALPHA = 0.3  # the reference robot's opacity in the window
 
@@ -73,4 +73,5 @@ def watch(policy, run, shared, speed: float = 1.0, echo=print) -> list[dict]:
             rows.append(motion.episode(shared, run, i, trace=trace))
             echo(f"episode {i}: {'completed' if rows[-1]['completed'] else rows[-1]['ended']} after "
                  f"{trace.n * env.dt:.1f} s")
+    wait_closed()
     return rows
