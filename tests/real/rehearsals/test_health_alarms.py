@@ -5,6 +5,8 @@ LowState that reports it. The thresholds on hand-made records: tests/real/test_h
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from support import ROOT
 from support.dds import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop, unless_starved
@@ -19,8 +21,14 @@ FAULTS = {  # the LowState as the vendor's type decodes it (the listener's frame
     "hot": ("health: motor left_knee_joint at 130 C", lambda m: max(m.motor_state[KNEE].temperature) >= 90),
     "motor_error": ("winding overheating", lambda m: m.motor_state[KNEE].motorstate != 0),
     "spin": ("health: pelvis turning", lambda m: abs(m.imu_state.gyroscope[2]) > 10),
-    "tilt": ("", lambda m: m.imu_state.quaternion[0] < 0.8),  # rolled 1.5 rad: w = cos(0.75) = 0.73
+    "tilt": ("", lambda m: _lean(m.imu_state.quaternion) > 1.0),  # rolled 1.5 rad, past cmr-deploy's fall_tilt
 }
+AT = 9.0  # s from the emulator's start: when the stiff-state test's fault begins
+
+
+def _lean(q) -> float:
+    """rad between the pelvis z axis and up, from the IMU's quaternion (w, x, y, z): cos = 1 - 2 (x^2 + y^2)."""
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2))))
 
 
 def _run(fault: str, at: float, *args, band_s: float = 3.5):
@@ -58,13 +66,18 @@ def test_an_alarm_in_a_stiff_state_damps_within_100_ms(fault):
     """The fault starts 9 s after the emulator (health faults count from its start), while cmr-deploy holds
     the robot on its gantry (a 4 s ramp and a 4 s hold, the gantry kept: the fall check and the health
     report run in every stiff state, not only the policy's): the first LowCmd without stiffness leaves
-    within 100 ms of the first LowState that carries the fault, and none stiff after."""
-    r, states, cmds = _run(fault, 9.0, "--duration", 5, "--ramp", 4, "--hold", 4, band_s=30)
+    within 100 ms of the first LowState that carries the fault, and none stiff after. That LowState is the
+    first carrying it whose tick (the emulator's ms since its start) reaches the fault's start. (CI once
+    found a damping frame last before the frame a quaternion threshold took for the tilt's; the cause is
+    not known, so the test now finds the fault by its tick and says what it saw when it fails.)"""
+    r, states, cmds = _run(fault, AT, "--duration", 5, "--ramp", 4, "--hold", 4, band_s=30)
     says = FAULTS[fault][0] or "fall: tilt 1."
     assert r.returncode == 3 and says in r.stderr, r.stderr
-    t_fault = next(t for t, s in states if FAULTS[fault][1](s))
-    before = [m for t, m in cmds if t < t_fault]
-    assert before and is_stiff(before[-1]), "the fault did not land in a stiff state"
+    t_fault, tick = next((t, s.tick) for t, s in states if s.tick >= AT * 1000 and FAULTS[fault][1](s))
+    assert tick <= AT * 1000 + 4, f"the fault's first LowState has tick {tick}, expected within 4 ms of {AT * 1000:g}"
+    before = [(t, m) for t, m in cmds if t < t_fault]
+    last = f"last LowCmd {(t_fault - before[-1][0]) / 1e6:.1f} ms before it" if before else "no LowCmd before it"
+    assert before and is_stiff(before[-1][1]), f"the fault did not land in a stiff state ({last}): {r.stderr}"
     t_damp = next(t for t, m in cmds if t >= t_fault and not is_stiff(m))
     assert (t_damp - t_fault) / 1e6 <= 100, (t_damp - t_fault) / 1e6
     assert not any(is_stiff(m) for t, m in cmds if t > t_damp)
