@@ -192,6 +192,9 @@ def merged_contract_fields(meta: dict[str, str], given: dict | None, where: str)
         return given, None
     framework, base = found
     raw = {**base, **(given or {})}
+    for k, v in (given or {}).items():  # a table (as [motion]) overrides the metadata's key by key, not whole
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            raw[k] = {**base[k], **v}
     if given and ("sim_dt" in given or "decimation" in given) and isinstance(raw.get("motion"), dict):
         raw["motion"] = {**raw["motion"], "timing_rule": ""}  # the rate is --contract's, not the framework's
     missing = [k for k in REQUIRED if k not in raw]

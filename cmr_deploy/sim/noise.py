@@ -91,10 +91,15 @@ class NoiseConfig:
         return [cls.custom(alpha, on)] if alpha is not None else [cls()]
 
     @property
+    def exact(self) -> bool:
+        """Whether it noises nothing (both alphas 0): a run with it observes the exact values."""
+        return self.alpha_proprio == 0 and self.alpha_percept == 0
+
+    @property
     def label(self) -> str:
         if self.case:
             return self.case
-        if self.alpha_proprio == 0 and self.alpha_percept == 0:
+        if self.exact:
             return "none"
         return f"proprio {self.alpha_proprio:g}, percept {self.alpha_percept:g}"
 

@@ -51,7 +51,7 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, cfg, echo) ->
     _refuse(o)
     pol, noise = policies[0], cfg.noise
     run = ClipRun(episodes=o.episodes, seed=o.seed, seconds=seconds, terrain=cfg.terrain,
-                  difficulty=cfg.difficulty, noise=noise if noise.case or noise.alpha_proprio else None,
+                  difficulty=cfg.difficulty, noise=None if noise.exact else noise,
                   perturb=cfg.perturb, motion=o.motion, motion_fps=o.motion_fps)
     rec = None
     if o.rrd is not None:
@@ -70,7 +70,7 @@ def run_clip(o, policies: list[OnnxPolicy], seconds: float | None, cfg, echo) ->
             rec.close()
     s = res["summary"]
     c = pol.contract
-    where = f"{run.terrain} (difficulty {run.difficulty:g}), noise {noise.case or noise.alpha_proprio or 'none'}"
+    where = f"{run.terrain} (difficulty {run.difficulty:g}), noise {noise.label}"
     where += "".join(f", {k}={v:g}" for k, v in run.perturb.changed().items())
     echo(f"{where}")
     echo(f"{pol.path.name} ({pol.framework or 'its --contract'}): a motion clip of {res['clip_frames']} frames "

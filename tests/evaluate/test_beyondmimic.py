@@ -40,6 +40,15 @@ def test_both_widths_read_from_their_own_metadata(files):
     assert "50 Hz" in mo.timing_rule
 
 
+def test_a_contracts_motion_table_overrides_the_metadatas_key_by_key(files):
+    """--contract's [motion] with one key changes that key; the metadata's other motion keys (the bodies,
+    the anchor's row, the quaternion order) stay (the merge was shallow: the whole table was replaced)."""
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
+    mo = OnnxPolicy(files["154"], {"motion": {"action_scale_rule": "the --contract's"}}).contract.motion
+    assert (mo.action_scale_rule, mo.anchor_index, mo.quat_order, mo.body_names) == (
+        "the --contract's", 7, "wxyz", TRACKED)
+
 def test_the_clip_plays_with_mpjpe_and_a_policy_that_tracks_beats_one_that_does_not(files):
     """Both widths play 1 s of the clip after the hold (the 160 with the simulator's own anchor position);
     the tracking policy's MPJPE (global and from the anchor) and joint error are below the zero-action

@@ -138,3 +138,19 @@ def test_the_ray_executor_starts_a_local_ray_of_its_own(two_policies):
         ray.shutdown()
     assert not ray.is_initialized()
     assert on_ray["runs"] == run_campaign(jobs, workers=1)["runs"] and on_ray["provenance"]["executor"] == "ray"
+
+
+def test_a_workers_clip_cache_tells_motion_files_apart(tmp_path):
+    """Two clip jobs of one mimic policy that differ only in their motion file, in one worker: each plays
+    its own (the cache's key lacked the file, so the second played the first's clip)."""
+    from support.onnx_models import mimic_policy
+
+    from cmr_deploy.study.campaign.jobs import CLIP, Job, run_job
+
+    onnx_file, yaml_file, csv3 = mimic_policy(tmp_path / "a", seconds=3.0)
+    _, _, csv1 = mimic_policy(tmp_path / "b", seconds=1.0)
+    job = Job(policy=str(onnx_file), contract=str(yaml_file), robot=None, terrain="flat", difficulty=0.0,
+              noise=NoiseConfig(), seed=0, episode=0, duration=3.0, resample=RunConfig.resample, mode=CLIP,
+              motion=str(csv3), motion_fps=60.0)
+    long, short = run_job(job), run_job(Job(**{**job.__dict__, "motion": str(csv1)}))
+    assert long["episode_length"] - short["episode_length"] == pytest.approx(2.0, abs=0.05)

@@ -266,3 +266,17 @@ def test_a_clip_policys_baseline_is_another_clip_policy(tmp_path):
     assert r.returncode == 0 and "against zero: " in r.stdout, r.stderr
     b = json.loads((tmp_path / "b" / "baseline.json").read_text())
     assert b and (tmp_path / "b" / "verdict.html").read_text().count("zero") >= 1
+
+
+@pytest.mark.slow  # two clip batteries at a smoke run's size, 20 s
+def test_a_mimic_policys_baseline_plays_the_same_motion_file(tmp_path):
+    """A mimic policy (its clip in --motion's file) against another mimic policy: the baseline's battery
+    plays the same motion file (it had none, and its first episode failed inside the run)."""
+    from support.onnx_models import mimic_policy
+
+    onnx_file, yaml_file, csv = mimic_policy(tmp_path / "a")
+    other, other_yaml, _ = mimic_policy(tmp_path / "b")
+    r = run_verdict("--policy", onnx_file, "--contract", yaml_file, "--motion", csv, "--motion-fps", 60, "--baseline", other,
+                    "--baseline-contract", other_yaml, "-o", tmp_path / "v", "--quick", "--axes", "push_mps", env=SMOKE)
+    assert r.returncode == 0 and "against policy: " in r.stdout, r.stderr
+    assert json.loads((tmp_path / "v" / "baseline.json").read_text())["checks"]

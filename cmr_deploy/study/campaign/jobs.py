@@ -146,9 +146,8 @@ def clip_run(job: Job):
     """The clip run a job's setting describes (evaluate.motion.ClipRun): its first job.duration s."""
     from cmr_deploy.evaluate.motion import ClipRun
 
-    noise = job.noise if job.noise.case or job.noise.alpha_proprio else None
     return ClipRun(episodes=1, seed=job.seed, seconds=job.duration, terrain=job.terrain, difficulty=job.difficulty,
-                   noise=noise, perturb=job.perturb, motion=Path(job.motion) if job.motion else None,
+                   noise=None if job.noise.exact else job.noise, perturb=job.perturb, motion=Path(job.motion) if job.motion else None,
                    motion_fps=job.motion_fps)
 
 
@@ -159,7 +158,7 @@ def _clip_row(job: Job) -> dict:
 
     policy, run = _policy(job), clip_run(job)
     key = (job.policy, job.contract, job.robot, job.terrain, job.difficulty, job.seed, job.noise, job.perturb,
-           job.duration)
+           job.duration, job.motion, job.motion_fps)
     shared = _CLIPS.get(key, lambda: motion.setup(policy, run, Path(job.robot) if job.robot else None))
     m = motion.episode(shared, run, job.episode)
     frames, dt = shared[3], policy.contract.control_dt

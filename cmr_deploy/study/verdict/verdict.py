@@ -125,10 +125,11 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     if clip and o.baseline is not None and base_policy is not None and base_policy.contract.motion is None:
         raise CmrError(f"--baseline {o.baseline}: a walker; the policy plays a motion clip: give another clip's policy")
     commands = ranges_for({}, [policy.contract])
-    if clip:
-        from cmr_deploy.policy.motion_file import clip_for
-
-        clip_for(policy.session, policy.contract, str(o.policy), o.motion, o.motion_fps)  # one line before any run
+    if clip:  # its clip, and the baseline's (the same motion file, where it reads one): one line before any run
+        frames = _clip_frames(policy, o.motion, o.motion_fps)
+        base_motion = (o.motion, o.motion_fps) if base_policy and base_policy.contract.motion.source == "file" else None
+        if base_policy is not None:
+            _clip_frames(base_policy, *(base_motion or (None, None)))
     elif o.motion is not None:
         raise CmrError(f"--motion {o.motion}: {o.policy.name} is not a motion-tracking policy")
     runner = Runner(o.policy, o.contract, o.second_robot, commands, plan, max_duration, (o.motion, o.motion_fps))
@@ -140,7 +141,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
             "seed": plan.seed, "workers": plan.workers}
     v = _verdict(o.policy, o.contract, policy.contract, plan, result, prov)
     if clip:
-        v["motion"] = clip_summary(policy, plan, max_duration, o)
+        v["motion"] = clip_summary(frames, policy.contract.control_dt, plan, max_duration, o)
     if identified is not None:
         v["identified"] = placements(identified, v["checks"])
     code = 0
@@ -148,7 +149,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
         if base_policy is not None:
             echo(f"the baseline {o.baseline.name}: the same battery", err=True)
             brunner = Runner(o.baseline, o.baseline_contract, o.second_robot, ranges_for({}, [base_policy.contract]),
-                             plan, max_duration)
+                             plan, max_duration, base_motion if clip and base_motion else (None, None))
             base_verdict = _verdict(o.baseline, o.baseline_contract, base_policy.contract, plan,
                                     run_battery(brunner, chosen, echo=lambda m: echo(m, err=True)), prov)
         found = compare.compare(v, base_verdict)
@@ -162,12 +163,17 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     return v, code
 
 
-def clip_summary(policy, plan: Plan, max_duration: float | None, o: VerdictOptions) -> dict:
-    """What a motion policy's episodes played, and what their tracking error is."""
+def _clip_frames(policy, motion: Path | None, fps: float | None) -> int:
+    """A motion policy's clip's frames (its model's, or its motion file's); one line for a missing or
+    unwanted motion file."""
     from cmr_deploy.policy.motion_file import clip_for
 
-    frames = clip_for(policy.session, policy.contract, str(policy.path), o.motion, o.motion_fps).frames
-    dt = policy.contract.control_dt
+    return clip_for(policy.session, policy.contract, str(policy.path), motion, fps).frames
+
+
+def clip_summary(frames: int, dt: float, plan: Plan, max_duration: float | None, o: VerdictOptions) -> dict:
+    """What a motion policy's episodes of a `frames`-frame clip (control step `dt`) played, and what their
+    tracking error is."""
     seconds = min(plan.duration, max_duration or plan.duration, frames * dt)
     return {"clip_frames": frames, "clip_s": round(frames * dt, 3), "played_s": seconds,
             "motion_file": portable_path(o.motion) if o.motion else None,
