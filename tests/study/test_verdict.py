@@ -276,7 +276,8 @@ def test_a_mimic_policys_baseline_plays_the_same_motion_file(tmp_path):
 
     onnx_file, yaml_file, csv = mimic_policy(tmp_path / "a")
     other, other_yaml, _ = mimic_policy(tmp_path / "b")
-    r = run_verdict("--policy", onnx_file, "--contract", yaml_file, "--motion", csv, "--motion-fps", 60, "--baseline", other,
-                    "--baseline-contract", other_yaml, "-o", tmp_path / "v", "--quick", "--axes", "push_mps", env=SMOKE)
+    r = run_verdict("--policy", onnx_file, "--contract", yaml_file, "--motion", csv, "--motion-fps", 60,
+                    "--baseline", other, "--baseline-contract", other_yaml, "-o", tmp_path / "v", "--quick",
+                    "--axes", "push_mps", env=SMOKE)
     assert r.returncode == 0 and "against policy: " in r.stdout, r.stderr
     assert json.loads((tmp_path / "v" / "baseline.json").read_text())["checks"]

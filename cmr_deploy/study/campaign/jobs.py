@@ -147,8 +147,8 @@ def clip_run(job: Job):
     from cmr_deploy.evaluate.motion import ClipRun
 
     return ClipRun(episodes=1, seed=job.seed, seconds=job.duration, terrain=job.terrain, difficulty=job.difficulty,
-                   noise=None if job.noise.exact else job.noise, perturb=job.perturb, motion=Path(job.motion) if job.motion else None,
-                   motion_fps=job.motion_fps)
+                   noise=None if job.noise.exact else job.noise, perturb=job.perturb,
+                   motion=Path(job.motion) if job.motion else None, motion_fps=job.motion_fps)
 
 
 def _clip_row(job: Job) -> dict:
