@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, one_line_errors
-from cmr_deploy.evaluate.episodes import RunConfig  # --policy's episodes: cmr-sim2sim's defaults (declared there)
+from cmr_deploy.evaluate.run_config import RunConfig  # --policy's episodes: cmr-sim2sim's defaults (declared there)
 
 
 @command(name="cmr-identify")

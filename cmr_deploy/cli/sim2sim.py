@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, config_options, motion_file_options, one_line_errors, robot_value
-from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import CommandRanges
 from cmr_deploy.study.sim2sim_run import Sim2simOptions
 

@@ -28,7 +28,8 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate import clip_termination
-from cmr_deploy.evaluate.episodes import RunConfig, episode_rngs
+from cmr_deploy.evaluate.episodes import episode_rngs
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation
 from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.policy.onnx import OnnxPolicy

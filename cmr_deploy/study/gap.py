@@ -75,7 +75,8 @@ def policy_beside(policy, contract, identified_xml, perturb, episodes: int, dura
     import numpy as np
 
     from cmr_deploy.core.frameworks.source import read_contract_file
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.env import EnvConfig
 

@@ -27,7 +27,8 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.fileio import NULL_REASON
-from cmr_deploy.evaluate.episodes import RunConfig, make_env
+from cmr_deploy.evaluate.episodes import make_env
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import sample_schedule
 from cmr_deploy.policy.observation import ObservationBuilder
 from cmr_deploy.policy.onnx import OnnxPolicy

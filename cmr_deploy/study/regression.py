@@ -30,7 +30,8 @@ import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.paths import REPO
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 

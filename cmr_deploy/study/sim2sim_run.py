@@ -11,9 +11,10 @@ from pathlib import Path
 from cmr_deploy.core import checks, smoke
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.frameworks.source import read_contract_file
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate, stop_on_sigint
+from cmr_deploy.evaluate.episodes import evaluate, stop_on_sigint
 from cmr_deploy.evaluate.metrics import METRICS, UNITS
 from cmr_deploy.evaluate.results import run_row, write_results
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import CommandRanges, ranges_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig

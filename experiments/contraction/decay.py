@@ -10,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study.probe import impulse
 

@@ -49,7 +49,8 @@ GATES = {
 def run(job: tuple) -> tuple[str, str, dict]:
     name, path, contract, terrain, difficulty, mode, episodes, seed = job
     from cmr_deploy.core import contract as C
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import CommandRanges
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.study.regression import ALPHA_FALLS, fisher_worse, fixed_evaluation, load_baseline, shift_se

@@ -38,7 +38,8 @@ class Forgetful:
 
 def one(job):
     every, seed, episodes, terrain = job
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

@@ -31,7 +31,8 @@ def test_runs_and_writes_metrics(zero_policy, tmp_path):
 
 
 def test_same_seed_same_numbers_other_seed_differs(zero_policy, tmp_path):
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     pol = OnnxPolicy(zero_policy)
@@ -103,7 +104,8 @@ def test_runtime_does_not_import_torch(zero_policy):
     code = (
         "import sys\n"
         "from cmr_deploy.policy.onnx import OnnxPolicy\n"
-        "from cmr_deploy.evaluate.episodes import RunConfig, evaluate\n"
+        "from cmr_deploy.evaluate.episodes import evaluate\n"
+        "from cmr_deploy.evaluate.run_config import RunConfig\n"
         f"evaluate(OnnxPolicy(r'{zero_policy}'), RunConfig(episodes=1, duration=0.1))\n"
         "import cmr_deploy.cli.sim2sim, cmr_deploy.study.sim2sim_run\n"
         "assert 'torch' not in sys.modules, 'torch was imported'\n"
@@ -116,7 +118,8 @@ def test_runtime_does_not_import_torch(zero_policy):
     "terrain", ["flat", "uneven", "slope", "stairs_up", "stairs_down", "stepping_stones", "balance_beam"]
 )
 def test_every_terrain_and_noise_case(tmp_path, terrain):
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 
@@ -130,7 +133,8 @@ def test_every_terrain_and_noise_case(tmp_path, terrain):
 
 
 def test_noise_changes_numbers_seed_fixes_them(tmp_path):
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

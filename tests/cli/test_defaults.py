@@ -25,7 +25,7 @@ def _field_default(cls, name: str):
 
 def test_sim2sim_options_read_their_defaults_from_the_fields():
     from cmr_deploy.cli.sim2sim import main
-    from cmr_deploy.evaluate.episodes import RunConfig
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.study.sim2sim_run import Sim2simOptions
 
     for name in ("seeds", "terrains", "difficulties", "mode", "noise_on", "workers", "executor", "speed"):
@@ -41,7 +41,7 @@ def test_sim2sim_options_read_their_defaults_from_the_fields():
 def test_verdict_and_identify_read_their_defaults_from_the_fields():
     from cmr_deploy.cli.identify import main as identify
     from cmr_deploy.cli.verdict import main as verdict
-    from cmr_deploy.evaluate.episodes import RunConfig
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.study.verdict.battery import Plan
     from cmr_deploy.study.verdict.verdict import VerdictOptions
 
@@ -52,8 +52,8 @@ def test_verdict_and_identify_read_their_defaults_from_the_fields():
 
 
 def test_the_battery_and_a_clip_run_share_the_walkers_defaults():
-    from cmr_deploy.evaluate.episodes import RunConfig
     from cmr_deploy.evaluate.motion import ClipRun
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.commands import CommandRanges
     from cmr_deploy.study.verdict.battery import Plan, Setting
     from cmr_deploy.study.verdict.run import Runner
@@ -69,8 +69,8 @@ def test_the_defaults_did_not_change():
     from cmr_deploy.cli.identify import main as identify
     from cmr_deploy.cli.sim2sim import main as sim2sim
     from cmr_deploy.cli.verdict import main as verdict
-    from cmr_deploy.evaluate.episodes import RunConfig
     from cmr_deploy.evaluate.motion import ClipRun
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.study.verdict.battery import Plan
 
     r = RunConfig()

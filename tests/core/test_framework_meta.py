@@ -10,7 +10,8 @@ from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.contract import read_toml
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 
 

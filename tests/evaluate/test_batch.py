@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from support import ROOT, TEACHER_ONNX, TEACHER_TOML, need
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 

@@ -86,7 +86,8 @@ def _replayed_path(events: list[dict]) -> tuple[np.ndarray, float]:
     """The pelvis's planar world position after every step of the driven episode replayed (flat, seed 0,
     12 s: the window run's options), and the episode's distance metric."""
     from cmr_deploy.core.frameworks.source import read_contract_file
-    from cmr_deploy.evaluate.episodes import RunConfig, make_env, run_episode
+    from cmr_deploy.evaluate.episodes import make_env, run_episode
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     pol = OnnxPolicy(TEACHER_ONNX, read_contract_file(TEACHER_CONTRACT))
@@ -99,7 +100,8 @@ def _replayed_path(events: list[dict]) -> tuple[np.ndarray, float]:
 
 
 def test_the_keys_command_within_the_ranges_and_the_push_key_pushes():
-    from cmr_deploy.evaluate.episodes import RunConfig, make_env
+    from cmr_deploy.evaluate.episodes import make_env
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     pol = OnnxPolicy(CMR)

@@ -9,8 +9,9 @@ import pytest
 from support.helpers import contract_for_tests
 from support.onnx_models import linear_policy
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
 from cmr_deploy.evaluate.metrics import EpisodeRecord, episode_metrics
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import heading_hold, wrap_angle
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig

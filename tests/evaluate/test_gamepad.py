@@ -52,7 +52,8 @@ def test_sticks_and_buttons_as_the_remote(device):
 
 
 def test_the_sticks_command_the_viewer_as_the_remote_commands_the_robot(device):
-    from cmr_deploy.evaluate.episodes import RunConfig, make_env
+    from cmr_deploy.evaluate.episodes import make_env
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     pad, write, _ = device

@@ -16,8 +16,9 @@ from rerun.chunk import RrdReader  # noqa: E402
 from support.helpers import perceptive_contract  # noqa: E402
 from support.onnx_models import linear_policy  # noqa: E402
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate, run_episode  # noqa: E402
+from cmr_deploy.evaluate.episodes import evaluate, run_episode  # noqa: E402
 from cmr_deploy.evaluate.record import RerunRecorder  # noqa: E402
+from cmr_deploy.evaluate.run_config import RunConfig  # noqa: E402
 from cmr_deploy.policy.onnx import OnnxPolicy  # noqa: E402
 from cmr_deploy.sim.noise import NoiseConfig  # noqa: E402
 

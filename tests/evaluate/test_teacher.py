@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig
 

@@ -9,7 +9,8 @@ from support import ROOT
 from test_foreign import EmpiricalNormalization, IsaacLabExporter, PolicyExporterLSTM, export_ok, mlp
 
 from cmr_deploy.core import contract as C
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate, make_env
+from cmr_deploy.evaluate.episodes import evaluate, make_env
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 
 torch = pytest.importorskip("torch")

@@ -74,7 +74,7 @@ def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
     assert not [p.key for n in model.graph.node for p in n.metadata_props if "stack_trace" in p.key]
     pol = OnnxPolicy(out)  # no sidecar: the contract travels in the file
     assert pol.latent_dim == 32
-    from cmr_deploy.evaluate.episodes import RunConfig
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
 

@@ -16,7 +16,8 @@ torch = pytest.importorskip("torch")
 from torch import nn  # noqa: E402
 
 from cmr_deploy.cli.export import main as export  # noqa: E402
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate  # noqa: E402
+from cmr_deploy.evaluate.episodes import evaluate  # noqa: E402
+from cmr_deploy.evaluate.run_config import RunConfig  # noqa: E402
 from cmr_deploy.policy.onnx import OnnxPolicy  # noqa: E402
 
 

@@ -13,7 +13,8 @@ torch = pytest.importorskip("torch")
 
 from test_foreign import PolicyExporterLSTM, export_ok, mlp  # noqa: E402
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate  # noqa: E402
+from cmr_deploy.evaluate.episodes import evaluate  # noqa: E402
+from cmr_deploy.evaluate.run_config import RunConfig  # noqa: E402
 from cmr_deploy.learn.config import TrainConfig  # noqa: E402
 from cmr_deploy.learn.distill_rollout import Collector, DistillGroup  # noqa: E402
 from cmr_deploy.learn.student_contract import cmr_observation  # noqa: E402

@@ -64,7 +64,8 @@ def test_locked_joints_are_welded_at_their_angles(robot, request):
 
 
 def test_a_12_dof_policy_runs_with_17_locked_joints(tmp_path):
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     c = twelve_dof()

@@ -13,7 +13,8 @@ from support.onnx_models import linear_policy
 
 from cmr_deploy.cli.sim2sim import main as sim2sim
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
 from cmr_deploy.sim.perturb import Perturbation

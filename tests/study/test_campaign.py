@@ -10,7 +10,8 @@ import pytest
 from support.helpers import perceptive_contract, run_cli
 from support.onnx_models import linear_policy
 
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 from cmr_deploy.sim.noise import NoiseConfig

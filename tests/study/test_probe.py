@@ -8,7 +8,7 @@ from support.helpers import perceptive_contract
 from support.onnx_models import linear_policy
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study.probe import probe
 

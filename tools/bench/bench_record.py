@@ -13,8 +13,9 @@ import time
 from pathlib import Path
 
 from cmr_deploy.core import contract as contract_mod
-from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+from cmr_deploy.evaluate.episodes import evaluate
 from cmr_deploy.evaluate.record import RerunRecorder
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
 

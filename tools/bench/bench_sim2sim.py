@@ -26,7 +26,8 @@ import numpy as np
 
 from cmr_deploy.core import contract as contract_mod
 from cmr_deploy.core.robot_file import TEACHER_CONTRACT
-from cmr_deploy.evaluate.episodes import RunConfig, _Slots, run_episode, run_episodes
+from cmr_deploy.evaluate.episodes import _Slots, run_episode, run_episodes
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import G1Env
 from cmr_deploy.sim.terrain import make_terrain

@@ -61,7 +61,8 @@ def raw_physics(job: tuple[str, float, float]) -> float:
     from bench_sim2sim import initial_state, recorded_controls  # tools/, beside this script
 
     from cmr_deploy.core import contract
-    from cmr_deploy.evaluate.episodes import RunConfig, make_env
+    from cmr_deploy.evaluate.episodes import make_env
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
 
     terrain, difficulty, seconds = job
@@ -136,7 +137,8 @@ def collection_alone(iterations: int) -> float:
 def check(policy_path: str, contract: str | None, seed: int) -> dict:
     """Falls and tracking_error_lin on flat and uneven, noise case I, 16 x 20 s."""
     from cmr_deploy.core import contract as C
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
 

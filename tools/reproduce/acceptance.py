@@ -39,7 +39,8 @@ HELD = ("flat", "I", "held")
 def run_policy(job: tuple[str, str, str | None, int, int, list]) -> tuple[str, dict]:
     name, path, contract, episodes, seed, settings = job
     from cmr_deploy.core import contract as C
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.noise import NoiseConfig
     from cmr_deploy.sim.perturb import Perturbation

@@ -7,7 +7,8 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cmr_deploy.evaluate.episodes import BATCH, RunConfig, episode_label
+from cmr_deploy.evaluate.episodes import BATCH, episode_label
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import CommandRanges
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.sim.perturb import Perturbation

@@ -78,7 +78,8 @@ def _policy(path: str, contract: str | None):
 def latent_trajectories(policy_path: str, n: int = 5, duration: float = 10.0, seed: int = 0,
                         contract: str | None = None, noise: str = "I") -> list[np.ndarray]:
     """Latents along `n` trajectories under noise case `noise` on uneven terrain."""
-    from cmr_deploy.evaluate.episodes import RunConfig, make_env, run_episode
+    from cmr_deploy.evaluate.episodes import make_env, run_episode
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.sim.noise import NoiseConfig
 
     pol = _policy(policy_path, contract)

@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from cmr_deploy.core.errors import CmrError
-from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.sim.perturb import Perturbation
 
 TRACK_TERRAINS = ("flat", "uneven", "slope")

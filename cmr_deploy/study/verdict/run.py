@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from cmr_deploy.evaluate.episodes import RunConfig
+from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.sim.noise import NoiseConfig
 from cmr_deploy.study import campaign
 from cmr_deploy.study.verdict import rule

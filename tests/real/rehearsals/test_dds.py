@@ -314,7 +314,8 @@ def test_closed_loop_walks_through_dds_as_in_sim2sim(tmp_path, case):
     chaotic rollout (on uneven ground the 29-DOF CMR stumbles in a few per cent of sim2sim's episodes
     too), so a second, independent walk is run when the first is off, and the check fails when both are:
     a broken wire or contract fails both."""
-    from cmr_deploy.evaluate.episodes import RunConfig, evaluate
+    from cmr_deploy.evaluate.episodes import evaluate
+    from cmr_deploy.evaluate.run_config import RunConfig
     from cmr_deploy.policy.commands import CommandRanges
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.sim.perturb import Perturbation
