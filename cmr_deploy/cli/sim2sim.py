@@ -9,7 +9,7 @@ import click
 from cmr_deploy.cli.common import command, config_options, motion_file_options, one_line_errors, robot_value
 from cmr_deploy.evaluate.run_config import RunConfig
 from cmr_deploy.policy.commands import CommandRanges
-from cmr_deploy.study.sim2sim_run import Sim2simOptions
+from cmr_deploy.study.sim2sim_options import Sim2simOptions
 
 
 def _range_help(what: str, unit: str, default: tuple[float, float]) -> str:

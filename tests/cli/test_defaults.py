@@ -26,7 +26,7 @@ def _field_default(cls, name: str):
 def test_sim2sim_options_read_their_defaults_from_the_fields():
     from cmr_deploy.cli.sim2sim import main
     from cmr_deploy.evaluate.run_config import RunConfig
-    from cmr_deploy.study.sim2sim_run import Sim2simOptions
+    from cmr_deploy.study.sim2sim_options import Sim2simOptions
 
     for name in ("seeds", "terrains", "difficulties", "mode", "noise_on", "workers", "executor", "speed"):
         assert _param(main, name).default is _field_default(Sim2simOptions, name), name
@@ -130,7 +130,7 @@ def test_no_command_writes_a_default_or_a_stated_default_itself(cli):
 
 
 @pytest.mark.parametrize("rel, cls, fields", [
-    ("study/sim2sim_run.py", "Sim2simOptions", ("terrains", "difficulties", "mode")),
+    ("study/sim2sim_options.py", "Sim2simOptions", ("terrains", "difficulties", "mode")),
     ("study/verdict/verdict.py", "VerdictOptions", ("workers", "seed")),
     ("study/verdict/battery.py", "Plan", ("duration",)),
     ("evaluate/motion.py", "ClipRun", ("episodes", "seed", "yaw_jitter", "joint_jitter", "terrain", "difficulty")),
