@@ -8,8 +8,7 @@ from pathlib import Path
 import click
 
 from cmr_deploy.cli.common import command, motion_file_options, one_line_errors, robot_value
-from cmr_deploy.study.verdict.battery import Plan
-from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
+from cmr_deploy.study.verdict.battery import Plan  # the battery's plans, without the simulator (--help)
 
 # the budget's defaults in minutes, from the battery's plans (declared there once)
 BUDGET_MIN, QUICK_BUDGET_MIN = Plan.budget_s / 60.0, Plan.quick().budget_s / 60.0
@@ -38,8 +37,8 @@ BUDGET_MIN, QUICK_BUDGET_MIN = Plan.budget_s / 60.0, Plan.quick().budget_s / 60.
     help="Another policy (ONNX) or an earlier verdict.json: what got worse (exit 1: a verdict or margin).",
 )
 @click.option("--baseline-contract", type=click.Path(path_type=Path), help="The baseline policy's contract.")
-@click.option("--workers", default=VerdictOptions.workers, show_default=True, type=int, help="Processes.")
-@click.option("--seed", default=VerdictOptions.seed, show_default=True, type=int, help="Terrains and episode draws.")
+@click.option("--workers", default=Plan.workers, show_default=True, type=int, help="Processes.")
+@click.option("--seed", default=Plan.seed, show_default=True, type=int, help="Terrains and episode draws.")
 @click.option("--no-recording", is_flag=True, help="Do not record the failed checks' worst episodes (worst.rrd).")
 @motion_file_options
 @one_line_errors
@@ -47,6 +46,8 @@ def main(policy, contract, out, quick, budget_min, second_robot, axes, identifie
          workers, seed, no_recording, motion, motion_fps):
     """Run the standard battery on POLICY and write OUT/verdict.html, verdict.json, margins.png, worst.rrd.
     Exit 0 when written (1 with --baseline when a check's verdict or margin got worse; 2 for bad input)."""
+    from cmr_deploy.study.verdict.verdict import VerdictOptions, run_verdict
+
     o = VerdictOptions(policy=policy, out=out, contract=contract, second_robot=second_robot, quick=quick,
                        budget_min=budget_min, workers=workers, seed=seed,
                        axes=None if axes is None else tuple(a.strip() for a in axes.split(",") if a.strip()),

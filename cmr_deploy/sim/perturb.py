@@ -27,12 +27,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from cmr_deploy.core import checks
 from cmr_deploy.core.errors import CmrError
+
+if TYPE_CHECKING:  # MuJoCo is imported where it is called: RunConfig's
+    import mujoco  # readers (the commands' --help) load this module without the simulator
 
 TORSO = "torso_link"
 MAX_LATENCY_MS = 150.0
@@ -125,6 +128,8 @@ def apply_to_model(p: Perturbation, model: mujoco.MjModel, act: np.ndarray, dofs
     if p.foot_friction > 0:
         model.geom_friction[:, 0] = p.foot_friction
     if p.added_mass_kg or p.com_offset_x_m or p.com_offset_y_m or p.com_offset_z_m:
+        import mujoco
+
         b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, TORSO)
         if b < 0:
             raise CmrError(f"robot model: no body '{TORSO}' for --perturb added_mass_kg / com_offset")
@@ -146,6 +151,8 @@ def episode_biases(p: Perturbation, rng: np.random.Generator) -> tuple[np.ndarra
     gyro = p.gyro_bias_rad_s * d / max(np.linalg.norm(d), 1e-12)
     a = rng.uniform(0.0, 2 * math.pi)
     axis = np.array([math.cos(a), math.sin(a), 0.0])
+    import mujoco
+
     rot = np.zeros(9)
     quat = np.zeros(4)
     mujoco.mju_axisAngle2Quat(quat, axis, p.orientation_bias_rad)

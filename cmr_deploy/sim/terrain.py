@@ -26,11 +26,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
+
+if TYPE_CHECKING:  # MuJoCo is imported where it is called: RunConfig's
+    import mujoco  # readers (the commands' --help) load this module without the simulator
 
 TERRAINS = ("flat", "uneven", "slope", "stairs_up", "stairs_down", "stepping_stones", "balance_beam")
 PAPER_NAMES = dict(zip(("I", "II", "III", "IV", "V", "VI"), TERRAINS[1:]))
@@ -83,6 +86,8 @@ class Terrain:
 
     def add_to(self, spec: mujoco.MjSpec) -> None:
         """Add the terrain's geoms to the world body of `spec`."""
+        import mujoco
+
         self._geom(spec, "terrain_floor", mujoco.mjtGeom.mjGEOM_PLANE, [0.0, 0.0, self.floor], [0.0, 0.0, 0.05])
         for i, (c, h) in enumerate(self.boxes):
             self._geom(spec, f"terrain_box{i}", mujoco.mjtGeom.mjGEOM_BOX, c, h)
@@ -133,6 +138,8 @@ class HeightfieldTerrain(Terrain):
         self.floor = float(self.grid.min())
 
     def add_to(self, spec: mujoco.MjSpec) -> None:
+        import mujoco
+
         lo, hi = float(self.grid.min()), float(self.grid.max())
         span = max(hi - lo, 1e-6)
         hf = spec.add_hfield()

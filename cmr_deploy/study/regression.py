@@ -25,15 +25,17 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.paths import REPO
-from cmr_deploy.evaluate.episodes import evaluate
 from cmr_deploy.evaluate.run_config import RunConfig
-from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.noise import NoiseConfig
+
+if TYPE_CHECKING:  # the simulator is loaded by the evaluation only: cmr-verdict reads the tests
+    from cmr_deploy.policy.onnx import OnnxPolicy  # here (se_paired) and answers --help without it
 
 BASELINE_FILE = REPO / "tests" / "study" / "regression" / "baselines.json"
 POLICIES = tuple(f"{m}_g1_{d}dof" for d in (29, 12) for m in ("cmr", "him", "lcp", "naive"))  # every export
@@ -70,6 +72,9 @@ class BaselineCheck:
 def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES, seed: int = 0) -> dict[str, dict]:
     """{terrain: {"n": episodes, "falls": count, metric: {"mean", "std"}}} of the fixed evaluation (seed 0:
     the baselines'; another seed, the same evaluation on other episodes)."""
+
+    from cmr_deploy.evaluate.episodes import evaluate
+
     out = {}
     for terrain in TERRAINS:
         cfg = RunConfig(episodes=episodes, duration=DURATION, seed=seed, terrain=terrain, difficulty=0.5,
@@ -82,6 +87,8 @@ def fixed_evaluation(policy: OnnxPolicy, episodes: int = EPISODES, seed: int = 0
 
 
 def _evaluate_export(path: Path) -> dict[str, dict]:
+    from cmr_deploy.policy.onnx import OnnxPolicy
+
     return fixed_evaluation(OnnxPolicy(path))
 
 
