@@ -5,6 +5,8 @@ process the tests started may outlive them."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import time
 import uuid
 from pathlib import Path
@@ -58,8 +60,36 @@ def pytest_configure(config):
 
 @pytest.hookimpl(tryfirst=True)  # before -m deselects: the whole collection's default and slow counts
 def pytest_collection_modifyitems(config, items):
+    for i in items:  # the rehearsals' folders hold process tests only: marked by where they live
+        if "rehearsals" in i.path.parts:
+            i.add_marker(pytest.mark.process)
     slow = sum(1 for i in items if i.get_closest_marker("slow"))
     config.stash[SUITE] = (len(items) - slow, slow, {i.path for i in items})
+
+
+def _own_process(args) -> bool:
+    """Whether a Popen's command line starts this project's code: Python (a command's module, a helper
+    script) or a cmr-* entry point; git, Xvfb, Chromium and the like are the tools' own."""
+    argv = [args] if isinstance(args, (str, os.PathLike)) else list(args)
+    name = Path(str(argv[0]).split()[0]).name if argv else ""
+    return str(argv[0]) == sys.executable or name.startswith(("python", "cmr-"))
+
+
+@pytest.fixture(autouse=True)
+def _processes_are_marked(request, monkeypatch):
+    """A test that starts the project's code as a process is marked `process` (the rehearsals: by their
+    folder), so that in-process tests and process tests are told apart: one unmarked fails here."""
+    if request.node.get_closest_marker("process"):
+        return
+    real = subprocess.Popen.__init__
+
+    def guarded(self, args, *a, **k):
+        if _own_process(args):
+            raise AssertionError(f"{request.node.nodeid} starts a process ({Path(str(list(args)[0] if not isinstance(args, str) else args)).name}): "
+                                 "mark it @pytest.mark.process")
+        real(self, args, *a, **k)
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", guarded)
 
 
 _SKIPPED: list[str] = []
