@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import time
 import uuid
 from pathlib import Path
@@ -68,11 +67,14 @@ def pytest_collection_modifyitems(config, items):
 
 
 def _own_process(args) -> bool:
-    """Whether a Popen's command line starts this project's code: Python (a command's module, a helper
-    script) or a cmr-* entry point; git, Xvfb, Chromium and the like are the tools' own."""
-    argv = [args] if isinstance(args, (str, os.PathLike)) else list(args)
-    name = Path(str(argv[0]).split()[0]).name if argv else ""
-    return str(argv[0]) == sys.executable or name.startswith(("python", "cmr-"))
+    """Whether a Popen's command line runs this project's code: a cmr-* command, or arguments that name the
+    package, a cmr-* command or a file of this checkout outside its virtual environments (a tool's script);
+    the interpreter alone (Rerun's viewer, torch.compile's workers) and git, Xvfb, Chromium run their own."""
+    argv = str(args).split() if isinstance(args, (str, os.PathLike)) else [str(a) for a in args]
+    venvs = str(ROOT / ".venv")
+    rest = [a for arg in argv[1:] for a in arg.split()]
+    return (Path(argv[0]).name.startswith("cmr-") or any("cmr_deploy" in a or "cmr-" in a for a in rest)
+            or any(a.startswith(str(ROOT)) and not a.startswith(venvs) for a in rest))
 
 
 @pytest.fixture(autouse=True)
@@ -85,8 +87,7 @@ def _processes_are_marked(request, monkeypatch):
 
     def guarded(self, args, *a, **k):
         if _own_process(args):
-            raise AssertionError(f"{request.node.nodeid} starts a process ({Path(str(list(args)[0] if not isinstance(args, str) else args)).name}): "
-                                 "mark it @pytest.mark.process")
+            raise AssertionError(f"{request.node.nodeid} starts a process: mark it @pytest.mark.process")
         real(self, args, *a, **k)
 
     monkeypatch.setattr(subprocess.Popen, "__init__", guarded)

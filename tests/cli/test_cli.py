@@ -18,6 +18,7 @@ def zero_policy(tmp_path):
     return linear_policy(tmp_path / "zero.onnx", contract_for_tests())
 
 
+@pytest.mark.process
 def test_runs_and_writes_metrics(zero_policy, tmp_path):
     out = tmp_path / "m.json"
     r = run_cli("--policy", zero_policy, "--episodes", 2, "--duration", 1.0, "--seed", 3, "--metrics-out", out)
@@ -52,21 +53,25 @@ def _assert_one_line_error(r, *needles):
         assert n in lines[0], lines[0]
 
 
+@pytest.mark.process
 def test_missing_policy_file(tmp_path):
     _assert_one_line_error(run_cli("--policy", tmp_path / "nope.onnx"), "policy file not found", "nope.onnx")
 
 
+@pytest.mark.process
 def test_not_onnx(tmp_path):
     bad = tmp_path / "bad.onnx"
     bad.write_text("definitely not protobuf")
     _assert_one_line_error(run_cli("--policy", bad), "expected an ONNX model", "bad.onnx")
 
 
+@pytest.mark.process
 def test_no_contract_anywhere(tmp_path):
     p = linear_policy(tmp_path / "bare.onnx", None, obs_dim=100, act_dim=29)
     _assert_one_line_error(run_cli("--policy", p), "no 'cmr_contract' metadata", "--contract")
 
 
+@pytest.mark.process
 def test_contract_mismatch(tmp_path):
     p = linear_policy(tmp_path / "small.onnx", None, obs_dim=99, act_dim=29)
     toml = tmp_path / "c.toml"
@@ -74,6 +79,7 @@ def test_contract_mismatch(tmp_path):
     _assert_one_line_error(run_cli("--policy", p, "--contract", toml), "sum to 100", "has 99")
 
 
+@pytest.mark.process
 def test_robot_missing_a_joint(zero_policy, tmp_path):
     from cmr_deploy.sim.mjcf import DEFAULT_ROBOT
 
@@ -83,23 +89,27 @@ def test_robot_missing_a_joint(zero_policy, tmp_path):
     _assert_one_line_error(run_cli("--policy", zero_policy, "--robot", robot), "no joint 'left_knee_joint'")
 
 
+@pytest.mark.process
 def test_bad_robot_xml(zero_policy, tmp_path):
     robot = tmp_path / "broken.xml"
     robot.write_text("<mujoco><worldbody><body></mujoco>")
     _assert_one_line_error(run_cli("--policy", zero_policy, "--robot", robot), "broken.xml")
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("flag, value", [("--duration", 0), ("--duration", -1), ("--episodes", 0), ("--resample", 0)])
 def test_bad_numbers(zero_policy, flag, value):
     _assert_one_line_error(run_cli("--policy", zero_policy, flag, value), flag)
 
 
+@pytest.mark.process
 def test_metrics_out_not_written_on_error(tmp_path):
     out = tmp_path / "m.json"
     run_cli("--policy", tmp_path / "nope.onnx", "--metrics-out", out)
     assert not out.exists()
 
 
+@pytest.mark.process
 def test_runtime_does_not_import_torch(zero_policy):
     code = (
         "import sys\n"
@@ -149,6 +159,7 @@ def test_noise_changes_numbers_seed_fixes_them(tmp_path):
     assert run("IV") != run(None)
 
 
+@pytest.mark.process
 def test_cli_terrain_noise_flags(zero_policy, tmp_path):
     out = tmp_path / "m.json"
     r = run_cli(
@@ -187,6 +198,7 @@ def test_the_logs_default_has_one_source():
     assert option.default is LOG and field.default is LOG
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("cli", ["sim2sim", "verdict", "identify", "deploy", "export", "report", "train", "soup"])
 def test_a_commands_help_does_not_load_the_simulator(cli):
     """Importing a command (what --help runs) loads neither MuJoCo nor torch nor ONNX Runtime: each loads

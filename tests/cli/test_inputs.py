@@ -364,6 +364,7 @@ def test_any_cli_options_run_or_exit_2_in_one_line(policy, tmp_path_factory, opt
 
 
 # ------------------------------------------------------------------------ progress and a real install
+@pytest.mark.process
 def test_campaign_shows_progress(policy, tmp_path):
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.sim2sim import main; main()"]
     args = ["--policy", policy, "--terrain", "flat", "--terrain", "slope", "--episodes", 2, "--duration", 0.1]
@@ -372,6 +373,7 @@ def test_campaign_shows_progress(policy, tmp_path):
     assert "episodes: 4/4 (100%)" in r.stderr and "episodes/min" in r.stderr and "ETA" in r.stderr
 
 
+@pytest.mark.process
 def test_wheel_runs_outside_the_checkout(tmp_path):
     """pip wheel, install into a bare folder, run one short episode from another folder; the wheel holds
     the robot model, the example contracts (the trainers' default teacher contract among them) and

@@ -115,6 +115,7 @@ def test_every_file_a_doc_command_reads_exists_or_an_earlier_command_wrote_it():
     assert not missing, missing
 
 
+@pytest.mark.process
 @pytest.mark.slow
 @pytest.mark.parametrize("doc", DOC_NAMES)
 def test_doc_blocks_run_in_order(tmp_path, doc):

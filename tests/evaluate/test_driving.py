@@ -34,6 +34,7 @@ def display():
         yield d
 
 
+@pytest.mark.process
 @pytest.mark.slow  # a real window under Xvfb, 15-35 s: CI's slow part
 def test_a_person_walks_stops_and_pushes_the_robot_and_the_episode_replays(display, tmp_path):
     need(TEACHER_ONNX.is_file(), "../shared's teacher is absent")
@@ -157,6 +158,7 @@ def test_bad_replays_and_mixed_options_are_refused(tmp_path):
     assert_refused(invoke(sim2sim, ["--policy", CMR, "--replay", ok, "--commands", "stand"]), "a person's")
 
 
+@pytest.mark.process
 @pytest.mark.slow  # a real window under Xvfb, about 10 s
 def test_a_clip_plays_in_the_window_with_its_reference_and_the_same_metrics(display, tmp_path):
     """A motion clip (a BeyondMimic export built here) in MuJoCo's window: exit 0; the window shows two

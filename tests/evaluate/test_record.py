@@ -101,6 +101,7 @@ def latent_env(policy):
     return G1Env(policy.contract, make_terrain("flat"))
 
 
+@pytest.mark.process
 def test_cli_ctrl_c_leaves_a_valid_file(tmp_path):
     onnx_path = linear_policy(
         tmp_path / "p.onnx",

@@ -76,6 +76,7 @@ def drawn_fraction(png: bytes) -> float:
     return float((a[350:750, 50:650] < 235).mean())
 
 
+@pytest.mark.process
 @pytest.mark.slow  # software rendering here takes 30-120 s to show the recording
 def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_path):
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -139,6 +140,7 @@ def test_recording_opens_in_the_web_viewer_without_warnings(latent_policy, tmp_p
     assert not bad, bad
 
 
+@pytest.mark.process
 def test_campaign_recording_has_every_episode(latent_policy, tmp_path):
     other = tmp_path / "naive_test.onnx"
     shutil.copy(latent_policy, other)
@@ -161,6 +163,7 @@ def test_campaign_recording_has_every_episode(latent_policy, tmp_path):
     assert RrdReader(str(rrd)).blueprints(), "the blueprint (a tab per episode) travels with the recording"
 
 
+@pytest.mark.process
 def test_web_serves_the_run_until_ctrl_c(latent_policy):
     port = free_port()
     cmd = [sys.executable, "-c", "from cmr_deploy.cli.sim2sim import main; main()"]

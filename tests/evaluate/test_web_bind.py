@@ -30,6 +30,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("bind_all", [False, True])
 def test_web_viewer_listens_on_loopback_unless_asked(tmp_path, bind_all):
     pol = linear_policy(tmp_path / "zero.onnx", contract_for_tests())

@@ -47,6 +47,7 @@ def one_line_error(r, *needles):
         assert n in lines[0], lines[0]
 
 
+@pytest.mark.process
 def test_cmr_export_runs_in_sim2sim(cmr_ckpt, tmp_path):
     import onnx
 
@@ -152,6 +153,7 @@ def test_rsl_rl_lib_checkpoint_bakes_normalizer(tmp_path):
 
 
 # ---------------------------------------------------------------- bad input: one line, nothing written
+@pytest.mark.process
 def test_truncated_file(cmr_ckpt, tmp_path):
     bad = tmp_path / "trunc.pt"
     bad.write_bytes(cmr_ckpt.read_bytes()[:5000])
@@ -160,6 +162,7 @@ def test_truncated_file(cmr_ckpt, tmp_path):
     assert not (tmp_path / "x.onnx").exists()
 
 
+@pytest.mark.process
 def test_pickle_that_would_run_code_does_not_run(tmp_path):
     import pickle
 
@@ -177,6 +180,7 @@ def test_pickle_that_would_run_code_does_not_run(tmp_path):
     assert not (tmp_path / "x.onnx").exists()
 
 
+@pytest.mark.process
 def test_missing_keys(tmp_path, cmr_contract):
     bad = tmp_path / "nokeys.pt"
     torch.save({"iter": 3, "cmr": {"format": 1, "arch": {}, "contract": cmr_contract.to_dict()}}, bad)
@@ -188,6 +192,7 @@ def test_missing_keys(tmp_path, cmr_contract):
     assert not (tmp_path / "x.onnx").exists()
 
 
+@pytest.mark.process
 def test_wrong_tensor_shapes(tmp_path, cmr_contract, cmr_ckpt):
     obj = torch.load(cmr_ckpt, weights_only=True)
     obj["model_state_dict"]["actor.0.weight"] = torch.zeros(512, 10)
@@ -201,6 +206,7 @@ def test_wrong_tensor_shapes(tmp_path, cmr_contract, cmr_ckpt):
     assert not (tmp_path / "x.onnx").exists()
 
 
+@pytest.mark.process
 def test_contract_disagrees_with_network(tmp_path):
     path = tmp_path / "lg.pt"
     torch.save({"model_state_dict": _rsl_rl_state(90, 29)}, path)

@@ -19,6 +19,7 @@ from cmr_deploy.learn.student_contract import cmr_observation
 pytest.importorskip("torch")
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("method", ["cmr", "him", "lcp", "naive"])
 def test_smoke_iteration_writes_a_loadable_checkpoint(method, tmp_path, teacher_onnx):
     from cmr_deploy.learn.nn.checkpoint import load_any, read
@@ -46,6 +47,7 @@ def test_smoke_iteration_writes_a_loadable_checkpoint(method, tmp_path, teacher_
     assert out.with_suffix(".state.pt").is_file()  # resumable state
 
 
+@pytest.mark.process
 def test_bad_teacher_path(tmp_path):
     cmd = [
         sys.executable,
@@ -403,6 +405,7 @@ def test_bad_training_options_are_one_line_errors(args, message, tmp_path, monke
     assert not (tmp_path / "x.pt").exists()
 
 
+@pytest.mark.process
 def test_ppo_smoke_starts_from_the_teacher_exactly(tmp_path, teacher_onnx):
     """cmr-train --algo ppo --smoke: critic-only iterations through the real env and rewards; the export
     of its checkpoint acts as the blind teacher on any observation (the height-map branch adds zeros)."""

@@ -36,6 +36,7 @@ def fitted(tmp_path_factory, name: str, p: Perturbation):
     return d, json.loads((d / "out" / "identified.json").read_text())
 
 
+@pytest.mark.process
 def test_recovers_a_drawn_perturbation(tmp_path_factory):
     """One log and fit per test (a worker of its own each: a shared fixture would be made on both)."""
     p = draw_gap(np.random.default_rng(4702))  # a seed the tolerances were not measured on (bench: 0-9)
@@ -50,6 +51,7 @@ def test_recovers_a_drawn_perturbation(tmp_path_factory):
     outputs_are_usable(d, out)
 
 
+@pytest.mark.process
 def test_unperturbed_is_neutral_and_bad_input(tmp_path_factory, tmp_path):
     d, out = fitted(tmp_path_factory, "neutral", Perturbation())
     for axis in (*identify.AXES, "orientation_bias_rad", "gyro_bias_rad_s"):
@@ -151,6 +153,7 @@ def log_as_recording(tmp_path, d):
     assert not list(tmp_path.glob(".*partial"))
 
 
+@pytest.mark.process
 def test_verdict_beside_the_margins_and_the_policy(tmp_path):
     """--envelope: each identified value placed on each shipped student's margin (results/envelope's sweep);
     --policy: the policy's metrics on the identified model beside the nominal one, paired episodes."""

@@ -12,10 +12,13 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from cmr_deploy.real.dds import wire
 from cmr_deploy.real.log import logread
 from cmr_deploy.real.log.writer import RunLog
+
+pytestmark = pytest.mark.process  # the log's writer is a process of its own (real.log.mcap_process)
 
 STATE, CMD = wire.new_state(), wire.new_cmd()
 

@@ -54,6 +54,7 @@ def test_campaign_episode_equals_single_run(two_policies):
         assert c["tracking_error"] == s["tracking_error"] and c["joint_power"] == s["joint_power"]
 
 
+@pytest.mark.process
 def test_cli_campaign_writes_json_and_csv(two_policies, tmp_path):
     out = tmp_path / "camp.json"
     r = run_cli(
@@ -88,6 +89,7 @@ def test_cli_campaign_writes_json_and_csv(two_policies, tmp_path):
     assert {r["terrain"] for r in rows} == {"flat", "slope"} and {r["noise"] for r in rows} == {"I", "III"}
 
 
+@pytest.mark.process
 def test_ray_executor_matches(two_policies):
     """A local Ray cluster (2 CPUs) gives every episode of the process executor, bit for bit."""
     import ray
@@ -124,6 +126,7 @@ def test_a_workers_cache_is_bounded(two_policies, tmp_path, monkeypatch):
     assert run_campaign(jobs)["runs"] == got
 
 
+@pytest.mark.process
 @pytest.mark.slow  # a local Ray cluster starts: 15-25 s here
 def test_the_ray_executor_starts_a_local_ray_of_its_own(two_policies):
     """Issue #61: with no Ray running, executor="ray" starts its own (ray.init with --workers CPUs and no

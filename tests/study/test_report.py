@@ -37,6 +37,7 @@ def test_table_bold_marks_the_best():
     assert "| HIM | 20 +- 1 | **3 +- 0** | 1/2 | 0.50 |" in md
 
 
+@pytest.mark.process
 def test_report_from_a_campaign(tmp_path):
     c = perceptive_contract()
     a, b = c.term_slices()["height_map"]
@@ -195,6 +196,7 @@ def test_envelope_compares_cmr_with_each_baseline_level_by_level():
     assert track[3].strip() == "2" and track[5].strip() == "kp_scale 0.7" and track[4].strip() == "-"
 
 
+@pytest.mark.process
 def test_a_users_policy_reports_as_it_ran(tmp_path, monkeypatch):
     """A policy with no cmr_contract metadata, run with --contract: cmr-report reads the contract from the
     results' provenance (it stopped at the t-SNE before), leaves out the CMR-against-students section,
@@ -262,6 +264,7 @@ def test_clip_results_make_the_clips_table_and_a_bad_one_is_one_line(tmp_path):
     assert not (tmp_path / "rep2").exists()
 
 
+@pytest.mark.process
 def test_the_tsnes_trajectories_run_under_the_noise_case_asked(tmp_path):
     """cmr-report --tsne-noise: the t-SNE's latents come from trajectories under that case (the paper's
     figure is under noise); the same seed under case I and case V gives other latents; an unknown case is

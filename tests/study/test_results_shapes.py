@@ -70,6 +70,7 @@ def _report(results, rep, *options):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("shape", list(SHAPES))
 def test_cmr_report_reads_every_shape(tmp_path, shape, request):
     out = _results(tmp_path, shape, request)
@@ -97,11 +98,13 @@ def _defaults(tmp_path, shape, request):
     return made
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("shape", DEFAULT_IN_DEFAULT_SUITE)
 def test_cmr_report_on_its_defaults(tmp_path, shape, request):
     _defaults(tmp_path, shape, request)
 
 
+@pytest.mark.process
 @pytest.mark.slow
 @pytest.mark.parametrize("shape", [s for s in SHAPES if s not in DEFAULT_IN_DEFAULT_SUITE])
 def test_cmr_report_on_its_defaults_every_shape(tmp_path, shape, request):

@@ -113,6 +113,7 @@ def _main():
     return main
 
 
+@pytest.mark.process
 def test_a_smoke_run_writes_the_whole_report(tmp_path):
     """At a smoke run's size (2 episodes of 2 s per level): verdict.json, verdict.html (the verdict
     first), margins.png, worst.rrd of the failed checks. --baseline end to end: test_verdict_battery.py."""
@@ -185,6 +186,7 @@ def test_the_identified_gap_is_placed_on_each_searched_margin():
     assert rows["kp_scale"]["verdict"] == "edge" and rows["kp_scale"]["margin"] == "0.9 / 1"
 
 
+@pytest.mark.process
 def test_the_second_robot_model_is_a_check_of_its_own(tmp_path, reference_g1):
     """--second-robot: the unperturbed run on that model, against the project's; its file in provenance."""
     out = tmp_path / "v"
@@ -228,6 +230,7 @@ def test_the_page_and_the_baseline_findings_use_those_words():
     assert page._margin({"name": "tracking flat, noise I"}) == "-"  # one level: no margin
 
 
+@pytest.mark.process
 def test_a_motion_policy_gets_the_clip_battery_end_to_end(tmp_path):
     """A clip's verdict at a smoke run's size (a BeyondMimic export built here): the clip under the noise
     cases and along the axes asked, no walker's traverse or start check, what was played and what its
@@ -253,6 +256,7 @@ def test_a_motion_policy_gets_the_clip_battery_end_to_end(tmp_path):
     assert r.returncode == 2 and "a walker" in r.stderr and not (tmp_path / "w").exists()
 
 
+@pytest.mark.process
 @pytest.mark.slow  # a second clip battery at a smoke run's size, 10 s
 def test_a_clip_policys_baseline_is_another_clip_policy(tmp_path):
     """Another clip policy as a clip's --baseline: the same battery run for it, baseline.json, the page's
@@ -268,6 +272,7 @@ def test_a_clip_policys_baseline_is_another_clip_policy(tmp_path):
     assert b and (tmp_path / "b" / "verdict.html").read_text().count("zero") >= 1
 
 
+@pytest.mark.process
 @pytest.mark.slow  # two clip batteries at a smoke run's size, 20 s
 def test_a_mimic_policys_baseline_plays_the_same_motion_file(tmp_path):
     """A mimic policy (its clip in --motion's file) against another mimic policy: the baseline's battery

@@ -12,7 +12,7 @@ from support import ROOT
 from support.helpers import run_verdict
 from support.onnx_models import linear_policy
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.process]  # each runs cmr-verdict as a process
 
 SHIPPED = ROOT / "export" / "cmr_g1_29dof.onnx"
 
