@@ -330,8 +330,9 @@ class Emulator:
         return float(p[2] - self.env.terrain.height_at_point(float(p[0]), float(p[1])))
 
 
-def _window(emu: Emulator, echo) -> None:
-    """The window and its keys: the keyboard becomes the remote (a --remote script is refused beside it)."""
+def _window(emu: Emulator, echo):
+    """The window and its keys, started: the keyboard becomes the remote (a --remote script is refused
+    beside it)."""
     from cmr_deploy.evaluate.gamepad import find
     from cmr_deploy.evaluate.viewer import need_display
     from cmr_deploy.real.emulator.window import Window
@@ -340,7 +341,9 @@ def _window(emu: Emulator, echo) -> None:
     if emu.remote:
         raise CmrError("--viewer: the keyboard is the remote; a --remote script is not used with it")
     emu.remote_keys = KeyRemote(find(emu.cfg.gamepad, echo))
-    Window(emu, echo).start()
+    window = Window(emu, echo)
+    window.start()
+    return window
 
 
 def run(cfg: EmulatorConfig, echo=print) -> dict:
@@ -350,8 +353,7 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
     from cmr_deploy.real.runtime.motion_control import SERVICE
 
     emu = Emulator(cfg)
-    if cfg.viewer:
-        _window(emu, echo)
+    window = _window(emu, echo) if cfg.viewer else None
     bus = Bus(cfg.interface, cfg.domain)
     out, inp = bus.writer(wire.STATE_TOPIC), bus.reader(wire.CMD_TOPIC)
     service = Server(bus, SERVICE, emu.service.handle)
@@ -406,6 +408,9 @@ def run(cfg: EmulatorConfig, echo=print) -> dict:
                 overruns += 1
     except KeyboardInterrupt:
         pass
+    finally:
+        if window is not None:
+            window.close()
     stats = {"steps": k, "sent": sent, "overruns": overruns, **emu.counts, **emu.service.counts}
     if cfg.truth is not None:
         from cmr_deploy.core.fileio import atomic_write_json

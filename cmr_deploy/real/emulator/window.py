@@ -31,11 +31,23 @@ class Window:
         self.m = emu.env.model
         self.d = mujoco.MjData(self.m)
         self.closed = threading.Event()
+        self._stop = threading.Event()  # the emulator is ending: close the window
         self._t = threading.Thread(target=self._run, daemon=True)
 
     def start(self) -> None:
         self.echo(f"keys: {HELP}")
         self._t.start()
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Close the window and wait for its threads (this one's and MuJoCo's viewer's) to end, before the
+        emulator's process exits: a daemon thread torn down with its GL context at the interpreter's exit
+        crashed the process under Xvfb (a segfault in 3 of 6 runs of --viewer --duration 3)."""
+        from cmr_deploy.evaluate.viewer import wait_closed
+
+        self._stop.set()
+        if self._t.is_alive():
+            self._t.join(timeout)
+        wait_closed(timeout)
 
     def key(self, code: int) -> None:
         if not self.emu.remote_keys.key(code):
@@ -52,7 +64,7 @@ class Window:
                 v.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
                 v.cam.trackbodyid = self.emu.pelvis
                 v.cam.distance, v.cam.azimuth, v.cam.elevation = 3.0, 135.0, -15.0
-            while v.is_running():
+            while v.is_running() and not self._stop.is_set():
                 with v.lock():
                     self.d.qpos[:] = self.emu.data.qpos  # a snapshot of the robot (the physics thread's)
                     mujoco.mj_forward(self.m, self.d)

@@ -72,6 +72,21 @@ def test_the_keyboard_is_the_remote_and_the_gantry_is_on_keys(tmp_path, monkeypa
     assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 50  # the robot drawn, not a flat background
 
 
+
+@pytest.mark.slow  # five windows under Xvfb, 5-10 s each: CI's slow part
+def test_the_window_closes_before_the_emulator_exits(monkeypatch):
+    """cmr-robot-sim --viewer that ends by itself (--duration 3) exits 0, five times: its window's threads
+    end before the interpreter does (before, MuJoCo's viewer thread was torn down with its GL context at
+    exit: a segfault in 3 of 6 such runs)."""
+    codes = []
+    with xvfb() as disp:
+        monkeypatch.setenv("DISPLAY", disp)
+        for _ in range(5):
+            p = emulator(domain(), "--viewer", "--height-map", "none", duration=3)
+            _, err = p.communicate(timeout=60)
+            codes.append((p.returncode, err[-300:]))
+    assert all(c == 0 for c, _ in codes), codes
+
 def test_without_a_display_the_window_says_so_in_one_line(tmp_path, monkeypatch):
     from support.helpers import assert_refused, invoke
 
