@@ -259,8 +259,7 @@ class RerunRecorder:
         name -> (T,) per-step figures under metrics/; a tab named `label`."""
         root = f"episodes/{index:03d}"
         self.log_terrain(env)
-        self.tabs.append(EpisodeTab(root, label, "world/terrain"))
-        self._blueprint_now()
+        self._add_tab(EpisodeTab(root, label, "world/terrain"))
         m, send = env.model, self.rec.send_columns
         n = len(next(iter(scalars.values())))
         self.rec.set_time("step", sequence=0)
@@ -289,9 +288,7 @@ class RerunRecorder:
         tpath = f"world/{terrain}" if terrain else "world/terrain"
         self.log_terrain(env, tpath)
         root = f"episodes/{index:03d}"
-        self.tabs.append(EpisodeTab(root, label or f"episode {index}", tpath))
-        if len(self.tabs) & (len(self.tabs) - 1) == 0:  # at 1, 2, 4, ... tabs: O(N) layouts for N episodes
-            self._blueprint_now()
+        self._add_tab(EpisodeTab(root, label or f"episode {index}", tpath))
         self._log_robot(env, root)
         nb, n = env.model.nbody, env.n_joints
         T = n_steps
@@ -416,6 +413,13 @@ class RerunRecorder:
         for row in rows:
             lines.append("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row.values()) + " |")
         self.rec.log("summary", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def _add_tab(self, tab: EpisodeTab) -> None:
+        """An episode's tab; the blueprint goes out at 1, 2, 4, ... tabs (O(N) layouts for N episodes: one
+        per episode was O(N^2)), and whole at the end (`close`, `summary`)."""
+        self.tabs.append(tab)
+        if len(self.tabs) & (len(self.tabs) - 1) == 0:
+            self._blueprint_now()
 
     def _blueprint_now(self) -> None:
         """Send the blueprint with every tab so far, unless it has gone out already."""

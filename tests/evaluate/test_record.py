@@ -134,3 +134,20 @@ def test_cli_ctrl_c_leaves_a_valid_file(tmp_path):
     assert "Traceback" not in err
     rows, _, _ = read(path)
     assert rows["/episodes/000/bodies/pelvis"] > 0
+
+
+def test_a_clips_episodes_send_the_blueprint_at_1_2_4_8_tabs(latent_policy, tmp_path, monkeypatch):
+    """Eight clip episodes (record_clip's path) send the layout 4 times after the first empty one, as a
+    walker's episodes do (it went out with every episode: O(N^2) layouts), and the file holds all eight."""
+    env = latent_env(latent_policy)
+    rec = RerunRecorder(rrd=tmp_path / "c.rrd")
+    sent = []
+    monkeypatch.setattr(rec.rec, "send_blueprint", lambda b: sent.append(len(rec.tabs)))
+    pose = np.zeros((3, env.model.nbody, 7))
+    pose[..., 3] = 1.0  # w x y z: upright
+    for k in range(8):
+        rec.clip_episode(k, env, f"clip {k}", {"": pose}, {"joint_error": np.zeros(3)})
+    rec.close()
+    assert sent == [1, 2, 4, 8]
+    rows, _, _ = read(tmp_path / "c.rrd")
+    assert {f"/episodes/{k:03d}/metrics/joint_error" for k in range(8)} <= set(rows)
