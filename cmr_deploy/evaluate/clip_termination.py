@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cmr_deploy.policy.motion import placed
+
 END_BODIES = ("left_ankle_roll_link", "right_ankle_roll_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
 
 
@@ -48,7 +50,7 @@ def end_errors(x: np.ndarray, x_anchor: np.ndarray, ref_bodies: np.ndarray, ref_
     """(E, 3) m: the robot's end bodies at `x` from the reference's placed at the robot's anchor (horizontal)
     and heading (`head`, the clip's re-heading), their heights the clip's own shifted by `dz` (the start's
     offset between the robot's anchor and the clip's)."""
-    p = x_anchor + (ref_bodies - ref_anchor) @ head.T
+    p = placed(ref_bodies, ref_anchor, x_anchor, head)
     p[:, 2] = ref_bodies[:, 2] + dz
     return x - p
 

@@ -30,7 +30,7 @@ from cmr_deploy.core.errors import CmrError
 from cmr_deploy.evaluate import clip_termination
 from cmr_deploy.evaluate.episodes import episode_rngs
 from cmr_deploy.evaluate.run_config import RunConfig
-from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation
+from cmr_deploy.policy.motion import WAIST, Clip, Playback, anchor_rotation, placed
 from cmr_deploy.policy.motion_file import clip_for
 from cmr_deploy.policy.onnx import OnnxPolicy
 from cmr_deploy.sim.env import EnvConfig, G1Env
@@ -172,7 +172,7 @@ def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_r
     q, dq = env.qpos[0, env._qpos], env.joint_vel[0]
     err["q"].append(float(np.abs(q - ref["joint_pos"]).mean()))
     err["dq"].append(float(np.abs(dq - ref["joint_vel"]).mean()))
-    e = pos - p_rob0 - head @ (ref["anchor_pos"] - p_ref0)  # from the clip's anchor path, from its start
+    e = pos - placed(ref["anchor_pos"], p_ref0, p_rob0, head)  # from the clip's anchor path, from its start
     err["z"].append(abs(float(e[2])))
     err["xy"].append(float(np.hypot(e[0], e[1])))
     rel = R.T @ head @ ref["anchor_rot"]
@@ -184,8 +184,8 @@ def _track(env, R: np.ndarray, head: np.ndarray, ref: dict, pos: np.ndarray, p_r
 def _bodies(x: np.ndarray, x_anchor, head: np.ndarray, ref: dict, p_rob0, p_ref0, err: dict) -> None:
     """This step's MPJPE, global and root-relative, appended to `err`: the tracked bodies at x (B, 3)."""
     r = ref["bodies_pos"]
-    err["mpjpe"].append(float(np.linalg.norm(x - p_rob0 - (r - p_ref0) @ head.T, axis=1).mean()))
-    rel = (x - x_anchor) - (r - ref["anchor_pos"]) @ head.T  # each body from the anchor, the clip's re-headed
+    err["mpjpe"].append(float(np.linalg.norm(x - placed(r, p_ref0, p_rob0, head), axis=1).mean()))
+    rel = x - placed(r, ref["anchor_pos"], x_anchor, head)  # each body from the anchor, the clip's re-headed
     err["mpjpe_rel"].append(float(np.linalg.norm(rel, axis=1).mean()))
 
 

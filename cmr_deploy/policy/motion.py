@@ -45,12 +45,17 @@ def ref_ori_b(R_robot: np.ndarray, R_ref: np.ndarray, yaw_offset: float) -> np.n
     return rot6(R_robot.T @ rot_z(yaw_offset) @ R_ref)
 
 
-def ref_pos_b(R_robot: np.ndarray, p_robot: np.ndarray, p_robot0: np.ndarray, d_ref: np.ndarray,
-              yaw_offset: float) -> np.ndarray:
-    """motion_anchor_pos_b (m, the robot anchor's frame): R_robot^T (p_robot0 + Rz(yaw_offset) d_ref - p_robot),
-    the reference anchor's path since the start (d_ref) re-headed and started where the robot's anchor
-    started (motion_tracking_controller's alignment: x, y and z), seen from the robot's anchor."""
-    return R_robot.T @ (p_robot0 + rot_z(yaw_offset) @ d_ref - p_robot)
+def placed(p_ref: np.ndarray, p_ref0: np.ndarray, p_robot0: np.ndarray, head: np.ndarray) -> np.ndarray:
+    """Reference positions (..., 3, m, the clip's world) in the robot's world: their path since the clip's
+    start re-headed by `head` (Rz(yaw_offset)) and started where the robot's anchor started
+    (motion_tracking_controller's alignment: x, y and z)."""
+    return p_robot0 + (np.asarray(p_ref) - p_ref0) @ head.T  # p_robot0 + head (p_ref - p_ref0)
+
+
+def ref_pos_b(R_robot: np.ndarray, p_robot: np.ndarray, p_placed: np.ndarray) -> np.ndarray:
+    """motion_anchor_pos_b (m, the robot anchor's frame): R_robot^T (p_placed - p_robot), the reference
+    anchor `placed` in the robot's world, seen from the robot's anchor."""
+    return R_robot.T @ (p_placed - p_robot)
 
 
 WAIST = ("waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint")  # pelvis -> torso_link, axes z, x, y
@@ -154,8 +159,8 @@ class Playback:
         out = {"motion_command": np.concatenate([r["joint_pos"], r["joint_vel"]])[None, :],
                "motion_ref_ori_b": ref_ori_b(R_anchor, r["anchor_rot"], self.yaw_offset)[None, :]}
         if p_anchor is not None:
-            d_ref = r["anchor_pos"] - self.ref0["anchor_pos"]
-            out["motion_anchor_pos_b"] = ref_pos_b(R_anchor, p_anchor, self.p0, d_ref, self.yaw_offset)[None, :]
+            p = placed(r["anchor_pos"], self.ref0["anchor_pos"], self.p0, self.head)
+            out["motion_anchor_pos_b"] = ref_pos_b(R_anchor, p_anchor, p)[None, :]
         return out
 
     def act(self, obs: np.ndarray) -> np.ndarray:
