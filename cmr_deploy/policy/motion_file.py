@@ -119,22 +119,28 @@ class FileClip:
         u = np.minimum(np.arange(self.frames) * dt * fps, n - 1)  # each frame's row, fractional
         i = np.minimum(u.astype(int), n - 2)
         a = (u - i)[:, None]
-        at = rows[i] * (1 - a) + rows[i + 1] * a  # linear between rows, as State_Mimic samples them
-        vel = np.diff(rows[:, 7:], axis=0, append=rows[-1:, 7:]) * fps  # forward differences, the last repeated
-        vel[-1] = vel[-2]
+
+        def at(x: np.ndarray) -> np.ndarray:  # the rows of `x` at each frame: linear between rows, as State_Mimic
+            return x[i] * (1 - a) + x[i + 1] * a
+
         motors = [MOTOR_INDEX[j] for j in c.action_joints]
-        self._q = at[:, 7:][:, motors]
-        self._dq = (vel[i] * (1 - a) + vel[i + 1] * a)[:, motors]
-        if vel_given is not None:  # the npz's own velocities (Isaac Sim's replay), interpolated alike
-            self._dq = vel_given[i] * (1 - a) + vel_given[i + 1] * a
-        quat = at[:, 3:7] / np.linalg.norm(at[:, 3:7], axis=1, keepdims=True)
-        root = quats_to_mats(quat[:, [3, 0, 1, 2]])  # x y z w -> w x y z
-        waist = at[:, 7:][:, [MOTOR_INDEX[j] for j in WAIST]]
-        self._rot = np.stack([anchor_rotation(self.m.anchor_body, r, w) for r, w in zip(root, waist)])
-        self._pos = at[:, :3]
-        if anchor is not None:  # the file's own anchor body, interpolated alike
-            p_a, q_a = (x[i] * (1 - a) + x[i + 1] * a for x in anchor)
+        q = at(rows[:, 7:])
+        self._q = q[:, motors]
+        if vel_given is not None:  # the npz's own velocities (Isaac Sim's replay)
+            self._dq = at(vel_given)
+        else:  # forward differences of the file's joints, the last repeated
+            vel = np.diff(rows[:, 7:], axis=0, append=rows[-1:, 7:]) * fps
+            vel[-1] = vel[-2]
+            self._dq = at(vel)[:, motors]
+        if anchor is not None:  # the file's own anchor body
+            p_a, q_a = (at(x) for x in anchor)
             self._pos, self._rot = p_a, quats_to_mats(q_a / np.linalg.norm(q_a, axis=1, keepdims=True))
+        else:  # the anchor from the root and the waist (anchor_rotation)
+            quat = at(rows[:, 3:7])
+            root = quats_to_mats((quat / np.linalg.norm(quat, axis=1, keepdims=True))[:, [3, 0, 1, 2]])  # xyzw -> wxyz
+            waist = q[:, [MOTOR_INDEX[j] for j in WAIST]]
+            self._rot = np.stack([anchor_rotation(self.m.anchor_body, r, w) for r, w in zip(root, waist)])
+            self._pos = at(rows[:, :3])
         self._names = [c.action_output]
         self._obs = np.zeros((1, c.obs_dim), np.float32)
 
