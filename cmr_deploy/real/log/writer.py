@@ -49,22 +49,24 @@ struct PolicyStep_ { uint32 tick; int32 frame; sequence<float> observation; sequ
 POLICY_TOPIC = "cmr/policy"
 
 
+STEP_HEAD = struct.Struct("<4sIiI")  # PolicyStep_'s CDR head: encapsulation, tick, frame, observation length
+COUNT = struct.Struct("<I")  # a sequence's length
+
+
 def policy_step_cdr(tick: int, obs: np.ndarray, action: np.ndarray, frame: int = -1) -> bytes:
     """PolicyStep_ as CDR (little endian, encapsulation 0x0001): uint32 tick, int32 frame, then each sequence
     as its uint32 length and float32 values (every field 4-byte aligned: no padding)."""
     o, a = np.asarray(obs, "<f4").ravel(), np.asarray(action, "<f4").ravel()
-    head = np.array([tick & 0xFFFFFFFF], "<u4").tobytes() + np.array([frame], "<i4").tobytes()
-    head += np.array([o.size], "<u4").tobytes()
-    return b"\x00\x01\x00\x00" + head + o.tobytes() + np.array([a.size], "<u4").tobytes() + a.tobytes()
+    head = STEP_HEAD.pack(b"\x00\x01\x00\x00", tick & 0xFFFFFFFF, frame, o.size)
+    return head + o.tobytes() + COUNT.pack(a.size) + a.tobytes()
 
 
 def policy_step_from_cdr(data: bytes) -> tuple[int, int, np.ndarray, np.ndarray]:
     """(tick, frame, observation, action) of a PolicyStep_'s CDR bytes."""
-    tick = int(np.frombuffer(data, "<u4", 1, 4)[0])
-    frame, n = int(np.frombuffer(data, "<i4", 1, 8)[0]), int(np.frombuffer(data, "<u4", 1, 12)[0])
-    obs = np.frombuffer(data, "<f4", n, 16)
-    m = int(np.frombuffer(data, "<u4", 1, 16 + 4 * n)[0])
-    return tick, frame, obs.copy(), np.frombuffer(data, "<f4", m, 20 + 4 * n).copy()
+    _, tick, frame, n = STEP_HEAD.unpack_from(data)
+    obs = np.frombuffer(data, "<f4", n, STEP_HEAD.size)
+    (m,) = COUNT.unpack_from(data, STEP_HEAD.size + 4 * n)
+    return tick, frame, obs.copy(), np.frombuffer(data, "<f4", m, STEP_HEAD.size + 4 * n + COUNT.size).copy()
 
 
 TOPICS = ("rt/lowstate", "rt/lowcmd", "events", "rt/heightmap", POLICY_TOPIC)  # a frame's channel: its index here
