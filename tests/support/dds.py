@@ -10,6 +10,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -93,16 +94,9 @@ def deploy(dom: int, *args, timeout: float = 90.0, release: bool = True,
 
 def rehearse(emulator_args: tuple, *deploy_args, duration: float = 20.0) -> subprocess.CompletedProcess:
     """An emulator with `emulator_args` on a fresh domain and, against it, cmr-deploy --arm for 1 s of policy
-    after a short ramp and hold, with `deploy_args` (again where the machine starved it: unless_starved)."""
-    def once():
-        d = domain()
-        p = emulator(d, *emulator_args, duration=duration)
-        try:
-            return deploy(d, "--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, *deploy_args)
-        finally:
-            stop(p)
-
-    return unless_starved(once)
+    after a short ramp and hold, with `deploy_args` (again where the machine starved it: `rehearsal`)."""
+    return rehearsal(emulator_args, ("--arm", "--duration", 1, "--ramp", 0.5, "--hold", 0.5, *deploy_args),
+                     emulator_s=duration).run
 
 
 def stop(p: subprocess.Popen) -> str:
@@ -270,6 +264,44 @@ class WireListener:
             assert m.crc == crc.Crc(m), "a frame on the wire with a bad CRC"
             out.append((t, m))
         return out
+
+    def stamped(self) -> list[tuple[int, object]]:
+        """(the writer's source timestamp, ns of its realtime clock, the vendor's message) for every sample:
+        the order in which two processes wrote, which the times taken do not keep across two listeners
+        (one listener's thread may wake late on a loaded machine and take a frame after its answer)."""
+        return [(s, m) for s, (_, m) in zip(self.sent, self.frames())]
+
+
+@dataclass
+class Rehearsal:
+    """A rehearsal's outcome: cmr-deploy's result, the test's listeners by topic (stopped), the emulator's
+    stderr."""
+
+    run: subprocess.CompletedProcess
+    listeners: dict[str, WireListener]
+    emulator_err: str
+
+
+def rehearsal(emulator_args=(), deploy_args=(), *, listen=(), emulator_s: float = 30.0,
+              timeout: float = 90.0) -> Rehearsal:
+    """A fresh domain; the test's listeners on the `listen` topics, started first; cmr-robot-sim with
+    `emulator_args` for `emulator_s` s and cmr-deploy with `deploy_args` against it; everything stopped
+    afterwards; the whole run again when the loaded machine starved it (`unless_starved`)."""
+
+    def once():
+        d = domain()
+        heard = {t: WireListener(d, t) for t in listen}
+        p = emulator(d, *emulator_args, duration=emulator_s)
+        err = ""
+        try:
+            r = deploy(d, *deploy_args, timeout=timeout)
+        finally:
+            err = stop(p)
+            for h in heard.values():
+                h.stop()
+        return r, heard, err
+
+    return Rehearsal(*unless_starved(once))
 
 
 def arrays(m, n: int = len(G1_MOTORS)) -> dict[str, np.ndarray]:

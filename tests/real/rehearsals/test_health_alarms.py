@@ -9,7 +9,7 @@ import math
 
 import pytest
 from support import ROOT
-from support.dds import WireListener, deploy, domain, emulator, is_damping, is_stiff, stop, unless_starved
+from support.dds import is_damping, is_stiff, rehearsal
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
@@ -32,22 +32,12 @@ def _lean(q) -> float:
 
 
 def _run(fault: str, at: float, *args, band_s: float = 3.5):
-    return unless_starved(lambda: _once(fault, at, *args, band_s=band_s))
-
-
-def _once(fault: str, at: float, *args, band_s: float = 3.5):
     """The emulator with `fault` from `at` s after its start, cmr-deploy --arm against it, and the test's
-    listeners on both topics: (cmr-deploy's result, LowState frames, LowCmd frames)."""
-    d = domain()
-    states, cmds = WireListener(d, wire.STATE_TOPIC), WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, "--fault", f"{fault}@{at}", "--gantry", band_s, duration=30)
-    try:
-        r = deploy(d, "--policy", CMR, "--arm", "--height-map", "flat", *args, timeout=90)
-    finally:
-        stop(p)
-        states.stop()
-        cmds.stop()
-    return r, states.frames(), cmds.frames()
+    listeners on both topics: (cmr-deploy's result, LowState frames, LowCmd frames), each frame with its
+    writer's timestamp (the order the emulator and cmr-deploy wrote in)."""
+    r = rehearsal(("--fault", f"{fault}@{at}", "--gantry", band_s),
+                  ("--policy", CMR, "--arm", "--height-map", "flat", *args), listen=(wire.STATE_TOPIC, wire.CMD_TOPIC))
+    return r.run, r.listeners[wire.STATE_TOPIC].stamped(), r.listeners[wire.CMD_TOPIC].stamped()
 
 
 @pytest.mark.parametrize("fault", ["hot", "tilt", pytest.param("motor_error", marks=pytest.mark.slow),
@@ -67,9 +57,10 @@ def test_an_alarm_in_a_stiff_state_damps_within_100_ms(fault):
     the robot on its gantry (a 4 s ramp and a 4 s hold, the gantry kept: the fall check and the health
     report run in every stiff state, not only the policy's): the first LowCmd without stiffness leaves
     within 100 ms of the first LowState that carries the fault, and none stiff after. That LowState is the
-    first carrying it whose tick (the emulator's ms since its start) reaches the fault's start. (CI once
-    found a damping frame last before the frame a quaternion threshold took for the tilt's; the cause is
-    not known, so the test now finds the fault by its tick and says what it saw when it fails.)"""
+    first carrying it whose tick (the emulator's ms since its start) reaches the fault's start, and the
+    frames are ordered by their writers' timestamps: CI once found a damping frame before the fault's
+    LowState by the times the test's two listeners took them (one listener's thread, woken late on the
+    loaded machine, takes a frame after cmr-deploy's answer to it)."""
     r, states, cmds = _run(fault, AT, "--duration", 5, "--ramp", 4, "--hold", 4, band_s=30)
     says = FAULTS[fault][0] or "fall: tilt 1."
     assert r.returncode == 3 and says in r.stderr, r.stderr
