@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import SHARED, need
-from support.dds import WireListener, arrays, deploy, domain, emulator, is_stiff, read_log, stop, unless_starved
+from support.dds import arrays, is_stiff, read_log, rehearsal
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
@@ -40,19 +40,12 @@ def tilt(m) -> float:
 
 
 def play(tmp_path, *args, seconds: float, timeout: float = 120.0):
-    """The dance with --arm and `args` against a fresh emulator: (the run, its log, LowCmd and LowState
-    listeners)."""
-    d = domain()
-    cmd, state = WireListener(d, wire.CMD_TOPIC), WireListener(d, wire.STATE_TOPIC)
-    p = emulator(d, "--terrain", "flat", duration=seconds + 40)
+    """The dance with --arm and `args` against a fresh emulator (again where the machine starved it): (the
+    run, its log, LowCmd and LowState listeners)."""
     log = tmp_path / "run.mcap"
-    try:
-        r = deploy(d, "--policy", DANCE, "--arm", "--log", log, *args, timeout=timeout)
-    finally:
-        stop(p)
-        cmd.stop()
-        state.stop()
-    return r, read_log(log), cmd, state
+    r = rehearsal(("--terrain", "flat"), ("--policy", DANCE, "--arm", "--log", log, *args),
+                  listen=(wire.CMD_TOPIC, wire.STATE_TOPIC), emulator_s=seconds + 40, timeout=timeout)
+    return r.run, read_log(log), r.listeners[wire.CMD_TOPIC], r.listeners[wire.STATE_TOPIC]
 
 
 def runs(q: np.ndarray, n: int) -> list[np.ndarray]:
@@ -73,8 +66,8 @@ def test_a_short_clip_ramps_to_its_first_frame_plays_its_frames_and_ends_as_aske
     targets reach the contract's default pose (stand); then damping and exit 0."""
     policy, clip = dance
     c = policy.contract
-    r, log, cmd, _ = unless_starved(lambda: play(tmp_path, "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--clip-hold",
-                                                 0.5, "--clip-end", end, "--clip-end-s", 0.5, seconds=10))
+    r, log, cmd, _ = play(tmp_path, "--duration", 2, "--ramp", 0.5, "--hold", 0.5, "--clip-hold", 0.5, "--clip-end",
+                          end, "--clip-end-s", 0.5, seconds=10)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "state policy -> clip_end (the clip's 100 frames played)" in r.stderr
     assert "state ramp -> hold (--arm: at the clip's first frame)" in r.stderr
@@ -146,18 +139,10 @@ def test_an_exported_clip_drives_its_joints_by_name(tmp_path, fmt):
         extra = ["--contract", yaml_file, "--motion", csv, "--motion-fps", 60]
         c = OnnxPolicy(policy, read_contract_file(yaml_file)).contract
 
-    def rehearsal():
-        d = domain()
-        cmd = WireListener(d, wire.CMD_TOPIC)
-        p = emulator(d, "--terrain", "flat", duration=40)
-        try:
-            return deploy(d, "--policy", policy, *extra, "--arm", "--duration", 2, "--ramp", 0.5, "--hold", 0.5,
-                          "--clip-hold", 0.2, "--clip-end-s", 0.2), cmd
-        finally:
-            stop(p)
-            cmd.stop()
-
-    r, cmd = unless_starved(rehearsal)
+    run = rehearsal(("--terrain", "flat"), ("--policy", policy, *extra, "--arm", "--duration", 2, "--ramp", 0.5,
+                                             "--hold", 0.5, "--clip-hold", 0.2, "--clip-end-s", 0.2),
+                    listen=(wire.CMD_TOPIC,), emulator_s=40)
+    r, cmd = run.run, run.listeners[wire.CMD_TOPIC]
     assert r.returncode == 0, r.stderr[-2000:]
     q = np.array([arrays(m)["q"] for _, m in cmd.frames() if is_stiff(m)])
     default = np.zeros(len(G1_MOTORS))

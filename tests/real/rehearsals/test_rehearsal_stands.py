@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import ROOT
-from support.dds import WireListener, deploy, domain, emulator, is_stiff, stop
+from support.dds import is_stiff, rehearsal
 
 from cmr_deploy.real.dds import wire
 
@@ -30,15 +30,10 @@ def test_each_shipped_export_stands_60_s_armed_at_a_zero_command(name):
     on leans under TILT_MAX; and the LowCmd frames of those 60 s hold a pose (kp > 0), none damping."""
     policy = ROOT / "export" / f"{name}.onnx"
     assert policy.is_file(), f"{policy.name} is not shipped"
-    d = domain()
-    state, cmd = WireListener(d, wire.STATE_TOPIC), WireListener(d, wire.CMD_TOPIC)
-    p = emulator(d, "--terrain", "flat", duration=POLICY_S + 40)
-    try:
-        r = deploy(d, "--policy", policy, "--arm", "--duration", POLICY_S, "--height-map", "flat", timeout=150)
-    finally:
-        stop(p)
-        state.stop()
-        cmd.stop()
+    run = rehearsal(("--terrain", "flat"),
+                    ("--policy", policy, "--arm", "--duration", POLICY_S, "--height-map", "flat"),
+                    listen=(wire.STATE_TOPIC, wire.CMD_TOPIC), emulator_s=POLICY_S + 40, timeout=150)
+    r, state, cmd = run.run, run.listeners[wire.STATE_TOPIC], run.listeners[wire.CMD_TOPIC]
     assert r.returncode == 0, r.stderr[-2000:]
     timing = "; ".join(ln for ln in r.stdout.splitlines() if "missed ticks" in ln or "LowCmd sent" in ln)
     sent = np.asarray(cmd.sent, np.int64)  # the writer's clock: the listener's own scheduling adds nothing
