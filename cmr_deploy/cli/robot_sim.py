@@ -9,7 +9,7 @@ import click
 
 from cmr_deploy.cli.common import command, config_options, one_line_errors, robot_value
 from cmr_deploy.real.emulator import faults as fault_kinds
-from cmr_deploy.real.emulator.robot import EmulatorConfig
+from cmr_deploy.real.emulator.config import EmulatorConfig
 
 
 @command(name="cmr-robot-sim")

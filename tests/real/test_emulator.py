@@ -10,7 +10,8 @@ import pytest
 
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
-from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+from cmr_deploy.real.emulator.config import EmulatorConfig
+from cmr_deploy.real.emulator.robot import Emulator
 from cmr_deploy.sim.perturb import Perturbation
 
 N = len(G1_MOTORS)

@@ -18,8 +18,8 @@ from support.helpers import assert_refused, invoke
 from cmr_deploy.cli.identify import main as identify_cli
 from cmr_deploy.core.g1 import G1_MOTORS
 from cmr_deploy.real.dds import wire
+from cmr_deploy.real.emulator.config import EmulatorConfig
 from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
-from cmr_deploy.real.emulator.robot import EmulatorConfig
 from cmr_deploy.real.identification import identify
 from cmr_deploy.real.log.writer import RunLog
 from cmr_deploy.sim.mjcf import DEFAULT_ROBOT

@@ -66,7 +66,8 @@ def test_the_emulated_service_answers_as_the_vendors_does():
 
 
 def test_an_active_motion_control_holds_the_robot_and_overrides_lowcmd():
-    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.emulator.config import EmulatorConfig
+    from cmr_deploy.real.emulator.robot import Emulator
 
     emu = Emulator(EmulatorConfig(motion_control=True, height_map=None))
     limp = wire.sign(wire.new_cmd())  # every motor disabled: no torque, were it applied

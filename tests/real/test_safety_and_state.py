@@ -69,7 +69,8 @@ def test_lowstate_values_are_the_simulators(monkeypatch):
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.real.dds import wire
     from cmr_deploy.real.emulator import robot as emulator_module
-    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.emulator.config import EmulatorConfig
+    from cmr_deploy.real.emulator.robot import Emulator
     from cmr_deploy.real.runtime.state import StateSource
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain
@@ -103,7 +104,8 @@ def test_the_height_map_topic_gives_the_simulators_height_map():
     computes (noise-free) for the same pose on the same terrain."""
     from cmr_deploy.policy.onnx import OnnxPolicy
     from cmr_deploy.real.dds import wire
-    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.emulator.config import EmulatorConfig
+    from cmr_deploy.real.emulator.robot import Emulator
     from cmr_deploy.real.runtime.state import StateSource
     from cmr_deploy.sim.env import G1Env
     from cmr_deploy.sim.terrain import make_terrain

@@ -29,7 +29,8 @@ def test_the_table():
 def test_the_emulator_is_the_variants_model(mm, model, njoints):
     """cmr-robot-sim --mode-machine N: that variant's model, its absent and locked joints welded, their
     motors reporting 0 rad (the absent ones nothing at all) while the rest hang on the gantry."""
-    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.emulator.config import EmulatorConfig
+    from cmr_deploy.real.emulator.robot import Emulator
 
     emu = Emulator(EmulatorConfig(mode_machine=mm, height_map=None))
     assert emu.env.model.njnt - 1 == njoints == len(emu.motors)  # hinges besides the free base
@@ -45,7 +46,8 @@ def test_the_emulator_is_the_variants_model(mm, model, njoints):
 
 def test_an_upper_body_without_legs_has_no_model_to_emulate():
     from cmr_deploy.core.errors import CmrError
-    from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+    from cmr_deploy.real.emulator.config import EmulatorConfig
+    from cmr_deploy.real.emulator.robot import Emulator
 
     with pytest.raises(CmrError, match="--mode-machine 9: G1 dual-arm upper body has no legs"):
         Emulator(EmulatorConfig(mode_machine=9, height_map=None))

@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from cmr_deploy.core.fileio import atomic_write_json
+from cmr_deploy.real.emulator.config import EmulatorConfig
 from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
-from cmr_deploy.real.emulator.robot import EmulatorConfig
 from cmr_deploy.real.identification import identify
 
 ROOT = Path(__file__).resolve().parents[2]

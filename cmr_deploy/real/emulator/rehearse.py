@@ -15,7 +15,8 @@ import numpy as np
 
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
 from cmr_deploy.real.dds import wire
-from cmr_deploy.real.emulator.robot import Emulator, EmulatorConfig
+from cmr_deploy.real.emulator.config import EmulatorConfig
+from cmr_deploy.real.emulator.robot import Emulator
 from cmr_deploy.real.log.writer import RunLog
 from cmr_deploy.real.runtime import excite, safety
 from cmr_deploy.real.runtime.config import DeployConfig

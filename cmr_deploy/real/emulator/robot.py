@@ -49,7 +49,6 @@ import os
 import signal
 import time
 from collections import deque
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -58,48 +57,23 @@ import numpy as np
 from cmr_deploy.core.contract import PolicyContract, Term
 from cmr_deploy.core.errors import CmrError
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP, stand_pose
-from cmr_deploy.core.options import option
 from cmr_deploy.core.robot_file import ROBOTS_DIR
 from cmr_deploy.policy.observation import tilt
 from cmr_deploy.real.dds import wire
 from cmr_deploy.real.emulator import faults
+from cmr_deploy.real.emulator.config import EmulatorConfig
 from cmr_deploy.real.emulator.faults import HEALTH_MOTOR, Fault
 from cmr_deploy.real.emulator.gantry import Gantry
 from cmr_deploy.real.emulator.motion_service import MotionService
 from cmr_deploy.real.emulator.remote import KeyRemote, load_remote, remote_at
 from cmr_deploy.sim.env import EnvConfig, G1Env
-from cmr_deploy.sim.perturb import Perturbation, episode_biases
+from cmr_deploy.sim.perturb import episode_biases
 from cmr_deploy.sim.sensors import HeightScanner
 from cmr_deploy.sim.terrain import make_terrain
 
 RATE = 500.0  # Hz: LowState and physics
 GYRO_NOISE = 2e-4  # rad/s, std of the reported gyroscope's white noise: a MEMS gyro's order at 500 Hz
 NOMINAL_C = 35  # degrees C both temperature sensors of every motor report when no fault is active
-MODE_MACHINE = 5  # what a 29-DOF G1 reports (users' reports; 6 on another revision)
-
-
-@dataclass
-class EmulatorConfig:
-    interface: str = option("lo", "Network interface DDS binds to.")
-    domain: int = option(1, "DDS domain (simulators: 1; a real G1: 0).", lo=0, hi=232)
-    terrain: str = option("flat", "An evaluation terrain (cmr-sim2sim's names).")
-    difficulty: float = option(0.5, "Terrain difficulty in [0, 1].", lo=0.0, hi=1.0)
-    seed: int = option(0, "Terrain seed and fault draws.", lo=0, hi=2**63 - 1)
-    mode_machine: int = option(MODE_MACHINE, "The mode_machine it reports.", lo=0, hi=255)
-    band_s: float = option(3.5, "s the gantry holds the pelvis after the first command with kp > 0 (0: none).",
-                           lo=0.0, hi=3600.0, flag="--gantry")
-    hang_m: float = option(0.0, "> 0: the robot on a rigid stand for good, pelvis this many m above its position "
-                           "in the robot file, feet free (for cmr-deploy --excite).", lo=0.0, hi=2.0, flag="--hang")
-    duration: float = option(0.0, "s to run (0: until Ctrl-C).", lo=0.0, hi=7 * 24 * 3600.0)
-    remote: str | None = None  # a JSON script: [{"t": s, "buttons": ["start"], "lx": .., "ly": .., "rx": ..}]
-    faults: list[Fault] = field(default_factory=list)
-    robot: Path | None = None
-    truth: Path | None = None  # write the true base motion here at the end (JSON), for rehearsal metrics
-    perturb: Perturbation = Perturbation()  # cmr-sim2sim's reality-gap axes (the model's, latency, IMU bias)
-    height_map: tuple[int, int, float] | None = (15, 15, 0.1)  # rt/heightmap's grid: rows, cols, spacing m
-    motion_control: bool = False  # the robot's own motion control active at the start (cmr-robot-sim: True)
-    viewer: bool = False  # MuJoCo's window (`window`): the keyboard as the remote, the gantry on keys
-    gamepad: str | None = None  # with viewer: this joystick device as the remote (else the first found, if any)
 
 
 def motor_contract(robot: str | Path | None = None) -> PolicyContract:

@@ -18,8 +18,8 @@ from support import REFERENCE_G1, need
 from support.dds import WireListener, deploy, domain, emulator, is_damping, stop
 
 from cmr_deploy.core.g1 import G1_MOTORS, HOLD_KD, HOLD_KP
+from cmr_deploy.real.emulator.config import EmulatorConfig
 from cmr_deploy.real.emulator.rehearse import draw_gap, excitation_log
-from cmr_deploy.real.emulator.robot import EmulatorConfig
 from cmr_deploy.real.identification import identify
 from cmr_deploy.sim.perturb import Perturbation
 
