@@ -199,11 +199,12 @@ def test_the_logs_default_has_one_source():
 
 
 @pytest.mark.process
-@pytest.mark.parametrize("cli", ["sim2sim", "verdict", "identify", "deploy", "export", "report", "train", "soup"])
+@pytest.mark.parametrize("cli", ["sim2sim", "verdict", "identify", "deploy", "export", "report", "train", "soup",
+                                 "robot_sim", "contract"])
 def test_a_commands_help_does_not_load_the_simulator(cli):
     """Importing a command (what --help runs) loads neither MuJoCo nor torch nor ONNX Runtime: each loads
     where the run needs it (cmr-verdict and cmr-identify loaded MuJoCo through RunConfig's module, 0.4-0.7
-    s for --help). cmr-robot-sim is the simulator, and loads it."""
+    s for --help; cmr-robot-sim through EmulatorConfig's)."""
     code = (f"import sys, cmr_deploy.cli.{cli}\n"
             "print(sorted(m for m in ('mujoco', 'torch', 'onnxruntime') if m in sys.modules))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
