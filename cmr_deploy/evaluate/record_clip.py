@@ -14,6 +14,7 @@ import numpy as np
 from cmr_deploy.policy.motion import placed
 
 REFERENCE_BESIDE = 1.0  # m: the reference robot's offset to the left of the clip's aligned path
+BESIDE = np.array([0.0, REFERENCE_BESIDE, 0.0])  # the same as an offset in the clip's frame (its y)
 
 
 class ClipTrace:
@@ -41,7 +42,7 @@ class ClipTrace:
         mujoco.mj_kinematics(env.model, g)  # the anchor's pose in the pelvis frame at the clip's joints
         R_pa, p_pa = g.xmat[self.anchor].reshape(3, 3).copy(), g.xpos[self.anchor] - g.qpos[self._root:self._root + 3]
         R_a = head @ ref["anchor_rot"]
-        p_a = placed(ref["anchor_pos"] + np.array([0.0, REFERENCE_BESIDE, 0.0]), p_ref0, p_rob0, head)
+        p_a = placed(ref["anchor_pos"] + BESIDE, p_ref0, p_rob0, head)
         R_p = R_a @ R_pa.T  # the pelvis under the anchor: R_anchor = R_pelvis R_pa
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, R_p.ravel())

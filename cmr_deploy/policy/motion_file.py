@@ -123,6 +123,9 @@ class FileClip:
         def at(x: np.ndarray) -> np.ndarray:  # the rows of `x` at each frame: linear between rows, as State_Mimic
             return x[i] * (1 - a) + x[i + 1] * a
 
+        def unit(q: np.ndarray) -> np.ndarray:  # interpolated quaternions back on the unit sphere
+            return q / np.linalg.norm(q, axis=1, keepdims=True)
+
         motors = [MOTOR_INDEX[j] for j in c.action_joints]
         q = at(rows[:, 7:])
         self._q = q[:, motors]
@@ -134,10 +137,9 @@ class FileClip:
             self._dq = at(vel)[:, motors]
         if anchor is not None:  # the file's own anchor body
             p_a, q_a = (at(x) for x in anchor)
-            self._pos, self._rot = p_a, quats_to_mats(q_a / np.linalg.norm(q_a, axis=1, keepdims=True))
+            self._pos, self._rot = p_a, quats_to_mats(unit(q_a))
         else:  # the anchor from the root and the waist (anchor_rotation)
-            quat = at(rows[:, 3:7])
-            root = quats_to_mats((quat / np.linalg.norm(quat, axis=1, keepdims=True))[:, [3, 0, 1, 2]])  # xyzw -> wxyz
+            root = quats_to_mats(unit(at(rows[:, 3:7]))[:, [3, 0, 1, 2]])  # x y z w -> w x y z
             waist = q[:, [MOTOR_INDEX[j] for j in WAIST]]
             self._rot = np.stack([anchor_rotation(self.m.anchor_body, r, w) for r, w in zip(root, waist)])
             self._pos = at(rows[:, :3])

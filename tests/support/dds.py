@@ -292,7 +292,6 @@ def rehearsal(emulator_args=(), deploy_args=(), *, listen=(), emulator_s: float 
         d = domain()
         heard = {t: WireListener(d, t) for t in listen}
         p = emulator(d, *emulator_args, duration=emulator_s)
-        err = ""
         try:
             r = deploy(d, *deploy_args, timeout=timeout)
         finally:

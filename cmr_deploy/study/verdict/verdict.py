@@ -125,11 +125,13 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
     if clip and o.baseline is not None and base_policy is not None and base_policy.contract.motion is None:
         raise CmrError(f"--baseline {o.baseline}: a walker; the policy plays a motion clip: give another clip's policy")
     commands = ranges_for({}, [policy.contract])
-    if clip:  # its clip, and the baseline's (the same motion file, where it reads one): one line before any run
+    base_motion = (None, None)  # the baseline's motion file and rate: the policy's, where it reads one
+    if clip:  # its clip, and the baseline's: one line before any run
         frames = _clip_frames(policy, o.motion, o.motion_fps)
-        base_motion = (o.motion, o.motion_fps) if base_policy and base_policy.contract.motion.source == "file" else None
         if base_policy is not None:
-            _clip_frames(base_policy, *(base_motion or (None, None)))
+            if base_policy.contract.motion.source == "file":
+                base_motion = (o.motion, o.motion_fps)
+            _clip_frames(base_policy, *base_motion)
     elif o.motion is not None:
         raise CmrError(f"--motion {o.motion}: {o.policy.name} is not a motion-tracking policy")
     runner = Runner(o.policy, o.contract, o.second_robot, commands, plan, max_duration, (o.motion, o.motion_fps))
@@ -149,7 +151,7 @@ def run_verdict(o: VerdictOptions, echo=print) -> tuple[dict, int]:
         if base_policy is not None:
             echo(f"the baseline {o.baseline.name}: the same battery", err=True)
             brunner = Runner(o.baseline, o.baseline_contract, o.second_robot, ranges_for({}, [base_policy.contract]),
-                             plan, max_duration, base_motion if clip and base_motion else (None, None))
+                             plan, max_duration, base_motion)
             base_verdict = _verdict(o.baseline, o.baseline_contract, base_policy.contract, plan,
                                     run_battery(brunner, chosen, echo=lambda m: echo(m, err=True)), prov)
         found = compare.compare(v, base_verdict)
